@@ -128,6 +128,10 @@ class Sim:
         self.tick = 0
         self.overruns = 0
         self.steps = 0
+        # real time: how late each physics step started after its due wall time (``late_steps``:
+        # a whole step period or more late, i.e. a missed tick; ``overruns``: backlog dropped)
+        self.late_steps = 0
+        self.max_step_lag_s = 0.0
         self.vehicles: list[Vehicle] = []
         self._sel = selectors.DefaultSelector()
         self._stop = threading.Event()
@@ -325,6 +329,11 @@ class Sim:
                 if n:                       # catching up: still read what arrived (setpoints)
                     for key, _ in self._sel.select(0):
                         self._drain(key.data)
+                lag = time.monotonic() - next_step
+                if lag >= step_wall:
+                    self.late_steps += 1
+                if lag > self.max_step_lag_s:
+                    self.max_step_lag_s = lag
                 self._physics_step()
                 next_step += step_wall
                 n += 1
