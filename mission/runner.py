@@ -10,11 +10,13 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from mission import engine
 from mission.planner.factory import initial_positions, make_planner
+from mission.planner.fast import FastMSCIDCPlanner
 from mission.planner.params import PlannerParams
 from vehicle_sim.models import PhysicsParams
 from vehicle_sim.scenario import Scenario
-from vehicle_sim.seam import wire_commands, wire_observation
+from vehicle_sim.seam import Observation, wire_commands, wire_observation
 from vehicle_sim.seeding import mission_streams
 from vehicle_sim.world import World
 
@@ -74,29 +76,41 @@ class MissionSetup:
             swarm_sizes = [sum(swarm_sizes)]
         return cls(scenario, physics, pp, method, list(swarm_sizes), int(seed))
 
-    def start(self):
-        """(planner, initial positions, sensor-noise generator) for this seed."""
+    def start(self, compiled: bool = True):
+        """(planner, initial positions, sensor-noise generator) for this seed; ``compiled=False``
+        gives the readable planner instead of the compiled one (same commands)."""
         rng_init, rng_plan, rng_sense = mission_streams(self.seed)
         margin = self.scenario.section("fleet").float("start_margin_m", lo=0.0)
         p0 = initial_positions(self.method, self.swarm_sizes, self.planner_params, margin, rng_init)
-        planner = make_planner(self.method, self.planner_params, self.swarm_sizes, rng_plan)
+        planner = make_planner(self.method, self.planner_params, self.swarm_sizes, rng_plan,
+                               compiled=compiled)
         return planner, p0, rng_sense
 
 
 def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None = None,
                 seed: int = 1, *, record: bool = False, record_every_s: float = 10.0,
-                time_cap_s: float | None = None) -> MissionResult:
-    """Fly one mission to completion (every fire out) or to the time cap."""
+                time_cap_s: float | None = None, engine: str = "compiled") -> MissionResult:
+    """Fly one mission to completion (every fire out) or to the time cap.
+
+    ``engine="compiled"`` runs the whole loop in ``mission.engine`` (the default, fast);
+    ``"python"`` runs the per-tick loop below with the compiled planner and world objects, and
+    ``"reference"`` the same loop with the readable NumPy planner and world.  All three give the
+    same mission bit for bit (tests/test_compiled_planner.py)."""
+    if engine not in ("compiled", "python", "reference"):
+        raise ValueError(f"engine must be 'compiled', 'python' or 'reference', got {engine!r}")
     setup = MissionSetup.build(scenario, method, swarm_sizes, seed)
     physics = setup.physics
-    planner, p0, rng_sense = setup.start()
-    world = World(scenario, physics, p0.shape[0])
+    planner, p0, rng_sense = setup.start(compiled=engine != "reference")
+    world = World(scenario, physics, p0.shape[0],
+                  backend="numpy" if engine == "reference" else "numba")
     obs = wire_observation(world.reset(p0, rng_sense))
     cap = physics.time_cap_s if time_cap_s is None else float(time_cap_s)
-    n_f = scenario.n_fires
-    detect = np.full(n_f, np.nan)
+    detect = np.full(scenario.n_fires, np.nan)
+    timeline = _Timeline(scenario.n_fires) if record else None
+    if engine == "compiled":
+        _fly_compiled(planner, world, obs, detect, cap, timeline, record_every_s)
+        return _result(setup, world, detect, timeline)
     gamma = physics.gamma
-    timeline = _Timeline(n_f) if record else None
     next_rec = 0.0
     while True:
         seen = (obs.P > gamma).any(axis=0) & np.isnan(detect)
@@ -111,6 +125,44 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     if timeline is not None:
         timeline.add(obs, world, planner, detect)
     return _result(setup, world, detect, timeline)
+
+
+def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, cap: float,
+                  timeline, record_every_s: float) -> None:
+    """The loop of ``run_mission`` in ``mission.engine``, back in Python only to record."""
+    prm = world.params
+    f = world.fires
+    W = (world.p, world.v, world.alive, world.spraying, world.water_used_kg, f.centres, f.a, f.b,
+         f.burning, f.peak_area, f.out_time, world._T_clean)
+    arrays = tuple(np.ascontiguousarray(x).copy() for x in
+                   (obs.p, obs.v, obs.T, obs.dTdt, obs.P, obs.fire_centre, obs.fire_a,
+                    obs.fire_b, obs.alive))
+    wp = engine.world_params(prm, world._water_rate())
+    fp = planner.fp
+    k, t = world._k, obs.t
+    next_rec = 0.0 if timeline is not None else np.inf
+    while True:
+        if isinstance(planner, FastMSCIDCPlanner):
+            status, k, t = engine.fly_mscidc(planner.state(), W, k, arrays, t, planner.rng,
+                                             world._rng, fp, wp, detect, next_rec, cap)
+        else:
+            status, k, t = engine.fly_dfc(planner.state(), planner.walk_code, W, k, arrays, t,
+                                          planner.rng, world._rng, fp, wp, detect, next_rec, cap)
+        world._k, world.t = k, k * prm.physics_dt_s
+        now = _observation(t, arrays)
+        if status == engine.RECORD:
+            timeline.add(now, world, planner, detect)
+            next_rec += record_every_s
+            continue
+        if timeline is not None:
+            timeline.add(now, world, planner, detect)
+        return
+
+
+def _observation(t: float, arrays: tuple) -> Observation:
+    p, v, T, dTdt, P, fc, fa, fb, alive = (x.copy() for x in arrays)
+    return Observation(t=t, p=p, v=v, T=T, dTdt=dTdt, P=P, fire_centre=fc, fire_a=fa, fire_b=fb,
+                       alive=alive)
 
 
 class _Timeline:

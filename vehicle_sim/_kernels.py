@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numba import njit
 
+from vehicle_sim import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+
 TWO_PI = 2.0 * math.pi
 SQRT_HALF = math.sqrt(0.5)
 
@@ -24,27 +26,33 @@ def nearest_point(dx, dy, a, b):
     tx = SQRT_HALF
     ty = SQRT_HALF
     a2_b2 = a * a - b * b
+    ia = 1.0 / a                     # divisions hoisted out of the loop (the loop is latency bound)
+    ib = 1.0 / b
+    ca = a2_b2 * ia
+    cb = a2_b2 * ib
     for _ in range(4):
         x = a * tx
         y = b * ty
-        ex = a2_b2 * tx ** 3 / a
-        ey = -a2_b2 * ty ** 3 / b
+        ex = ca * (tx * tx * tx)
+        ey = -cb * (ty * ty * ty)
         rx = x - ex
         ry = y - ey
         qx = px - ex
         qy = py - ey
-        r = math.hypot(rx, ry)
-        q = math.hypot(qx, qy)
+        r = math.sqrt(rx * rx + ry * ry)
+        q = math.sqrt(qx * qx + qy * qy)
         if q <= 0.0:
             q = 1e-12
-        tx = min(max((qx * r / q + ex) / a, 0.0), 1.0)
-        ty = min(max((qy * r / q + ey) / b, 0.0), 1.0)
-        n = math.hypot(tx, ty)
+        s = r / q
+        tx = min(max((qx * s + ex) * ia, 0.0), 1.0)
+        ty = min(max((qy * s + ey) * ib, 0.0), 1.0)
+        n = math.sqrt(tx * tx + ty * ty)
         if n == 0.0:                 # query at the centre: pick the nearer co-vertex
             tx, ty = (1.0, 0.0) if a < b else (0.0, 1.0)
         else:
-            tx /= n
-            ty /= n
+            inv = 1.0 / n
+            tx *= inv
+            ty *= inv
     sx = -1.0 if dx < 0 else 1.0
     sy = -1.0 if dy < 0 else 1.0
     qx = sx * a * tx
@@ -56,7 +64,9 @@ def nearest_point(dx, dy, a, b):
 @njit(cache=True)
 def signed_distance(dx, dy, a, b):
     qx, qy, t = nearest_point(dx, dy, a, b)
-    d = math.hypot(dx - qx, dy - qy)
+    ex = dx - qx
+    ey = dy - qy
+    d = math.sqrt(ex * ex + ey * ey)
     if (dx / a) ** 2 + (dy / b) ** 2 < 1.0:
         d = -d
     return d, t
@@ -145,7 +155,17 @@ def advance(p, v, p_ref, v_ff, spray, alive, centres, a, b, burning, peak, out_t
             for j in range(nf):
                 if not burning[j]:
                     continue
-                d, t = signed_distance(p[i, 0] - centres[j, 0], p[i, 1] - centres[j, 1], a[j], b[j])
+                dx = p[i, 0] - centres[j, 0]
+                dy = p[i, 1] - centres[j, 1]
+                # The front lies between the circles of radius b and a about the centre: beyond
+                # them by more than the spray range (plus 1 m of rounding margin) |d| cannot be
+                # within range, so the nearest-point iteration is skipped (same result, exactly).
+                r2 = dx * dx + dy * dy
+                outer = max(a[j], b[j]) + spray_range + 1.0
+                inner = min(a[j], b[j]) - spray_range - 1.0
+                if r2 > outer * outer or (inner > 0.0 and r2 < inner * inner):
+                    continue
+                d, t = signed_distance(dx, dy, a[j], b[j])
                 if abs(d) <= best:
                     best = abs(d)
                     nearest_j[i] = j
@@ -179,3 +199,63 @@ def advance(p, v, p_ref, v_ff, spray, alive, centres, a, b, burning, peak, out_t
                 if new_area > peak[j]:
                     peak[j] = new_area
     return k
+
+
+@njit(cache=True)
+def f32(x):
+    """A float as MAVLink's float32 fields carry it (round to nearest), back in float64."""
+    return float(np.float32(x))
+
+
+@njit(cache=True)
+def clean_temperature(p, centres, a, b, burning, dT_front, ell, T_out):
+    """Noiseless excess temperature (sensors.excess_temperature summed over the fires) and the
+    (n, n_f) signed front distances it came from."""
+    d = front_distances(p, centres, a, b, burning)
+    for k in range(p.shape[0]):
+        s = 0.0
+        for j in range(centres.shape[0]):
+            s += dT_front * math.exp(-max(d[k, j], 0.0) / ell)
+        T_out[k] = s
+    return d
+
+
+@njit(cache=True)
+def observe(d, T_clean, dTdt_clean, alive, centres, a, b, rng, sT, sD, sigma, R_sen, gamma,
+            wire, T, dTdt, P, fc, fa, fb):
+    """World._observe: sensor noise (all T draws, then all dT/dt draws, as the NumPy path), eq 8
+    detection probabilities and the profiles of the fires some vehicle sees.  With ``wire`` every
+    float is rounded as MAVLink carries it (seam.wire_observation)."""
+    n, nf = d.shape
+    for k in range(n):
+        T[k] = T_clean[k] + rng.normal(0.0, sT) if sT else T_clean[k]
+    for k in range(n):
+        dTdt[k] = dTdt_clean[k] + rng.normal(0.0, sD) if sD else dTdt_clean[k]
+    two_s2 = 2.0 * sigma * sigma
+    for j in range(nf):
+        seen = False
+        for k in range(n):
+            dd = max(d[k, j], 0.0)
+            pk = math.exp(-dd * dd / two_s2) if dd <= R_sen and alive[k] else 0.0
+            P[k, j] = f32(pk) if wire else pk
+            if pk > gamma:
+                seen = True
+        if seen:
+            fc[j, 0] = centres[j, 0]
+            fc[j, 1] = centres[j, 1]
+            fa[j] = a[j]
+            fb[j] = b[j]
+        else:
+            fc[j, 0] = np.nan
+            fc[j, 1] = np.nan
+            fa[j] = np.nan
+            fb[j] = np.nan
+    if wire:
+        for k in range(n):
+            T[k] = f32(T[k])
+            dTdt[k] = f32(dTdt[k])
+        for j in range(nf):
+            fc[j, 0] = f32(fc[j, 0])
+            fc[j, 1] = f32(fc[j, 1])
+            fa[j] = f32(fa[j])
+            fb[j] = f32(fb[j])

@@ -30,22 +30,28 @@ def nearest_on_ellipse(dx: np.ndarray, dy: np.ndarray, a: np.ndarray, b: np.ndar
     tx = np.full(np.broadcast(px, a).shape, np.sqrt(0.5))
     ty = tx.copy()
     a2_b2 = a * a - b * b
+    ia = 1.0 / a
+    ib = 1.0 / b
+    ca = a2_b2 * ia
+    cb = a2_b2 * ib
     for _ in range(iterations):
         x = a * tx
         y = b * ty
-        ex = a2_b2 * tx ** 3 / a          # centre of curvature (evolute point)
-        ey = -a2_b2 * ty ** 3 / b
+        ex = ca * (tx * tx * tx)          # centre of curvature (evolute point)
+        ey = -cb * (ty * ty * ty)
         rx, ry = x - ex, y - ey
         qx, qy = px - ex, py - ey
-        r = np.hypot(rx, ry)
-        q = np.hypot(qx, qy)
+        r = np.sqrt(rx * rx + ry * ry)    # (written as the compiled twin in _kernels computes it)
+        q = np.sqrt(qx * qx + qy * qy)
         q = np.where(q > 0.0, q, 1e-12)
-        tx = np.clip((qx * r / q + ex) / a, 0.0, 1.0)
-        ty = np.clip((qy * r / q + ey) / b, 0.0, 1.0)
-        n = np.hypot(tx, ty)
+        s = r / q
+        tx = np.clip((qx * s + ex) * ia, 0.0, 1.0)
+        ty = np.clip((qy * s + ey) * ib, 0.0, 1.0)
+        n = np.sqrt(tx * tx + ty * ty)
         degenerate = n == 0.0        # query at the centre: pick the nearer co-vertex
-        tx = np.where(degenerate, np.where(a < b, 1.0, 0.0), tx / np.where(degenerate, 1.0, n))
-        ty = np.where(degenerate, np.where(a < b, 0.0, 1.0), ty / np.where(degenerate, 1.0, n))
+        inv = 1.0 / np.where(degenerate, 1.0, n)
+        tx = np.where(degenerate, np.where(a < b, 1.0, 0.0), tx * inv)
+        ty = np.where(degenerate, np.where(a < b, 0.0, 1.0), ty * inv)
     sx = np.where(dx < 0, -1.0, 1.0)
     sy = np.where(dy < 0, -1.0, 1.0)
     qx = sx * a * tx
@@ -60,7 +66,8 @@ def signed_distance_to_front(dx, dy, a, b) -> tuple[np.ndarray, np.ndarray]:
     Returns ``(d, t)`` with ``t`` the parametric angle of the nearest front point.
     """
     qx, qy, t = nearest_on_ellipse(dx, dy, a, b)
-    d = np.hypot(dx - qx, dy - qy)
+    ex, ey = dx - qx, dy - qy
+    d = np.sqrt(ex * ex + ey * ey)
     inside = (dx / a) ** 2 + (dy / b) ** 2 < 1.0
     return np.where(inside, -d, d), t
 

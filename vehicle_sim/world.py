@@ -72,6 +72,10 @@ class World:
         self.spraying = np.zeros(self.n, dtype=bool)
         self.water_used_kg = np.zeros(self.n)
         self._rng = rng
+        if self.backend == "numba":
+            self._T_clean = np.empty(self.n)
+            d = self._clean_temperature_numba(self._T_clean)
+            return self._observe_numba(d, np.zeros(self.n))
         d, _ = self._front_distance(self.p)
         self._T_clean = self._temperature(d)
         return self._observe(d, dTdt_clean=np.zeros(self.n))
@@ -93,6 +97,12 @@ class World:
         else:
             self._advance_numpy(p_ref, v_ff, spray)
         self.water_used_kg += spray * prm.planner_dt_s * self._water_rate()
+        if self.backend == "numba":
+            T_clean = np.empty(self.n)
+            d = self._clean_temperature_numba(T_clean)
+            dTdt = (T_clean - self._T_clean) / prm.planner_dt_s
+            self._T_clean = T_clean
+            return self._observe_numba(d, dTdt)
         d, _ = self._front_distance(self.p)
         T_clean = self._temperature(d)
         dTdt = (T_clean - self._T_clean) / prm.planner_dt_s
@@ -113,6 +123,26 @@ class World:
             self.t = self._k * dt   # counted in steps: no drift from repeated float addition
 
     # -- internals -----------------------------------------------------------------------------
+    def _clean_temperature_numba(self, out: np.ndarray) -> np.ndarray:
+        prm = self.params
+        f = self.fires
+        return _kernels.clean_temperature(self.p, f.centres, f.a, f.b, f.burning,
+                                          prm.front_excess_temperature_k,
+                                          prm.temperature_decay_length_m, out)
+
+    def _observe_numba(self, d: np.ndarray, dTdt_clean: np.ndarray, wire: bool = False) -> Observation:
+        """``_observe`` in one compiled call (same draws in the same order)."""
+        prm = self.params
+        f = self.fires
+        n, nf = d.shape
+        T, dTdt, P = np.empty(n), np.empty(n), np.empty((n, nf))
+        fc, fa, fb = np.empty((nf, 2)), np.empty(nf), np.empty(nf)
+        _kernels.observe(d, self._T_clean, dTdt_clean, self.alive, f.centres, f.a, f.b, self._rng,
+                         prm.temperature_noise_k, prm.dtdt_noise_k_per_s, prm.sigma_m,
+                         prm.sensing_radius_m, prm.gamma, wire, T, dTdt, P, fc, fa, fb)
+        return Observation(t=self.t, p=self.p.copy(), v=self.v.copy(), T=T, dTdt=dTdt, P=P,
+                           fire_centre=fc, fire_a=fa, fire_b=fb, alive=self.alive.copy())
+
     def _water_rate(self) -> float:
         return self.params.quench_rate_m2ps * self.params.critical_flow_rate
 

@@ -1,6 +1,7 @@
 """Pieces both MSCIDC and the baselines use: roles, fire knowledge, approach and join."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,4 +60,4 @@ def heading_of(v: np.ndarray, fallback: float) -> float:
     """Direction of a velocity vector, or ``fallback`` when the vehicle is (nearly) still."""
     if v[0] * v[0] + v[1] * v[1] < 1.0:
         return fallback
-    return float(np.arctan2(v[1], v[0]))
+    return math.atan2(v[1], v[0])     # libm, as the compiled planner

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from mission.planner.baselines import IndependentDFCPlanner
+from mission.planner.fast import FastDFCPlanner, FastMSCIDCPlanner
 from mission.planner.mscidc import MSCIDCPlanner
 from mission.planner.params import PlannerParams
 from vehicle_sim import placement
@@ -14,11 +15,16 @@ METHODS = ("MSCIDC", "OMS-DFC", "Levy-DFC", "Normal-DFC", "Uniform-DFC")
 
 
 def make_planner(method: str, params: PlannerParams, swarm_sizes: list[int],
-                 rng: np.random.Generator):
+                 rng: np.random.Generator, compiled: bool = True):
+    """The planner for ``method``: compiled (``fast``, the default, what every link flies) or the
+    readable NumPy version it is tested against (``compiled=False``); both give the same commands
+    bit for bit."""
     if method == "MSCIDC":
-        return MSCIDCPlanner(params, swarm_sizes, rng)
+        cls = FastMSCIDCPlanner if compiled else MSCIDCPlanner
+        return cls(params, swarm_sizes, rng)
     if method in METHODS:
-        return IndependentDFCPlanner(params, method.split("-")[0], sum(swarm_sizes), rng)
+        cls = FastDFCPlanner if compiled else IndependentDFCPlanner
+        return cls(params, method.split("-")[0], sum(swarm_sizes), rng)
     raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
 
 

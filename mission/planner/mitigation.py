@@ -12,6 +12,8 @@ The linear law is integrated exactly over a planner period.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["nominal_angular_velocity", "angular_step", "to_and_fro", "front_waypoint"]
@@ -32,7 +34,7 @@ def angular_step(theta, theta_r, mu, omega, k_m, dt):
     """
     e = theta - theta_r
     e_star = -(1.0 - mu) * omega / k_m
-    decay = np.exp(k_m * dt)
+    decay = math.exp(k_m * dt)          # libm, as the compiled planner
     e_new = e_star + (e - e_star) * decay
     theta_r_new = theta_r + mu * omega * dt
     theta_dot = omega + k_m * e_new

@@ -1,6 +1,8 @@
 """Cooperative information-driven search (eqs 14-17)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["max_information_member", "cone_half_angle", "search_angles", "search_waypoints"]
@@ -17,7 +19,7 @@ def cone_half_angle(T_s: float, k_phi: float, k_e: float) -> float:
     With K_phi = 2 pi and K_e < 0, phi0 = pi (a full circle: plain Levy) when no heat is sensed
     (T_s = 0) and the cone narrows towards 0 as the swarm's maximum excess temperature grows.
     """
-    return k_phi / (1.0 + np.exp(-k_e * T_s))
+    return k_phi / (1.0 + math.exp(-k_e * T_s))     # libm, as the compiled planner
 
 
 def search_angles(rng: np.random.Generator, phi: float, phi0: float, size: int) -> np.ndarray:

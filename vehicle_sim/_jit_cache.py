@@ -1,0 +1,48 @@
+"""Where numba keeps the compiled kernels, keyed by the source of every compiled module.
+
+numba's on-disk cache (``cache=True``) is invalidated only when the file of the cached function
+itself changes.  Our compiled loop (mission/engine.py) inlines kernels from other files
+(vehicle_sim/_kernels.py, mission/planner/compiled.py), so after an edit of one of those the
+cache would silently serve machine code built from the old source.  Keying the cache directory
+by a hash of all of them makes an edit anywhere a fresh compile.  Import this module before any
+``@njit(cache=True)`` decorator runs (each compiled module does, first).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+__all__ = ["CACHE_DIR"]
+
+_ROOT = Path(__file__).resolve().parent.parent
+_SOURCES = ("vehicle_sim/_kernels.py", "mission/planner/compiled.py", "mission/engine.py")
+
+
+def _digest() -> str:
+    h = hashlib.sha256(numba.__version__.encode())
+    for rel in _SOURCES:
+        path = _ROOT / rel
+        h.update(rel.encode())
+        h.update(path.read_bytes() if path.exists() else b"")
+    return h.hexdigest()[:16]
+
+
+def _cache_dir() -> Path:
+    base = os.environ.get("SWARMFIRE_NUMBA_CACHE")
+    if base:
+        root = Path(base)
+    else:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        root = (Path(xdg) if xdg else Path.home() / ".cache") / "swarmfire" / "numba"
+    return root / _digest()
+
+
+CACHE_DIR = _cache_dir()
+try:
+    CACHE_DIR.mkdir(parents=True, exist_ok=True)
+    numba.config.CACHE_DIR = str(CACHE_DIR)
+except OSError:          # read-only home: numba falls back to its own locations
+    pass
