@@ -35,31 +35,33 @@ class Figure:
         return f"{self.name:32s} {self.value:12,.1f} {self.unit}{base}{ratio}  {self.note}"
 
 
-def _mission_rate(scn, method, swarms, seed, backend, cap):
-    from mission.runner import MissionSetup
-    from vehicle_sim.seam import wire_commands, wire_observation
-    from vehicle_sim.world import World
-    setup = MissionSetup.build(scn, method, swarms, seed)
-    planner, p0, rng = setup.start()
-    w = World(scn, setup.physics, p0.shape[0], backend=backend)
-    obs = wire_observation(w.reset(p0, rng))
-    w.step(wire_commands(planner.step(obs)))      # compile / warm up outside the clock
-    t0 = time.perf_counter()
-    while not w.all_out and w.t < cap:
-        obs = wire_observation(w.step(wire_commands(planner.step(obs))))
-    wall = time.perf_counter() - t0
-    return w.t / wall
+def _mission_rate(scn, method, swarms, seeds, engine, cap):
+    """Simulated seconds per wall second over whole missions (or up to ``cap`` s each), after a
+    short warm-up so compilation and cache loading stay outside the clock."""
+    from mission.runner import run_mission
+    run_mission(scn, method, swarms, seeds[0], time_cap_s=5.0, engine=engine)
+    sim = wall = 0.0
+    for seed in seeds:
+        t0 = time.perf_counter()
+        res = run_mission(scn, method, swarms, seed, time_cap_s=cap, engine=engine)
+        wall += time.perf_counter() - t0
+        sim += res.sim_time_s
+    return sim / wall
 
 
 def bench_engine(scn, quick: bool) -> list[Figure]:
-    cap = 1200.0 if quick else 4000.0
+    """One mission on one core: the compiled loop (mission.engine) against the per-tick loop
+    with the readable NumPy planner (session 1's engine) in the same run, same seeds."""
+    seeds = [1, 2] if quick else [1, 2, 3, 4]
+    sim = scn.section("simulation")
     out = []
-    for method, swarms in (("MSCIDC", scn.section("fleet").int_list("table3_swarms")), ("OMS-DFC", None)):
-        fast = _mission_rate(scn, method, swarms, 1, "numba", cap)
-        ref = _mission_rate(scn, method, swarms, 1, "numpy", min(cap, 600.0))
-        out.append(Figure(f"engine {method}", fast, "sim-s/s", ref, "NumPy world",
-                          f"dt {scn.section('simulation').float('physics_dt_s')} s, planner "
-                          f"{scn.section('simulation').float('planner_dt_s')} s, target 20,000"))
+    for method, swarms in (("MSCIDC", scn.section("fleet").int_list("table3_swarms")),
+                           ("OMS-DFC", None)):
+        fast = _mission_rate(scn, method, swarms, seeds, "compiled", None)
+        ref = _mission_rate(scn, method, swarms, seeds[:1], "readable", 600.0)
+        out.append(Figure(f"engine {method}", fast, "sim-s/s", ref, "readable planner, per tick",
+                          f"whole missions, seeds {seeds}; dt {sim.float('physics_dt_s')} s, "
+                          f"planner {sim.float('planner_dt_s')} s; target 20,000"))
     return out
 
 

@@ -45,6 +45,10 @@ def _add_run(sub) -> None:
     p.add_argument("--scenario", default=None, help="scenario TOML (default: the paper's)")
     p.add_argument("--time-cap", type=float, default=None, help="stop after this many simulated seconds")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--engine", default="compiled",
+                   choices=("compiled", "python", "readable", "reference"),
+                   help="compiled loop (default); per-tick loop with the compiled or the readable "
+                        "planner; or the readable planner on the NumPy reference world")
     p.set_defaults(func=_cmd_run)
 
 
@@ -54,7 +58,8 @@ def _cmd_run(args) -> int:
     from vehicle_sim.scenario import load_scenario
     scn = load_scenario(args.scenario)
     PlannerParams.from_scenario(scn)          # validate before flying
-    res = run_mission(scn, args.method, args.swarms, args.seed, time_cap_s=args.time_cap)
+    res = run_mission(scn, args.method, args.swarms, args.seed, time_cap_s=args.time_cap,
+                      engine=args.engine)
     if args.json:
         print(json.dumps(res.to_dict(), indent=2))
         return 0 if res.completed else 3
@@ -313,6 +318,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("swarmfire: interrupted; results written so far are kept", file=sys.stderr)
         return 130
+    except BrokenPipeError:              # output piped into head & co.: not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

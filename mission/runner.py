@@ -93,14 +93,17 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     """Fly one mission to completion (every fire out) or to the time cap.
 
     ``engine="compiled"`` runs the whole loop in ``mission.engine`` (the default, fast);
-    ``"python"`` runs the per-tick loop below with the compiled planner and world objects, and
-    ``"reference"`` the same loop with the readable NumPy planner and world.  All three give the
-    same mission bit for bit (tests/test_compiled_planner.py)."""
-    if engine not in ("compiled", "python", "reference"):
-        raise ValueError(f"engine must be 'compiled', 'python' or 'reference', got {engine!r}")
+    ``"python"`` runs the per-tick loop below with the compiled planner, ``"readable"`` the same
+    loop with the readable NumPy planner (both on the numba world): all three give the same
+    mission bit for bit (tests/test_compiled_planner.py).  ``"reference"`` is the readable
+    planner on the NumPy reference world (equal to the numba world to rounding, see
+    tests/test_mission.py)."""
+    engines = ("compiled", "python", "readable", "reference")
+    if engine not in engines:
+        raise ValueError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
     setup = MissionSetup.build(scenario, method, swarm_sizes, seed)
     physics = setup.physics
-    planner, p0, rng_sense = setup.start(compiled=engine != "reference")
+    planner, p0, rng_sense = setup.start(compiled=engine in ("compiled", "python"))
     world = World(scenario, physics, p0.shape[0],
                   backend="numpy" if engine == "reference" else "numba")
     obs = wire_observation(world.reset(p0, rng_sense))

@@ -19,10 +19,9 @@ SQRT_HALF = math.sqrt(0.5)
 
 
 @njit(cache=True, fastmath=False)
-def nearest_point(dx, dy, a, b):
-    """Scalar twin of ``ellipse.nearest_on_ellipse`` (4 evolute iterations)."""
-    px = abs(dx)
-    py = abs(dy)
+def _unit_nearest(px, py, a, b):
+    """The 4 evolute iterations of ``ellipse.nearest_on_ellipse`` for a query (px, py) >= 0:
+    (cos t, sin t) of the nearest point's parametric angle, in the first quadrant."""
     tx = SQRT_HALF
     ty = SQRT_HALF
     a2_b2 = a * a - b * b
@@ -53,6 +52,13 @@ def nearest_point(dx, dy, a, b):
             inv = 1.0 / n
             tx *= inv
             ty *= inv
+    return tx, ty
+
+
+@njit(cache=True, fastmath=False)
+def nearest_point(dx, dy, a, b):
+    """Scalar twin of ``ellipse.nearest_on_ellipse``: the nearest point and its angle."""
+    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
     sx = -1.0 if dx < 0 else 1.0
     sy = -1.0 if dy < 0 else 1.0
     qx = sx * a * tx
@@ -73,6 +79,20 @@ def signed_distance(dx, dy, a, b):
 
 
 @njit(cache=True)
+def front_distance(dx, dy, a, b):
+    """``signed_distance`` without the angle (the atan2 is a tenth of a mission's cost)."""
+    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
+    sx = -1.0 if dx < 0 else 1.0
+    sy = -1.0 if dy < 0 else 1.0
+    ex = dx - sx * a * tx
+    ey = dy - sy * b * ty
+    d = math.sqrt(ex * ex + ey * ey)
+    if (dx / a) ** 2 + (dy / b) ** 2 < 1.0:
+        d = -d
+    return d
+
+
+@njit(cache=True)
 def front_distances(p, centres, a, b, burning):
     """(n, n_f) signed distances to each burning front (inf for fires that are out)."""
     n = p.shape[0]
@@ -82,8 +102,7 @@ def front_distances(p, centres, a, b, burning):
         if not burning[j]:
             continue
         for k in range(n):
-            d, _ = signed_distance(p[k, 0] - centres[j, 0], p[k, 1] - centres[j, 1], a[j], b[j])
-            out[k, j] = d
+            out[k, j] = front_distance(p[k, 0] - centres[j, 0], p[k, 1] - centres[j, 1], a[j], b[j])
     return out
 
 
