@@ -4,7 +4,7 @@ PY ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
-RUNS ?= 10
+RUNS ?= 100
 
 .PHONY: setup reproduce test test-slow browser-deps clean
 
