@@ -6,9 +6,11 @@ measured in the same run, because these machines are noisy.
     scaling     cost of a search tick for 15, 150, 1500 UAVs on an area scaled to the same density
     montecarlo  wall time of N missions on all cores against one core, and identical results
     memory      peak resident memory growth per mission over a sequence of missions
+    growth      cost against UAVs, fires, area and runs (``--plot-dir``: perf_growth.png)
 """
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import resource
@@ -134,12 +136,22 @@ def bench_memory(scn, quick: bool) -> list[Figure]:
                    f"growth over {len(rss) - 1} more missions: {rss[-1] - rss[0]:.1f} MiB")]
 
 
+def _growth(scn, quick, plot_dir=None):
+    from mission.bench_growth import bench_growth
+    return bench_growth(scn, quick, plot_dir)
+
+
+def _sitl_realtime(scn, quick):
+    from mission.bench_sitl import bench_sitl_realtime
+    return bench_sitl_realtime(scn, quick)
+
+
 BENCHMARKS = {"engine": bench_engine, "scaling": bench_scaling, "montecarlo": bench_montecarlo,
-              "memory": bench_memory}
+              "memory": bench_memory, "growth": _growth, "sitl-realtime": _sitl_realtime}
 
 
 def run_benchmarks(names: list[str], scenario_path: str | None = None, quick: bool = False,
-                   json_path: str | None = None) -> list[Figure]:
+                   json_path: str | None = None, plot_dir: str | None = None) -> list[Figure]:
     from vehicle_sim.scenario import load_scenario
     scn = load_scenario(scenario_path)
     unknown = [n for n in names if n not in BENCHMARKS]
@@ -147,7 +159,9 @@ def run_benchmarks(names: list[str], scenario_path: str | None = None, quick: bo
         raise ValueError(f"unknown benchmark(s) {unknown}; expected {', '.join(BENCHMARKS)}")
     figures = []
     for name in names or list(BENCHMARKS):
-        for fig in BENCHMARKS[name](scn, quick):
+        bench = BENCHMARKS[name]
+        takes_plots = "plot_dir" in inspect.signature(bench).parameters
+        for fig in (bench(scn, quick, plot_dir) if takes_plots else bench(scn, quick)):
             print(fig.line(), flush=True)
             figures.append(fig)
     if json_path:

@@ -264,13 +264,14 @@ def _add_bench(sub) -> None:
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     p.add_argument("--quick", action="store_true", help="shorter runs (noisier figures)")
     p.add_argument("--scenario", default=None)
+    p.add_argument("--plot-dir", default=None, help="write the benchmarks' plots here (growth)")
     p.set_defaults(func=_cmd_bench)
 
 
 def _cmd_bench(args) -> int:
     from mission.bench import run_benchmarks
     try:
-        run_benchmarks(args.names, args.scenario, args.quick, args.json)
+        run_benchmarks(args.names, args.scenario, args.quick, args.json, args.plot_dir)
     except ValueError as exc:
         print(f"swarmfire bench: {exc}", file=sys.stderr)
         return 2
