@@ -137,6 +137,12 @@ def test_quenched_fire_matches_world_metrics(dialect):
             gs.poll(0.05)
         m = gs.metrics()
         f = sim.world.fires
+        # The GCS calls a fire out from its last report (axes below 0.5 m), which can come a
+        # fraction of a report period before the world's own out; streams of different vehicles
+        # are not in phase (the sim staggers them), so let the world catch up, bounded.
+        t_world = time.monotonic() + 5.0
+        while f.burning.any() and time.monotonic() < t_world:
+            gs.poll(0.05)
         assert not f.burning.any(), "the fire did not go out"
         assert m["completed"], m
         tr = gs.fires.tracks[0]

@@ -59,6 +59,10 @@ __all__ = ["Sim", "default_start_positions", "fire_out_text", "FIRE_OUT_RE"]
 MAX_CATCHUP = 20
 MAX_DATAGRAMS_PER_WAKE = 256
 MIN_TAKEOFF_ALT_M = 1.0
+# Real time: vehicle i's streams are due (i mod steps-per-second) physics steps after vehicle 0's,
+# so the 1 Hz messages of N vehicles spread over a second's steps instead of all going out in one
+# step (which, with 250 vehicles, took longer than the step period once a second).
+STAGGER_STREAMS = True
 
 
 # STATUSTEXT of a fire the world put out: out time [s] and peak area [m^2] (repr: exact floats,
@@ -71,6 +75,16 @@ def fire_out_text(j: int, out_time_s: float, peak_area_m2: float) -> str:
     if len(text) > 50:
         text = f"FIRE {j} OUT {out_time_s:.3f}s peak {peak_area_m2:.6g}m2"
     return text
+
+
+def stagger_streams(v: Vehicle, i: int, dt: float) -> None:
+    """Shift vehicle ``i``'s stream phases by ``(i mod 1/dt) * dt`` s: each stream still goes out
+    at the first step, then at its own rate from that phase (telemetry.on_step)."""
+    k = max(1, int(round(1.0 / dt)))
+    phase = (i % k) * dt
+    for mid, iv in v.intervals.items():
+        if iv > 0:
+            v.next_due[mid] = math.fmod(phase, iv) - iv + dt
 
 
 def default_start_positions(n: int) -> np.ndarray:
@@ -159,6 +173,8 @@ class Sim:
                 v.home_xy = p0[i].copy()
                 v.hold_xy = p0[i].copy()
                 telemetry.init_streams(v)
+                if STAGGER_STREAMS and not self.lockstep:
+                    stagger_streams(v, i, self.physics.physics_dt_s)
                 if airborne:
                     v.armed, v.alt_m = True, self.physics.altitude_m
                     v.alt_target_m, v.landed_state, v.mode = v.alt_m, LANDED_IN_AIR, MODE_HOLD
