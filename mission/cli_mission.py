@@ -62,6 +62,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--tick-resend", type=_positive, default=1.0, metavar="S",
                    help="lockstep: repeat an unanswered LOCKSTEP_TICK (and its setpoint) after S "
                         "wall seconds (default 1; lower it on a lossy link)")
+    p.add_argument("--tick-copies", type=int, default=1, metavar="K",
+                   help="lockstep: send each tick (with its setpoint) K times per attempt (1..10; "
+                        "> 1 on a lossy link; default 1)")
+    p.add_argument("--lost-after-ticks", type=int, default=0, metavar="N",
+                   help="lockstep: a vehicle that answers none of N tick attempts in a row is lost "
+                        "(default: heartbeat timeout / tick resend, at least 2)")
     p.add_argument("--setpoint-interval", type=_positive, default=0.2, metavar="S",
                    help="real time: re-send setpoints every S sim seconds (default 0.2 = 5 Hz; "
                         "0.05 = MAVSDK's 20 Hz rides out a lossy link)")
@@ -111,7 +117,9 @@ def main(args) -> int:
                      wall_timeout_s=args.wall_timeout, verbose=not args.quiet,
                      signing_key=key, tick_resend_s=args.tick_resend,
                      command_retries=max(1, args.command_retries),
-                     setpoint_interval_s=args.setpoint_interval)
+                     setpoint_interval_s=args.setpoint_interval,
+                     tick_copies=min(10, max(1, args.tick_copies)),
+                     lost_after_ticks=max(0, args.lost_after_ticks))
     import signal
     import threading
 

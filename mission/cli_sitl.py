@@ -32,6 +32,7 @@ __all__ = ["add_parser", "main", "free_udp_block"]
 STARTUP_TIMEOUT_S = 60.0
 GCS_FINISH_S = 10.0
 STOP_GRACE_S = 5.0
+TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
 
 
 def free_udp_block(n: int, tries: int = 100, lo: int = 20000, hi: int = 60000) -> int:
@@ -279,9 +280,14 @@ def main(args) -> int:
         mission_argv += ["--heartbeat-timeout", "10"]
     elif args.setpoint_interval is not None:
         mission_argv += ["--setpoint-interval", str(args.setpoint_interval)]
-    if faulty and lockstep:   # repeat an unanswered tick after about twice the worst round trip
+    if faulty and lockstep:
+        # each tick (with its setpoint) and each tick observation goes TICK_COPIES times, so one
+        # attempt fails only when every copy one way is lost; an unanswered tick is repeated just
+        # after the worst round trip (link times in wall ms in lockstep); liveness in attempts
         rtt_s = 2.0 * spec.max_delay_ms / 1000.0
-        mission_argv += ["--tick-resend", f"{max(0.25, 1.5 * rtt_s):.3f}"]
+        sim_argv += ["--tick-copies", str(TICK_COPIES)]
+        mission_argv += ["--tick-copies", str(TICK_COPIES), "--lost-after-ticks", "8",
+                         "--tick-resend", f"{max(0.1, 1.1 * rtt_s + 0.05):.3f}"]
     if args.swarms:
         mission_argv += ["--swarms", ",".join(str(s) for s in args.swarms)]
     if lockstep:

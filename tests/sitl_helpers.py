@@ -64,6 +64,7 @@ class Gcs:
         self.sim_time_s = 0.0
         self.last = {}
         self.texts: list[str] = []      # every STATUSTEXT seen, in order
+        self._backlog: list = []        # frames of the last datagram not looked at yet
 
     # file-like for the encoder
     def write(self, buf: bytes) -> None:
@@ -77,6 +78,7 @@ class Gcs:
 
     def drain(self) -> None:
         """Read and drop everything queued (a link not read for a while is full of old frames)."""
+        self._backlog = []
         self.sock.setblocking(False)
         try:
             for _ in range(100_000):
@@ -116,8 +118,10 @@ class Gcs:
             if every is not None and now >= next_every:
                 every()
                 next_every = now + every_wall_s
-            for m in self.poll():
+            msgs, self._backlog = (self._backlog or self.poll()), []
+            for i, m in enumerate(msgs):     # a datagram may carry several frames (batched)
                 if m.get_type() in types and cond(m):
+                    self._backlog = msgs[i + 1:]
                     return m
             if now - wall0 > wall_s or self.sim_time_s - sim0 > sim_s:
                 break

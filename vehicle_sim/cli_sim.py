@@ -59,6 +59,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--fail", type=_failure, action="append", default=[], metavar="I@T",
                    help="fault injection: vehicle instance I stops answering at sim time T s "
                         "(repeatable)")
+    p.add_argument("--tick-copies", type=int, default=1, metavar="K",
+                   help="lockstep: send each tick observation K times (1..10; > 1 on a lossy "
+                        "link, see docs/reliability.md; default 1)")
     add_signing_options(p)
     p.add_argument("--duration", type=_positive, default=None, metavar="S",
                    help="stop after S wall seconds (default: run until interrupted)")
@@ -90,7 +93,7 @@ def main(args) -> int:
                   lockstep=args.lockstep, bind=args.bind, base_port=args.base_port,
                   gcs_out=args.gcs_out, start_positions=start, airborne=args.airborne,
                   wait_mission_start=args.wait_mission_start, fail_at=dict(args.fail),
-                  signing_key=key)
+                  signing_key=key, tick_copies=args.tick_copies)
     except OSError as exc:
         print(f"swarmfire sim: cannot open the vehicles' UDP ports: {exc}", file=sys.stderr)
         return 1

@@ -33,6 +33,7 @@ MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8
 MAV_STATE_ACTIVE = 4
 MAX_DATAGRAMS_PER_WAKE = 512
+BATCH_BYTES = 1400             # frames packed per datagram inside ``Fleet.batch`` (an MTU)
 
 
 @dataclass
@@ -59,8 +60,11 @@ class VehicleLink:
     intake: object = field(default=None, repr=False)   # drop counts by kind (protocol.intake)
     # link health
     last_heartbeat_wall: float | None = None
+    last_rx_wall: float | None = None     # any valid frame from the vehicle
+    silent_attempts: int = 0              # lockstep: tick attempts in a row it did not answer
     rx: int = 0
     rx_bad: int = 0
+    rx_stale: int = 0                     # lockstep: frames of a late (older) tick observation
     tx: int = 0
     lost: bool = False
     # state from telemetry
@@ -72,18 +76,35 @@ class VehicleLink:
     landed_state: int | None = None
     ned: tuple | None = None          # (north, east, down) m
     ned_vel: tuple | None = None      # (vn, ve, vd) m/s
+    ned_ms: int = 0                   # time_boot_ms of ``ned``
     time_ms: int = 0                  # latest time_boot_ms of any message
     thermal: object = None            # latest THERMAL_READING
     fires: dict = field(default_factory=dict)     # fire id -> FireSeen (latest)
     ready_tick: int = -1              # latest LOCKSTEP_READY tick
     acks: dict = field(default_factory=dict)      # command -> latest result
     texts: list = field(default_factory=list)
+    batch_buf: bytearray | None = field(default=None, repr=False)   # a datagram being filled
 
     @property
     def altitude_m(self) -> float:
         return -self.ned[2] if self.ned is not None else 0.0
 
     def write(self, buf: bytes) -> None:          # file-like sink for the encoder
+        b = self.batch_buf
+        if b is None:
+            self._sendto(buf)
+            return
+        if b and len(b) + len(buf) > BATCH_BYTES:
+            self._sendto(bytes(b))
+            b.clear()
+        b += buf
+
+    def flush(self) -> None:
+        if self.batch_buf:
+            self._sendto(bytes(self.batch_buf))
+            self.batch_buf.clear()
+
+    def _sendto(self, buf: bytes) -> None:
         try:
             self.sock.sendto(buf, ("127.0.0.1", self.port))
             self.tx += 1
@@ -91,15 +112,37 @@ class VehicleLink:
             pass
 
 
+class _Batch:
+    """``with fleet.batch(link):`` the frames sent inside go out packed in as few datagrams as
+    fit (whole frames, up to ``BATCH_BYTES`` each, in order), as PX4 packs its UDP packets."""
+
+    def __init__(self, link: VehicleLink):
+        self.link = link
+
+    def __enter__(self):
+        self.outer = self.link.batch_buf is None
+        if self.outer:
+            self.link.batch_buf = bytearray()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.outer:
+            try:
+                self.link.flush()
+            finally:
+                self.link.batch_buf = None
+
+
 class Fleet:
     """Links to vehicles 0..n-1 of one simulator (or n PX4 SITL instances) on ``host``."""
 
     def __init__(self, n: int, dialect, base_port: int, host: str = "127.0.0.1",
-                 on_text=None, signing_key: bytes | None = None):
+                 on_text=None, signing_key: bytes | None = None, on_fire_out=None):
         self.dialect = dialect
         self.signing = None if signing_key is None else Signing(signing_key, LINK_ID_MISSION)
         self.host = host
         self.on_text = on_text            # callback(link, text) for every STATUSTEXT
+        self.on_fire_out = on_fire_out    # callback(link, fire_id, out_time_ms, peak_area) per FIRE_OUT
         self._sel = selectors.DefaultSelector()
         self.links: list[VehicleLink] = []
         try:
@@ -137,6 +180,10 @@ class Fleet:
         self.links = []
 
     # -- sending ---------------------------------------------------------------------------
+    @staticmethod
+    def batch(link: VehicleLink) -> _Batch:
+        return _Batch(link)
+
     def heartbeat(self, link: VehicleLink) -> None:
         link.mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
                                 MAV_STATE_ACTIVE)
@@ -179,11 +226,19 @@ class Fleet:
         msgs = link.intake.parse(data)     # garbage, MAVLink 1, unsigned... dropped and counted
         link.rx_bad = link.intake.bad
         now = time.monotonic()
+        # lockstep: a tick observation ends with its LOCKSTEP_READY; one older than the latest
+        # seen is a late copy (jitter) or a repeat: its telemetry would overwrite newer values
+        if len(msgs) > 1 and msgs[-1].get_type() == "LOCKSTEP_READY" and \
+                msgs[-1].tick < link.ready_tick:
+            link.rx_stale += len(msgs) - 1
+            msgs = msgs[-1:]
         for m in msgs:
             name = m.get_type()
             if m.get_srcSystem() != link.sysid or m.get_srcComponent() != 1:
                 continue
             link.rx += 1
+            link.last_rx_wall = now
+            link.silent_attempts = 0
             tb = getattr(m, "time_boot_ms", None)
             if tb is not None:
                 link.time_ms = max(link.time_ms, int(tb))
@@ -211,16 +266,39 @@ def _ext_state(fleet, link, m, now):
     link.landed_state = m.landed_state
 
 
+# A sample older than the latest one kept (a datagram delayed past a newer one: jitter) is
+# dropped, unless it is much older: then the vehicle's clock restarted.
+REBOOT_BACKSTEP_MS = 10_000
+
+
+def _older(t_ms: int, kept_ms: int) -> bool:
+    return kept_ms - REBOOT_BACKSTEP_MS < t_ms < kept_ms
+
+
 def _local(fleet, link, m, now):
+    if _older(int(m.time_boot_ms), link.ned_ms):
+        link.rx_stale += 1
+        return
+    link.ned_ms = int(m.time_boot_ms)
     link.ned = (m.x, m.y, m.z)
     link.ned_vel = (m.vx, m.vy, m.vz)
 
 
 def _thermal(fleet, link, m, now):
+    old = link.thermal
+    if old is not None and (_older(int(m.time_boot_ms), int(old.time_boot_ms)) or
+                            (m.time_boot_ms == old.time_boot_ms and m.tick < old.tick)):
+        link.rx_stale += 1
+        return
     link.thermal = m
 
 
 def _fire(fleet, link, m, now):
+    old = link.fires.get(int(m.fire_id))
+    if old is not None and (_older(int(m.time_boot_ms), old.time_ms) or
+                            (m.time_boot_ms == old.time_ms and m.tick < old.tick)):
+        link.rx_stale += 1
+        return
     link.fires[int(m.fire_id)] = FireSeen(int(m.tick), int(m.time_boot_ms), int(m.flags),
                                           float(m.probability), float(m.centre_north),
                                           float(m.centre_east), float(m.semi_axis_east),
@@ -248,7 +326,12 @@ def _text(fleet, link, m, now):
         fleet.on_text(link, t)
 
 
-_HANDLERS = {"HEARTBEAT": _heartbeat, "SYS_STATUS": _sys_status, "EXTENDED_SYS_STATE": _ext_state,
+def _fire_out(fleet, link, m, now):
+    if fleet.on_fire_out is not None:
+        fleet.on_fire_out(link, int(m.fire_id), int(m.out_time_ms), float(m.peak_area))
+
+
+_HANDLERS = {"FIRE_OUT": _fire_out, "HEARTBEAT": _heartbeat, "SYS_STATUS": _sys_status, "EXTENDED_SYS_STATE": _ext_state,
              "LOCAL_POSITION_NED": _local, "THERMAL_READING": _thermal, "FIRE_REPORT": _fire,
              "COMMAND_ACK": _ack, "LOCKSTEP_READY": _ready, "STATUSTEXT": _text}
 

@@ -101,6 +101,11 @@ class LinkConfig:
     verbose: bool = True
     signing_key: bytes | None = None         # MAVLink 2 signing on every frame sent and received
     tick_resend_s: float = 1.0               # lockstep: repeat tick (+ setpoint) after this many wall s
+    tick_copies: int = 1                     # lockstep: datagrams (setpoint + tick) per attempt
+    lost_after_ticks: int = 0                # lockstep: lost after this many unanswered tick
+    #                                          attempts in a row (0: heartbeat_timeout_s / tick_resend_s)
+    stall_timeout_s: float = 60.0            # lockstep: nothing from any vehicle this long: all lost
+    spray_resend_s: float = 0.25             # wall s between re-sends of an un-ACKed sprayer command
     resume_every_s: float = 1.0              # wall s between OFFBOARD re-requests to a vehicle in Hold
     progress_every_s: float = 60.0           # sim s between "progress" lines on stderr (0: none)
 
@@ -170,7 +175,7 @@ class MavlinkMission:
         self.home_alt_m = setup.scenario.section("area").float("home_alt_m")
         self.m = _Metrics(self.n_f)
         self.fleet = Fleet(self.n, self.dialect, cfg.base_port, cfg.host, on_text=self._on_text,
-                           signing_key=cfg.signing_key)
+                           signing_key=cfg.signing_key, on_fire_out=self._on_fire_out)
         self.announcer = PhaseAnnouncer(self.dialect, self.n, cfg.gcs, self.fleet.signing) \
             if cfg.gcs else None
         self._resume = False          # in the mission loop: bring vehicles found in Hold back
@@ -186,6 +191,12 @@ class MavlinkMission:
         self.t = 0.0
         self._stream = None           # (p_ref, v_ff) re-sent between planner ticks in real time
         self._last_sp = (-math.inf, -math.inf)
+        self._spray_pending: dict[int, float] = {}   # vehicle -> wall time its sprayer command went
+        self.spray_resends = 0
+        self.ticks_repeated = 0       # lockstep: tick attempts after the first
+        self.fire_out_via: dict[int, str] = {}       # fire -> "FIRE_OUT" or "STATUSTEXT" (first)
+        self._lost_after = cfg.lost_after_ticks if cfg.lost_after_ticks > 0 else \
+            max(2, math.ceil(cfg.heartbeat_timeout_s / cfg.tick_resend_s - 1e-9))
 
     # -- helpers ---------------------------------------------------------------------------
     def close(self) -> None:
@@ -197,11 +208,20 @@ class MavlinkMission:
         mt = FIRE_OUT_PATTERN.match(text)
         if mt is None:
             return
-        j = int(mt.group(1))
-        if 0 <= j < self.n_f and not np.isfinite(self.m.out_time[j]):
-            self.m.out_time[j] = self._snap(float(mt.group(2)))
-            self.m.peak[j] = float(mt.group(3))
-            _log(self.cfg, f"fire {j} out at {self.m.out_time[j]:.1f} s (sysid {link.sysid})")
+        self._fire_out(link, int(mt.group(1)), float(mt.group(2)), float(mt.group(3)), "STATUSTEXT")
+
+    def _on_fire_out(self, link: VehicleLink, j: int, out_time_ms: int, peak: float) -> None:
+        self._fire_out(link, j, out_time_ms / 1000.0, peak, "FIRE_OUT")
+
+    def _fire_out(self, link: VehicleLink, j: int, out_s: float, peak: float, via: str) -> None:
+        """The simulator's truth that fire j is out (STATUSTEXT ``FIRE j OUT`` once, FIRE_OUT at
+        once and then periodically): idempotent, the first copy counts (they all carry the same
+        values)."""
+        if 0 <= j < self.n_f and not np.isfinite(self.m.out_time[j]) and math.isfinite(peak):
+            self.m.out_time[j] = self._snap(out_s)
+            self.m.peak[j] = peak
+            self.fire_out_via[j] = via
+            _log(self.cfg, f"fire {j} out at {self.m.out_time[j]:.1f} s (sysid {link.sysid}, {via})")
 
     def _snap(self, t_s: float) -> float:
         """A sim time on the world's physics-step grid, computed as the world computes it."""
@@ -221,7 +241,7 @@ class MavlinkMission:
                 self.fleet.heartbeat(link)
         if self._resume:
             self._bring_back(now)
-        for link in self.fleet:
+        for link in self.fleet if not self.cfg.lockstep else ():   # lockstep: in ticks (below)
             if not link.lost and link.last_heartbeat_wall is not None and \
                     now - link.last_heartbeat_wall > self.cfg.heartbeat_timeout_s:
                 link.lost = True
@@ -287,25 +307,62 @@ class MavlinkMission:
             raise LinkError(f"{what} failed (vehicle: MAV_RESULT, None = no ACK): {bad}")
 
     # -- lockstep --------------------------------------------------------------------------
+    def _send_tick(self, link: VehicleLink, n: int) -> None:
+        """One attempt at tick ``n`` for one vehicle: ``tick_copies`` datagrams, each carrying the
+        un-ACKed sprayer command, the setpoint and LOCKSTEP_TICK(n), in that order (one datagram
+        keeps them together: if the tick arrives, so did its commands)."""
+        alive = not link.lost
+        for _ in range(self.cfg.tick_copies):
+            with self.fleet.batch(link):
+                if alive and link.instance in self._spray_pending:
+                    self._spray_command(link)
+                if alive and self._stream is not None:
+                    p_ref, v_ff = self._stream
+                    self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+                link.mav.lockstep_tick_send(link.sysid, 1, n)
+
     def _lockstep_advance(self) -> None:
-        """LOCKSTEP_TICK(N) to every vehicle, then wait for LOCKSTEP_READY(N+1) from every vehicle
-        still alive (a vehicle that stops answering is declared lost by the heartbeat timeout)."""
+        """LOCKSTEP_TICK(N) (with the period's commands) to every vehicle, then wait for
+        LOCKSTEP_READY(N+1) from every vehicle still alive, repeating the attempt to those that
+        have not answered every ``tick_resend_s``.  Liveness is counted in attempts: a vehicle
+        that answers nothing over ``lost_after_ticks`` attempts in a row is lost (unless nothing
+        comes from any vehicle: then the simulator, or this host, stalls)."""
         n = self.tick
+        self._settle_spray()
         for link in self.fleet:      # lost ones too: harmless if dead, unblocks the sim if slow
-            link.mav.lockstep_tick_send(link.sysid, 1, n)
+            self._send_tick(link, n)
         iv = self.cfg.tick_resend_s
-        resend = time.monotonic() + iv
+        attempt = time.monotonic()
+        resend = attempt + iv
         while any(l.ready_tick < n + 1 for l in self._alive()):
-            self._poll(0.01 if iv < 0.5 else 0.05)
-            if time.monotonic() > resend:        # a lost datagram: repeat (idempotent)
-                resend = time.monotonic() + iv
-                for link in self._alive():
-                    if link.ready_tick < n + 1:
-                        if self._stream is not None:     # the tick's setpoint may be lost too
-                            p_ref, v_ff = self._stream
-                            self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
-                        link.mav.lockstep_tick_send(link.sysid, 1, n)
+            self._poll(0.005 if iv < 0.5 else 0.05)
+            now = time.monotonic()
+            if now > resend:                     # a lost datagram: repeat (idempotent)
+                missing = [l for l in self._alive() if l.ready_tick < n + 1]
+                self._count_silence(missing, attempt, now)
+                attempt, resend = now, now + iv
+                self._settle_spray()
+                for link in missing:
+                    if not link.lost:
+                        self.ticks_repeated += 1
+                        self._send_tick(link, n)
         self.tick = n + 1
+
+    def _count_silence(self, missing, since: float, now: float) -> None:
+        recent = max((l.last_rx_wall for l in self.fleet if l.last_rx_wall is not None),
+                     default=-math.inf)
+        stalled = now - recent > 1.5 + self.cfg.tick_resend_s     # the sim beats once a wall s
+        if stalled and now - recent < self.cfg.stall_timeout_s:
+            return
+        for link in missing:
+            if link.last_rx_wall is None or link.last_rx_wall < since:
+                link.silent_attempts += 1
+            if link.silent_attempts >= self._lost_after:
+                link.lost = True
+                self.lost_at[link.instance] = self._sim_time()
+                _log(self.cfg, f"vehicle {link.instance} (sysid {link.sysid}) lost: no answer to "
+                               f"{link.silent_attempts} tick attempts; flying on with "
+                               f"{len(self._alive())}")
 
     def _advance(self) -> None:
         """Let sim time pass during set-up: one lockstep tick, or a short real-time poll."""
@@ -420,16 +477,24 @@ class MavlinkMission:
             link.thermal = None
             link.fires = {}
         msgs = (MSG_FIRE_REPORT, MSG_LOCAL_POSITION_NED, MSG_THERMAL_READING)
-        for msg in msgs:
-            self._commands(self.fleet, MAV_CMD_REQUEST_MESSAGE, msg, what=f"REQUEST_MESSAGE {msg}")
 
-        def ask_again():                 # lost after its ACK (a lossy link): ask that vehicle again
-            for l in self.fleet:
-                if l.thermal is None:
+        def ask(links):
+            # the three requests in one datagram; the vehicle answers one datagram with one
+            # datagram (ACKs and messages, in order), so if the THERMAL_READING came, so did
+            # the FIRE_REPORTs asked before it, even on a lossy link
+            for l in links:
+                with self.fleet.batch(l):
                     for msg in msgs:
                         self.fleet.command(l, MAV_CMD_REQUEST_MESSAGE, msg)
-        self._wait(lambda: all(l.thermal is not None for l in self.fleet), 5.0, "THERMAL_READING",
-                   every=ask_again)
+        ask(self.fleet)
+        wall = self.cfg.command_timeout_s * self.cfg.command_retries + 5.0
+        self._wait(lambda: all(l.thermal is not None for l in self.fleet), wall, "THERMAL_READING",
+                   every=lambda: ask([l for l in self.fleet if l.thermal is None]),
+                   every_s=self.cfg.command_timeout_s)
+        bad = {l.instance: l.acks.get(MAV_CMD_REQUEST_MESSAGE) for l in self.fleet
+               if l.acks.get(MAV_CMD_REQUEST_MESSAGE) not in (None, MAV_RESULT_ACCEPTED)}
+        if bad:
+            raise LinkError(f"REQUEST_MESSAGE refused (vehicle: MAV_RESULT): {bad}")
 
     # -- observations and commands ---------------------------------------------------------
     def _sim_time(self) -> float:
@@ -483,11 +548,33 @@ class MavlinkMission:
             float(p_xy[1]), float(p_xy[0]), -self.alt_m, float(v_xy[1]), float(v_xy[0]), 0.0,
             0.0, 0.0, 0.0, 0.0, 0.0)
 
+    def _spray_command(self, link: VehicleLink) -> None:
+        """DO_SET_ACTUATOR, actuator 1 of set 0: on (1) or off (0), as the planner last said."""
+        nan = math.nan
+        self.fleet.command(link, MAV_CMD_DO_SET_ACTUATOR, 1.0 if self.spray[link.instance] else 0.0,
+                           nan, nan, nan, nan, nan, 0.0)
+        self._spray_pending[link.instance] = time.monotonic()
+
+    def _settle_spray(self) -> None:
+        """A sprayer command whose COMMAND_ACK has come since it was last sent is done (the ACK
+        is cleared on every send); the others are sent again (idempotent)."""
+        for k in list(self._spray_pending):
+            if MAV_CMD_DO_SET_ACTUATOR in self.fleet.links[k].acks or self.fleet.links[k].lost:
+                del self._spray_pending[k]
+
     def _resend(self, force: bool = False) -> None:
         """Real time: re-send the latest setpoints every ``setpoint_interval_s`` (sim or wall
-        seconds, whichever comes first), so PX4's offboard loss timeout never runs."""
+        seconds, whichever comes first), so PX4's offboard loss timeout never runs; and a
+        sprayer command not ACKed within ``spray_resend_s``."""
         if self._stream is None:
             return
+        if self._spray_pending:
+            self._settle_spray()
+            now = time.monotonic()
+            for k, sent in list(self._spray_pending.items()):
+                if now - sent >= self.cfg.spray_resend_s:
+                    self.spray_resends += 1
+                    self._spray_command(self.fleet.links[k])
         t_sim, now = self._sim_time(), time.monotonic()
         iv = self.cfg.setpoint_interval_s
         if not force and t_sim - self._last_sp[0] < iv and now - self._last_sp[1] < iv:
@@ -498,16 +585,23 @@ class MavlinkMission:
         self._last_sp = (t_sim, now)
 
     def _send_commands(self, cmd) -> None:
-        nan = math.nan
+        """The planner's commands: in real time sent now (setpoint, and DO_SET_ACTUATOR when the
+        sprayer changes, re-sent until ACKed); in lockstep they go with the next tick."""
+        self._stream = (cmd.p_ref, cmd.v_ff)
         for link in self._alive():
             k = link.instance
-            self._setpoint(link, cmd.p_ref[k], cmd.v_ff[k])
             on = bool(cmd.spray[k])
-            if on != self.spray[k]:       # sprayer: DO_SET_ACTUATOR actuator 1 of set 0
-                self.fleet.command(link, MAV_CMD_DO_SET_ACTUATOR, 1.0 if on else 0.0,
-                                   nan, nan, nan, nan, nan, 0.0)
-                self.spray[k] = on
-        self._stream = (cmd.p_ref, cmd.v_ff)
+            changed = on != self.spray[k]
+            self.spray[k] = on
+            if self.cfg.lockstep:
+                if changed:                     # goes with the next tick, until ACKed
+                    link.acks.pop(MAV_CMD_DO_SET_ACTUATOR, None)
+                    self._spray_pending[k] = -math.inf
+                continue
+            with self.fleet.batch(link):
+                self._setpoint(link, cmd.p_ref[k], cmd.v_ff[k])
+                if changed:
+                    self._spray_command(link)
         self._last_sp = (self._sim_time(), time.monotonic())
 
     def _announce(self) -> None:
@@ -597,6 +691,10 @@ class MavlinkMission:
             "rx_frames": sum(l.rx for l in self.fleet), "rx_bad": sum(l.rx_bad for l in self.fleet),
             "rx_bad_by_kind": self.fleet.bad_counts(), "signing": self.fleet.signing is not None,
             "offboard_resumes": {str(k): c for k, c in sorted(self.resumed.items())},
+            "tick_copies": cfg.tick_copies if cfg.lockstep else None,
+            "ticks_repeated": self.ticks_repeated if cfg.lockstep else None,
+            "spray_resends": self.spray_resends,
+            "fire_out_via": {str(j): v for j, v in sorted(self.fire_out_via.items())},
             "phase_messages": self.announcer.sent if self.announcer else 0,
         }
         return d

@@ -5,7 +5,7 @@ Everything a client needs to talk to a simulated vehicle is here; ``docs/sitl.md
 
 Dialect
     ``swarmfire.xml`` (beside this file) includes ``common.xml`` and adds THERMAL_READING (53100),
-    FIRE_REPORT (53101), LOCKSTEP_TICK (53102) and LOCKSTEP_READY (53103).  ``load_dialect()``
+    FIRE_REPORT (53101), LOCKSTEP_TICK (53102), LOCKSTEP_READY (53103) and FIRE_OUT (53104).  ``load_dialect()``
     generates the Python module through pymavlink's ``mavgen`` on first use into a cache directory
     (``vehicle_sim/protocol/_generated/``, gitignored) and returns the module object.  Nothing is
     registered globally: pass the module to whatever needs it.
@@ -44,7 +44,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 __all__ = [
     "DIALECT_XML", "load_dialect",
-    "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY",
+    "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY", "MSG_FIRE_OUT",
     "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID",
     "sysid_of", "instance_of", "port_of", "pymavlink_url", "mavsdk_url",
     "Px4Mode", "px4_custom_mode", "px4_mode_name",
@@ -59,6 +59,7 @@ MSG_THERMAL_READING = 53100
 MSG_FIRE_REPORT = 53101
 MSG_LOCKSTEP_TICK = 53102
 MSG_LOCKSTEP_READY = 53103
+MSG_FIRE_OUT = 53104
 
 FIRE_FLAG_DETECTED = 1          # FIRE_REPORT.flags bit 0: probability > gamma, profile valid
 SPRAY_ACTUATOR_INDEX = 1        # MAV_CMD_DO_SET_ACTUATOR param1 (actuator 1 of set 0) = sprayer

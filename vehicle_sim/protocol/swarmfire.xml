@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!-- swarmfire dialect: common.xml plus the few messages no standard one carries.
-     Ids 53100-53103 are clear of common.xml, ardupilotmega.xml and every dialect it includes
+     Ids 53100-53104 are clear of common.xml, ardupilotmega.xml and every dialect it includes
      (checked against pymavlink 2.4.50's dialects: highest custom ranges there are 8002-17158,
      42000-42001, 50001-50005, 52000-52001, 60000-60047).  See docs/sitl.md. -->
 <mavlink>
@@ -44,6 +44,13 @@
       <description>Vehicle to ground side, lockstep clock only: every observation of tick (sim time tick * planner period) has been sent; the vehicle waits for LOCKSTEP_TICK with this tick.</description>
       <field type="uint32_t" name="tick">Tick whose observation is complete.</field>
       <field type="uint32_t" name="time_boot_ms" units="ms">Sim time of that tick.</field>
+    </message>
+    <message id="53104" name="FIRE_OUT">
+      <description>Simulator truth, for metrics and scoring only (never for planning): fire fire_id was put out by the world. Sent by every vehicle when it happens and then periodically (default every 5 s sim) for every fire that is out, so the knowledge survives a lossy link; receivers treat it idempotently (the first copy counts).</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Sim time since boot.</field>
+      <field type="uint8_t" name="fire_id">Fire index in the scenario (0-based).</field>
+      <field type="uint32_t" name="out_time_ms" units="ms">Sim time the world put the fire out (on the physics-step grid).</field>
+      <field type="double" name="peak_area" units="m^2">The fire's peak area, the exact float64 the world holds.</field>
     </message>
   </messages>
 </mavlink>

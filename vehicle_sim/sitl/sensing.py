@@ -16,7 +16,7 @@ import numpy as np
 
 from vehicle_sim.protocol import FIRE_FLAG_DETECTED, ned_to_geodetic, scenario_to_ned
 
-__all__ = ["thermal_reading", "fire_reports", "announce"]
+__all__ = ["thermal_reading", "fire_reports", "fire_out", "announce"]
 
 ANNOUNCE_EVERY_S = 60.0
 MAV_SEVERITY_NOTICE = 5
@@ -61,6 +61,15 @@ def fire_reports(sim, v):
             sim.time_boot_ms(), sim.tick_number(), j, flags, P, n, e, ilat, ilon, a, b,
             _bearing(p, c), dist))
     return out
+
+
+def fire_out(sim, v, fires=None):
+    """FIRE_OUT for every fire the world has put out (or those of ``fires``): simulator truth for
+    metrics, never for planning: the out time and the exact peak area.  Empty while all burn."""
+    f = sim.world.fires
+    return [v.mav.fire_out_encode(sim.time_boot_ms(), j, int(round(float(f.out_time[j]) * 1000.0)),
+                                  float(f.peak_area[j]))
+            for j in sorted(sim.fires_out() if fires is None else fires)]
 
 
 def announce(sim, v) -> None:

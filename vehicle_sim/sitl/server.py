@@ -99,13 +99,16 @@ class Sim:
                  base_port: int = DEFAULT_BASE_PORT, gcs_out: tuple[str, int] | None = None,
                  start_positions: np.ndarray | None = None, airborne: bool = False, dialect=None,
                  wait_mission_start: bool = False, fail_at: dict[int, float] | None = None,
-                 signing_key: bytes | None = None):
+                 signing_key: bytes | None = None, tick_copies: int = 1):
         if not 1 <= n_vehicles <= MAX_VEHICLES:
             raise ValueError(f"--vehicles must be in 1..{MAX_VEHICLES}, got {n_vehicles}")
         if not (speedup > 0 and math.isfinite(speedup)):
             raise ValueError(f"--speedup must be a positive number, got {speedup}")
         if wait_mission_start and not lockstep:
             raise ValueError("--wait-mission-start needs --lockstep")
+        if not 1 <= int(tick_copies) <= 10:
+            raise ValueError(f"--tick-copies must be in 1..10, got {tick_copies}")
+        self.tick_copies = int(tick_copies)
         self.fail_at = {int(k): float(t) for k, t in (fail_at or {}).items()}
         for k in self.fail_at:
             if not 0 <= k < n_vehicles:
@@ -170,6 +173,7 @@ class Sim:
                             Signing(self.signing_key, LINK_ID_VEHICLE))
                 v.params = params.Params(self.mission_physics, v.sysid,
                                          0.0 if self.lockstep else self.speedup)
+                v.tick_copies = self.tick_copies
                 v.home_xy = p0[i].copy()
                 v.hold_xy = p0[i].copy()
                 telemetry.init_streams(v)
@@ -246,6 +250,10 @@ class Sim:
         self._start_requested = True
         for u in self.vehicles:
             u.statustext(6, f"Mission start: world clock runs from tick {self.tick}")
+
+    def fires_out(self) -> set[int]:
+        """The fires the world has put out and announced (simulator truth, for FIRE_OUT)."""
+        return self._out_announced
 
     def fail(self, instance: int) -> None:
         """Fault injection: vehicle ``instance`` stops answering for good (sends and reads
@@ -336,9 +344,9 @@ class Sim:
                     self._lockstep_tick()
                 if now >= next_wall_beat:
                     next_wall_beat = now + 1.0
-                    for v in self.vehicles:
-                        self.send_heartbeat(v)
-                        v.send(v.mav.lockstep_ready_encode(self.tick, self.time_boot_ms()))
+                    for v in self.vehicles:     # the tick observation again: HEARTBEAT, and a
+                        if v.connected:         # LOCKSTEP_READY never without its observation
+                            self._send_tick_observation(v, 1)
                 continue
             n = 0
             while now >= next_step and n < MAX_CATCHUP:
@@ -383,6 +391,7 @@ class Sim:
         f = self.world.fires
         for j in sorted(self._out_announced):
             v.statustext(5, fire_out_text(j, float(f.out_time[j]), float(f.peak_area[j])))
+        telemetry.send_message(self, v, "FIRE_OUT")
 
     def _drain(self, v: Vehicle) -> None:
         for _ in range(MAX_DATAGRAMS_PER_WAKE):
@@ -399,6 +408,18 @@ class Sim:
             return
         msgs = v.intake.parse(data)         # drops and counts garbage, MAVLink 1, unsigned...
         v.rx_bad = v.intake.bad
+        # lockstep: a datagram that ends with LOCKSTEP_TICK of a tick already flown is a late
+        # copy or a repeat; the commands in it are for a period that is over (a late copy could
+        # otherwise overwrite a newer setpoint): only its tick is handled (answered)
+        stale = self.lockstep and msgs and msgs[-1].get_type() == "LOCKSTEP_TICK" and \
+            len(msgs) > 1 and msgs[-1].tick < self.tick
+        if stale:
+            v.rx_stale += len(msgs) - 1
+            msgs = msgs[-1:]
+        with v.batch():                     # the answers to one datagram go out in one
+            self._frames(v, msgs, addr)
+
+    def _frames(self, v: Vehicle, msgs, addr) -> None:
         for m in msgs:
             name = m.get_type()
             v.rx_packets += 1
@@ -465,8 +486,10 @@ class Sim:
                 continue
             self._out_announced.add(j)
             text = fire_out_text(j, float(f.out_time[j]), float(f.peak_area[j]))
-            for v in self.vehicles:
+            for v in self.vehicles:     # said at once, then repeated in the FIRE_OUT stream
                 v.statustext(5, text)
+                for msg in sensing.fire_out(self, v, (j,)) if v.connected else ():
+                    v.send(msg)
         for k, t in self.fail_at.items():
             if self.t >= t - 1e-9 and not self.vehicles[k].failed:
                 self.fail(k)
@@ -485,22 +508,45 @@ class Sim:
             self._after_world_step()
             extra = ()
         self.tick += 1
+        self._tick_extra = extra
+        skip = frozenset(self.TICK_OBSERVATION + extra)     # in the tick observation anyway
         for v in self.vehicles:
             if not v.connected:
                 continue
-            sensing.announce(self, v)
-            telemetry.on_step(self, v, skip_heartbeat=True)
-            for name in ("HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
-                         "BATTERY_STATUS", "THERMAL_READING", "FIRE_REPORT") + extra:
-                telemetry.send_message(self, v, name)
-            v.send(v.mav.lockstep_ready_encode(self.tick, self.time_boot_ms()))
+            with v.batch():                 # the other streams due now: one datagram
+                sensing.announce(self, v)
+                telemetry.on_step(self, v, skip=skip)
+            self._send_tick_observation(v)
+
+    _tick_extra: tuple = ()
+    TICK_OBSERVATION = ("HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "BATTERY_STATUS",
+                        "THERMAL_READING", "FIRE_REPORT")
+
+    REPEAT_ANSWER_WALL_S = 0.02
+
+    def _send_tick_observation(self, v: Vehicle, copies: int | None = None) -> None:
+        """The tick observation, LOCKSTEP_READY last, packed in one datagram (as PX4 fills a UDP
+        packet), ``tick_copies`` times: on a lossy link the whole observation arrives or none of
+        it, and one copy of several is enough."""
+        for _ in range(v.tick_copies if copies is None else copies):
+            with v.batch():
+                for name in self.TICK_OBSERVATION + self._tick_extra:
+                    telemetry.send_message(self, v, name)
+                v.send(v.mav.lockstep_ready_encode(self.tick, self.time_boot_ms()))
 
     def _handle_lockstep_tick(self, sim, v: Vehicle, m) -> None:
         if not self.lockstep:
             v.statustext(4, "LOCKSTEP_TICK ignored: not in lockstep", key="ls", min_interval_s=5)
             return
-        if m.tick < self.tick:              # a repeat: tell it where we are
-            v.send(v.mav.lockstep_ready_encode(self.tick, self.time_boot_ms()))
+        if m.tick < self.tick:              # a repeat: its answer was lost; send it again, once
+            now = time.monotonic()          # per copy received (copies arriving together: once)
+            if now - v.last_repeat_wall < self.REPEAT_ANSWER_WALL_S:
+                return
+            v.last_repeat_wall = now
+            if m.tick == self.tick - 1 and self.tick > 0:
+                self._send_tick_observation(v, 1)   # the world has not moved: the same observation
+            else:
+                v.send(v.mav.lockstep_ready_encode(self.tick, self.time_boot_ms()))
         elif m.tick == self.tick:
             v.tick_received = m.tick
         else:

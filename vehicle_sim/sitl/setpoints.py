@@ -17,11 +17,13 @@ Setpoints are stored in any mode (PX4 needs them streaming before OFFBOARD is en
 only in OFFBOARD.  Refused, with a STATUSTEXT, and the last valid setpoint kept: another frame, a
 NaN/inf in a used field, x without y, a position outside the area or below the ground.
 Failsafe: in OFFBOARD, armed, with no valid setpoint for longer than COM_OF_LOSS_T (sim seconds,
-PX4's 1.0 s default) the vehicle switches to Hold at its position and says so.
+PX4's 1.0 s default) the vehicle switches to Hold at its position and says so.  In real time a
+catch-up burst of the simulator's own clock does not count (``fresh``).
 """
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -37,8 +39,18 @@ IGNORE_YAW = 0x400
 
 
 def fresh(sim, v) -> bool:
+    """A setpoint younger than COM_OF_LOSS_T sim seconds.  With a real-time clock (speed-up K),
+    its age is at most K times its wall age: when the simulator catches up a backlog of physics
+    steps (a stalled process on a loaded machine), sim time runs ahead in a burst that no client
+    could have answered, and that burst does not count against the client's setpoint stream."""
     sp = v.setpoint
-    return sp is not None and sim.t - sp.t_s <= v.params["COM_OF_LOSS_T"] + 1e-9
+    if sp is None:
+        return False
+    limit = v.params["COM_OF_LOSS_T"] + 1e-9
+    age = sim.t - sp.t_s
+    if age > limit and not sim.lockstep:
+        age = min(age, (time.monotonic() - sp.wall_s) * sim.speedup)
+    return age <= limit
 
 
 def _refuse(v, why: str) -> None:
@@ -95,7 +107,7 @@ def handle_set_position_target_local_ned(sim, v, m) -> None:
     elif p_ref is not None:
         v.vel_ref_xy = None
     v.setpoint = Setpoint(p_ref=p_ref, v_ff=v_ff, alt_m=alt,
-                          yaw_rad=m.yaw if use_yaw else None, t_s=sim.t)
+                          yaw_rad=m.yaw if use_yaw else None, t_s=sim.t, wall_s=time.monotonic())
 
 
 def check_failsafe(sim, v) -> None:

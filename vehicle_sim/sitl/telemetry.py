@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from vehicle_sim.protocol import MSG_FIRE_REPORT, MSG_THERMAL_READING, ned_to_geodetic
+from vehicle_sim.protocol import MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING, ned_to_geodetic
 from vehicle_sim.sitl import modes, sensing
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED
 
@@ -138,11 +138,13 @@ STREAMS = {   # message id -> (name, builder)
     245: ("EXTENDED_SYS_STATE", _extended_sys_state),
     MSG_THERMAL_READING: ("THERMAL_READING", sensing.thermal_reading),
     MSG_FIRE_REPORT: ("FIRE_REPORT", sensing.fire_reports),
+    MSG_FIRE_OUT: ("FIRE_OUT", sensing.fire_out),
 }
 _BY_NAME = {name: mid for mid, (name, _) in STREAMS.items()}
 
 DEFAULT_INTERVALS_S = {0: 1.0, 1: 1.0, 2: 1.0, 24: 1.0, 30: 0.2, 32: 0.1, 33: 0.2, 74: 0.5,
-                       147: 1.0, 242: 5.0, 245: 1.0, MSG_THERMAL_READING: 1.0, MSG_FIRE_REPORT: 1.0}
+                       147: 1.0, 242: 5.0, 245: 1.0, MSG_THERMAL_READING: 1.0, MSG_FIRE_REPORT: 1.0,
+                       MSG_FIRE_OUT: 5.0}
 
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM, as ArduPilot groups them)
 DATA_STREAM_GROUPS = {
@@ -168,8 +170,9 @@ def _emit(sim, v, mid: int) -> None:
         v.send(msg)
 
 
-def on_step(sim, v, *, skip_heartbeat: bool = False) -> None:
-    """Send every stream that is due at the current sim time."""
+def on_step(sim, v, *, skip_heartbeat: bool = False, skip: frozenset = frozenset()) -> None:
+    """Send every stream that is due at the current sim time.  ``skip``: message names sent
+    anyway at this step (lockstep's tick observation): their schedule advances, nothing is sent."""
     if not v.connected:
         return
     t = sim.t
@@ -178,7 +181,8 @@ def on_step(sim, v, *, skip_heartbeat: bool = False) -> None:
             continue
         due = v.next_due.get(mid, 0.0)
         if t + 1e-9 >= due:
-            _emit(sim, v, mid)
+            if STREAMS[mid][0] not in skip:
+                _emit(sim, v, mid)
             due += iv
             v.next_due[mid] = due if due > t else t + iv
 

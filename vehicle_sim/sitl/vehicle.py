@@ -36,15 +36,39 @@ class Setpoint:
     alt_m: float | None           # altitude target (up), None: keep
     yaw_rad: float | None         # NED yaw, None: follow the velocity
     t_s: float                    # sim time received
+    wall_s: float = -math.inf     # wall (monotonic) time received
+
+
+# A batch of frames goes out as one datagram of at most this many bytes (an Ethernet MTU less
+# the IP and UDP headers), as PX4's mavlink module fills one UDP packet with several messages.
+BATCH_BYTES = 1400
 
 
 class _Link:
-    """File-like sink for the pymavlink encoder: one frame per datagram, to every destination."""
+    """File-like sink for the pymavlink encoder: one frame per datagram to every destination, or,
+    inside ``Vehicle.batch()``, whole frames packed into datagrams of up to ``BATCH_BYTES``."""
 
     def __init__(self, vehicle: "Vehicle"):
         self.v = vehicle
+        self.buf: bytearray | None = None       # a batch being filled (None: no batch)
 
     def write(self, buf: bytes) -> None:
+        b = self.buf
+        if b is None:
+            self._sendto(buf)
+            return
+        if b and len(b) + len(buf) > BATCH_BYTES:
+            self._sendto(bytes(b))
+            b.clear()
+        b += buf
+
+    def flush(self) -> None:
+        b = self.buf
+        if b:
+            self._sendto(bytes(b))
+            b.clear()
+
+    def _sendto(self, buf: bytes) -> None:
         v = self.v
         for addr in v.destinations():
             try:
@@ -54,6 +78,26 @@ class _Link:
                 v.tx_dropped += 1
             except OSError:
                 v.tx_dropped += 1
+
+
+class _Batch:
+    def __init__(self, link: _Link):
+        self.link = link
+
+    def __enter__(self):
+        if self.link.buf is None:
+            self.link.buf = bytearray()
+            self.outer = True
+        else:                                   # nested: the outer batch sends
+            self.outer = False
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.outer:
+            try:
+                self.link.flush()
+            finally:
+                self.link.buf = None
 
 
 @dataclass(eq=False)
@@ -73,6 +117,7 @@ class Vehicle:
     rx_errors: int = 0           # valid frames whose handler raised (answered FAILED if a command)
     reported_refused: int = 0    # signing refusals already reported in a STATUSTEXT
     rx_ignored: int = 0
+    rx_stale: int = 0            # lockstep: frames of a stale datagram (a tick already flown)
     tx_packets: int = 0
     tx_dropped: int = 0
     # autopilot state
@@ -99,6 +144,8 @@ class Vehicle:
     next_due: dict[int, float] = field(default_factory=dict)
     # lockstep
     tick_received: int = -1
+    tick_copies: int = 1         # datagrams per tick observation (> 1 on a lossy link)
+    last_repeat_wall: float = -math.inf    # last answer to a repeated LOCKSTEP_TICK
     # fault injection (Sim.fail): the vehicle has stopped answering for good
     failed: bool = False
     # sensing announcements: fire id -> sim time last announced in STATUSTEXT
@@ -132,6 +179,11 @@ class Vehicle:
     def send(self, msg) -> None:
         if self.connected:
             self.mav.send(msg)
+
+    def batch(self) -> _Batch:
+        """``with v.batch(): ...``: the frames sent inside go out packed in as few datagrams as
+        fit (one per destination, up to ``BATCH_BYTES`` each), in order."""
+        return _Batch(self.mav.file)
 
     def statustext(self, severity: int, text: str, *, key: str | None = None,
                    min_interval_s: float = 0.0) -> None:
