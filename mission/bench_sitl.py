@@ -1,0 +1,699 @@
+"""SITL in real time and memory (targets 5 and 6): ``swarmfire bench sitl-realtime [--quick]``.
+
+Three processes, as in a real deployment on one machine:
+
+* **vehicle_sim**: one ``Sim`` of N airborne vehicles in real time (speed-up 1), streaming to the
+  mission layer (its peer) and to the GCS (``gcs_out``) at the default rates (10 Hz
+  LOCAL_POSITION_NED, 1 Hz HEARTBEAT, ... about 30 messages per vehicle per second).  Each
+  physics step's wall start and duration are recorded; the server counts ``late_steps`` (a step
+  starting one whole period or more after its due time) and ``overruns`` (backlog dropped).
+* **mission-layer load driver**: the mission layer's own link code (``mission.mavlink.fleet.Fleet``:
+  one socket, encoder and parser per vehicle) and its setpoint sender
+  (``MavlinkMission._setpoint``, SET_POSITION_TARGET_LOCAL_NED type_mask 0x0DC0), 1 Hz HEARTBEAT,
+  OFFBOARD entered as the mission layer does it, then **5 Hz setpoints to every vehicle** (a
+  burst of N every 0.2 s, as ``MavlinkMission._resend`` sends them; 1,250/s for 250) that fly
+  each vehicle round a 40 m circle.  It reads every vehicle's telemetry like the real layer.
+* **GCS** (this process): ``gcs.station.GroundStation`` listening; every second it samples
+  its socket's receive queue and drop count (``/proc/net/udp``) and the lag of every
+  LOCAL_POSITION_NED (reception wall time minus the message's sim time, relative to the
+  smallest seen): a backlog shows as a queue or lag that grows.
+
+Phases, in one run: **baseline** (GCS only, no mission layer), then **load** (mission layer
+connected and streaming setpoints).  Memory (target 6): RSS of a vehicle_sim process holding 1, 50
+and 250 vehicles (slope = memory per vehicle), RSS of every process sampled once a second through
+the load phase (slope ~0 = no growth; the full run's load phase lasts 10 minutes), and the
+Monte-Carlo's memory per concurrent mission (PSS of the experiment's worker processes with 1 and 2
+workers).  The GCS's messages/s ceiling is re-measured with ``gcs.bench.bench_throughput``.
+
+    python -m mission.bench_sitl [--quick] [--load-s S] [--json FILE]
+"""
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+import os
+import random
+import socket
+import statistics
+import threading
+import time
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")
+
+__all__ = ["bench_sitl_realtime", "realtime_run", "sim_memory", "mc_memory", "gcs_ceiling"]
+
+SETPOINT_HZ = 5.0
+DRIVER_SYSID = 251
+
+
+# -- /proc helpers (Linux) ---------------------------------------------------------------------
+def proc_rss_mib(pid: int) -> float | None:
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def proc_pss_mib(pid: int) -> float | None:
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as fh:
+            for line in fh:
+                if line.startswith("Pss:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def proc_cpu_s(pid: int) -> float | None:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            f = fh.read().rsplit(")", 1)[1].split()
+        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def udp_queues(ports) -> dict[int, tuple[int, int]]:
+    """Local UDP port -> (bytes in the receive queue, datagrams dropped) from /proc/net/udp."""
+    ports = set(ports)
+    out: dict[int, tuple[int, int]] = {}
+    try:
+        with open("/proc/net/udp") as fh:
+            next(fh)
+            for line in fh:
+                f = line.split()
+                port = int(f[1].rsplit(":", 1)[1], 16)
+                if port in ports:
+                    out[port] = (int(f[4].split(":")[1], 16), int(f[12]))
+    except (OSError, IndexError, ValueError):
+        pass
+    return out
+
+
+def load_avg() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
+def _free_block(n: int) -> int:
+    for _ in range(200):
+        base = random.randrange(20000, 32000 - n)    # below the ephemeral range (32768-)
+        socks = []
+        try:
+            for i in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + i))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free block of UDP ports")
+
+
+def _slope_per_min(ts, ys) -> float:
+    if len(ts) < 3:
+        return float("nan")
+    return float(np.polyfit(np.asarray(ts) / 60.0, np.asarray(ys), 1)[0])
+
+
+def _pct(xs, q):
+    return float(np.percentile(xs, q)) if len(xs) else float("nan")
+
+
+def _warm_up(scn) -> None:
+    """Compile the world's kernels (numba) on a throwaway world, so the first real-time step
+    is not a compile."""
+    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.seam import Commands
+    from vehicle_sim.world import World
+    w = World(scn, PhysicsParams.from_scenario(scn), 1)
+    w.reset(np.array([[10.0, 10.0]]), np.random.default_rng(0))
+    w.step(Commands(p_ref=np.array([[20.0, 20.0]]), v_ff=np.zeros((1, 2)), spray=np.zeros(1, bool)))
+
+
+# -- vehicle_sim process -------------------------------------------------------------------------
+def _sim_child(n: int, base_port: int, gcs, conn, profile: str | None = None,
+               stagger: bool | None = None) -> None:
+    from vehicle_sim.scenario import load_scenario
+    from vehicle_sim.sitl import Sim, server
+    if stagger is not None:                 # A/B: the streams of all vehicles in phase (False)
+        server.STAGGER_STREAMS = stagger
+    nice = int(os.environ.get("SWARMFIRE_BENCH_SIM_NICE", "0") or 0)
+    if nice:                                # attribution runs: the sim ahead of other jobs
+        try:
+            os.nice(nice)
+        except OSError:
+            pass
+    rss_imports = proc_rss_mib(os.getpid())
+    scn = load_scenario()
+    _warm_up(scn)
+    sim = Sim(scn, n, base_port=base_port, gcs_out=gcs, airborne=True)
+    starts, durs, cpus = [], [], []         # each step's wall start, wall and CPU duration
+    step = sim._physics_step
+    prof = [None, False]                    # profiler, wanted (started in the sim's own thread)
+
+    def timed_step():
+        if prof[1] and prof[0] is None:
+            from pyinstrument import Profiler
+            prof[0] = Profiler(interval=0.001)
+            prof[0].start()
+        t0, c0 = time.monotonic(), time.thread_time()
+        step()
+        starts.append(t0)
+        durs.append(time.monotonic() - t0)
+        cpus.append(time.thread_time() - c0)
+    sim._physics_step = timed_step
+    setpoints = [0]
+    h = sim._handlers["SET_POSITION_TARGET_LOCAL_NED"]
+
+    def counted(s, v, m):
+        setpoints[0] += 1
+        h(s, v, m)
+    sim._handlers["SET_POSITION_TARGET_LOCAL_NED"] = counted
+    conn.send({"pid": os.getpid(), "rss_imports_mib": rss_imports, "epoch": sim.unix_epoch_s})
+
+    def control():
+        while True:
+            cmd = conn.recv()
+            if cmd == "stop":
+                sim._stop.set()
+                return
+            if cmd == "profile-start" and profile:
+                prof[1] = True
+    conn.recv()                             # "go"
+    threading.Thread(target=control, name="control", daemon=True).start()
+    sim.run()                               # in this (main) thread, until "stop"
+    if prof[0] is not None:
+        prof[0].stop()
+        with open(profile, "w") as fh:
+            fh.write(prof[0].output_text(unicode=False, color=False))
+    vs = sim.vehicles
+    conn.send({"steps": sim.steps, "overruns": sim.overruns, "late_steps": sim.late_steps,
+               "max_step_lag_s": sim.max_step_lag_s, "starts": starts, "durs": durs, "cpus": cpus,
+               "step_wall_s": sim.physics.physics_dt_s / sim.speedup, "sim_t": sim.t,
+               "setpoints": setpoints[0], "tx": sum(v.tx_packets for v in vs),
+               "tx_dropped": sum(v.tx_dropped for v in vs), "rx": sum(v.rx_packets for v in vs),
+               "offboard": sum(1 for v in vs if v.mode == 393216),
+               "failsafes": sum(1 for v in vs if v.failsafe),
+               "rss_mib": proc_rss_mib(os.getpid())})
+    sim.close()
+
+
+# -- mission-layer load driver process -----------------------------------------------------------
+def _driver_child(n: int, base_port: int, seconds: float, q, go) -> None:
+    from types import SimpleNamespace
+    import mission.mavlink.fleet as fleet_mod
+    # The mission layer's sysid (250) is also vehicle 249's (MAX_VEHICLES = 250, sysids 1..250),
+    # and a vehicle ignores frames from its own sysid: with 250 vehicles the last one would never
+    # hear the mission layer.  The driver uses 251 so that every vehicle is flown (see the doc).
+    fleet_mod.MISSION_SYSID = DRIVER_SYSID
+    from mission.mavlink.fleet import Fleet
+    from mission.mavlink.mission import MODE_OFFBOARD, MAV_CMD_DO_SET_MODE, MavlinkMission
+    from vehicle_sim.protocol import Px4Mode, load_dialect
+    from vehicle_sim.scenario import load_scenario
+    from vehicle_sim.models import PhysicsParams
+    phys = PhysicsParams.from_scenario(load_scenario())
+    shim = SimpleNamespace(alt_m=float(phys.altitude_m))   # all _setpoint reads of the mission
+    fleet = Fleet(n, load_dialect(), base_port)
+    q.put(("ready", os.getpid()))
+    go.wait(120)
+    setpoint = MavlinkMission._setpoint
+    beat = [-1e9]
+
+    def pump(timeout):
+        fleet.poll(timeout)
+        now = time.monotonic()
+        if now - beat[0] >= 1.0:
+            beat[0] = now
+            for link in fleet:
+                fleet.heartbeat(link)
+    t0 = time.monotonic()
+    while any(l.ned is None for l in fleet) and time.monotonic() - t0 < 30:
+        pump(0.02)
+    t_conn = time.monotonic() - t0
+    # a 40 m circle round a point 50 m north-east of where each vehicle is (inside the area)
+    centre = np.array([[l.ned[1] + 50.0, l.ned[0] + 50.0] if l.ned else [100.0, 100.0] for l in fleet])
+    phase = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    omega, radius = 0.1, 40.0
+
+    def targets(t):
+        a = omega * t + phase
+        p = centre + radius * np.stack([-np.cos(a), -np.sin(a)], axis=1)
+        v = radius * omega * np.stack([np.sin(a), -np.cos(a)], axis=1)
+        return p, v
+    iv = 1.0 / SETPOINT_HZ
+    stats = {"bursts": 0, "sent": 0, "burst_s": [], "burst_late_s": []}
+
+    def burst(t_rel):
+        p, v = targets(t_rel)
+        b0 = time.monotonic()
+        for link in fleet:
+            setpoint(shim, link, p[link.instance], v[link.instance])
+        stats["burst_s"].append(time.monotonic() - b0)
+        stats["bursts"] += 1
+        stats["sent"] += n
+    # OFFBOARD as the mission layer enters it: stream first, then DO_SET_MODE until each says so
+    t_start = time.monotonic()
+    next_sp = t_start
+    t_mode = t_start + 0.4
+    asked = 0.0
+    while time.monotonic() - t_start < 30:
+        now = time.monotonic()
+        if now >= next_sp:
+            burst(0.0)
+            next_sp += iv
+        if now >= t_mode and now - asked > 0.5:
+            asked = now
+            for link in fleet:
+                if link.custom_mode != MODE_OFFBOARD:
+                    fleet.command(link, MAV_CMD_DO_SET_MODE, 1 | 128, Px4Mode.MAIN_OFFBOARD, 0)
+        if all(l.custom_mode == MODE_OFFBOARD for l in fleet):
+            break
+        pump(max(0.0, min(0.02, next_sp - time.monotonic())))
+    offboard0 = sum(1 for l in fleet if l.custom_mode == MODE_OFFBOARD)
+    t_off = time.monotonic() - t_start
+    stats["burst_s"], stats["burst_late_s"] = [], []
+    cpu0 = proc_cpu_s(os.getpid())
+    rx0 = sum(l.rx for l in fleet)
+    t_load = time.monotonic()
+    q.put(("streaming", t_load, offboard0))
+    next_sp = t_load
+    sent0, bursts0 = stats["sent"], stats["bursts"]
+    while True:
+        now = time.monotonic()
+        if now - t_load >= seconds:
+            break
+        if now >= next_sp:
+            stats["burst_late_s"].append(now - next_sp)
+            burst(now - t_load)
+            next_sp += iv
+            if next_sp < now:               # fell a whole period behind: do not burst twice
+                next_sp = now + iv
+        pump(max(0.0, min(0.05, next_sp - time.monotonic())))
+    el = time.monotonic() - t_load
+    q.put(("done", {
+        "seconds": el, "setpoints_sent": stats["sent"] - sent0, "bursts": stats["bursts"] - bursts0,
+        "setpoints_per_s": (stats["sent"] - sent0) / el,
+        "burst_ms_p50": 1e3 * _pct(stats["burst_s"], 50), "burst_ms_max": 1e3 * max(stats["burst_s"], default=0),
+        "burst_late_ms_p99": 1e3 * _pct(stats["burst_late_s"], 99),
+        "burst_late_ms_max": 1e3 * max(stats["burst_late_s"], default=0),
+        "rx_per_s": (sum(l.rx for l in fleet) - rx0) / el,
+        "cpu_frac": (proc_cpu_s(os.getpid()) - cpu0) / el,
+        "offboard_at_start": offboard0, "connect_s": t_conn, "offboard_s": t_off,
+        "setpoints_sent_total": stats["sent"],
+        "offboard_at_end": sum(1 for l in fleet if l.custom_mode == MODE_OFFBOARD),
+        "rx_bad": sum(l.rx_bad for l in fleet)}))
+    fleet.close()
+
+
+# -- the run ---------------------------------------------------------------------------------
+class _LagGcs:
+    """A GroundStation whose ``handle`` also records each LOCAL_POSITION_NED's lag."""
+
+    def __init__(self):
+        from gcs.station import GroundStation
+        from vehicle_sim.scenario import load_scenario
+        self.gs = GroundStation(("127.0.0.1", 0), scenario=load_scenario())
+        self.lags: list[float] = []
+        inner = self.gs.handle
+
+        def handle(msg, src=None, *, now=None, frame=None, t_unix=None):
+            inner(msg, src, now=now, frame=frame, t_unix=t_unix)
+            if t_unix is not None and msg.get_msgId() == 32:
+                self.lags.append(t_unix - msg.time_boot_ms / 1000.0)
+        self.gs.handle = handle
+
+
+def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
+                 profile_sim: str | None = None, stagger: bool | None = None, log=print) -> dict:
+    """One run: baseline (GCS only) then load (mission layer with 5 Hz setpoints); per-second
+    samples of the GCS backlog and every process's RSS and CPU."""
+    ctx = mp.get_context("spawn")
+    lg = _LagGcs()
+    gs = lg.gs
+    gport = gs.address[1]
+    base = _free_block(n)
+    sim_conn, child_conn = ctx.Pipe()
+    simp = ctx.Process(target=_sim_child, args=(n, base, gs.address, child_conn, profile_sim, stagger),
+                       daemon=True)
+    dq, go = ctx.Queue(), ctx.Event()
+    drvp = ctx.Process(target=_driver_child, args=(n, base, load_s, dq, go), daemon=True)
+    simp.start()
+    drvp.start()
+    try:
+        hello = sim_conn.recv() if sim_conn.poll(120) else None
+        if hello is None:
+            raise RuntimeError("vehicle_sim process did not start")
+        kind, dpid = dq.get(timeout=120)
+        sim_pid = hello["pid"]
+        me = os.getpid()
+        sim_conn.send("go")
+        t0 = time.monotonic()
+        while len(gs.fleet) < n and time.monotonic() - t0 < 30:
+            gs.poll(0.02)
+        t_all = time.monotonic() - t0
+        samples = []
+        phase = "baseline"
+        t_phase = time.monotonic()
+        t_load = t_done = None
+        drv = None
+        offboard0 = None
+        next_sample = time.monotonic() + 1.0
+        m_last, lag_mark = gs.messages, len(lg.lags)
+        cpu_last = {p: proc_cpu_s(p) for p in (sim_pid, dpid, me)}
+        t_last = time.monotonic()
+        deadline = time.monotonic() + baseline_s + load_s + 90
+        while time.monotonic() < deadline:
+            gs.poll(0.02)
+            now = time.monotonic()
+            if phase == "baseline" and now - t_phase >= baseline_s:
+                phase = "connecting"
+                go.set()
+            if phase in ("connecting", "load"):
+                try:
+                    msg = dq.get_nowait()
+                except Exception:
+                    msg = None
+                if msg is not None and msg[0] == "streaming":
+                    phase, t_load, offboard0 = "load", msg[1], msg[2]
+                    log(f"  load phase: {offboard0}/{n} vehicles in OFFBOARD, 5 Hz setpoints "
+                        f"for {load_s:g} s (load average {load_avg()})")
+                    if profile_sim:
+                        sim_conn.send("profile-start")
+                elif msg is not None and msg[0] == "done":
+                    drv, t_done = msg[1], now
+                    break
+            if now >= next_sample:
+                next_sample += 1.0
+                q = udp_queues([gport])
+                cpu = {p: proc_cpu_s(p) for p in (sim_pid, dpid, me)}
+                dt = now - t_last
+                lags = lg.lags[lag_mark:]
+                samples.append({
+                    "t": now, "phase": phase, "msgs_per_s": (gs.messages - m_last) / dt,
+                    "rxq_bytes": q.get(gport, (0, 0))[0], "drops": q.get(gport, (0, 0))[1],
+                    "lag_med": statistics.median(lags) if lags else None,
+                    "lag_min": min(lags) if lags else None,
+                    "lag_max": max(lags) if lags else None,
+                    "rss": {"sim": proc_rss_mib(sim_pid), "driver": proc_rss_mib(dpid),
+                            "gcs": proc_rss_mib(me)},
+                    "cpu": {k: None if cpu[p] is None or cpu_last[p] is None else (cpu[p] - cpu_last[p]) / dt
+                            for k, p in (("sim", sim_pid), ("driver", dpid), ("gcs", me))},
+                    "load": load_avg()})
+                m_last, lag_mark, cpu_last, t_last = gs.messages, len(lg.lags), cpu, now
+                lg.lags = lg.lags[lag_mark:]
+                lag_mark = 0
+        # a last second of GCS reading after the driver stops, then stop the sim
+        sim_conn.send("stop")
+        res = sim_conn.recv() if sim_conn.poll(30) else {}
+        lost = sum(v.lost for v in gs.fleet)
+        # lag = reception wall time - sim time: its constant part (clock offset) is the smallest
+        offset = min((x["lag_min"] for x in samples if x["lag_min"] is not None), default=0.0)
+        for x in samples:
+            for k in ("lag_med", "lag_max", "lag_min"):
+                if x[k] is not None:
+                    x[k] -= offset
+        return {"n": n, "all_rows_s": t_all, "samples": samples, "sim": res, "driver": drv,
+                "t_load": t_load, "t_done": t_done, "gcs_lost_by_seq": lost, "gcs_bad": gs.link.bad,
+                "gcs_drops": udp_queues([gport]).get(gport, (0, 0))[1]}
+    finally:
+        for p in (drvp, simp):
+            p.join(10)
+            if p.is_alive():
+                p.terminate()
+        gs.close()
+
+
+def _phase_stats(run: dict, phase: str, t_from: float | None, t_to: float | None) -> dict:
+    s = [x for x in run["samples"] if x["phase"] == phase]
+    if phase == "load" and len(s) > 2:
+        s = s[1:]                           # the first second holds the connection's burst
+    sim = run["sim"]
+    starts = np.asarray(sim.get("starts", []))
+    durs = np.asarray(sim.get("durs", []))
+    step = sim.get("step_wall_s", 0.1)
+    # each step's start against the real-time schedule (one step every period from the first;
+    # valid while no backlog was dropped, i.e. overruns == 0), 0 = the least late step
+    sched = np.zeros(len(starts))
+    due = starts[0] if len(starts) else 0.0
+    for k in range(1, len(starts)):         # the server's schedule: one step per period; more
+        due += step                         # than MAX_CATCHUP periods behind, it starts afresh
+        sched[k] = starts[k] - due
+        if sched[k] > 20 * step:
+            due, sched[k] = starts[k], 0.0
+    sel = np.ones(len(starts), bool)
+    if t_from is not None:
+        sel &= starts >= t_from
+    if t_to is not None:
+        sel &= starts < t_to
+    cpus = np.asarray(sim.get("cpus", []))
+    st, du, sl, cu = starts[sel], durs[sel], sched[sel], cpus[sel]
+    gaps = np.diff(st) if len(st) > 1 else np.array([])
+    lag = [x["lag_med"] for x in s if x["lag_med"] is not None]
+    return {
+        "seconds": len(s), "steps": int(len(st)),
+        "step_ms_p50": 1e3 * _pct(du, 50), "step_ms_p99": 1e3 * _pct(du, 99),
+        "step_ms_max": 1e3 * float(du.max()) if len(du) else float("nan"),
+        "step_cpu_ms_p50": 1e3 * _pct(cu, 50), "step_cpu_ms_p99": 1e3 * _pct(cu, 99),
+        "step_cpu_ms_max": 1e3 * float(cu.max()) if len(cu) else float("nan"),
+        "gap_ms_max": 1e3 * float(gaps.max()) if len(gaps) else float("nan"),
+        "late_ms_p99": 1e3 * _pct(sl, 99), "late_ms_max": 1e3 * float(sl.max()) if len(sl) else float("nan"),
+        "late_steps": int(np.sum(sl >= step)),
+        "gcs_msgs_per_s": statistics.mean(x["msgs_per_s"] for x in s) if s else float("nan"),
+        "rxq_max_bytes": max((x["rxq_bytes"] for x in s), default=0),
+        "drops": (s[-1]["drops"] - s[0]["drops"]) if s else 0,
+        "lag_med_ms": lag and 1e3 * statistics.median(lag),
+        "lag_slope_ms_per_min": 1e3 * _slope_per_min([x["t"] for x in s if x["lag_med"] is not None], lag),
+        "cpu": {k: statistics.mean(x["cpu"][k] for x in s if x["cpu"][k] is not None)
+                for k in ("sim", "driver", "gcs")} if s else {},
+        "rss": {k: [x["rss"][k] for x in s] for k in ("sim", "driver", "gcs")},
+        "t": [x["t"] for x in s], "load": s[-1]["load"] if s else "?"}
+
+
+# -- memory per simulated vehicle ------------------------------------------------------------------
+def _mem_child(n: int, base_port: int, gcs, seconds: float, conn) -> None:
+    from vehicle_sim.scenario import load_scenario
+    from vehicle_sim.sitl import Sim
+    rss0 = proc_rss_mib(os.getpid())
+    sim = Sim(load_scenario(), n, base_port=base_port, gcs_out=gcs, airborne=True)
+    sim.run(duration_wall_s=seconds)
+    conn.send({"rss_mib": proc_rss_mib(os.getpid()), "rss_imports_mib": rss0,
+               "overruns": sim.overruns, "late_steps": sim.late_steps})
+    sim.close()
+
+
+def sim_memory(ns=(1, 50, 250), seconds: float = 3.0) -> dict:
+    """RSS of a vehicle_sim process holding n airborne vehicles after ``seconds`` of streaming
+    (one process per n, run side by side: RSS does not depend on the neighbours)."""
+    ctx = mp.get_context("spawn")
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.setblocking(False)
+    out, procs = {}, {}
+    try:
+        for n in ns:
+            a, b = ctx.Pipe()
+            p = ctx.Process(target=_mem_child, args=(n, _free_block(n) if n > 1 else _free_block(1),
+                                                     sink.getsockname(), seconds, b), daemon=True)
+            p.start()
+            procs[n] = (p, a)
+            time.sleep(0.05)                # distinct port blocks (each probes before binding)
+        t0 = time.monotonic()
+        while len(out) < len(ns) and time.monotonic() - t0 < 120:
+            for n, (p, a) in procs.items():
+                if n not in out and a.poll(0):
+                    out[n] = a.recv()
+            for _ in range(10000):          # drain the streams (the sink stands for a GCS)
+                try:
+                    sink.recv(65536)
+                except BlockingIOError:
+                    break
+            time.sleep(0.005)
+    finally:
+        for p, a in procs.values():
+            p.join(10)
+        sink.close()
+    rss = {n: out.get(n, {}).get("rss_mib") for n in ns}
+    xs = [n for n in ns if rss[n] is not None]
+    slope = float(np.polyfit(xs, [rss[n] for n in xs], 1)[0]) if len(xs) >= 2 else float("nan")
+    return {"rss_mib": rss, "rss_imports_mib": {n: out.get(n, {}).get("rss_imports_mib") for n in ns},
+            "per_vehicle_kib": 1024.0 * slope}
+
+
+# -- memory per concurrent Monte-Carlo mission -----------------------------------------------------
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as fh:
+                    f = fh.read().rsplit(")", 1)[1].split()
+                if int(f[1]) == pid:
+                    out.append(int(d))
+            except (OSError, IndexError, ValueError):
+                pass
+    return out
+
+
+def mc_memory(workers_list=(1, 2), runs: int = 1, scenario_path: str | None = None) -> dict:
+    """Peak summed PSS and peak per-worker RSS of ``run_experiment``'s worker processes."""
+    out = {}
+    _run_pool(1, 1, scenario_path)          # compile / fill the numba cache outside the measure
+    for w in workers_list:
+        peak = {"pss_sum": 0.0, "rss_max": 0.0, "workers_seen": 0}
+        stop = threading.Event()
+
+        def sample():
+            me = os.getpid()
+            while not stop.wait(0.2):
+                kids = _children(me)
+                pss = [proc_pss_mib(k) or 0.0 for k in kids]
+                rss = [proc_rss_mib(k) or 0.0 for k in kids]
+                busy = [k for k, r in zip(kids, rss) if r > 0]
+                peak["pss_sum"] = max(peak["pss_sum"], sum(pss))
+                peak["rss_max"] = max(peak["rss_max"], max(rss, default=0.0))
+                peak["workers_seen"] = max(peak["workers_seen"], len(busy))
+        th = threading.Thread(target=sample, daemon=True)
+        th.start()
+        t0 = time.monotonic()
+        _run_pool(runs * w, w, scenario_path)
+        stop.set()
+        th.join(2)
+        out[w] = dict(peak, wall_s=time.monotonic() - t0)
+    ws = sorted(out)
+    per = (out[ws[-1]]["pss_sum"] - out[ws[0]]["pss_sum"]) / (ws[-1] - ws[0]) if len(ws) > 1 else float("nan")
+    return {"by_workers": out, "per_concurrent_mission_pss_mib": per,
+            "parent_rss_mib": proc_rss_mib(os.getpid())}
+
+
+def _run_pool(missions: int, workers: int, scenario_path: str | None) -> None:
+    """The experiment's worker function (``mission.experiment._run_job``) on a process pool of
+    ``workers``, as ``mission.experiment._execute`` runs it, for the first ``missions`` jobs of
+    the experiment's plan (MSCIDC, the paper's Table II splits)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from mission import experiment
+    from vehicle_sim.scenario import load_scenario
+    scn = load_scenario(scenario_path)
+    jobs = experiment.plan_jobs(scn, max(1, missions), 11)[:missions]
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        list(ex.map(experiment._run_job, [(scn.path, j) for j in jobs]))
+
+
+# -- GCS ceiling ------------------------------------------------------------------------------------
+def gcs_ceiling(rates=(10000, 20000, 30000, 40000), seconds: float = 3.0, n: int = 250) -> dict:
+    from gcs.bench import bench_throughput
+    rows = [bench_throughput(n, float(r), seconds) for r in rates]
+    ok = [r["handled_per_s"] for r in rows if r["loss_pct"] < 1.0]
+    return {"rows": rows, "lossless_max": max(ok, default=0),
+            "handled_max": max(r["handled_per_s"] for r in rows)}
+
+
+# -- the registered benchmark ----------------------------------------------------------------------
+def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
+    """Target 5 (250 vehicles in real time with 5 Hz setpoints each, no tick overrun, the GCS
+    keeping up; its ceiling) and target 6 (memory per vehicle, per concurrent Monte-Carlo
+    mission, growth over the run).  Quick: about a minute; full: a 10-minute load phase."""
+    from mission.bench import Figure
+    figs = []
+    n = 250
+    print(f"  sitl-realtime: {n} vehicles, real time (load average {load_avg()})", flush=True)
+    run = realtime_run(n, baseline_s=5.0 if quick else 15.0,
+                       load_s=load_s if load_s is not None else (12.0 if quick else 600.0))
+    sim = run["sim"]
+    b = _phase_stats(run, "baseline", None, run["t_load"] and run["t_load"] - 3.0)
+    l = _phase_stats(run, "load", run["t_load"], run["t_done"])
+    d = run["driver"] or {}
+    la = l["load"]
+    delivered = sim.get("setpoints", 0) / max(1, d.get("setpoints_sent_total", 0))
+    figs.append(Figure(f"sitl {n} veh: setpoints in", d.get("setpoints_per_s", 0) * delivered,
+                       "msg/s", n * SETPOINT_HZ, f"target {n} x {SETPOINT_HZ:g} Hz",
+                       f"sent {d.get('setpoints_per_s', 0):,.0f}/s, {100 * delivered:.1f}% handled; "
+                       f"OFFBOARD {d.get('offboard_at_end')}/{n} at end; failsafes {sim.get('failsafes')}; "
+                       f"load avg {la}"))
+    figs.append(Figure(f"sitl {n} veh: steps >=1 period late", l["late_steps"], "steps",
+                       b["late_steps"], "no mission layer",
+                       f"of {l['steps']} (baseline {b['steps']}); p99 {l['late_ms_p99']:.0f} ms late "
+                       f"(baseline {b['late_ms_p99']:.0f}); server: late_steps {sim.get('late_steps')}, "
+                       f"overruns {sim.get('overruns')}, max lag {1e3 * sim.get('max_step_lag_s', 0):.0f} ms "
+                       f"(whole run)"))
+    figs.append(Figure(f"sitl {n} veh: step CPU p99", l["step_cpu_ms_p99"], "ms", b["step_cpu_ms_p99"],
+                       "no mission layer",
+                       f"p50 {l['step_cpu_ms_p50']:.1f} ms; wall p50/p99 {l['step_ms_p50']:.0f}/"
+                       f"{l['step_ms_p99']:.0f} ms (baseline {b['step_ms_p50']:.0f}/{b['step_ms_p99']:.0f}) "
+                       f"of a 100 ms period"))
+    figs.append(Figure(f"sitl {n} veh: sim process CPU", 100 * l["cpu"].get("sim", float("nan")), "% core",
+                       100 * b["cpu"].get("sim", float("nan")), "no mission layer",
+                       f"mission-layer driver {100 * l['cpu'].get('driver', float('nan')):.0f}%, GCS "
+                       f"{100 * l['cpu'].get('gcs', float('nan')):.0f}% of a core"))
+    figs.append(Figure(f"gcs stream, {n} veh", l["gcs_msgs_per_s"], "msg/s", b["gcs_msgs_per_s"],
+                       "no mission layer",
+                       f"kernel drops {l['drops']} (baseline {b['drops']}), rx queue max "
+                       f"{l['rxq_max_bytes'] / 1024:.0f} KiB (baseline {b['rxq_max_bytes'] / 1024:.0f}), "
+                       f"lost by seq {run['gcs_lost_by_seq']} (whole run)"))
+    figs.append(Figure("gcs lag trend", l["lag_slope_ms_per_min"], "ms/min", b["lag_slope_ms_per_min"],
+                       "no mission layer",
+                       f"median lag {l['lag_med_ms']:.0f} ms over the least (baseline {b['lag_med_ms']:.0f}); "
+                       f"~0 = no growing backlog"))
+    for k in ("sim", "driver", "gcs"):
+        ys = [y for y in l["rss"][k] if y is not None]
+        ts = l["t"][:len(ys)]
+        third = len(ys) // 3                # after the first third (warm-up of caches, buffers)
+        figs.append(Figure(f"RSS growth, {k} process", _slope_per_min(ts[third:], ys[third:]), "MiB/min",
+                           ys[0] if ys else None, "RSS at start of load, MiB",
+                           f"{ys[-1] if ys else float('nan'):.1f} MiB at the end of "
+                           f"{(ts[-1] - ts[0]) / 60 if len(ts) > 1 else 0:.1f} min of load"))
+    mem = sim_memory((1, 50, 250), seconds=2.0 if quick else 5.0)
+    figs.append(Figure("sim memory per vehicle", mem["per_vehicle_kib"], "KiB", 1024 * (mem["rss_mib"][1] or 0),
+                       "1-vehicle sim RSS, KiB",
+                       "RSS " + ", ".join(f"{k}: {r:.1f}" for k, r in mem["rss_mib"].items() if r) + " MiB"))
+    cei = gcs_ceiling((10000, 20000, 30000) if quick else (10000, 15000, 20000, 30000, 40000),
+                      1.5 if quick else 4.0)
+    figs.append(Figure("gcs ceiling (<1% loss)", cei["lossless_max"], "msg/s", l["gcs_msgs_per_s"],
+                       f"{n}-veh stream under load",
+                       f"handled max {cei['handled_max']:,}; offered->handled (loss) " + "; ".join(
+                           f"{r['target_rate'] / 1000:.0f}k->{r['handled_per_s'] / 1000:.1f}k ({r['loss_pct']}%)"
+                           for r in cei["rows"]) + f"; load avg {load_avg()}"))
+    mc = mc_memory((1, 2), runs=1, scenario_path=scn.path)
+    bw = mc["by_workers"]
+    figs.append(Figure("MC memory per concurrent mission", mc["per_concurrent_mission_pss_mib"], "MiB PSS",
+                       bw[1]["pss_sum"], "1 worker, PSS",
+                       f"worker RSS {bw[1]['rss_max']:.0f}/{bw[2]['rss_max']:.0f} MiB with 1/2 workers; "
+                       f"parent {mc['parent_rss_mib']:.0f} MiB"))
+    bench_sitl_realtime.last = {"run": {k: v for k, v in run.items() if k not in ("samples", "sim")},
+                                "sim": {k: v for k, v in sim.items() if k not in ("starts", "durs", "cpus")},
+                                "samples": run["samples"], "baseline": b, "load": l, "memory": mem,
+                                "ceiling": cei, "mc": mc, "load_avg_end": load_avg()}
+    return figs
+
+
+def main(argv=None) -> int:
+    import argparse
+    from vehicle_sim.scenario import load_scenario
+    ap = argparse.ArgumentParser(prog="python -m mission.bench_sitl", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--load-s", type=float, default=None)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    for f in bench_sitl_realtime(load_scenario(), a.quick, a.load_s):
+        print(f.line(), flush=True)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(bench_sitl_realtime.last, fh, indent=1, default=str)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
