@@ -56,7 +56,13 @@ def _gps_raw_int(sim, v):
     cog = int(round(math.degrees(math.atan2(vel[0], vel[1])) % 360 * 100)) if speed > 0.1 else 65535
     return [v.mav.gps_raw_int_encode(int(sim.t * 1e6), 3, int(round(lat * 1e7)),
                                      int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120,
-                                     int(round(speed * 100)), cog, 12)]
+                                     min(65534, int(round(speed * 100))), cog, 12)]
+
+
+def _int16(x: float) -> int:
+    """An int16 wire field, saturated (the eq 5-7 model has no speed limit: a far reference gives
+    a speed beyond GLOBAL_POSITION_INT's 327.67 m/s; LOCAL_POSITION_NED carries the float)."""
+    return max(-32768, min(32767, int(round(x))))
 
 
 def _global_position_int(sim, v):
@@ -64,8 +70,8 @@ def _global_position_int(sim, v):
     hdg = int(round(math.degrees(v.yaw_rad) % 360 * 100))
     return [v.mav.global_position_int_encode(
         sim.time_boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-        int(round(v.alt_m * 1000)), int(round(vel[1] * 100)), int(round(vel[0] * 100)),
-        int(round(-v.vz_mps * 100)), hdg)]
+        int(round(v.alt_m * 1000)), _int16(vel[1] * 100), _int16(vel[0] * 100),
+        _int16(-v.vz_mps * 100), hdg)]
 
 
 def _local_position_ned(sim, v):
