@@ -115,3 +115,40 @@ def test_spray_coverage_overlap_wastes_water():
     # a front shorter than the summed swaths caps the coverage at the perimeter
     assert spray_coverage(np.linspace(0, 2 * math.pi, 5)[:-1], 100.0, 40.0) == pytest.approx(100.0)
     assert spray_coverage(np.array([0.3]), 20.0, 40.0) == pytest.approx(20.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(e=st.tuples(st.floats(-5000, 5000), st.floats(-5000, 5000)),
+       ff=st.tuples(st.floats(-500, 500), st.floats(-500, 500)))
+def test_reference_velocity_is_eqs_6_7_below_the_airframe_limit_and_clipped_above(e, ff):
+    p = np.zeros((1, 2))
+    ref = np.array([e], dtype=float)
+    v_ff = np.array([ff], dtype=float)
+    free = kinematics.reference_velocity(p, ref, v_ff, 20.0, 10.0)
+    lim = kinematics.reference_velocity(p, ref, v_ff, 20.0, 10.0, v_max=23.0)
+    speed = float(np.hypot(*free[0]))
+    if speed <= 23.0:
+        assert np.array_equal(lim, free)
+    else:
+        assert float(np.hypot(*lim[0])) == pytest.approx(23.0, rel=1e-12)
+        assert np.allclose(lim[0] * speed / 23.0, free[0], rtol=1e-9, atol=1e-9)   # same direction
+
+
+def test_no_vehicle_ever_exceeds_the_airframe_limit_in_a_mission(paper):
+    """The front waypoint's feed-forward asks for far more than V_max when sectors change
+    (hundreds of m/s without the limit); the world flies at most V_max."""
+    from mission.runner import MissionSetup
+    from vehicle_sim.seam import wire_commands, wire_observation
+    from vehicle_sim.world import World
+    setup = MissionSetup.build(paper, "OMS-DFC", None, 1)
+    planner, p0, rng = setup.start()
+    w = World(paper, setup.physics, p0.shape[0])
+    obs = wire_observation(w.reset(p0, rng))
+    top_v, top_ff = 0.0, 0.0
+    while not w.all_out and w.t < 4000:
+        cmd = wire_commands(planner.step(obs))
+        top_ff = max(top_ff, float(np.hypot(*cmd.v_ff.T).max()))
+        obs = wire_observation(w.step(cmd))
+        top_v = max(top_v, float(np.hypot(*w.v.T).max()))
+    assert top_ff > 2 * setup.physics.max_speed_mps        # the limit is exercised
+    assert top_v <= setup.physics.max_speed_mps * (1 + 1e-9)

@@ -132,10 +132,10 @@ def coverage(angles, count, perim, swath):
 
 @njit(cache=True)
 def advance(p, v, p_ref, v_ff, spray, alive, centres, a, b, burning, peak, out_time,
-            k0, substeps, dt, V0, tau, lam, R, r_q, swath, spray_range):
+            k0, substeps, dt, V0, tau, lam, R, r_q, swath, spray_range, v_max):
     """Integrate ``substeps`` physics steps in place; returns the new step count.
 
-    Per step: eqs 5-7 for every vehicle (exact ZOH), then each fire spreads (eq 2) and loses
+    Per step: eqs 5-7 for every vehicle (exact ZOH, |v_r| clipped to v_max), then each fire spreads (eq 2) and loses
     ``r_q * coverage / swath`` of area to the sprayers within ``spray_range`` of its front.
     """
     n = p.shape[0]
@@ -154,6 +154,11 @@ def advance(p, v, p_ref, v_ff, spray, alive, centres, a, b, burning, peak, out_t
                 s = V0 / (tau + math.hypot(ex, ey))
                 vrx = s * ex + v_ff[i, 0]
                 vry = s * ey + v_ff[i, 1]
+                sp = math.sqrt(vrx * vrx + vry * vry)
+                if sp > v_max:                    # airframe limit (kinematics.reference_velocity)
+                    f = v_max / sp
+                    vrx *= f
+                    vry *= f
             else:
                 vrx = 0.0
                 vry = 0.0

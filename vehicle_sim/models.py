@@ -27,6 +27,7 @@ class PhysicsParams:
     lam: float                        # lambda [1/s]
     tau_m: float
     cruise_speed_mps: float           # V0
+    max_speed_mps: float              # airframe limit on |v_r|
     quench_speed_mps: float
     # sensors, eq 8
     ambient_temperature_k: float
@@ -81,6 +82,7 @@ class PhysicsParams:
             lam=uav.float("lambda_per_s", lo=0.0, lo_open=True),
             tau_m=uav.float("tau_m", lo=0.0, lo_open=True),
             cruise_speed_mps=uav.float("cruise_speed_mps", lo=0.0, lo_open=True),
+            max_speed_mps=uav.float("max_speed_mps", lo=uav.float("cruise_speed_mps")),
             quench_speed_mps=uav.float("quench_speed_mps", lo=0.0, lo_open=True),
             ambient_temperature_k=sen.float("ambient_temperature_k", lo=0.0, lo_open=True),
             front_excess_temperature_k=sen.float("front_excess_temperature_k", lo=0.0),

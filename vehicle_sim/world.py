@@ -92,7 +92,7 @@ class World:
                 self.p, self.v, p_ref, v_ff, spray, self.alive, f.centres, f.a, f.b, f.burning,
                 f.peak_area, f.out_time, self._k, prm.substeps, prm.physics_dt_s,
                 prm.cruise_speed_mps, prm.tau_m, prm.lam, prm.spread_rate_mps,
-                prm.quench_rate_m2ps, prm.spray_swath_m, prm.spray_range_m)
+                prm.quench_rate_m2ps, prm.spray_swath_m, prm.spray_range_m, prm.max_speed_mps)
             self.t = self._k * prm.physics_dt_s
         else:
             self._advance_numpy(p_ref, v_ff, spray)
@@ -114,7 +114,8 @@ class World:
         dt = prm.physics_dt_s
         cmd = Commands(p_ref=p_ref, v_ff=v_ff, spray=spray)
         for _ in range(prm.substeps):
-            v_r = reference_velocity(self.p, cmd.p_ref, cmd.v_ff, prm.cruise_speed_mps, prm.tau_m)
+            v_r = reference_velocity(self.p, cmd.p_ref, cmd.v_ff, prm.cruise_speed_mps, prm.tau_m,
+                                     prm.max_speed_mps)
             v_r[~self.alive] = 0.0
             self.p, self.v = first_order_step(self.p, self.v, v_r, prm.lam, dt)
             quench = self._quench_rates(spray) if spray.any() else 0.0

@@ -33,6 +33,7 @@ class Params:
             ("MPC_Z_VEL_MAX_UP", 3.0, REAL32, True),
             ("MPC_Z_VEL_MAX_DN", 1.5, REAL32, True),
             ("MPC_XY_CRUISE", p.cruise_speed_mps, REAL32, False),   # V0 of eq 6
+            ("MPC_XY_VEL_MAX", p.max_speed_mps, REAL32, False),   # |v_r| limit
             ("SIM_LAMBDA", p.lam, REAL32, False),                    # lambda of eq 5
             ("SIM_TAU_M", p.tau_m, REAL32, False),                   # tau of eq 6
             ("SIM_SPEEDUP", speedup, REAL32, False),
