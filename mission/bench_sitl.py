@@ -30,7 +30,6 @@ workers).  The GCS's messages/s ceiling is re-measured with ``gcs.bench.bench_th
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing as mp
 import os
 import random
@@ -288,6 +287,12 @@ def _driver_child(n: int, base_port: int, seconds: float, q, go) -> None:
     stats["burst_s"], stats["burst_late_s"] = [], []
     cpu0 = proc_cpu_s(os.getpid())
     rx0 = sum(l.rx for l in fleet)
+    failsafe_texts = [0]
+
+    def on_text(link, text):
+        if text.startswith("Failsafe"):
+            failsafe_texts[0] += 1
+    fleet.on_text = on_text
     t_load = time.monotonic()
     q.put(("streaming", t_load, offboard0))
     next_sp = t_load
@@ -313,7 +318,7 @@ def _driver_child(n: int, base_port: int, seconds: float, q, go) -> None:
         "rx_per_s": (sum(l.rx for l in fleet) - rx0) / el,
         "cpu_frac": (proc_cpu_s(os.getpid()) - cpu0) / el,
         "offboard_at_start": offboard0, "connect_s": t_conn, "offboard_s": t_off,
-        "setpoints_sent_total": stats["sent"],
+        "setpoints_sent_total": stats["sent"], "failsafes_in_load": failsafe_texts[0],
         "offboard_at_end": sum(1 for l in fleet if l.custom_mode == MODE_OFFBOARD),
         "rx_bad": sum(l.rx_bad for l in fleet)}))
     fleet.close()
@@ -621,7 +626,8 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
     figs.append(Figure(f"sitl {n} veh: setpoints in", d.get("setpoints_per_s", 0) * delivered,
                        "msg/s", n * SETPOINT_HZ, f"target {n} x {SETPOINT_HZ:g} Hz",
                        f"sent {d.get('setpoints_per_s', 0):,.0f}/s, {100 * delivered:.1f}% handled; "
-                       f"OFFBOARD {d.get('offboard_at_end')}/{n} at end; failsafes {sim.get('failsafes')}; "
+                       f"OFFBOARD {d.get('offboard_at_end')}/{n} at the end of the load; setpoint-loss "
+                       f"failsafes in it {d.get('failsafes_in_load')}; "
                        f"load avg {la}"))
     figs.append(Figure(f"sitl {n} veh: steps >=1 period late", l["late_steps"], "steps",
                        b["late_steps"], "no mission layer",
