@@ -425,12 +425,23 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
         sim_conn.send("stop")
         res = sim_conn.recv() if sim_conn.poll(30) else {}
         lost = sum(v.lost for v in gs.fleet)
-        # lag = reception wall time - sim time: its constant part (clock offset) is the smallest
+        # lag = reception wall time - the message's sim time = the GCS's own delay (its backlog)
+        # + how far the sim clock is behind the wall clock (steps dropped as overruns) + a
+        # constant (clock origins).  The sim's part is known from its step times; the constant
+        # is the smallest lag seen.
+        starts = np.asarray(res.get("starts", []))
+        step = res.get("step_wall_s", 0.1)
+        for x in samples:
+            k = int(np.searchsorted(starts, x["t"], side="right")) if len(starts) else 0
+            x["sim_deficit_s"] = (x["t"] - starts[0]) - step * k if k else 0.0
+            for key in ("lag_med", "lag_max", "lag_min"):
+                if x[key] is not None:
+                    x[key] -= x["sim_deficit_s"]
         offset = min((x["lag_min"] for x in samples if x["lag_min"] is not None), default=0.0)
         for x in samples:
-            for k in ("lag_med", "lag_max", "lag_min"):
-                if x[k] is not None:
-                    x[k] -= offset
+            for key in ("lag_med", "lag_max", "lag_min"):
+                if x[key] is not None:
+                    x[key] -= offset
         return {"n": n, "all_rows_s": t_all, "samples": samples, "sim": res, "driver": drv,
                 "t_load": t_load, "t_done": t_done, "gcs_lost_by_seq": lost, "gcs_bad": gs.link.bad,
                 "gcs_drops": udp_queues([gport]).get(gport, (0, 0))[1]}
@@ -482,6 +493,8 @@ def _phase_stats(run: dict, phase: str, t_from: float | None, t_to: float | None
         "drops": (s[-1]["drops"] - s[0]["drops"]) if s else 0,
         "lag_med_ms": lag and 1e3 * statistics.median(lag),
         "lag_slope_ms_per_min": 1e3 * _slope_per_min([x["t"] for x in s if x["lag_med"] is not None], lag),
+        "lag_max_ms": 1e3 * max((x["lag_max"] for x in s if x["lag_max"] is not None), default=float("nan")),
+        "sim_behind_s": (s[-1].get("sim_deficit_s", 0.0) - s[0].get("sim_deficit_s", 0.0)) if s else 0.0,
         "cpu": {k: statistics.mean(x["cpu"][k] for x in s if x["cpu"][k] is not None)
                 for k in ("sim", "driver", "gcs")} if s else {},
         "rss": {k: [x["rss"][k] for x in s] for k in ("sim", "driver", "gcs")},
@@ -651,8 +664,10 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
                        f"lost by seq {run['gcs_lost_by_seq']} (whole run)"))
     figs.append(Figure("gcs lag trend", l["lag_slope_ms_per_min"], "ms/min", b["lag_slope_ms_per_min"],
                        "no mission layer",
-                       f"median lag {l['lag_med_ms']:.0f} ms over the least (baseline {b['lag_med_ms']:.0f}); "
-                       f"~0 = no growing backlog"))
+                       f"GCS delay median {l['lag_med_ms']:.0f} ms, max {l['lag_max_ms']:.0f} ms over the "
+                       f"least (baseline {b['lag_med_ms']:.0f}/{b['lag_max_ms']:.0f}); ~0 = no growing backlog"))
+    figs.append(Figure("sim clock fell behind wall", l["sim_behind_s"], "s", b["sim_behind_s"],
+                       "no mission layer", f"over the {l['seconds']} s of load (overruns drop backlog); 0 = real time"))
     for k in ("sim", "driver", "gcs"):
         ys = [y for y in l["rss"][k] if y is not None]
         ts = l["t"][:len(ys)]
@@ -680,6 +695,7 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
                        f"parent {mc['parent_rss_mib']:.0f} MiB"))
     bench_sitl_realtime.last = {"run": {k: v for k, v in run.items() if k not in ("samples", "sim")},
                                 "sim": {k: v for k, v in sim.items() if k not in ("starts", "durs", "cpus")},
+                                "step_starts": sim.get("starts"), "step_cpu": sim.get("cpus"),
                                 "samples": run["samples"], "baseline": b, "load": l, "memory": mem,
                                 "ceiling": cei, "mc": mc, "load_avg_end": load_avg()}
     return figs

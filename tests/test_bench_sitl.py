@@ -1,6 +1,6 @@
 """The SITL real-time benchmark (mission/bench_sitl.py) runs and gives sane numbers.
 
-Small and bounded: 20 vehicles, 2 s without and 4 s with the mission-layer setpoint load, three
+Small and bounded: 20 vehicles, 1.5 s without and 3 s with the mission-layer setpoint load, three
 processes over 127.0.0.1 UDP; no timing target is asserted (the machine is shared), only that
 every part ran and the counts add up.
 """
@@ -14,8 +14,8 @@ from mission import bench_sitl
 
 
 def test_realtime_run_small():
-    n, load_s = 20, 4.0
-    r = bench_sitl.realtime_run(n, baseline_s=2.0, load_s=load_s, log=lambda *_: None)
+    n, load_s = 20, 3.0
+    r = bench_sitl.realtime_run(n, baseline_s=1.5, load_s=load_s, log=lambda *_: None)
     sim, drv = r["sim"], r["driver"]
     assert drv is not None and drv["offboard_at_start"] == n and drv["offboard_at_end"] == n
     # 5 Hz to every vehicle, as the mission layer sends them (one burst of n every 0.2 s)
@@ -35,7 +35,7 @@ def test_realtime_run_small():
 
 
 def test_sim_memory_and_helpers():
-    m = bench_sitl.sim_memory((1, 20), seconds=1.0)
+    m = bench_sitl.sim_memory((1, 20), seconds=0.5)
     assert all(v is not None and v > 10 for v in m["rss_mib"].values())
     assert math.isfinite(m["per_vehicle_kib"]) and m["per_vehicle_kib"] < 1024   # < 1 MiB a vehicle
     assert bench_sitl.proc_rss_mib(__import__("os").getpid()) > 10
