@@ -113,6 +113,43 @@ def omega_of(speed, a, b):
     return speed / max(r_eff, 1.0)
 
 
+@njit(cache=True)
+def _begin_tick(alive, oalive, p, p_ref, v_ff, spray):
+    """Liveness from the link; common.empty_commands (hold position, no feed-forward, no spray)."""
+    for k in range(p.shape[0]):
+        alive[k] = oalive[k]
+        p_ref[k, 0] = p[k, 0]
+        p_ref[k, 1] = p[k, 1]
+        v_ff[k, 0] = 0.0
+        v_ff[k, 1] = 0.0
+        spray[k] = False
+
+
+@njit(cache=True)
+def _drop_lost(j, quen, nq, alive):
+    """Remove lost vehicles from fire j's quenchers, keeping the joining order; True if any."""
+    c = 0
+    for m in range(nq[j]):
+        k = quen[j, m]
+        if alive[k]:
+            quen[j, c] = k
+            c += 1
+    lost = c < nq[j]
+    nq[j] = c
+    return lost
+
+
+@njit(cache=True)
+def _command_front(k, fc, j, a, b, th, th_dot, p_ref, v_ff, spray):
+    """Fly vehicle k to the front waypoint at angle th with its feed-forward, spraying (eq 21)."""
+    px, py, vx, vy = front_point(fc[j, 0], fc[j, 1], a, b, th, th_dot)
+    p_ref[k, 0] = px
+    p_ref[k, 1] = py
+    v_ff[k, 0] = vx
+    v_ff[k, 1] = vy
+    spray[k] = True
+
+
 # -- MSCIDC ----------------------------------------------------------------------------------------
 @njit(cache=True)
 def _live(bounds, alive, i, out):
@@ -232,23 +269,10 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
     n_f = fa.shape[0]
     gamma, gamma0 = fp[GAMMA], fp[GAMMA0]
     live = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        alive[k] = oalive[k]
-        p_ref[k, 0] = p[k, 0]
-        p_ref[k, 1] = p[k, 1]
-        v_ff[k, 0] = 0.0
-        v_ff[k, 1] = 0.0
-        spray[k] = False
+    _begin_tick(alive, oalive, p, p_ref, v_ff, spray)
     # lost vehicles leave their sectors
     for j in range(n_f):
-        c = 0
-        for m in range(nq[j]):
-            k = quen[j, m]
-            if alive[k]:
-                quen[j, c] = k
-                c += 1
-        if c < nq[j]:
-            nq[j] = c
+        if _drop_lost(j, quen, nq, alive):
             _assign_sectors(j, quen, nq, theta, theta_r, sector)
     # fire knowledge through the swarms on each fire; nobody on the front sees it: out
     for j in range(n_f):
@@ -409,12 +433,7 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
             th_dot = omega + fp[K_M] * e_new
             theta[k] = th_r + e_new
             theta_r[k] = th_r
-            px, py, vx, vy = front_point(fc[j, 0], fc[j, 1], a, b, theta[k], th_dot)   # eq 21
-            p_ref[k, 0] = px
-            p_ref[k, 1] = py
-            v_ff[k, 0] = vx
-            v_ff[k, 1] = vy
-            spray[k] = True
+            _command_front(k, fc, j, a, b, theta[k], th_dot, p_ref, v_ff, spray)   # eq 21
 
 
 # -- the baselines: independent search, dynamic formation control --------------------------------
@@ -463,20 +482,9 @@ def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
     n = p.shape[0]
     n_f = fa.shape[0]
     gamma = fp[GAMMA]
-    for k in range(n):
-        alive[k] = oalive[k]
-        p_ref[k, 0] = p[k, 0]
-        p_ref[k, 1] = p[k, 1]
-        v_ff[k, 0] = 0.0
-        v_ff[k, 1] = 0.0
-        spray[k] = False
+    _begin_tick(alive, oalive, p, p_ref, v_ff, spray)
     for j in range(n_f):
-        c = 0
-        for m in range(nq[j]):
-            if alive[quen[j, m]]:
-                quen[j, c] = quen[j, m]
-                c += 1
-        nq[j] = c
+        _drop_lost(j, quen, nq, alive)
     # fires: nobody on the front sees it any more: out
     for j in range(n_f):
         if fout[j]:
@@ -549,9 +557,4 @@ def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
             k = quen[j, m]
             th_dot = omega + fp[DFC_GAIN] * (gaps[m] - TWO_PI / nqj)
             theta[k] = (theta[k] + th_dot * fp[DT]) % TWO_PI
-            px, py, vx, vy = front_point(fc[j, 0], fc[j, 1], a, b, theta[k], th_dot)
-            p_ref[k, 0] = px
-            p_ref[k, 1] = py
-            v_ff[k, 0] = vx
-            v_ff[k, 1] = vy
-            spray[k] = True
+            _command_front(k, fc, j, a, b, theta[k], th_dot, p_ref, v_ff, spray)
