@@ -106,8 +106,14 @@ def handle_set_mode(sim, v, msg) -> None:
     request_mode(sim, v, (msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF)
 
 
+MAV_TYPE_ONBOARD_CONTROLLER = 18
+
+
 def handle_heartbeat(sim, v, msg) -> None:
-    pass    # a ground station's heartbeat only tells us where it is (already recorded)
+    """A client's heartbeat tells us where it is (already recorded as the peer) and what it is:
+    a companion computer (MAV_TYPE_ONBOARD_CONTROLLER) gets PX4's onboard-link treatment, the
+    lockstep tick observation without the GCS streams (server.Sim._lockstep_tick)."""
+    v.peer_onboard = msg.type == MAV_TYPE_ONBOARD_CONTROLLER
 
 
 HANDLERS = {"SET_MODE": handle_set_mode, "HEARTBEAT": handle_heartbeat}

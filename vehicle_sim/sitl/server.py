@@ -428,6 +428,8 @@ class Sim:
                 continue
             new_peer = v.peer != addr
             v.peer = addr                   # answer whoever talked to us last
+            if new_peer:
+                v.peer_onboard = False      # until its HEARTBEAT says what it is
             if new_peer and self._out_announced:
                 self._announce_out_fires(v)
             ts = getattr(m, "target_system", None)
@@ -513,14 +515,14 @@ class Sim:
         for v in self.vehicles:
             if not v.connected:
                 continue
-            with v.batch():                 # the other streams due now: one datagram
-                sensing.announce(self, v)
+            with v.gcs_batch():             # the other streams due now: one datagram, to the
+                sensing.announce(self, v)   # GCS link (and to a peer that is not a companion)
                 telemetry.on_step(self, v, skip=skip)
             self._send_tick_observation(v)
 
     _tick_extra: tuple = ()
     TICK_OBSERVATION = ("HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "BATTERY_STATUS",
-                        "THERMAL_READING", "FIRE_REPORT")
+                        "THERMAL_READING", "FIRE_REPORT", "FIRE_OUT")
 
     REPEAT_ANSWER_WALL_S = 0.02
 

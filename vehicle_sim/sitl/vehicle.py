@@ -70,7 +70,7 @@ class _Link:
 
     def _sendto(self, buf: bytes) -> None:
         v = self.v
-        for addr in v.destinations():
+        for addr in (v.destinations() if not v.gcs_only else v.gcs_destinations()):
             try:
                 v.sock.sendto(buf, addr)
                 v.tx_packets += 1
@@ -100,6 +100,29 @@ class _Batch:
                 self.link.buf = None
 
 
+class _GcsBatch:
+    """A batch sent only to ``Vehicle.gcs_destinations()`` (not to an onboard peer)."""
+
+    def __init__(self, v: "Vehicle"):
+        self.v = v
+        self.link = v.mav.file
+
+    def __enter__(self):
+        self.outer = self.link.buf               # an enclosing batch: sent first, resumed after
+        if self.outer:
+            self.link.flush()
+        self.link.buf = bytearray()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.v.gcs_only = True
+        try:
+            self.link.flush()
+        finally:
+            self.v.gcs_only = False
+            self.link.buf = self.outer
+
+
 @dataclass(eq=False)
 class Vehicle:
     instance: int
@@ -110,6 +133,8 @@ class Vehicle:
     gcs_out: tuple[str, int] | None = None
     # link
     peer: tuple[str, int] | None = None
+    peer_onboard: bool = False   # the peer's HEARTBEAT says MAV_TYPE_ONBOARD_CONTROLLER
+    gcs_only: bool = False       # sending a GCS-link-only stream batch (onboard peer: see below)
     mav: object = field(default=None, repr=False)       # encoder (srcSystem=sysid, comp 1)
     parser: object = field(default=None, repr=False)    # parser for incoming datagrams
     rx_packets: int = 0
@@ -171,6 +196,17 @@ class Vehicle:
             yield self.peer
         if self.gcs_out is not None and self.gcs_out != self.peer:
             yield self.gcs_out
+
+    def gcs_destinations(self):
+        """Where a stream the onboard peer does not take goes: the GCS link, and the peer unless
+        it is a companion computer (PX4 runs its onboard link with a smaller stream set)."""
+        if self.peer is not None and not self.peer_onboard:
+            yield self.peer
+        if self.gcs_out is not None and self.gcs_out != self.peer:
+            yield self.gcs_out
+
+    def gcs_batch(self) -> "_GcsBatch":
+        return _GcsBatch(self)
 
     @property
     def connected(self) -> bool:
