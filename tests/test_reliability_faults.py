@@ -2,8 +2,9 @@
 
 Default suite: the proxy's statistics and seeding, the GCS's lost-link latency, two vehicles of
 six killed mid-mission (lockstep, full stack), and SIGTERM/SIGINT on every process.  ``slow``: the
-small scenario under 20 % loss and 200 ms jitter, the paper's scenario with 3 of 15 killed, and
-restarting the mission layer and the GCS mid-mission (real time).  Every wait is bounded.
+small scenario under 20 % loss and 200 ms jitter (lockstep: equal to the clean run), the paper's
+scenario with 3 of 15 killed, and restarting the mission layer and the GCS mid-mission (real
+time).  ``soak``: the lossy run in real time x10.  Every wait is bounded.
 """
 from __future__ import annotations
 
@@ -152,17 +153,43 @@ def test_paper_scenario_three_of_fifteen_killed(tmp_path):
     assert sum(r["link_lost"] for r in s["fleet"]) == 3
 
 
-@pytest.mark.soak
+@pytest.mark.slow
 def test_small_scenario_completes_under_20pct_loss_and_200ms_jitter(tmp_path):
-    """Known open (issue 6, docs/reliability.md): this does not complete yet, so it is on demand
-    (`pytest -m soak`) rather than in CI's slow slice, where a known failure would hide others."""
+    """Lockstep, 20 % loss and 200 ms jitter on both links (mission layer <-> vehicles, vehicles ->
+    GCS): the mission completes and equals the clean in-process run of the same seed bit for bit
+    (every tick's commands and observation travel whole in one datagram, several copies; late
+    copies are dropped).  About 3-4 sim s per wall s: the jitter is wall time in lockstep."""
+    from mission.runner import run_mission
+    from vehicle_sim.scenario import load_scenario
+    run, res, s = _sitl(tmp_path, "--seed", "1", "--link-loss", "0.2", "--link-jitter-ms", "200",
+                        "--link-seed", "7", timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    ref = run_mission(load_scenario(SMALL), "MSCIDC", None, 1)
+    assert res["completed"] and res["link"]["end"] == "every fire out"
+    assert (res["detection_time_s"], res["mission_time_s"], res["fer"]) == \
+        (ref.detection_time_s, ref.mission_time_s, ref.fer)
+    assert [f["burnt_area_m2"] for f in res["fires"]] == [f.burnt_area_m2 for f in ref.fires]
+    assert not res["link"]["lost_vehicles"]
+    lf = res["link_faults"]
+    for d in ("mission->vehicle", "vehicle->mission", "vehicle->gcs"):
+        assert 0.15 < lf[d]["dropped"] / lf[d]["received"] < 0.25, (d, lf[d])
+    assert s["metrics"]["fires_detected"] == 2
+    print("lossy lockstep:", res["mission_time_s"], res["fer"], res["link"]["sim_s_per_wall_s"],
+          "sim s per wall s,", res["link"]["ticks_repeated"], "repeated tick attempts")
+
+
+@pytest.mark.soak
+def test_small_scenario_real_time_x10_under_20pct_loss_and_200ms_jitter(tmp_path):
+    """Real time x10: open on a loaded machine (docs/reliability.md): PX4's 1 s offboard-loss time
+    is 100 ms of wall time at x10, and a mission layer or proxy stalled that long by the load
+    (not by the link) sets off the failsafe; the mission layer brings the vehicle back."""
     run, res, s = _sitl(tmp_path, "--seed", "1", "--speedup", "10", "--link-loss", "0.2",
                         "--link-jitter-ms", "200", "--link-seed", "7", timeout=300)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert res["completed"] and all(f["extinction_time_s"] is not None for f in res["fires"])
     lf = res["link_faults"]
     assert 0.15 < lf["mission->vehicle"]["dropped"] / lf["mission->vehicle"]["received"] < 0.25
-    print("lossy:", res["mission_time_s"], res["fer"], res["link"]["offboard_resumes"])
+    print("lossy x10:", res["mission_time_s"], res["fer"], res["link"]["offboard_resumes"])
 
 
 # -- restarts (real time) -----------------------------------------------------------------------
