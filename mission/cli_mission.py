@@ -71,6 +71,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--setpoint-interval", type=_positive, default=0.2, metavar="S",
                    help="real time: re-send setpoints every S sim seconds (default 0.2 = 5 Hz; "
                         "0.05 = MAVSDK's 20 Hz rides out a lossy link)")
+    p.add_argument("--sensor-rate", type=_positive, default=None, metavar="HZ",
+                   help="real time: ask every vehicle for FIRE_REPORT and THERMAL_READING at HZ "
+                        "(SET_MESSAGE_INTERVAL; default: the vehicle's 1 Hz; 5 on a lossy link)")
     p.add_argument("--command-retries", type=int, default=3, metavar="N",
                    help="tries per COMMAND_LONG, 0.5 wall s each (default 3, MAVSDK's; raise it on "
                         "a lossy link)")
@@ -118,6 +121,7 @@ def main(args) -> int:
                      signing_key=key, tick_resend_s=args.tick_resend,
                      command_retries=max(1, args.command_retries),
                      setpoint_interval_s=args.setpoint_interval,
+                     sensor_rate_hz=args.sensor_rate,
                      tick_copies=min(10, max(1, args.tick_copies)),
                      lost_after_ticks=max(0, args.lost_after_ticks))
     import signal

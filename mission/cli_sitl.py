@@ -278,6 +278,8 @@ def main(args) -> int:
         # and a longer liveness timeout: at 20 % loss plus jitter three 1 Hz heartbeats in a row
         # go missing too often for MAVSDK's 3 s rule to mean "this vehicle is gone"
         mission_argv += ["--heartbeat-timeout", "10"]
+        if not lockstep:      # one fresh FIRE_REPORT per planner period despite the loss
+            mission_argv += ["--sensor-rate", "5"]
     elif args.setpoint_interval is not None:
         mission_argv += ["--setpoint-interval", str(args.setpoint_interval)]
     if faulty and lockstep:

@@ -61,6 +61,7 @@ MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_DO_SET_ACTUATOR = 187
 MAV_CMD_MISSION_START = 300
 MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_REQUEST_MESSAGE = 512
 MSG_SYS_STATUS, MSG_LOCAL_POSITION_NED, MSG_EXTENDED_SYS_STATE = 1, 32, 245
 MAV_RESULT_ACCEPTED = 0
@@ -106,6 +107,8 @@ class LinkConfig:
     #                                          attempts in a row (0: heartbeat_timeout_s / tick_resend_s)
     stall_timeout_s: float = 60.0            # lockstep: nothing from any vehicle this long: all lost
     spray_resend_s: float = 0.25             # wall s between re-sends of an un-ACKed sprayer command
+    sensor_rate_hz: float | None = None      # real time: ask for FIRE_REPORT/THERMAL_READING at this
+    #                                          rate (SET_MESSAGE_INTERVAL); None: the vehicle's 1 Hz
     resume_every_s: float = 1.0              # wall s between OFFBOARD re-requests to a vehicle in Hold
     progress_every_s: float = 60.0           # sim s between "progress" lines on stderr (0: none)
 
@@ -404,6 +407,18 @@ class MavlinkMission:
         self._wait(lambda: all(ok(l) and l.ned is not None for l in self.fleet), 5.0,
                    "healthy SYS_STATUS (gyro, accel, mag, GPS, pre-arm)", every=ask_again)
 
+    def sensor_rates(self) -> None:
+        """Real time over a lossy link: FIRE_REPORT and THERMAL_READING at ``sensor_rate_hz``
+        (SET_MESSAGE_INTERVAL, as MAVSDK's set_rate_*), so a lost report leaves a fresh one
+        within ``report_fresh_s`` and the planner does not see a fire vanish for a tick."""
+        hz = self.cfg.sensor_rate_hz
+        if self.cfg.lockstep or not hz:
+            return
+        for msg in (MSG_FIRE_REPORT, MSG_THERMAL_READING):
+            self._commands(self.fleet, MAV_CMD_SET_MESSAGE_INTERVAL, msg, 1e6 / hz,
+                           what=f"SET_MESSAGE_INTERVAL {msg}")
+        _log(self.cfg, f"FIRE_REPORT and THERMAL_READING at {hz:g} Hz")
+
     def takeoff(self) -> None:
         cfg = self.cfg
         need = [l for l in self.fleet if not (l.armed and l.altitude_m >= self.alt_m - 1.0)]
@@ -625,6 +640,7 @@ class MavlinkMission:
         wall0 = time.monotonic()
         self.connect()
         self.health()
+        self.sensor_rates()
         self.takeoff()
         self.offboard()
         self.start_mission()
