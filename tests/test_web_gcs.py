@@ -234,9 +234,10 @@ def test_page_in_headless_chromium(live, tmp_path):
 
 
 def test_live_view_of_a_running_sitl_mission_in_chromium(tmp_path):
-    """`swarmfire sitl --gcs-web`: the real mission layer flies the small scenario in lockstep
-    while chromium shows its vehicles (coloured by the swarms the mission layer announces) and
-    the page updates."""
+    """`swarmfire sitl --gcs-web`: the real mission layer flies the paper's scenario (15 vehicles,
+    7 swarms) in lockstep while chromium shows its vehicles (coloured by the swarms the mission
+    layer announces) and the page updates.  (The small scenario's mission is over in a few wall
+    seconds now, before a browser is up; the paper's, capped at 2,400 sim s, lasts long enough.)"""
     import subprocess
     import sys
     if CHROMIUM is None:
@@ -245,8 +246,8 @@ def test_live_view_of_a_running_sitl_mission_in_chromium(tmp_path):
                                    "(pip install -e '.[web-test]')")
     port = _free_port(socket.SOCK_STREAM)
     url = f"http://127.0.0.1:{port}/"
-    proc = subprocess.Popen([sys.executable, "-m", "mission.cli", "sitl", "--scenario",
-                             str(DATA / "small.toml"), "--seed", "3", "--lockstep", "--quiet",
+    proc = subprocess.Popen([sys.executable, "-m", "mission.cli", "sitl", "--seed", "3",
+                             "--lockstep", "--quiet", "--time-cap", "2400",
                              "--gcs-web", f"127.0.0.1:{port}"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -255,24 +256,24 @@ def test_live_view_of_a_running_sitl_mission_in_chromium(tmp_path):
         while time.monotonic() < deadline:          # the mission flies: vehicles with swarms
             try:
                 state = json.loads(_get(url + "state", timeout=2.0))
-                if len(state["vehicles"]) == 6 and all(v.get("swarm") is not None for v in state["vehicles"]):
+                if len(state["vehicles"]) == 15 and all(v.get("swarm") is not None for v in state["vehicles"]):
                     break
             except (OSError, ValueError, KeyError):
                 pass
             time.sleep(0.5)
-        assert state and len(state["vehicles"]) == 6, state
+        assert state and len(state["vehicles"]) == 15, state
         with sync_api.sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, timeout=20_000)
             try:
                 page = browser.new_page(viewport={"width": 1280, "height": 900})
                 page.goto(url, timeout=10_000)
-                page.wait_for_function("document.querySelectorAll('#fleet tbody tr').length === 6",
+                page.wait_for_function("document.querySelectorAll('#fleet tbody tr').length === 15",
                                        timeout=15_000)
                 first = float(page.locator("#t-sim").inner_text() or 0)
                 page.wait_for_function(
                     f"parseFloat(document.getElementById('t-sim').textContent) > {first}", timeout=15_000)
                 page.wait_for_function(
-                    "(document.getElementById('swatches').textContent.match(/swarm/g) || []).length === 3",
+                    "(document.getElementById('swatches').textContent.match(/swarm/g) || []).length === 7",
                     timeout=15_000)
                 shot = tmp_path / "gcs_web_sitl.png"
                 page.screenshot(path=str(shot))
@@ -280,8 +281,8 @@ def test_live_view_of_a_running_sitl_mission_in_chromium(tmp_path):
                 shutil.copy(shot, ARTIFACTS / "gcs_web_sitl.png")
             finally:
                 browser.close()
-        out, _ = proc.communicate(timeout=120)      # the mission ends by itself: every fire out
-        assert proc.returncode == 0, out[-3000:]
+        out, _ = proc.communicate(timeout=180)      # the mission ends by itself: fires out or cap
+        assert proc.returncode in (0, 3), out[-3000:]
     finally:
         if proc.poll() is None:
             proc.kill()
