@@ -45,7 +45,6 @@ os.environ.setdefault("MAVLINK20", "1")
 __all__ = ["bench_sitl_realtime", "realtime_run", "sim_memory", "mc_memory", "gcs_ceiling"]
 
 SETPOINT_HZ = 5.0
-DRIVER_SYSID = 251
 
 
 # -- /proc helpers (Linux) ---------------------------------------------------------------------
@@ -214,11 +213,6 @@ def _sim_child(n: int, base_port: int, gcs, conn, profile: str | None = None,
 # -- mission-layer load driver process -----------------------------------------------------------
 def _driver_child(n: int, base_port: int, seconds: float, q, go) -> None:
     from types import SimpleNamespace
-    import mission.mavlink.fleet as fleet_mod
-    # The mission layer's sysid (250) is also vehicle 249's (MAX_VEHICLES = 250, sysids 1..250),
-    # and a vehicle ignores frames from its own sysid: with 250 vehicles the last one would never
-    # hear the mission layer.  The driver uses 251 so that every vehicle is flown (see the doc).
-    fleet_mod.MISSION_SYSID = DRIVER_SYSID
     from mission.mavlink.fleet import Fleet
     from mission.mavlink.mission import MODE_OFFBOARD, MAV_CMD_DO_SET_MODE, MavlinkMission
     from vehicle_sim.protocol import Px4Mode, load_dialect

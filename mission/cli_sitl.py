@@ -343,7 +343,8 @@ def main(args) -> int:
                   + (f", live view http://{args.gcs_web}/" if args.gcs_web else ""), flush=True)
         mission = _Child("mission", mission_argv, args.quiet, progress=_progress_bar(args.quiet))
         children.append(mission)
-        print(f"  mission  sysid 250 component 191, one udp socket per vehicle"
+        from vehicle_sim.protocol import MISSION_SYSID
+        print(f"  mission  sysid {MISSION_SYSID} component 191, one udp socket per vehicle"
               + (f", phases to 127.0.0.1:{gport}" if have_gcs else ""), flush=True)
         while mission.proc.poll() is None:
             if args.wall_timeout is not None and time.monotonic() - wall0 > args.wall_timeout + 30:

@@ -124,3 +124,10 @@ def test_lockstep_waits_for_every_vehicle():
         g0.close()
         g1.close()
         sim.close()
+
+
+def test_mission_layer_sysid_is_clear_of_every_vehicle_and_the_gcs():
+    """A vehicle ignores frames from its own sysid: the mission layer's must be none of 1..250."""
+    from vehicle_sim.protocol import GCS_SYSID, MAX_VEHICLES, MISSION_SYSID, sysid_of
+    vehicles = {sysid_of(i) for i in range(MAX_VEHICLES)}
+    assert MISSION_SYSID not in vehicles and MISSION_SYSID != GCS_SYSID and MISSION_SYSID <= 255

@@ -5,7 +5,7 @@
 component of that vehicle's system.  The mission layer plays each vehicle's companion computer
 here: it sends them with ``srcSystem`` = the vehicle's sysid and ``srcComponent`` = 191
 (MAV_COMP_ID_ONBOARD_COMPUTER), one encoder (own sequence numbers) per vehicle, from one socket,
-to the GCS's listen address.  (Commands to the vehicles go out from sysid 250, because a vehicle
+to the GCS's listen address.  (Commands to the vehicles go out from sysid 251, because a vehicle
 ignores frames from its own sysid.)  A value is sent when it changes and repeated every
 ``REFRESH_S`` wall seconds (the GCS trusts an announcement for 5 wall seconds).
 """

@@ -5,7 +5,7 @@ port (``vehicle_sim.protocol.port_of``): a swarmfire (or PX4 SITL) vehicle strea
 talked to it last, so each vehicle's socket is that vehicle's own link, with its own MAVLink
 sequence numbers.  One ``selectors`` loop reads all of them.
 
-Each link has one encoder (``srcSystem`` = ``MISSION_SYSID`` 250, ``srcComponent`` = 191,
+Each link has one encoder (``srcSystem`` = ``MISSION_SYSID`` 251, ``srcComponent`` = 191,
 MAV_COMP_ID_ONBOARD_COMPUTER) and one parser (``parse_buffer``, robust), both from the generated
 swarmfire dialect passed in (nothing global).  Only frames from the vehicle's own system id and
 component 1 (the autopilot) update its state.
@@ -22,12 +22,11 @@ import socket
 import time
 from dataclasses import dataclass, field
 
-from vehicle_sim.protocol import port_of, sysid_of
+from vehicle_sim.protocol import MISSION_SYSID, port_of, sysid_of
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
 
 __all__ = ["MISSION_SYSID", "MISSION_COMPID", "FireSeen", "VehicleLink", "Fleet"]
 
-MISSION_SYSID = 250            # the mission layer's own system id (clear of vehicles 1..249 and GCS 255)
 MISSION_COMPID = 191           # MAV_COMP_ID_ONBOARD_COMPUTER
 MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8

@@ -44,11 +44,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mission.mavlink.announce import PHASE_OF_ROLE, PhaseAnnouncer
-from mission.mavlink.fleet import Fleet, VehicleLink
+from mission.mavlink.fleet import MISSION_COMPID, Fleet, VehicleLink
 from mission.runner import FireResult, MissionResult, MissionSetup
 from vehicle_sim.protocol import (
-    DEFAULT_BASE_PORT, FIRE_FLAG_DETECTED, MSG_FIRE_REPORT, MSG_THERMAL_READING, Px4Mode,
-    load_dialect, px4_custom_mode,
+    DEFAULT_BASE_PORT, FIRE_FLAG_DETECTED, MISSION_SYSID, MSG_FIRE_REPORT, MSG_THERMAL_READING,
+    Px4Mode, load_dialect, px4_custom_mode,
 )
 from vehicle_sim.seam import Observation, wire_commands
 
@@ -378,7 +378,7 @@ class MavlinkMission:
     def connect(self) -> None:
         cfg = self.cfg
         _log(cfg, f"connecting to {self.n} vehicle(s) on {cfg.host}:{cfg.base_port}+i "
-                  f"(sysid 250, component 191)")
+                  f"(sysid {MISSION_SYSID}, component {MISSION_COMPID})")
         self._last_beat = -math.inf
         self._wait(lambda: all(l.last_heartbeat_wall is not None for l in self.fleet),
                    cfg.connect_timeout_s, "every vehicle's HEARTBEAT: missing " +

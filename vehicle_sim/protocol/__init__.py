@@ -45,7 +45,7 @@ os.environ.setdefault("MAVLINK20", "1")
 __all__ = [
     "DIALECT_XML", "load_dialect",
     "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY", "MSG_FIRE_OUT",
-    "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID",
+    "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID", "MISSION_SYSID",
     "sysid_of", "instance_of", "port_of", "pymavlink_url", "mavsdk_url",
     "Px4Mode", "px4_custom_mode", "px4_mode_name",
     "FIRE_FLAG_DETECTED", "SPRAY_ACTUATOR_INDEX",
@@ -67,6 +67,9 @@ SPRAY_ACTUATOR_INDEX = 1        # MAV_CMD_DO_SET_ACTUATOR param1 (actuator 1 of 
 DEFAULT_BASE_PORT = 14580
 MAX_VEHICLES = 250
 GCS_SYSID = 255
+# The network's system ids: vehicles 1..MAX_VEHICLES, the mission layer 251 (clear of every
+# vehicle: a vehicle ignores frames from its own sysid, so 250 would silence vehicle 250), GCS 255.
+MISSION_SYSID = 251
 
 
 # -- ids and ports -----------------------------------------------------------------------------
