@@ -245,7 +245,10 @@ def main(args) -> int:
     else:
         sim_base = base
     py = [sys.executable, "-m", "mission.cli"]
-    scn = ["--scenario", str(args.scenario)] if args.scenario is not None else []
+    # Every child gets the scenario by name, the default too: the GCS needs its fire count to
+    # know when the mission is complete (without it, "every fire seen is out" ended it early).
+    from vehicle_sim.scenario import default_scenario_path
+    scn = ["--scenario", str(args.scenario if args.scenario is not None else default_scenario_path())]
     tmp = tempfile.TemporaryDirectory(prefix="swarmfire-sitl-")
     p0_file = Path(tmp.name) / "start_positions.json"
     p0_file.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
