@@ -205,6 +205,9 @@ class FaultProxy:
                 return
             except OSError:              # ICMP port unreachable from a peer that went away
                 continue
+            # Each datagram's delay counts from its own arrival, not from the wake-up: on a busy
+            # machine a batch takes long to read, and a late datagram would be released early.
+            now = time.monotonic()
             if kind == "front":          # mission layer -> vehicle
                 v.client = addr
                 self._schedule(v, UP_MISSION, v.back, data,
