@@ -104,21 +104,9 @@ def load_avg() -> str:
 
 
 def _free_block(n: int) -> int:
-    for _ in range(200):
-        base = random.randrange(20000, 32000 - n)    # below the ephemeral range (32768-)
-        socks = []
-        try:
-            for i in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free block of UDP ports")
+    """n free consecutive UDP ports below the ephemeral range (32768-), as `swarmfire sitl` finds them."""
+    from mission.cli_sitl import free_udp_block
+    return free_udp_block(n, tries=200, lo=20000, hi=32000)
 
 
 def _slope_per_min(ts, ys) -> float:
