@@ -32,7 +32,6 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-import random
 import socket
 import statistics
 import threading
