@@ -47,7 +47,7 @@ def test_quick_bench_figures():
     from vehicle_sim.scenario import load_scenario
     figs = bench_sitl.bench_sitl_realtime(load_scenario(), quick=True)
     names = [f.name for f in figs]
-    assert any("setpoints handled" in s for s in names)
+    assert any("setpoints in" in s for s in names)
     assert any("memory per vehicle" in s for s in names)
     assert any("per concurrent mission" in s for s in names)
     for f in figs:
