@@ -502,14 +502,17 @@ def sim_memory(ns=(1, 50, 250), seconds: float = 3.0) -> dict:
     sink.bind(("127.0.0.1", 0))
     sink.setblocking(False)
     out, procs = {}, {}
+    # One free block for all children, split: the children bind only after spawning (seconds
+    # later), so blocks probed one by one could overlap and a child would find its ports taken.
+    base = _free_block(sum(ns))
     try:
         for n in ns:
             a, b = ctx.Pipe()
-            p = ctx.Process(target=_mem_child, args=(n, _free_block(n) if n > 1 else _free_block(1),
-                                                     sink.getsockname(), seconds, b), daemon=True)
+            p = ctx.Process(target=_mem_child, args=(n, base, sink.getsockname(), seconds, b),
+                            daemon=True)
+            base += n
             p.start()
             procs[n] = (p, a)
-            time.sleep(0.05)                # distinct port blocks (each probes before binding)
         t0 = time.monotonic()
         while len(out) < len(ns) and time.monotonic() - t0 < 120:
             for n, (p, a) in procs.items():
