@@ -150,6 +150,22 @@ def _command_front(k, fc, j, a, b, th, th_dot, p_ref, v_ff, spray):
     spray[k] = True
 
 
+@njit(cache=True)
+def _approach(k, j, p, P, fc, a, b, gamma, fp, p_ref, role, theta, quen, nq):
+    """Vehicle k approaching fire j: fly to the nearest front point; on arrival (within spray
+    range and seeing the fire) it becomes a quencher at that angle, last in joining order."""
+    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], fc[j, 0], fc[j, 1], a, b)
+    p_ref[k, 0] = tx
+    p_ref[k, 1] = ty
+    if abs(d) <= fp[SPRAY_RANGE] and P[k, j] > gamma:
+        role[k] = QUENCH
+        theta[k] = tk
+        quen[j, nq[j]] = k
+        nq[j] += 1
+        return True
+    return False
+
+
 # -- MSCIDC ----------------------------------------------------------------------------------------
 @njit(cache=True)
 def _live(bounds, alive, i, out):
@@ -401,15 +417,8 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                 k = live[m]
                 if role[k] != APPROACH:
                     continue
-                tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], fc[j, 0], fc[j, 1], a, b)
-                p_ref[k, 0] = tx
-                p_ref[k, 1] = ty
-                if abs(d) <= fp[SPRAY_RANGE] and P[k, j] > gamma:
-                    role[k] = QUENCH
-                    theta[k] = tk
+                if _approach(k, j, p, P, fc, a, b, gamma, fp, p_ref, role, theta, quen, nq):
                     mu[k] = 1.0
-                    quen[j, nq[j]] = k
-                    nq[j] += 1
                     arrived = True
         if arrived:
             _assign_sectors(j, quen, nq, theta, theta_r, sector)
@@ -538,14 +547,7 @@ def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
         a, b = fa[j], fb[j]
         for k in range(n):
             if role[k] == APPROACH and fire_of[k] == j and alive[k]:
-                tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], fc[j, 0], fc[j, 1], a, b)
-                p_ref[k, 0] = tx
-                p_ref[k, 1] = ty
-                if abs(d) <= fp[SPRAY_RANGE] and P[k, j] > gamma:
-                    role[k] = QUENCH
-                    theta[k] = tk
-                    quen[j, nq[j]] = k
-                    nq[j] += 1
+                _approach(k, j, p, P, fc, a, b, gamma, fp, p_ref, role, theta, quen, nq)
         nqj = nq[j]
         if nqj == 0:
             continue
