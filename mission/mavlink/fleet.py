@@ -22,7 +22,7 @@ import socket
 import time
 from dataclasses import dataclass, field
 
-from vehicle_sim.protocol import MISSION_SYSID, port_of, sysid_of
+from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sysid_of
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
 
 __all__ = ["MISSION_SYSID", "MISSION_COMPID", "FireSeen", "VehicleLink", "Fleet"]
@@ -32,7 +32,6 @@ MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8
 MAV_STATE_ACTIVE = 4
 MAX_DATAGRAMS_PER_WAKE = 512
-BATCH_BYTES = 1400             # frames packed per datagram inside ``Fleet.batch`` (an MTU)
 
 
 @dataclass
@@ -89,14 +88,10 @@ class VehicleLink:
         return -self.ned[2] if self.ned is not None else 0.0
 
     def write(self, buf: bytes) -> None:          # file-like sink for the encoder
-        b = self.batch_buf
-        if b is None:
+        if self.batch_buf is None:
             self._sendto(buf)
-            return
-        if b and len(b) + len(buf) > BATCH_BYTES:
-            self._sendto(bytes(b))
-            b.clear()
-        b += buf
+        else:
+            add_to_batch(self.batch_buf, buf, self._sendto)
 
     def flush(self) -> None:
         if self.batch_buf:

@@ -45,7 +45,8 @@ os.environ.setdefault("MAVLINK20", "1")
 __all__ = [
     "DIALECT_XML", "load_dialect",
     "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY", "MSG_FIRE_OUT",
-    "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID", "MISSION_SYSID",
+    "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID", "MISSION_SYSID", "BATCH_BYTES",
+    "add_to_batch",
     "sysid_of", "instance_of", "port_of", "pymavlink_url", "mavsdk_url",
     "Px4Mode", "px4_custom_mode", "px4_mode_name",
     "FIRE_FLAG_DETECTED", "SPRAY_ACTUATOR_INDEX",
@@ -70,6 +71,18 @@ GCS_SYSID = 255
 # The network's system ids: vehicles 1..MAX_VEHICLES, the mission layer 251 (clear of every
 # vehicle: a vehicle ignores frames from its own sysid, so 250 would silence vehicle 250), GCS 255.
 MISSION_SYSID = 251
+# A batch of frames goes out as one datagram of at most this many bytes (an Ethernet MTU less
+# the IP and UDP headers), as PX4's mavlink module fills one UDP packet with several messages.
+BATCH_BYTES = 1400
+
+
+def add_to_batch(batch: bytearray, frame: bytes, send) -> None:
+    """Append a whole frame to a datagram being filled; ``send`` the batch first if the frame
+    would push it past BATCH_BYTES (frames are never split across datagrams)."""
+    if batch and len(batch) + len(frame) > BATCH_BYTES:
+        send(bytes(batch))
+        batch.clear()
+    batch += frame
 
 
 # -- ids and ports -----------------------------------------------------------------------------

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vehicle_sim.protocol import Px4Mode, px4_custom_mode
+from vehicle_sim.protocol import Px4Mode, add_to_batch, px4_custom_mode
 
 __all__ = ["Vehicle", "Setpoint", "MODE_HOLD", "MODE_OFFBOARD", "MODE_TAKEOFF", "MODE_LAND",
            "MODE_RTL", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
@@ -39,9 +39,6 @@ class Setpoint:
     wall_s: float = -math.inf     # wall (monotonic) time received
 
 
-# A batch of frames goes out as one datagram of at most this many bytes (an Ethernet MTU less
-# the IP and UDP headers), as PX4's mavlink module fills one UDP packet with several messages.
-BATCH_BYTES = 1400
 
 
 class _Link:
@@ -53,14 +50,10 @@ class _Link:
         self.buf: bytearray | None = None       # a batch being filled (None: no batch)
 
     def write(self, buf: bytes) -> None:
-        b = self.buf
-        if b is None:
+        if self.buf is None:
             self._sendto(buf)
-            return
-        if b and len(b) + len(buf) > BATCH_BYTES:
-            self._sendto(bytes(b))
-            b.clear()
-        b += buf
+        else:
+            add_to_batch(self.buf, buf, self._sendto)
 
     def flush(self) -> None:
         b = self.buf
