@@ -7,6 +7,9 @@ measured in the same run, because these machines are noisy.
     montecarlo  wall time of N missions on all cores against one core, and identical results
     memory      peak resident memory growth per mission over a sequence of missions
     growth      cost against UAVs, fires, area and runs (``--plot-dir``: perf_growth.png)
+    sitl-lockstep   the paper's 15 vehicles through all three MAVLink processes in lockstep,
+                against the same run without the ground station (mission/bench_lockstep.py)
+    sitl-realtime   250 vehicles in real time with 5 Hz setpoints (mission/bench_sitl.py)
 """
 from __future__ import annotations
 
@@ -146,8 +149,15 @@ def _sitl_realtime(scn, quick):
     return bench_sitl_realtime(scn, quick)
 
 
+def _sitl_lockstep(scn, quick):
+    from mission.bench_lockstep import bench_sitl_lockstep
+    path = getattr(scn, "path", None)          # the children load the scenario by file name
+    return bench_sitl_lockstep(scn, quick, path if path and os.path.isfile(path) else None)
+
+
 BENCHMARKS = {"engine": bench_engine, "scaling": bench_scaling, "montecarlo": bench_montecarlo,
-              "memory": bench_memory, "growth": _growth, "sitl-realtime": _sitl_realtime}
+              "memory": bench_memory, "growth": _growth, "sitl-lockstep": _sitl_lockstep,
+              "sitl-realtime": _sitl_realtime}
 
 
 def run_benchmarks(names: list[str], scenario_path: str | None = None, quick: bool = False,

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import socket
+import time
 
 import pytest
 
@@ -252,3 +254,29 @@ def test_garbage_datagrams_are_dropped(gcs, sim):
 def test_command_int(gcs):
     gcs.mav.command_int_send(1, 1, 0, 400, 0, 0, 1, 0, 0, 0, 0, 0, 0)
     assert gcs.wait("COMMAND_ACK", lambda m: m.command == 400).result == ACCEPTED
+
+
+def test_each_physics_step_streams_in_one_datagram(gcs, sim):
+    """Real time: a step's streams leave in one datagram of whole frames (as PX4 fills a UDP
+    packet), not one datagram per frame: every datagram holds one step, no step is split."""
+    gcs.drain()
+    parser = gcs.dialect.MAVLink(None)
+    steps, sizes = [], []       # per datagram: its frames' time_boot_ms values, its frame count
+    deadline = time.monotonic() + 5.0
+    while len(steps) < 40 and time.monotonic() < deadline:
+        try:
+            data = gcs.sock.recv(65536)
+        except socket.timeout:
+            continue
+        msgs = parser.parse_buffer(data) or []
+        assert parser.buf_len() == 0, "a frame was split across datagrams"
+        stamps = {m.time_boot_ms for m in msgs if hasattr(m, "time_boot_ms")}
+        if stamps:
+            steps.append(stamps)
+            sizes.append(len(msgs))
+    assert len(steps) == 40, "the vehicle stopped streaming"
+    assert all(len(s) == 1 for s in steps), steps                 # one step per datagram
+    t = [min(s) for s in steps]
+    assert all(a < b for a, b in zip(t, t[1:])), t                 # no step in two datagrams
+    # LOCAL_POSITION_NED every step, ATTITUDE and GLOBAL_POSITION_INT every other step, ...
+    assert max(sizes) >= 3 and sum(sizes) / len(sizes) > 1.5, sizes

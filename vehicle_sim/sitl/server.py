@@ -474,10 +474,18 @@ class Sim:
         self.obs = self.world.step(cmd)
         self.steps += 1
         self._after_world_step()
+        seeing = self._seeing_a_fire()
         for v in self.vehicles:
             if v.connected:
-                sensing.announce(self, v)
-                telemetry.on_step(self, v)
+                with v.batch():     # this step's frames in one datagram per destination, as
+                    if seeing[v.instance]:      # PX4 fills a UDP packet (not one per frame)
+                        sensing.announce(self, v)
+                    telemetry.on_step(self, v)
+
+    def _seeing_a_fire(self) -> np.ndarray:
+        """(n,) bool: which vehicles detect a fire now (P > gamma), once for the whole fleet
+        rather than a search per vehicle per step."""
+        return (self.obs.P > self.physics.gamma).any(axis=1)
 
     def _after_world_step(self) -> None:
         """Fire-out announcements and scheduled failures, after every world step."""
@@ -512,11 +520,13 @@ class Sim:
         self.tick += 1
         self._tick_extra = extra
         skip = frozenset(self.TICK_OBSERVATION + extra)     # in the tick observation anyway
+        seeing = self._seeing_a_fire()
         for v in self.vehicles:
             if not v.connected:
                 continue
             with v.gcs_batch():             # the other streams due now: one datagram, to the
-                sensing.announce(self, v)   # GCS link (and to a peer that is not a companion)
+                if seeing[v.instance]:      # GCS link (and to a peer that is not a companion)
+                    sensing.announce(self, v)
                 telemetry.on_step(self, v, skip=skip)
             self._send_tick_observation(v)
 

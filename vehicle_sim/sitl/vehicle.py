@@ -43,7 +43,8 @@ class Setpoint:
 
 class _Link:
     """File-like sink for the pymavlink encoder: one frame per datagram to every destination, or,
-    inside ``Vehicle.batch()``, whole frames packed into datagrams of up to ``BATCH_BYTES``."""
+    inside ``Vehicle.batch()``, whole frames packed into datagrams of up to ``BATCH_BYTES`` (the
+    simulator batches each physics step's streams and each answer; a lone frame goes alone)."""
 
     def __init__(self, vehicle: "Vehicle"):
         self.v = vehicle

@@ -1,0 +1,138 @@
+"""SITL in lockstep (target 4): ``swarmfire bench sitl-lockstep [--quick]``.
+
+Flies the paper's scenario (15 vehicles, MSCIDC's 7 swarms) exactly as ``swarmfire sitl`` deploys
+it: three processes, the vehicle_sim endpoints in lockstep, the mission layer running the planner
+and the ground station receiving every vehicle's full telemetry.  The figure is the mission
+layer's own count of simulated seconds per wall second over the mission phase (take-off and the
+set-up tick excluded), alternated with the same-run baseline: the same mission with no ground
+station, i.e. what the full GCS telemetry costs.  Also reported: the CPU all processes used per
+simulated second, what the GCS received and lost, and (full run only) the wall time of the whole
+paper mission, against the target's 45 s for the paper's 70 minutes.
+
+    python -m mission.bench_lockstep [--quick] [--json FILE]
+"""
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["lockstep_run", "bench_sitl_lockstep"]
+
+TARGET_SIM_S_PER_WALL_S = 100.0
+
+
+def _children_cpu_s() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def lockstep_run(seed: int = 1, time_cap_s: float | None = 600.0, gcs: bool = True,
+                 scenario_path: str | None = None, wall_timeout_s: float = 900.0) -> dict:
+    """One ``swarmfire sitl`` mission in lockstep; its mission-layer figures, the wall and CPU
+    time of the whole run (all three processes) and, with the GCS, what the GCS received."""
+    with tempfile.TemporaryDirectory(prefix="swarmfire-bench-ls-") as tmp:
+        out, summ = Path(tmp) / "mission.json", Path(tmp) / "gcs.json"
+        argv = [sys.executable, "-m", "mission.cli", "sitl", "--seed", str(seed), "--quiet",
+                "--mission-out", str(out), "--wall-timeout", str(wall_timeout_s)]
+        if time_cap_s is not None:
+            argv += ["--time-cap", str(time_cap_s)]
+        if scenario_path is not None:
+            argv += ["--scenario", str(scenario_path)]
+        argv += ["--summary", str(summ)] if gcs else ["--no-gcs"]
+        cpu0, wall0 = _children_cpu_s(), time.monotonic()
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=wall_timeout_s + 120)
+        wall, cpu = time.monotonic() - wall0, _children_cpu_s() - cpu0
+        if proc.returncode != 0 or not out.exists():
+            raise RuntimeError(f"swarmfire sitl failed (rc {proc.returncode}):\n"
+                               f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+        res = json.loads(out.read_text(encoding="utf-8"))
+        link = res["link"]
+        row = {"gcs": gcs, "seed": seed, "time_cap_s": time_cap_s,
+               "completed": res["completed"], "sim_time_s": res.get("sim_time_s"),
+               "mission_time_s": res["mission_time_s"], "fer": res["fer"],
+               "sim_s_per_wall_s": link["sim_s_per_wall_s"], "mission_wall_s": link["mission_wall_s"],
+               "run_wall_s": round(wall, 3), "cpu_s": round(cpu, 3),
+               "mission_rx_frames": link["rx_frames"], "ticks": link["planner_ticks"]}
+        if gcs and summ.exists():
+            s = json.loads(summ.read_text(encoding="utf-8"))
+            g = s.get("gcs", {})
+            row.update(gcs_messages=g.get("messages"), gcs_datagrams=g.get("datagrams"),
+                       gcs_lost_by_seq=sum(int(v.get("lost") or 0) for v in s.get("fleet", [])),
+                       gcs_completed=s.get("completed"))
+        return row
+
+
+def _median(xs):
+    xs = sorted(xs)
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
+
+
+def bench_sitl_lockstep(scn=None, quick: bool = False, scenario_path: str | None = None) -> list:
+    from mission.bench import Figure
+    reps, cap = (1, 300.0) if quick else (3, 600.0)
+    print(f"  sitl-lockstep: {reps} x (with GCS, without) alternated, {cap:.0f} sim s each "
+          f"(load average {_load()})", flush=True)
+    lockstep_run(seed=1, time_cap_s=30.0, gcs=False, scenario_path=scenario_path)   # warm caches
+    full, bare = [], []
+    for _ in range(reps):
+        full.append(lockstep_run(seed=1, time_cap_s=cap, gcs=True, scenario_path=scenario_path))
+        bare.append(lockstep_run(seed=1, time_cap_s=cap, gcs=False, scenario_path=scenario_path))
+    rate = _median([r["sim_s_per_wall_s"] for r in full])
+    base = _median([r["sim_s_per_wall_s"] for r in bare])
+    same = all(r["fer"] == full[0]["fer"] for r in full + bare)
+    f0 = full[-1]
+    figs = [
+        Figure("sitl lockstep, 3 processes", rate, "sim s/wall s", base, "same, no GCS",
+               f"runs {', '.join(str(r['sim_s_per_wall_s']) for r in full)} (no GCS "
+               f"{', '.join(str(r['sim_s_per_wall_s']) for r in bare)}); target "
+               f"{TARGET_SIM_S_PER_WALL_S:.0f}; identical results {same}; load avg {_load()}"),
+        Figure("sitl lockstep CPU per sim s", 1000.0 * f0["cpu_s"] / cap, "ms",
+               1000.0 * bare[-1]["cpu_s"] / cap, "same, no GCS",
+               f"all processes, whole run incl. start-up; GCS received {f0.get('gcs_messages')} "
+               f"frames in {f0.get('gcs_datagrams')} datagrams, lost by seq "
+               f"{f0.get('gcs_lost_by_seq')}; mission layer parsed {f0['mission_rx_frames']}"),
+    ]
+    if not quick:
+        whole = lockstep_run(seed=1, time_cap_s=None, gcs=True, scenario_path=scenario_path)
+        figs.append(Figure("sitl lockstep, whole paper mission", whole["mission_wall_s"], "wall s",
+                           whole["mission_time_s"] / TARGET_SIM_S_PER_WALL_S, "at 100x real time",
+                           f"seed 1, mission {whole['mission_time_s']:.0f} sim s, completed "
+                           f"{whole['completed']}, GCS completed {whole.get('gcs_completed')}, "
+                           f"{whole['sim_s_per_wall_s']} sim s/wall s; run incl. start-up "
+                           f"{whole['run_wall_s']:.1f} s"))
+    return figs
+
+
+def _load() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
+def main(argv=None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m mission.bench_lockstep", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--scenario", default=None)
+    ap.add_argument("--json", default=None, metavar="FILE")
+    a = ap.parse_args(argv)
+    figs = bench_sitl_lockstep(None, a.quick, a.scenario)
+    for f in figs:
+        print(f.line(), flush=True)
+    if a.json:
+        from dataclasses import asdict
+        Path(a.json).write_text(json.dumps([asdict(f) for f in figs], indent=2), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
