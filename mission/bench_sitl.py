@@ -39,6 +39,8 @@ import time
 
 import numpy as np
 
+from mission import host_stalls
+
 os.environ.setdefault("MAVLINK20", "1")
 
 __all__ = ["bench_sitl_realtime", "realtime_run", "sim_memory", "mc_memory", "gcs_ceiling"]
@@ -337,8 +339,11 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
                        daemon=True)
     dq, go = ctx.Queue(), ctx.Event()
     drvp = ctx.Process(target=_driver_child, args=(n, base, load_s, dq, go), daemon=True)
+    stall_stop, (stall_conn, stall_child) = ctx.Event(), ctx.Pipe()
+    stallp = ctx.Process(target=host_stalls.probe, args=(stall_stop, stall_child), daemon=True)
     simp.start()
     drvp.start()
+    stallp.start()
     try:
         hello = sim_conn.recv() if sim_conn.poll(120) else None
         if hello is None:
@@ -405,6 +410,8 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
         # a last second of GCS reading after the driver stops, then stop the sim
         sim_conn.send("stop")
         res = sim_conn.recv() if sim_conn.poll(30) else {}
+        stall_stop.set()
+        stalls = stall_conn.recv() if stall_conn.poll(10) else {}
         lost = sum(v.lost for v in gs.fleet)
         # lag = reception wall time - the message's sim time = the GCS's own delay (its backlog)
         # + how far the sim clock is behind the wall clock (steps dropped as overruns) + a
@@ -425,9 +432,11 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
                     x[key] -= offset
         return {"n": n, "all_rows_s": t_all, "samples": samples, "sim": res, "driver": drv,
                 "t_load": t_load, "t_done": t_done, "gcs_lost_by_seq": lost, "gcs_bad": gs.link.bad,
+                "host_stalls": stalls,
                 "gcs_drops": udp_queues([gport]).get(gport, (0, 0))[1]}
     finally:
-        for p in (drvp, simp):
+        stall_stop.set()
+        for p in (drvp, simp, stallp):
             p.join(10)
             if p.is_alive():
                 p.terminate()
@@ -469,6 +478,7 @@ def _phase_stats(run: dict, phase: str, t_from: float | None, t_to: float | None
         "gap_ms_max": 1e3 * float(gaps.max()) if len(gaps) else float("nan"),
         "late_ms_p99": 1e3 * _pct(sl, 99), "late_ms_max": 1e3 * float(sl.max()) if len(sl) else float("nan"),
         "late_steps": int(np.sum(sl >= step)),
+        "late_starts": [float(t) for t in st[sl >= step]],
         "gcs_msgs_per_s": statistics.mean(x["msgs_per_s"] for x in s) if s else float("nan"),
         "rxq_max_bytes": max((x["rxq_bytes"] for x in s), default=0),
         "drops": (s[-1]["drops"] - s[0]["drops"]) if s else 0,
@@ -632,6 +642,16 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
                        f"(baseline {b['late_ms_p99']:.0f}); server: late_steps {sim.get('late_steps')}, "
                        f"overruns {sim.get('overruns')}, max lag {1e3 * sim.get('max_step_lag_s', 0):.0f} ms "
                        f"(whole run)"))
+    hs = host_stalls.stall_summary(run.get("host_stalls") or {}, run["t_load"] or 0.0,
+                                   run["t_done"] or 0.0, l["late_starts"])
+    figs.append(Figure("host stalls >= 50 ms (probe)", hs["over_50ms_per_min"], "per min",
+                       l["late_steps"] / max(1e-9, hs["minutes"]), "late steps per min",
+                       f"a {hs['nominal_ms']:.1f} ms chunk every 20 ms in its own process, billed "
+                       f">10/20/50/100 ms of CPU {hs['over_10ms']}/{hs['over_20ms']}/"
+                       f"{hs['over_50ms']}/{hs['over_100ms']} times over the load (max "
+                       f"{hs['max_ms']:.0f} ms): the VM's vCPU descheduled; late steps with a "
+                       f"probe stall in the 300 ms before: {hs['late_steps_after_a_stall']} of "
+                       f"{l['late_steps']}"))
     figs.append(Figure(f"sitl {n} veh: step CPU p99", l["step_cpu_ms_p99"], "ms", b["step_cpu_ms_p99"],
                        "no mission layer",
                        f"p50 {l['step_cpu_ms_p50']:.1f} ms; wall p50/p99 {l['step_ms_p50']:.0f}/"
@@ -681,6 +701,7 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
                                 "sim": {k: v for k, v in sim.items() if k not in ("starts", "durs", "cpus")},
                                 "step_starts": sim.get("starts"), "step_cpu": sim.get("cpus"),
                                 "samples": run["samples"], "baseline": b, "load": l, "memory": mem,
+                                "host_stalls": hs,
                                 "ceiling": cei, "mc": mc, "load_avg_end": load_avg()}
     return figs
 

@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 __all__ = ["main", "build_parser"]
 
@@ -304,6 +305,32 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+PROFILE_ENV = "SWARMFIRE_PROFILE_DIR"
+
+
+def _profiled(args):
+    """``SWARMFIRE_PROFILE_DIR=DIR swarmfire ...``: the command runs under pyinstrument (pip extra
+    ``profile``) and its profile goes to DIR/<command>-<pid>.txt; with ``swarmfire sitl`` every
+    child process (sim, mission, gcs) writes its own, which is how docs/performance.md's SITL
+    profiles were taken."""
+    try:
+        from pyinstrument import Profiler
+    except ImportError as exc:
+        raise SystemExit(f"swarmfire: {PROFILE_ENV} needs pyinstrument "
+                         "(pip install -e '.[profile]')") from exc
+    out = Path(os.environ[PROFILE_ENV])
+    out.mkdir(parents=True, exist_ok=True)
+    prof = Profiler(interval=0.001)
+    prof.start()
+    try:
+        return args.func(args) or 0
+    finally:
+        prof.stop()
+        name = getattr(args, "command", None) or args.func.__name__.removeprefix("_cmd_")
+        (out / f"{name}-{os.getpid()}.txt").write_text(
+            prof.output_text(unicode=False, color=False), encoding="utf-8")
+
+
 def main(argv: list[str] | None = None) -> int:
     from vehicle_sim.scenario import ScenarioError
     parser = build_parser()
@@ -312,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        return int(_profiled(args) if os.environ.get(PROFILE_ENV) else args.func(args) or 0)
     except ScenarioError as exc:
         print(f"swarmfire: scenario error: {exc}", file=sys.stderr)
         return 2

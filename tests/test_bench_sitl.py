@@ -52,3 +52,22 @@ def test_quick_bench_figures():
     assert any("per concurrent mission" in s for s in names)
     for f in figs:
         assert f.line()
+
+
+def test_host_stall_probe_and_summary():
+    import threading
+    from mission import host_stalls
+
+    class Conn:
+        def send(self, x):
+            self.got = x
+    stop, conn = threading.Event(), Conn()
+    threading.Timer(0.3, stop.set).start()
+    host_stalls.probe(stop, conn, period_s=0.02)
+    assert 5 <= conn.got["chunks"] <= 40 and conn.got["nominal_s"] > 0
+    res = {"chunks": 100, "nominal_s": 0.001,
+           "events": [(10.0, 0.06, 0.06), (20.0, 0.012, 0.012), (99.0, 0.2, 0.2)]}
+    s = host_stalls.stall_summary(res, 0.0, 60.0, late_starts=[10.1, 30.0])
+    assert (s["over_10ms"], s["over_20ms"], s["over_50ms"], s["over_100ms"]) == (2, 1, 1, 0)
+    assert s["over_50ms_per_min"] == 1.0 and s["max_ms"] == 60.0
+    assert s["late_steps_after_a_stall"] == 1          # 10.1 follows the stall at 10.0; 30.0 none

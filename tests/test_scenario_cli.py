@@ -61,6 +61,19 @@ def test_run_json_interface(capsys):
     assert out["swarm_sizes"] == [3, 3]
 
 
+def test_profile_hook_writes_a_profile_and_keeps_the_result(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("pyinstrument")
+    argv = ["run", "--scenario", str(DATA / "small.toml"), "--swarms", "3,3", "--seed", "2",
+            "--json"]
+    assert main(argv) == 0
+    plain = json.loads(capsys.readouterr().out)
+    monkeypatch.setenv("SWARMFIRE_PROFILE_DIR", str(tmp_path / "prof"))
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out) == plain       # profiling changes nothing
+    (prof,) = (tmp_path / "prof").glob("run-*.txt")
+    assert "run_mission" in prof.read_text()
+
+
 def test_run_rejects_bad_swarms():
     with pytest.raises(SystemExit):
         main(["run", "--swarms", "3,0"])
