@@ -48,7 +48,7 @@ def lockstep_run(seed: int = 1, time_cap_s: float | None = 600.0, gcs: bool = Tr
         cpu0, wall0 = _children_cpu_s(), time.monotonic()
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=wall_timeout_s + 120)
         wall, cpu = time.monotonic() - wall0, _children_cpu_s() - cpu0
-        if proc.returncode != 0 or not out.exists():
+        if proc.returncode not in (0, 3) or not out.exists():    # 3: ended at the time cap
             raise RuntimeError(f"swarmfire sitl failed (rc {proc.returncode}):\n"
                                f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
         res = json.loads(out.read_text(encoding="utf-8"))

@@ -2,12 +2,15 @@
 from __future__ import annotations
 
 import math
+import random
 
 import numpy as np
 import pytest
 
 from sitl_helpers import OFFBOARD, Gcs, small_scenario, start_sim
 from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario import load_scenario
+from vehicle_sim.sitl import Sim
 from vehicle_sim.protocol import FIRE_FLAG_DETECTED, ned_to_geodetic
 from vehicle_sim.seam import Commands
 from vehicle_sim.seeding import mission_streams
@@ -131,3 +134,35 @@ def test_mission_layer_sysid_is_clear_of_every_vehicle_and_the_gcs():
     from vehicle_sim.protocol import GCS_SYSID, MAX_VEHICLES, MISSION_SYSID, sysid_of
     vehicles = {sysid_of(i) for i in range(MAX_VEHICLES)}
     assert MISSION_SYSID not in vehicles and MISSION_SYSID != GCS_SYSID and MISSION_SYSID <= 255
+
+
+def test_together_holds_every_vehicles_datagrams_then_sends_them_in_order():
+    """Lockstep's burst: inside Sim.together() nothing leaves; at its end every held datagram
+    goes out back to back, in the order sent (so one wake-up of the mission layer per tick)."""
+    import socket as _socket
+    from vehicle_sim.protocol import load_dialect
+    sink = _socket.socket(_socket.AF_INET, _socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.setblocking(False)
+    sim = None
+    for _ in range(20):
+        try:
+            sim = Sim(load_scenario(), 3, base_port=random.randrange(20000, 60000 - 3),
+                      gcs_out=sink.getsockname())
+            break
+        except OSError:
+            continue
+    try:
+        with sim.together():
+            for v in reversed(sim.vehicles):
+                v.statustext(6, f"from {v.sysid}")
+            with pytest.raises(BlockingIOError):
+                sink.recv(65536)                       # held: nothing has left yet
+        parser = load_dialect().MAVLink(None)
+        got = [parser.parse_buffer(sink.recv(65536))[0] for _ in range(3)]
+        assert [m.get_srcSystem() for m in got] == [3, 2, 1]
+        assert [m.text for m in got] == ["from 3", "from 2", "from 1"]
+        assert all(v.mav.file.held is None for v in sim.vehicles)
+    finally:
+        sim.close()
+        sink.close()

@@ -20,6 +20,7 @@ import math
 import selectors
 import socket
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sysid_of
@@ -82,6 +83,7 @@ class VehicleLink:
     acks: dict = field(default_factory=dict)      # command -> latest result
     texts: list = field(default_factory=list)
     batch_buf: bytearray | None = field(default=None, repr=False)   # a datagram being filled
+    held: list | None = field(default=None, repr=False)     # ``Fleet.together()``: sent later
 
     @property
     def altitude_m(self) -> float:
@@ -99,6 +101,12 @@ class VehicleLink:
             self.batch_buf.clear()
 
     def _sendto(self, buf: bytes) -> None:
+        if self.held is not None:
+            self.held.append((self, buf))
+            return
+        self.send_now(buf)
+
+    def send_now(self, buf: bytes) -> None:
         try:
             self.sock.sendto(buf, ("127.0.0.1", self.port))
             self.tx += 1
@@ -177,6 +185,21 @@ class Fleet:
     @staticmethod
     def batch(link: VehicleLink) -> _Batch:
         return _Batch(link)
+
+    @contextmanager
+    def together(self):
+        """Every datagram sent inside goes out at the end, back to back, in order: lockstep's
+        tick to all vehicles wakes the simulator once, not once per vehicle."""
+        held: list = []
+        for link in self.links:
+            link.held = held
+        try:
+            yield
+        finally:
+            for link in self.links:
+                link.held = None
+            for link, buf in held:
+                link.send_now(buf)
 
     def heartbeat(self, link: VehicleLink) -> None:
         link.mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,

@@ -332,8 +332,9 @@ class MavlinkMission:
         comes from any vehicle: then the simulator, or this host, stalls)."""
         n = self.tick
         self._settle_spray()
-        for link in self.fleet:      # lost ones too: harmless if dead, unblocks the sim if slow
-            self._send_tick(link, n)
+        with self.fleet.together():  # one burst: the simulator wakes once for all vehicles
+            for link in self.fleet:  # lost ones too: harmless if dead, unblocks the sim if slow
+                self._send_tick(link, n)
         iv = self.cfg.tick_resend_s
         attempt = time.monotonic()
         resend = attempt + iv

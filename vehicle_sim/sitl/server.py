@@ -39,6 +39,7 @@ import selectors
 import socket
 import threading
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -521,14 +522,33 @@ class Sim:
         self._tick_extra = extra
         skip = frozenset(self.TICK_OBSERVATION + extra)     # in the tick observation anyway
         seeing = self._seeing_a_fire()
-        for v in self.vehicles:
-            if not v.connected:
-                continue
-            with v.gcs_batch():             # the other streams due now: one datagram, to the
-                if seeing[v.instance]:      # GCS link (and to a peer that is not a companion)
-                    sensing.announce(self, v)
-                telemetry.on_step(self, v, skip=skip)
-            self._send_tick_observation(v)
+        with self.together():
+            for v in self.vehicles:
+                if not v.connected:
+                    continue
+                with v.gcs_batch():         # the other streams due now: one datagram, to the
+                    if seeing[v.instance]:  # GCS link (and to a peer that is not a companion)
+                        sensing.announce(self, v)
+                    telemetry.on_step(self, v, skip=skip)
+                self._send_tick_observation(v)
+
+    @contextmanager
+    def together(self):
+        """Every datagram of every vehicle sent inside goes out at the end, back to back, in
+        order.  Lockstep: the mission layer then wakes once for the tick's 15 observations
+        instead of once per vehicle (each wake-up a context switch, and a costly one in a VM,
+        while the simulator is still encoding the next vehicle's)."""
+        held: list = []
+        links = [v.mav.file for v in self.vehicles]
+        for link in links:
+            link.held = held
+        try:
+            yield
+        finally:
+            for link in links:
+                link.held = None
+            for link, buf, dests in held:
+                link.send_now(buf, dests)
 
     _tick_extra: tuple = ()
     TICK_OBSERVATION = ("HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "BATTERY_STATUS",

@@ -49,6 +49,7 @@ class _Link:
     def __init__(self, vehicle: "Vehicle"):
         self.v = vehicle
         self.buf: bytearray | None = None       # a batch being filled (None: no batch)
+        self.held: list | None = None           # ``Sim.together()``: datagrams kept to send later
 
     def write(self, buf: bytes) -> None:
         if self.buf is None:
@@ -64,7 +65,15 @@ class _Link:
 
     def _sendto(self, buf: bytes) -> None:
         v = self.v
-        for addr in (v.destinations() if not v.gcs_only else v.gcs_destinations()):
+        dests = v.destinations() if not v.gcs_only else v.gcs_destinations()
+        if self.held is not None:               # the destinations are those of now
+            self.held.append((self, buf, tuple(dests)))
+        else:
+            self.send_now(buf, dests)
+
+    def send_now(self, buf: bytes, dests) -> None:
+        v = self.v
+        for addr in dests:
             try:
                 v.sock.sendto(buf, addr)
                 v.tx_packets += 1
