@@ -14,13 +14,14 @@ paper mission, against the target's 45 s for the paper's 70 minutes.
 from __future__ import annotations
 
 import json
-import os
 import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from mission.bench_sitl import load_avg
 
 __all__ = ["lockstep_run", "bench_sitl_lockstep"]
 
@@ -74,12 +75,19 @@ def _median(xs):
     return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
 
 
+def _cpu_per_sim_ms(run: dict, short_run: dict, cap: float, short: float) -> float:
+    """CPU of all processes per simulated second, net of start-up (a short run's CPU)."""
+    return 1000.0 * (run["cpu_s"] - short_run["cpu_s"]) / (cap - short)
+
+
 def bench_sitl_lockstep(scn=None, quick: bool = False, scenario_path: str | None = None) -> list:
     from mission.bench import Figure
     reps, cap = (1, 300.0) if quick else (3, 600.0)
     print(f"  sitl-lockstep: {reps} x (with GCS, without) alternated, {cap:.0f} sim s each "
-          f"(load average {_load()})", flush=True)
-    lockstep_run(seed=1, time_cap_s=30.0, gcs=False, scenario_path=scenario_path)   # warm caches
+          f"(load average {load_avg()})", flush=True)
+    short = 30.0        # warms the caches; its CPU is the start-up's, taken off below
+    start = {g: lockstep_run(seed=1, time_cap_s=short, gcs=g, scenario_path=scenario_path)
+             for g in (False, True)}
     full, bare = [], []
     for _ in range(reps):
         full.append(lockstep_run(seed=1, time_cap_s=cap, gcs=True, scenario_path=scenario_path))
@@ -92,10 +100,11 @@ def bench_sitl_lockstep(scn=None, quick: bool = False, scenario_path: str | None
         Figure("sitl lockstep, 3 processes", rate, "sim s/wall s", base, "same, no GCS",
                f"runs {', '.join(str(r['sim_s_per_wall_s']) for r in full)} (no GCS "
                f"{', '.join(str(r['sim_s_per_wall_s']) for r in bare)}); target "
-               f"{TARGET_SIM_S_PER_WALL_S:.0f}; identical results {same}; load avg {_load()}"),
-        Figure("sitl lockstep CPU per sim s", 1000.0 * f0["cpu_s"] / cap, "ms",
-               1000.0 * bare[-1]["cpu_s"] / cap, "same, no GCS",
-               f"all processes, whole run incl. start-up; GCS received {f0.get('gcs_messages')} "
+               f"{TARGET_SIM_S_PER_WALL_S:.0f}; identical results {same}; load avg {load_avg()}"),
+        Figure("sitl lockstep CPU per sim s", _cpu_per_sim_ms(f0, start[True], cap, short), "ms",
+               _cpu_per_sim_ms(bare[-1], start[False], cap, short), "same, no GCS",
+               f"all processes, start-up taken off (a {short:.0f}-s run's CPU); GCS received "
+               f"{f0.get('gcs_messages')} "
                f"frames in {f0.get('gcs_datagrams')} datagrams, lost by seq "
                f"{f0.get('gcs_lost_by_seq')}; mission layer parsed {f0['mission_rx_frames']}"),
     ]
@@ -108,13 +117,6 @@ def bench_sitl_lockstep(scn=None, quick: bool = False, scenario_path: str | None
                            f"{whole['sim_s_per_wall_s']} sim s/wall s; run incl. start-up "
                            f"{whole['run_wall_s']:.1f} s"))
     return figs
-
-
-def _load() -> str:
-    try:
-        return " ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:
-        return "?"
 
 
 def main(argv=None) -> int:

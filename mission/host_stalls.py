@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 
-__all__ = ["probe", "calibrate", "stall_summary"]
+__all__ = ["probe", "calibrate", "stall_summary", "main"]
 
 
 def _work(n: int) -> int:
@@ -74,3 +74,33 @@ def stall_summary(res: dict, t_from: float, t_to: float, late_starts=()) -> dict
     out["late_steps_after_a_stall"] = sum(
         1 for t in late_starts if any(t - 0.3 <= e[0] <= t for e in ev))
     return out
+
+
+def main(argv=None) -> int:
+    """``python -m mission.host_stalls [--seconds S]``: how often this machine stalls, alone."""
+    import argparse
+    import threading
+    ap = argparse.ArgumentParser(prog="python -m mission.host_stalls", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=60.0)
+    a = ap.parse_args(argv)
+    if not a.seconds > 0:
+        ap.error(f"--seconds must be positive, got {a.seconds}")
+
+    class _Box:
+        def send(self, x):
+            self.res = x
+    stop, box = threading.Event(), _Box()
+    t0 = time.monotonic()
+    threading.Timer(a.seconds, stop.set).start()
+    probe(stop, box)
+    s = stall_summary(box.res, t0, time.monotonic())
+    print(f"{s['chunks']} chunks of {s['nominal_ms']:.2f} ms over {s['minutes']} min: billed "
+          f"> 10/20/50/100 ms of CPU {s['over_10ms']}/{s['over_20ms']}/{s['over_50ms']}/"
+          f"{s['over_100ms']} times ({s['over_50ms_per_min']} a minute over 50 ms), max "
+          f"{s['max_ms']} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
