@@ -97,14 +97,24 @@ def bench_scaling(scn, quick: bool) -> list[Figure]:
         obs = wire_observation(w.reset(p0, np.random.default_rng(2)))
         ticks = 60 if quick else 200
         obs = wire_observation(w.step(wire_commands(planner.step(obs))))
+        t_plan = 0.0
         t0 = time.perf_counter()
         for _ in range(ticks):
-            obs = wire_observation(w.step(wire_commands(planner.step(obs))))
+            tp = time.perf_counter()
+            cmd = planner.step(obs)
+            t_plan += time.perf_counter() - tp
+            obs = wire_observation(w.step(wire_commands(cmd)))
         per_uav = (time.perf_counter() - t0) / ticks / n * 1e6
+        per_swarm = t_plan / ticks / len(swarms) * 1e6
         if base_cost is None:
-            base_cost = per_uav
+            base_cost, base_swarm = per_uav, per_swarm
         out.append(Figure(f"search tick, {n} UAVs", per_uav, "us/UAV/tick", base_cost, "15 UAVs",
                           "flat or falling = linear or better"))
+        # the planner alone, per swarm: flat = a swarm's tick does not grow with the others
+        out.append(Figure(f"planner tick per swarm, {len(swarms)} swarms", per_swarm,
+                          "us/swarm/tick", base_swarm, "7 swarms",
+                          "swarms of 3,2,2,2,2,2,2 repeated; flat = no cost from the other swarms "
+                          "beyond the encounter, merge and repulsion checks"))
     return out
 
 
