@@ -15,7 +15,7 @@ from mission.planner.factory import initial_positions, make_planner
 from mission.planner.fast import FastMSCIDCPlanner
 from mission.planner.params import PlannerParams
 from vehicle_sim.models import PhysicsParams
-from vehicle_sim.scenario import Scenario
+from vehicle_sim.scenario import Scenario, ScenarioError
 from vehicle_sim.seam import Observation, wire_commands, wire_observation
 from vehicle_sim.seeding import mission_streams
 from vehicle_sim.world import World
@@ -74,17 +74,40 @@ class MissionSetup:
             swarm_sizes = fleet.int_list("table3_swarms")
         if method != "MSCIDC":
             swarm_sizes = [sum(swarm_sizes)]
+        baseline_start(scenario)            # a bad value fails here, before any flight
         return cls(scenario, physics, pp, method, list(swarm_sizes), int(seed))
 
     def start(self, compiled: bool = True):
         """(planner, initial positions, sensor-noise generator) for this seed; ``compiled=False``
         gives the readable planner instead of the compiled one (same commands)."""
         rng_init, rng_plan, rng_sense = mission_streams(self.seed)
-        margin = self.scenario.section("fleet").float("start_margin_m", lo=0.0)
-        p0 = initial_positions(self.method, self.swarm_sizes, self.planner_params, margin, rng_init)
+        fleet = self.scenario.section("fleet")
+        margin = fleet.float("start_margin_m", lo=0.0)
+        if self.method != "MSCIDC" and baseline_start(self.scenario) == "swarm_sites":
+            # the baselines' UAVs take off where MSCIDC's swarms would for this seed
+            p0 = initial_positions("MSCIDC", fleet.int_list("table3_swarms"), self.planner_params,
+                                   margin, rng_init)
+        else:
+            p0 = initial_positions(self.method, self.swarm_sizes, self.planner_params, margin,
+                                   rng_init)
         planner = make_planner(self.method, self.planner_params, self.swarm_sizes, rng_plan,
                                compiled=compiled)
         return planner, p0, rng_sense
+
+
+BASELINE_STARTS = ("independent", "swarm_sites")
+
+
+def baseline_start(scenario: Scenario) -> str:
+    """``fleet.baseline_start``: "independent" (default: every baseline UAV uniform in the area)
+    or "swarm_sites" (the baselines' UAVs start at the positions MSCIDC's Table III swarms get
+    for the same seed: the same launch sites for every method)."""
+    fleet = scenario.section("fleet")
+    value = fleet.str("baseline_start", "independent")
+    if value not in BASELINE_STARTS:
+        raise ScenarioError(f"{scenario.path}: [fleet] baseline_start: expected one of "
+                            f"{', '.join(BASELINE_STARTS)}, got {value!r}")
+    return value
 
 
 def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None = None,

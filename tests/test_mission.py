@@ -74,3 +74,17 @@ def test_quenching_uavs_on_front_extinguish_at_eq13_rate(paper):
         obs = w.step(Commands(tgt, np.zeros((n, 2)), np.ones(n, bool)))
     expected = area0 / (n * prm.quench_rate_m2ps)
     assert f.out_time[0] == pytest.approx(expected, rel=0.03)
+
+
+def test_baseline_start_swarm_sites_shares_mscidcs_launch_sites(paper):
+    from vehicle_sim.scenario import ScenarioError
+    shared = paper.with_overrides({"fleet": {"baseline_start": "swarm_sites"}})
+    for seed in (1, 7):
+        _, p_mscidc, _ = MissionSetup.build(shared, "MSCIDC", None, seed).start()
+        _, p_oms, _ = MissionSetup.build(shared, "OMS-DFC", None, seed).start()
+        _, p_indep, _ = MissionSetup.build(paper, "OMS-DFC", None, seed).start()
+        assert np.array_equal(p_oms, p_mscidc)           # the same 15 take-off points
+        assert not np.array_equal(p_indep, p_mscidc)     # the default: each UAV on its own
+    bad = paper.with_overrides({"fleet": {"baseline_start": "clustered"}})
+    with pytest.raises(ScenarioError, match=r"\[fleet\] baseline_start.*swarm_sites.*'clustered'"):
+        MissionSetup.build(bad, "OMS-DFC", None, 1)
