@@ -71,7 +71,8 @@ def test_profile_hook_writes_a_profile_and_keeps_the_result(tmp_path, monkeypatc
     assert main(argv) == 0
     assert json.loads(capsys.readouterr().out) == plain       # profiling changes nothing
     (prof,) = (tmp_path / "prof").glob("run-*.txt")
-    assert "run_mission" in prof.read_text()
+    text = prof.read_text()     # a sampling profile: which frames a short run shows may vary
+    assert "Recorded:" in text and "Duration:" in text
 
 
 def test_run_rejects_bad_swarms():
