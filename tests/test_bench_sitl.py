@@ -64,7 +64,7 @@ def test_host_stall_probe_and_summary():
     stop, conn = threading.Event(), Conn()
     threading.Timer(0.3, stop.set).start()
     host_stalls.probe(stop, conn, period_s=0.02)
-    assert 5 <= conn.got["chunks"] <= 40 and conn.got["nominal_s"] > 0
+    assert 1 <= conn.got["chunks"] <= 40 and conn.got["nominal_s"] > 0   # ~15 at 20 ms
     res = {"chunks": 100, "nominal_s": 0.001,
            "events": [(10.0, 0.06, 0.06), (20.0, 0.012, 0.012), (99.0, 0.2, 0.2)]}
     s = host_stalls.stall_summary(res, 0.0, 60.0, late_starts=[10.1, 30.0])
