@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -69,12 +70,6 @@ def lockstep_run(seed: int = 1, time_cap_s: float | None = 600.0, gcs: bool = Tr
         return row
 
 
-def _median(xs):
-    xs = sorted(xs)
-    n = len(xs)
-    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
-
-
 def _cpu_per_sim_ms(run: dict, short_run: dict, cap: float, short: float) -> float:
     """CPU of all processes per simulated second, net of start-up (a short run's CPU)."""
     return 1000.0 * (run["cpu_s"] - short_run["cpu_s"]) / (cap - short)
@@ -92,8 +87,8 @@ def bench_sitl_lockstep(scn=None, quick: bool = False, scenario_path: str | None
     for _ in range(reps):
         full.append(lockstep_run(seed=1, time_cap_s=cap, gcs=True, scenario_path=scenario_path))
         bare.append(lockstep_run(seed=1, time_cap_s=cap, gcs=False, scenario_path=scenario_path))
-    rate = _median([r["sim_s_per_wall_s"] for r in full])
-    base = _median([r["sim_s_per_wall_s"] for r in bare])
+    rate = statistics.median([r["sim_s_per_wall_s"] for r in full])
+    base = statistics.median([r["sim_s_per_wall_s"] for r in bare])
     same = all(r["fer"] == full[0]["fer"] for r in full + bare)
     f0 = full[-1]
     figs = [

@@ -83,13 +83,11 @@ class MissionSetup:
         rng_init, rng_plan, rng_sense = mission_streams(self.seed)
         fleet = self.scenario.section("fleet")
         margin = fleet.float("start_margin_m", lo=0.0)
-        if self.method != "MSCIDC" and baseline_start(self.scenario) == "swarm_sites":
+        placed, sizes = self.method, self.swarm_sizes
+        if placed != "MSCIDC" and baseline_start(self.scenario) == "swarm_sites":
             # the baselines' UAVs take off where MSCIDC's swarms would for this seed
-            p0 = initial_positions("MSCIDC", fleet.int_list("table3_swarms"), self.planner_params,
-                                   margin, rng_init)
-        else:
-            p0 = initial_positions(self.method, self.swarm_sizes, self.planner_params, margin,
-                                   rng_init)
+            placed, sizes = "MSCIDC", fleet.int_list("table3_swarms")
+        p0 = initial_positions(placed, sizes, self.planner_params, margin, rng_init)
         planner = make_planner(self.method, self.planner_params, self.swarm_sizes, rng_plan,
                                compiled=compiled)
         return planner, p0, rng_sense

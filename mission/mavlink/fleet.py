@@ -20,10 +20,9 @@ import math
 import selectors
 import socket
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
-from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sysid_of
+from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sent_together, sysid_of
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
 
 __all__ = ["MISSION_SYSID", "MISSION_COMPID", "FireSeen", "VehicleLink", "Fleet"]
@@ -83,7 +82,7 @@ class VehicleLink:
     acks: dict = field(default_factory=dict)      # command -> latest result
     texts: list = field(default_factory=list)
     batch_buf: bytearray | None = field(default=None, repr=False)   # a datagram being filled
-    held: list | None = field(default=None, repr=False)     # ``Fleet.together()``: sent later
+    held: list | None = field(default=None, repr=False)     # ``protocol.sent_together``: sent later
 
     @property
     def altitude_m(self) -> float:
@@ -102,7 +101,7 @@ class VehicleLink:
 
     def _sendto(self, buf: bytes) -> None:
         if self.held is not None:
-            self.held.append((self, buf))
+            self.held.append((self.send_now, (buf,)))
             return
         self.send_now(buf)
 
@@ -186,20 +185,10 @@ class Fleet:
     def batch(link: VehicleLink) -> _Batch:
         return _Batch(link)
 
-    @contextmanager
     def together(self):
-        """Every datagram sent inside goes out at the end, back to back, in order: lockstep's
-        tick to all vehicles wakes the simulator once, not once per vehicle."""
-        held: list = []
-        for link in self.links:
-            link.held = held
-        try:
-            yield
-        finally:
-            for link in self.links:
-                link.held = None
-            for link, buf in held:
-                link.send_now(buf)
+        """Every datagram sent inside goes out at the end, back to back, in order
+        (``protocol.sent_together``): lockstep's tick wakes the simulator once, not per vehicle."""
+        return sent_together(self.links)
 
     def heartbeat(self, link: VehicleLink) -> None:
         link.mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,

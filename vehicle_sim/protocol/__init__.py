@@ -46,7 +46,7 @@ __all__ = [
     "DIALECT_XML", "load_dialect",
     "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY", "MSG_FIRE_OUT",
     "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID", "MISSION_SYSID", "BATCH_BYTES",
-    "add_to_batch",
+    "add_to_batch", "sent_together",
     "sysid_of", "instance_of", "port_of", "pymavlink_url", "mavsdk_url",
     "Px4Mode", "px4_custom_mode", "px4_mode_name",
     "FIRE_FLAG_DETECTED", "SPRAY_ACTUATOR_INDEX",
@@ -83,6 +83,24 @@ def add_to_batch(batch: bytearray, frame: bytes, send) -> None:
         send(bytes(batch))
         batch.clear()
     batch += frame
+
+
+@contextlib.contextmanager
+def sent_together(links):
+    """Hold every datagram the ``links`` send inside the block, then send them back to back in
+    order.  A link sends through ``link.held`` when it is a list, appending ``(send, args)``.
+    Lockstep: a tick's whole burst reaches the peer together, so it wakes once per tick rather
+    than once per vehicle (each wake-up a context switch, and a costly one in a VM)."""
+    held: list = []
+    for link in links:
+        link.held = held
+    try:
+        yield
+    finally:
+        for link in links:
+            link.held = None
+        for send, args in held:
+            send(*args)
 
 
 # -- ids and ports -----------------------------------------------------------------------------

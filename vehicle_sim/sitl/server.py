@@ -39,13 +39,13 @@ import selectors
 import socket
 import threading
 import time
-from contextlib import contextmanager
 
 import numpy as np
 
 from vehicle_sim.models import PhysicsParams
 from vehicle_sim.protocol import (
-    DEFAULT_BASE_PORT, MAX_VEHICLES, load_dialect, mavsdk_url, port_of, pymavlink_url, sysid_of,
+    DEFAULT_BASE_PORT, MAX_VEHICLES, load_dialect, mavsdk_url, port_of, pymavlink_url,
+    sent_together, sysid_of,
 )
 from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing
 from vehicle_sim.scenario import Scenario
@@ -532,23 +532,10 @@ class Sim:
                     telemetry.on_step(self, v, skip=skip)
                 self._send_tick_observation(v)
 
-    @contextmanager
     def together(self):
-        """Every datagram of every vehicle sent inside goes out at the end, back to back, in
-        order.  Lockstep: the mission layer then wakes once for the tick's 15 observations
-        instead of once per vehicle (each wake-up a context switch, and a costly one in a VM,
-        while the simulator is still encoding the next vehicle's)."""
-        held: list = []
-        links = [v.mav.file for v in self.vehicles]
-        for link in links:
-            link.held = held
-        try:
-            yield
-        finally:
-            for link in links:
-                link.held = None
-            for link, buf, dests in held:
-                link.send_now(buf, dests)
+        """Every vehicle's datagrams sent inside go out at the end, back to back, in order
+        (``protocol.sent_together``): the mission layer wakes once for the tick's observations."""
+        return sent_together([v.mav.file for v in self.vehicles])
 
     _tick_extra: tuple = ()
     TICK_OBSERVATION = ("HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "BATTERY_STATUS",

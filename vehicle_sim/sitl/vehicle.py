@@ -39,8 +39,6 @@ class Setpoint:
     wall_s: float = -math.inf     # wall (monotonic) time received
 
 
-
-
 class _Link:
     """File-like sink for the pymavlink encoder: one frame per datagram to every destination, or,
     inside ``Vehicle.batch()``, whole frames packed into datagrams of up to ``BATCH_BYTES`` (the
@@ -49,7 +47,7 @@ class _Link:
     def __init__(self, vehicle: "Vehicle"):
         self.v = vehicle
         self.buf: bytearray | None = None       # a batch being filled (None: no batch)
-        self.held: list | None = None           # ``Sim.together()``: datagrams kept to send later
+        self.held: list | None = None           # ``protocol.sent_together``: sent later
 
     def write(self, buf: bytes) -> None:
         if self.buf is None:
@@ -67,7 +65,7 @@ class _Link:
         v = self.v
         dests = v.destinations() if not v.gcs_only else v.gcs_destinations()
         if self.held is not None:               # the destinations are those of now
-            self.held.append((self, buf, tuple(dests)))
+            self.held.append((self.send_now, (buf, tuple(dests))))
         else:
             self.send_now(buf, dests)
 
