@@ -18,7 +18,7 @@ import numpy as np
 
 from mission.planner.mitigation import front_waypoint, nominal_angular_velocity
 from mission.planner.params import PlannerParams
-from vehicle_sim.ellipse import signed_distance_to_front
+from vehicle_sim.world.ellipse import signed_distance_to_front
 from vehicle_sim.seam import Commands, Observation
 
 SEARCH, QUENCH = 0, 2          # the protocol's roles (0 searching, 2 quenching)

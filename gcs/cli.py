@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from vehicle_sim.protocol import DEFAULT_BASE_PORT, MAX_VEHICLES
-from vehicle_sim.cli_args import count, host_port, non_negative_int, port, positive
+from vehicle_sim.cli.args import count, host_port, non_negative_int, port, positive
 
 __all__ = ["add_parser", "main"]
 
@@ -57,7 +57,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="print the table every SECONDS (default 2)")
     p.add_argument("--rows", type=count, default=20, help="vehicle rows in the table (default 20)")
     p.add_argument("--quiet", action="store_true", help="print no periodic table")
-    from vehicle_sim.cli_args import add_signing_options
+    from vehicle_sim.cli.args import add_signing_options
     add_signing_options(p)                      # MAVLink 2 signing (docs/reliability.md)
     p.add_argument("--web", type=_addr, default=None, metavar="HOST:PORT",
                    help="also serve the live web view on this TCP address, e.g. 127.0.0.1:8080 "
@@ -75,7 +75,7 @@ def main(args, stop: threading.Event | None = None) -> int:
     if args.vehicles and not 0 < args.base_port <= 65536 - args.vehicles:
         print("swarmfire gcs: --base-port leaves no room for every vehicle's port", file=sys.stderr)
         return 2
-    from vehicle_sim.cli_args import signing_key_of
+    from vehicle_sim.cli.args import signing_key_of
     try:
         key = signing_key_of(args)
     except ValueError as exc:

@@ -69,7 +69,7 @@ class FusionParams:
 
     @classmethod
     def from_scenario(cls, scenario, **over) -> "FusionParams":
-        from vehicle_sim.models import PhysicsParams
+        from vehicle_sim.scenario.models import PhysicsParams
         p = PhysicsParams.from_scenario(scenario)
         kw = dict(growth_mps=float(p.spread_rate_mps), sensing_radius_m=float(p.sensing_radius_m))
         if p.wind_spread is not None:                 # the wind-driven ellipse

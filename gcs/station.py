@@ -63,7 +63,7 @@ class GroundStation:
                 else FusionParams()
         self.spray_range_m = DEFAULT_SPRAY_RANGE_M
         if scenario is not None:
-            from vehicle_sim.models import PhysicsParams
+            from vehicle_sim.scenario.models import PhysicsParams
             self.spray_range_m = float(PhysicsParams.from_scenario(scenario).spray_range_m)
         # water sources, battery bases, tank/battery capacities and wind from the scenario's
         # [water] / [battery] / [wind] tables (None without a scenario; see gcs/resources.py)

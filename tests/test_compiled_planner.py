@@ -15,10 +15,10 @@ from mission.planner import compiled
 from mission.planner.factory import METHODS
 from mission.planner.fast import FastDFCPlanner, FastMSCIDCPlanner
 from mission.link.runner import MissionSetup, run_mission
-from vehicle_sim import _kernels
-from vehicle_sim.ellipse import signed_distance_to_front
+from vehicle_sim.world import _kernels
+from vehicle_sim.world.ellipse import signed_distance_to_front
 from vehicle_sim.seam import Observation, wire_commands, wire_observation
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 
 SPLITS = {"MSCIDC": [2, 2, 2]}
 
@@ -177,11 +177,11 @@ def test_float_params_cover_every_index():
 
 def test_kernel_cache_is_keyed_by_every_compiled_source(tmp_path, monkeypatch):
     """An edit of a kernel another compiled module inlines must not be served from a stale cache."""
-    from vehicle_sim import _jit_cache
+    from vehicle_sim.world import _jit_cache
     for rel in _jit_cache._SOURCES:
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text("x = 1\n")
     monkeypatch.setattr(_jit_cache, "_ROOT", tmp_path)
     before = _jit_cache._digest()
-    (tmp_path / "vehicle_sim/_kernels.py").write_text("x = 2\n")
+    (tmp_path / "vehicle_sim/world/_kernels.py").write_text("x = 2\n")
     assert _jit_cache._digest() != before

@@ -13,7 +13,7 @@ from mission.planner.params import PlannerParams
 from mission.link.runner import MissionSetup, run_mission
 from vehicle_sim.scenario import ScenarioError
 from vehicle_sim.seam import wire_commands, wire_observation
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 
 areas = st.floats(min_value=1.0, max_value=1e7, allow_nan=False)
 footprints = st.floats(min_value=1.0, max_value=1e5, allow_nan=False)

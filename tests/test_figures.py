@@ -3,7 +3,7 @@ import pytest
 
 from mission.lab.experiment import run_experiment
 from mission.lab.figures import fig12_area, fig13_boxplots, quench_time
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 
 from conftest import DATA
 

@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 
 from mission.planner.sectors import (parametric_to_polar, polar_to_parametric, sector_angles,
                                      sector_area, sector_bounds_parametric)
-from vehicle_sim import _kernels
-from vehicle_sim.ellipse import nearest_on_ellipse, perimeter, signed_distance_to_front
+from vehicle_sim.world import _kernels
+from vehicle_sim.world.ellipse import nearest_on_ellipse, perimeter, signed_distance_to_front
 
 axes = st.floats(1.0, 2000.0)
 

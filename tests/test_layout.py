@@ -57,7 +57,14 @@ def _imports(name: str, path: Path) -> set[str]:
                 base = ".".join(anchor + ([base] if base else []))
             subs = {f"{base}.{a.name}" for a in node.names} & MODULES.keys()
             found.update(subs if len(subs) == len(node.names) else subs | {base})
-    return {m for m in found if m in MODULES and m != name}
+    # Importing a.b.c first runs the packages a.b and a: a package's __init__ that imports back
+    # is a circle at run time, though no line names it (the importer's own packages are already
+    # loaded when it runs, so they are no edge).
+    own = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1 + is_pkg)}
+    for m in list(found):
+        parts = m.split(".")
+        found.update(".".join(parts[:i]) for i in range(1, len(parts)))
+    return {m for m in found if m in MODULES and m != name and m not in own}
 
 
 def _rank(name: str) -> tuple[str, int]:
@@ -78,11 +85,6 @@ def test_imports_go_down_the_layers(name):
         assert dep_rank <= rank, f"{name} ({layer}) imports {dep} ({dep_layer}), a higher layer"
         for banned in MAY_NOT_IMPORT.get(layer, ()):
             assert not (dep == banned or dep.startswith(banned + ".")), f"{name} imports {dep}"
-
-
-# Known and deliberate: load_scenario validates a file through PhysicsParams.from_scenario, which
-# reads a Scenario (a function-level import breaks the loop at run time).
-KNOWN_CYCLES = [["vehicle_sim.models", "vehicle_sim.scenario"]]
 
 
 def test_no_import_cycles():
@@ -108,7 +110,7 @@ def test_no_import_cycles():
                 comp.append(w)
                 if w == v:
                     break
-            if len(comp) > 1 and sorted(comp) not in KNOWN_CYCLES:
+            if len(comp) > 1:
                 cycles.append(sorted(comp))
 
     for v in sorted(GRAPH):

@@ -7,7 +7,7 @@ import pytest
 from mission.planner.factory import METHODS
 from mission.link.runner import MissionSetup, run_mission
 from vehicle_sim.seam import Commands
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -6,10 +6,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vehicle_sim import fire, kinematics, sensors
-from vehicle_sim.fire import FireField
-from vehicle_sim.models import PhysicsParams
-from vehicle_sim.world import spray_coverage
+from vehicle_sim.world import fire, kinematics, sensors
+from vehicle_sim.world.fire import FireField
+from vehicle_sim.scenario.models import PhysicsParams
+from vehicle_sim.world.core import spray_coverage
 
 
 def test_spread_rate_pine_forest_hand_computed():
@@ -141,7 +141,7 @@ def test_no_vehicle_ever_exceeds_the_airframe_limit_in_a_mission(paper):
     (hundreds of m/s without the limit); the world flies at most V_max."""
     from mission.link.runner import MissionSetup
     from vehicle_sim.seam import wire_commands, wire_observation
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     setup = MissionSetup.build(paper, "OMS-DFC", None, 1)
     planner, p0, rng = setup.start()
     w = World(paper, setup.physics, p0.shape[0])

@@ -15,7 +15,7 @@ from mission.planner.search import cone_half_angle, search_angles, search_waypoi
 from mission.planner.swarm import keep_in_projected_boundary
 from mission.planner.walks import brownian_legs, levy_legs
 from mission.link.runner import run_mission
-from vehicle_sim.fire import FireField
+from vehicle_sim.world.fire import FireField
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
 from conftest import DATA
@@ -62,7 +62,7 @@ def test_paper_scenario_is_the_second_reading(paper, first):
 ])
 def test_bad_reading_flag_is_named(small, table, key, bad, match):
     from mission.planner.params import PlannerParams
-    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.scenario.models import PhysicsParams
     scn = small.with_overrides({table: {key: bad}})
     with pytest.raises(ScenarioError, match=match):
         PlannerParams.from_scenario(scn, PhysicsParams.from_scenario(scn))
@@ -146,7 +146,7 @@ def test_coupled_quench_keeps_spreading_under_the_spray():
 @pytest.mark.parametrize("model", ["paper", "coupled"])
 def test_quench_models_agree_between_numba_and_numpy_worlds(small, model):
     from mission.link.runner import MissionSetup
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     scn = small.with_overrides({"quench": {"model": model}})
     setup = MissionSetup.build(scn, "OMS-DFC", None, 2)
     traces = []
@@ -193,7 +193,7 @@ def test_per_member_swarm_replans_member_by_member(small):
     from mission.planner.mscidc import MSCIDCPlanner
     from mission.link.runner import MissionSetup
     from vehicle_sim.seam import wire_commands, wire_observation
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     small = small.with_overrides(ISSUE12_VARIANTS["6 per-member waypoints"])
     setup = MissionSetup.build(small, "MSCIDC", [3, 3], 8)
     planner, p0, rng = setup.start(compiled=False)
@@ -223,7 +223,7 @@ def _fly_leader(scn, splits, seed, ticks):
     waypoints before, destinations before) after each planner tick."""
     from mission.link.runner import MissionSetup
     from vehicle_sim.seam import wire_commands, wire_observation
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     setup = MissionSetup.build(scn.with_overrides(LEADER), "MSCIDC", splits, seed)
     planner, p0, rng = setup.start(compiled=False)
     world = World(setup.scenario, setup.physics, p0.shape[0])

@@ -23,7 +23,7 @@ import pytest
 
 from mission.link.ports import free_udp_block
 from sitl_helpers import small_scenario, start_sim
-from vehicle_sim.faults import FaultProxy, FaultSpec
+from vehicle_sim.sitl.faults import FaultProxy, FaultSpec
 
 SMALL = Path(__file__).parent / "data" / "small.toml"
 PY = [sys.executable, "-m", "mission.cli"]

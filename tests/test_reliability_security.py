@@ -122,7 +122,7 @@ def test_signed_gcs_accepts_only_signed_telemetry():
 def test_every_endpoint_binds_loopback_by_default():
     from gcs.cli import add_parser as gcs_parser
     from mission.link.mavlink.fleet import Fleet
-    from vehicle_sim.faults import FaultProxy
+    from vehicle_sim.sitl.faults import FaultProxy
     import argparse
     sim = start_sim(small_scenario(), 2)
     try:

@@ -14,7 +14,7 @@ from mission.planner.resources import (AUTOPILOT, BATTERY, DOWN, ON_DUTY, WATER,
                                        ResourcePolicyParams, energy_to, nearest_site,
                                        policy_params_from_scenario)
 from mission.planner.sectors import sector_bounds_parametric
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import ScenarioError, load_scenario
 from vehicle_sim.seam import Observation
 

@@ -9,12 +9,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.link.runner import needs_per_tick, run_mission
-from vehicle_sim import resources as res
-from vehicle_sim.models import PhysicsParams
-from vehicle_sim.power import G, hover_power_w, power_w
+from vehicle_sim.world import resources as res
+from vehicle_sim.scenario.models import PhysicsParams
+from vehicle_sim.world.power import G, hover_power_w, power_w
 from vehicle_sim.scenario import ScenarioError, load_scenario, parse_scenario
 from vehicle_sim.seam import Commands, wire_battery_frac, wire_observation, wire_water_kg
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 
 from conftest import DATA
 
@@ -118,7 +118,7 @@ def test_power_model_hover_is_momentum_theory_and_grows_with_mass():
 
 
 def test_kernel_power_equals_numpy_power():
-    from vehicle_sim import _kernels
+    from vehicle_sim.world import _kernels
     for V in (0.0, 3.3, 12.0, 23.0):
         for m in (20.0, 31.7):
             assert _kernels.power_w(V, m, 1.47, 0.3, 0.65, 50.0, 1.225) == \
@@ -397,9 +397,9 @@ def test_random_commands_keep_the_resource_invariants_on_both_backends(seed):
 def test_one_swap_per_visit(backend):
     """A vehicle holding at a base is swapped once, not again and again while it hovers there on
     its fresh battery (which drains at once); it is swapped again after it has left the base."""
-    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.scenario.models import PhysicsParams
     from vehicle_sim.seam import Commands
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     scn = load_scenario(DATA / "resources_small.toml")
     base = np.array([[1600.0, 400.0]])
     w = World(scn, PhysicsParams.from_scenario(scn), 1, backend=backend)
@@ -420,7 +420,7 @@ def test_one_swap_per_visit(backend):
 def test_resource_kernel_without_resources_is_advance_bit_for_bit(small):
     """advance_resources with neither tank nor battery (RP zero, no sources or bases) moves the
     vehicles and fires exactly as the paper's advance: _move / _fires_step are its twins."""
-    from vehicle_sim import _kernels as K
+    from vehicle_sim.world import _kernels as K
     prm = PhysicsParams.from_scenario(small)
     rng = np.random.default_rng(7)
     n = 6

@@ -15,7 +15,7 @@ import pytest
 from mission.link.runner import run_mission
 from sitl_helpers import OFFBOARD, Gcs, start_sim
 from test_mission_sitl import _fly_sitl
-from vehicle_sim import resources as res
+from vehicle_sim.world import resources as res
 from vehicle_sim.scenario import load_scenario
 
 RSC = Path(__file__).parent / "data" / "resources_small.toml"

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from sitl_helpers import OFFBOARD, Gcs, small_scenario, start_sim
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import load_scenario
 from vehicle_sim.sitl import Sim
 from vehicle_sim.protocol import FIRE_FLAG_DETECTED, ned_to_geodetic
 from vehicle_sim.seam import Commands
-from vehicle_sim.seeding import mission_streams
-from vehicle_sim.world import World
+from vehicle_sim.scenario.seeding import mission_streams
+from vehicle_sim.world.core import World
 
 
 def test_many_vehicles_each_on_its_own_port_and_sysid():

@@ -20,15 +20,15 @@ from mission.link.runner import needs_per_tick, run_mission
 from mission.planner.common import FireKnowledge, approach_targets
 from mission.planner.mitigation import front_waypoint
 from mission.planner.sectors import sector_bounds_parametric
-from vehicle_sim import _kernels
-from vehicle_sim.ellipse import front_point, perimeter, signed_distance_to_front
-from vehicle_sim.fire import FireField, WindFireField, grow_rotated
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.world import _kernels
+from vehicle_sim.world.ellipse import front_point, perimeter, signed_distance_to_front
+from vehicle_sim.world.fire import FireField, WindFireField, grow_rotated
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import ScenarioError, load_scenario, parse_wind
 from vehicle_sim.seam import Observation
-from vehicle_sim.spread import WindSpread, ellipse_rates, head_to_back, length_to_breadth
-from vehicle_sim.wind import Wind, downwind_angle
-from vehicle_sim.world import World
+from vehicle_sim.world.spread import WindSpread, ellipse_rates, head_to_back, length_to_breadth
+from vehicle_sim.world.wind import Wind, downwind_angle
+from vehicle_sim.world.core import World
 
 DATA = Path(__file__).parent / "data"
 WIND = DATA / "wind_small.toml"
@@ -139,10 +139,10 @@ def test_the_constants_form_of_fire_model_still_loads(tmp_path):
 
 
 def test_rothermel_matches_pyretechnics_on_all_40_fuel_models():
-    """vehicle_sim.rothermel against pyretechnics' numbers for the 40 Scott & Burgan models at
+    """vehicle_sim.world.rothermel against pyretechnics' numbers for the 40 Scott & Burgan models at
     two moisture scenarios (tests/data/pyretechnics_fuels.json).  rel 2e-4: pyretechnics computes
     in float32 and takes 1 m = 3.281 ft (we 1 / 0.3048); measured worst 8e-5."""
-    from vehicle_sim.rothermel import FuelBed, fire_behaviour
+    from vehicle_sim.world.rothermel import FuelBed, fire_behaviour
     rows = json.loads((DATA / "pyretechnics_fuels.json").read_text())["rows"]
     assert len(rows) == 80
     for r in rows:

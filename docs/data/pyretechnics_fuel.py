@@ -13,7 +13,7 @@ of the project use).  Run this script in a venv of its own:
 Argument: the fuel model number (102 = GR2).  Moistures: Scott & Burgan's D2L2 scenario.
 ``--all``: the no-wind rate, wind factor and wind limit of all 40 Scott & Burgan models at two
 moisture scenarios (D2L2 and D1L1: dead 3/4/5 %, live 30/60 %), the reference of
-vehicle_sim/rothermel.py.
+vehicle_sim/world/rothermel.py.
 """
 import json
 import sys

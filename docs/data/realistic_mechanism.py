@@ -9,7 +9,7 @@ from mission.link.runner import MissionSetup
 from mission.planner.common import SEARCH
 from vehicle_sim.scenario import load_scenario
 from vehicle_sim.seam import wire_commands, wire_observation
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 
 scn = load_scenario("mission/scenarios/realistic.toml")
 CAP = scn.battery.capacity_mah

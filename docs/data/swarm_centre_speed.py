@@ -11,7 +11,7 @@ from mission.link.runner import MissionSetup
 from mission.lab.ablation import first_reading_path
 from vehicle_sim.scenario import load_scenario
 from vehicle_sim.seam import wire_commands, wire_observation
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 base = load_scenario(first_reading_path())
 for name, ov in [("swarm", {}), ("per_member", {"swarm": {"member_waypoints": "per_member"}}),
                  ("per_member K=pi", {"swarm": {"member_waypoints": "per_member"}, "search": {"k_phi_rad": np.pi}}),

@@ -50,10 +50,10 @@ def bench_scaling(scn, quick: bool) -> list[Figure]:
     """Search-phase tick cost against fleet size (area scaled for the same UAV density)."""
     from mission.planner.factory import initial_positions, make_planner
     from mission.planner.params import PlannerParams
-    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.scenario.models import PhysicsParams
     from vehicle_sim.scenario import parse_scenario
     from vehicle_sim.seam import wire_commands, wire_observation
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     out = []
     base_cost = None
     for n in (15, 150, 1500):

@@ -123,9 +123,9 @@ def _pct(xs, q):
 def _warm_up(scn) -> None:
     """Compile the world's kernels (numba) on a throwaway world, so the first real-time step
     is not a compile."""
-    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.scenario.models import PhysicsParams
     from vehicle_sim.seam import Commands
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     w = World(scn, PhysicsParams.from_scenario(scn), 1)
     w.reset(np.array([[10.0, 10.0]]), np.random.default_rng(0))
     w.step(Commands(p_ref=np.array([[20.0, 20.0]]), v_ff=np.zeros((1, 2)), spray=np.zeros(1, bool)))
@@ -206,7 +206,7 @@ def _driver_child(n: int, base_port: int, seconds: float, q, go) -> None:
     from mission.link.mavlink.mission import MODE_OFFBOARD, MAV_CMD_DO_SET_MODE, MavlinkMission
     from vehicle_sim.protocol import Px4Mode, load_dialect
     from vehicle_sim.scenario import load_scenario
-    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.scenario.models import PhysicsParams
     phys = PhysicsParams.from_scenario(load_scenario())
     shim = SimpleNamespace(alt_m=float(phys.altitude_m))   # all _setpoint reads of the mission
     fleet = Fleet(n, load_dialect(), base_port)

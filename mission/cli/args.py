@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import argparse
 
-from vehicle_sim.cli_args import (bounded_count, count, failure, host_port, instances, non_negative,
+from vehicle_sim.cli.args import (bounded_count, count, failure, host_port, instances, non_negative,
                                   non_negative_int, port, positive, probability, seed)
 
-# The numeric option types live in vehicle_sim.cli_args (the lowest layer: swarmfire sim and gcs
+# The numeric option types live in vehicle_sim.cli.args (the lowest layer: swarmfire sim and gcs
 # use them too); re-exported here for the mission-side subcommands.
 __all__ = ["parse_swarms", "parse_method", "parse_methods", "METHOD_HELP", "seed", "positive",
            "non_negative", "port", "count", "non_negative_int", "probability", "bounded_count",

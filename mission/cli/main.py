@@ -433,7 +433,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_animate(sub)
     _add_export(sub)
     _add_bench(sub)
-    for mod in ("vehicle_sim.cli_sim", "vehicle_sim.cli_sense", "mission.cli.mission", "gcs.cli", "mission.cli.sitl",
+    for mod in ("vehicle_sim.cli.sim", "vehicle_sim.cli.sense", "mission.cli.mission", "gcs.cli", "mission.cli.sitl",
                 "mission.cli.new_planner"):
         try:
             module = __import__(mod, fromlist=["add_parser"])

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from vehicle_sim.protocol import DEFAULT_BASE_PORT
-from vehicle_sim.cli_args import host_port, positive
+from vehicle_sim.cli.args import host_port, positive
 
 __all__ = ["add_parser", "main", "start_positions"]
 
@@ -85,7 +85,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--command-retries", type=count, default=3, metavar="N",
                    help="tries per COMMAND_LONG, 0.5 wall s each (default 3, MAVSDK's; raise it on "
                         "a lossy link)")
-    from vehicle_sim.cli_args import add_signing_options
+    from vehicle_sim.cli.args import add_signing_options
     add_signing_options(p)
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write the result JSON here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -105,7 +105,7 @@ def main(args) -> int:
     from mission.link.runner import MissionSetup
     from vehicle_sim.scenario import load_scenario
 
-    from vehicle_sim.cli_args import signing_key_of
+    from vehicle_sim.cli.args import signing_key_of
     try:
         key = signing_key_of(args)
     except ValueError as exc:
@@ -124,7 +124,7 @@ def main(args) -> int:
         return 2
     autopilots = None
     if args.autopilot != "auto":
-        from vehicle_sim.cli_args import fleet_autopilots
+        from vehicle_sim.cli.args import fleet_autopilots
         try:
             autopilots = tuple(fleet_autopilots(args.autopilot, None, n))
         except ValueError as exc:

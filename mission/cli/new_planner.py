@@ -63,7 +63,7 @@ from __future__ import annotations
 import numpy as np
 
 from mission.planner.mitigation import front_waypoint, nominal_angular_velocity
-from vehicle_sim.ellipse import signed_distance_to_front
+from vehicle_sim.world.ellipse import signed_distance_to_front
 from vehicle_sim.seam import Commands, Observation
 
 SEARCH, QUENCH = 0, 2              # the roles figures and the ground station show

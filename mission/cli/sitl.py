@@ -75,7 +75,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--wall-timeout", type=positive, default=None, metavar="S",
                    help="stop everything after S wall seconds")
     p.add_argument("--quiet", action="store_true", help="less output from the children")
-    f = p.add_argument_group("link faults (vehicle_sim/faults.py, docs/reliability.md)")
+    f = p.add_argument_group("link faults (vehicle_sim/sitl/faults.py, docs/reliability.md)")
     f.add_argument("--link-loss", type=probability, default=0.0, metavar="P",
                    help="drop each datagram with probability P, both links, both directions")
     f.add_argument("--link-delay-ms", type=non_negative, default=0.0, metavar="MS", help="fixed delay (sim ms)")
@@ -93,14 +93,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="only these vehicle instances get the faults (default: every vehicle)")
     f.add_argument("--link-no-gcs", action="store_true",
                    help="faults on the mission link only (the GCS link stays clean and direct)")
-    from vehicle_sim.cli_args import add_signing_options
+    from vehicle_sim.cli.args import add_signing_options
     add_signing_options(p)
     p.set_defaults(func=main)
     return p
 
 
 def fault_spec(args):
-    from vehicle_sim.faults import FaultSpec
+    from vehicle_sim.sitl.faults import FaultSpec
     return FaultSpec(loss=args.link_loss, delay_ms=args.link_delay_ms, jitter_ms=args.link_jitter_ms,
                      duplicate=args.link_dup, reorder=args.link_reorder,
                      reorder_ms=args.link_reorder_ms)
@@ -191,8 +191,8 @@ def main(args) -> int:
     from mission.link.runner import MissionSetup
     from vehicle_sim.scenario import load_scenario
 
-    from vehicle_sim.cli_args import signing_key_of
-    from vehicle_sim.faults import FaultProxy, FaultSpec
+    from vehicle_sim.cli.args import signing_key_of
+    from vehicle_sim.sitl.faults import FaultProxy, FaultSpec
     try:
         key = signing_key_of(args)
     except ValueError as exc:
@@ -201,7 +201,7 @@ def main(args) -> int:
     scenario = load_scenario(args.scenario)
     setup = MissionSetup.build(scenario, args.method, args.swarms, args.seed)
     n = sum(setup.swarm_sizes)
-    from vehicle_sim.cli_args import fleet_autopilots
+    from vehicle_sim.cli.args import fleet_autopilots
     try:
         autopilots = fleet_autopilots(args.autopilot, None, n)
     except ValueError as exc:

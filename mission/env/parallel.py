@@ -24,7 +24,7 @@ from mission.link import engine
 from mission.link.runner import MissionResult, MissionSetup, _result
 from vehicle_sim.scenario import Scenario, load_scenario
 from vehicle_sim.seam import Commands, Observation, wire_observation
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 
 __all__ = ["FireEnv", "parallel_env"]
 
@@ -212,7 +212,7 @@ class FireEnv(ParallelEnv):
 
 def _swarm_rows(sizes: list[int]) -> np.ndarray:
     """(n, max size) indices of each vehicle's launch-swarm members, -1 padding (contiguous blocks,
-    as the planners and ``vehicle_sim.placement`` number them)."""
+    as the planners and ``vehicle_sim.scenario.placement`` number them)."""
     m = max(sizes)
     rows = []
     start = 0

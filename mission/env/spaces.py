@@ -76,7 +76,7 @@ def flat(fleet: dict[str, np.ndarray], keys: tuple[str, ...]) -> np.ndarray:
 def action_space(mode: str, width_m: float, height_m: float, v_max: float) -> spaces.Dict:
     """The bounds are the range a policy should use (the area, the airframe speed limit); the env
     passes any finite value on unclipped, as the seam does: MSCIDC's mitigation feed-forward
-    exceeds V_max (eq 21) and the vehicle clips |v_r| itself (vehicle_sim.kinematics)."""
+    exceeds V_max (eq 21) and the vehicle clips |v_r| itself (vehicle_sim.world.kinematics)."""
     vel = spaces.Box(-v_max, v_max, shape=(2,), dtype=np.float64)
     if mode == "velocity":
         return spaces.Dict({"v": vel, "spray": spaces.Discrete(2)})

@@ -96,7 +96,7 @@ def _check(base, name: str, overrides: Overrides) -> None:
             if key not in base.data.get(table, {}):
                 raise ScenarioError(f"{base.path}: [{table}] {key}: no such parameter "
                                     f"(variant {name!r})")
-    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.scenario.models import PhysicsParams
     from mission.planner.params import PlannerParams
     scn = base.with_overrides(overrides)
     PlannerParams.from_scenario(scn, PhysicsParams.from_scenario(scn))

@@ -47,7 +47,7 @@ def animate_mission(scn: Scenario, method: str, seed: int, out: str | Path, *,
     """Fly the mission and write the GIF; returns (path, number of frames)."""
     import matplotlib
     matplotlib.use("Agg")
-    from vehicle_sim.ellipse import front_point
+    from vehicle_sim.world.ellipse import front_point
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from mission.link.runner import MissionResult, run_mission
-from vehicle_sim.ellipse import front_point
+from vehicle_sim.world.ellipse import front_point
 from vehicle_sim.scenario import Scenario
 
 __all__ = ["LocalFrame", "export_mission", "write_exports"]

@@ -190,9 +190,9 @@ def fig12_area(scn: Scenario, seed: int, swarms: list[int], out: Path,
 def quench_time(scn: Scenario, area_m2: float, n_uavs: int, growth: bool = True, cap_s: float = 20000.0) -> float:
     """Time for ``n_uavs`` spaced evenly on a circular fire's front (joining together) to put it
     out, in the world model (growth on or off); the UAVs track the shrinking front."""
-    from vehicle_sim.models import PhysicsParams
+    from vehicle_sim.scenario.models import PhysicsParams
     from vehicle_sim.seam import Commands
-    from vehicle_sim.world import World
+    from vehicle_sim.world.core import World
     r0 = float(np.sqrt(area_m2 / np.pi))
     c = np.array([scn.width_m / 2, scn.height_m / 2])
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scn.data.items()}

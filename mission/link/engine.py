@@ -1,7 +1,7 @@
 """The in-process mission loop, compiled: world and planner ticks inside one numba loop.
 
 ``mission.link.runner.run_mission`` written as one compiled loop over the same kernels the per-tick
-objects use (``vehicle_sim._kernels`` for the world, ``mission.planner.compiled`` for the
+objects use (``vehicle_sim.world._kernels`` for the world, ``mission.planner.compiled`` for the
 planners), with the seam's float32 rounding in between, so a mission costs microseconds per
 simulated second instead of the ~60 us of interpreter overhead a Python loop pays per tick.
 The loop leaves to Python only to record a timeline sample and at the end; the result is the
@@ -15,10 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vehicle_sim import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
 from mission.planner.compiled import dfc_tick, mscidc_tick  # noqa: E402
-from vehicle_sim import _kernels  # noqa: E402
+from vehicle_sim.world import _kernels  # noqa: E402
 
 __all__ = ["RECORD", "DONE", "fly_mscidc", "fly_dfc", "world_params", "world_tick"]
 

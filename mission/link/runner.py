@@ -15,12 +15,12 @@ from mission.planner.factory import build_planner, initial_positions
 from mission.planner.params import PlannerParams
 from mission.planner.protocol import phase_counts_of, roles_of
 from mission.planner.registry import PlannerSpec, resolve
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario, ScenarioError
 from vehicle_sim.seam import (Observation, wire_battery_frac, wire_commands, wire_observation,
                               wire_water_kg)
-from vehicle_sim.seeding import mission_streams
-from vehicle_sim.world import World
+from vehicle_sim.scenario.seeding import mission_streams
+from vehicle_sim.world.core import World
 
 __all__ = ["FireResult", "MissionResult", "run_mission", "mission_streams", "MissionSetup",
            "needs_per_tick"]

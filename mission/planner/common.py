@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vehicle_sim.ellipse import front_point, signed_distance_to_front
+from vehicle_sim.world.ellipse import front_point, signed_distance_to_front
 from vehicle_sim.seam import Commands, Observation
 
 __all__ = ["SEARCH", "APPROACH", "QUENCH", "FireKnowledge", "empty_commands", "approach_targets",
@@ -53,7 +53,7 @@ def approach_targets(p: np.ndarray, fk: FireKnowledge) -> tuple[np.ndarray, np.n
 
     Returns (targets, distance to front, parametric angle of the nearest point in the fire's
     frame).  On a rotated fire (theta != 0) the query is rotated into the fire's frame and the
-    target back (``vehicle_sim.ellipse``); theta = 0 computes exactly the paper's axis-aligned
+    target back (``vehicle_sim.world.ellipse``); theta = 0 computes exactly the paper's axis-aligned
     form."""
     dx = p[:, 0] - fk.centre[0]
     dy = p[:, 1] - fk.centre[1]

@@ -24,9 +24,9 @@ import math
 import numpy as np
 from numba import njit
 
-from vehicle_sim import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-from vehicle_sim._kernels import signed_distance
+from vehicle_sim.world._kernels import signed_distance
 
 __all__ = ["float_params", "mscidc_tick", "dfc_tick", "WALK_CODES", "MEMBER_WP_CODES"]
 

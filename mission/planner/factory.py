@@ -7,7 +7,7 @@ from mission.planner.builtin import BUILTINS
 from mission.planner.params import PlannerParams
 from mission.planner.protocol import CheckedPlanner, Planner, PlannerError
 from mission.planner.registry import PlannerSpec, resolve
-from vehicle_sim import placement
+from vehicle_sim.scenario import placement
 
 __all__ = ["METHODS", "make_planner", "build_planner", "initial_positions"]
 
@@ -45,7 +45,7 @@ def build_planner(spec: PlannerSpec, params: PlannerParams, swarm_sizes: list[in
 
 def initial_positions(method: str, swarm_sizes: list[int], params: PlannerParams,
                       margin_m: float, rng: np.random.Generator) -> np.ndarray:
-    """Start positions for a method (see ``vehicle_sim.placement``, shared with the SITL):
+    """Start positions for a method (see ``vehicle_sim.scenario.placement``, shared with the SITL):
     MSCIDC's swarm placement for ``"MSCIDC"``, independent UAVs for any other name."""
     return placement.initial_positions(method, swarm_sizes, params.width_m, params.height_m,
                                        margin_m, params.swarm_radius_m, rng)

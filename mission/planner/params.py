@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario, ScenarioError
 
 __all__ = ["PlannerParams", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS", "DFC_RULES", "OMS_VARIANTS"]

@@ -22,7 +22,7 @@ hook                   meaning                                    read by (defau
 ``readable`` (class)   the readable twin's factory (built-ins)     ``engine="readable"`` (itself)
 =====================  =========================================  ================================
 
-The generator ``rng`` is the mission's planner stream (``vehicle_sim.seeding``): a planner draws
+The generator ``rng`` is the mission's planner stream (``vehicle_sim.scenario.seeding``): a planner draws
 every random number from it and from nothing else, so a seed fixes the mission on every link.
 """
 from __future__ import annotations

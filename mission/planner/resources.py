@@ -249,7 +249,7 @@ def policy_params_from_scenario(scn: Scenario, physics, power_w=None,
 
 @dataclass(frozen=True)
 class _PowerModel:
-    """P(speed, payload) of the world's power model (``vehicle_sim.power``, Stolaroff et al.
+    """P(speed, payload) of the world's power model (``vehicle_sim.world.power``, Stolaroff et al.
     2018) for the scenario's airframe: the planner computes the energy of a flight with the
     same model the world drains the battery with (picklable, for the experiment's workers)."""
     airframe_mass_kg: float
@@ -260,7 +260,7 @@ class _PowerModel:
     rho: float
 
     def __call__(self, speed_mps: float, payload_kg: float) -> float:
-        from vehicle_sim.power import power_w
+        from vehicle_sim.world.power import power_w
         return float(power_w(speed_mps, self.airframe_mass_kg + payload_kg, self.disc_area_m2,
                              self.drag_area_m2, self.efficiency, self.avionics_w, self.rho))
 

@@ -35,11 +35,11 @@ from collections import deque
 
 import numpy as np
 
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
-from vehicle_sim.seeding import mission_streams
-from vehicle_sim.world import World
+from vehicle_sim.scenario.seeding import mission_streams
+from vehicle_sim.world.core import World
 
 __all__ = ["FireWorld", "Report"]
 

@@ -29,6 +29,9 @@ class Flavour:
     armed_text: str                 # STATUSTEXT on arming
     disarmed_text: str              # STATUSTEXT on disarming ("{why}" filled in)
     autopilot_version: Callable | None = None   # (sim, v) -> [AUTOPILOT_VERSION]; None: PX4's
+    ekf_status_report: Callable | None = None   # (sim, v) -> [EKF_STATUS_REPORT]; None: PX4 sends none
+    battery_failsafe: Callable | None = None    # (sim, v, rtl) -> None: the mode and text of the
+    #                                             low-battery failsafe (RTL when rtl, else LAND)
 
 
 def autopilots_for(autopilot, n: int) -> list[str]:

@@ -30,7 +30,7 @@ def reference(sim, v, p: np.ndarray, dt: float):
     w = sim.world
     if w.resources_on and w.docked[v.instance] >= 3:
         # taken by the battery failsafe, or down: the world flies it (its rules,
-        # vehicle_sim.world), and sitl.resources.after_step drives the vertical axis.  (A swap
+        # vehicle_sim.world.core), and sitl.resources.after_step drives the vertical axis.  (A swap
         # keeps the mission's setpoint: the world ignores it while swapping, and a swap that
         # ends within a tick flies it for the rest of the tick, as in-process.)
         return p.copy(), zero, False

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.protocol import param_float_to_int, param_int_to_float
 
 __all__ = ["Params", "HANDLERS", "INT8", "INT16", "INT32", "REAL32"]

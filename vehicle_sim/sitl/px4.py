@@ -7,7 +7,7 @@ from vehicle_sim.sitl import (
     commands, geofence, missions, modes, params, resources, setpoints, telemetry,
 )
 from vehicle_sim.sitl.flavour import Flavour
-from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD
+from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_LAND, MODE_RTL
 
 __all__ = ["FLAVOUR"]
 
@@ -39,6 +39,13 @@ _handlers: dict = {}
 for _mod in (modes, commands, params, missions, setpoints, telemetry):
     _handlers.update(_mod.HANDLERS)
 
+def battery_failsafe(sim, v, rtl: bool) -> None:
+    """PX4's low-battery failsafe action: RTL or Land, announced as commander does."""
+    v.statustext(2, "Failsafe: battery, " + ("returning to launch" if rtl else "landing"))
+    modes.enter(sim, v, MODE_RTL if rtl else MODE_LAND)
+
+
 FLAVOUR = Flavour(name="px4", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,
-                  armed_text="Armed", disarmed_text="Disarmed ({why})")
+                  armed_text="Armed", disarmed_text="Disarmed ({why})",
+                  battery_failsafe=battery_failsafe)

@@ -1,6 +1,6 @@
 """Tanks, batteries and the low-battery failsafe of the SITL vehicles (issue 14), both flavours.
 
-The shared ``World`` owns the resource state and its rules (``vehicle_sim.world``; the same
+The shared ``World`` owns the resource state and its rules (``vehicle_sim.world.core``; the same
 kernel as the in-process mission, so a lockstep mission stays bit for bit); this module is the
 autopilot's side of it:
 
@@ -25,11 +25,10 @@ from __future__ import annotations
 
 import math
 
-from vehicle_sim import resources as res
-from vehicle_sim.power import power_w
-from vehicle_sim.protocol import CopterMode
+from vehicle_sim.world import resources as res
+from vehicle_sim.world.power import power_w
 from vehicle_sim.sitl.params import INT8, INT16, INT32, REAL32
-from vehicle_sim.sitl.vehicle import LANDED_LANDING, LANDED_ON_GROUND, MODE_LAND, MODE_OFFBOARD, MODE_RTL
+from vehicle_sim.sitl.vehicle import LANDED_LANDING, LANDED_ON_GROUND, MODE_OFFBOARD
 
 __all__ = ["enabled", "px4_rows", "ardupilot_rows", "px4_failsafe", "ardupilot_failsafe",
            "battery_status", "sys_status_battery", "before_step", "after_step", "pack",
@@ -154,7 +153,7 @@ def install(params, rows: list, drop: tuple = ()) -> None:
 
 # -- the pack: voltage, current, consumption --------------------------------------------------
 def power_now_w(sim, v) -> float:
-    """Electrical power now (vehicle_sim.power at the vehicle's speed and mass; 0 while
+    """Electrical power now (vehicle_sim.world.power at the vehicle's speed and mass; 0 while
     swapping or down)."""
     w, bs = sim.world, sim.world.battery_spec
     i = v.instance
@@ -341,16 +340,7 @@ def _level_text(sim, v, frac0: float, level0: int) -> None:
 
 
 def _failsafe_mode(sim, v, action: int) -> None:
-    if v.autopilot == "px4":
-        from vehicle_sim.sitl import modes
-        mode = MODE_RTL if action == res.ACTION_RTL else MODE_LAND
-        v.statustext(2, "Failsafe: battery, " + ("returning to launch" if mode == MODE_RTL else "landing"))
-        modes.enter(sim, v, mode)
-    else:
-        from vehicle_sim.sitl.ardupilot import modes
-        ap = CopterMode.RTL if action == res.ACTION_RTL else CopterMode.LAND
-        v.statustext(2, "Battery Failsafe: " + ("RTL" if ap == CopterMode.RTL else "LAND"))
-        modes.enter(sim, v, ap)
+    v.flavour.battery_failsafe(sim, v, action == res.ACTION_RTL)
     v.failsafe = True
     v.spray_on = False
 

@@ -53,7 +53,7 @@ import time
 
 import numpy as np
 
-from vehicle_sim.models import PhysicsParams
+from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.protocol import (
     AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING,
     load_dialect, mavsdk_url, port_of, pymavlink_url, sent_together, sysid_of,
@@ -61,14 +61,14 @@ from vehicle_sim.protocol import (
 from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
-from vehicle_sim.seeding import mission_streams
+from vehicle_sim.scenario.seeding import mission_streams
 from vehicle_sim.sitl import flight, modes, sensing, setpoints, telemetry
 from vehicle_sim.sitl import resources as sitl_resources
 from vehicle_sim.sitl.flavour import autopilots_for
 from vehicle_sim.sitl.flavours import flavour
 from vehicle_sim.sitl.tcp import TCP_STRIDE, TcpListener
 from vehicle_sim.sitl.vehicle import MODE_HOLD, MODE_TAKEOFF, Vehicle
-from vehicle_sim.world import World
+from vehicle_sim.world.core import World
 
 __all__ = ["Sim", "default_start_positions", "fire_out_text", "FIRE_OUT_RE"]
 

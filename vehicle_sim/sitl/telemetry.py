@@ -140,11 +140,10 @@ def _autopilot_version(sim, v):
 
 
 def _ekf_status_report(sim, v):
-    """ArduCopter's EKF_STATUS_REPORT (ardupilot.streams); PX4 sends none."""
-    if v.autopilot != "ardupilot":
+    """ArduCopter's EKF_STATUS_REPORT (the flavour's hook, ardupilot.streams); PX4 sends none."""
+    if v.flavour.ekf_status_report is None:
         return []
-    from vehicle_sim.sitl.ardupilot.streams import ekf_status_report
-    return ekf_status_report(sim, v)
+    return v.flavour.ekf_status_report(sim, v)
 
 
 STREAMS = {   # message id -> (name, builder)

@@ -50,4 +50,6 @@ for _mod in (shared_params, missions, mission, telemetry, modes, commands, guide
 FLAVOUR = Flavour(name="ardupilot", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,
                   armed_text="Arming motors", disarmed_text="Disarming motors",
-                  autopilot_version=streams.autopilot_version)
+                  autopilot_version=streams.autopilot_version,
+                  ekf_status_report=streams.ekf_status_report,
+                  battery_failsafe=failsafe.battery_failsafe)

@@ -93,3 +93,11 @@ def _fence(sim, v) -> None:
 def check(sim, v) -> None:
     _gcs(sim, v)
     _fence(sim, v)
+
+
+def battery_failsafe(sim, v, rtl: bool) -> None:
+    """ArduCopter's battery failsafe action (BATT_FS_LOW_ACT / BATT_FS_CRT_ACT): RTL or LAND."""
+    from vehicle_sim.sitl.ardupilot import modes
+    ap = CopterMode.RTL if rtl else CopterMode.LAND
+    v.statustext(2, "Battery Failsafe: " + ("RTL" if rtl else "LAND"))
+    modes.enter(sim, v, ap)

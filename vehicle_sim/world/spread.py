@@ -8,7 +8,7 @@ models of Scott & Burgan (2005):
 
 R_0 (the no-wind, no-slope rate), C_W and B_W (the wind factor C (3.281 U)^B (beta/beta_op)^-E of
 Rothermel's eq 47 with the fuel bed's constants folded in, U_mf in m/s) are the fuel model's
-values at the scenario's moistures (``vehicle_sim.rothermel``, checked against pyretechnics;
+values at the scenario's moistures (``vehicle_sim.world.rothermel``, checked against pyretechnics;
 pyretechnics itself is not a dependency: docs/wind.md says why).  U_mf, the midflame wind, is the
 20-ft open wind times the wind adjustment factor (Andrews 2012, eq 6, unsheltered), capped at the
 fuel bed's maximum effective wind speed (0.9 I_R, Rothermel 1972 as BehavePlus applies it).

@@ -2,7 +2,7 @@
 
 numba's on-disk cache (``cache=True``) is invalidated only when the file of the cached function
 itself changes.  Our compiled loop (mission/link/engine.py) inlines kernels from other files
-(vehicle_sim/_kernels.py, mission/planner/compiled.py), so after an edit of one of those the
+(vehicle_sim/world/_kernels.py, mission/planner/compiled.py), so after an edit of one of those the
 cache would silently serve machine code built from the old source.  Keying the cache directory
 by a hash of all of them makes an edit anywhere a fresh compile.  Import this module before any
 ``@njit(cache=True)`` decorator runs (each compiled module does, first).
@@ -17,8 +17,8 @@ import numba
 
 __all__ = ["CACHE_DIR"]
 
-_ROOT = Path(__file__).resolve().parent.parent
-_SOURCES = ("vehicle_sim/_kernels.py", "mission/planner/compiled.py", "mission/link/engine.py")
+_ROOT = Path(__file__).resolve().parents[2]
+_SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py", "mission/link/engine.py")
 
 
 def _digest() -> str:

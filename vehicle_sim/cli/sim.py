@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from vehicle_sim.protocol import DEFAULT_BASE_PORT, MAX_VEHICLES
-from vehicle_sim.cli_args import (
+from vehicle_sim.cli.args import (
     add_signing_options, bounded_count, count, failure, fleet_autopilots, host_port,
     parse_start_positions, port, positive, seed, signing_key_of,
 )

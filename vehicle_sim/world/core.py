@@ -8,16 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from vehicle_sim import _kernels
-from vehicle_sim.ellipse import signed_distance_to_front
-from vehicle_sim.fire import make_fire_field
-from vehicle_sim.kinematics import first_order_step, reference_velocity
-from vehicle_sim.models import PhysicsParams
-from vehicle_sim import resources as res
-from vehicle_sim.power import power_w
+from vehicle_sim.world import _kernels
+from vehicle_sim.world.ellipse import signed_distance_to_front
+from vehicle_sim.world.fire import make_fire_field
+from vehicle_sim.world.kinematics import first_order_step, reference_velocity
+from vehicle_sim.scenario.models import PhysicsParams
+from vehicle_sim.world import resources as res
+from vehicle_sim.world.power import power_w
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands, Observation
-from vehicle_sim.sensors import detection_probability, excess_temperature
+from vehicle_sim.world.sensors import detection_probability, excess_temperature
 
 __all__ = ["World", "spray_coverage"]
 
@@ -44,7 +44,7 @@ class World:
     straightforward reference implementation the kernels are tested against.
 
     Resources (issue 14; on when the scenario has ``[water]`` or ``[battery]``,
-    ``vehicle_sim.resources``), per vehicle: ``water_kg`` (inf without [water]), ``battery_j``
+    ``vehicle_sim.world.resources``), per vehicle: ``water_kg`` (inf without [water]), ``battery_j``
     (inf without [battery]), ``battery_frac``, ``docked`` (int8, resources.FREE ... DOWN), the
     counters ``refills``, ``swaps``, ``failsafes`` and ``home`` (where an RTL returns to: the
     start position, or where the SITL vehicle armed).  Per physics step (``_kernels.advance_resources``,

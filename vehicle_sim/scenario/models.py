@@ -3,10 +3,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from vehicle_sim import fire as fire_model
-from vehicle_sim import rothermel
-from vehicle_sim.scenario import Scenario, ScenarioError
-from vehicle_sim.spread import WindSpread
+from vehicle_sim.world import fire as fire_model
+from vehicle_sim.world import rothermel
+from vehicle_sim.scenario.schema import Scenario, ScenarioError
+from vehicle_sim.world.spread import WindSpread
 
 __all__ = ["PhysicsParams", "QUENCH_MODELS"]
 
@@ -147,7 +147,7 @@ _MOISTURES = ("moisture_1h", "moisture_10h", "moisture_100h", "moisture_live_her
 
 def _wind_spread(scn: Scenario, fm) -> WindSpread:
     """The fuel bed of a wind-driven scenario, in one of two forms: a standard fuel model and its
-    moistures (Rothermel 1972 computed by ``vehicle_sim.rothermel``), or the four constants
+    moistures (Rothermel 1972 computed by ``vehicle_sim.world.rothermel``), or the four constants
     themselves (e.g. from pyretechnics, docs/data/pyretechnics_fuel.py), never both."""
     given = [k for k in _CONSTANTS if k in fm]
     name = fm.str("fuel_model")

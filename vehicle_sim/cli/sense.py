@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from vehicle_sim.cli_args import count, port, positive, seed
+from vehicle_sim.cli.args import count, port, positive, seed
 from vehicle_sim.protocol import MAX_VEHICLES
 
 __all__ = ["add_parser", "main", "masters_of"]

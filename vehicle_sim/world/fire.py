@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
-from vehicle_sim.ellipse import perimeter
-from vehicle_sim.spread import WindSpread
+from vehicle_sim.world.ellipse import perimeter
+from vehicle_sim.world.spread import WindSpread
 
 __all__ = [
     "fireline_intensity", "spread_rate", "critical_flow_rate", "quench_area_rate",

@@ -4,7 +4,7 @@ states a vehicle can be in.
 
 Both tables are optional; without them every resource feature is off (unlimited water, no
 battery: the paper's model) and the world behaves exactly as before.  ``docs/parameters.md``
-gives every field's source; the power model is ``vehicle_sim.power``.
+gives every field's source; the power model is ``vehicle_sim.world.power``.
 
 Docked states (``World.docked``, ``Observation.docked``, int8)
     FREE 0       the planner's setpoints fly the vehicle
@@ -27,7 +27,7 @@ FREE, REFILLING, SWAPPING, FAILSAFE, DOWN = 0, 1, 2, 3, 4
 
 # A failsafe level's action, as both autopilots name them (PX4 COM_LOW_BAT_ACT, ArduPilot
 # BATT_FS_LOW_ACT / BATT_FS_CRT_ACT): "none" (a warning only), "rtl" (return to the vehicle's
-# home, then land), "land" (land where it is).  The codes are the kernels' (vehicle_sim._kernels).
+# home, then land), "land" (land where it is).  The codes are the kernels' (vehicle_sim.world._kernels).
 FAILSAFE_ACTIONS = ("none", "rtl", "land")
 ACTION_NONE, ACTION_RTL, ACTION_LAND = 0, 1, 2
 
@@ -70,9 +70,9 @@ class BatteryBase:
 @dataclass(frozen=True)
 class BatterySpec:
     """``[battery]``: the flight battery, the multirotor power model that drains it
-    (``vehicle_sim.power``), the low-battery failsafe and the bases where batteries are swapped."""
+    (``vehicle_sim.world.power``), the low-battery failsafe and the bases where batteries are swapped."""
     capacity_wh: float
-    # power model (vehicle_sim.power, Stolaroff et al. 2018)
+    # power model (vehicle_sim.world.power, Stolaroff et al. 2018)
     airframe_mass_kg: float              # empty take-off mass, battery included, tank empty
     rotor_disc_area_m2: float            # total disc area of all rotors
     drag_area_m2: float                  # C_D A of the body (parasitic drag)

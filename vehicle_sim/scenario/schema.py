@@ -8,7 +8,6 @@ was expected (see ``ScenarioError``).  ``docs/parameters.md`` gives the source o
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -16,15 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from vehicle_sim.resources import (FAILSAFE_ACTIONS, BatteryBase, BatterySpec, WaterSource,
+from vehicle_sim.world.resources import (FAILSAFE_ACTIONS, BatteryBase, BatterySpec, WaterSource,
                                    WaterSpec)
-from vehicle_sim.wind import Wind
+from vehicle_sim.world.wind import Wind
 
 __all__ = [
     "ScenarioError",
     "Section",
     "Scenario",
-    "load_scenario",
     "default_scenario_path",
     "parse_wind",
 ]
@@ -136,7 +134,7 @@ class Scenario:
     fire_centres: np.ndarray     # (n_f, 2) m, scenario frame (x east, y north)
     fire_a0: np.ndarray          # (n_f,) m, semi-axis along x (along the wind: docs/wind.md)
     fire_b0: np.ndarray          # (n_f,) m, semi-axis along y (across the wind: docs/wind.md)
-    wind: Wind | None = None     # [wind] (vehicle_sim.wind), None when absent
+    wind: Wind | None = None     # [wind] (vehicle_sim.world.wind), None when absent
     water: WaterSpec | None = None       # [water] (issue 14): None = unlimited water
     battery: BatterySpec | None = None   # [battery] (issue 14): None = no battery model
 
@@ -237,7 +235,7 @@ def parse_wind(data: dict[str, Any], source: str) -> "Wind | None":
     return Wind(np.array(t), np.array(s), np.array(d))
 
 
-# -- issue 14: [water] and [battery] (vehicle_sim.resources) ------------------------------------
+# -- issue 14: [water] and [battery] (vehicle_sim.world.resources) ------------------------------------
 def _entries(section, key: str, table: dict[str, Any], source: str) -> list:
     rows = table.get(key, [])
     if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
@@ -321,21 +319,3 @@ def parse_battery(data: dict[str, Any], source: str, width: float,
     if not math.isfinite(spec.capacity_j):
         raise ScenarioError(f"{source}: [battery] capacity_wh: too large")
     return spec
-
-
-def load_scenario(path: str | Path | None = None) -> Scenario:
-    """Read and validate a scenario TOML file (the paper's when ``path`` is None)."""
-    p = Path(path) if path is not None else default_scenario_path()
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{p}: cannot read scenario file ({exc.strerror or exc})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
-    scn = parse_scenario(data, str(p))
-    # Validate every model section now, so a bad value fails before any simulation starts.
-    from vehicle_sim.models import PhysicsParams  # local import: models import this module
-    PhysicsParams.from_scenario(scn)
-    return scn

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vehicle_sim import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
 TWO_PI = 2.0 * math.pi
 SQRT_HALF = math.sqrt(0.5)
@@ -319,7 +319,7 @@ def advance(p, v, p_ref, v_ff, spray, alive, centres, a, b, burning, peak, out_t
 
 
 # -- resources (issue 14): tanks, sources, batteries, bases, failsafes ---------------------------
-# docked states and failsafe actions (vehicle_sim.resources)
+# docked states and failsafe actions (vehicle_sim.world.resources)
 FREE, REFILLING, SWAPPING, FAILSAFE, DOWN = 0, 1, 2, 3, 4
 ACTION_NONE, ACTION_RTL, ACTION_LAND = 0, 1, 2
 G = 9.80665
