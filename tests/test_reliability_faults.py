@@ -30,6 +30,15 @@ PY = [sys.executable, "-m", "mission.cli"]
 
 
 # -- the fault injector -----------------------------------------------------------------------
+def _wait_received(px, n, timeout_s=5.0):
+    """Flow control for the sender: until the proxy has read ``n`` datagrams (bounded in time)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if px.stats().get("mission->vehicle", {}).get("received", 0) >= n:
+            return
+        time.sleep(0.001)
+
+
 def _through_proxy(spec, seed, n=2000):
     """n datagrams through the proxy's mission link (vehicle 0): arrival order and times."""
     vbase, fbase = free_udp_block(1), free_udp_block(1)
@@ -56,8 +65,9 @@ def _through_proxy(spec, seed, n=2000):
         for i in range(n):
             sent[i] = time.monotonic()
             client.sendto(i.to_bytes(4, "big"), ("127.0.0.1", fbase))
-            if i % 20 == 0:                 # no kernel-side drops: only the proxy's
-                time.sleep(0.002)
+            if i % 20 == 19:                # no kernel-side drops, only the proxy's: the sender
+                _wait_received(px, i + 1)   # waits for the proxy to read what it sent (a loaded
+                #                             machine once starved the proxy: 1981 of 2000 read)
         rx.join(10)
         stats = px.stats()
     vehicle.close()
