@@ -51,7 +51,7 @@ __all__ = [
     "Px4Mode", "px4_custom_mode", "px4_mode_name",
     "AUTOPILOTS", "MAV_AUTOPILOT_PX4", "MAV_AUTOPILOT_ARDUPILOTMEGA", "CopterMode", "copter_mode_name",
     "autopilot_of_heartbeat", "ardupilotmega_message",
-    "FIRE_FLAG_DETECTED", "SPRAY_ACTUATOR_INDEX",
+    "FIRE_FLAG_DETECTED", "SPRAY_ACTUATOR_INDEX", "SPRAY_SERVO_CHANNEL", "SPRAY_SERVO_PWM_ON",
     "scenario_to_ned", "ned_to_scenario", "ned_to_geodetic", "geodetic_to_ned", "EARTH_RADIUS_M",
     "param_float_to_int", "param_int_to_float",
 ]
@@ -66,6 +66,10 @@ MSG_FIRE_OUT = 53104
 
 FIRE_FLAG_DETECTED = 1          # FIRE_REPORT.flags bit 0: probability > gamma, profile valid
 SPRAY_ACTUATOR_INDEX = 1        # MAV_CMD_DO_SET_ACTUATOR param1 (actuator 1 of set 0) = sprayer
+# ArduCopter flavour: MAV_CMD_DO_SET_SERVO on this output (SERVO9, AUX1 of a Pixhawk) is the
+# sprayer's pump: a PWM of at least SPRAY_SERVO_PWM_ON us turns it on, less turns it off
+SPRAY_SERVO_CHANNEL = 9
+SPRAY_SERVO_PWM_ON = 1500
 
 DEFAULT_BASE_PORT = 14580
 MAX_VEHICLES = 250

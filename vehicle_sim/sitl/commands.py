@@ -10,13 +10,13 @@ import math
 from dataclasses import dataclass
 
 from vehicle_sim.protocol import SPRAY_ACTUATOR_INDEX, geodetic_to_ned, ned_to_scenario
-from vehicle_sim.sitl import modes, telemetry
+from vehicle_sim.sitl import missions, modes, telemetry
 from vehicle_sim.sitl.modes import (
     MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED,
 )
-from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_RTL
+from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_MISSION, MODE_RTL
 
-__all__ = ["Command", "COMMANDS", "HANDLERS"]
+__all__ = ["Command", "COMMANDS", "HANDLERS", "set_sprayer"]
 
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
@@ -26,6 +26,8 @@ MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_DO_SET_HOME = 179
 MAV_CMD_DO_SET_ACTUATOR = 187
 MAV_CMD_DO_REPOSITION = 192
+MAV_CMD_DO_SET_SERVO = 183
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_GET_MESSAGE_INTERVAL = 510
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
@@ -53,8 +55,8 @@ def _arm(sim, v, c: Command) -> int:
     if c[1] >= 0.5:
         if v.armed:
             return MAV_RESULT_ACCEPTED
-        if v.mode not in (MODE_HOLD, modes.MODE_OFFBOARD) and not force:
-            v.statustext(4, "Arming denied: not in Hold or Offboard")
+        if v.mode not in (MODE_HOLD, modes.MODE_OFFBOARD, MODE_MISSION) and not force:
+            v.statustext(4, "Arming denied: not in Hold, Offboard or Mission")
             return MAV_RESULT_DENIED
         if v.mode == modes.MODE_OFFBOARD and not sim.setpoint_fresh(v) and not force:
             v.statustext(4, "Arming denied: offboard not streaming")
@@ -143,15 +145,9 @@ def _set_home(sim, v, c: Command) -> int:
     return MAV_RESULT_ACCEPTED
 
 
-def _actuator(sim, v, c: Command) -> int:
-    """DO_SET_ACTUATOR, actuator set 0 (param7), actuator 1 (param1) = sprayer: > 0.5 on, else
-    off, NaN leaves it unchanged."""
-    if int(c[7]) != 0 if math.isfinite(c[7]) else False:
-        return MAV_RESULT_DENIED
-    value = c[SPRAY_ACTUATOR_INDEX]
-    if not math.isfinite(value):
-        return MAV_RESULT_ACCEPTED
-    if value <= 0.5:
+def set_sprayer(sim, v, on: bool) -> int:
+    """Sprayer on or off (the command's and a mission item's effect): MAV_RESULT."""
+    if not on:
         v.spray_on = False
         return MAV_RESULT_ACCEPTED
     if not v.armed or v.landed_state == LANDED_ON_GROUND:
@@ -166,16 +162,44 @@ def _actuator(sim, v, c: Command) -> int:
     return MAV_RESULT_ACCEPTED
 
 
+def _actuator(sim, v, c: Command) -> int:
+    """DO_SET_ACTUATOR, actuator set 0 (param7), actuator 1 (param1) = sprayer: > 0.5 on, else
+    off, NaN leaves it unchanged."""
+    if int(c[7]) != 0 if math.isfinite(c[7]) else False:
+        return MAV_RESULT_DENIED
+    value = c[SPRAY_ACTUATOR_INDEX]
+    if not math.isfinite(value):
+        return MAV_RESULT_ACCEPTED
+    return set_sprayer(sim, v, value > 0.5)
+
+
 def _mission_start(sim, v, c: Command) -> int:
-    """MISSION_START: there is never an uploaded mission, so this only starts the world's clock
-    of a simulator held with ``wait_mission_start`` (ACCEPTED once armed and in the air; a
-    no-op ACCEPTED when the clock already runs).  The mode is left as it is (PX4 would switch to
-    AUTO.MISSION)."""
+    """MISSION_START: with an uploaded mission, Mission mode from item param1 (commander's
+    VEHICLE_CMD_MISSION_START; MAVLink: param1 = first item).  Without one (the mission layer's
+    use) it only starts the world's clock of a simulator held with ``wait_mission_start``
+    (ACCEPTED once armed and in the air; a no-op ACCEPTED when the clock already runs)."""
+    if v.mission.items:
+        first = int(c[1]) if math.isfinite(c[1]) and c[1] >= 0 else None
+        result = modes.enter_mission(sim, v, first)
+        if result == MAV_RESULT_ACCEPTED and v.armed:
+            sim.request_mission_start(v)
+        return result
+    return start_world_clock(sim, v)
+
+
+def start_world_clock(sim, v) -> int:
+    """MISSION_START without a mission to fly: the world clock of ``wait_mission_start``."""
     if not v.armed or v.landed_state == LANDED_ON_GROUND:
         v.statustext(4, "Mission start denied: not flying")
         return MAV_RESULT_DENIED
     sim.request_mission_start(v)
     return MAV_RESULT_ACCEPTED
+
+
+def _set_mission_current(sim, v, c: Command) -> int:
+    """DO_SET_MISSION_CURRENT (224): param1 the item (ours: DENIED out of range)."""
+    seq = int(c[1]) if math.isfinite(c[1]) else -1
+    return MAV_RESULT_ACCEPTED if missions.set_current(sim, v, seq) else MAV_RESULT_DENIED
 
 
 def _set_message_interval(sim, v, c: Command) -> int:
@@ -204,6 +228,7 @@ COMMANDS = {
     MAV_CMD_DO_SET_HOME: _set_home,
     MAV_CMD_DO_SET_ACTUATOR: _actuator,
     MAV_CMD_MISSION_START: _mission_start,
+    MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
     MAV_CMD_SET_MESSAGE_INTERVAL: _set_message_interval,
     MAV_CMD_GET_MESSAGE_INTERVAL: _get_message_interval,
     MAV_CMD_REQUEST_MESSAGE: _request_message,

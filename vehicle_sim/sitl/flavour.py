@@ -32,6 +32,7 @@ class Flavour:
     ekf_status_report: Callable | None = None   # (sim, v) -> [EKF_STATUS_REPORT]; None: PX4 sends none
     battery_failsafe: Callable | None = None    # (sim, v, rtl) -> None: the mode and text of the
     #                                             low-battery failsafe (RTL when rtl, else LAND)
+    mission: object = None      # how the flavour flies a mission (sitl.auto's rules)
 
 
 def autopilots_for(autopilot, n: int) -> list[str]:

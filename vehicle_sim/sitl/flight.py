@@ -12,16 +12,37 @@ import math
 
 import numpy as np
 
+from vehicle_sim.sitl import auto
 from vehicle_sim.sitl.vehicle import (
-    LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, MODE_HOLD, MODE_LAND,
-    MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
+    LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, MODE_LAND,
+    MODE_MISSION, MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
 )
 
-__all__ = ["reference", "vertical_step", "MIN_XY_ALT_M"]
+__all__ = ["reference", "rtl_reference", "vertical_step", "MIN_XY_ALT_M"]
 
 MIN_XY_ALT_M = 1.0
 K_Z = 1.0
 ARRIVE_M = 2.0
+
+
+def rtl_reference(sim, v, p: np.ndarray):
+    """RTL (the mode, and ArduCopter's RTL item in AUTO): climb to the return altitude, fly
+    home, land there."""
+    zero = np.zeros(2)
+    spray = v.spray_on
+    rtl_alt = v.params["RTL_RETURN_ALT"]
+    if v.rtl_phase == 0:                        # climb to the return altitude
+        v.alt_target_m = max(v.alt_m, rtl_alt)
+        if v.alt_m >= v.alt_target_m - 0.5:
+            v.rtl_phase = 1
+        return v.hold_xy.copy(), zero, spray
+    if v.rtl_phase == 1:                        # fly home
+        if float(np.hypot(*(p - v.home_xy))) < ARRIVE_M:
+            v.rtl_phase = 2
+            v.hold_xy = v.home_xy.copy()
+        return v.home_xy.copy(), zero, spray
+    v.alt_target_m = 0.0                        # land at home
+    return v.home_xy.copy(), zero, False
 
 
 def reference(sim, v, p: np.ndarray, dt: float):
@@ -34,6 +55,8 @@ def reference(sim, v, p: np.ndarray, dt: float):
         # keeps the mission's setpoint: the world ignores it while swapping, and a swap that
         # ends within a tick flies it for the rest of the tick, as in-process.)
         return p.copy(), zero, False
+    if v.mode == MODE_MISSION:                      # AUTO / Mission mode: the executor's
+        return auto.reference(sim, v, p, dt)
     if not v.armed or v.alt_m < MIN_XY_ALT_M:
         v.hold_xy = p.copy()
         if v.mode == MODE_OFFBOARD and v.armed and v.setpoint is not None \
@@ -56,19 +79,7 @@ def reference(sim, v, p: np.ndarray, dt: float):
         v.vel_ref_xy = ref + sp.v_ff * dt
         return ref, sp.v_ff.copy(), spray
     if v.mode == MODE_RTL:
-        rtl_alt = v.params["RTL_RETURN_ALT"]
-        if v.rtl_phase == 0:                        # climb to the return altitude
-            v.alt_target_m = max(v.alt_m, rtl_alt)
-            if v.alt_m >= v.alt_target_m - 0.5:
-                v.rtl_phase = 1
-            return v.hold_xy.copy(), zero, spray
-        if v.rtl_phase == 1:                        # fly home
-            if float(np.hypot(*(p - v.home_xy))) < ARRIVE_M:
-                v.rtl_phase = 2
-                v.hold_xy = v.home_xy.copy()
-            return v.home_xy.copy(), zero, spray
-        v.alt_target_m = 0.0                        # land at home
-        return v.home_xy.copy(), zero, False
+        return rtl_reference(sim, v, p)
     if v.mode == MODE_LAND:
         v.alt_target_m = 0.0
         return v.hold_xy.copy(), zero, False
@@ -95,6 +106,8 @@ def vertical_step(sim, v, dt: float, lam: float) -> None:
             v.landed_state = LANDED_ON_GROUND
             v.landed_since_s = sim.t
             v.statustext(6, "Landing detected")
+    elif v.mode == MODE_MISSION:
+        v.landed_state = auto.landed_state(v)
     elif v.mode in (MODE_LAND,) or (v.mode == MODE_RTL and v.rtl_phase == 2):
         v.landed_state = LANDED_LANDING
     elif v.mode == MODE_TAKEOFF:

@@ -3,17 +3,18 @@
 HEARTBEAT: type 2 (quadrotor), autopilot 12 (PX4), base_mode = CUSTOM_MODE_ENABLED (1) |
 STABILIZE (16) | GUIDED (8) and AUTO (4) in the auto and offboard modes | SAFETY_ARMED (128);
 custom_mode = (main << 16) | (sub << 24).  Modes a vehicle takes: AUTO.LOITER ("Hold",
-50593792), OFFBOARD (393216), AUTO.TAKEOFF, AUTO.LAND, AUTO.RTL.  Manual modes are refused (no
-RC), AUTO.MISSION is refused (the mission is always empty).
+50593792), OFFBOARD (393216), AUTO.TAKEOFF, AUTO.LAND, AUTO.RTL, AUTO.MISSION (the uploaded mission, flown by ``vehicle_sim.sitl.auto``; refused
+without one).  Manual modes are refused (no RC).
 """
 from __future__ import annotations
 
 from vehicle_sim.protocol import Px4Mode, px4_custom_mode, px4_mode_name
+from vehicle_sim.sitl import auto
 from vehicle_sim.sitl.vehicle import (
-    LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
+    LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_MISSION, MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
 )
 
-__all__ = ["heartbeat", "system_status", "request_mode", "HANDLERS",
+__all__ = ["heartbeat", "system_status", "request_mode", "enter_mission", "HANDLERS",
            "MAV_RESULT_ACCEPTED", "MAV_RESULT_DENIED", "MAV_RESULT_UNSUPPORTED", "MAV_RESULT_FAILED"]
 
 MAV_TYPE_QUADROTOR = 2
@@ -94,14 +95,29 @@ def request_mode(sim, v, main: int, sub: int) -> int:
             enter(sim, v, MODE_RTL)
             return MAV_RESULT_ACCEPTED
         if sub == Px4Mode.SUB_MISSION:
-            v.statustext(4, "Mission denied: no mission")
-            return MAV_RESULT_DENIED
+            return enter_mission(sim, v)
         return MAV_RESULT_DENIED
     if main in (Px4Mode.MAIN_MANUAL, Px4Mode.MAIN_ALTCTL, Px4Mode.MAIN_POSCTL,
                 Px4Mode.MAIN_ACRO, Px4Mode.MAIN_STABILIZED):
         v.statustext(4, "Mode denied: no manual control input")
         return MAV_RESULT_DENIED
     return MAV_RESULT_DENIED
+
+
+def enter_mission(sim, v, first: int | None = None) -> int:
+    """Mission mode asked (DO_SET_MODE AUTO.MISSION, MISSION_START with param1 = ``first``): it
+    needs an uploaded mission; it resumes at the current item (a valid ``first`` sets it)."""
+    s = v.mission
+    if not s.items:
+        v.statustext(4, "Mission denied: no mission")
+        return MAV_RESULT_DENIED
+    if first is not None and 0 <= first < len(s.items) and first != s.current:
+        s.current, s.run = first, None
+    resume = v.mode == MODE_MISSION and s.run is not None and not s.run.done
+    enter(sim, v, MODE_MISSION)
+    if not resume:
+        auto.start(sim, v)
+    return MAV_RESULT_ACCEPTED
 
 
 def handle_set_mode(sim, v, msg) -> None:

@@ -44,6 +44,8 @@ class Params:
             ("MAV_TYPE", 2, INT32, False),
             ("MIS_TAKEOFF_ALT", p.altitude_m, REAL32, True),
             ("RTL_RETURN_ALT", p.altitude_m, REAL32, True),
+            ("NAV_ACC_RAD", 10.0, REAL32, True),      # m: waypoint acceptance radius (PX4 default)
+            ("NAV_MC_ALT_RAD", 0.8, REAL32, True),    # m: multicopter altitude acceptance
             ("COM_OF_LOSS_T", 1.0, REAL32, True),
             ("COM_DISARM_LAND", 2.0, REAL32, True),
             ("MPC_Z_VEL_MAX_UP", 3.0, REAL32, True),

@@ -4,7 +4,7 @@ behaviours per autopilot)."""
 from __future__ import annotations
 
 from vehicle_sim.sitl import (
-    commands, geofence, missions, modes, params, resources, setpoints, telemetry,
+    commands, geofence, missions, modes, params, px4_mission, resources, setpoints, telemetry,
 )
 from vehicle_sim.sitl.flavour import Flavour
 from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_LAND, MODE_RTL
@@ -17,6 +17,7 @@ def boot(sim, v, airborne: bool) -> None:
     resources.install(v.params, resources.px4_rows(sim.scenario, sim.mission_physics),
                       drop=resources.old_rows(sim.scenario))
     telemetry.init_streams(v)
+    v.mission = px4_mission.new_store()
     if sim.world.battery_spec is not None:
         v.default_intervals[147] = v.intervals[147] = 2.0   # PX4: BATTERY_STATUS at 0.5 Hz
     v.mode = MODE_HOLD                  # PX4 boots in Hold (AUTO.LOITER)
@@ -28,6 +29,7 @@ def boot(sim, v, airborne: bool) -> None:
 def step_checks(sim, v) -> None:
     setpoints.check_failsafe(sim, v)
     geofence.check(sim, v)
+    missions.update(sim, v)
 
 
 def takeoff_complete(sim, v) -> None:
@@ -48,4 +50,4 @@ def battery_failsafe(sim, v, rtl: bool) -> None:
 FLAVOUR = Flavour(name="px4", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,
                   armed_text="Armed", disarmed_text="Disarmed ({why})",
-                  battery_failsafe=battery_failsafe)
+                  battery_failsafe=battery_failsafe, mission=px4_mission.RULES)

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from vehicle_sim.protocol import MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING, ned_to_geodetic
-from vehicle_sim.sitl import modes, resources, sensing
+from vehicle_sim.sitl import missions, modes, resources, sensing
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED
 
 __all__ = ["STREAMS", "DEFAULT_INTERVALS_S", "DATA_STREAM_GROUPS", "HANDLERS", "on_step",
@@ -23,7 +23,7 @@ __all__ = ["STREAMS", "DEFAULT_INTERVALS_S", "DATA_STREAM_GROUPS", "HANDLERS", "
 # SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR)
 SENSORS = (0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x400 | 0x800 | 0x1000 | 0x2000 | 0x4000 | 0x8000
            | 0x10000 | 0x200000 | 0x2000000 | 0x10000000)
-CAPABILITIES = 0x8 | 0x10 | 0x80 | 0x2000   # COMMAND_INT, PARAM_ENCODE_BYTEWISE, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
+CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x80 | 0x2000   # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255    # "1.15.0 release", PX4 encoding
 
 
@@ -139,6 +139,14 @@ def _autopilot_version(sim, v):
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.sysid)]
 
 
+def _mission_current(sim, v):
+    """MISSION_CURRENT, once there is a mission (before that, nothing: a swarmfire economy,
+    both autopilots send it with total 0 / UINT16_MAX)."""
+    if v.mission is None or not v.mission.items:
+        return []
+    return [missions.current_message(sim, v)]
+
+
 def _ekf_status_report(sim, v):
     """ArduCopter's EKF_STATUS_REPORT (the flavour's hook, ardupilot.streams); PX4 sends none."""
     if v.flavour.ekf_status_report is None:
@@ -154,6 +162,7 @@ STREAMS = {   # message id -> (name, builder)
     30: ("ATTITUDE", _attitude),
     32: ("LOCAL_POSITION_NED", _local_position_ned),
     33: ("GLOBAL_POSITION_INT", _global_position_int),
+    42: ("MISSION_CURRENT", _mission_current),
     74: ("VFR_HUD", _vfr_hud),
     147: ("BATTERY_STATUS", _battery_status),
     148: ("AUTOPILOT_VERSION", _autopilot_version),
@@ -166,14 +175,14 @@ STREAMS = {   # message id -> (name, builder)
 }
 _BY_NAME = {name: mid for mid, (name, _) in STREAMS.items()}
 
-DEFAULT_INTERVALS_S = {0: 1.0, 1: 1.0, 2: 1.0, 24: 1.0, 30: 0.2, 32: 0.1, 33: 0.2, 74: 0.5,
+DEFAULT_INTERVALS_S = {0: 1.0, 1: 1.0, 2: 1.0, 24: 1.0, 30: 0.2, 32: 0.1, 33: 0.2, 42: 1.0, 74: 0.5,
                        147: 1.0, 242: 5.0, 245: 1.0, MSG_THERMAL_READING: 1.0, MSG_FIRE_REPORT: 1.0,
                        MSG_FIRE_OUT: 5.0}
 
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM, as ArduPilot groups them)
 DATA_STREAM_GROUPS = {
     1: (24,),                 # RAW_SENSORS
-    2: (1, 24, 245),          # EXTENDED_STATUS
+    2: (1, 24, 42, 245),      # EXTENDED_STATUS (MISSION_CURRENT: MSG_CURRENT_WAYPOINT)
     3: (), 4: (),             # RC_CHANNELS, RAW_CONTROLLER: nothing to send
     6: (33, 32),              # POSITION
     10: (30,),                # EXTRA1

@@ -16,13 +16,14 @@ import numpy as np
 from vehicle_sim.protocol import Px4Mode, add_to_batch, px4_custom_mode
 
 __all__ = ["Vehicle", "Setpoint", "Peer", "MAX_PEERS", "PEER_TIMEOUT_WALL_S", "MODE_HOLD", "MODE_OFFBOARD", "MODE_TAKEOFF", "MODE_LAND",
-           "MODE_RTL", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
+           "MODE_RTL", "MODE_MISSION", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
 
 MODE_HOLD = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_LOITER)        # 50593792
 MODE_OFFBOARD = px4_custom_mode(Px4Mode.MAIN_OFFBOARD)                   # 393216
 MODE_TAKEOFF = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_TAKEOFF)
 MODE_LAND = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_LAND)
 MODE_RTL = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_RTL)
+MODE_MISSION = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_MISSION)   # ArduCopter's AUTO too
 
 # MAV_LANDED_STATE
 LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 1, 2, 3, 4
@@ -195,6 +196,8 @@ class Vehicle:
     flight_time_s: float = 0.0
     landed_since_s: float | None = None
     rtl_phase: int = 0
+    auto_armed: bool = False     # ArduCopter's ap.auto_armed: AUTO may take off (no throttle here)
+    mission: object = field(default=None, repr=False)   # sitl.missions.MissionStore
     failsafe: bool = False
     # streams: message id -> interval in sim seconds; next due time
     intervals: dict[int, float] = field(default_factory=dict)

@@ -4,7 +4,7 @@ ground stations and companion computers (docs/sitl.md, the table of behaviours p
 One module per capability, as MAVSDK splits plugins: ``modes`` (HEARTBEAT, mode numbers,
 SET_MODE / DO_SET_MODE), ``arming`` (arm, disarm, GUIDED takeoff), ``guided`` (position and
 velocity targets, GUID_TIMEOUT, DO_REPOSITION, guided mission items), ``failsafe`` (GCS failsafe,
-fence), ``mission`` (home as item 0), ``params`` (ArduCopter's names, units and encoding), ``streams`` (nothing until asked,
+fence), ``mission`` (the mission protocol, home as item 0), ``auto`` (how AUTO flies it), ``params`` (ArduCopter's names, units and encoding), ``streams`` (nothing until asked,
 AUTOPILOT_VERSION), ``commands`` (the COMMAND_ACK table).  The flight model underneath (eqs 5-7,
 the vertical axis, sensing) is the shared one.
 """
@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from vehicle_sim.protocol import CopterMode
 from vehicle_sim.sitl import missions, params as shared_params, resources, telemetry
-from vehicle_sim.sitl.ardupilot import commands, failsafe, guided, mission, modes, params, streams
+from vehicle_sim.sitl.ardupilot import (
+    auto, commands, failsafe, guided, mission, modes, params, streams,
+)
 from vehicle_sim.sitl.flavour import Flavour
 from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_OFFBOARD
 
@@ -24,16 +26,19 @@ def boot(sim, v, airborne: bool) -> None:
     resources.install(v.params, resources.ardupilot_rows(sim.scenario, sim.mission_physics),
                       drop=resources.old_rows(sim.scenario))
     telemetry.init_streams(v, streams.DEFAULT_INTERVALS_S)
+    v.mission = mission.new_store()
     v.ap_mode, v.mode = CopterMode.STABILIZE, MODE_HOLD     # ArduCopter boots in STABILIZE
     if airborne:            # the SITL shortcut: armed, hovering in LOITER at the flight altitude
         v.armed, v.alt_m = True, sim.physics.altitude_m
         v.alt_target_m, v.landed_state = v.alt_m, LANDED_IN_AIR
         v.ap_mode = CopterMode.LOITER
+        v.auto_armed = True
 
 
 def step_checks(sim, v) -> None:
     guided.check_timeout(sim, v)
     failsafe.check(sim, v)
+    mission.update(sim, v)
 
 
 def takeoff_complete(sim, v) -> None:
@@ -52,4 +57,4 @@ FLAVOUR = Flavour(name="ardupilot", handlers=_handlers, heartbeat=modes.heartbea
                   armed_text="Arming motors", disarmed_text="Disarming motors",
                   autopilot_version=streams.autopilot_version,
                   ekf_status_report=streams.ekf_status_report,
-                  battery_failsafe=failsafe.battery_failsafe)
+                  battery_failsafe=failsafe.battery_failsafe, mission=auto.RULES)

@@ -54,6 +54,7 @@ def arm_disarm(sim, v, c) -> int:
                 v.statustext(2, why)
                 return MAV_RESULT_FAILED
         sim.arm(v)
+        v.auto_armed = False            # set_auto_armed(false) on disarm: a new arming starts low
         v.landed_since_s = sim.t        # DISARM_DELAY counts from arming while on the ground
         return MAV_RESULT_ACCEPTED
     if not v.armed:
@@ -75,4 +76,5 @@ def takeoff(sim, v, c) -> int:
     v.mode = MODE_TAKEOFF               # the shared climb; ap_mode stays GUIDED
     v.alt_target_m = float(alt)
     v.landed_since_s = None
+    v.auto_armed = True                 # Mode::do_user_takeoff: copter.set_auto_armed(true)
     return MAV_RESULT_ACCEPTED

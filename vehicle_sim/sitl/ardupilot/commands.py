@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import math
 
-from vehicle_sim.protocol import CopterMode
+from vehicle_sim.protocol import SPRAY_SERVO_CHANNEL, SPRAY_SERVO_PWM_ON, CopterMode
+from vehicle_sim.sitl import auto
 from vehicle_sim.sitl import commands as shared
-from vehicle_sim.sitl.ardupilot import arming, guided, modes
+from vehicle_sim.sitl import missions
+from vehicle_sim.sitl.ardupilot import arming, guided, mission, modes
+from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED
 
 __all__ = ["COMMANDS", "HANDLERS"]
 
@@ -30,6 +33,38 @@ def _rtl(sim, v, c) -> int:
     return modes.request_mode(sim, v, CopterMode.RTL)
 
 
+def _mission_start(sim, v, c) -> int:
+    """MAV_CMD_MISSION_START (GCS_MAVLINK_Copter): armed and AUTO entered -> auto_armed, the
+    mission started or resumed; else FAILED.  Without a mission beyond home, the world-clock
+    start of ``--wait-mission-start`` (shared) as before."""
+    if mission.count(v) <= 1:
+        return shared.start_world_clock(sim, v)
+    if not v.armed or modes.request_mode(sim, v, CopterMode.AUTO) != MAV_RESULT_ACCEPTED:
+        return MAV_RESULT_FAILED
+    v.auto_armed = True
+    if v.mission.run is None or v.mission.run.done:
+        auto.start(sim, v, max(1, v.mission.current))
+    sim.request_mission_start(v)
+    return MAV_RESULT_ACCEPTED
+
+
+def _set_mission_current(sim, v, c) -> int:
+    """DO_SET_MISSION_CURRENT: FAILED when AP_Mission::set_current_cmd refuses."""
+    ok = math.isfinite(c[1]) and mission.set_current(sim, v, int(c[1]))
+    missions.send_current(sim, v)
+    return MAV_RESULT_ACCEPTED if ok else MAV_RESULT_FAILED
+
+
+def _set_servo(sim, v, c) -> int:
+    """DO_SET_SERVO (ServoRelayEvents::do_set_servo): param1 the output, param2 the PWM; output
+    SPRAY_SERVO_CHANNEL is the sprayer's pump (on at >= SPRAY_SERVO_PWM_ON us)."""
+    if not (math.isfinite(c[1]) and math.isfinite(c[2])) or not 1 <= int(c[1]) <= 32:
+        return MAV_RESULT_FAILED
+    if int(c[1]) == SPRAY_SERVO_CHANNEL:
+        return shared.set_sprayer(sim, v, c[2] >= SPRAY_SERVO_PWM_ON)
+    return MAV_RESULT_ACCEPTED
+
+
 COMMANDS = dict(shared.COMMANDS)
 COMMANDS.update({
     shared.MAV_CMD_COMPONENT_ARM_DISARM: arming.arm_disarm,
@@ -38,6 +73,9 @@ COMMANDS.update({
     shared.MAV_CMD_NAV_RETURN_TO_LAUNCH: _rtl,
     shared.MAV_CMD_DO_SET_MODE: _set_mode,
     shared.MAV_CMD_DO_REPOSITION: guided.reposition,
+    shared.MAV_CMD_MISSION_START: _mission_start,
+    shared.MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
+    shared.MAV_CMD_DO_SET_SERVO: _set_servo,
 })
 
 

@@ -197,7 +197,7 @@ def reposition(sim, v, c) -> int:
 def handle_mission_item(sim, v, m) -> None:
     """MISSION_ITEM(_INT) with current 2 (fly to) or 3 (change altitude): GUIDED only."""
     if m.current not in (2, 3):
-        return                          # an upload item: there is no mission upload
+        return                          # an upload item: ``mission`` takes it
     if m.get_type() == "MISSION_ITEM_INT":
         lat, lon = m.x / 1e7, m.y / 1e7
     else:
@@ -235,6 +235,4 @@ def check_timeout(sim, v) -> None:
 HANDLERS = {
     "SET_POSITION_TARGET_LOCAL_NED": handle_local_ned,
     "SET_POSITION_TARGET_GLOBAL_INT": handle_global_int,
-    "MISSION_ITEM_INT": handle_mission_item,
-    "MISSION_ITEM": handle_mission_item,
-}
+}   # MISSION_ITEM(_INT) with current 2 / 3 arrive through ``mission`` (the upload's handler)

@@ -11,7 +11,8 @@ Mode changes: DO_SET_MODE (param1 bit CUSTOM_MODE_ENABLED, param2 = mode number:
 ArduPilot's GCS_MAVLINK::handle_set_mode does).  ACCEPTED or FAILED (GCS_MAVLINK::_set_mode_common;
 DENIED without the custom-mode bit), with ArduCopter's "Mode change to X failed: ..." or
 "No such mode N" STATUSTEXT.  Each mode is flown by one of the shared behaviours (``v.mode``, PX4
-numbers): GUIDED -> offboard-style target following, LOITER / BRAKE -> hold, RTL, LAND.
+numbers): GUIDED -> offboard-style target following, LOITER / BRAKE -> hold, RTL, LAND, AUTO ->
+the mission (``vehicle_sim.sitl.auto``, rules in ``ardupilot.auto``).
 """
 from __future__ import annotations
 
@@ -20,8 +21,11 @@ from vehicle_sim.sitl.modes import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED,
     MAV_TYPE_ONBOARD_CONTROLLER, MAV_TYPE_QUADROTOR, system_status,
 )
+from vehicle_sim.sitl import auto
+from vehicle_sim.sitl.ardupilot import mission
+from vehicle_sim.sitl.ardupilot.auto import starts_with_takeoff
 from vehicle_sim.sitl.vehicle import (
-    LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_OFFBOARD, MODE_RTL,
+    LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_MISSION, MODE_OFFBOARD, MODE_RTL,
 )
 
 __all__ = ["heartbeat", "enter", "request_mode", "HANDLERS", "GUIDED_LIKE", "ARMABLE"]
@@ -36,7 +40,7 @@ ARMABLE = frozenset({M.STABILIZE, M.ACRO, M.ALT_HOLD, M.LOITER, M.GUIDED, M.POSH
 # modes that need a pilot's sticks: taken on the ground (simulated RC at rest, as ArduPilot's
 # SITL has), refused in the air (there is no pilot to fly them)
 PILOTED = frozenset({M.STABILIZE, M.ACRO, M.ALT_HOLD, M.POSHOLD, M.SPORT, M.DRIFT, M.FLOWHOLD})
-FLOWN = PILOTED | {M.GUIDED, M.LOITER, M.BRAKE, M.RTL, M.LAND}
+FLOWN = PILOTED | {M.GUIDED, M.LOITER, M.BRAKE, M.RTL, M.LAND, M.AUTO}
 KNOWN = frozenset(v for k, v in vars(M).items() if k.isupper())
 
 MAV_MODE_FLAG_STABILIZE, MAV_MODE_FLAG_GUIDED, MAV_MODE_FLAG_MANUAL_INPUT = 16, 8, 64
@@ -72,6 +76,8 @@ def enter(sim, v, ap_mode: int) -> None:
     elif ap_mode == M.LAND:
         v.rtl_phase = 0
         v.mode = MODE_LAND
+    elif ap_mode == M.AUTO:                 # the mission executor (sitl.auto) flies it
+        v.mode = MODE_MISSION
     else:                                   # LOITER, BRAKE, piloted modes on the ground, RTL landed
         v.alt_target_m = v.alt_m
         v.mode = MODE_HOLD
@@ -94,12 +100,27 @@ def request_mode(sim, v, ap_mode: int) -> int:
     if ap_mode == v.ap_mode:
         return MAV_RESULT_ACCEPTED
     if ap_mode == M.AUTO:
-        return _failed(v, ap_mode, "init failed (no mission)")
+        return _request_auto(sim, v)
     if ap_mode not in FLOWN:
         return _failed(v, ap_mode, "not simulated")
     if ap_mode in PILOTED and v.armed and v.landed_state != LANDED_ON_GROUND:
         return _failed(v, ap_mode, "no pilot input")
     enter(sim, v, ap_mode)
+    return MAV_RESULT_ACCEPTED
+
+
+def _request_auto(sim, v) -> int:
+    """ModeAuto::init: a mission beyond home, and a takeoff next when armed on the ground; then
+    start_or_resume (MIS_RESTART 0: resume at the current item)."""
+    s = v.mission
+    if mission.count(v) <= 1:
+        return _failed(v, M.AUTO, "init failed")
+    if v.armed and v.landed_state == LANDED_ON_GROUND and not starts_with_takeoff(v):
+        v.statustext(2, "Auto: Missing Takeoff Cmd")
+        return _failed(v, M.AUTO, "init failed")
+    enter(sim, v, M.AUTO)
+    if s.run is None or s.run.done:
+        auto.start(sim, v, max(1, s.current))
     return MAV_RESULT_ACCEPTED
 
 

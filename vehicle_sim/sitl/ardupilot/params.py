@@ -32,6 +32,7 @@ def _rows(physics, sysid: int, speedup: float) -> list:
         ("WPNAV_SPEED", p.cruise_speed_mps * 100.0, REAL32, False),   # cm/s: V0 of eq 6 (shared)
         ("WPNAV_SPEED_UP", 250.0, REAL32, True),     # cm/s climb
         ("WPNAV_SPEED_DN", 150.0, REAL32, True),     # cm/s descent
+        ("WPNAV_RADIUS", 200.0, REAL32, True),       # cm: waypoint radius (AC_WPNav default)
         ("LAND_SPEED", 50, INT16, True),             # cm/s: final descent
         ("LAND_ALT_LOW", 1000, INT16, True),         # cm: below this LAND descends at LAND_SPEED
         ("FENCE_ENABLE", 0, INT8, True),             # the fence is off unless enabled

@@ -1,0 +1,112 @@
+"""How ArduCopter flies AUTO (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Mission.cpp):
+the rules the shared executor (``vehicle_sim.sitl.auto``) asks the ArduCopter flavour.
+
+* AUTO needs a mission beyond home ("Mode change to AUTO failed: init failed"); armed on the
+  ground it needs the next navigation item to be a takeoff ("Auto: Missing Takeoff Cmd",
+  ``ModeAuto::init`` / ``starts_with_takeoff_cmd``).  AUTO is not armable (AUTO_OPTIONS 0).
+  On the ground the takeoff waits for ``auto_armed``, which the pilot's throttle sets on a real
+  vehicle; with no RC here it is set by a GUIDED takeoff and by MAV_CMD_MISSION_START
+  (GCS_MAVLINK_Copter: armed -> set_mode(AUTO), set_auto_armed(true), start_or_resume), the two
+  ways ArduPilot's SITL users start a mission.  Entering AUTO resumes at the current item
+  (MIS_RESTART 0).
+* Waypoints are reached inside WPNAV_RADIUS (3-D; the item's param2 radius is not stored by
+  Copter); param1 is the hold time.  DO items after a navigation item run when it starts
+  (``advance_current_do_cmd``), not after it.  MISSION_ITEM_REACHED for every item Copter's
+  ``verify_command`` completes: navigation items and DOs like DO_CHANGE_SPEED, not the
+  DO_SET_SERVO / relay family that AP_Mission verifies itself; "Reached command #N" for a
+  waypoint (not said here).  DO_SET_SERVO on SPRAY_SERVO_CHANNEL is the sprayer.
+* NAV_RETURN_TO_LAUNCH is flown inside AUTO (climb to RTL_ALT, home, land), reached once landed.
+  After the last item the vehicle loiters where it is, still in AUTO, or disarms if landed
+  (``exit_mission``).
+"""
+from __future__ import annotations
+
+import math
+
+from vehicle_sim.protocol import SPRAY_SERVO_CHANNEL, SPRAY_SERVO_PWM_ON, CopterMode
+from vehicle_sim.sitl import auto, commands, flight
+from vehicle_sim.sitl import mission_items as mi
+from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND
+
+__all__ = ["RULES", "starts_with_takeoff"]
+
+# verified inside AP_Mission::verify_command: no MISSION_ITEM_REACHED from Copter
+AP_VERIFIED = frozenset({211, 183, 181, 184, 182, 202, 203, 206, 208, 215})
+
+
+def starts_with_takeoff(v) -> bool:
+    """``AP_Mission::starts_with_takeoff_cmd``: the next navigation item (NAV_DELAY skipped)."""
+    for item in v.mission.items[max(1, v.mission.current):][:16]:
+        if not mi.is_nav(item.command) or item.command == 93:
+            continue
+        return item.command == mi.NAV_TAKEOFF
+    return False
+
+
+class ArduCopterRules:
+    rtl_reference = staticmethod(flight.rtl_reference)
+
+    @staticmethod
+    def in_mission(v) -> bool:
+        return v.ap_mode == CopterMode.AUTO
+
+    @staticmethod
+    def may_fly(sim, v) -> bool:
+        return v.auto_armed or v.landed_state != LANDED_ON_GROUND
+
+    @staticmethod
+    def changed(sim, v) -> None:
+        if v.ap_mode == CopterMode.AUTO:
+            auto.start(sim, v)
+
+    @staticmethod
+    def reached_for(item) -> bool:
+        return item.seq != 0 and item.command not in AP_VERIFIED
+
+    @staticmethod
+    def alt_tol(v) -> float:
+        return v.params["WPNAV_RADIUS"] / 100.0
+
+    @staticmethod
+    def arrived(v, item, dist_xy: float, dz: float) -> bool:
+        return math.hypot(dist_xy, dz) <= v.params["WPNAV_RADIUS"] / 100.0
+
+    @staticmethod
+    def takeoff_first(sim, v) -> float | None:
+        return None
+
+    @staticmethod
+    def began(sim, v, run) -> None:
+        """The DO items up to the next navigation item run now."""
+        items = v.mission.items
+        j = run.seq + 1
+        while j < len(items) and not mi.is_nav(items[j].command):
+            auto.do_item(sim, v, items[j])
+            run.pre_done.add(j)
+            j += 1
+
+    @staticmethod
+    def sprayer_item(sim, v, item) -> None:
+        if item.command == mi.DO_SET_SERVO and int(item[1]) == SPRAY_SERVO_CHANNEL:
+            commands.set_sprayer(sim, v, item[2] >= SPRAY_SERVO_PWM_ON)
+
+    @staticmethod
+    def rtl_item(sim, v, run) -> None:
+        v.rtl_phase = 0
+        v.hold_xy = sim.position(v).copy()
+
+    @staticmethod
+    def rtl_done(sim, v) -> bool:
+        return v.rtl_phase == 2 and v.landed_state == LANDED_ON_GROUND
+
+    @staticmethod
+    def finished(sim, v) -> None:
+        if v.landed_state == LANDED_ON_GROUND:
+            if v.armed:
+                sim.disarm(v, "mission complete")
+            return
+        v.hold_xy = sim.position(v).copy()
+        v.alt_target_m = v.alt_m
+
+
+RULES = ArduCopterRules()
