@@ -217,7 +217,7 @@ def test_request_message_timesync_missions(gcs):
     gcs.run_cmd(512, 148)
     av = gcs.wait("AUTOPILOT_VERSION")
     assert av.capabilities & 0x2000 and av.capabilities & 0x80 and av.capabilities & 0x10
-    assert not av.capabilities & 0x4                           # no MISSION_INT: honest
+    assert av.capabilities & 0x4                               # MISSION_INT: missions are uploaded
     gcs.run_cmd(512, 242)
     assert gcs.wait("HOME_POSITION").latitude == 120000000
     gcs.run_cmd(512, 395, want=UNSUPPORTED)                    # COMPONENT_INFORMATION
@@ -228,8 +228,11 @@ def test_request_message_timesync_missions(gcs):
         gcs.mav.mission_request_list_send(1, 1, mission_type)
         mc = gcs.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type)
         assert mc.count == 0
-    gcs.mav.mission_count_send(1, 1, 3, 0)
-    assert gcs.wait("MISSION_ACK").type == 3                   # upload unsupported
+    gcs.mav.mission_ack_send(1, 1, 0, 0)      # the download's end (PX4 stays in SENDLIST until)
+    gcs.mav.mission_count_send(1, 1, 3, 0)                     # an upload: item 0 asked for
+    assert gcs.wait("MISSION_REQUEST_INT").seq == 0
+    gcs.mav.mission_count_send(1, 1, 3, 1)                     # a fence: not kept (ours)
+    assert gcs.wait("MISSION_ACK", lambda m: m.mission_type == 1).type == 3
     st = gcs.wait("SYSTEM_TIME")
     assert st.time_boot_ms > 0
 

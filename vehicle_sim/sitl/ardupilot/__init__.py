@@ -48,9 +48,19 @@ def takeoff_complete(sim, v) -> None:
     v.hold_xy = sim.position(v).copy()
 
 
+def handle_mission_item(sim, v, msg) -> None:
+    """GCS_MAVLINK::handle_mission_item: current 2 is a GUIDED "fly to", 3 an altitude change;
+    anything else an upload's item."""
+    if msg.current in (2, 3):
+        guided.handle_mission_item(sim, v, msg)
+    else:
+        mission.handle_item(sim, v, msg)
+
+
 _handlers: dict = {}
 for _mod in (shared_params, missions, mission, telemetry, modes, commands, guided):
     _handlers.update(_mod.HANDLERS)
+_handlers.update(MISSION_ITEM=handle_mission_item, MISSION_ITEM_INT=handle_mission_item)
 
 FLAVOUR = Flavour(name="ardupilot", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,

@@ -26,7 +26,8 @@ including its item 0.
 * MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: ``AP_Mission::set_current_cmd`` (no change past
   the end or with no mission; 0 restarts at 1), then MISSION_CURRENT (the command: FAILED when
   refused).
-* MISSION_ITEM(_INT) with current 2 or 3 is not an upload: GUIDED's "fly to" (``guided``).
+* MISSION_ITEM(_INT) with current 2 or 3 is not an upload: GUIDED's "fly to" (``guided``;
+  ``ardupilot/__init__`` sends each kind to its handler, as GCS_MAVLINK::handle_mission_item).
 """
 from __future__ import annotations
 
@@ -36,7 +37,6 @@ import time
 from vehicle_sim.protocol import ned_to_geodetic
 from vehicle_sim.sitl import mission_items as mi
 from vehicle_sim.sitl import missions
-from vehicle_sim.sitl.ardupilot import guided
 from vehicle_sim.sitl.mission_items import Item, item_of
 from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore
 
@@ -151,9 +151,8 @@ def handle_partial(sim, v, msg) -> None:
 
 
 def handle_item(sim, v, msg) -> None:
-    if msg.current in (2, 3):
-        guided.handle_mission_item(sim, v, msg)
-        return
+    """An upload's item (current 2 / 3, GUIDED's "fly to", goes to ``guided``: the flavour's
+    handler table, ``ardupilot/__init__``, sorts them)."""
     s, src = v.mission, _src(msg)
     if s.state != GETLIST:
         return                          # no upload: ArduPilot has no link to answer on
