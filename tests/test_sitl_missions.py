@@ -262,3 +262,42 @@ def test_ardupilot_auto_needs_a_takeoff_first_on_the_ground():
     finally:
         g.close()
         sim.close()
+
+
+def _lockstep_mission(autopilot: str) -> list[tuple[int, int]]:
+    """An airborne vehicle flies the five waypoints in lockstep: (item, tick reached) pairs."""
+    sim = start_sim(small_scenario(), 1, lockstep=True, seed=3, airborne=True,
+                    start_positions=[[10.0, 10.0]], autopilot=autopilot)
+    g = Gcs(sim)
+    try:
+        g.wait_heartbeat()
+        ap = autopilot == "ardupilot"
+        items = [it for it in _mission(sim, home=ap) if it.command not in (20, 22)]
+        for i, it in enumerate(items):
+            it.seq = i
+        assert _upload(g, items).type == ACCEPTED
+        g.run_cmd(176, 1, 3) if ap else g.run_cmd(176, 1, 4, 4)     # AUTO / AUTO.MISSION
+        reached, tick = [], 0
+        want = len(items) - (1 if ap else 0)
+        while len(reached) < want and tick < 400:
+            g.mav.lockstep_tick_send(1, 1, tick)
+            for _ in range(100):        # the tick's frames up to its LOCKSTEP_READY
+                m = g.wait(["LOCKSTEP_READY", "MISSION_ITEM_REACHED"], wall_s=3)
+                if m.get_type() == "MISSION_ITEM_REACHED" and m.seq not in dict(reached):
+                    reached.append((m.seq, tick + 1))
+                if m.get_type() == "LOCKSTEP_READY" and m.tick == tick + 1:
+                    break
+            tick += 1
+        return reached
+    finally:
+        g.close()
+        sim.close()
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_lockstep_mission_is_flown_in_sim_time_and_deterministic(autopilot):
+    a = _lockstep_mission(autopilot)
+    assert [s for s, _ in a] == list(range(1 if autopilot == "ardupilot" else 0, len(SQUARE) + 1
+                                           if autopilot == "ardupilot" else len(SQUARE)))
+    assert all(t1 < t2 for (_, t1), (_, t2) in zip(a, a[1:]))      # one leg after another
+    assert _lockstep_mission(autopilot) == a                        # same ticks, run to run
