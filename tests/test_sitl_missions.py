@@ -301,3 +301,24 @@ def test_lockstep_mission_is_flown_in_sim_time_and_deterministic(autopilot):
                                            if autopilot == "ardupilot" else len(SQUARE)))
     assert all(t1 < t2 for (_, t1), (_, t2) in zip(a, a[1:]))      # one leg after another
     assert _lockstep_mission(autopilot) == a                        # same ticks, run to run
+
+
+def test_ardupilot_arming_in_auto_needs_auto_options():
+    """AUTO is not armable by default; AUTO_OPTIONS 3 (allow arming, take off without raising
+    the throttle) arms in AUTO and the mission's takeoff flies at once."""
+    sim = start_sim(small_scenario(), 1, speedup=20.0, autopilot="ardupilot")
+    g = Gcs(sim)
+    try:
+        g.wait_heartbeat()
+        assert _upload(g, _mission(sim, home=True)).type == ACCEPTED
+        g.run_cmd(176, 1, 3)                        # AUTO on the ground, disarmed: taken
+        g.run_cmd(400, 1, want=4)                   # not armable
+        g.wait_statustext("Arm: Mode not armable", seen_ok=True)
+        g.mav.param_set_send(1, 1, b"AUTO_OPTIONS", 3.0, 6)
+        g.wait("PARAM_VALUE", lambda m: m.param_id == "AUTO_OPTIONS" and m.param_value == 3.0)
+        g.run_cmd(400, 1)
+        g.wait("MISSION_ITEM_REACHED", lambda m: m.seq == 1, sim_s=120, what="the takeoff item")
+        assert sim.vehicles[0].alt_m > 15.0
+    finally:
+        g.close()
+        sim.close()

@@ -46,7 +46,8 @@ def arm_disarm(sim, v, c) -> int:
         if v.armed:
             return MAV_RESULT_ACCEPTED
         if not forced:
-            if v.ap_mode not in ARMABLE:
+            if v.ap_mode not in ARMABLE and not (v.ap_mode == CopterMode.AUTO and
+                                                 int(v.params["AUTO_OPTIONS"]) & 1):
                 v.statustext(2, "Arm: Mode not armable")    # check_failed: CRITICAL
                 return MAV_RESULT_FAILED
             why = _prearm_failure(sim, v)

@@ -3,11 +3,12 @@ the rules the shared executor (``vehicle_sim.sitl.auto``) asks the ArduCopter fl
 
 * AUTO needs a mission beyond home ("Mode change to AUTO failed: init failed"); armed on the
   ground it needs the next navigation item to be a takeoff ("Auto: Missing Takeoff Cmd",
-  ``ModeAuto::init`` / ``starts_with_takeoff_cmd``).  AUTO is not armable (AUTO_OPTIONS 0).
+  ``ModeAuto::init`` / ``starts_with_takeoff_cmd``).  AUTO is armable only with AUTO_OPTIONS
+  bit 0 (AllowArming; default 0: "Arm: Mode not armable").
   On the ground the takeoff waits for ``auto_armed``, which the pilot's throttle sets on a real
   vehicle; with no RC here it is set by a GUIDED takeoff and by MAV_CMD_MISSION_START
-  (GCS_MAVLINK_Copter: armed -> set_mode(AUTO), set_auto_armed(true), start_or_resume), the two
-  ways ArduPilot's SITL users start a mission.  Entering AUTO resumes at the current item
+  (``GCS_MAVLINK_Copter::handle_MAV_CMD_MISSION_START``: set_mode(AUTO), set_auto_armed(true),
+  start_or_resume; param1/param2 not 0 DENIED), the two ways ArduPilot's SITL users start one.  Entering AUTO resumes at the current item
   (MIS_RESTART 0).
 * Waypoints are reached inside WPNAV_RADIUS (3-D; the item's param2 radius is not stored by
   Copter); param1 is the hold time.  DO items after a navigation item run when it starts
@@ -52,7 +53,10 @@ class ArduCopterRules:
 
     @staticmethod
     def may_fly(sim, v) -> bool:
-        return v.auto_armed or v.landed_state != LANDED_ON_GROUND
+        """On the ground AUTO waits for auto_armed, or AUTO_OPTIONS bit 1 (AllowTakeOffWithout-
+        RaisingThrottle, ``ModeAuto::takeoff_run``)."""
+        return v.auto_armed or v.landed_state != LANDED_ON_GROUND or \
+            bool(int(v.params["AUTO_OPTIONS"]) & 2)
 
     @staticmethod
     def changed(sim, v) -> None:

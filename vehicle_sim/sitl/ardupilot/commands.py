@@ -15,7 +15,7 @@ from vehicle_sim.sitl import auto
 from vehicle_sim.sitl import commands as shared
 from vehicle_sim.sitl import missions
 from vehicle_sim.sitl.ardupilot import arming, guided, mission, modes
-from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED
+from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED
 
 __all__ = ["COMMANDS", "HANDLERS"]
 
@@ -34,17 +34,20 @@ def _rtl(sim, v, c) -> int:
 
 
 def _mission_start(sim, v, c) -> int:
-    """MAV_CMD_MISSION_START (GCS_MAVLINK_Copter): armed and AUTO entered -> auto_armed, the
-    mission started or resumed; else FAILED.  Without a mission beyond home, the world-clock
-    start of ``--wait-mission-start`` (shared) as before."""
+    """GCS_MAVLINK_Copter::handle_MAV_CMD_MISSION_START: a first or last item (param1, param2)
+    DENIED; AUTO entered -> auto_armed, the mission started or resumed, ACCEPTED; else FAILED.
+    Without a mission beyond home, the world-clock start of ``--wait-mission-start`` (shared)."""
     if mission.count(v) <= 1:
         return shared.start_world_clock(sim, v)
-    if not v.armed or modes.request_mode(sim, v, CopterMode.AUTO) != MAV_RESULT_ACCEPTED:
+    if any(math.isfinite(p) and p != 0 for p in (c[1], c[2])):
+        return MAV_RESULT_DENIED
+    if modes.request_mode(sim, v, CopterMode.AUTO) != MAV_RESULT_ACCEPTED:
         return MAV_RESULT_FAILED
     v.auto_armed = True
     if v.mission.run is None or v.mission.run.done:
         auto.start(sim, v, max(1, v.mission.current))
-    sim.request_mission_start(v)
+    if v.armed:
+        sim.request_mission_start(v)
     return MAV_RESULT_ACCEPTED
 
 

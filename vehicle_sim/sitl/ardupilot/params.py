@@ -26,6 +26,7 @@ def _rows(physics, sysid: int, speedup: float) -> list:
         ("ARMING_CHECK", 1, INT32, True),            # 1 = all checks
         ("DISARM_DELAY", 10, INT8, True),            # s on the ground armed before disarming, 0 = never
         ("GUID_TIMEOUT", 3.0, REAL32, True),         # s: velocity targets in GUIDED time out
+        ("AUTO_OPTIONS", 0, INT32, True),            # bits: 1 arming in AUTO, 2 AUTO takeoff without throttle
         ("FS_GCS_ENABLE", 0, INT8, True),            # GCS failsafe: 0 off, 1 RTL, 5 LAND, ...
         ("FS_GCS_TIMEOUT", 5.0, REAL32, True),       # s without SYSID_MYGCS's HEARTBEAT
         ("RTL_ALT", 1500, INT32, True),              # cm: return altitude (min)
