@@ -322,3 +322,26 @@ def test_ardupilot_arming_in_auto_needs_auto_options():
     finally:
         g.close()
         sim.close()
+
+
+def test_upload_retries_then_times_out(sim, gcs, monkeypatch):
+    """Unanswered, the vehicle asks again (PX4 after 250 ms, ArduPilot after 1 s of wall time),
+    then gives up (PX4 "Operation timeout" after 5 s; ArduPilot "Mission upload timeout" and
+    OPERATION_CANCELLED after 8 s: shortened here to 1.5 s so the test stays short)."""
+    from vehicle_sim.sitl import missions
+    from vehicle_sim.sitl.ardupilot import mission as ap_mission
+    ap = sim.autopilots[0] == "ardupilot"
+    monkeypatch.setattr(ap_mission if ap else missions, "TIMEOUT_S", 1.5)
+    gcs.mav.mission_count_send(1, 1, 3, 0)
+    kind = "MISSION_REQUEST" if ap else "MISSION_REQUEST_INT"
+    first = gcs.wait(kind, wall_s=3)
+    t0 = time.monotonic()
+    again = gcs.wait(kind, wall_s=3)
+    assert first.seq == again.seq == 0
+    assert time.monotonic() - t0 >= (0.9 if ap else 0.2)
+    if ap:
+        assert gcs.wait("MISSION_ACK", wall_s=5).type == 15          # OPERATION_CANCELLED
+        gcs.wait_statustext("Mission upload timeout", seen_ok=True)
+    else:
+        gcs.wait_statustext("Operation timeout", wall_s=5, seen_ok=True)
+    assert sim.vehicles[0].mission.state == missions.IDLE

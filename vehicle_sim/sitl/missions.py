@@ -324,8 +324,8 @@ def update(sim, v) -> None:
         return
     now = time.monotonic()
     if now - s.wall_recv > TIMEOUT_S:
-        v.statustext(2, "Operation timeout")
         s.state, s.upload = IDLE, None
+        v.statustext(2, "Operation timeout")
     elif s.state == GETLIST and now - s.wall_sent > RETRY_S:
         _request(v, s)
 
