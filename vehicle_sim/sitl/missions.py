@@ -36,7 +36,7 @@ __all__ = ["HANDLERS", "MissionStore", "update", "send_current", "validate_px4"]
 
 MISSION = 0
 RETRY_S, TIMEOUT_S = 0.25, 5.0    # MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT, _PROTOCOL_TIMEOUT_DEFAULT
-MAX_ITEMS = 500                   # PX4's DM_KEY_WAYPOINTS_OFFBOARD_0_MAX on SITL (ours: rounded)
+MAX_ITEMS = 500                   # ours: a round limit (PX4's is its dataman slot size)
 IDLE, SENDLIST, GETLIST = 0, 1, 2
 
 

@@ -44,7 +44,8 @@ __all__ = ["HANDLERS", "new_store", "update", "set_current", "validate", "home_i
 
 MISSION = 0
 RETRY_S, TIMEOUT_S = 1.0, 8.0        # wp_recv_timeout_ms (1000 + stream slowdown), upload_timeout_ms
-MAX_ITEMS = 724                      # num_commands_max() of SITL's storage (ours: rounded reading)
+MAX_ITEMS = 724                      # ours: a round limit (ArduPilot's num_commands_max() is its
+#                                      storage size over the 15-byte command)
 LOCATION_ALT_MAX_M = 83000
 # the commands mavlink_int_to_mission_cmd converts (the others: MAV_MISSION_UNSUPPORTED)
 KNOWN = frozenset({16, 17, 18, 19, 20, 21, 22, 30, 31, 82, 83, 84, 85, 92, 93, 94, 112, 114, 115,
