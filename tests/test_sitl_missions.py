@@ -345,3 +345,54 @@ def test_upload_retries_then_times_out(sim, gcs, monkeypatch):
     else:
         gcs.wait_statustext("Operation timeout", wall_s=5, seen_ok=True)
     assert sim.vehicles[0].mission.state == missions.IDLE
+
+
+def _spray_speed_items(sim, ap: bool):
+    """A -> (speed 2 m/s, sprayer on) -> B -> (sprayer off) -> C; ArduPilot's list after home."""
+    on = _item(0, 183, frame=MISSION_FRAME, p=(9.0, 1900.0, 0.0, 0.0)) if ap else \
+        _item(0, 187, frame=MISSION_FRAME, p=(1.0, 0.0, 0.0, 0.0))
+    off = _item(0, 183, frame=MISSION_FRAME, p=(9.0, 1100.0, 0.0, 0.0)) if ap else \
+        _item(0, 187, frame=MISSION_FRAME, p=(0.0, 0.0, 0.0, 0.0))
+    items = [_item(0, 16, frame=0)] if ap else []
+    items += [_item(0, 16, *_latlon(sim, 100.0, 10.0), 20.0),
+              _item(0, 178, frame=MISSION_FRAME, p=(1.0, 2.0, -1.0, 0.0)), on,
+              _item(0, 16, *_latlon(sim, 100.0, 110.0), 20.0), off,
+              _item(0, 16, *_latlon(sim, 10.0, 110.0), 20.0)]
+    for i, it in enumerate(items):
+        it.seq = i
+    return items
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_sprayer_and_change_speed_items_in_lockstep(autopilot):
+    ap = autopilot == "ardupilot"
+    sim = start_sim(small_scenario(), 1, lockstep=True, seed=3, airborne=True,
+                    start_positions=[[10.0, 10.0]], autopilot=autopilot)
+    g = Gcs(sim)
+    v = sim.vehicles[0]
+    try:
+        g.wait_heartbeat()
+        items = _spray_speed_items(sim, ap)
+        assert _upload(g, items).type == ACCEPTED
+        g.run_cmd(176, 1, 3) if ap else g.run_cmd(176, 1, 4, 4)
+        wp_a, wp_b, wp_c = (k + (1 if ap else 0) for k in (0, 3, 5))
+        reached, spray, tick = {}, [], 0
+        while wp_c not in reached and tick < 400:
+            g.mav.lockstep_tick_send(1, 1, tick)
+            for _ in range(100):
+                m = g.wait(["LOCKSTEP_READY", "MISSION_ITEM_REACHED"], wall_s=3)
+                if m.get_type() == "MISSION_ITEM_REACHED":
+                    reached.setdefault(m.seq, tick + 1)
+                elif m.tick == tick + 1:
+                    break
+            tick += 1
+            spray.append(v.spray_on)
+        dt = sim.physics.planner_dt_s
+        a, b, c = reached[wp_a], reached[wp_b], reached[wp_c]
+        assert not any(spray[:a - 1]) and all(spray[a:b - 1]) and not any(spray[b:])
+        # 100 m at 2 m/s, and the next 90 m leg still at 2 m/s (the speed is kept)
+        assert 45.0 <= (b - a) * dt <= 60.0 and 40.0 <= (c - b) * dt <= 55.0
+        assert a * dt < 0.6 * (b - a) * dt          # the first ~90 m leg at V0, faster
+    finally:
+        g.close()
+        sim.close()

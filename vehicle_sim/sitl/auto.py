@@ -5,7 +5,9 @@ the world (``flight.reference`` -> ``Commands.p_ref, v_ff, spray`` -> eqs 5-7), 
 lockstep and speed-up fly a mission as they fly setpoints.  What each autopilot does differently
 is its flavour's ``MissionRules`` (``vehicle_sim.sitl.px4_mission``, ``vehicle_sim.sitl.
 ardupilot.auto``): acceptance radius, which items get a MISSION_ITEM_REACHED, when DO items run,
-what an RTL item and the end of the mission do.
+what an RTL item and the end of the mission do.  DO items run in order when they become current
+(both autopilots: PX4 when its turn comes, ArduPilot's AP_Mission as it passes them looking for
+the next navigation item).
 
 Items flown (the others a flavour stores are skipped with a STATUSTEXT, ours):
 
@@ -25,7 +27,7 @@ Items flown (the others a flavour stores are skipped with a STATUSTEXT, ours):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -55,7 +57,6 @@ class Run:
     carrot: np.ndarray | None = None # the moving reference under DO_CHANGE_SPEED
     speed: float | None = None       # DO_CHANGE_SPEED [m/s]
     done: bool = False
-    pre_done: set = field(default_factory=set)   # DO items already run (ArduPilot)
     climb_first: float | None = None # PX4: a takeoff inserted before a non-takeoff first item
 
 
@@ -132,8 +133,7 @@ def _advance(sim, v, p: np.ndarray) -> None:
             return
         item = s.items[run.seq]
         if not mi.is_nav(item.command):
-            if run.seq not in run.pre_done:
-                do_item(sim, v, item)
+            do_item(sim, v, item)
             _next(sim, v, run)
             continue
         if not run.started:

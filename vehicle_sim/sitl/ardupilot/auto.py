@@ -11,8 +11,10 @@ the rules the shared executor (``vehicle_sim.sitl.auto``) asks the ArduCopter fl
   start_or_resume; param1/param2 not 0 DENIED), the two ways ArduPilot's SITL users start one.  Entering AUTO resumes at the current item
   (MIS_RESTART 0).
 * Waypoints are reached inside WPNAV_RADIUS (3-D; the item's param2 radius is not stored by
-  Copter); param1 is the hold time.  DO items after a navigation item run when it starts
-  (``advance_current_do_cmd``), not after it.  MISSION_ITEM_REACHED for every item Copter's
+  Copter); param1 is the hold time.  The DO items between two navigation items run when the
+  first is done, as the next starts (``AP_Mission::advance_current_nav_cmd`` starts the first DO
+  it passes, ``advance_current_do_cmd`` the others, one per update: at once here, all of them
+  being instantaneous).  MISSION_ITEM_REACHED for every item Copter's
   ``verify_command`` completes: navigation items and DOs like DO_CHANGE_SPEED, not the
   DO_SET_SERVO / relay family that AP_Mission verifies itself; "Reached command #N" for a
   waypoint (not said here).  DO_SET_SERVO on SPRAY_SERVO_CHANNEL is the sprayer.
@@ -81,13 +83,7 @@ class ArduCopterRules:
 
     @staticmethod
     def began(sim, v, run) -> None:
-        """The DO items up to the next navigation item run now."""
-        items = v.mission.items
-        j = run.seq + 1
-        while j < len(items) and not mi.is_nav(items[j].command):
-            auto.do_item(sim, v, items[j])
-            run.pre_done.add(j)
-            j += 1
+        pass
 
     @staticmethod
     def sprayer_item(sim, v, item) -> None:
