@@ -26,12 +26,14 @@ def _rows(physics, sysid: int, speedup: float) -> list:
         ("ARMING_CHECK", 1, INT32, True),            # 1 = all checks
         ("DISARM_DELAY", 10, INT8, True),            # s on the ground armed before disarming, 0 = never
         ("GUID_TIMEOUT", 3.0, REAL32, True),         # s: velocity targets in GUIDED time out
+        ("AUTO_OPTIONS", 0, INT32, True),            # bits: 1 arming in AUTO, 2 AUTO takeoff without throttle
         ("FS_GCS_ENABLE", 0, INT8, True),            # GCS failsafe: 0 off, 1 RTL, 5 LAND, ...
         ("FS_GCS_TIMEOUT", 5.0, REAL32, True),       # s without SYSID_MYGCS's HEARTBEAT
         ("RTL_ALT", 1500, INT32, True),              # cm: return altitude (min)
         ("WPNAV_SPEED", p.cruise_speed_mps * 100.0, REAL32, False),   # cm/s: V0 of eq 6 (shared)
         ("WPNAV_SPEED_UP", 250.0, REAL32, True),     # cm/s climb
         ("WPNAV_SPEED_DN", 150.0, REAL32, True),     # cm/s descent
+        ("WPNAV_RADIUS", 200.0, REAL32, True),       # cm: waypoint radius (AC_WPNav default)
         ("LAND_SPEED", 50, INT16, True),             # cm/s: final descent
         ("LAND_ALT_LOW", 1000, INT16, True),         # cm: below this LAND descends at LAND_SPEED
         ("FENCE_ENABLE", 0, INT8, True),             # the fence is off unless enabled
