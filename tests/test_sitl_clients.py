@@ -62,3 +62,48 @@ def test_mavsdk_flies_px4_arm_takeoff_offboard_goto_rtl():
         sim.close()
     _check(ph)
     assert ph["takeoff"]["sim_s"] > 1.0 and ph["goto"]["sim_s"] > 5.0
+
+
+# -- stock scripts without MAVLINK20 (issue 19): MAVLink 1 as the autopilots take it ---------
+STOCK_SPEEDUP = 10.0
+
+
+def _returned_home(sim):
+    v = sim.vehicles[0]
+    return abs(sim.position(v)[0] - v.home_xy[0]) < 3.0 and abs(sim.position(v)[1] - v.home_xy[1]) < 3.0
+
+
+def test_stock_dronekit_without_mavlink20_flies_ardupilot():
+    """examples/stock_dronekit.py in a process without MAVLINK20: it speaks MAVLink 1 first,
+    the ArduCopter-flavoured vehicle takes it and answers in MAVLink 2 (SERIALn_PROTOCOL 2),
+    pymavlink switches to 2; it takes off, flies to the point and returns."""
+    sim = start_sim(small_scenario(), 1, speedup=STOCK_SPEEDUP, autopilot="ardupilot")
+    try:
+        ph = clients.stock_script_flow(sim, "dronekit")
+        v = sim.vehicles[0]
+        assert v.rx_mavlink1 >= 1                   # it did start in MAVLink 1
+        assert _returned_home(sim) and v.alt_m > 1.0
+    finally:
+        sim.close()
+    _check(ph)
+    assert ph["client_view"] == {"mode": "RTL", "armed": True, "wire": "2.0"}
+    assert ph["takeoff"]["sim_s"] > 1.0 and ph["goto"]["sim_s"] > 5.0
+
+
+@pytest.mark.parametrize("mavlink20", [False, True], ids=["MAVLINK20-unset", "MAVLINK20-set"])
+def test_stock_pymavlink_script_flies_px4(mavlink20):
+    """examples/stock_pymavlink_px4.py: without MAVLINK20 the PX4-flavoured vehicle answers in
+    MAVLink 1 (MAV_PROTO_VER 0) and the whole flight is MAVLink 1; with it, MAVLink 2."""
+    sim = start_sim(small_scenario(), 1, speedup=STOCK_SPEEDUP)
+    try:
+        ph = clients.stock_script_flow(sim, "pymavlink", mavlink20=mavlink20)
+        v = sim.vehicles[0]
+        (peer,) = v.peers.values()
+        assert peer.mavlink1 is (not mavlink20)
+        assert (v.rx_mavlink1 > 0) is (not mavlink20)
+        assert _returned_home(sim)
+    finally:
+        sim.close()
+    _check(ph)
+    assert ph["client_view"] == {"wire": "2.0" if mavlink20 else "1.0"}
+    assert ph["takeoff"]["sim_s"] > 1.0 and ph["goto"]["sim_s"] > 5.0

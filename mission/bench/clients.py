@@ -32,7 +32,7 @@ import sys
 import threading
 import time
 
-__all__ = ["mavproxy_flow", "dronekit_flow", "mavsdk_flow", "bench_sitl_clients", "FlowError",
+__all__ = ["mavproxy_flow", "dronekit_flow", "mavsdk_flow", "stock_script_flow", "STOCK_SCRIPTS", "bench_sitl_clients", "FlowError",
            "mavproxy_executable", "TAKEOFF_ALT_M", "TARGET_NE_M"]
 
 TAKEOFF_ALT_M = 20.0
@@ -170,6 +170,61 @@ def dronekit_flow(sim) -> dict:
     finally:
         vehicle.close()
     return clock.phases
+
+
+# The stock scripts of examples/ (no swarmfire import, no MAVLINK20): the lines they print at
+# each phase, and the phase each line ends.
+STOCK_SCRIPTS = {"dronekit": "stock_dronekit.py", "pymavlink": "stock_pymavlink_px4.py"}
+_STOCK_PHASES = {"connected": "connect", "armed": "arm", "took off": "takeoff",
+                 "at target": "goto", "returned": "rtl"}
+
+
+def stock_script_flow(sim, client: str, *, mavlink20: bool = False) -> dict:
+    """A stock script of examples/ (``STOCK_SCRIPTS``) flying vehicle 0 from a process of its
+    own, with MAVLINK20 unset (``mavlink20=False``) or set.  pymavlink reads MAVLINK20 once per
+    process, at import (and this process has it set: vehicle_sim.protocol), so only a process of
+    its own shows what a script without it does.  Each phase ends when the script prints it
+    (the script's own view of its vehicle); ``client_view`` is its last JSON line."""
+    import json
+
+    from vehicle_sim.protocol import pymavlink_url
+    script = os.path.join(os.path.dirname(__file__), "..", "..", "examples", STOCK_SCRIPTS[client])
+    env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}
+    if mavlink20:
+        env["MAVLINK20"] = "1"
+    args = [sys.executable, os.path.abspath(script), pymavlink_url(0, sim.base_port),
+            f"{TAKEOFF_ALT_M:g}", f"{TARGET_NE_M[0]:g}", f"{TARGET_NE_M[1]:g}"]
+    phases: dict = {}
+    lines: list[str] = []
+    w0 = mark_w = time.monotonic()
+    s0 = mark_s = sim.t
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         bufsize=1, env=env)
+    killer = threading.Timer(6 * PHASE_WALL_S, p.kill)     # the bound on the whole flight
+    killer.start()
+    try:
+        for line in p.stdout:
+            line = line.rstrip()
+            lines.append(line)
+            phase = _STOCK_PHASES.get(line)
+            if phase is not None:
+                now_w, now_s = time.monotonic(), sim.t
+                start_w, start_s = (w0, s0) if phase == "connect" else (mark_w, mark_s)
+                phases[phase] = {"wall_s": round(now_w - start_w, 3),
+                                 "sim_s": round(now_s - start_s, 3)}
+                mark_w, mark_s = now_w, now_s
+            elif line.startswith("{"):
+                phases["client_view"] = json.loads(line)
+        p.wait(10)
+    finally:
+        killer.cancel()
+        if p.poll() is None:
+            p.kill()
+            p.wait(5)
+    if p.returncode != 0 or "client_view" not in phases:
+        raise FlowError(f"stock {client} script (MAVLINK20 {'set' if mavlink20 else 'unset'}) "
+                        f"exited {p.returncode}; its output:\n" + "\n".join(lines[-40:]))
+    return phases
 
 
 def mavsdk_flow(sim) -> dict:

@@ -1,6 +1,6 @@
 """Robust MAVLink intake for every UDP input (vehicles, mission layer, GCS), and MAVLink 2 signing.
 
-``Intake.parse(datagram)`` returns the valid MAVLink 2 frames of one datagram and drops, and
+``Intake.parse(datagram)`` returns the valid frames of one datagram and drops, and
 counts by kind, everything else:
 
 ==============  =====================================================================
@@ -13,7 +13,10 @@ bad_crc         a frame whose CRC does not match (corruption, or a dialect we do
 unknown_id      a frame of a message id the swarmfire dialect does not know
 truncated       a frame cut short by the end of the datagram (a datagram carries whole frames)
 bad_header      invalid incompat_flags, bad length, payload that does not unpack
-mavlink1        a MAVLink 1 frame (0xFE): the swarmfire links are MAVLink 2 only
+mavlink1        a MAVLink 1 frame (0xFE) on an input that takes MAVLink 2 only: a signed
+                link (a MAVLink 1 frame cannot be signed), the mission layer and the GCS;
+                a vehicle on an unsigned link accepts MAVLink 1 (``accept_mavlink1``), as
+                PX4 and ArduPilot do
 unsigned        signing required (a key is configured) and the frame carries no signature
 bad_signature   signed with another key
 replay          a signed frame whose timestamp is not newer than the last one of its stream
@@ -35,7 +38,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-__all__ = ["Intake", "Signing", "load_signing_key", "signing_timestamp_now", "MAX_DATAGRAM_BYTES",
+__all__ = ["Intake", "Signing", "is_mavlink1", "load_signing_key", "signing_timestamp_now", "MAX_DATAGRAM_BYTES",
            "BAD_KINDS", "SIGNING_EPOCH_UNIX_S", "LINK_ID_VEHICLE", "LINK_ID_MISSION", "LINK_ID_GCS"]
 
 MAX_DATAGRAM_BYTES = 4096            # 14 frames of the largest MAVLink 2 size (280 bytes)
@@ -46,6 +49,11 @@ BAD_KINDS = ("oversize", "bad_prefix", "bad_crc", "unknown_id", "truncated", "ba
              "mavlink1", "unsigned", "bad_signature", "replay", "exception")
 _V1, _V2 = 0xFE, 0xFD
 _SIGNED = 0x01
+
+
+def is_mavlink1(msg) -> bool:
+    """A decoded message that came in a MAVLink 1 frame (its magic byte)."""
+    return msg.get_msgbuf()[:1] == bytes([_V1])
 
 
 def signing_timestamp_now() -> int:

@@ -32,6 +32,9 @@ class Flavour:
     ekf_status_report: Callable | None = None   # (sim, v) -> [EKF_STATUS_REPORT]; None: PX4 sends none
     battery_failsafe: Callable | None = None    # (sim, v, rtl) -> None: the mode and text of the
     #                                             low-battery failsafe (RTL when rtl, else LAND)
+    # a MAVLink 1 peer answered in MAVLink 1 until it sends MAVLink 2 (PX4, MAV_PROTO_VER 0);
+    # False: MAVLink 2 to every peer, MAVLink 1 accepted (ArduPilot, SERIALn_PROTOCOL 2)
+    answers_mavlink1: bool = False
 
 
 def autopilots_for(autopilot, n: int) -> list[str]:

@@ -48,4 +48,4 @@ def battery_failsafe(sim, v, rtl: bool) -> None:
 FLAVOUR = Flavour(name="px4", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,
                   armed_text="Armed", disarmed_text="Disarmed ({why})",
-                  battery_failsafe=battery_failsafe)
+                  battery_failsafe=battery_failsafe, answers_mavlink1=True)

@@ -58,7 +58,7 @@ from vehicle_sim.protocol import (
     AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING,
     load_dialect, mavsdk_url, port_of, pymavlink_url, sent_together, sysid_of,
 )
-from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing
+from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
 from vehicle_sim.scenario.seeding import mission_streams
@@ -231,6 +231,7 @@ class Sim:
                             Signing(self.signing_key, LINK_ID_VEHICLE))
                 v.autopilot = self.autopilots[i]
                 v.flavour = flavour(v.autopilot)
+                v.answers_mavlink1 = v.flavour.answers_mavlink1
                 v.tick_copies = self.tick_copies
                 v.home_xy = p0[i].copy()
                 v.hold_xy = p0[i].copy()
@@ -550,12 +551,14 @@ class Sim:
         for m in msgs:
             name = m.get_type()
             v.rx_packets += 1
+            v1 = is_mavlink1(m)             # (accepted on an unsigned link only: the intake)
+            v.rx_mavlink1 += v1
             if m.get_srcSystem() == v.sysid:
                 v.rx_ignored += 1           # our own system: not handled; but a companion
                 if m.get_srcComponent() != 1:   # of this vehicle (another component) is a
-                    v.heard(addr, now)          # peer the streams go to, as on a real autopilot
+                    v.heard(addr, now, v1)      # peer the streams go to, as on a real autopilot
                 continue
-            if v.heard(addr, now) and self._out_announced:   # every station is served
+            if v.heard(addr, now, v1) and self._out_announced:   # every station is served
                 self._announce_out_fires(v)
             ts = getattr(m, "target_system", None)
             tc = getattr(m, "target_component", None)

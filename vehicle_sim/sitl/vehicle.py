@@ -15,7 +15,7 @@ import numpy as np
 
 from vehicle_sim.protocol import Px4Mode, add_to_batch, px4_custom_mode
 
-__all__ = ["Vehicle", "Setpoint", "Peer", "MAX_PEERS", "PEER_TIMEOUT_WALL_S", "MODE_HOLD", "MODE_OFFBOARD", "MODE_TAKEOFF", "MODE_LAND",
+__all__ = ["Vehicle", "Setpoint", "Peer", "statustext_chunks", "mavlink1_copy", "MAX_PEERS", "PEER_TIMEOUT_WALL_S", "MODE_HOLD", "MODE_OFFBOARD", "MODE_TAKEOFF", "MODE_LAND",
            "MODE_RTL", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
 
 MODE_HOLD = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_LOITER)        # 50593792
@@ -26,6 +26,23 @@ MODE_RTL = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_RTL)
 
 # MAV_LANDED_STATE
 LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 1, 2, 3, 4
+
+STATUSTEXT_LEN = 50             # characters of STATUSTEXT.text
+STATUSTEXT_MAX_CHUNKS = 256     # chunk_seq is a uint8
+
+
+def statustext_chunks(raw: bytes) -> list[bytes]:
+    """A text cut into STATUSTEXT chunks as ArduPilot's GCS::send_textv cuts it (GCS_Common.cpp;
+    PX4's STATUSTEXT stream the same way): 50 characters each, in order; a text that fills its
+    last chunk exactly gets one empty chunk more, since a chunk with a NUL in it is how a
+    receiver knows the text ended (STATUSTEXT.chunk_seq).  Up to 50 characters: one chunk."""
+    if len(raw) <= STATUSTEXT_LEN:
+        return [raw]
+    raw = raw[:STATUSTEXT_LEN * (STATUSTEXT_MAX_CHUNKS - 1)]
+    chunks = [raw[i:i + STATUSTEXT_LEN] for i in range(0, len(raw), STATUSTEXT_LEN)]
+    if len(chunks[-1]) == STATUSTEXT_LEN:
+        chunks.append(b"")
+    return chunks
 
 
 @dataclass
@@ -52,6 +69,35 @@ PEER_TIMEOUT_WALL_S = 30.0
 class Peer:
     onboard: bool = False        # its HEARTBEAT says MAV_TYPE_ONBOARD_CONTROLLER
     heard_wall: float = 0.0      # monotonic time of its last valid frame
+    mavlink1: bool = False       # answered in MAVLink 1 (PX4 flavour: until it sends MAVLink 2)
+
+
+# MAVLink 1 copies of outgoing messages: pymavlink's own MAVLink 1 build of common.xml packs them
+# (base fields only, as a MAVLink 1 frame must be: force_mavlink1 on a MAVLink 2 module would keep
+# the extension fields).  A message without a MAVLink 1 form (an id above 255: our dialect's,
+# LOCKSTEP_*; not in common.xml) is not sent to a MAVLink 1 peer, as the C library's
+# _mav_finalize_message_chan_send drops it ("can't send 16 bit messages").
+_V1_MAGIC = 0xFE
+_v1_classes: dict = {}
+
+
+def _v1_module():
+    from pymavlink.dialects.v10 import common
+    return common
+
+
+def mavlink1_copy(msg):
+    """``msg`` as a message of the MAVLink 1 module, or None when it has no MAVLink 1 form."""
+    name = type(msg).__name__
+    cls = _v1_classes.get(name, False)
+    if cls is False:
+        cls = getattr(_v1_module(), name, None)
+        if cls is not None and (cls.id != msg.id or cls.id > 255):
+            cls = None
+        _v1_classes[name] = cls
+    if cls is None:
+        return None
+    return cls(*(getattr(msg, f) for f in cls.fieldnames))
 
 
 class _Link:
@@ -62,23 +108,33 @@ class _Link:
     def __init__(self, vehicle: "Vehicle"):
         self.v = vehicle
         self.buf: bytearray | None = None       # a batch being filled (None: no batch)
+        self.buf1: bytearray | None = None      # its MAVLink 1 frames (to the MAVLink 1 peers)
         self.held: list | None = None           # ``protocol.sent_together``: sent later
 
     def write(self, buf: bytes) -> None:
-        if self.buf is None:
+        """One frame; it goes to the peers of its version (its first byte, the magic)."""
+        batch = self.buf if buf[0] != _V1_MAGIC else self.buf1
+        if batch is None:
             self._sendto(buf)
         else:
-            add_to_batch(self.buf, buf, self._sendto)
+            add_to_batch(batch, buf, self._sendto)
 
     def flush(self) -> None:
-        b = self.buf
-        if b:
-            self._sendto(bytes(b))
-            b.clear()
+        for b in (self.buf, self.buf1):
+            if b:
+                self._sendto(bytes(b))
+                b.clear()
+
+    def start_batch(self) -> None:
+        self.buf, self.buf1 = bytearray(), bytearray()
+
+    def end_batch(self) -> None:
+        self.buf = self.buf1 = None
 
     def _sendto(self, buf: bytes) -> None:
         v = self.v
-        dests = v.destinations() if not v.gcs_only else v.gcs_destinations()
+        v1 = buf[0] == _V1_MAGIC
+        dests = v.destinations(v1) if not v.gcs_only else v.gcs_destinations(v1)
         if self.held is not None:               # the destinations are those of now
             self.held.append((self.send_now, (buf, tuple(dests))))
         else:
@@ -110,7 +166,7 @@ class _Batch:
 
     def __enter__(self):
         if self.link.buf is None:
-            self.link.buf = bytearray()
+            self.link.start_batch()
             self.outer = True
         else:                                   # nested: the outer batch sends
             self.outer = False
@@ -121,7 +177,7 @@ class _Batch:
             try:
                 self.link.flush()
             finally:
-                self.link.buf = None
+                self.link.end_batch()
 
 
 class _GcsBatch:
@@ -132,10 +188,10 @@ class _GcsBatch:
         self.link = v.mav.file
 
     def __enter__(self):
-        self.outer = self.link.buf               # an enclosing batch: sent first, resumed after
-        if self.outer:
+        self.outer = (self.link.buf, self.link.buf1)   # an enclosing batch: sent first, resumed after
+        if self.outer[0] is not None:
             self.link.flush()
-        self.link.buf = bytearray()
+        self.link.start_batch()
         return self
 
     def __exit__(self, *exc) -> None:
@@ -144,7 +200,7 @@ class _GcsBatch:
             self.link.flush()
         finally:
             self.v.gcs_only = False
-            self.link.buf = self.outer
+            self.link.buf, self.link.buf1 = self.outer
 
 
 @dataclass(eq=False)
@@ -216,46 +272,66 @@ class Vehicle:
     # ArduPilot SITL's TCP port (sitl.tcp): peer key -> TcpPeer; connections whose write failed
     tcp_peers: dict = field(default_factory=dict, repr=False)
     tcp_broken: list = field(default_factory=list, repr=False)
+    # MAVLink 1 (docs/sitl.md "MAVLink 1 and 2"): a peer that speaks MAVLink 1 is answered in
+    # MAVLink 1 until it sends MAVLink 2 when ``answers_mavlink1`` (the flavour's: PX4's
+    # MAV_PROTO_VER 0), else in MAVLink 2 from the start (ArduPilot's SERIALn_PROTOCOL 2)
+    answers_mavlink1: bool = False
+    rx_mavlink1: int = 0         # MAVLink 1 frames received (accepted: unsigned links only)
+    mav1: object = field(default=None, repr=False)      # MAVLink 1 encoder (same link)
+    statustext_id: int = 0       # the last STATUSTEXT.id of a text sent in chunks
 
     def __post_init__(self):
-        self.mav = self.dialect.MAVLink(_Link(self), srcSystem=self.sysid, srcComponent=1)
+        link = _Link(self)
+        self.mav = self.dialect.MAVLink(link, srcSystem=self.sysid, srcComponent=1)
+        self.mav1 = _v1_module().MAVLink(link, srcSystem=self.sysid, srcComponent=1)
         from vehicle_sim.protocol.intake import Intake
+        # MAVLink 1 frames cannot be signed: accepted on an unsigned link only (as PX4 and
+        # ArduPilot accept them), refused with signing on
         self.intake = Intake(self.dialect, signing=self.signing, src_system=self.sysid,
-                             src_component=1)
+                             src_component=1, accept_mavlink1=self.signing is None)
         self.parser = self.intake.parser
         if self.signing is not None:
             self.signing.sign_outgoing(self.mav)
 
     # -- link ------------------------------------------------------------------------------
-    def destinations(self):
-        """Every peer (or, while answering a datagram, its sender) and ``--gcs-out``."""
+    def _is_v1(self, addr) -> bool:
+        p = self.peers.get(addr)
+        return p is not None and p.mavlink1
+
+    def destinations(self, mavlink1: bool = False):
+        """Every peer of that MAVLink version (or, while answering a datagram, its sender if it
+        is) and ``--gcs-out`` (a MAVLink 2 link: the GCS and mission layer take our dialect)."""
         peers = (self.reply_to,) if self.reply_to is not None else self.peers
-        yield from peers
-        if self.gcs_out is not None and self.gcs_out not in peers:
+        for addr in peers:
+            if self._is_v1(addr) == mavlink1:
+                yield addr
+        if not mavlink1 and self.gcs_out is not None and self.gcs_out not in peers:
             yield self.gcs_out
 
-    def gcs_destinations(self):
+    def gcs_destinations(self, mavlink1: bool = False):
         """Where a stream the onboard peers do not take goes: the GCS link, and every peer but
         the companion computers (PX4 runs its onboard link with a smaller stream set)."""
-        peers = (self.reply_to,) if self.reply_to is not None else tuple(self.peers)
-        for addr in peers:
+        for addr in self.destinations(mavlink1):
             p = self.peers.get(addr)
             if p is None or not p.onboard:
                 yield addr
-        if self.gcs_out is not None and self.gcs_out not in peers:
-            yield self.gcs_out
 
-    def heard(self, addr, now: float) -> bool:
-        """A valid frame from ``addr``: keep it as a peer; True when it is a new one."""
+    def heard(self, addr, now: float, mavlink1: bool | None = None) -> bool:
+        """A valid frame from ``addr`` (``mavlink1``: its version; None: no frame, a TCP
+        connection kept): keep it as a peer; True when it is a new one.  A MAVLink 1 peer is
+        answered in MAVLink 1 only when the flavour does so, and only until it sends MAVLink 2
+        (PX4's MavlinkReceiver switches a link to 2 for good on the first MAVLink 2 frame)."""
         p = self.peers.get(addr)
         if p is not None:
             p.heard_wall = now
+            if mavlink1 is False:
+                p.mavlink1 = False
             return False
         for old in [a for a, q in self.peers.items() if now - q.heard_wall > PEER_TIMEOUT_WALL_S]:
             del self.peers[old]
         while len(self.peers) >= MAX_PEERS:
             del self.peers[min(self.peers, key=lambda a: self.peers[a].heard_wall)]
-        self.peers[addr] = Peer(heard_wall=now)
+        self.peers[addr] = Peer(heard_wall=now, mavlink1=bool(mavlink1) and self.answers_mavlink1)
         return True
 
     @property
@@ -272,9 +348,21 @@ class Vehicle:
     def connected(self) -> bool:
         return not self.failed and (bool(self.peers) or self.gcs_out is not None)
 
-    def send(self, msg) -> None:
-        if self.connected:
-            self.mav.send(msg)
+    def send(self, msg, *, mavlink1: bool = True) -> None:
+        """``msg`` to every destination, in the version each takes (``mavlink1=False``: not to
+        the MAVLink 1 peers, e.g. a STATUSTEXT chunk past the first)."""
+        if not self.connected:
+            return
+        self.mav.send(msg)
+        if mavlink1 and self._has_v1_destination():
+            m1 = mavlink1_copy(msg)
+            if m1 is not None:
+                self.mav1.send(m1)
+
+    def _has_v1_destination(self) -> bool:
+        if self.reply_to is not None:
+            return self._is_v1(self.reply_to)
+        return any(p.mavlink1 for p in self.peers.values())
 
     def batch(self) -> _Batch:
         """``with v.batch(): ...``: the frames sent inside go out packed in as few datagrams as
@@ -283,13 +371,21 @@ class Vehicle:
 
     def statustext(self, severity: int, text: str, *, key: str | None = None,
                    min_interval_s: float = 0.0) -> None:
-        """STATUSTEXT (at most 50 characters); ``key`` rate-limits repeats on the wall clock."""
+        """STATUSTEXT; ``key`` rate-limits repeats on the wall clock.  A text over 50 characters
+        goes in chunks (``statustext_chunks``); a MAVLink 1 peer, whose STATUSTEXT has no id or
+        chunk_seq, gets the first 50 characters only."""
         if key is not None:
             now = time.monotonic()
             if now - self._text_last.get(key, -math.inf) < min_interval_s:
                 return
             self._text_last[key] = now
-        self.send(self.mav.statustext_encode(severity, text.encode("ascii", "replace")[:50]))
+        raw = text.encode("ascii", "replace")
+        text_id = 0
+        if len(raw) > STATUSTEXT_LEN:
+            self.statustext_id = self.statustext_id % 0xFFFF + 1     # never 0 (0: one chunk)
+            text_id = self.statustext_id
+        for seq, chunk in enumerate(statustext_chunks(raw)):
+            self.send(self.mav.statustext_encode(severity, chunk, text_id, seq), mavlink1=seq == 0)
 
     # -- state helpers ---------------------------------------------------------------------
     @property
