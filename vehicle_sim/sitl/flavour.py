@@ -35,6 +35,8 @@ class Flavour:
     # a MAVLink 1 peer answered in MAVLink 1 until it sends MAVLink 2 (PX4, MAV_PROTO_VER 0);
     # False: MAVLink 2 to every peer, MAVLink 1 accepted (ArduPilot, SERIALn_PROTOCOL 2)
     answers_mavlink1: bool = False
+    sensor_bits: Callable | None = None         # (sim, v) -> SYS_STATUS (present, enabled, health);
+    #                                             None: PX4's (telemetry.px4_sensor_bits)
 
 
 def autopilots_for(autopilot, n: int) -> list[str]:

@@ -35,6 +35,7 @@ class Params:
             rows = self.px4_rows(physics, sysid, speedup)
         self.names = [r[0] for r in rows]
         self.table = {r[0]: [float(r[1]) if r[2] == REAL32 else int(r[1]), r[2], r[3]] for r in rows}
+        self.defaults = {name: row[0] for name, row in self.table.items()}   # the values at boot
 
     @staticmethod
     def px4_rows(physics: PhysicsParams, sysid: int, speedup: float) -> list:

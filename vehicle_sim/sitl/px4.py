@@ -4,7 +4,7 @@ behaviours per autopilot)."""
 from __future__ import annotations
 
 from vehicle_sim.sitl import (
-    commands, geofence, missions, modes, params, resources, setpoints, telemetry,
+    commands, ftp, geofence, missions, modes, params, resources, setpoints, telemetry,
 )
 from vehicle_sim.sitl.flavour import Flavour
 from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_LAND, MODE_RTL
@@ -36,7 +36,7 @@ def takeoff_complete(sim, v) -> None:
 
 
 _handlers: dict = {}
-for _mod in (modes, commands, params, missions, setpoints, telemetry):
+for _mod in (modes, commands, params, missions, setpoints, telemetry, ftp):
     _handlers.update(_mod.HANDLERS)
 
 def battery_failsafe(sim, v, rtl: bool) -> None:

@@ -21,9 +21,18 @@ __all__ = ["STREAMS", "DEFAULT_INTERVALS_S", "DATA_STREAM_GROUPS", "HANDLERS", "
            "set_interval", "request_message", "report_interval", "flush_deferred", "send_message"]
 
 # SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR)
-SENSORS = (0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x400 | 0x800 | 0x1000 | 0x2000 | 0x4000 | 0x8000
-           | 0x10000 | 0x200000 | 0x2000000 | 0x10000000)
-CAPABILITIES = 0x8 | 0x10 | 0x80 | 0x2000   # COMMAND_INT, PARAM_ENCODE_BYTEWISE, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
+GYRO, ACCEL, MAG, ABS_PRESSURE, GPS = 0x1, 0x2, 0x4, 0x8, 0x20
+MOTOR_OUTPUTS, GEOFENCE, AHRS, BATTERY, PREARM_CHECK = 0x8000, 0x100000, 0x200000, 0x2000000, 0x10000000
+# PX4 (src/modules/mavlink/streams/SYS_STATUS.hpp, fillOutComponent): the health report's
+# components that are present, enabled when present, healthy without errors; PREARM_CHECK only
+# in health, when the vehicle can arm in its mode.  PX4 reports no GEOFENCE bit at all.
+PX4_SENSORS = GYRO | ACCEL | MAG | ABS_PRESSURE | GPS | MOTOR_OUTPUTS | AHRS | BATTERY
+
+
+def px4_sensor_bits(sim, v) -> tuple[int, int, int]:
+    """(present, enabled, health) of SYS_STATUS, PX4 flavour."""
+    return PX4_SENSORS, PX4_SENSORS, PX4_SENSORS | PREARM_CHECK
+CAPABILITIES = 0x8 | 0x10 | 0x20 | 0x80 | 0x2000   # COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255    # "1.15.0 release", PX4 encoding
 
 
@@ -40,14 +49,13 @@ def _heartbeat(sim, v):
 
 
 def _sys_status(sim, v):
+    bits = (v.flavour.sensor_bits or px4_sensor_bits)(sim, v)
     if sim.world.battery_spec is not None:      # issue 14: the world's pack (sitl.resources)
         volt, current, pct = resources.sys_status_battery(sim, v)
-        return [v.mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, volt, current, pct,
-                                        0, 0, 0, 0, 0, 0)]
+        return [v.mav.sys_status_encode(*bits, 200, volt, current, pct, 0, 0, 0, 0, 0, 0)]
     batt = sim.battery_fraction(v)
     volt = int(1000 * (13.2 + 3.6 * batt))
-    return [v.mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, volt, -1,
-                                    int(round(100 * batt)), 0, 0, 0, 0, 0, 0)]
+    return [v.mav.sys_status_encode(*bits, 200, volt, -1, int(round(100 * batt)), 0, 0, 0, 0, 0, 0)]
 
 
 def _system_time(sim, v):

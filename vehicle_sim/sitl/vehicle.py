@@ -279,6 +279,7 @@ class Vehicle:
     rx_mavlink1: int = 0         # MAVLink 1 frames received (accepted: unsigned links only)
     mav1: object = field(default=None, repr=False)      # MAVLink 1 encoder (same link)
     statustext_id: int = 0       # the last STATUSTEXT.id of a text sent in chunks
+    ftp: object = field(default=None, repr=False)       # the open MAVFTP session (sitl.ftp)
 
     def __post_init__(self):
         link = _Link(self)

@@ -11,7 +11,7 @@ the vertical axis, sensing) is the shared one.
 from __future__ import annotations
 
 from vehicle_sim.protocol import CopterMode
-from vehicle_sim.sitl import missions, params as shared_params, resources, telemetry
+from vehicle_sim.sitl import ftp, missions, params as shared_params, resources, telemetry
 from vehicle_sim.sitl.ardupilot import commands, failsafe, guided, mission, modes, params, streams
 from vehicle_sim.sitl.flavour import Flavour
 from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_OFFBOARD
@@ -44,7 +44,7 @@ def takeoff_complete(sim, v) -> None:
 
 
 _handlers: dict = {}
-for _mod in (shared_params, missions, mission, telemetry, modes, commands, guided):
+for _mod in (shared_params, missions, mission, telemetry, modes, commands, guided, ftp):
     _handlers.update(_mod.HANDLERS)
 
 FLAVOUR = Flavour(name="ardupilot", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
@@ -52,4 +52,5 @@ FLAVOUR = Flavour(name="ardupilot", handlers=_handlers, heartbeat=modes.heartbea
                   armed_text="Arming motors", disarmed_text="Disarming motors",
                   autopilot_version=streams.autopilot_version,
                   ekf_status_report=streams.ekf_status_report,
-                  battery_failsafe=failsafe.battery_failsafe)
+                  battery_failsafe=failsafe.battery_failsafe,
+                  sensor_bits=streams.sensor_bits)

@@ -9,15 +9,15 @@ SET_MESSAGE_INTERVAL 0 restores this default (off).  The handlers are the shared
 ones; only the defaults differ.
 
 AUTOPILOT_VERSION: the capabilities ArduCopter reports that this vehicle has (MISSION_INT for the
-guided "fly to" items, COMMAND_INT, SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT, PARAM_FLOAT
-(parameters as floats, C-cast), MAVLINK2; not FTP, fence or rally upload, compass calibration,
-terrain, flight termination, attitude targets), firmware as ArduCopter encodes it:
+guided "fly to" items, COMMAND_INT, FTP (the parameter file, sitl.ftp), SET_POSITION_TARGET_LOCAL_NED
+/ _GLOBAL_INT, PARAM_FLOAT (parameters as floats, C-cast), MAVLINK2; not fence or rally upload,
+compass calibration, terrain, flight termination, attitude targets), firmware as ArduCopter encodes it:
 major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_OFFICIAL (255).
 """
 from __future__ import annotations
 
 __all__ = ["DEFAULT_INTERVALS_S", "CAPABILITIES", "FLIGHT_SW_VERSION", "autopilot_version",
-           "ekf_status_report", "MSG_EKF_STATUS_REPORT"]
+           "ekf_status_report", "MSG_EKF_STATUS_REPORT", "sensor_bits"]
 
 MSG_EKF_STATUS_REPORT = 193
 # EKF_STATUS_FLAGS of a healthy GPS-aided EKF: attitude, horizontal and vertical velocity,
@@ -26,7 +26,7 @@ MSG_EKF_STATUS_REPORT = 193
 EKF_FLAGS_HEALTHY = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512
 
 DEFAULT_INTERVALS_S = {0: 1.0}      # HEARTBEAT only
-CAPABILITIES = 0x2 | 0x4 | 0x8 | 0x80 | 0x100 | 0x2000
+CAPABILITIES = 0x2 | 0x4 | 0x8 | 0x20 | 0x80 | 0x100 | 0x2000
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255       # "4.5.7 official"
 
 
@@ -42,3 +42,25 @@ def ekf_status_report(sim, v):
     from vehicle_sim.protocol import ardupilotmega_message
     return [ardupilotmega_message("EKF_STATUS_REPORT", EKF_FLAGS_HEALTHY, 0.01, 0.01, 0.01, 0.01,
                                   0.0, 0.0)]
+
+
+# SYS_STATUS as GCS::update_sensor_status_flags and GCS_Copter::update_vehicle_sensor_status_flags
+# fill it: the sensors and controllers of a flying copter present, enabled and healthy (gyro,
+# accel, mag, baro, GPS, rate / attitude / yaw / altitude / position control, motors, AHRS,
+# battery, pre-arm), and the fence as AC_Fence::sys_status_present / _enabled / _failed say:
+# present when FENCE_TYPE has a kind (the area stands in for an uploaded polygon), enabled when
+# also FENCE_ENABLE and FENCE_ACTION is not report-only, and healthy unless present and
+# breached -- healthy also when absent, so a GCS (MAVProxy's fence module) sees no breach.
+_COPTER_SENSORS = (0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x400 | 0x800 | 0x1000 | 0x2000 | 0x4000
+                   | 0x8000 | 0x200000 | 0x2000000 | 0x10000000)
+_GEOFENCE = 0x100000
+
+
+def sensor_bits(sim, v) -> tuple[int, int, int]:
+    prm = v.params
+    present = bool(int(prm["FENCE_TYPE"]) & 7)
+    enabled = present and int(prm["FENCE_ENABLE"]) != 0 and int(prm["FENCE_ACTION"]) != 0
+    failed = present and v.fence_breached
+    fence_p, fence_e = (_GEOFENCE if present else 0), (_GEOFENCE if enabled else 0)
+    return (_COPTER_SENSORS | fence_p, _COPTER_SENSORS | fence_e,
+            _COPTER_SENSORS | (0 if failed else _GEOFENCE))
