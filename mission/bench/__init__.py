@@ -12,7 +12,7 @@ measured in the same run, because these machines are noisy.
     sitl-realtime   250 vehicles in real time with 5 Hz setpoints (mission/bench/sitl.py)
     sitl-flavours   the paper's 15 vehicles in lockstep on ArduPilot beside PX4, same run
     sitl-clients    MAVProxy, DroneKit (ArduPilot) and MAVSDK (PX4): time to arm, take off and
-                    reach a target (mission/bench/clients.py)
+                    reach a target; MAVProxy's connect to parameters loaded (mission/bench/clients.py)
     plugin      the plug-in path (per-tick loop, boundary check) for the worked example and for
                 MSCIDC as a plug-in, beside MSCIDC's compiled loop (mission/bench/plugin.py)
     realistic   the realistic scenario (resources and wind) beside the paper's on the same

@@ -32,7 +32,8 @@ import sys
 import threading
 import time
 
-__all__ = ["mavproxy_flow", "dronekit_flow", "mavsdk_flow", "stock_script_flow", "STOCK_SCRIPTS", "bench_sitl_clients", "FlowError",
+__all__ = ["mavproxy_flow", "mavproxy_params_flow", "dronekit_flow", "mavsdk_flow", "stock_script_flow",
+           "STOCK_SCRIPTS", "bench_mavproxy_params", "bench_sitl_clients", "FlowError",
            "mavproxy_executable", "TAKEOFF_ALT_M", "TARGET_NE_M"]
 
 TAKEOFF_ALT_M = 20.0
@@ -126,16 +127,92 @@ def mavproxy_flow(sim, workdir: str) -> dict:
     except FlowError as exc:
         raise FlowError(f"MAVProxy: {exc}; its output:\n" + "\n".join(lines[-40:])) from None
     finally:
-        try:
-            type_("exit")
-        except (BrokenPipeError, OSError):
-            pass
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
+        _stop_mavproxy(p)
     return clock.phases
+
+
+def _mavproxy(sim, workdir: str, lines: list):
+    """MAVProxy on vehicle 0, its output lines (wall time, text) pumped into ``lines``."""
+    from vehicle_sim.protocol import pymavlink_url
+    exe = mavproxy_executable()
+    if exe is None:
+        raise FlowError("mavproxy.py not installed (make setup installs it: pip install --no-deps MAVProxy)")
+    p = subprocess.Popen([sys.executable, exe, f"--master={pymavlink_url(0, sim.base_port)}"],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         text=True, bufsize=1, cwd=workdir)
+
+    def pump():
+        for line in p.stdout:
+            lines.append((time.monotonic(), line.rstrip()))
+    threading.Thread(target=pump, daemon=True).start()
+    return p
+
+
+def _stop_mavproxy(p) -> None:
+    """End of its stdin: MAVProxy's input loop stops it (``exit`` does only with requireexit set)."""
+    try:
+        p.stdin.close()
+    except (BrokenPipeError, OSError):
+        pass
+    try:
+        p.wait(5)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait(5)
+
+
+def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float = 2000.0, *,
+                         answer_ftp: bool = True) -> dict:
+    """MAVProxy's connect to parameters loaded on an ArduCopter-flavoured vehicle 0, then
+    ``param set`` right after.  Wall seconds: ``connect`` (MAVProxy started -> "online system"),
+    ``params`` ("online system" -> "Received N parameters"), of which ``first_ftp_request``
+    (-> the vehicle's first FILE_TRANSFER_PROTOCOL: the wait is MAVProxy's own, its param
+    module's 1 Hz check) and ``ftp_transfer`` (first request -> loaded); ``param_set``
+    (typed -> the vehicle's parameter changed).  ``output``: every line MAVProxy printed.
+    ``answer_ftp=False``: the vehicle drops FILE_TRANSFER_PROTOCOL, as before it had MAVFTP
+    (the baseline: MAVProxy falls back to PARAM_REQUEST_LIST after its FTP timeout)."""
+    v = sim.vehicles[0]
+    table = sim.handlers[v.autopilot]
+    ftp_times: list[float] = []
+    inner = table["FILE_TRANSFER_PROTOCOL"]
+
+    def counted(s, veh, m):
+        ftp_times.append(time.monotonic())
+        if answer_ftp:
+            inner(s, veh, m)
+    table["FILE_TRANSFER_PROTOCOL"] = counted
+    lines: list = []
+    w0 = time.monotonic()
+    p = _mavproxy(sim, workdir, lines)
+
+    def seen(text):
+        return next((t for t, line in list(lines) if text in line), None)
+    try:
+        _wait_for(lambda: seen("online system"), "MAVProxy online", lines)
+        _wait_for(lambda: seen("parameters (ftp)") or seen("Received "), "parameters loaded", lines)
+        online, loaded = seen("online system"), seen("parameters (ftp)") or seen("Received ")
+        t_set = time.monotonic()
+        p.stdin.write(f"param set {param} {value:g}\n")
+        p.stdin.flush()
+        _wait_for(lambda: v.params[param] == value, f"{param} set", lines)
+        done = time.monotonic()
+    finally:
+        table["FILE_TRANSFER_PROTOCOL"] = inner
+        _stop_mavproxy(p)
+    first = ftp_times[0] if ftp_times and answer_ftp else None
+    return {"connect": round(online - w0, 3), "params": round(loaded - online, 3),
+            "first_ftp_request": None if first is None else round(first - online, 3),
+            "ftp_transfer": None if first is None else round(loaded - first, 3),
+            "param_set": round(done - t_set, 3), "output": [line for _, line in lines]}
+
+
+def _wait_for(cond, what: str, lines: list, wall_s: float = PHASE_WALL_S) -> None:
+    deadline = time.monotonic() + wall_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise FlowError(f"MAVProxy: {what} not within {wall_s:g} s wall; its output:\n"
+                            + "\n".join(line for _, line in lines[-40:]))
+        time.sleep(0.005)
 
 
 def dronekit_flow(sim) -> dict:
@@ -318,7 +395,42 @@ def bench_sitl_clients(scn=None, quick: bool = False) -> list:
                 "vehicle's sim time / speed-up",
                 "; ".join(f"{k} {ph[k]['wall_s']:.2f} s wall / {ph[k]['sim_s']:.1f} s sim"
                           for k in ("connect", "arm", "takeoff", "goto", "rtl") if k in ph)))
+    figs += bench_mavproxy_params(1 if quick else 3)
     return figs
+
+
+def bench_mavproxy_params(runs: int = 3) -> list:
+    """MAVProxy's connect to parameters loaded on ArduCopter at speed-up 1, ``runs`` times: the
+    median of each part (docs/performance.md)."""
+    import statistics
+    import tempfile
+
+    from mission.bench.figure import Figure
+    from vehicle_sim.scenario import load_scenario
+    from vehicle_sim.sitl import Sim
+    results = []
+    for _ in range(runs):
+        sim = _start(load_scenario(), 1.0, "ardupilot", Sim)
+        try:
+            with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
+                results.append(mavproxy_params_flow(sim, tmp))
+        finally:
+            sim.close()
+
+    def med(k):
+        return statistics.median(r[k] for r in results)
+    breach = sum(any("fence breach" in line for line in r["output"]) for r in results)
+    sim = _start(load_scenario(), 1.0, "ardupilot", Sim)
+    try:                                # the baseline: the same, the vehicle without MAVFTP
+        with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
+            base = mavproxy_params_flow(sim, tmp, answer_ftp=False)["params"]
+    finally:
+        sim.close()
+    return [Figure("MAVProxy online->params (AP x1)", med("params"), "s", base, "no MAVFTP",
+                   f"median of {runs}: {med('params'):.3f} s, of it MAVProxy's own wait before its FTP request "
+                   f"{med('first_ftp_request'):.3f} s, FTP transfer {med('ftp_transfer'):.3f} s; "
+                   f"start->online {med('connect'):.3f} s; param set {med('param_set'):.3f} s; "
+                   f"'fence breach' in {breach} of {runs}")]
 
 
 def _start(scenario, speedup, flavour, Sim):
