@@ -54,8 +54,11 @@ def test_heartbeat_is_px4_quadrotor_disarmed_on_ground(gcs):
     assert hb.base_mode & 1 and not hb.base_mode & 128
     assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
     st = gcs.wait("SYS_STATUS")
-    for bit in (0x1, 0x2, 0x4, 0x20, 0x10000000):
+    for bit in (0x1, 0x2, 0x4, 0x20):
         assert st.onboard_control_sensors_present & bit and st.onboard_control_sensors_health & bit
+    # PX4's SYS_STATUS.hpp: the pre-arm bit in health only (can arm in this mode); no geofence bit
+    assert st.onboard_control_sensors_health & 0x10000000
+    assert not (st.onboard_control_sensors_present | st.onboard_control_sensors_health) & 0x100000
     assert gcs.wait("GPS_RAW_INT").fix_type == 3
     assert gcs.wait("EXTENDED_SYS_STATE").landed_state == 1
     gp = gcs.wait("GLOBAL_POSITION_INT")

@@ -17,15 +17,44 @@ from vehicle_sim.sitl.vehicle import (
     MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
 )
 
-__all__ = ["reference", "vertical_step", "MIN_XY_ALT_M"]
+__all__ = ["reference", "update_heading", "vertical_step", "MIN_XY_ALT_M", "YAW_DIST_MIN_M"]
 
 MIN_XY_ALT_M = 1.0
 K_Z = 1.0
 ARRIVE_M = 2.0
 
 
+# Heading (ATTITUDE.yaw, GLOBAL_POSITION_INT.hdg, VFR_HUD.heading): a multirotor faces where it
+# is going, as ArduCopter's "face next waypoint" (WP_YAW_BEHAVIOR) and PX4's MPC_YAW_MODE 0 turn
+# it towards the position target -- and holds its heading once the target is closer than
+# YAW_DIST_MIN_M (AC_WPNav's WPNAV_YAW_DIST_MIN, 2 m), so arriving, braking or overshooting
+# never flips it.  A velocity command faces along the commanded velocity; a setpoint's own yaw
+# (OFFBOARD / GUIDED with yaw) wins.
+YAW_DIST_MIN_M = 2.0
+YAW_MIN_SPEED_MPS = 1.0
+
+
+def update_heading(v, p: np.ndarray, p_ref: np.ndarray, v_ff: np.ndarray) -> None:
+    sp = v.setpoint
+    if v.mode == MODE_OFFBOARD and sp is not None and sp.yaw_rad is not None:
+        return                              # the setpoint's yaw (set in reference)
+    to_ref = p_ref - p
+    if float(np.hypot(*to_ref)) > YAW_DIST_MIN_M:
+        v.yaw_rad = math.atan2(to_ref[0], to_ref[1])        # scenario x east, y north
+    elif float(np.hypot(*v_ff)) > YAW_MIN_SPEED_MPS:
+        v.yaw_rad = math.atan2(v_ff[0], v_ff[1])
+
+
 def reference(sim, v, p: np.ndarray, dt: float):
-    """(p_ref, v_ff, spray) for the next ``dt`` of this vehicle (scenario frame)."""
+    """(p_ref, v_ff, spray) for the next ``dt`` of this vehicle (scenario frame); the heading
+    follows (``update_heading``)."""
+    p_ref, v_ff, spray = _reference(sim, v, p, dt)
+    if v.armed and v.alt_m >= MIN_XY_ALT_M:
+        update_heading(v, p, p_ref, v_ff)
+    return p_ref, v_ff, spray
+
+
+def _reference(sim, v, p: np.ndarray, dt: float):
     zero = np.zeros(2)
     w = sim.world
     if w.resources_on and w.docked[v.instance] >= 3:

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from vehicle_sim.protocol import MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING, ned_to_geodetic
-from vehicle_sim.sitl import modes, resources, sensing
+from vehicle_sim.sitl import resources, sensing
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED
 
 __all__ = ["STREAMS", "DEFAULT_INTERVALS_S", "DATA_STREAM_GROUPS", "HANDLERS", "on_step",
@@ -65,10 +65,16 @@ def _system_time(sim, v):
 def _gps_raw_int(sim, v):
     p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
     speed = float(np.hypot(*vel))
-    cog = int(round(math.degrees(math.atan2(vel[0], vel[1])) % 360 * 100)) if speed > 0.1 else 65535
+    cog = centidegrees(math.atan2(vel[0], vel[1])) if speed > 0.1 else 65535
     return [v.mav.gps_raw_int_encode(int(sim.t * 1e6), 3, int(round(lat * 1e7)),
                                      int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120,
                                      min(65534, int(round(speed * 100))), cog, 12)]
+
+
+def centidegrees(rad: float) -> int:
+    """A heading in cdeg, 0..35999 (GLOBAL_POSITION_INT.hdg, GPS_RAW_INT.cog): rounded first,
+    wrapped after, so 359.996 deg is 0, never 36000."""
+    return int(round(math.degrees(rad) * 100)) % 36000
 
 
 def _int16(x: float) -> int:
@@ -79,7 +85,7 @@ def _int16(x: float) -> int:
 
 def _global_position_int(sim, v):
     p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
-    hdg = int(round(math.degrees(v.yaw_rad) % 360 * 100))
+    hdg = centidegrees(v.yaw_rad)
     return [v.mav.global_position_int_encode(
         sim.time_boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
         int(round(v.alt_m * 1000)), _int16(vel[1] * 100), _int16(vel[0] * 100),
@@ -95,9 +101,7 @@ def _local_position_ned(sim, v):
 def _attitude(sim, v):
     vel = sim.velocity(v)
     speed = float(np.hypot(*vel))
-    if v.setpoint is None or v.setpoint.yaw_rad is None or v.mode != modes.MODE_OFFBOARD:
-        if speed > 1.0:
-            v.yaw_rad = math.atan2(vel[0], vel[1])
+    # (the heading itself is the flight layer's: flight.update_heading, every step)
     # a multirotor leans into its speed: small-angle tilt, pitch forward with ground speed
     pitch = -min(0.35, 0.02 * speed)
     return [v.mav.attitude_encode(sim.time_boot_ms(), 0.0, pitch,
@@ -108,7 +112,7 @@ def _vfr_hud(sim, v):
     vel = sim.velocity(v)
     speed = float(np.hypot(*vel))
     throttle = 0 if not v.armed else (50 if v.in_air else 10)
-    return [v.mav.vfr_hud_encode(speed, speed, int(round(math.degrees(v.yaw_rad) % 360)),
+    return [v.mav.vfr_hud_encode(speed, speed, int(round(math.degrees(v.yaw_rad))) % 360,
                                  throttle, sim.home[2] + v.alt_m, v.vz_mps)]
 
 

@@ -51,9 +51,11 @@ def ekf_status_report(sim, v):
 # present when FENCE_TYPE has a kind (the area stands in for an uploaded polygon), enabled when
 # also FENCE_ENABLE and FENCE_ACTION is not report-only, and healthy unless present and
 # breached -- healthy also when absent, so a GCS (MAVProxy's fence module) sees no breach.
+# The pre-arm bit as GCS::update_sensor_status_flags sets it: present always, enabled when
+# ARMING_CHECK is not 0, healthy (this vehicle's checks pass) when enabled.
 _COPTER_SENSORS = (0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x400 | 0x800 | 0x1000 | 0x2000 | 0x4000
-                   | 0x8000 | 0x200000 | 0x2000000 | 0x10000000)
-_GEOFENCE = 0x100000
+                   | 0x8000 | 0x200000 | 0x2000000)
+_GEOFENCE, _PREARM = 0x100000, 0x10000000
 
 
 def sensor_bits(sim, v) -> tuple[int, int, int]:
@@ -62,5 +64,6 @@ def sensor_bits(sim, v) -> tuple[int, int, int]:
     enabled = present and int(prm["FENCE_ENABLE"]) != 0 and int(prm["FENCE_ACTION"]) != 0
     failed = present and v.fence_breached
     fence_p, fence_e = (_GEOFENCE if present else 0), (_GEOFENCE if enabled else 0)
-    return (_COPTER_SENSORS | fence_p, _COPTER_SENSORS | fence_e,
-            _COPTER_SENSORS | (0 if failed else _GEOFENCE))
+    prearm = _PREARM if int(prm["ARMING_CHECK"]) != 0 else 0
+    return (_COPTER_SENSORS | fence_p | _PREARM, _COPTER_SENSORS | fence_e | prearm,
+            _COPTER_SENSORS | (0 if failed else _GEOFENCE) | prearm)
