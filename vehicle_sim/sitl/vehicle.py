@@ -92,12 +92,15 @@ def mavlink1_copy(msg):
     cls = _v1_classes.get(name, False)
     if cls is False:
         cls = getattr(_v1_module(), name, None)
-        if cls is not None and (cls.id != msg.id or cls.id > 255):
+        if cls is not None and (cls.id != msg.get_msgId() or cls.id > 255):   # (not msg.id:
+            #                                     STATUSTEXT has a field of that name)
             cls = None
         _v1_classes[name] = cls
     if cls is None:
         return None
-    return cls(*(getattr(msg, f) for f in cls.fieldnames))
+    # a char[] field is kept raw as ``_<name>_raw`` (bytes), which the constructor takes
+    return cls(*(getattr(msg, f"_{f}_raw", None) if hasattr(msg, f"_{f}_raw") else getattr(msg, f)
+                 for f in cls.fieldnames))
 
 
 class _Link:
