@@ -109,25 +109,26 @@ def test_signed_vehicle_refuses_mavlink1():
 
 
 def test_each_peer_gets_its_own_version_and_long_texts_in_chunks():
+    """A long STATUSTEXT said in answer to each peer (from the simulator's own thread: a
+    handler of this Sim's table says it, as a refusal would be said)."""
     sim = start_sim(small_scenario(), 1)
+    text = "init failed (no mission uploaded yet): " + "x" * 70       # 109 characters
+    sim.handlers["px4"]["PARAM_REQUEST_READ"] = lambda s, v, m: v.statustext(4, text)
     p1, p2 = Peer(sim, v1=True), Peer(sim, v1=False)
     try:
-        p1.datagrams(0.5)
-        p2.datagrams(0.5)
-        text = "init failed (no mission uploaded yet): " + "x" * 70       # 109 characters
-        sim.vehicles[0].statustext(4, text)
-
         def texts(ms):
             return [m for m in ms if m.get_type() == "STATUSTEXT"]
-        g2 = p2.datagrams(2.0, until=lambda ms: any(m.text.endswith("x") and m.chunk_seq == 2
-                                                     for m in texts(ms)))
-        g1 = p1.datagrams(1.0)
+
+        def said(p, last):
+            p.mav.param_request_read_send(1, 1, b"RTL_ALT", -1)
+            return p.datagrams(3.0, until=lambda ms: any(last(m) for m in texts(ms)))
+        g2 = said(p2, lambda m: m.chunk_seq == 2)
+        g1 = said(p1, lambda m: True)
         assert all(magics == {0xFD} for magics, _ in g2) and all(magics == {0xFE} for magics, _ in g1)
-        chunks = [m for _, ms in g2 for m in texts(ms) if m.id != 0]
+        chunks = [m for _, ms in g2 for m in texts(ms)]
         assert [c.chunk_seq for c in chunks] == [0, 1, 2] and len({c.id for c in chunks}) == 1
-        assert "".join(c.text for c in chunks) == text
-        v1_texts = [m.text for _, ms in g1 for m in texts(ms)]
-        assert v1_texts == [text[:50]]                           # MAVLink 1: cut, not chunked
+        assert chunks[0].id != 0 and "".join(c.text for c in chunks) == text
+        assert [m.text for _, ms in g1 for m in texts(ms)] == [text[:50]]   # v1: cut, not chunked
     finally:
         p1.close()
         p2.close()
