@@ -116,6 +116,8 @@ def param_pck(params, read_size: int, *, with_defaults: bool, start: int = 0, co
         value, ptype, _ = params.table[name]
         ap_type, fmt = _AP_TYPE[ptype]
         raw = name.encode("ascii")
+        if not 0 < len(raw) <= 16:      # AP_MAX_NAME_SIZE: name_len - 1 has 4 bits
+            raise ValueError(f"param.pck: parameter name {name!r} is not 1..16 characters")
         common = 0
         while common < min(len(raw), len(last), 15) and raw[common] == last[common]:
             common += 1
