@@ -4,7 +4,7 @@ behaviours per autopilot)."""
 from __future__ import annotations
 
 from vehicle_sim.sitl import (
-    commands, geofence, missions, modes, params, px4_mission, resources, setpoints, telemetry,
+    commands, ftp, geofence, missions, modes, params, px4_mission, resources, setpoints, telemetry,
 )
 from vehicle_sim.sitl.flavour import Flavour
 from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_LAND, MODE_RTL
@@ -38,7 +38,7 @@ def takeoff_complete(sim, v) -> None:
 
 
 _handlers: dict = {}
-for _mod in (modes, commands, params, missions, setpoints, telemetry):
+for _mod in (modes, commands, params, missions, setpoints, telemetry, ftp):
     _handlers.update(_mod.HANDLERS)
 
 def battery_failsafe(sim, v, rtl: bool) -> None:
@@ -50,4 +50,4 @@ def battery_failsafe(sim, v, rtl: bool) -> None:
 FLAVOUR = Flavour(name="px4", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,
                   armed_text="Armed", disarmed_text="Disarmed ({why})",
-                  battery_failsafe=battery_failsafe, mission=px4_mission.RULES)
+                  battery_failsafe=battery_failsafe, mission=px4_mission.RULES, answers_mavlink1=True)

@@ -14,16 +14,26 @@ import math
 import numpy as np
 
 from vehicle_sim.protocol import MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING, ned_to_geodetic
-from vehicle_sim.sitl import missions, modes, resources, sensing
+from vehicle_sim.sitl import missions, resources, sensing
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED
 
 __all__ = ["STREAMS", "DEFAULT_INTERVALS_S", "DATA_STREAM_GROUPS", "HANDLERS", "on_step",
            "set_interval", "request_message", "report_interval", "flush_deferred", "send_message"]
 
 # SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR)
-SENSORS = (0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x400 | 0x800 | 0x1000 | 0x2000 | 0x4000 | 0x8000
-           | 0x10000 | 0x200000 | 0x2000000 | 0x10000000)
-CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x80 | 0x2000   # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
+GYRO, ACCEL, MAG, ABS_PRESSURE, GPS = 0x1, 0x2, 0x4, 0x8, 0x20
+MOTOR_OUTPUTS, GEOFENCE, AHRS, BATTERY, PREARM_CHECK = 0x8000, 0x100000, 0x200000, 0x2000000, 0x10000000
+# PX4 (src/modules/mavlink/streams/SYS_STATUS.hpp, fillOutComponent): the health report's
+# components that are present, enabled when present, healthy without errors; PREARM_CHECK only
+# in health, when the vehicle can arm in its mode.  PX4 reports no GEOFENCE bit at all.
+PX4_SENSORS = GYRO | ACCEL | MAG | ABS_PRESSURE | GPS | MOTOR_OUTPUTS | AHRS | BATTERY
+
+
+def px4_sensor_bits(sim, v) -> tuple[int, int, int]:
+    """(present, enabled, health) of SYS_STATUS, PX4 flavour."""
+    return PX4_SENSORS, PX4_SENSORS, PX4_SENSORS | PREARM_CHECK
+CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x20 | 0x80 | 0x2000   # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP,
+#                                                      SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255    # "1.15.0 release", PX4 encoding
 
 
@@ -40,14 +50,13 @@ def _heartbeat(sim, v):
 
 
 def _sys_status(sim, v):
+    bits = (v.flavour.sensor_bits or px4_sensor_bits)(sim, v)
     if sim.world.battery_spec is not None:      # issue 14: the world's pack (sitl.resources)
         volt, current, pct = resources.sys_status_battery(sim, v)
-        return [v.mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, volt, current, pct,
-                                        0, 0, 0, 0, 0, 0)]
+        return [v.mav.sys_status_encode(*bits, 200, volt, current, pct, 0, 0, 0, 0, 0, 0)]
     batt = sim.battery_fraction(v)
     volt = int(1000 * (13.2 + 3.6 * batt))
-    return [v.mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, volt, -1,
-                                    int(round(100 * batt)), 0, 0, 0, 0, 0, 0)]
+    return [v.mav.sys_status_encode(*bits, 200, volt, -1, int(round(100 * batt)), 0, 0, 0, 0, 0, 0)]
 
 
 def _system_time(sim, v):
@@ -57,10 +66,16 @@ def _system_time(sim, v):
 def _gps_raw_int(sim, v):
     p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
     speed = float(np.hypot(*vel))
-    cog = int(round(math.degrees(math.atan2(vel[0], vel[1])) % 360 * 100)) if speed > 0.1 else 65535
+    cog = centidegrees(math.atan2(vel[0], vel[1])) if speed > 0.1 else 65535
     return [v.mav.gps_raw_int_encode(int(sim.t * 1e6), 3, int(round(lat * 1e7)),
                                      int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120,
                                      min(65534, int(round(speed * 100))), cog, 12)]
+
+
+def centidegrees(rad: float) -> int:
+    """A heading in cdeg, 0..35999 (GLOBAL_POSITION_INT.hdg, GPS_RAW_INT.cog): rounded first,
+    wrapped after, so 359.996 deg is 0, never 36000."""
+    return int(round(math.degrees(rad) * 100)) % 36000
 
 
 def _int16(x: float) -> int:
@@ -71,7 +86,7 @@ def _int16(x: float) -> int:
 
 def _global_position_int(sim, v):
     p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
-    hdg = int(round(math.degrees(v.yaw_rad) % 360 * 100))
+    hdg = centidegrees(v.yaw_rad)
     return [v.mav.global_position_int_encode(
         sim.time_boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
         int(round(v.alt_m * 1000)), _int16(vel[1] * 100), _int16(vel[0] * 100),
@@ -87,9 +102,7 @@ def _local_position_ned(sim, v):
 def _attitude(sim, v):
     vel = sim.velocity(v)
     speed = float(np.hypot(*vel))
-    if v.setpoint is None or v.setpoint.yaw_rad is None or v.mode != modes.MODE_OFFBOARD:
-        if speed > 1.0:
-            v.yaw_rad = math.atan2(vel[0], vel[1])
+    # (the heading itself is the flight layer's: flight.update_heading, every step)
     # a multirotor leans into its speed: small-angle tilt, pitch forward with ground speed
     pitch = -min(0.35, 0.02 * speed)
     return [v.mav.attitude_encode(sim.time_boot_ms(), 0.0, pitch,
@@ -100,7 +113,7 @@ def _vfr_hud(sim, v):
     vel = sim.velocity(v)
     speed = float(np.hypot(*vel))
     throttle = 0 if not v.armed else (50 if v.in_air else 10)
-    return [v.mav.vfr_hud_encode(speed, speed, int(round(math.degrees(v.yaw_rad) % 360)),
+    return [v.mav.vfr_hud_encode(speed, speed, int(round(math.degrees(v.yaw_rad))) % 360,
                                  throttle, sim.home[2] + v.alt_m, v.vz_mps)]
 
 

@@ -11,7 +11,7 @@ the vertical axis, sensing) is the shared one.
 from __future__ import annotations
 
 from vehicle_sim.protocol import CopterMode
-from vehicle_sim.sitl import missions, params as shared_params, resources, telemetry
+from vehicle_sim.sitl import ftp, missions, params as shared_params, resources, telemetry
 from vehicle_sim.sitl.ardupilot import (
     auto, commands, failsafe, guided, mission, modes, params, streams,
 )
@@ -58,7 +58,7 @@ def handle_mission_item(sim, v, msg) -> None:
 
 
 _handlers: dict = {}
-for _mod in (shared_params, missions, mission, telemetry, modes, commands, guided):
+for _mod in (shared_params, missions, mission, telemetry, modes, commands, guided, ftp):
     _handlers.update(_mod.HANDLERS)
 _handlers.update(MISSION_ITEM=handle_mission_item, MISSION_ITEM_INT=handle_mission_item)
 
@@ -67,4 +67,5 @@ FLAVOUR = Flavour(name="ardupilot", handlers=_handlers, heartbeat=modes.heartbea
                   armed_text="Arming motors", disarmed_text="Disarming motors",
                   autopilot_version=streams.autopilot_version,
                   ekf_status_report=streams.ekf_status_report,
-                  battery_failsafe=failsafe.battery_failsafe, mission=auto.RULES)
+                  battery_failsafe=failsafe.battery_failsafe, mission=auto.RULES,
+                  sensor_bits=streams.sensor_bits)
