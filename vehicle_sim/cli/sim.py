@@ -162,3 +162,17 @@ def main(args) -> int:
               + (" (" + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) + ")" if kinds else "")
               + "; sockets closed", flush=True)
     return 0
+
+
+def standalone(argv=None) -> int:
+    """``python -m vehicle_sim.cli.sim ...``: the same command without the mission layer's CLI
+    (the testing API starts its subprocess fleets so; ``swarmfire sim`` is the same parser)."""
+    parser = argparse.ArgumentParser(prog="python -m vehicle_sim.cli.sim")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(["sim", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(standalone())

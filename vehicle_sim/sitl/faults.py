@@ -93,6 +93,7 @@ class _Vehicle:
     client: tuple | None = None                 # the mission layer's address (last sender)
     vehicle_gcs_addr: tuple | None = None       # the vehicle's address on the GCS link
     stats: list = field(default_factory=lambda: [LinkStats() for _ in DIRECTIONS])
+    by_direction: tuple | None = None           # set_fault: one spec per direction (or None)
 
 
 class FaultProxy:
@@ -159,8 +160,20 @@ class FaultProxy:
         return s
 
     # -- faults ----------------------------------------------------------------------------
+    def set_fault(self, instance: int, spec: FaultSpec, directions=None) -> None:
+        """Change vehicle ``instance``'s faults while the proxy runs (the testing API), in the
+        given direction indices (``DIRECTIONS``; None: all four).  A datagram already delayed
+        keeps its delay; the next one meets the new spec."""
+        v = self.vehicles[instance]
+        dirs = range(len(DIRECTIONS)) if directions is None else [int(d) for d in directions]
+        specs = list(v.by_direction or (v.spec,) * len(DIRECTIONS))
+        for d in dirs:
+            specs[d] = spec
+        v.by_direction = tuple(specs)        # one assignment: the proxy thread sees old or new
+
     def _schedule(self, v: _Vehicle, direction: int, sock, data: bytes, dest, now: float) -> None:
-        spec, rng, st = v.spec, v.rngs[direction], v.stats[direction]
+        spec = v.spec if v.by_direction is None else v.by_direction[direction]
+        rng, st = v.rngs[direction], v.stats[direction]
         st.received += 1
         if spec.clean:
             self._send(v, direction, sock, data, dest)

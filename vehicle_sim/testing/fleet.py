@@ -1,0 +1,407 @@
+"""``Fleet``: N simulated vehicles for one test, their clock, their truth, their faults.
+
+A fleet is started in this process (``process="inprocess"``: a ``vehicle_sim.sitl.Sim`` on a
+background thread) or as a child process (``process="subprocess"``: ``python -m
+vehicle_sim.cli.sim``), on ports from the project's allocator (``testing.ports``), with the
+harness's ``Driver`` as the simulator's ``--gcs-out``.  Its clock is
+
+* ``"lockstep"``: the world moves only when the test says so, one planner period
+  (``[simulation] planner_dt_s``) per ``step()``; between steps the vehicles still answer every
+  command, parameter and mode request at once, with the world frozen.  Same test, same result.
+* ``"realtime"``: the simulator's own clock at ``speedup`` x real time.
+
+``close()`` stops every thread, socket and process the fleet started and then checks it
+(``leaks()``): a leak raises ``LeakError``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from vehicle_sim.protocol import load_dialect, mavsdk_url, port_of, pymavlink_url, sysid_of
+from vehicle_sim.sitl.flavour import autopilots_for
+from vehicle_sim.testing.common import (
+    Connection, LeakError, VehicleState, WaitTimeout, mode_name,
+)
+from vehicle_sim.testing.driver import ClockError, Driver
+from vehicle_sim.testing.ports import free_udp_block
+from vehicle_sim.testing.tlog import TlogWriter
+
+__all__ = ["Fleet", "Connection", "VehicleState", "WaitTimeout", "LeakError", "ClockError",
+           "DEFAULT_WORLD", "CLOCKS", "PROCESSES"]
+
+DEFAULT_WORLD = Path(__file__).with_name("world.toml")
+CLOCKS = ("lockstep", "realtime")
+PROCESSES = ("inprocess", "subprocess")
+START_WALL_S = 30.0          # bound on a fleet's start (a first numba load is ~2 s of it)
+
+
+class Fleet:
+    def __init__(self, vehicles: int = 1, autopilot="px4", *, scenario=None, fires: bool = True,
+                 clock: str = "lockstep", speedup: float = 1.0, process: str = "inprocess",
+                 link_faults: bool = False, record_dir: str | Path | None = None, seed: int = 1,
+                 start_positions=None, airborne: bool = False, fail_at: dict | None = None):
+        if clock not in CLOCKS:
+            raise ValueError(f"clock must be one of {CLOCKS}, got {clock!r}")
+        if process not in PROCESSES:
+            raise ValueError(f"process must be one of {PROCESSES}, got {process!r}")
+        if not (speedup > 0 and math.isfinite(speedup)):
+            raise ValueError(f"speedup must be a positive number, got {speedup}")
+        self.n = int(vehicles)
+        self.autopilots = autopilots_for(autopilot, self.n)
+        self.clock, self.process, self.speedup = clock, process, float(speedup)
+        self.lockstep = clock == "lockstep"
+        self.seed = int(seed)
+        self.dialect = load_dialect()
+        self.scenario = self._scenario(scenario)
+        area = self.scenario.section("area")
+        self.home = (area.float("home_lat_deg"), area.float("home_lon_deg"), area.float("home_alt_m"))
+        sim_sec = self.scenario.section("simulation")
+        self.tick_s = sim_sec.float("planner_dt_s") if self.lockstep else sim_sec.float("physics_dt_s")
+        self.record_dir = None if record_dir is None else Path(record_dir)
+        self.sim = None
+        self.proc: subprocess.Popen | None = None
+        self.proxy = None
+        self.driver: Driver | None = None
+        self.tlogs: list[TlogWriter] = []
+        self._gcs: list = []
+        self._tick = 0
+        self._tick_hooks: list = []
+        self._dead: set[int] = set()
+        self._owned_sockets: list = []
+        self._owned_threads: list = []
+        self._log_path: Path | None = None
+        self._closed = False
+        kw = dict(fires=fires, start_positions=start_positions, airborne=airborne,
+                  fail_at=fail_at or {})
+        try:
+            self._start(link_faults, kw)
+        except BaseException:
+            self.close(check=False)
+            raise
+
+    # -- start -----------------------------------------------------------------------------
+    @staticmethod
+    def _scenario(scenario):
+        from vehicle_sim.scenario import Scenario, load_scenario
+        if isinstance(scenario, Scenario):
+            return scenario
+        return load_scenario(DEFAULT_WORLD if scenario is None else scenario)
+
+    def _start(self, link_faults: bool, kw: dict) -> None:
+        if self.record_dir is not None:
+            self.tlogs = [TlogWriter(self.record_dir / f"vehicle{i}.tlog") for i in range(self.n)]
+        for attempt in range(20):
+            self.base_port = free_udp_block(self.n)
+            ports = [port_of(i, self.base_port) for i in range(self.n)]
+            self.driver = Driver(ports, self.dialect, self.tlogs or None)
+            try:
+                if self.process == "inprocess":
+                    self._start_inprocess(kw)
+                else:
+                    self._start_subprocess(kw)
+                self.driver.wait_heard(range(self.n), START_WALL_S)
+                break
+            except (OSError, ClockError):
+                # a port of the block was taken between the probe and the bind (another
+                # worker): a new block (a subprocess that could not bind exits at once)
+                if attempt == 19 or (self.proc is not None and self.proc.poll() is None):
+                    raise
+                self._stop_vehicles()
+                self.driver.close()
+        self.front_base = self.base_port
+        if link_faults:
+            from vehicle_sim.sitl.faults import FaultProxy
+            self.front_base = free_udp_block(self.n)
+            self.proxy = FaultProxy(self.n, self.base_port, self.front_base, seed=self.seed,
+                                    time_scale=self.speedup).start()
+
+    def _start_inprocess(self, kw: dict) -> None:
+        from vehicle_sim.sitl import Sim
+        self.sim = Sim(self.scenario, self.n, seed=self.seed, speedup=self.speedup,
+                       lockstep=self.lockstep, base_port=self.base_port,
+                       gcs_out=("127.0.0.1", self.driver.port), autopilot=self.autopilots,
+                       fire_sensing=kw["fires"], start_positions=kw["start_positions"],
+                       airborne=kw["airborne"], fail_at=kw["fail_at"], dialect=self.dialect)
+        if self.tlogs:
+            self._record_uplink()
+        self.sim.start()
+
+    def _record_uplink(self) -> None:
+        """What each vehicle receives goes to its .tlog too (in process only: the frames as the
+        vehicle parsed them, after the fault proxy)."""
+        sim, tlogs, datagram = self.sim, self.tlogs, self.sim._datagram
+
+        def recording(v, data, addr):
+            datagram(v, data, addr)
+            p = self._uplink_parsers[v.instance]
+            tlogs[v.instance].write_frames([m.get_msgbuf() for m in (p.parse_buffer(data) or [])
+                                            if m.get_type() != "BAD_DATA"])
+        self._uplink_parsers = []
+        for _ in range(self.n):
+            p = self.dialect.MAVLink(None)
+            p.robust_parsing = True
+            self._uplink_parsers.append(p)
+        sim._datagram = recording
+
+    def _start_subprocess(self, kw: dict) -> None:
+        if kw["start_positions"] is not None or kw["airborne"]:
+            raise ValueError("start_positions and airborne are in-process options of the testing "
+                             "API (swarmfire sim has --start-positions JSON and --airborne)")
+        path = getattr(self.scenario, "path", None)
+        if not path or not Path(path).is_file():
+            raise ValueError("a subprocess fleet needs a scenario file (got a Scenario built in "
+                             "memory)")
+        cmd = [sys.executable, "-m", "vehicle_sim.cli.sim", "--scenario", str(path),
+               "--vehicles", str(self.n), "--autopilot", ",".join(self.autopilots),
+               "--seed", str(self.seed), "--base-port", str(self.base_port),
+               "--gcs-out", f"127.0.0.1:{self.driver.port}"]
+        cmd += ["--lockstep"] if self.lockstep else ["--speedup", repr(self.speedup)]
+        if not kw["fires"]:
+            cmd.append("--no-fire-sensing")
+        for i, t in kw["fail_at"].items():
+            cmd += ["--fail", f"{int(i)}@{float(t)!r}"]
+        log_dir = self.record_dir or Path(tempfile.gettempdir())
+        log_dir.mkdir(parents=True, exist_ok=True)
+        self._log_path = log_dir / f"swarmfire-sim-{os.getpid()}-{self.base_port}.log"
+        with open(self._log_path, "wb") as log:
+            self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log,
+                                         stderr=subprocess.STDOUT)
+
+    # -- what a client needs -----------------------------------------------------------------
+    def connection(self, instance: int = 0) -> Connection:
+        port = port_of(instance, self.front_base)
+        url = pymavlink_url(instance, self.front_base)
+        return Connection(instance, sysid_of(instance), port, self.autopilots[instance], url,
+                          mavsdk_url(instance, self.front_base), url, url)
+
+    @property
+    def connections(self) -> list[Connection]:
+        return [self.connection(i) for i in range(self.n)]
+
+    def gcs(self, instance: int = 0, **kw):
+        """A ground-station link to vehicle ``instance`` with autotest-style helpers
+        (``testing.gcs.Gcs``), closed with the fleet."""
+        from vehicle_sim.testing.gcs import Gcs
+        g = Gcs(self, instance, **kw)
+        self._gcs.append(g)
+        return g
+
+    # -- the clock -------------------------------------------------------------------------
+    @property
+    def sim_time_s(self) -> float:
+        if self.sim is not None:
+            return self.sim.t
+        return max(self.driver.time_boot_ms) / 1000.0
+
+    def _live(self) -> list[int]:
+        if self.sim is not None:
+            return [v.instance for v in self.sim.vehicles if not v.failed]
+        return [i for i in range(self.n) if i not in self._dead]
+
+    def step(self, n: int = 1) -> float:
+        """Lockstep: fly ``n`` planner periods (every live vehicle answers each); the sim time."""
+        if not self.lockstep:
+            raise ClockError("step() needs clock='lockstep' (this fleet runs in real time)")
+        for _ in range(int(n)):
+            for hook in list(self._tick_hooks):
+                hook()
+            live = self._live()
+            if not live:
+                raise ClockError("step(): every vehicle of the fleet is dead")
+            self.driver.tick(self._tick, live)
+            self._tick += 1
+        return self.sim_time_s
+
+    def advance(self, sim_s: float) -> None:
+        """Let ``sim_s`` simulated seconds pass (stepping in lockstep, waiting in real time)."""
+        t_end = self.sim_time_s + float(sim_s) - 1e-9
+        self.run_until(lambda: self.sim_time_s >= t_end, sim_timeout_s=float(sim_s) + self.tick_s,
+                       what=f"{sim_s:g} s of sim time")
+
+    def run_until(self, predicate, sim_timeout_s: float, what: str | None = None, value=None,
+                  poll=None):
+        """Step (lockstep) or wait (real time) until ``predicate()`` is truthy; return it.
+        Fails after ``sim_timeout_s`` simulated seconds with ``what``, the last ``value()`` (or
+        the predicate's last result) and the sim time.  ``poll()`` runs before each check."""
+        t0 = self.sim_time_s
+        wall_end = time.monotonic() + self._wall_bound(sim_timeout_s)
+        last = None
+        for _ in range(10_000_000):
+            if poll is not None:
+                poll()
+            r = predicate()
+            if r:
+                return r
+            last = value() if value is not None else r
+            now_t = self.sim_time_s
+            if now_t - t0 > sim_timeout_s or time.monotonic() > wall_end:
+                raise WaitTimeout(
+                    f"timed out after {now_t - t0:.1f} s of sim time (limit {sim_timeout_s:g} s) "
+                    f"waiting for {what or getattr(predicate, '__name__', 'predicate')}; "
+                    f"last value {last!r}; sim time {now_t:.1f} s")
+            if self.lockstep:
+                self.step(1)
+            else:
+                time.sleep(0.005)
+        raise WaitTimeout(f"waiting for {what}: loop bound reached")
+
+    def _wall_bound(self, sim_s: float) -> float:
+        """The wall-clock backstop of a wait in sim time: generous, only against a hang."""
+        if self.lockstep:
+            return 30.0 + 0.2 * sim_s / self.tick_s
+        return 30.0 + 3.0 * sim_s / self.speedup
+
+    def on_tick(self, hook) -> None:
+        """Call ``hook()`` before each lockstep tick (a GCS link's heartbeats)."""
+        self._tick_hooks.append(hook)
+
+    # -- the truth -------------------------------------------------------------------------
+    def state(self, instance: int = 0) -> VehicleState:
+        if self.sim is not None:
+            return self._state_inprocess(instance)
+        return self._state_telemetry(instance)
+
+    def _state_inprocess(self, i: int) -> VehicleState:
+        sim = self.sim
+        v = next(u for u in sim.vehicles if u.instance == i)
+        p, vel = sim.position(v), sim.velocity(v)
+        custom = v.ap_mode if v.autopilot == "ardupilot" else v.mode
+        return VehicleState(i, v.autopilot, sim.t, float(p[1]), float(p[0]), float(v.alt_m),
+                            float(vel[1]), float(vel[0]), float(v.vz_mps),
+                            mode_name(v.autopilot, custom), int(custom), bool(v.armed),
+                            float(sim.battery_fraction(v)), float(sim.water_left_fraction(v)),
+                            bool(v.spray_on), not v.failed)
+
+    def _state_telemetry(self, i: int) -> VehicleState:
+        last = self.driver.last[i]
+        hb, lp = last.get("HEARTBEAT"), last.get("LOCAL_POSITION_NED")
+        ap = self.autopilots[i]
+        custom = hb.custom_mode if hb is not None else 0
+        packs = self.driver.batteries[i]      # BATTERY_STATUS by id: 0 battery, 1 water tank
+        b, w = packs.get(0), packs.get(1)
+        batt = b.battery_remaining / 100.0 if b is not None and b.battery_remaining >= 0 else math.nan
+        water = w.battery_remaining / 100.0 if w is not None and w.battery_remaining >= 0 else None
+        return VehicleState(i, ap, self.driver.time_boot_ms[i] / 1000.0,
+                            lp.x if lp else math.nan, lp.y if lp else math.nan,
+                            -lp.z if lp else math.nan, lp.vx if lp else math.nan,
+                            lp.vy if lp else math.nan, -lp.vz if lp else math.nan,
+                            mode_name(ap, custom), int(custom),
+                            bool(hb is not None and hb.base_mode & 128), batt, water, None,
+                            i not in self._dead)
+
+    # -- faults ----------------------------------------------------------------------------
+    def link_fault(self, instance: int, direction: str = "both", **spec) -> None:
+        """Faults on vehicle ``instance``'s link from now on (``FaultSpec`` fields: loss,
+        delay_ms, jitter_ms, duplicate, reorder, reorder_ms); ``direction``: "up" (client to
+        vehicle), "down" (vehicle to client) or "both".  No fields: a clean link again."""
+        from vehicle_sim.sitl.faults import DOWN_MISSION, UP_MISSION, FaultSpec
+        if self.proxy is None:
+            raise ValueError("link faults need the fault proxy: start the fleet with "
+                             "link_faults=True (marker swarmfire(link_faults=True))")
+        dirs = {"up": (UP_MISSION,), "down": (DOWN_MISSION,), "both": (UP_MISSION, DOWN_MISSION)}
+        if direction not in dirs:
+            raise ValueError(f"direction must be 'up', 'down' or 'both', got {direction!r}")
+        self.proxy.set_fault(instance, FaultSpec(**spec), dirs[direction])
+
+    def partition(self, instance: int, direction: str = "both") -> None:
+        """Cut vehicle ``instance``'s link (every datagram lost) in ``direction``."""
+        self.link_fault(instance, direction, loss=1.0)
+
+    def heal(self, instance: int) -> None:
+        self.link_fault(instance, "both")
+
+    def kill(self, instance: int) -> None:
+        """Vehicle ``instance`` stops for good, as if it fell out of the sky (``Sim.fail``)."""
+        if self.sim is None:
+            raise ValueError("kill() needs process='inprocess' (a subprocess fleet schedules it "
+                             "at start: fail_at={instance: sim_s})")
+        self.sim.fail(instance)
+        self._dead.add(instance)
+
+    def set_battery(self, instance: int, frac: float) -> None:
+        """Set vehicle ``instance``'s state of charge (0..1) now: below the scenario's
+        ``[battery] low_frac`` / ``critical_frac`` the world's failsafe fires on the next step."""
+        if self.sim is None:
+            raise ValueError("set_battery() needs process='inprocess'")
+        w = self.sim.world
+        if w.battery_spec is None:
+            raise ValueError("set_battery(): the scenario has no [battery] table")
+        if not 0.0 <= frac <= 1.0:
+            raise ValueError(f"battery fraction must be in [0, 1], got {frac}")
+        w.battery_j[instance] = float(frac) * w.battery_spec.capacity_j
+
+    # -- teardown --------------------------------------------------------------------------
+    def _stop_vehicles(self) -> None:
+        if self.sim is not None:
+            self._owned_sockets += [v.sock for v in self.sim.vehicles]
+            if self.sim._thread is not None:
+                self._owned_threads.append(self.sim._thread)
+            self.sim.close()
+        if self.proc is not None:
+            if self.proc.poll() is None:
+                self.proc.send_signal(signal.SIGTERM)
+                try:
+                    self.proc.wait(10.0)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait(5.0)
+
+    def close(self, check: bool = True) -> None:
+        """Stop everything; with ``check``, raise ``LeakError`` if anything is left."""
+        if self._closed:
+            return
+        self._closed = True
+        for g in self._gcs:
+            self._owned_sockets.append(g.sock)
+            self._owned_threads += g.threads
+            g.close()
+        if self.proxy is not None:
+            self._owned_sockets += [k.fileobj for k in self.proxy._sel.get_map().values()]
+            if self.proxy._thread is not None:
+                self._owned_threads.append(self.proxy._thread)
+            self.proxy.close()
+        self._stop_vehicles()
+        if self.driver is not None:
+            self._owned_sockets.append(self.driver.sock)
+            self._owned_threads.append(self.driver._thread)
+            self.driver.close()
+        for t in self.tlogs:
+            t.close()
+        if check:
+            leaks = self.leaks()
+            if leaks:
+                raise LeakError("the fleet left " + "; ".join(leaks))
+
+    def leaks(self) -> list[str]:
+        """What of this fleet is still alive (nothing after ``close``)."""
+        out = [f"thread {t.name}" for t in self._owned_threads if t.is_alive()]
+        out += [f"socket {s!r}" for s in self._owned_sockets if s.fileno() != -1]
+        if self.proc is not None and self.proc.poll() is None:
+            out.append(f"process {self.proc.pid}")
+        return out
+
+    @property
+    def tlog_paths(self) -> list[Path]:
+        return [t.path for t in self.tlogs]
+
+    @property
+    def log_path(self) -> Path | None:
+        """A subprocess fleet's stdout and stderr."""
+        return self._log_path
+
+    def __enter__(self) -> "Fleet":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close(check=exc[0] is None)
+
+    def __repr__(self) -> str:
+        return (f"Fleet({self.n} x {','.join(sorted(set(self.autopilots)))}, {self.clock}, "
+                f"{self.process}, base port {self.base_port})")
