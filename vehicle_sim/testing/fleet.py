@@ -344,6 +344,8 @@ class Fleet:
             if self.sim._thread is not None:
                 self._owned_threads.append(self.sim._thread)
             self.sim.close()
+            # Sim.close leaves its selector (an epoll fd) open: one fd per fleet otherwise
+            self.sim._sel.close()
         if self.proc is not None:
             if self.proc.poll() is None:
                 self.proc.send_signal(signal.SIGTERM)
