@@ -25,12 +25,17 @@ socket or process of a fleet is left (``LeakError``).
 """
 from __future__ import annotations
 
+import os
 import shutil
 import threading
 
 import pytest
 
 MARKER = "swarmfire"
+
+# The simulated vehicles take MAVLink 2 only; pymavlink speaks MAVLink 1 unless MAVLINK20 is set
+# before it is first imported, which for a test module is after this plugin loads.
+os.environ.setdefault("MAVLINK20", "1")
 
 
 def pytest_addoption(parser) -> None:
