@@ -85,7 +85,9 @@ class Mission:
         return dist(self._wait("GLOBAL_POSITION_INT", lambda g: dist(g) <= radius_m))
 
     def link_alive(self, timeout_s: float = 3.0) -> bool:
-        """False when no HEARTBEAT came for ``timeout_s``: the script's own link-loss check."""
+        """False when no new HEARTBEAT comes for ``timeout_s``: the script's link-loss check."""
+        while self.m.recv_match(blocking=False) is not None:
+            pass                        # what arrived before is old news
         try:
             self._wait("HEARTBEAT", lambda h: True, timeout_s)
             return True

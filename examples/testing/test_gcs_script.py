@@ -30,6 +30,7 @@ def test_link_loss_triggers_the_gcs_failsafe(swarmfire_fleet, mission):
     assert mission.set_param("FS_GCS_ENABLE", 1) == 1      # RTL on GCS heartbeat loss
     mission.arm_and_takeoff(15.0)
     swarmfire_fleet.partition(0)                           # the radio link goes, both ways
+    swarmfire_fleet.advance(0.5)                           # (what was on its way has landed)
     assert not mission.link_alive(timeout_s=1.0)           # the script notices ...
     swarmfire_fleet.run_until(lambda: swarmfire_fleet.state(0).mode == "RTL",  # ... the vehicle too
                               sim_timeout_s=30, what="RTL after GCS heartbeat loss",

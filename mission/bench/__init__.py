@@ -17,6 +17,10 @@ measured in the same run, because these machines are noisy.
                 MSCIDC as a plug-in, beside MSCIDC's compiled loop (mission/bench/plugin.py)
     realistic   the realistic scenario (resources and wind) beside the paper's on the same
                 per-tick path, and the paper on its compiled loop (mission/bench/realistic.py)
+    harness     the testing API (vehicle_sim.testing): fixture start-up to the first HEARTBEAT in
+                process (1 vehicle) and as a subprocess (10), and 100 pytest tests flying
+                arm-takeoff-goto-land on 3 lockstep vehicles, serial and under pytest-xdist -n 4
+                with identical results (mission/bench/harness.py)
     env         the RL environment's steps per second beside the compiled engine's ticks per
                 second, same run, same seeds (mission/bench/env.py; needs the rl extra)
 """
@@ -70,6 +74,11 @@ def _realistic(scn, quick):
     return bench_realistic(scn, quick)
 
 
+def _harness(scn, quick):
+    from mission.bench.harness import bench_harness
+    return bench_harness(scn, quick)
+
+
 def _plugin(scn, quick):
     from mission.bench.plugin import bench_plugin
     return bench_plugin(scn, quick)
@@ -79,7 +88,7 @@ BENCHMARKS = {"engine": bench_engine, "scaling": bench_scaling, "montecarlo": be
               "memory": bench_memory, "growth": _growth, "sitl-lockstep": _sitl_lockstep,
               "sitl-realtime": _sitl_realtime, "sitl-flavours": _sitl_flavours,
               "sitl-clients": _sitl_clients, "plugin": _plugin, "realistic": _realistic,
-              "env": _env}
+              "env": _env, "harness": _harness}
 
 
 def run_benchmarks(names: list[str], scenario_path: str | None = None, quick: bool = False,

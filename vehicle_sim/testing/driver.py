@@ -23,9 +23,15 @@ import socket
 import threading
 import time
 
-from vehicle_sim.protocol import sysid_of
+from vehicle_sim.protocol import MSG_LOCKSTEP_READY, sysid_of
 
 __all__ = ["Driver", "HARNESS_SYSID", "ClockError"]
+
+# What the driver decodes (the rest is only split into frames for the .tlog): the clock and what
+# a subprocess fleet's ``state`` reads.  Decoding every frame in Python tripled a test's time.
+DECODED = frozenset((0, 30, 32, 33, 147, 253, MSG_LOCKSTEP_READY))   # HEARTBEAT, ATTITUDE,
+#  LOCAL_POSITION_NED, GLOBAL_POSITION_INT, BATTERY_STATUS, STATUSTEXT, LOCKSTEP_READY
+MAVLINK2_STX, MAVLINK2_HEADER, SIGNATURE_LEN = 0xFD, 10, 13
 
 HARNESS_SYSID = 253          # clear of the vehicles (1..250), the mission layer (251), a GCS (255)
 HARNESS_COMPONENT = 240      # MAV_COMP_ID_UDP_BRIDGE: a link, not a ground station
@@ -85,12 +91,32 @@ class Driver:
                 if i is not None:
                     self._datagram(i, data)
 
+    def _split(self, i: int, data: bytes) -> tuple[list, list]:
+        """A datagram's whole frames (MAVLink 2, as every vehicle sends), and the decoded ones
+        of ``DECODED``; anything else (not a frame boundary) goes through pymavlink's parser."""
+        frames, msgs, k, n = [], [], 0, len(data)
+        while k < n:
+            if data[k] != MAVLINK2_STX or k + MAVLINK2_HEADER > n:
+                rest = [m for m in (self.parsers[i].parse_buffer(data[k:]) or [])
+                        if m.get_type() != "BAD_DATA"]
+                return frames + [m.get_msgbuf() for m in rest], msgs + rest
+            size = MAVLINK2_HEADER + data[k + 1] + 2 + (SIGNATURE_LEN if data[k + 2] & 1 else 0)
+            frame = data[k:k + size]
+            frames.append(frame)
+            if data[k + 7] | data[k + 8] << 8 | data[k + 9] << 16 in DECODED:
+                try:
+                    msgs.append(self.parsers[i].decode(bytearray(frame)))
+                except Exception:           # a bad CRC or length: not a frame after all
+                    pass
+            k += size
+        return frames, msgs
+
     def _datagram(self, i: int, data: bytes) -> None:
-        msgs = [m for m in (self.parsers[i].parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
-        if not msgs:
+        frames, msgs = self._split(i, data)
+        if not frames:
             return
         if self.tlogs[i] is not None:
-            self.tlogs[i].write_frames([m.get_msgbuf() for m in msgs])
+            self.tlogs[i].write_frames(frames)
         last, texts = self.last[i], self.texts[i]
         ready = None
         for m in msgs:
@@ -106,7 +132,7 @@ class Driver:
             elif name == "BATTERY_STATUS":
                 self.batteries[i][m.id] = m
         with self.cond:
-            self.frames[i] += len(msgs)
+            self.frames[i] += len(frames)
             if ready is not None and ready > self.ready_tick[i]:
                 self.ready_tick[i] = ready
             self.cond.notify_all()

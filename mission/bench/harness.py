@@ -1,0 +1,121 @@
+"""The testing API as a user's test suite meets it: ``swarmfire bench harness``.
+
+* start-up: ``Fleet(...)`` called -> the first HEARTBEAT at the test's ground-station link
+  (``fleet.gcs(0).wait_heartbeat()``), in process with 1 vehicle (issue 21: < 0.5 s) and as a
+  separate process with 10 (< 2 s); the first in-process fleet of a process also loads the
+  world's compiled kernels (numba's on-disk cache), reported beside it;
+* a suite: 100 tests, each flying arm-takeoff-goto-land with all 3 vehicles of a lockstep fleet
+  (PX4, ArduCopter, PX4), run by pytest through the plugin, as ``pytest`` and under pytest-xdist
+  with 4 workers (< 60 s); every test writes the final sim time and positions, and the two runs'
+  files must be identical (determinism, whatever the worker).
+
+Every figure is a wall time measured here; docs/performance.md records them.
+"""
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+__all__ = ["bench_harness", "startup_s", "suite_s", "SUITE_TEST"]
+
+
+def startup_s(n: int, process: str) -> float:
+    """Wall seconds from ``Fleet(...)`` to the first HEARTBEAT at a GCS link of vehicle 0."""
+    from vehicle_sim.testing import Fleet
+    t0 = time.monotonic()
+    fleet = Fleet(n, process=process)
+    try:
+        fleet.gcs(0).wait_heartbeat()
+        return time.monotonic() - t0
+    finally:
+        fleet.close()
+
+
+SUITE_TEST = '''
+import json, os
+import pytest
+
+OUT = os.environ["SWARMFIRE_BENCH_OUT"]
+N = int(os.environ.get("SWARMFIRE_BENCH_TESTS", "100"))
+
+
+@pytest.mark.swarmfire(vehicles=3, autopilot="px4,ardupilot,px4")
+@pytest.mark.parametrize("k", range(N))
+def test_arm_takeoff_goto_land(swarmfire_fleet, k):
+    f = swarmfire_fleet
+    gcs = [f.gcs(i) for i in range(3)]
+    alt, north, east = 10.0 + k % 5, 40.0 + 5.0 * (k % 7), 20.0 + 3.0 * (k % 3)
+    for g in gcs:
+        g.wait_heartbeat()
+        g.takeoff(alt)
+    for i, g in enumerate(gcs):
+        g.goto(north + 10.0 * i, east, alt)
+    for g in gcs:
+        g.land()
+    out = []
+    for i in range(3):
+        s = f.state(i)
+        assert not s.armed and abs(s.north_m - north - 10.0 * i) < 3.0
+        out.append([s.sim_time_s, s.north_m, s.east_m, s.altitude_m])
+    with open(os.path.join(OUT, f"{k:03d}.json"), "w") as fh:
+        json.dump(out, fh)
+'''
+
+
+def suite_s(workdir: Path, n_tests: int, workers: int) -> tuple[float, dict, str]:
+    """Run the suite with pytest (``workers`` > 1: pytest-xdist); wall s, results, summary."""
+    out = workdir / f"out-{workers}"
+    out.mkdir(parents=True, exist_ok=True)
+    test = workdir / "test_suite.py"
+    test.write_text(textwrap.dedent(SUITE_TEST))
+    env = dict(os.environ, SWARMFIRE_BENCH_OUT=str(out), SWARMFIRE_BENCH_TESTS=str(n_tests))
+    from importlib import metadata
+    eps = metadata.entry_points(group="pytest11")
+    plugin = [] if any(ep.name == "swarmfire" for ep in eps) else ["-p", "vehicle_sim.testing.plugin"]
+    cmd = [sys.executable, "-m", "pytest", "-q", *plugin, "-p", "no:cacheprovider",
+           "--rootdir", str(workdir), "-c", os.devnull, str(test)]
+    if workers > 1:
+        cmd += ["-n", str(workers)]
+    t0 = time.monotonic()
+    r = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=1800)
+    wall = time.monotonic() - t0
+    summary = (r.stdout.strip().splitlines() or [""])[-1]
+    if r.returncode != 0:
+        raise RuntimeError(f"the suite failed ({summary}):\n{r.stdout[-3000:]}\n{r.stderr[-2000:]}")
+    results = {p.name: json.loads(p.read_text()) for p in sorted(out.glob("*.json"))}
+    return wall, results, summary
+
+
+def bench_harness(scn=None, quick: bool = False) -> list:
+    from mission.bench.figure import Figure
+    figs = []
+    cold = startup_s(1, "inprocess")
+    warm = [startup_s(1, "inprocess") for _ in range(3 if quick else 10)]
+    figs.append(Figure("harness start in-process x1", 1000 * statistics.median(warm), "ms",
+                       1000 * cold, "the process's first fleet (kernels loaded)",
+                       f"median of {len(warm)}, max {1000 * max(warm):.0f} ms; target < 500 ms"))
+    sub = [startup_s(10, "subprocess") for _ in range(1 if quick else 3)]
+    figs.append(Figure("harness start subprocess x10", 1000 * statistics.median(sub), "ms", None,
+                       "", f"median of {len(sub)}, max {1000 * max(sub):.0f} ms; target < 2000 ms"))
+    n_tests = 20 if quick else 100
+    with tempfile.TemporaryDirectory(prefix="swarmfire-bench-harness-") as tmp:
+        serial, res1, sum1 = suite_s(Path(tmp), n_tests, 1)
+        try:
+            import xdist  # noqa: F401
+            parallel, res4, sum4 = suite_s(Path(tmp), n_tests, 4)
+        except ImportError:
+            parallel, res4, sum4 = None, res1, "pytest-xdist not installed"
+    same = res1 == res4 and len(res1) == n_tests
+    figs.append(Figure(f"harness suite {n_tests} tests x3 lockstep", serial, "wall s", parallel,
+                       "pytest-xdist -n 4", f"{sum1} / {sum4}; results identical: {same}; "
+                       "target < 60 s"))
+    if not same:
+        raise RuntimeError("the xdist run's results differ from the serial run's")
+    return figs
