@@ -1,6 +1,9 @@
 """Testing gcs_script.py against simulated ArduCopters with the swarmfire pytest plugin
 (docs/testing.md).  Run: ``pytest examples/testing`` (the plugin is installed with swarmfire)."""
+import math
+
 import pytest
+from vehicle_sim.protocol import geodetic_to_ned
 
 from gcs_script import Mission
 
@@ -21,9 +24,15 @@ def test_arm_takeoff_goto(swarmfire_fleet, mission):
     assert mission.arm_and_takeoff(20.0) >= 19.0
     state = swarmfire_fleet.state(0)             # the simulator's truth, not the telemetry
     assert state.armed and state.mode == "GUIDED"
-    lat, lon = 12.0 + 100 / 111_320.0, 77.0      # 100 m north of home
-    assert mission.goto(lat, lon, 20.0) <= 3.0
-    assert swarmfire_fleet.state(0).north_m == pytest.approx(100.0, abs=3.0)
+    lat, lon = 12.0 + 100 / 111_320.0, 77.0      # about 100 m north of home
+    assert mission.goto(lat, lon, 20.0) <= 3.0   # the script saw it arrive ...
+    north, east, _ = geodetic_to_ned(lat, lon, 0.0, *swarmfire_fleet.home)
+
+    def off_target():
+        s = swarmfire_fleet.state(0)
+        return math.hypot(s.north_m - north, s.east_m - east)
+    swarmfire_fleet.run_until(lambda: off_target() < 1.0, sim_timeout_s=20,   # ... and it is there
+                              what="the vehicle at the script's target", value=off_target)
 
 
 def test_link_loss_triggers_the_gcs_failsafe(swarmfire_fleet, mission):

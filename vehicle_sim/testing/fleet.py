@@ -158,8 +158,7 @@ class Fleet:
         if not path or not Path(path).is_file():
             raise ValueError("a subprocess fleet needs a scenario file (got a Scenario built in "
                              "memory)")
-        cmd = [sys.executable, "-m", "vehicle_sim.cli.sim", "--scenario", str(path),
-               "--vehicles", str(self.n), "--autopilot", ",".join(self.autopilots),
+        cmd = ["--scenario", str(path), "--vehicles", str(self.n), "--autopilot", ",".join(self.autopilots),
                "--seed", str(self.seed), "--base-port", str(self.base_port),
                "--gcs-out", f"127.0.0.1:{self.driver.port}"]
         cmd += ["--lockstep"] if self.lockstep else ["--speedup", repr(self.speedup)]
@@ -170,8 +169,13 @@ class Fleet:
         log_dir = self.record_dir or Path(tempfile.gettempdir())
         log_dir.mkdir(parents=True, exist_ok=True)
         self._log_path = log_dir / f"swarmfire-sim-{os.getpid()}-{self.base_port}.log"
+        from vehicle_sim.testing import forkserver
+        if forkserver.enabled():            # forked from a warm parent (testing.forkserver)
+            self.proc = forkserver.server().spawn(cmd, str(self._log_path))
+            return
         with open(self._log_path, "wb") as log:
-            self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log,
+            self.proc = subprocess.Popen([sys.executable, "-m", "vehicle_sim.cli.sim", *cmd],
+                                         stdin=subprocess.DEVNULL, stdout=log,
                                          stderr=subprocess.STDOUT)
 
     # -- what a client needs -----------------------------------------------------------------

@@ -53,6 +53,13 @@ def pytest_configure(config) -> None:
                    "seed, ...; docs/testing.md)")
 
 
+def pytest_unconfigure(config) -> None:
+    import sys
+    fs = sys.modules.get("vehicle_sim.testing.forkserver")
+    if fs is not None:              # started by a subprocess fleet of this session
+        fs.shutdown()
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
     outcome = yield

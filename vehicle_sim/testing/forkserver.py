@@ -1,0 +1,214 @@
+"""A warm parent for subprocess fleets: vehicles in a child process in tens of milliseconds.
+
+A cold ``python -m vehicle_sim.cli.sim`` spends seconds before its first HEARTBEAT: the
+interpreter, numpy, numba, and the world's compiled kernels loaded from numba's cache.  The fork
+server pays that once: it is ``python -m vehicle_sim.testing.forkserver``, started on the first
+subprocess fleet of a test process; it imports the simulator, flies one throwaway tick of the
+default world (every kernel loaded), says ``ready``, and then, per request on its stdin (one JSON
+line: the ``swarmfire sim`` arguments and a log file), forks a child that runs exactly
+``vehicle_sim.cli.sim.standalone(argv)`` with its output to the log, and answers the child's pid.
+The server has no thread (fork-safe) and reaps its children; when its stdin closes (the test
+process ends or ``close()``), it stops every child still running and exits.
+
+``SWARMFIRE_TESTING_FORKSERVER=0`` turns it off: every subprocess fleet is then a fresh
+``python -m vehicle_sim.cli.sim`` (``fleet.Fleet``).
+"""
+from __future__ import annotations
+
+import atexit
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+__all__ = ["ForkServer", "Child", "enabled", "server", "shutdown"]
+
+_lock = threading.Lock()
+_server: "ForkServer | None" = None
+
+
+def enabled() -> bool:
+    return hasattr(os, "fork") and os.environ.get("SWARMFIRE_TESTING_FORKSERVER", "1") != "0"
+
+
+def server() -> "ForkServer":
+    """The test process's fork server, started on first use."""
+    global _server
+    with _lock:
+        if _server is None or _server.proc.poll() is not None:
+            _server = ForkServer()
+            atexit.register(_server.close)
+        return _server
+
+
+def shutdown() -> None:
+    """Stop the fork server (and any child it still has), if one was started."""
+    global _server
+    with _lock:
+        if _server is not None:
+            _server.close()
+            _server = None
+
+
+class Child:
+    """A vehicle process forked by the server: the part of ``subprocess.Popen`` a fleet uses."""
+
+    def __init__(self, pid: int, srv: "ForkServer"):
+        self.pid = pid
+        self._srv = srv
+        self.returncode = None
+
+    def poll(self):
+        if self.returncode is None and self._srv.exited(self.pid):
+            self.returncode = 0
+        return self.returncode
+
+    def send_signal(self, sig) -> None:
+        try:
+            os.kill(self.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+    def wait(self, timeout: float | None = None):
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if end is not None and time.monotonic() > end:
+                raise subprocess.TimeoutExpired(f"pid {self.pid}", timeout)
+            time.sleep(0.01)
+        return self.returncode
+
+
+class ForkServer:
+    def __init__(self, ready_wall_s: float = 120.0):
+        self.proc = subprocess.Popen([sys.executable, "-m", "vehicle_sim.testing.forkserver"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     bufsize=1)
+        self._io = threading.Lock()
+        line = self.proc.stdout.readline()
+        if line.strip() != "ready":
+            self.close()
+            raise RuntimeError(f"the testing fork server did not start (said {line!r})")
+
+    def _ask(self, request: dict) -> dict:
+        with self._io:
+            self.proc.stdin.write(json.dumps(request) + "\n")
+            self.proc.stdin.flush()
+            return json.loads(self.proc.stdout.readline())
+
+    def spawn(self, argv: list[str], log_path: str) -> Child:
+        reply = self._ask({"argv": list(argv), "log": str(log_path)})
+        return Child(int(reply["pid"]), self)
+
+    def exited(self, pid: int) -> bool:
+        return bool(self._ask({"exited": int(pid)})["exited"])
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.proc.stdin.close()
+            except OSError:
+                pass
+            try:
+                self.proc.wait(15.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5.0)
+        for f in (self.proc.stdin, self.proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
+
+
+# -- the server process ----------------------------------------------------------------------
+def _warm() -> None:
+    """Load everything a vehicle process loads, and one tick's kernels, then let it go."""
+    import vehicle_sim.cli.sim  # noqa: F401
+    from vehicle_sim.scenario import load_scenario
+    from vehicle_sim.sitl import Sim
+    from vehicle_sim.testing.fleet import DEFAULT_WORLD
+    from vehicle_sim.testing.ports import free_udp_block
+    sim = Sim(load_scenario(DEFAULT_WORLD), 2, lockstep=True, base_port=free_udp_block(2),
+              autopilot="px4,ardupilot")
+    try:
+        sim._lockstep_tick()
+    finally:
+        sim.close()
+        sim._sel.close()
+
+
+def _child(argv: list[str], log: str) -> None:
+    """In the forked child: the vehicles, as ``python -m vehicle_sim.cli.sim ARGV``."""
+    code = 1
+    try:
+        fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        null = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(null, 0)                # the server's pipes (0, 1) give way to /dev/null, the log
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
+        os.close(null)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        from vehicle_sim.cli.sim import standalone
+        code = standalone(argv)
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    except BaseException:
+        import traceback
+        traceback.print_exc()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code or 0)
+
+
+def _reap(children: set[int]) -> None:
+    for pid in list(children):
+        try:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            done = pid
+        if done:
+            children.discard(pid)
+
+
+def serve() -> None:
+    _warm()
+    children: set[int] = set()
+    out = sys.stdout
+    print("ready", flush=True)
+    for line in sys.stdin:
+        _reap(children)
+        req = json.loads(line)
+        if "exited" in req:
+            out.write(json.dumps({"exited": int(req["exited"]) not in children}) + "\n")
+            out.flush()
+            continue
+        pid = os.fork()
+        if pid == 0:
+            _child(req["argv"], req["log"])
+        children.add(pid)
+        out.write(json.dumps({"pid": pid}) + "\n")
+        out.flush()
+    for pid in children:                # stdin closed: the test process is done
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    end = time.monotonic() + 10.0
+    while children and time.monotonic() < end:
+        _reap(children)
+        time.sleep(0.02)
+    for pid in children:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+
+
+if __name__ == "__main__":
+    serve()
