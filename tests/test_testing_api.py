@@ -261,3 +261,18 @@ def test_a_subprocess_fleet_flies_as_the_in_process_one():
         assert s.spraying is None and s.alive
         proc = fleet.proc
     assert proc.poll() is not None and fleet.leaks() == []
+
+
+@pytest.mark.slow
+def test_the_fork_server_stops_its_children_and_can_be_turned_off(monkeypatch):
+    from vehicle_sim.testing import forkserver
+    fleet = Fleet(1, process="subprocess")
+    assert isinstance(fleet.proc, forkserver.Child)
+    fleet.gcs(0).wait_heartbeat()
+    forkserver.shutdown()                       # the end of the test process: children go too
+    fleet.proc.wait(15.0)
+    fleet.close(check=False)
+    monkeypatch.setenv("SWARMFIRE_TESTING_FORKSERVER", "0")
+    with Fleet(1, process="subprocess") as cold:
+        assert isinstance(cold.proc, subprocess.Popen)
+        cold.gcs(0).wait_heartbeat()

@@ -106,6 +106,8 @@ class ForkServer:
         return Child(int(reply["pid"]), self)
 
     def exited(self, pid: int) -> bool:
+        if self.proc.poll() is not None:    # the server stops (and reaps) its children first
+            return True
         return bool(self._ask({"exited": int(pid)})["exited"])
 
     def close(self) -> None:
