@@ -3,9 +3,10 @@
 * start-up: ``Fleet(...)`` called -> the first HEARTBEAT at the test's ground-station link
   (``fleet.gcs(0).wait_heartbeat()``), in process with 1 vehicle (issue 21: < 0.5 s) and as a
   separate process with 10 (< 2 s); the first in-process fleet of a process also loads the
-  world's compiled kernels (numba's on-disk cache), reported beside it;
+  world's compiled kernels (numba's on-disk cache), the first subprocess fleet starts the fork
+  server (vehicle_sim.testing.forkserver): both reported beside the figure;
 * a suite: 100 tests, each flying arm-takeoff-goto-land with all 3 vehicles of a lockstep fleet
-  (PX4, ArduCopter, PX4), run by pytest through the plugin, as ``pytest`` and under pytest-xdist
+  (PX4, ArduCopter, PX4) together (each step commanded to the three, then one wait), run by pytest through the plugin, as ``pytest`` and under pytest-xdist
   with 4 workers (< 60 s); every test writes the final sim time and positions, and the two runs'
   files must be identical (determinism, whatever the worker).
 
@@ -52,13 +53,20 @@ def test_arm_takeoff_goto_land(swarmfire_fleet, k):
     f = swarmfire_fleet
     gcs = [f.gcs(i) for i in range(3)]
     alt, north, east = 10.0 + k % 5, 40.0 + 5.0 * (k % 7), 20.0 + 3.0 * (k % 3)
-    for g in gcs:
+    for g in gcs:                       # the three fly together: commands, then one wait
         g.wait_heartbeat()
-        g.takeoff(alt)
+        g.takeoff(alt, wait=False)
+    f.run_until(lambda: all(f.state(i).altitude_m >= alt - 1.0 for i in range(3)),
+                sim_timeout_s=60, what="all three at the take-off altitude")
     for i, g in enumerate(gcs):
-        g.goto(north + 10.0 * i, east, alt)
+        g.goto(north + 10.0 * i, east, alt, wait=False)
+    f.run_until(lambda: all(abs(f.state(i).north_m - north - 10.0 * i) < 2.0
+                            and abs(f.state(i).east_m - east) < 2.0 for i in range(3)),
+                sim_timeout_s=60, what="all three at their targets")
     for g in gcs:
-        g.land()
+        g.land(wait=False)
+    f.run_until(lambda: not any(f.state(i).armed for i in range(3)), sim_timeout_s=120,
+                what="all three landed and disarmed")
     out = []
     for i in range(3):
         s = f.state(i)
@@ -101,9 +109,11 @@ def bench_harness(scn=None, quick: bool = False) -> list:
     figs.append(Figure("harness start in-process x1", 1000 * statistics.median(warm), "ms",
                        1000 * cold, "the process's first fleet (kernels loaded)",
                        f"median of {len(warm)}, max {1000 * max(warm):.0f} ms; target < 500 ms"))
-    sub = [startup_s(10, "subprocess") for _ in range(1 if quick else 3)]
-    figs.append(Figure("harness start subprocess x10", 1000 * statistics.median(sub), "ms", None,
-                       "", f"median of {len(sub)}, max {1000 * max(sub):.0f} ms; target < 2000 ms"))
+    sub_cold = startup_s(10, "subprocess")          # starts the fork server (testing.forkserver)
+    sub = [startup_s(10, "subprocess") for _ in range(2 if quick else 5)]
+    figs.append(Figure("harness start subprocess x10", 1000 * statistics.median(sub), "ms",
+                       1000 * sub_cold, "the process's first (fork server started)",
+                       f"median of {len(sub)}, max {1000 * max(sub):.0f} ms; target < 2000 ms"))
     n_tests = 20 if quick else 100
     with tempfile.TemporaryDirectory(prefix="swarmfire-bench-harness-") as tmp:
         serial, res1, sum1 = suite_s(Path(tmp), n_tests, 1)

@@ -138,17 +138,21 @@ class Driver:
             self.cond.notify_all()
 
     # -- the clock -------------------------------------------------------------------------
-    def wait_heard(self, instances, wall_s: float) -> None:
-        """Every vehicle in ``instances`` has sent at least one frame (it is up)."""
+    def wait_heard(self, instances, wall_s: float, gone=None) -> None:
+        """Every vehicle in ``instances`` has sent at least one frame (it is up); ``gone()``
+        true (their process exited) ends the wait early."""
         deadline = time.monotonic() + wall_s
         with self.cond:
             while not all(self.frames[i] for i in instances):
                 left = deadline - time.monotonic()
+                quiet = [i for i in instances if not self.frames[i]]
+                if gone is not None and gone():
+                    raise ClockError(f"the vehicles' process exited before vehicles {quiet} "
+                                     "sent anything")
                 if left <= 0:
-                    quiet = [i for i in instances if not self.frames[i]]
                     raise ClockError(f"vehicles {quiet} sent nothing within {wall_s:g} s wall "
                                      "of the start")
-                self.cond.wait(left)
+                self.cond.wait(min(left, 0.25))
 
     def tick(self, tick: int, instances, wall_s: float = 60.0) -> None:
         """LOCKSTEP_TICK ``tick`` to each vehicle of ``instances``; wait until each has said

@@ -106,21 +106,36 @@ class Fleet:
                     self._start_inprocess(kw)
                 else:
                     self._start_subprocess(kw)
-                self.driver.wait_heard(range(self.n), START_WALL_S)
+                self.driver.wait_heard(range(self.n), START_WALL_S, gone=lambda: (
+                    self.proc is not None and self.proc.poll() is not None))
                 break
-            except (OSError, ClockError):
+            except (OSError, ClockError) as exc:
                 # a port of the block was taken between the probe and the bind (another
-                # worker): a new block (a subprocess that could not bind exits at once)
-                if attempt == 19 or (self.proc is not None and self.proc.poll() is None):
+                # worker): a new block.  A subprocess says so in its log and exits.
+                if attempt == 19 or not (isinstance(exc, OSError) or self._port_clash()):
                     raise
                 self._stop_vehicles()
                 self.driver.close()
         self.front_base = self.base_port
         if link_faults:
             from vehicle_sim.sitl.faults import FaultProxy
-            self.front_base = free_udp_block(self.n)
-            self.proxy = FaultProxy(self.n, self.base_port, self.front_base, seed=self.seed,
-                                    time_scale=self.speedup).start()
+            for attempt in range(20):       # the same race as above, for the proxy's block
+                self.front_base = free_udp_block(self.n)
+                try:
+                    self.proxy = FaultProxy(self.n, self.base_port, self.front_base,
+                                            seed=self.seed, time_scale=self.speedup).start()
+                    break
+                except OSError:
+                    if attempt == 19:
+                        raise
+
+    def _port_clash(self) -> bool:
+        if self.proc is None or self.proc.poll() is None or self._log_path is None:
+            return False
+        try:
+            return "cannot open the vehicles' UDP ports" in self._log_path.read_text()
+        except OSError:
+            return False
 
     def _start_inprocess(self, kw: dict) -> None:
         from vehicle_sim.sitl import Sim

@@ -304,9 +304,11 @@ class Gcs:
         self.run_cmd(MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_MAGIC if force else 0)
         return self.wait_disarmed(sim_timeout_s)
 
-    def takeoff(self, alt_m: float, sim_timeout_s: float = 60.0, tolerance_m: float = 1.0):
+    def takeoff(self, alt_m: float, sim_timeout_s: float = 60.0, tolerance_m: float = 1.0,
+                wait: bool = True):
         """Arm if needed and climb to ``alt_m`` above home: ArduCopter in GUIDED (NAV_TAKEOFF
-        param7 relative), PX4 through NAV_TAKEOFF (param7 AMSL)."""
+        param7 relative), PX4 through NAV_TAKEOFF (param7 AMSL).  ``wait=False``: return once
+        the takeoff is accepted (several vehicles then climb together: ``Fleet.run_until``)."""
         if self.autopilot == "ardupilot":
             hb = self.last.get("HEARTBEAT")
             if hb is None or self.mode_of(hb) != "GUIDED":
@@ -314,22 +316,25 @@ class Gcs:
         if not (self.last.get("HEARTBEAT") and self.last["HEARTBEAT"].base_mode & 128):
             self.arm()
         p7 = alt_m if self.autopilot == "ardupilot" else self.fleet.home[2] + alt_m
-        self.run_cmd(MAV_CMD_NAV_TAKEOFF, p7=p7)
+        ack = self.run_cmd(MAV_CMD_NAV_TAKEOFF, p7=p7)
+        if not wait:
+            return ack
         return self.wait_altitude(alt_m - tolerance_m, alt_m + tolerance_m,
                                   sim_timeout_s=sim_timeout_s)
 
     def goto(self, north_m: float, east_m: float, alt_m: float, radius_m: float = 2.0,
-             sim_timeout_s: float = 120.0):
+             sim_timeout_s: float = 120.0, wait: bool = True):
         """DO_REPOSITION to a point of the local frame (lat/lon from the scenario's home),
-        ``alt_m`` above home; wait until within ``radius_m``."""
+        ``alt_m`` above home; wait until within ``radius_m`` (``wait=False``: the ACK only)."""
         lat, lon, amsl = ned_to_geodetic(north_m, east_m, -alt_m, *self.fleet.home)
-        self.run_cmd(MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, lat, lon, amsl)
-        return self.wait_position(north_m, east_m, radius_m, sim_timeout_s)
+        ack = self.run_cmd(MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, lat, lon, amsl)
+        return self.wait_position(north_m, east_m, radius_m, sim_timeout_s) if wait else ack
 
-    def land(self, sim_timeout_s: float = 120.0):
-        """NAV_LAND, then wait until the vehicle has landed and disarmed."""
-        self.run_cmd(MAV_CMD_NAV_LAND)
-        return self.wait_disarmed(sim_timeout_s)
+    def land(self, sim_timeout_s: float = 120.0, wait: bool = True):
+        """NAV_LAND, then wait until the vehicle has landed and disarmed (``wait=False``: the
+        ACK only)."""
+        ack = self.run_cmd(MAV_CMD_NAV_LAND)
+        return self.wait_disarmed(sim_timeout_s) if wait else ack
 
     def rtl(self):
         return self.run_cmd(MAV_CMD_NAV_RETURN_TO_LAUNCH)
