@@ -92,6 +92,25 @@ def test_a_flight_in_lockstep_is_the_same_every_run(autopilot):
     assert 0 < t_up < t_end
 
 
+def test_vehicles_commanded_together_fly_together():
+    with Fleet(2) as fleet:
+        gcs = [fleet.gcs(i) for i in range(2)]
+        for g in gcs:
+            assert g.takeoff(12.0, wait=False).result == 0       # the ACK, no tick flown
+        t0 = fleet.sim_time_s
+        fleet.run_until(lambda: all(fleet.state(i).altitude_m >= 11.0 for i in range(2)),
+                        sim_timeout_s=30, what="both at 11 m")
+        alone = Fleet(1)
+        try:
+            g = alone.gcs(0)
+            g.takeoff(12.0, wait=False)
+            t1 = alone.sim_time_s
+            alone.run_until(lambda: alone.state(0).altitude_m >= 11.0, sim_timeout_s=30)
+            assert fleet.sim_time_s - t0 == alone.sim_time_s - t1    # two climbs, one climb's time
+        finally:
+            alone.close()
+
+
 def test_a_failed_wait_names_what_it_awaited_the_last_value_and_the_sim_time():
     with Fleet(1) as fleet:
         g = fleet.gcs(0)

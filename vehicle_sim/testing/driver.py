@@ -178,8 +178,18 @@ class Driver:
                         self.sock.sendto(msg.pack(self.mav), self.addrs[i])
                 self.cond.wait(min(0.2, deadline - now))
 
+    def wake(self, addr) -> None:
+        """A datagram to ``addr`` (a loop waiting in ``select`` returns at once): a frame
+        addressed to the harness itself, which a vehicle ignores (``rx_ignored``)."""
+        try:
+            msg = self.mav.lockstep_tick_encode(HARNESS_SYSID, HARNESS_COMPONENT, 0)
+            self.sock.sendto(msg.pack(self.mav), addr)
+        except OSError:
+            pass
+
     def close(self) -> None:
         self._stop.set()
+        self.wake((self.host, self.port))       # our own reader: it stops without its timeout
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(5.0)
         try:

@@ -15,6 +15,7 @@ harness's ``Driver`` as the simulator's ``--gcs-out``.  Its clock is
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 import signal
@@ -40,6 +41,14 @@ DEFAULT_WORLD = Path(__file__).with_name("world.toml")
 CLOCKS = ("lockstep", "realtime")
 PROCESSES = ("inprocess", "subprocess")
 START_WALL_S = 30.0          # bound on a fleet's start (a first numba load is ~2 s of it)
+
+
+@functools.lru_cache(maxsize=16)
+def _load_scenario(path: str, mtime_ns):
+    """A scenario file parsed once per process and version of the file (a test suite starts a
+    fleet per test; the simulator only reads its scenario)."""
+    from vehicle_sim.scenario import load_scenario
+    return load_scenario(path)
 
 
 class Fleet:
@@ -89,10 +98,15 @@ class Fleet:
     # -- start -----------------------------------------------------------------------------
     @staticmethod
     def _scenario(scenario):
-        from vehicle_sim.scenario import Scenario, load_scenario
+        from vehicle_sim.scenario import Scenario
         if isinstance(scenario, Scenario):
             return scenario
-        return load_scenario(DEFAULT_WORLD if scenario is None else scenario)
+        path = Path(DEFAULT_WORLD if scenario is None else scenario).resolve()
+        try:
+            stamp = path.stat().st_mtime_ns
+        except OSError:
+            stamp = None                    # load_scenario names the problem
+        return _load_scenario(str(path), stamp)
 
     def _start(self, link_faults: bool, kw: dict) -> None:
         if self.record_dir is not None:
@@ -147,6 +161,7 @@ class Fleet:
         if self.tlogs:
             self._record_uplink()
         self.sim.start()
+        self.driver.wake(("127.0.0.1", self.sim.vehicles[0].port))   # its first beat: now
 
     def _record_uplink(self) -> None:
         """What each vehicle receives goes to its .tlog too (in process only: the frames as the
@@ -362,6 +377,9 @@ class Fleet:
             self._owned_sockets += [v.sock for v in self.sim.vehicles]
             if self.sim._thread is not None:
                 self._owned_threads.append(self.sim._thread)
+                self.sim._stop.set()            # the loop stops at its next wake-up: now
+                if self.driver is not None and self.sim.vehicles:
+                    self.driver.wake(("127.0.0.1", self.sim.vehicles[0].port))
             self.sim.close()
             # Sim.close leaves its selector (an epoll fd) open: one fd per fleet otherwise
             self.sim._sel.close()
