@@ -26,7 +26,7 @@ import importlib
 __all__ = ["Fleet", "Gcs", "VehicleState", "Connection", "WaitTimeout", "LeakError", "ClockError",
            "FaultSpec", "FaultProxy", "free_udp_block", "DEFAULT_WORLD", "TlogWriter"]
 
-_WHERE = {"Fleet": "fleet", "DEFAULT_WORLD": "fleet", "Gcs": "gcs", "VehicleState": "common",
+_WHERE = {"Fleet": "fleet", "DEFAULT_WORLD": "common", "Gcs": "gcs", "VehicleState": "common",
           "Connection": "common", "WaitTimeout": "common", "LeakError": "common",
           "ClockError": "driver", "free_udp_block": "ports", "TlogWriter": "tlog",
           "FaultSpec": "faults", "FaultProxy": "faults"}

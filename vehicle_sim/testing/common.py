@@ -2,10 +2,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from vehicle_sim.protocol import copter_mode_name, px4_mode_name
 
-__all__ = ["WaitTimeout", "LeakError", "Connection", "VehicleState", "mode_name"]
+__all__ = ["WaitTimeout", "LeakError", "Connection", "VehicleState", "mode_name", "DEFAULT_WORLD"]
+
+DEFAULT_WORLD = Path(__file__).with_name("world.toml")     # docs/parameters.md
 
 
 class WaitTimeout(AssertionError):

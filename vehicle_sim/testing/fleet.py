@@ -28,7 +28,7 @@ from pathlib import Path
 from vehicle_sim.protocol import load_dialect, mavsdk_url, port_of, pymavlink_url, sysid_of
 from vehicle_sim.sitl.flavour import autopilots_for
 from vehicle_sim.testing.common import (
-    Connection, LeakError, VehicleState, WaitTimeout, mode_name,
+    DEFAULT_WORLD, Connection, LeakError, VehicleState, WaitTimeout, mode_name,
 )
 from vehicle_sim.testing.driver import ClockError, Driver
 from vehicle_sim.testing.ports import free_udp_block
@@ -37,7 +37,6 @@ from vehicle_sim.testing.tlog import TlogWriter
 __all__ = ["Fleet", "Connection", "VehicleState", "WaitTimeout", "LeakError", "ClockError",
            "DEFAULT_WORLD", "CLOCKS", "PROCESSES"]
 
-DEFAULT_WORLD = Path(__file__).with_name("world.toml")
 CLOCKS = ("lockstep", "realtime")
 PROCESSES = ("inprocess", "subprocess")
 START_WALL_S = 30.0          # bound on a fleet's start (a first numba load is ~2 s of it)

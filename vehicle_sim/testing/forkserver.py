@@ -134,7 +134,7 @@ def _warm() -> None:
     import vehicle_sim.cli.sim  # noqa: F401
     from vehicle_sim.scenario import load_scenario
     from vehicle_sim.sitl import Sim
-    from vehicle_sim.testing.fleet import DEFAULT_WORLD
+    from vehicle_sim.testing.common import DEFAULT_WORLD
     from vehicle_sim.testing.ports import free_udp_block
     sim = Sim(load_scenario(DEFAULT_WORLD), 2, lockstep=True, base_port=free_udp_block(2),
               autopilot="px4,ardupilot")
