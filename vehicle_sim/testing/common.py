@@ -35,8 +35,9 @@ class Connection:
 @dataclass(frozen=True)
 class VehicleState:
     """A vehicle's true state at ``sim_time_s``: the simulator's own objects in process; in a
-    subprocess fleet its telemetry (exact in this simulator: no sensor noise on the position
-    messages), where ``water_frac`` comes from BATTERY_STATUS id 1 and ``spraying`` is None."""
+    subprocess fleet its telemetry as the harness received it (the true state rounded to the
+    messages' float32 / integer fields: they carry no sensor noise), ``water_frac`` from
+    BATTERY_STATUS id 1, ``spraying`` None."""
     instance: int
     autopilot: str
     sim_time_s: float
