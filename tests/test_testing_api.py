@@ -295,3 +295,19 @@ def test_the_fork_server_stops_its_children_and_can_be_turned_off(monkeypatch):
     with Fleet(1, process="subprocess") as cold:
         assert isinstance(cold.proc, subprocess.Popen)
         cold.gcs(0).wait_heartbeat()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("client", ["dronekit", "mavproxy"])
+def test_dronekit_and_mavproxy_fly_a_fleet_vehicle_on_its_connection_string(client, tmp_path):
+    """The stock-client flows of ``swarmfire bench sitl-clients`` (mission/bench/clients.py),
+    on a fleet's vehicle: the string they connect to is the fleet's ``connection(0)``."""
+    from mission.bench import clients
+    from vehicle_sim.protocol import pymavlink_url
+    with Fleet(1, "ardupilot", clock="realtime", speedup=5.0) as fleet:
+        c = fleet.connection(0)
+        assert getattr(c, client) == pymavlink_url(0, fleet.sim.base_port)
+        ph = (clients.dronekit_flow(fleet.sim) if client == "dronekit"
+              else clients.mavproxy_flow(fleet.sim, str(tmp_path)))
+        assert {"connect", "arm", "takeoff", "goto", "rtl"} <= set(ph)
+        assert fleet.state(0).mode == "RTL"

@@ -106,3 +106,19 @@ def test_the_mavsdk_example(pytester):
     import mavsdk.asyncio.plugins.offboard  # noqa: F401
     import mavsdk.asyncio.plugins.telemetry  # noqa: F401
     _run_example(pytester, "test_mavsdk_script.py").assert_outcomes(passed=2)
+
+
+def test_a_test_that_leaves_a_thread_errors_at_teardown(pytester):
+    pytester.makepyfile(test_leak="""
+        import threading
+        ev = threading.Event()
+
+        def test_leaks(swarmfire_fleet):
+            threading.Thread(target=ev.wait, name="swarmfire-leak", daemon=True).start()
+
+        def test_after():
+            ev.set()
+    """)
+    result = pytester.runpytest(*_plugin_args(), "-q", "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=2, errors=1)
+    assert "swarmfire fleet teardown left thread swarmfire-leak" in result.stdout.str()
