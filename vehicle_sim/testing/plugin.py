@@ -15,7 +15,8 @@ Marker
     ``Fleet`` arguments of the test's ``swarmfire_fleet``.
 Options
     ``--swarmfire-process inprocess|subprocess``  where the vehicles run when the marker does not
-                                 say (default in process);
+                                 say (default in process; subprocess: the fork server starts with
+                                 the session);
     ``--swarmfire-keep-tlogs``   keep the .tlog files of passing tests too.
 
 Record: every fleet writes one .tlog per vehicle under the test's ``tmp_path`` (swarmfire/...);
@@ -51,6 +52,16 @@ def pytest_configure(config) -> None:
         "markers", f"{MARKER}(**fleet_kwargs): arguments of the swarmfire_fleet fixture's Fleet "
                    "(vehicles, autopilot, clock, speedup, process, link_faults, fires, scenario, "
                    "seed, ...; docs/testing.md)")
+
+
+def pytest_sessionstart(session) -> None:
+    """Subprocess fleets asked for on the command line: start the fork server now, beside the
+    collection, rather than in the first test (its seconds of warm-up; testing.forkserver)."""
+    if session.config.getoption("--swarmfire-process") == "subprocess":
+        from vehicle_sim.testing import forkserver
+        if forkserver.enabled():
+            threading.Thread(target=forkserver.server, name="fork server start",
+                             daemon=True).start()
 
 
 def pytest_unconfigure(config) -> None:
