@@ -122,3 +122,36 @@ def test_a_test_that_leaves_a_thread_errors_at_teardown(pytester):
     result = pytester.runpytest(*_plugin_args(), "-q", "-p", "no:cacheprovider")
     result.assert_outcomes(passed=2, errors=1)
     assert "swarmfire fleet teardown left thread swarmfire-leak" in result.stdout.str()
+
+
+@pytest.mark.slow
+def test_under_xdist_the_results_are_the_serial_ones(pytester, tmp_path):
+    pytest.importorskip("xdist", reason="pytest-xdist is not installed (the test extra has it)")
+    pytester.makepyfile(test_par=f"""
+        import json, os
+        import pytest
+
+        @pytest.mark.swarmfire(vehicles=2, autopilot="px4,ardupilot")
+        @pytest.mark.parametrize("k", range(6))
+        def test_flight(swarmfire_fleet, k):
+            f = swarmfire_fleet
+            g = f.gcs(k % 2)
+            g.takeoff(8.0 + k)
+            g.goto(30.0 + 5 * k, 10.0, 8.0 + k)
+            s = f.state(k % 2)
+            out = os.path.join({str(tmp_path)!r}, os.environ.get("RUN", "x"))
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, f"{{k}}.json"), "w") as fh:
+                json.dump([f.sim_time_s, s.north_m, s.east_m, s.altitude_m], fh)
+    """)
+    import os
+    results = {}
+    for run, extra in (("serial", []), ("xdist", ["-n", "3"])):
+        os.environ["RUN"] = run
+        try:
+            r = pytester.runpytest_subprocess(*_plugin_args(), "-q", "-p", "no:cacheprovider", *extra)
+        finally:
+            del os.environ["RUN"]
+        r.assert_outcomes(passed=6)
+        results[run] = {p.name: p.read_text() for p in sorted((tmp_path / run).glob("*.json"))}
+    assert len(results["serial"]) == 6 and results["serial"] == results["xdist"]
