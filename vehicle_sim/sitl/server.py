@@ -271,6 +271,7 @@ class Sim:
                 pass
             v.sock.close()
         self.vehicles = []
+        self._sel.close()                   # its epoll descriptor too (idempotent)
 
     def endpoints(self) -> list[dict]:
         host = self.bind if self.bind not in ("0.0.0.0", "") else "127.0.0.1"
