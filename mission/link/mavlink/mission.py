@@ -324,15 +324,19 @@ class MavlinkMission:
                            f"{'Hold' if link.custom_mode == MODE_HOLD else link.custom_mode}: "
                            "re-entering OFFBOARD")
 
-    def _wait(self, cond, wall_s: float, what: str, every=None, every_s: float = 0.5) -> None:
+    def _wait(self, cond, wall_s: float, what: str, every=None, every_s: float = 0.5,
+              pending=None) -> None:
         """Poll until ``cond()``; ``every()`` is called each ``every_s`` wall seconds (a request
-        repeated on a lossy link: an ACK does not mean the requested message arrived)."""
+        repeated on a lossy link: an ACK does not mean the requested message arrived).  On
+        timeout the error names the vehicles ``pending()`` still lists (evaluated then: only
+        those that did not answer)."""
         deadline = time.monotonic() + wall_s
         next_every = time.monotonic() + every_s
         while not cond():
             now = time.monotonic()
             if now > deadline:
-                raise LinkError(f"timed out after {wall_s:g} s waiting for {what}")
+                left = "" if pending is None else f": missing vehicle(s) {pending()}"
+                raise LinkError(f"timed out after {wall_s:g} s waiting for {what}{left}")
             if every is not None and now >= next_every:
                 every()
                 next_every = now + every_s
@@ -432,11 +436,14 @@ class MavlinkMission:
         _log(cfg, f"connecting to {self.n} vehicle(s) on {cfg.host}:{cfg.base_port}+i "
                   f"(sysid {MISSION_SYSID}, component {MISSION_COMPID})")
         self._last_beat = -math.inf
-        self._wait(lambda: all(l.last_heartbeat_wall is not None for l in self.fleet),
-                   cfg.connect_timeout_s, "every vehicle's HEARTBEAT: missing " +
-                   str([l.instance for l in self.fleet if l.last_heartbeat_wall is None]))
+
+        def silent():
+            return [l.instance for l in self.fleet if l.last_heartbeat_wall is None]
+        self._wait(lambda: not silent(), cfg.connect_timeout_s, "every vehicle's HEARTBEAT",
+                   pending=lambda: self._named_ports(silent()))
         if cfg.lockstep:   # the simulator repeats LOCKSTEP_READY(current tick) once a wall second
-            self._wait(lambda: all(l.ready_tick >= 0 for l in self.fleet), 5.0, "LOCKSTEP_READY")
+            self._wait(lambda: all(l.ready_tick >= 0 for l in self.fleet), 5.0, "LOCKSTEP_READY",
+                       pending=lambda: [l.instance for l in self.fleet if l.ready_tick < 0])
             self.tick = max(l.ready_tick for l in self.fleet)
         if cfg.autopilots is not None:
             wrong = {l.instance: (cfg.autopilots[l.instance], l.conv.name) for l in self.fleet
@@ -448,6 +455,12 @@ class MavlinkMission:
         _log(cfg, "all vehicles answer: " + ", ".join(
             f"{k} {'PX4 (OFFBOARD)' if c == 'px4' else 'ArduPilot (GUIDED)'}"
             for c, k in flavours.items() if k))
+
+    def _named_ports(self, instances) -> str:
+        """``[1 (sysid 2, udp 127.0.0.1:14581), ...]``: where each silent vehicle was asked."""
+        links = self.fleet.links
+        return "[" + ", ".join(f"{k} (sysid {links[k].sysid}, udp {links[k].host}:{links[k].port})"
+                               for k in instances) + "]"
 
     def streams(self) -> None:
         """ArduPilot streams nothing until asked (GCS_Common.cpp: SRx_* rates default 0 on a new
@@ -486,7 +499,8 @@ class MavlinkMission:
                     for msg in msgs:
                         self.fleet.command(l, MAV_CMD_REQUEST_MESSAGE, msg)
         self._wait(lambda: all(ok(l) and l.ned is not None for l in self.fleet), 5.0,
-                   "healthy SYS_STATUS (gyro, accel, mag, GPS, pre-arm)", every=ask_again)
+                   "healthy SYS_STATUS (gyro, accel, mag, GPS, pre-arm)", every=ask_again,
+                   pending=lambda: [l.instance for l in self.fleet if not (ok(l) and l.ned is not None)])
 
     def _read_params(self, links, names) -> None:
         """PARAM_REQUEST_READ each name from each link until its PARAM_VALUE comes (the command
@@ -581,7 +595,8 @@ class MavlinkMission:
             self._commands(ap, MAV_CMD_DO_SET_MODE, *ARDUPILOT.mode_before_arm,
                            what="DO_SET_MODE GUIDED")
             self._wait(lambda: all(l.custom_mode == ARDUPILOT.mission_mode for l in ap), 5.0,
-                       "every ArduPilot HEARTBEAT in GUIDED")
+                       "every ArduPilot HEARTBEAT in GUIDED",
+                       pending=lambda: [l.instance for l in ap if l.custom_mode != ARDUPILOT.mission_mode])
         self._commands(need, MAV_CMD_COMPONENT_ARM_DISARM, 1.0, what="arm")
         nan = math.nan
         for conv in (PX4, ARDUPILOT):
@@ -645,7 +660,8 @@ class MavlinkMission:
         self._resume = True
         try:
             self._wait(offboard_once, 5.0 if cfg.command_retries <= 3 else 15.0,
-                       "every vehicle's HEARTBEAT in OFFBOARD (PX4) or GUIDED (ArduPilot)")
+                       "every vehicle's HEARTBEAT in OFFBOARD (PX4) or GUIDED (ArduPilot)",
+                       pending=lambda: sorted(set(range(self.n)) - seen))
         finally:
             self._resume = False
         _log(cfg, "every vehicle in its mission mode (PX4 OFFBOARD, ArduPilot GUIDED)")
@@ -696,7 +712,8 @@ class MavlinkMission:
         wall = self.cfg.command_timeout_s * self.cfg.command_retries + 5.0
         self._wait(settled, wall, "THERMAL_READING",
                    every=lambda: ask([l for l in self.fleet if not done(l)]),
-                   every_s=self.cfg.command_timeout_s)
+                   every_s=self.cfg.command_timeout_s,
+                   pending=lambda: [l.instance for l in self.fleet if not done(l)])
         if refused:
             _log(self.cfg, f"vehicle(s) {sorted(refused)} refuse REQUEST_MESSAGE THERMAL_READING: "
                            "flown on standard messages only (no fire detection)")
