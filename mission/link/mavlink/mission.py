@@ -50,6 +50,8 @@ import numpy as np
 from mission.link.mavlink.announce import PHASE_OF_ROLE, PhaseAnnouncer
 from mission.link.mavlink.autopilot import ARDUPILOT, PX4
 from mission.link.mavlink.fleet import MISSION_COMPID, Fleet, VehicleLink
+from mission.link.mavlink.planning import PlannerWorker
+from mission.link.mavlink.safe_stop import safe_stop
 from mission.link.runner import FireResult, MissionResult, MissionSetup, needs_per_tick
 from mission.planner.protocol import PlannerError
 from vehicle_sim.protocol import (
@@ -195,6 +197,8 @@ class MavlinkMission:
         self.dialect = dialect if dialect is not None else load_dialect()
         # the planner the in-process runner flies for this scenario (runner.needs_per_tick)
         self.planner, self.p0, _ = setup.start(compiled=needs_per_tick(setup.scenario) is None)
+        # real time: the step in a worker thread, the setpoint stream never waits for it
+        self.worker = PlannerWorker(self.planner, threaded=not cfg.lockstep)
         self.n = int(self.p0.shape[0])
         scn = setup.scenario
         self.resources_on = scn.water is not None or scn.battery is not None
@@ -240,6 +244,7 @@ class MavlinkMission:
 
     # -- helpers ---------------------------------------------------------------------------
     def close(self) -> None:
+        self.worker.close()
         self.fleet.close()
         if self.announcer is not None:
             self.announcer.close()
@@ -620,6 +625,7 @@ class MavlinkMission:
         then DO_SET_MODE OFFBOARD; an ArduCopter vehicle not yet in GUIDED (airborne start) is put
         there by DO_SET_MODE GUIDED.  Wait for every HEARTBEAT to show the mission mode."""
         cfg = self.cfg
+        self.worker.wait_warm(lambda: self._poll(0.0))   # never loading the planner past the switch
         hold = np.array([[l.ned[1], l.ned[0]] for l in self.fleet])   # scenario x = east, y = north
         self._stream = (hold, np.zeros_like(hold))          # stream first (PX4), then switch
         self._resend(force=True)
@@ -908,9 +914,9 @@ class MavlinkMission:
         self.m.detect[seen] = obs.t
 
     # -- the mission -----------------------------------------------------------------------
-    def run(self) -> dict:
-        cfg = self.cfg
-        wall0 = time.monotonic()
+    def set_up(self) -> float:
+        """Every set-up step of the module's docstring; returns the mission's start (sim s)."""
+        self.worker.warm_up(self.observe())   # real time: the planner's load paid during set-up
         self.connect()
         self.streams()
         self.health()
@@ -921,18 +927,40 @@ class MavlinkMission:
         self.start_mission()
         self.snapshot()
         t_start = self._sim_time()
-        if cfg.lockstep and t_start > 0:
-            _log(cfg, f"warning: the world clock already ran {t_start:g} s before the mission "
-                      "(start the simulator with --wait-mission-start or --airborne for parity)")
+        if self.cfg.lockstep and t_start > 0:
+            _log(self.cfg, f"warning: the world clock already ran {t_start:g} s before the mission "
+                           "(start the simulator with --wait-mission-start or --airborne for parity)")
+        return t_start
+
+    def run(self) -> dict:
+        cfg = self.cfg
+        wall0 = time.monotonic()
+        t_start = self.set_up()
         cap = self.physics.time_cap_s if cfg.time_cap_s is None else float(cfg.time_cap_s)
         _log(cfg, f"mission start at sim t = {t_start:g} s, method {self.setup.method}, "
                   f"{'lockstep' if cfg.lockstep else 'real time'}")
         wall_mission0 = time.monotonic()
         self._resume = True
         self._mission_on = True
+        try:
+            t_end, end_reason = self._fly(t_start, cap)
+        except BaseException as exc:       # a bug, an OS error: sprayers off and Hold first
+            self._stop_safely(f"fatal error: {type(exc).__name__}: {exc}")
+            raise
+        wall_mission = time.monotonic() - wall_mission0
+        stop = self._stop_safely(end_reason)
+        res = self._result(t_end if t_end is not None else self.t)
+        d = res.to_dict()
+        d["link"] = self._link_report(end_reason, t_start, wall0, wall_mission)
+        d["link"]["safe_stop"] = stop
+        return d
+
+    def _fly(self, t_start: float, cap: float) -> tuple[float | None, str]:
+        """The planner loop until the end (every fire out or the cap, then ``linger_s``), a link
+        or planner error, or SIGINT/SIGTERM (KeyboardInterrupt): (end time, why)."""
+        cfg = self.cfg
         obs = self.observe()
-        end_reason = "time cap"
-        t_end = None
+        end_reason, t_end = "time cap", None
         next_plan = obs.t
         progress = _Progress(cfg, t_start, cap, self.n_f)
         try:
@@ -947,7 +975,7 @@ class MavlinkMission:
                         _log(cfg, f"mission ended at t = {t_end:g} s ({end_reason})")
                     if t_end is not None and obs.t >= t_end + cfg.linger_s - 1e-9:
                         break
-                    self.cmd = wire_commands(self.planner.step(obs))
+                    self.cmd = wire_commands(self.worker.step(obs, lambda: self._poll(0.0)))
                     self.ticks += 1
                     self._send_commands(self.cmd)
                     self._announce()
@@ -956,32 +984,32 @@ class MavlinkMission:
                     raise LinkError("every vehicle lost")
                 if cfg.lockstep:
                     self._lockstep_advance()
+                    obs = self.observe()
                 else:
                     self._poll(0.01)     # re-sends the latest setpoints between planner ticks
-                obs = self.observe()
-        except LinkError as exc:
+                    if self._sim_time() >= next_plan - 1e-9:   # observed only when due
+                        obs = self.observe()
+        except (LinkError, PlannerError) as exc:   # a plug-in refused at the seam, a link failed
+            kind = "planner" if isinstance(exc, PlannerError) else "link"
             _log(cfg, f"stopped: {exc}")
-            end_reason = f"link error: {exc}"
-            if t_end is None:
-                t_end = self.t
-        except PlannerError as exc:     # a plug-in refused at the seam: Hold, keep the result
-            _log(cfg, f"stopped: {exc}")
-            end_reason = f"planner error: {exc}"
-            if t_end is None:
-                t_end = self.t
+            end_reason = f"{kind} error: {exc}"
         except KeyboardInterrupt:       # SIGINT/SIGTERM (cli_mission): keep the partial result
-            _log(cfg, f"interrupted at sim t = {self.t:g} s: vehicles to Hold, result kept")
+            _log(cfg, f"interrupted at sim t = {self.t:g} s: sprayers off, then Hold; result kept")
             end_reason = "interrupted"
-            if t_end is None:
-                t_end = self.t
+        finally:
+            progress.close()
+        return (t_end if t_end is not None else self.t), end_reason
+
+    def _stop_safely(self, why: str) -> dict:
+        """The end of every mission (``safe_stop``): sprayers off and confirmed, then Hold."""
         self._resume = False
         self._mission_on = False
-        wall_mission = time.monotonic() - wall_mission0
-        self._totals = self._resource_totals()   # before _hold_all changes the modes
-        self._hold_all()
-        res = self._result(t_end if t_end is not None else self.t)
-        d = res.to_dict()
-        d["link"] = {
+        self._totals = self._resource_totals()   # before the Hold changes the modes
+        return safe_stop(self, why)
+
+    def _link_report(self, end_reason: str, t_start: float, wall0: float, wall_mission: float) -> dict:
+        cfg = self.cfg
+        return {
             "transport": "mavlink", "lockstep": cfg.lockstep, "end": end_reason,
             "mission_start_sim_s": t_start, "planner_ticks": self.ticks,
             "lost_vehicles": {str(k): t for k, t in sorted(self.lost_at.items())},
@@ -993,6 +1021,8 @@ class MavlinkMission:
             "tick_copies": cfg.tick_copies if cfg.lockstep else None,
             "ticks_repeated": self.ticks_repeated if cfg.lockstep else None,
             "spray_resends": self.spray_resends,
+            "planner_step_max_wall_s": round(self.worker.longest_s, 4),
+            "planner_warm_up_wall_s": None if self.worker.warm_s is None else round(self.worker.warm_s, 3),
             "fire_out_via": {str(j): v for j, v in sorted(self.fire_out_via.items())},
             "phase_messages": self.announcer.sent if self.announcer else 0,
             "autopilots": {str(l.instance): l.conv.name for l in self.fleet},
@@ -1002,7 +1032,6 @@ class MavlinkMission:
             "companion_frames": {str(l.instance): l.companion_rx for l in self.fleet
                                  if l.companion is not None},
         }
-        return d
 
     def _hold_all(self) -> None:
         """At the end: every vehicle still answering to Hold (AUTO.LOITER), best effort."""
