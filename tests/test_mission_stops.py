@@ -7,9 +7,17 @@ Real UDP on 127.0.0.1; every wait bounded in wall time.
 """
 from __future__ import annotations
 
+import json
+import math
 import os
+import signal
+import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -17,6 +25,8 @@ os.environ.setdefault("MAVLINK20", "1")
 from mission.link.mavlink import LinkConfig, LinkError                    # noqa: E402
 from mission.link.mavlink.mission import MavlinkMission                   # noqa: E402
 from mission.link.runner import MissionSetup                              # noqa: E402
+from vehicle_sim.protocol import load_dialect                             # noqa: E402
+from vehicle_sim.protocol.intake import Intake                            # noqa: E402
 from vehicle_sim.scenario import load_scenario                            # noqa: E402
 from sitl_helpers import start_sim                                        # noqa: E402
 from test_mission_sitl import SMALL, _start_sim, _stop                    # noqa: E402
@@ -76,3 +86,176 @@ def test_px4_offboard_holds_at_speedup(tmp_path, speedup):
     assert link["planner_ticks"] >= 15                  # it flew
     assert not [t for t in texts if "offboard lost" in t], texts
     assert link["offboard_resumes"] == {}
+
+
+# -- stopped mid-quench: sprayers off, the fire stops shrinking ------------------------------------
+def test_interrupted_mid_quench_the_world_fire_stops_shrinking():
+    """In-process variant (fast): the simulator in this process at speed-up 10, the mission
+    interrupted (KeyboardInterrupt, what SIGINT and SIGTERM raise in ``swarmfire mission``) at
+    the planner tick where the world's fire is down to 80 % of its peak; afterwards the world's
+    own fire area (the truth) never falls below its value when the mission returned."""
+    scn = load_scenario(ONE_FIRE)
+    setup = MissionSetup.build(scn, "MSCIDC", None, 1)
+    from mission.cli.mission import start_positions
+    sim = start_sim(scn, n=2, speedup=10.0, start_positions=np.array(start_positions(setup)))
+    fires = sim.world.fires
+    m = MavlinkMission(setup, LinkConfig(base_port=sim.base_port, wall_timeout_s=60.0,
+                                         verbose=False))
+    step = m.worker.step
+
+    def step_then_interrupt(obs, keep_alive):
+        out = step(obs, keep_alive)
+        if fires.burning[0] and fires.area[0] < 0.8 * fires.peak_area[0]:
+            raise KeyboardInterrupt
+        return out
+    m.worker.step = step_then_interrupt
+    try:
+        try:
+            res = m.run()
+        finally:
+            m.close()
+        t_stop, area_stop = sim.t, float(fires.area[0])
+        areas = []
+        deadline = time.monotonic() + 10.0
+        while sim.t < t_stop + 15.0 and time.monotonic() < deadline:    # 15 sim s
+            areas.append(float(fires.area[0]))
+            time.sleep(0.02)
+        burning = bool(fires.burning[0])
+    finally:
+        sim.stop()
+    assert res["link"]["end"] == "interrupted", res["link"]["end"]
+    assert res["link"]["safe_stop"]["confirmed"] == [0, 1]
+    assert burning and sim.t >= t_stop + 15.0
+    assert min(areas) >= area_stop - 1e-6 and areas[-1] > area_stop, (area_stop, areas[::10])
+
+
+def _fire_area(msg) -> float:
+    return math.pi * float(msg.semi_axis_east) * float(msg.semi_axis_north)
+
+
+def _reports(sock, intake, out: list, wall_s: float) -> None:
+    """Read the simulator's --gcs-out stream for ``wall_s``: (wall time, FIRE_REPORT, text)."""
+    deadline = time.monotonic() + wall_s
+    while time.monotonic() < deadline:
+        try:
+            data = sock.recv(65536)
+        except (BlockingIOError, socket.timeout):
+            continue
+        for m in intake.parse(data):
+            if m.get_type() == "FIRE_REPORT" and m.flags & 1:
+                out.append((time.monotonic(), _fire_area(m), int(m.time_boot_ms)))
+            elif m.get_type() == "STATUSTEXT" and "OUT" in str(m.text):
+                out.append((time.monotonic(), None, str(m.text)))
+
+
+def _stop_mid_quench(tmp_path, autopilot, sig):
+    """one_fire.toml (vehicle 0 starts by the fire) at speed-up 10: ``swarmfire mission`` is sent
+    ``sig`` once the fire has shrunk to 80 % of its largest reported area; then the fire is
+    watched for 2 wall s (20 sim s, most of what the quench had left) after the mission exits."""
+    scn = load_scenario(ONE_FIRE)
+    setup = MissionSetup.build(scn, "MSCIDC", None, 1)
+    d = load_dialect()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.05)
+    intake = Intake(d)
+    proc, base = _start_sim(tmp_path, setup, "--speedup", "10", "--autopilot", autopilot,
+                            "--gcs-out", f"127.0.0.1:{sock.getsockname()[1]}", scenario=ONE_FIRE)
+    out = tmp_path / "mission.json"
+    seen: list = []
+    try:
+        mission = subprocess.Popen(
+            [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE),
+             "--autopilot", autopilot, "--base-port", str(base), "--time-cap", "600",
+             "--wall-timeout", "60", "--out", str(out), "--quiet"],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and mission.poll() is None:
+                _reports(sock, intake, seen, 0.1)
+                areas = [a for _, a, _ in seen if a is not None]
+                if areas and areas[-1] < 0.8 * max(areas):
+                    break
+            assert mission.poll() is None, mission.stdout.read()
+            areas = [a for _, a, _ in seen if a is not None]
+            assert areas and areas[-1] < 0.8 * max(areas), "the quench never started"
+            at_signal = areas[-1]
+            mission.send_signal(sig)
+            text, _ = mission.communicate(timeout=30)
+            exited = time.monotonic()
+        finally:
+            if mission.poll() is None:
+                mission.kill()
+                mission.wait(5)
+        _reports(sock, intake, seen, 2.0)
+    finally:
+        _stop(proc)
+        sock.close()
+    after = [(a, t) for w, a, t in seen if w > exited]
+    return mission.returncode, text, json.loads(out.read_text()), at_signal, after
+
+
+def _assert_fire_stopped_shrinking(rc, text, res, at_signal, after):
+    assert rc == 130, text
+    stop = res["link"]["safe_stop"]
+    assert res["link"]["end"] == "interrupted" and stop["confirmed"] == [0, 1], stop
+    assert "sprayers off, confirmed by every vehicle" in text or res["link"]["safe_stop"]
+    assert not [t for a, t in after if a is None], after        # no FIRE 0 OUT after the stop
+    areas = [a for a, _ in after]
+    assert len(areas) >= 5, after                                # still burning, still seen
+    # without spray the front only grows (eq 2): never smaller than right after the stop
+    assert min(areas) >= areas[0] - 1e-3 and areas[-1] >= areas[0], areas
+    assert areas[0] > 0.2 * at_signal                           # stopped soon after the signal
+
+
+@pytest.mark.slow            # ~25 s, mostly three interpreters starting: the in-process variant above
+def test_sigint_mid_quench_turns_the_sprayers_off_px4(tmp_path):
+    _assert_fire_stopped_shrinking(*_stop_mid_quench(tmp_path, "px4", signal.SIGINT))
+
+
+@pytest.mark.slow
+def test_sigterm_mid_quench_turns_the_sprayers_off_ardupilot(tmp_path):
+    _assert_fire_stopped_shrinking(*_stop_mid_quench(tmp_path, "ardupilot", signal.SIGTERM))
+
+
+# -- swarmfire sense stopping ------------------------------------------------------------------------
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_companion_stop_turns_every_sprayer_off_and_holds(autopilot):
+    """The companion's stop: the world's sprayers and each autopilot's (ours, spraying as if the
+    mission layer had turned them on) off, confirmed by COMMAND_ACK, then Hold (PX4 AUTO.LOITER,
+    ArduCopter LOITER); nothing of the mission layer's side is needed."""
+    from vehicle_sim.companion import Companion
+    from vehicle_sim.protocol import CopterMode
+    from vehicle_sim.sitl.vehicle import MODE_HOLD
+    from mission.link.ports import free_udp_block
+    scn = load_scenario(ONE_FIRE)
+    sim = start_sim(scn, n=2, speedup=5.0, airborne=True, autopilot=autopilot,
+                    fire_sensing=False)
+    comp = None
+    try:
+        comp = Companion(scn, [f"udpout:127.0.0.1:{sim.base_port + k}" for k in range(2)],
+                         base_port=free_udp_block(2)).start()
+        deadline = time.monotonic() + 10.0
+        while any(cv.autopilot is None for cv in comp.vehicles):   # heard each autopilot
+            assert time.monotonic() < deadline, "no HEARTBEAT through the companion"
+            time.sleep(0.05)
+        for k, v in enumerate(sim.vehicles):
+            v.spray_on = True
+            comp.fw.set_spray(k, True)
+        if autopilot == "ardupilot":            # in GUIDED, as the mission layer flies it
+            for v in sim.vehicles:
+                v.ap_mode = CopterMode.GUIDED
+        comp.stop()
+        report = comp.safe_stop()
+        spraying = [v.spray_on for v in sim.vehicles]
+        world = [bool(x) for x in comp.fw.spray]
+        modes = [v.ap_mode if autopilot == "ardupilot" else v.mode for v in sim.vehicles]
+    finally:
+        if comp is not None:
+            comp.close()
+        sim.stop()
+    assert report["confirmed"] == [0, 1], report
+    assert report["hold_ack"] == {"0": 0, "1": 0}, report
+    assert spraying == [False, False] and world == [False, False]
+    hold = CopterMode.LOITER if autopilot == "ardupilot" else MODE_HOLD
+    assert modes == [hold, hold], modes

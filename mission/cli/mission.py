@@ -3,7 +3,8 @@
 Wired into ``mission.cli`` through ``add_parser(subparsers)``.  Exit status: 0 on a completed
 mission (every fire out), 3 when it ended at the time cap, 1 when the link failed (no vehicles,
 refused commands, every vehicle lost), 2 on bad arguments, 130 when stopped by SIGINT/SIGTERM
-(the vehicles are sent to Hold and the partial result is still written to ``--out``).
+(every sprayer turned off and confirmed, the vehicles sent to Hold, and the partial result still
+written to ``--out``; mission/link/mavlink/safe_stop.py).
 """
 from __future__ import annotations
 
@@ -148,19 +149,19 @@ def main(args) -> int:
     import signal
     import threading
 
-    def _interrupt(signum, frame):
-        raise KeyboardInterrupt
+    from mission.link.mavlink.safe_stop import on_signal
     old = {}
     if threading.current_thread() is threading.main_thread():
-        old[signal.SIGTERM] = signal.signal(signal.SIGTERM, _interrupt)
+        for s in (signal.SIGINT, signal.SIGTERM):   # once: a safe stop in progress finishes
+            old[s] = signal.signal(s, on_signal)
     try:
         res = fly(setup, cfg)
     except (LinkError, OSError) as exc:
         print(f"swarmfire mission: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:       # during set-up: nothing flown yet, nothing to keep
-        print("swarmfire mission: interrupted during set-up; sockets closed", file=sys.stderr,
-              flush=True)
+        print("swarmfire mission: interrupted during set-up (sprayers off and Hold sent to every "
+              "vehicle that answered); sockets closed", file=sys.stderr, flush=True)
         return 130
     finally:
         for s, h in old.items():

@@ -9,7 +9,10 @@
 
 Each is ``sys.executable -m mission.cli ...``.  Ports: a free block of UDP ports for the vehicles
 and a free port for the GCS are picked at start (or given).  Exits when the mission process ends,
-with its status (0: completed); every child is stopped on exit, SIGINT and SIGTERM.
+with its status (0: completed); every child is stopped on exit, SIGINT and SIGTERM, in order:
+the mission first (SIGTERM: its safe stop turns every sprayer off, confirmed, then Hold, while
+the simulator still runs), then the GCS (its summary), then the simulator.  The children run in
+sessions of their own, so a terminal's Ctrl-C does not stop the simulator under the mission.
 """
 from __future__ import annotations
 
@@ -32,6 +35,8 @@ __all__ = ["add_parser", "main"]
 STARTUP_TIMEOUT_S = 60.0
 GCS_FINISH_S = 10.0
 STOP_GRACE_S = 5.0
+# the mission's safe stop (sprayers off, then Hold): two commands of up to RETRIES x 0.5 s each
+COMMAND_TRY_S = 0.5
 TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
 
 
@@ -131,8 +136,11 @@ class _Child:
     def __init__(self, name: str, argv: list[str], quiet: bool, progress=None):
         self.name = name
         self.progress = progress
+        # a session of its own: a terminal's Ctrl-C reaches the orchestrator alone, which then
+        # stops the children in order (the mission first: its safe stop needs the simulator)
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, bufsize=1, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                                     text=True, bufsize=1, start_new_session=True,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: list[str] = []
         self.quiet = quiet
         self._cv = threading.Condition()
@@ -295,6 +303,9 @@ def main(args) -> int:
     if args.wall_timeout is not None:
         mission_argv += ["--wall-timeout", str(args.wall_timeout)]
 
+    retries = int(mission_argv[mission_argv.index("--command-retries") + 1]) \
+        if "--command-retries" in mission_argv else 3
+    mission_grace = STOP_GRACE_S + 2 * retries * COMMAND_TRY_S
     children: list[_Child] = []
     stopping = threading.Event()
     old = {}
@@ -346,7 +357,7 @@ def main(args) -> int:
         while mission.proc.poll() is None:
             if args.wall_timeout is not None and time.monotonic() - wall0 > args.wall_timeout + 30:
                 print("swarmfire sitl: wall-time limit reached", file=sys.stderr)
-                mission.stop()
+                mission.stop(grace=mission_grace)
                 break
             time.sleep(0.05)
         rc = mission.proc.returncode if mission.proc.returncode is not None else 1
@@ -368,8 +379,9 @@ def main(args) -> int:
         print("swarmfire sitl: interrupted, stopping", file=sys.stderr)
         rc = 130
     finally:
-        for c in reversed(children):             # mission, gcs (writes its summary), sim
-            c.stop(signal.SIGINT if c.name == "sim" else signal.SIGTERM)
+        for c in reversed(children):             # mission (safe stop), gcs (summary), sim
+            c.stop(signal.SIGINT if c.name == "sim" else signal.SIGTERM,
+                   mission_grace if c.name == "mission" else STOP_GRACE_S)
         if proxy is not None:
             proxy.close()
         for s, h in old.items():

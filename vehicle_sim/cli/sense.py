@@ -120,9 +120,11 @@ def main(args) -> int:
     except KeyboardInterrupt:
         why = "interrupted"
     finally:
+        stop = comp.safe_stop()          # sprayers off (confirmed) and Hold, before the ports close
         for s, h in old.items():
             signal.signal(s, h)
         counts = comp.counts()
+        counts["safe_stop"] = stop
         comp.close()
         if args.summary is not None:
             args.summary.write_text(json.dumps(counts, indent=1) + "\n", encoding="utf-8")

@@ -40,8 +40,9 @@ import numpy as np
 
 from vehicle_sim.companion.fireworld import FireWorld, Report
 from vehicle_sim.companion.links import AutopilotLink, MissionPort
+from vehicle_sim.companion.safe_stop import safe_stop
 from vehicle_sim.protocol import (
-    SPRAY_ACTUATOR_INDEX, geodetic_to_ned, load_dialect, ned_to_scenario, port_of, sysid_of,
+    MISSION_SYSID, SPRAY_ACTUATOR_INDEX, geodetic_to_ned, load_dialect, ned_to_scenario, port_of, sysid_of,
 )
 from vehicle_sim.protocol.intake import Intake
 from vehicle_sim.scenario import Scenario
@@ -101,6 +102,8 @@ class CompanionVehicle:
     forwarded_down: int = 0                   # datagrams mission side -> autopilot
     tx: int = 0                               # frames of our own sent
     spray_commands: int = 0
+    cmd_mav: object = field(default=None, repr=False)   # the safe stop's encoder (safe_stop.py)
+    stop_acks: dict | None = None             # the safe stop's COMMAND_ACKs: command -> result
 
     def statustext(self, severity: int, text: str, **_) -> None:
         self.mav.send(self.mav.statustext_encode(severity, text.encode("ascii", "replace")[:50]))
@@ -245,6 +248,20 @@ class Companion:
         cv.send_to(cv.mav.request_data_stream_encode(cv.sysid, 1, MAV_DATA_STREAM_POSITION,
                                                      int(round(self.stream_rate_hz)), 1), "autopilot")
 
+    def poll_autopilots(self, timeout: float) -> None:
+        """Read the autopilots' side only (the safe stop: the mission layer's is not passed on)."""
+        tcp = [cv for cv in self.vehicles if cv.ap.kind == "tcp"]
+        for key, _ in self._sel.select(timeout if not tcp else min(timeout, 0.01)):
+            cv, side = key.data
+            if side == "ap":
+                self._from_autopilot(cv)
+        for cv in tcp:
+            self._from_autopilot(cv)
+
+    def safe_stop(self) -> dict:
+        """Sprayers off (the world's and the autopilots'), confirmed, then Hold (safe_stop.py)."""
+        return safe_stop(self)
+
     def _live(self, now: float) -> np.ndarray:
         return np.array([now - cv.report_wall <= STALE_WALL_S for cv in self.vehicles])
 
@@ -258,7 +275,10 @@ class Companion:
                 if m.get_srcSystem() != cv.sysid or m.get_srcComponent() != 1:
                     continue
                 name = m.get_type()
-                if name == "HEARTBEAT":
+                if name == "COMMAND_ACK" and cv.stop_acks is not None and \
+                        m.target_system == MISSION_SYSID and m.target_component == COMPANION_COMPID:
+                    cv.stop_acks[int(m.command)] = int(m.result)
+                elif name == "HEARTBEAT":
                     cv.autopilot = int(m.autopilot)
                 elif name == "LOCAL_POSITION_NED":
                     x, y, _ = ned_to_scenario(m.x, m.y, m.z)

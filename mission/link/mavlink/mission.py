@@ -935,7 +935,11 @@ class MavlinkMission:
     def run(self) -> dict:
         cfg = self.cfg
         wall0 = time.monotonic()
-        t_start = self.set_up()
+        try:
+            t_start = self.set_up()
+        except BaseException as exc:       # interrupted or failed while setting up: the same stop
+            self._stop_safely(f"set-up ended: {type(exc).__name__}: {exc}")
+            raise
         cap = self.physics.time_cap_s if cfg.time_cap_s is None else float(cfg.time_cap_s)
         _log(cfg, f"mission start at sim t = {t_start:g} s, method {self.setup.method}, "
                   f"{'lockstep' if cfg.lockstep else 'real time'}")

@@ -4,7 +4,8 @@ Why: the planner switches each sprayer with an actuator command and leaves it as
 so a mission stopped while quenching (Ctrl-C, SIGTERM, a link or planner error, a bug) left the
 pumps running under loitering vehicles: the fire went on shrinking 2318 -> 579 m^2 and went out
 12 s after the interrupt (issue 19).  With a real pump that is a hazard.  So the last thing the
-mission layer does to each vehicle that still answers is, in this order:
+mission layer does to each vehicle that still answers is, in this order (also when the set-up
+fails or is interrupted, to every vehicle that has answered):
 
 1. hold where it is: the setpoint stream (still running: PX4 stays in OFFBOARD until step 3) is
    frozen at each vehicle's latest position with zero velocity;
@@ -26,17 +27,32 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 
 import numpy as np
 
-__all__ = ["safe_stop", "MAV_CMD_DO_SET_ACTUATOR", "MAV_RESULT_ACCEPTED"]
+__all__ = ["safe_stop", "on_signal", "MAV_CMD_DO_SET_ACTUATOR", "MAV_RESULT_ACCEPTED"]
 
 MAV_CMD_DO_SET_ACTUATOR = 187
 MAV_RESULT_ACCEPTED = 0
 _ANY_RESULT = tuple(range(256))
 NAN = math.nan
 SPRAYER_OFF = (0.0, NAN, NAN, NAN, NAN, NAN, 0.0)     # actuator 1 of set 0 to 0, the rest unchanged
+
+
+_stopping = threading.Event()          # set while a safe stop runs in this process
+
+
+def on_signal(signum, frame) -> None:
+    """SIGINT / SIGTERM handler of ``swarmfire mission``: KeyboardInterrupt (the mission loop
+    ends, keeping its result, and stops safely), except while a safe stop runs: that must finish
+    (the pumps), so a second Ctrl-C is only noted (SIGKILL still ends the process)."""
+    if _stopping.is_set():
+        print("swarmfire mission: stopping: sprayers off and Hold first (a few seconds)",
+              file=sys.stderr, flush=True)
+        return
+    raise KeyboardInterrupt
 
 
 def _log(cfg, text: str) -> None:
@@ -74,8 +90,16 @@ def sprayers_off(m, links) -> dict[int, int | None]:
 
 def safe_stop(m, why: str) -> dict:
     """Steps 1-3 on every vehicle of mission ``m`` still answering; the report."""
+    _stopping.set()
+    try:
+        return _stop(m, why)
+    finally:
+        _stopping.clear()
+
+
+def _stop(m, why: str) -> dict:
     wall0 = time.monotonic()
-    links = m._alive()
+    links = [l for l in m._alive() if l.last_heartbeat_wall is not None]   # ever answered
     _freeze(m)
     acks = sprayers_off(m, links)
     confirmed = sorted(k for k, r in acks.items() if r == MAV_RESULT_ACCEPTED)
