@@ -16,8 +16,9 @@ Row fields and where they come from
     heartbeat_age_s       GCS wall seconds since the last HEARTBEAT (``link_lost`` past 3 s,
                           MAVSDK's disconnect rule)
     rx_packets, lost      every frame of any component of the system; ``lost`` from gaps in the
-                          MAVLink sequence number, counted per (sysid, compid) stream (each
-                          component has its own counter), with wrap at 255 (see ``SeqCounter``)
+                          MAVLink sequence number, counted per (sysid, compid, source address)
+                          stream (each sender has its own counter), with wrap at 255 (see
+                          ``SeqCounter``)
     phase                 see ``infer_phase``
 
 Times: ``now`` is the GCS's monotonic wall clock; ``sim_time_s`` is the vehicle's own
@@ -255,8 +256,12 @@ class Fleet:
     def get(self, sysid: int) -> VehicleState | None:
         return self.vehicles.get(sysid)
 
-    def update(self, msg, now: float) -> VehicleState | None:
-        """Account one decoded message; returns the row it touched (None for GCS/unknown ids)."""
+    def update(self, msg, now: float, src=None) -> VehicleState | None:
+        """Account one decoded message (``src``: the address it came from, when known); returns
+        the row it touched (None for GCS/unknown ids).  Sequence numbers are counted per
+        (component, source address): two senders may share a component id (a companion computer
+        and the mission layer's announcer both speak as component 191 of a vehicle), each with
+        its own counter, and interleaving them is not loss."""
         sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
         if sysid == 0 or sysid == GCS_SYSID:
             return None                         # 0 is broadcast; 255 is the usual GCS id
@@ -270,9 +275,9 @@ class Fleet:
             v = self.vehicles[sysid] = VehicleState(sysid, first_seen=now)
         v.rx_packets += 1
         v.last_packet = now
-        s = v.streams.get(compid)
+        s = v.streams.get((compid, src))
         if s is None:
-            s = v.streams[compid] = SeqCounter()
+            s = v.streams[(compid, src)] = SeqCounter()
         s.update(msg.get_seq())
         tb = getattr(msg, "time_boot_ms", None)
         if tb is not None and compid == 1:

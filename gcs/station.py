@@ -24,6 +24,7 @@ import time
 
 from vehicle_sim.protocol import load_dialect
 
+from gcs.decode import UNDECODED, gcs_dialect
 from gcs.fleet import DEFAULT_SPRAY_RANGE_M, Fleet
 from gcs.fusion import FireFusion, FusionParams
 from gcs.link import UdpLink
@@ -55,7 +56,9 @@ class GroundStation:
                  targets: list[tuple[str, int]] | None = None, *, scenario=None,
                  tlog_path=None, dialect=None, fusion_params: FusionParams | None = None,
                  clock=time.monotonic):
-        self.dialect = dialect if dialect is not None else load_dialect()
+        # common + our dialect + ardupilotmega (gcs/decode.py): an ArduPilot vehicle's own
+        # messages decoded, not counted as bad frames or as sequence loss
+        self.dialect = gcs_dialect(dialect if dialect is not None else load_dialect())
         self.scenario = scenario
         self.clock = clock
         if fusion_params is None:
@@ -76,6 +79,7 @@ class GroundStation:
         self.started_unix = time.time()
         self.messages = 0
         self.ignored = 0
+        self.undecoded: dict[int, int] = {}        # message id -> frames no dialect here defines
         self._src_sysid: dict[tuple, int] = {}
         self.truth_out: dict[int, tuple[float, float]] = {}   # fire id -> (out time s, peak m^2)
         self._next_check = 0.0
@@ -112,7 +116,9 @@ class GroundStation:
         self.messages += 1
         if self.tlog is not None:
             self.tlog.write(frame if frame is not None else bytes(msg.get_msgbuf()), t_unix)
-        v = self.fleet.update(msg, now)
+        if msg.get_type() == UNDECODED:        # a valid frame of an id none of our dialects has
+            self.undecoded[msg.msgid] = self.undecoded.get(msg.msgid, 0) + 1
+        v = self.fleet.update(msg, now, src)
         if v is None:
             self.ignored += 1
             return
@@ -201,6 +207,8 @@ class GroundStation:
 
     def link_stats(self) -> dict:
         d = {"messages": self.messages, "ignored": self.ignored,
+             "undecoded": sum(self.undecoded.values()),
+             "undecoded_by_id": {str(k): n for k, n in sorted(self.undecoded.items())},
              "uptime_s": round(self.clock() - self.started, 3)}
         if self.link is not None:
             d.update(listen=f"{self.link.address[0]}:{self.link.address[1]}",

@@ -94,7 +94,7 @@ def test_loss_counted_per_component_from_real_frames(dialect):
     v = fleet.get(7)
     assert v.lost == 4
     assert v.rx_packets == 1 + 296 + 300
-    assert v.streams[191].lost == 0
+    assert v.streams[(191, None)].lost == 0
 
 
 # -- heartbeat age, modes, positions -------------------------------------------------------
