@@ -155,6 +155,7 @@ class VehicleState:
     fire_distance_m: float | None = None     # its distance to the front
     fire_id: int | None = None
     last_text: str = ""
+    mission_start_s: float | None = None     # NAMED_VALUE_INT SF_START (ms) from the mission layer
 
     # -- derived -------------------------------------------------------------------------
     @property
@@ -256,6 +257,14 @@ class Fleet:
     def get(self, sysid: int) -> VehicleState | None:
         return self.vehicles.get(sysid)
 
+    @property
+    def mission_start_s(self) -> float | None:
+        """The mission's start on the vehicles' clock, as the mission layer announced it (None
+        without one): fires seen before it count as detected at the start, as the mission
+        layer counts them."""
+        starts = [v.mission_start_s for v in self.vehicles.values() if v.mission_start_s is not None]
+        return max(starts) if starts else None
+
     def update(self, msg, now: float, src=None) -> VehicleState | None:
         """Account one decoded message (``src``: the address it came from, when known); returns
         the row it touched (None for GCS/unknown ids).  Sequence numbers are counted per
@@ -340,6 +349,8 @@ class Fleet:
                 v.announced_phase, v.announced_at = phase, now
         elif name == "SF_SWARM":
             v.swarm = int(m.value) if m.value >= 0 else None
+        elif name == "SF_START" and m.value >= 0:
+            v.mission_start_s = int(m.value) / 1000.0
 
     @staticmethod
     def _statustext(v, m, compid, now):

@@ -6,7 +6,9 @@ Definitions (sim seconds, the vehicles' ``time_boot_ms``; areas m^2)
     fires_under_mitigation    detected and not out (the runner's "burning & detected")
     fires_remaining           not out: scenario fire count - fires out with ``--scenario``, else
                               detected - out (fires nobody has seen cannot be counted)
-    detection_time_s          the time the last fire was first detected; None until every
+    detection_time_s          the time the last fire was first detected (a fire's first
+                              detected report, not before the mission start the mission layer
+                              announces, NAMED_VALUE_INT ``SF_START``); None until every
                               scenario fire is detected (without a scenario: the latest first
                               detection so far)
     mission_time_s            the time the last fire went out; None until ``completed``
@@ -37,7 +39,15 @@ def _r(x, n=3):
     return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else round(float(x), n)
 
 
-def fire_rows(fusion, scenario=None, now_sim: float | None = None) -> list[dict]:
+def _detected_at(track, start_s: float | None) -> float | None:
+    """A fire's detection time: its first detected report, not before the mission's start (the
+    mission layer's rule: a fire already seen during the set-up is detected at the start)."""
+    t = track.first_detection_s
+    return t if t is None or start_s is None else max(t, start_s)
+
+
+def fire_rows(fusion, scenario=None, now_sim: float | None = None,
+              mission_start_s: float | None = None) -> list[dict]:
     """One dict per fire, the runner's ``FireResult`` names first, then the estimate."""
     rows = []
     ids = set(t.fire_id for t in fusion)
@@ -56,7 +66,7 @@ def fire_rows(fusion, scenario=None, now_sim: float | None = None) -> list[dict]
             "centre_m": None,
             "initial_area_m2": _r(init, 1) if init is not None else
             (_r(tr.first_area_m2, 1) if detected else None),
-            "detection_time_s": _r(tr.first_detection_s) if detected else None,
+            "detection_time_s": _r(_detected_at(tr, mission_start_s)) if detected else None,
             "extinction_time_s": _r(tr.out_time_s) if detected and tr.out else None,
             "burnt_area_m2": _r(max(tr.peak_area_m2, init or 0.0), 1) if detected else _r(init, 1),
             "detected": detected,
@@ -100,7 +110,8 @@ def mission_metrics(fleet, fusion, now: float, scenario=None, spray_range_m: flo
         remaining = len(detected) - n_out
         all_detected = bool(detected)
         completed = bool(detected) and n_out == len(detected)
-    firsts = [f.first_detection_s for f in detected if f.first_detection_s is not None]
+    start = getattr(fleet, "mission_start_s", None)
+    firsts = [_detected_at(f, start) for f in detected if f.first_detection_s is not None]
     detection_time = max(firsts) if firsts and all_detected else None
     outs = [f.out_time_s for f in detected if f.out and f.out_time_s is not None]
     mission_time = max(outs) if completed and outs else None

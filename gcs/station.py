@@ -134,12 +134,15 @@ class GroundStation:
                 self._streaming[src] = now
             elif msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
                 self._ask_streams(src, v.sysid, now)
-        if msg.get_type() == "FIRE_REPORT" and msg.get_srcComponent() == 1:
+        name = msg.get_type()
+        if name == "FIRE_REPORT":    # the autopilot's (our simulator) or a companion's (191)
             t = msg.time_boot_ms / 1000.0
             if msg.flags & 1:
                 v.fire_detected_at, v.fire_distance_m, v.fire_id = t, float(msg.distance), int(msg.fire_id)
             self.fires.report(v.sysid, msg, t)
-        elif msg.get_type() == "STATUSTEXT" and v.last_text.startswith("FIRE "):
+        elif name == "FIRE_OUT":      # the world's truth, as the STATUSTEXT below: scoring only
+            self.truth_out.setdefault(int(msg.fire_id), (msg.out_time_ms / 1000.0, float(msg.peak_area)))
+        elif name == "STATUSTEXT" and v.last_text.startswith("FIRE "):
             mt = TRUTH_OUT_RE.match(v.last_text)
             if mt:
                 try:
@@ -198,7 +201,8 @@ class GroundStation:
 
     def fire_rows(self) -> list[dict]:
         times = [v.sim_time_s for v in self.fleet if v.sim_time_s is not None]
-        rows = fire_rows(self.fires, self.scenario, max(times) if times else None)
+        rows = fire_rows(self.fires, self.scenario, max(times) if times else None,
+                         self.fleet.mission_start_s)
         for r in rows:                       # shared ground truth: scores only
             truth = self.truth_out.get(r["index"])
             if truth is not None:

@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from vehicle_sim.cli.args import count, port, positive, seed
+from vehicle_sim.cli.args import count, host_port, port, positive, seed
 from vehicle_sim.protocol import MAX_VEHICLES
 
 __all__ = ["add_parser", "main", "masters_of"]
@@ -49,6 +49,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="THERMAL_READING and FIRE_REPORT rate in the vehicles' time (default 1)")
     p.add_argument("--stream-rate", type=positive, default=10.0, metavar="HZ",
                    help="position stream asked of an ArduCopter (REQUEST_DATA_STREAM, default 10)")
+    p.add_argument("--gcs-out", type=host_port, default=None, metavar="HOST:PORT",
+                   help="also send what the companion sends the mission layer (its HEARTBEAT, "
+                        "THERMAL_READING, FIRE_REPORT, FIRE_OUT, fire STATUSTEXTs) to this ground "
+                        "station (`swarmfire gcs --listen HOST:PORT`)")
     p.add_argument("--summary", type=Path, default=None, metavar="JSON",
                    help="write counts (world steps, fires out, frames passed) here on exit")
     p.add_argument("--duration", type=positive, default=None, metavar="S",
@@ -93,7 +97,7 @@ def main(args) -> int:
     try:
         comp = Companion(scenario, masters, seed=args.seed, base_port=args.base_port,
                          bind=args.bind, sensor_rate_hz=args.sensor_rate,
-                         stream_rate_hz=args.stream_rate)
+                         stream_rate_hz=args.stream_rate, gcs_out=args.gcs_out)
     except OSError as exc:
         print(f"swarmfire sense: cannot open the ports: {exc}", file=sys.stderr)
         return 1
@@ -105,6 +109,8 @@ def main(args) -> int:
     for e in comp.endpoints():
         print(f"  vehicle {e['instance']:3d}  sysid {e['sysid']:3d}  autopilot {e['autopilot_url']}  "
               f"mission layer -> udp port {e['port']} (component 191)")
+    if args.gcs_out:
+        print(f"  the companion's messages also to udp {args.gcs_out[0]}:{args.gcs_out[1]} (ground station)")
     print("Ctrl-C to stop.", flush=True)
     import signal
     import threading

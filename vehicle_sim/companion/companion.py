@@ -20,7 +20,10 @@ For each vehicle k (system id k + 1 by default) the companion
   both sides, and to the mission layer's side exactly what our simulated vehicle sends:
   THERMAL_READING and FIRE_REPORT (each at ``sensor_rate_hz``, 1 Hz as the simulator's default),
   the ``FIRE ...`` STATUSTEXT of a detection, and for a fire put out the ``FIRE j OUT`` STATUSTEXT
-  at once and FIRE_OUT every 5 s (``vehicle_sim.sitl.sensing`` builds them all);
+  at once and FIRE_OUT every 5 s (``vehicle_sim.sitl.sensing`` builds them all); with
+  ``gcs_out`` (``sense --gcs-out``) a copy of everything it sends the mission side goes to that
+  ground station too, as a companion's router serves a GCS endpoint (the autopilot's own
+  telemetry reaches the GCS on the autopilot's link: ``sim --gcs-out``, PX4's GCS link);
 * takes the sprayer command the mission layer sends today, COMMAND_LONG/INT
   MAV_CMD_DO_SET_ACTUATOR (187) actuator 1 of set 0, seen on the link on its way to the
   autopilot (target component 1 or 0), or addressed to the companion itself (component 191:
@@ -67,18 +70,25 @@ STREAM_ASK_WALL_S = 2.0                # ArduCopter without positions: ask again
 
 
 class _Sink:
-    """File-like sink of one vehicle's encoder: each frame to the chosen side(s)."""
+    """File-like sink of one side's encoder.  Each side has its own encoder, hence its own
+    MAVLink sequence numbers, as an autopilot numbers each of its links: a receiver on one side
+    never sees gaps left by frames that went only to the other.  The mission side's frames also
+    go to the ground station of ``--gcs-out``, if any (the same sequence: no gaps there either)."""
 
-    def __init__(self, cv: "CompanionVehicle"):
-        self.cv = cv
-        self.sides = ("mission",)
+    def __init__(self, cv: "CompanionVehicle", side: str, gcs_out=None):
+        self.cv, self.side, self.gcs_out = cv, side, gcs_out
 
     def write(self, buf: bytes) -> None:
         self.cv.tx += 1
-        if "mission" in self.sides:
-            self.cv.port.send(buf)
-        if "autopilot" in self.sides:
+        if self.side == "autopilot":
             self.cv.ap.send(buf)
+            return
+        self.cv.port.send(buf)
+        if self.gcs_out is not None:
+            try:
+                self.cv.port.sock.sendto(buf, self.gcs_out)
+            except OSError:
+                pass
 
 
 @dataclass(eq=False)
@@ -89,7 +99,8 @@ class CompanionVehicle:
     sysid: int
     ap: AutopilotLink
     port: MissionPort
-    mav: object = field(default=None, repr=False)
+    mav: object = field(default=None, repr=False)        # the mission side's (and the GCS's)
+    ap_mav: object = field(default=None, repr=False)     # the autopilot side's
     ap_intake: object = field(default=None, repr=False)
     gcs_intake: object = field(default=None, repr=False)
     autopilot: int | None = None              # HEARTBEAT.autopilot of component 1
@@ -109,19 +120,16 @@ class CompanionVehicle:
         self.mav.send(self.mav.statustext_encode(severity, text.encode("ascii", "replace")[:50]))
 
     def send_to(self, msg, *sides: str) -> None:
-        """``msg`` to the given sides ("mission", "autopilot") instead of the mission side."""
-        sink = self.mav.file
-        sink.sides = sides
-        try:
-            self.mav.send(msg)
-        finally:
-            sink.sides = ("mission",)
+        """``msg`` to the given sides ("mission", "autopilot"), each through its own encoder."""
+        for side in sides:
+            (self.mav if side == "mission" else self.ap_mav).send(msg)
 
 
 class Companion:
     def __init__(self, scenario: Scenario, masters: list[str], *, seed: int = 1,
                  base_port: int, bind: str = "127.0.0.1", sysids: list[int] | None = None,
-                 sensor_rate_hz: float = 1.0, stream_rate_hz: float = 10.0, dialect=None):
+                 sensor_rate_hz: float = 1.0, stream_rate_hz: float = 10.0, dialect=None,
+                 gcs_out: tuple[str, int] | None = None):
         n = len(masters)
         if n < 1:
             raise ValueError("the companion needs at least one autopilot URL")
@@ -141,6 +149,7 @@ class Companion:
                      area.float("home_lon_deg", lo=-180, hi=180), area.float("home_alt_m"))
         self.sensor_iv_s = 1.0 / float(sensor_rate_hz)
         self.stream_rate_hz = float(stream_rate_hz)
+        self.gcs_out = gcs_out           # a ground station that gets the mission side's frames
         self._out_announced: set[int] = set()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -149,7 +158,10 @@ class Companion:
         try:
             for i, (url, sid) in enumerate(zip(masters, sysids)):
                 cv = CompanionVehicle(i, sid, AutopilotLink(url), MissionPort(bind, port_of(i, base_port)))
-                cv.mav = self.dialect.MAVLink(_Sink(cv), srcSystem=sid, srcComponent=COMPANION_COMPID)
+                cv.mav = self.dialect.MAVLink(_Sink(cv, "mission", gcs_out), srcSystem=sid,
+                                              srcComponent=COMPANION_COMPID)
+                cv.ap_mav = self.dialect.MAVLink(_Sink(cv, "autopilot"), srcSystem=sid,
+                                                 srcComponent=COMPANION_COMPID)
                 cv.ap_intake = Intake(self.dialect, src_system=sid, src_component=COMPANION_COMPID)
                 cv.gcs_intake = Intake(self.dialect, src_system=sid, src_component=COMPANION_COMPID)
                 self.vehicles.append(cv)
@@ -367,7 +379,7 @@ class Companion:
         t = self.fw.t
         seeing = (obs.P > self.physics.gamma).any(axis=1)
         for cv in self.vehicles:
-            if not cv.port.peers:
+            if not cv.port.peers and self.gcs_out is None:
                 continue
             if seeing[cv.instance]:
                 sensing.announce(self, cv)

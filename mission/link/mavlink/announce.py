@@ -2,7 +2,9 @@
 
 ``gcs/fleet.py`` reads, per vehicle, NAMED_VALUE_INT ``SF_PHASE`` (0 idle, 1 searching,
 2 approaching, 3 quenching, 4 returning) and ``SF_SWARM`` (swarm index, -1 none), from any
-component of that vehicle's system.  The mission layer plays each vehicle's companion computer
+component of that vehicle's system, and ``SF_START``, the mission's start on the vehicles' clock
+(ms of ``time_boot_ms``): a fire seen before it (during the set-up, the world running in real
+time) is detected at the start, as the mission layer counts it, so both report one detection time.  The mission layer plays each vehicle's companion computer
 here: it sends them with ``srcSystem`` = the vehicle's sysid and ``srcComponent`` = 191
 (MAV_COMP_ID_ONBOARD_COMPUTER), one encoder (own sequence numbers) per vehicle, from one socket,
 to the GCS's listen address.  (Commands to the vehicles go out from sysid 251, because a vehicle
@@ -57,10 +59,13 @@ class PhaseAnnouncer:
         self.mav[k].named_value_int_send(int(time_ms) & 0xFFFFFFFF, name.encode("ascii"), int(value))
         self.sent += 1
 
-    def announce(self, k: int, phase: int, swarm: int, time_ms: int) -> None:
+    def announce(self, k: int, phase: int, swarm: int, time_ms: int,
+                 start_ms: int | None = None) -> None:
         now = time.monotonic()
         self._send(k, "SF_PHASE", phase, time_ms, now)
         self._send(k, "SF_SWARM", swarm, time_ms, now)
+        if start_ms is not None:
+            self._send(k, "SF_START", start_ms, time_ms, now)
 
     def close(self) -> None:
         self.sock.close()

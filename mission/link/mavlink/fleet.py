@@ -100,6 +100,7 @@ class VehicleLink:
     time_ms: int = 0                  # latest time_boot_ms of any message
     thermal: object = None            # latest THERMAL_READING
     fires: dict = field(default_factory=dict)     # fire id -> FireSeen (latest)
+    first_detected_ms: dict = field(default_factory=dict)   # fire id -> earliest detected report
     ready_tick: int = -1              # latest LOCKSTEP_READY tick
     acks: dict = field(default_factory=dict)      # command -> latest result
     texts: list = field(default_factory=list)
@@ -355,6 +356,10 @@ def _thermal(fleet, link, m, now):
 
 
 def _fire(fleet, link, m, now):
+    if m.flags & 1:                  # P > gamma: the earliest such report is the detection
+        t, first = int(m.time_boot_ms), link.first_detected_ms.get(int(m.fire_id))
+        if first is None or t < first:
+            link.first_detected_ms[int(m.fire_id)] = t
     old = link.fires.get(int(m.fire_id))
     if old is not None and (_older(int(m.time_boot_ms), old.time_ms) or
                             (m.time_boot_ms == old.time_ms and m.tick < old.tick)):

@@ -233,6 +233,7 @@ class MavlinkMission:
         self._wall0 = time.monotonic()
         self.lost_at: dict[int, float] = {}
         self.t = 0.0
+        self.t_start = 0.0            # the mission's start (sim s), once set up
         self._stream = None           # (p_ref, v_ff) re-sent between planner ticks in real time
         self._last_sp = (-math.inf, -math.inf)
         self._spray_pending: dict[int, float] = {}   # vehicle -> wall time its sprayer command went
@@ -907,11 +908,23 @@ class MavlinkMission:
             k = link.instance
             phase = PHASE_OF_ROLE.get(int(role[k]), 0) if role is not None else 1
             swarm = int(swarm_of[k]) if swarm_of is not None else k
-            self.announcer.announce(k, phase, swarm, link.time_ms)
+            self.announcer.announce(k, phase, swarm, link.time_ms,
+                                    int(round(self.t_start * 1000)))
 
     def _detect(self, obs: Observation) -> None:
-        seen = (obs.P > self.physics.gamma).any(axis=0) & np.isnan(self.m.detect)
-        self.m.detect[seen] = obs.t
+        """Lockstep: the first planner tick whose observation has P > gamma (the in-process
+        runner's rule; the report is of that tick).  Real time: the time of the first detected
+        FIRE_REPORT received from any vehicle (the sensing time, as a ground station sees it;
+        the planner tick that follows comes up to a period later), not before the mission's
+        start (a fire seen during the set-up is detected at the start)."""
+        if self.cfg.lockstep:
+            seen = (obs.P > self.physics.gamma).any(axis=0) & np.isnan(self.m.detect)
+            self.m.detect[seen] = obs.t
+            return
+        for j in np.flatnonzero(np.isnan(self.m.detect)):
+            times = [l.first_detected_ms[j] for l in self.fleet if j in l.first_detected_ms]
+            if times:
+                self.m.detect[j] = max(self.t_start, self._snap(min(times) / 1000.0))
 
     # -- the mission -----------------------------------------------------------------------
     def set_up(self) -> float:
@@ -936,7 +949,7 @@ class MavlinkMission:
         cfg = self.cfg
         wall0 = time.monotonic()
         try:
-            t_start = self.set_up()
+            t_start = self.t_start = self.set_up()
         except BaseException as exc:       # interrupted or failed while setting up: the same stop
             self._stop_safely(f"set-up ended: {type(exc).__name__}: {exc}")
             raise
