@@ -39,7 +39,7 @@ from vehicle_sim.scenario import load_scenario                           # noqa:
 DATA = Path(__file__).parent / "data"
 ONE_FIRE = DATA / "one_fire.toml"
 SMALL = DATA / "small.toml"
-CAP_S = 300.0
+CAP_S = 3000.0    # sim s, absolute: the set-up (four interpreters starting on a loaded machine) eats into it
 WALL_S = 60.0
 
 

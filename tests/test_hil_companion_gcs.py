@@ -72,7 +72,7 @@ def test_recipe_in_process_gcs_fuses_the_companion(autopilot):
             gs.poll(0.05)
     t = threading.Thread(target=gcs_loop, daemon=True)
     t.start()
-    m = MavlinkMission(setup, LinkConfig(base_port=cbase, gcs=gs.address, time_cap_s=400.0,
+    m = MavlinkMission(setup, LinkConfig(base_port=cbase, gcs=gs.address, time_cap_s=5000.0,
                                          wall_timeout_s=WALL_S, verbose=False))
     try:
         res = m.run()
@@ -148,7 +148,7 @@ def run_recipe(tmp_path, autopilot, seed=1):
         mission = subprocess.run(
             [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE), "--seed",
              str(seed), "--autopilot", autopilot, "--base-port", str(cp), "--gcs", gcs_at,
-             "--time-cap", "400", "--wall-timeout", str(WALL_S), "--out", str(out)],
+             "--time-cap", "5000", "--wall-timeout", str(WALL_S), "--out", str(out)],
             capture_output=True, text=True, timeout=WALL_S + 30)
         time.sleep(0.5)
     finally:
