@@ -118,9 +118,10 @@ def _stop(proc) -> str:
     return proc.stdout.read() if proc.stdout else ""
 
 
-def run_recipe(tmp_path, autopilot, seed=1):
+def run_recipe(tmp_path, autopilot, seed=1, speedup=5):
     """sim, gcs, sense, mission with free ports; (mission run, its result, the GCS summary,
-    each process's output)."""
+    each process's output).  Speed-up 5, not 10: on a loaded 2-core machine the companion's
+    world could not keep 100 steps a wall second and fell behind the vehicles."""
     p0 = tmp_path / "p0.json"
     subprocess.run([sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE),
                     "--seed", str(seed), "--write-start-positions", str(p0)], check=True,
@@ -133,8 +134,8 @@ def run_recipe(tmp_path, autopilot, seed=1):
     summary, out = tmp_path / "gcs.json", tmp_path / "mission.json"
     logs = {}
     sim = _swarmfire("sim", "--scenario", str(ONE_FIRE), "--vehicles", "2", "--autopilot", autopilot,
-                     "--speedup", "10", "--base-port", str(ap), "--start-positions", str(p0),
-                     "--no-fire-sensing", "--gcs-out", gcs_at, "--duration", str(WALL_S + 30), *tcp)
+                     "--speedup", str(speedup), "--base-port", str(ap), "--start-positions",
+                     str(p0), "--no-fire-sensing", "--gcs-out", gcs_at, "--duration", str(WALL_S + 30), *tcp)
     gcs = sense = None
     try:
         logs["sim"] = _wait_line(sim, "Ctrl-C to stop.")
