@@ -30,7 +30,6 @@ gives the mission layer (``swarmfire mission --sensors standard``).
 """
 from __future__ import annotations
 
-import math
 import selectors
 import socket
 import time
