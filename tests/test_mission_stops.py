@@ -259,3 +259,36 @@ def test_companion_stop_turns_every_sprayer_off_and_holds(autopilot):
     assert spraying == [False, False] and world == [False, False]
     hold = CopterMode.LOITER if autopilot == "ardupilot" else MODE_HOLD
     assert modes == [hold, hold], modes
+
+
+@pytest.mark.slow            # ~40 s: three interpreters and the set-up
+def test_sitl_interrupted_stops_the_mission_first_sprayers_off(tmp_path):
+    """SIGINT to ``swarmfire sitl`` (the orchestrator alone, as a terminal's Ctrl-C now reaches
+    it: the children run in sessions of their own): the mission child is stopped first and its
+    safe stop is confirmed by every vehicle, the simulator still answering."""
+    out = tmp_path / "mission.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mission.cli", "sitl", "--scenario", str(ONE_FIRE), "--speedup", "5",
+         "--mission-out", str(out), "--wall-timeout", "90", "--no-gcs"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        seen = []
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            seen.append(line)
+            if "mission start at sim t" in line:
+                break
+        assert any("mission start at sim t" in s for s in seen), "".join(seen)
+        proc.send_signal(signal.SIGINT)
+        text, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+    res = json.loads(out.read_text())
+    assert res["link"]["end"] == "interrupted", res["link"]["end"]
+    assert res["link"]["safe_stop"]["confirmed"] == [0, 1], res["link"]["safe_stop"]
+    assert proc.returncode == 130, text
