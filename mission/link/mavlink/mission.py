@@ -28,12 +28,19 @@ wait for LOCKSTEP_READY(N+1) from every vehicle still alive.  Loop (real time): 
 whenever the vehicles' clock (time_boot_ms) passes the next planner period; between planner ticks
 the latest setpoints are re-sent every ``setpoint_interval_s`` sim seconds.
 
+In real time the planner steps in a worker thread, warmed during the set-up (``planning``), so
+the setpoint stream never waits for it (PX4's offboard-loss timeout runs on the sped-up clock).
+
+The end, whatever ends it (the cap, every fire out, an error, SIGINT/SIGTERM): every sprayer
+off, confirmed by its COMMAND_ACK, then Hold (``safe_stop``).
+
 Liveness: a vehicle with no HEARTBEAT for ``heartbeat_timeout_s`` wall seconds (3 s, MAVSDK's
 rule) is lost for the rest of the mission: ``Observation.alive`` is False for it and the planner
 carries on with the rest.
 
 Metrics, as ``mission.link.runner`` computes them: a fire's detection time is the first planner tick
-at which any vehicle reports P > gamma for it; its out time and peak area are what the
+at which any vehicle reports P > gamma for it (real time: the first such report's own time, not
+before the mission's start, as a ground station dates it too); its out time and peak area are what the
 simulator's ``FIRE j OUT <t>s peak <A>m2`` STATUSTEXT says (the world's own values); the mission
 ends at the first tick with every fire out, or at the time cap.
 """
