@@ -55,12 +55,67 @@ def test_connect_timeout_names_only_the_vehicles_that_did_not_answer():
 
 
 # -- PX4 offboard at every speed-up ---------------------------------------------------------------
-@pytest.mark.parametrize("speedup", [pytest.param(10, marks=pytest.mark.slow), 20])
+def test_planner_worker_keeps_the_link_alive_during_a_slow_step():
+    """The real-time loop's keep-alive (a poll of the link, which re-sends the setpoints) runs
+    while a step is computed: this step finishes only once it has run 5 times."""
+    from mission.link.mavlink.planning import PlannerWorker
+    import threading
+    polled = threading.Event()
+    calls = []
+
+    class Slow:
+        def step(self, obs):
+            assert polled.wait(10.0), "the loop was blocked during the step"
+            return ("commands", obs)
+
+    def keep_alive():
+        calls.append(1)
+        if len(calls) >= 5:
+            polled.set()
+    w = PlannerWorker(Slow(), threaded=True)
+    try:
+        assert w.step("obs", keep_alive) == ("commands", "obs")
+    finally:
+        w.close()
+    assert len(calls) >= 5
+
+
+def test_warm_up_steps_a_copy_and_leaves_the_mission_planner_untouched():
+    """The warm-up (the compiled planner's load paid before the OFFBOARD switch) steps a deep
+    copy: the mission's planner then gives exactly the commands of a planner never warmed."""
+    from mission.link.mavlink.planning import PlannerWorker
+    from vehicle_sim.seam import Observation
+    scn = load_scenario(SMALL)
+    setup = MissionSetup.build(scn, "MSCIDC", None, 1)
+    planner, p0, _ = setup.start()
+    fresh, _, _ = setup.start()
+    n, nf = p0.shape[0], scn.n_fires
+    obs = Observation(t=0.0, p=p0.copy(), v=np.zeros_like(p0), T=np.zeros(n), dTdt=np.zeros(n),
+                      P=np.zeros((n, nf)), fire_centre=np.full((nf, 2), np.nan),
+                      fire_a=np.full(nf, np.nan), fire_b=np.full(nf, np.nan),
+                      alive=np.ones(n, dtype=bool))
+    w = PlannerWorker(planner, threaded=True)
+    try:
+        w.warm_up(obs)
+        w.wait_warm(lambda: None)
+        got = w.step(obs, lambda: None)
+    finally:
+        w.close()
+    assert w.warm_s is not None and w.warm_error is None
+    want = fresh.step(obs)
+    assert np.array_equal(got.p_ref, want.p_ref) and np.array_equal(got.v_ff, want.v_ff)
+    assert np.array_equal(got.spray, want.spray)
+
+
+@pytest.mark.slow   # needs a machine that schedules the mission layer within 1/K wall s (50 ms at 20)
+@pytest.mark.parametrize("speedup", [10, 20])
 def test_px4_offboard_holds_at_speedup(tmp_path, speedup):
     """Airborne PX4 vehicles (in Hold at boot) switched to OFFBOARD and flown at speed-up 10 and
     20: no vehicle hits the offboard-loss failsafe (COM_OF_LOSS_T = 1 s of sim time, 100 / 50 ms
-    of wall time), so none is taken back from Hold (speed-up 10 is in the slow slice: 20 is
-    the stricter of the two).  Before the fix the first planner step (the
+    of wall time), so none is taken back from Hold.  In the slow slice: on this 2-core machine
+    at load average 12-14 the test process itself was once not scheduled for over 50 ms and a
+    vehicle failed over at 20 (the mechanism is covered in the default suite by the two tests
+    above, which cannot fail by chance).  Before the fix the first planner step (the
     compiled planner's load, 2.4 wall s) put every vehicle in Hold at speed-up 10."""
     scn = load_scenario(ONE_FIRE)
     setup = MissionSetup.build(scn, "MSCIDC", None, 1)
