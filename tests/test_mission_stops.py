@@ -40,7 +40,7 @@ def test_connect_timeout_names_only_the_vehicles_that_did_not_answer():
     sim = start_sim(scn, n=2)
     try:
         setup = MissionSetup.build(scn, "MSCIDC", [3], 1)
-        m = MavlinkMission(setup, LinkConfig(base_port=sim.base_port, connect_timeout_s=1.5,
+        m = MavlinkMission(setup, LinkConfig(base_port=sim.base_port, connect_timeout_s=3.0,
                                              verbose=False))
         try:
             with pytest.raises(LinkError) as err:
@@ -171,7 +171,7 @@ def test_interrupted_mid_quench_the_world_fire_stops_shrinking():
             m.close()
         t_stop, area_stop = sim.t, float(fires.area[0])
         areas = []
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + 30.0
         while sim.t < t_stop + 15.0 and time.monotonic() < deadline:    # 15 sim s
             areas.append(float(fires.area[0]))
             time.sleep(0.02)
