@@ -28,12 +28,19 @@ wait for LOCKSTEP_READY(N+1) from every vehicle still alive.  Loop (real time): 
 whenever the vehicles' clock (time_boot_ms) passes the next planner period; between planner ticks
 the latest setpoints are re-sent every ``setpoint_interval_s`` sim seconds.
 
+In real time the planner steps in a worker thread, warmed during the set-up (``planning``), so
+the setpoint stream never waits for it (PX4's offboard-loss timeout runs on the sped-up clock).
+
+The end, whatever ends it (the cap, every fire out, an error, SIGINT/SIGTERM): every sprayer
+off, confirmed by its COMMAND_ACK, then Hold (``safe_stop``).
+
 Liveness: a vehicle with no HEARTBEAT for ``heartbeat_timeout_s`` wall seconds (3 s, MAVSDK's
 rule) is lost for the rest of the mission: ``Observation.alive`` is False for it and the planner
 carries on with the rest.
 
 Metrics, as ``mission.link.runner`` computes them: a fire's detection time is the first planner tick
-at which any vehicle reports P > gamma for it; its out time and peak area are what the
+at which any vehicle reports P > gamma for it (real time: the first such report's own time, not
+before the mission's start, as a ground station dates it too); its out time and peak area are what the
 simulator's ``FIRE j OUT <t>s peak <A>m2`` STATUSTEXT says (the world's own values); the mission
 ends at the first tick with every fire out, or at the time cap.
 """
@@ -50,6 +57,8 @@ import numpy as np
 from mission.link.mavlink.announce import PHASE_OF_ROLE, PhaseAnnouncer
 from mission.link.mavlink.autopilot import ARDUPILOT, PX4
 from mission.link.mavlink.fleet import MISSION_COMPID, Fleet, VehicleLink
+from mission.link.mavlink.planning import PlannerWorker
+from mission.link.mavlink.safe_stop import safe_stop
 from mission.link.runner import FireResult, MissionResult, MissionSetup, needs_per_tick
 from mission.planner.protocol import PlannerError
 from vehicle_sim.protocol import (
@@ -195,6 +204,8 @@ class MavlinkMission:
         self.dialect = dialect if dialect is not None else load_dialect()
         # the planner the in-process runner flies for this scenario (runner.needs_per_tick)
         self.planner, self.p0, _ = setup.start(compiled=needs_per_tick(setup.scenario) is None)
+        # real time: the step in a worker thread, the setpoint stream never waits for it
+        self.worker = PlannerWorker(self.planner, threaded=not cfg.lockstep)
         self.n = int(self.p0.shape[0])
         scn = setup.scenario
         self.resources_on = scn.water is not None or scn.battery is not None
@@ -229,6 +240,7 @@ class MavlinkMission:
         self._wall0 = time.monotonic()
         self.lost_at: dict[int, float] = {}
         self.t = 0.0
+        self.t_start = 0.0            # the mission's start (sim s), once set up
         self._stream = None           # (p_ref, v_ff) re-sent between planner ticks in real time
         self._last_sp = (-math.inf, -math.inf)
         self._spray_pending: dict[int, float] = {}   # vehicle -> wall time its sprayer command went
@@ -240,6 +252,7 @@ class MavlinkMission:
 
     # -- helpers ---------------------------------------------------------------------------
     def close(self) -> None:
+        self.worker.close()
         self.fleet.close()
         if self.announcer is not None:
             self.announcer.close()
@@ -324,15 +337,19 @@ class MavlinkMission:
                            f"{'Hold' if link.custom_mode == MODE_HOLD else link.custom_mode}: "
                            "re-entering OFFBOARD")
 
-    def _wait(self, cond, wall_s: float, what: str, every=None, every_s: float = 0.5) -> None:
+    def _wait(self, cond, wall_s: float, what: str, every=None, every_s: float = 0.5,
+              pending=None) -> None:
         """Poll until ``cond()``; ``every()`` is called each ``every_s`` wall seconds (a request
-        repeated on a lossy link: an ACK does not mean the requested message arrived)."""
+        repeated on a lossy link: an ACK does not mean the requested message arrived).  On
+        timeout the error names the vehicles ``pending()`` still lists (evaluated then: only
+        those that did not answer)."""
         deadline = time.monotonic() + wall_s
         next_every = time.monotonic() + every_s
         while not cond():
             now = time.monotonic()
             if now > deadline:
-                raise LinkError(f"timed out after {wall_s:g} s waiting for {what}")
+                left = "" if pending is None else f": missing vehicle(s) {pending()}"
+                raise LinkError(f"timed out after {wall_s:g} s waiting for {what}{left}")
             if every is not None and now >= next_every:
                 every()
                 next_every = now + every_s
@@ -432,11 +449,14 @@ class MavlinkMission:
         _log(cfg, f"connecting to {self.n} vehicle(s) on {cfg.host}:{cfg.base_port}+i "
                   f"(sysid {MISSION_SYSID}, component {MISSION_COMPID})")
         self._last_beat = -math.inf
-        self._wait(lambda: all(l.last_heartbeat_wall is not None for l in self.fleet),
-                   cfg.connect_timeout_s, "every vehicle's HEARTBEAT: missing " +
-                   str([l.instance for l in self.fleet if l.last_heartbeat_wall is None]))
+
+        def silent():
+            return [l.instance for l in self.fleet if l.last_heartbeat_wall is None]
+        self._wait(lambda: not silent(), cfg.connect_timeout_s, "every vehicle's HEARTBEAT",
+                   pending=lambda: self._named_ports(silent()))
         if cfg.lockstep:   # the simulator repeats LOCKSTEP_READY(current tick) once a wall second
-            self._wait(lambda: all(l.ready_tick >= 0 for l in self.fleet), 5.0, "LOCKSTEP_READY")
+            self._wait(lambda: all(l.ready_tick >= 0 for l in self.fleet), 5.0, "LOCKSTEP_READY",
+                       pending=lambda: [l.instance for l in self.fleet if l.ready_tick < 0])
             self.tick = max(l.ready_tick for l in self.fleet)
         if cfg.autopilots is not None:
             wrong = {l.instance: (cfg.autopilots[l.instance], l.conv.name) for l in self.fleet
@@ -448,6 +468,12 @@ class MavlinkMission:
         _log(cfg, "all vehicles answer: " + ", ".join(
             f"{k} {'PX4 (OFFBOARD)' if c == 'px4' else 'ArduPilot (GUIDED)'}"
             for c, k in flavours.items() if k))
+
+    def _named_ports(self, instances) -> str:
+        """``[1 (sysid 2, udp 127.0.0.1:14581), ...]``: where each silent vehicle was asked."""
+        links = self.fleet.links
+        return "[" + ", ".join(f"{k} (sysid {links[k].sysid}, udp {links[k].host}:{links[k].port})"
+                               for k in instances) + "]"
 
     def streams(self) -> None:
         """ArduPilot streams nothing until asked (GCS_Common.cpp: SRx_* rates default 0 on a new
@@ -486,7 +512,8 @@ class MavlinkMission:
                     for msg in msgs:
                         self.fleet.command(l, MAV_CMD_REQUEST_MESSAGE, msg)
         self._wait(lambda: all(ok(l) and l.ned is not None for l in self.fleet), 5.0,
-                   "healthy SYS_STATUS (gyro, accel, mag, GPS, pre-arm)", every=ask_again)
+                   "healthy SYS_STATUS (gyro, accel, mag, GPS, pre-arm)", every=ask_again,
+                   pending=lambda: [l.instance for l in self.fleet if not (ok(l) and l.ned is not None)])
 
     def _read_params(self, links, names) -> None:
         """PARAM_REQUEST_READ each name from each link until its PARAM_VALUE comes (the command
@@ -581,7 +608,8 @@ class MavlinkMission:
             self._commands(ap, MAV_CMD_DO_SET_MODE, *ARDUPILOT.mode_before_arm,
                            what="DO_SET_MODE GUIDED")
             self._wait(lambda: all(l.custom_mode == ARDUPILOT.mission_mode for l in ap), 5.0,
-                       "every ArduPilot HEARTBEAT in GUIDED")
+                       "every ArduPilot HEARTBEAT in GUIDED",
+                       pending=lambda: [l.instance for l in ap if l.custom_mode != ARDUPILOT.mission_mode])
         self._commands(need, MAV_CMD_COMPONENT_ARM_DISARM, 1.0, what="arm")
         nan = math.nan
         for conv in (PX4, ARDUPILOT):
@@ -605,6 +633,7 @@ class MavlinkMission:
         then DO_SET_MODE OFFBOARD; an ArduCopter vehicle not yet in GUIDED (airborne start) is put
         there by DO_SET_MODE GUIDED.  Wait for every HEARTBEAT to show the mission mode."""
         cfg = self.cfg
+        self.worker.wait_warm(lambda: self._poll(0.0))   # never loading the planner past the switch
         hold = np.array([[l.ned[1], l.ned[0]] for l in self.fleet])   # scenario x = east, y = north
         self._stream = (hold, np.zeros_like(hold))          # stream first (PX4), then switch
         self._resend(force=True)
@@ -645,7 +674,8 @@ class MavlinkMission:
         self._resume = True
         try:
             self._wait(offboard_once, 5.0 if cfg.command_retries <= 3 else 15.0,
-                       "every vehicle's HEARTBEAT in OFFBOARD (PX4) or GUIDED (ArduPilot)")
+                       "every vehicle's HEARTBEAT in OFFBOARD (PX4) or GUIDED (ArduPilot)",
+                       pending=lambda: sorted(set(range(self.n)) - seen))
         finally:
             self._resume = False
         _log(cfg, "every vehicle in its mission mode (PX4 OFFBOARD, ArduPilot GUIDED)")
@@ -696,7 +726,8 @@ class MavlinkMission:
         wall = self.cfg.command_timeout_s * self.cfg.command_retries + 5.0
         self._wait(settled, wall, "THERMAL_READING",
                    every=lambda: ask([l for l in self.fleet if not done(l)]),
-                   every_s=self.cfg.command_timeout_s)
+                   every_s=self.cfg.command_timeout_s,
+                   pending=lambda: [l.instance for l in self.fleet if not done(l)])
         if refused:
             _log(self.cfg, f"vehicle(s) {sorted(refused)} refuse REQUEST_MESSAGE THERMAL_READING: "
                            "flown on standard messages only (no fire detection)")
@@ -884,16 +915,28 @@ class MavlinkMission:
             k = link.instance
             phase = PHASE_OF_ROLE.get(int(role[k]), 0) if role is not None else 1
             swarm = int(swarm_of[k]) if swarm_of is not None else k
-            self.announcer.announce(k, phase, swarm, link.time_ms)
+            self.announcer.announce(k, phase, swarm, link.time_ms,
+                                    int(round(self.t_start * 1000)))
 
     def _detect(self, obs: Observation) -> None:
-        seen = (obs.P > self.physics.gamma).any(axis=0) & np.isnan(self.m.detect)
-        self.m.detect[seen] = obs.t
+        """Lockstep: the first planner tick whose observation has P > gamma (the in-process
+        runner's rule; the report is of that tick).  Real time: the time of the first detected
+        FIRE_REPORT received from any vehicle (the sensing time, as a ground station sees it;
+        the planner tick that follows comes up to a period later), not before the mission's
+        start (a fire seen during the set-up is detected at the start)."""
+        if self.cfg.lockstep:
+            seen = (obs.P > self.physics.gamma).any(axis=0) & np.isnan(self.m.detect)
+            self.m.detect[seen] = obs.t
+            return
+        for j in np.flatnonzero(np.isnan(self.m.detect)):
+            times = [l.first_detected_ms[j] for l in self.fleet if j in l.first_detected_ms]
+            if times:
+                self.m.detect[j] = max(self.t_start, self._snap(min(times) / 1000.0))
 
     # -- the mission -----------------------------------------------------------------------
-    def run(self) -> dict:
-        cfg = self.cfg
-        wall0 = time.monotonic()
+    def set_up(self) -> float:
+        """Every set-up step of the module's docstring; returns the mission's start (sim s)."""
+        self.worker.warm_up(self.observe())   # real time: the planner's load paid during set-up
         self.connect()
         self.streams()
         self.health()
@@ -904,18 +947,44 @@ class MavlinkMission:
         self.start_mission()
         self.snapshot()
         t_start = self._sim_time()
-        if cfg.lockstep and t_start > 0:
-            _log(cfg, f"warning: the world clock already ran {t_start:g} s before the mission "
-                      "(start the simulator with --wait-mission-start or --airborne for parity)")
+        if self.cfg.lockstep and t_start > 0:
+            _log(self.cfg, f"warning: the world clock already ran {t_start:g} s before the mission "
+                           "(start the simulator with --wait-mission-start or --airborne for parity)")
+        return t_start
+
+    def run(self) -> dict:
+        cfg = self.cfg
+        wall0 = time.monotonic()
+        try:
+            t_start = self.t_start = self.set_up()
+        except BaseException as exc:       # interrupted or failed while setting up: the same stop
+            self._stop_safely(f"set-up ended: {type(exc).__name__}: {exc}")
+            raise
         cap = self.physics.time_cap_s if cfg.time_cap_s is None else float(cfg.time_cap_s)
         _log(cfg, f"mission start at sim t = {t_start:g} s, method {self.setup.method}, "
                   f"{'lockstep' if cfg.lockstep else 'real time'}")
         wall_mission0 = time.monotonic()
         self._resume = True
         self._mission_on = True
+        try:
+            t_end, end_reason = self._fly(t_start, cap)
+        except BaseException as exc:       # a bug, an OS error: sprayers off and Hold first
+            self._stop_safely(f"fatal error: {type(exc).__name__}: {exc}")
+            raise
+        wall_mission = time.monotonic() - wall_mission0
+        stop = self._stop_safely(end_reason)
+        res = self._result(t_end if t_end is not None else self.t)
+        d = res.to_dict()
+        d["link"] = self._link_report(end_reason, t_start, wall0, wall_mission)
+        d["link"]["safe_stop"] = stop
+        return d
+
+    def _fly(self, t_start: float, cap: float) -> tuple[float | None, str]:
+        """The planner loop until the end (every fire out or the cap, then ``linger_s``), a link
+        or planner error, or SIGINT/SIGTERM (KeyboardInterrupt): (end time, why)."""
+        cfg = self.cfg
         obs = self.observe()
-        end_reason = "time cap"
-        t_end = None
+        end_reason, t_end = "time cap", None
         next_plan = obs.t
         progress = _Progress(cfg, t_start, cap, self.n_f)
         try:
@@ -930,7 +999,7 @@ class MavlinkMission:
                         _log(cfg, f"mission ended at t = {t_end:g} s ({end_reason})")
                     if t_end is not None and obs.t >= t_end + cfg.linger_s - 1e-9:
                         break
-                    self.cmd = wire_commands(self.planner.step(obs))
+                    self.cmd = wire_commands(self.worker.step(obs, lambda: self._poll(0.0)))
                     self.ticks += 1
                     self._send_commands(self.cmd)
                     self._announce()
@@ -939,32 +1008,32 @@ class MavlinkMission:
                     raise LinkError("every vehicle lost")
                 if cfg.lockstep:
                     self._lockstep_advance()
+                    obs = self.observe()
                 else:
                     self._poll(0.01)     # re-sends the latest setpoints between planner ticks
-                obs = self.observe()
-        except LinkError as exc:
+                    if self._sim_time() >= next_plan - 1e-9:   # observed only when due
+                        obs = self.observe()
+        except (LinkError, PlannerError) as exc:   # a plug-in refused at the seam, a link failed
+            kind = "planner" if isinstance(exc, PlannerError) else "link"
             _log(cfg, f"stopped: {exc}")
-            end_reason = f"link error: {exc}"
-            if t_end is None:
-                t_end = self.t
-        except PlannerError as exc:     # a plug-in refused at the seam: Hold, keep the result
-            _log(cfg, f"stopped: {exc}")
-            end_reason = f"planner error: {exc}"
-            if t_end is None:
-                t_end = self.t
+            end_reason = f"{kind} error: {exc}"
         except KeyboardInterrupt:       # SIGINT/SIGTERM (cli_mission): keep the partial result
-            _log(cfg, f"interrupted at sim t = {self.t:g} s: vehicles to Hold, result kept")
+            _log(cfg, f"interrupted at sim t = {self.t:g} s: sprayers off, then Hold; result kept")
             end_reason = "interrupted"
-            if t_end is None:
-                t_end = self.t
+        finally:
+            progress.close()
+        return (t_end if t_end is not None else self.t), end_reason
+
+    def _stop_safely(self, why: str) -> dict:
+        """The end of every mission (``safe_stop``): sprayers off and confirmed, then Hold."""
         self._resume = False
         self._mission_on = False
-        wall_mission = time.monotonic() - wall_mission0
-        self._totals = self._resource_totals()   # before _hold_all changes the modes
-        self._hold_all()
-        res = self._result(t_end if t_end is not None else self.t)
-        d = res.to_dict()
-        d["link"] = {
+        self._totals = self._resource_totals()   # before the Hold changes the modes
+        return safe_stop(self, why)
+
+    def _link_report(self, end_reason: str, t_start: float, wall0: float, wall_mission: float) -> dict:
+        cfg = self.cfg
+        return {
             "transport": "mavlink", "lockstep": cfg.lockstep, "end": end_reason,
             "mission_start_sim_s": t_start, "planner_ticks": self.ticks,
             "lost_vehicles": {str(k): t for k, t in sorted(self.lost_at.items())},
@@ -976,6 +1045,8 @@ class MavlinkMission:
             "tick_copies": cfg.tick_copies if cfg.lockstep else None,
             "ticks_repeated": self.ticks_repeated if cfg.lockstep else None,
             "spray_resends": self.spray_resends,
+            "planner_step_max_wall_s": round(self.worker.longest_s, 4),
+            "planner_warm_up_wall_s": None if self.worker.warm_s is None else round(self.worker.warm_s, 3),
             "fire_out_via": {str(j): v for j, v in sorted(self.fire_out_via.items())},
             "phase_messages": self.announcer.sent if self.announcer else 0,
             "autopilots": {str(l.instance): l.conv.name for l in self.fleet},
@@ -985,7 +1056,6 @@ class MavlinkMission:
             "companion_frames": {str(l.instance): l.companion_rx for l in self.fleet
                                  if l.companion is not None},
         }
-        return d
 
     def _hold_all(self) -> None:
         """At the end: every vehicle still answering to Hold (AUTO.LOITER), best effort."""
