@@ -14,7 +14,7 @@ from mission.planner import compiled
 from mission.planner.search import cone_half_angle, search_angles, search_waypoints
 from mission.planner.swarm import keep_in_projected_boundary
 from mission.planner.walks import brownian_legs, levy_legs
-from mission.link.runner import run_mission
+from mission.link.runner import REPULSION_KEYS, run_mission
 from vehicle_sim.world.fire import FireField
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -32,12 +32,17 @@ def first():
                                          ("Levy-DFC", 1), ("Normal-DFC", 2), ("Uniform-DFC", 1)])
 def test_first_reading_flies_the_first_readings_missions_byte_for_byte(first, method, seed):
     """tests/data/first_reading_missions.json was written by main before issue 12 (commit 56adc40,
-    paper.toml as it then was): the whole mission record, timeline included, hashes the same."""
+    paper.toml as it then was): the whole mission record, timeline included, hashes the same.
+    The MSCIDC entries were re-written by the repulsion fix of issue 22 (one repulsion per leg,
+    docs/results.md), which changes MSCIDC's missions in every reading; the baselines' are
+    main's of before issue 12."""
     expected = json.loads((DATA / "first_reading_missions.json").read_text())[f"{method}/{seed}"]
     r = run_mission(first, method, T3 if method == "MSCIDC" else None, seed, record=True,
                     record_every_s=60.0)
     d = r.to_dict()
     assert d.pop("dfc_buffer_s", 0.0) == 0.0         # a field added since (DFC rule 2), 0 here
+    for k in REPULSION_KEYS:                        # MSCIDC's repulsion counts (issue 22)
+        d.pop(k, None)
     assert hashlib.sha256(json.dumps(d).encode()).hexdigest() == expected["sha256"]
     assert r.fer == expected["fer"]
 

@@ -69,6 +69,9 @@ def _cmd_run(args) -> int:
     print(f"  mission time    {m(res.mission_time_s)}")
     print(f"  FER             {res.fer:.3f}")
     print(f"  burnt area      {res.burnt_area_m2 / 1e6:.4f} km^2 (initial {res.initial_area_m2 / 1e6:.4f} km^2)")
+    if res.repulsions is not None:      # MSCIDC's global regulative repulsion (Sec. III-B)
+        print(f"  repulsions      {res.repulsions} begun, {res.repulsion_legs} legs flown to their "
+              f"waypoint, {res.repulsion_time_s:.0f} swarm-s repelled")
     def short(x):
         return "-" if x is None else f"{x:.0f} s"
     print("  fire  centre (m)         initial (m^2)   detected        out   burnt (m^2)")

@@ -140,7 +140,8 @@ class FireEnv(ParallelEnv):
     def mission_result(self, planner=None) -> MissionResult:
         """The episode as ``run_mission`` reports a mission (detection, mission time, FER...).
         The env has no planner of its own (the agents act); pass the planner that drove them
-        (e.g. ``PlannerPolicy.planner``) to book its DFC rule-2 buffer time, else it is 0."""
+        (e.g. ``PlannerPolicy.planner``) to book its DFC rule-2 buffer time (else 0) and
+        MSCIDC's repulsion counts (else none)."""
         return _result(self.setup, self.world, self.detect, None, planner)
 
     # -- internals ----------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from mission.lab.experiment import mission_seed
-from mission.link.runner import run_mission
+from mission.link.runner import REPULSION_KEYS, run_mission
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
 __all__ = ["ISSUE12_VARIANTS", "parse_variant", "run_ablation", "format_ablation",
@@ -111,7 +111,9 @@ def _one(args) -> dict:
             "detection_time_s": "" if r.detection_time_s is None else repr(r.detection_time_s),
             "mission_time_s": "" if r.mission_time_s is None else repr(r.mission_time_s),
             "fer": repr(r.fer),
-            "dfc_buffer_s": repr(r.dfc_buffer_s)}
+            "dfc_buffer_s": repr(r.dfc_buffer_s),
+            # MSCIDC's repulsion counts (issue 22), empty for a method without repulsion
+            **{k: "" if getattr(r, k) is None else repr(getattr(r, k)) for k in REPULSION_KEYS}}
 
 
 def run_ablation(variants: dict[str, Overrides], methods: list[str], runs: int, seed: int,

@@ -45,12 +45,17 @@ METRICS = ("detection_min", "mission_min", "fer")
 # resource counts per mission (issue 14; 0 in scenarios without [water] / [battery]): refills
 # at a water source, battery swaps at a base, vehicles the autopilot's failsafe took out
 RESOURCE_FIELDS = ["refills", "swaps", "lost_to_failsafe"]
-CSV_FIELDS = ["table", "method", "swarm_sizes", "run", "seed", "completed", "detection_time_s",
-              "mission_time_s", "fer", "burnt_area_m2", "sim_time_s", "dfc_buffer_s"] + RESOURCE_FIELDS
-# runs files written before the DFC rules' buffer time, then the resource counts, were recorded
-# (read, never resumed into)
-_OLD_CSV_FIELDS = CSV_FIELDS[:-4]
-_OLD_CSV_FIELDS_2 = CSV_FIELDS[:-3]
+# MSCIDC's repulsion per mission (issue 22; empty for a method without it): repulsions begun,
+# repulsion legs flown to their waypoint, swarm-seconds on a repulsion leg
+REPULSION_FIELDS = ["repulsions", "repulsion_legs", "repulsion_time_s"]
+CSV_FIELDS = (["table", "method", "swarm_sizes", "run", "seed", "completed", "detection_time_s",
+               "mission_time_s", "fer", "burnt_area_m2", "sim_time_s", "dfc_buffer_s"]
+              + RESOURCE_FIELDS + REPULSION_FIELDS)
+# runs files written before the DFC rules' buffer time, then the resource counts, then the
+# repulsion counts were recorded (read, never resumed into)
+_OLD_CSV_FIELDS = CSV_FIELDS[:-7]
+_OLD_CSV_FIELDS_2 = CSV_FIELDS[:-6]
+_OLD_CSV_FIELDS_3 = CSV_FIELDS[:-3]
 FAILURE_FIELDS = ["table", "method", "swarm_sizes", "run", "seed", "error"]
 
 
@@ -129,6 +134,8 @@ def _job_row(scn: Scenario, job: Job) -> dict:
         "fer": repr(res.fer), "burnt_area_m2": repr(res.burnt_area_m2),
         "sim_time_s": repr(res.sim_time_s), "dfc_buffer_s": repr(res.dfc_buffer_s),
         **{f: str(_total(getattr(res, f, 0))) for f in RESOURCE_FIELDS},
+        **{f: "" if getattr(res, f, None) is None else repr(getattr(res, f))
+           for f in REPULSION_FIELDS},
     }
 
 
@@ -142,14 +149,16 @@ def read_runs(path: Path) -> list[dict]:
         return []
     with path.open(newline="") as fh:
         rows = list(csv.DictReader(fh))
-    if rows and set(rows[0]) not in (set(CSV_FIELDS), set(_OLD_CSV_FIELDS), set(_OLD_CSV_FIELDS_2)):
+    if rows and set(rows[0]) not in (set(CSV_FIELDS), set(_OLD_CSV_FIELDS), set(_OLD_CSV_FIELDS_2),
+                                     set(_OLD_CSV_FIELDS_3)):
         raise ValueError(f"{path}: not a swarmfire runs file (columns {sorted(rows[0])})")
     return rows
 
 
 def _check_resumable(rows: list[dict], path: Path) -> None:
     if rows and set(rows[0]) != set(CSV_FIELDS):
-        raise ValueError(f"{path}: written before the dfc_buffer_s or resource columns existed; "
+        raise ValueError(f"{path}: written before the dfc_buffer_s, resource or repulsion columns "
+                         "existed; "
                          "resume needs a runs file of this version (use a new --out)")
 
 
@@ -275,8 +284,13 @@ def _cell(rows: list[dict]) -> dict:
     # resource counts: means over every mission flown (completed or not), 0 in old runs files
     res = {f: (float(np.mean([float(r.get(f) or 0) for r in rows])) if rows else None)
            for f in RESOURCE_FIELDS}
+    # repulsion counts: means over every mission that reports them (none in old runs files)
+    rep = {}
+    for f in REPULSION_FIELDS:
+        vals = [float(r[f]) for r in rows if r.get(f) not in (None, "")]
+        rep[f] = float(np.mean(vals)) if vals else None
     return {"detection_min": sd["mean"], "mission_min": sm["mean"], "fer": sf["mean"],
-            "resources": res,
+            "resources": res, "repulsion": rep,
             "detection_min_stats": sd, "mission_min_stats": sm, "fer_stats": sf,
             "runs": len(rows), "completed": len(done), "incomplete": len(rows) - len(done),
             "incomplete_seeds": sorted(int(r["seed"]) for r in rows if not int(r["completed"]))}

@@ -23,7 +23,7 @@ from vehicle_sim.scenario.seeding import mission_streams
 from vehicle_sim.world.core import World
 
 __all__ = ["FireResult", "MissionResult", "run_mission", "mission_streams", "MissionSetup",
-           "needs_per_tick"]
+           "needs_per_tick", "repulsion_totals", "REPULSION_KEYS"]
 
 
 @dataclass
@@ -34,6 +34,9 @@ class FireResult:
     detection_time_s: float | None
     extinction_time_s: float | None
     burnt_area_m2: float
+
+
+REPULSION_KEYS = ("repulsions", "repulsion_legs", "repulsion_time_s")
 
 
 @dataclass
@@ -59,11 +62,19 @@ class MissionResult:
     swaps: int = 0
     lost_to_failsafe: int = 0
     vehicles: list[dict] | None = None     # per vehicle: refills, swaps, failsafes, docked, ...
+    # MSCIDC's global regulative repulsion (issue 22; None for a planner without it): repulsions
+    # begun, repulsion legs flown to their waypoint, swarm-seconds spent on a repulsion leg
+    repulsions: int | None = None
+    repulsion_legs: int | None = None
+    repulsion_time_s: float | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
         if self.timeline is None:
             d.pop("timeline")
+        if self.repulsions is None:         # a planner without repulsion: the dict of before
+            for k in REPULSION_KEYS:
+                d.pop(k)
         if self.vehicles is None:           # without resources: the dict of before issue 14
             for k in ("refills", "swaps", "lost_to_failsafe", "vehicles"):
                 d.pop(k)
@@ -309,7 +320,15 @@ def _result(setup: MissionSetup, world: World, detect: np.ndarray, timeline,
         timeline=timeline.data if timeline is not None else None,
         dfc_buffer_s=float(getattr(planner, "buffer_s", 0.0)),
         **_resource_totals(world),
+        **repulsion_totals(planner),
     )
+
+
+def repulsion_totals(planner) -> dict:
+    """MissionResult's repulsion counts from a planner's ``repulsion_counts`` (MSCIDC's, both
+    versions); none for a planner without it."""
+    counts = getattr(planner, "repulsion_counts", None)
+    return {} if counts is None else dict(zip(REPULSION_KEYS, counts))
 
 
 def _resource_totals(world: World) -> dict:

@@ -13,7 +13,8 @@ tests/test_compiled_planner.py checks each piece and whole trajectories against 
 State layout (all NumPy arrays, mutated in place; see ``MSCIDCState``):
     vehicles  role, fire_of, wp (n, 2), theta, theta_r, mu, sector, alive
     swarms    bounds (S + 1: members of swarm i are bounds[i]..bounds[i+1]-1), swarm_of,
-              swarm_fire, replan, repel_phi, dest (S, 2), leader ("leader" member waypoints)
+              swarm_fire, replan, repel_phi, dest (S, 2), leader ("leader" member waypoints),
+              repel_n (S, 3: repulsions begun, legs flown to their waypoint, seconds repelled)
     fires     centre (n_f, 2), a, b, detected_at, out, quen (n_f, n) + nq (quenchers in joining
               order), fsw (n_f, S) + nfs (swarms on the fire in joining order)
 """
@@ -300,7 +301,6 @@ def _member_waypoints(i, live, nl, due, nd, p, v, T, dTdt, wp, replan, repel_phi
         wp[k, 0] = reflect(x, W)
         wp[k, 1] = reflect(y, H)
     replan[i] = False
-    repel_phi[i] = np.nan
 
 
 @njit(cache=True)
@@ -332,7 +332,6 @@ def _new_waypoints(i, live, nl, p, v, T, dTdt, wp, replan, repel_phi, rng, fp):
         wp[live[m], 0] = reflect(cx + ox * scale, W)
         wp[live[m], 1] = reflect(cy + oy * scale, H)
     replan[i] = False
-    repel_phi[i] = np.nan
     return ks
 
 
@@ -359,10 +358,31 @@ def _free_member_waypoints(i, live, nl, due, nd, p, v, T, dTdt, wp, dest, repel_
 
 
 @njit(cache=True)
+def _leg_over(i, live, nl, p, wp, alive, leader, fp):
+    """MSCIDCPlanner._leg_over: (the swarm's leg is over, by reaching its waypoint)."""
+    tol = fp[WP_TOL]
+    if fp[MEMBER_WP] != 2.0:
+        for m in range(nl):
+            k = live[m]
+            gx = p[k, 0] - wp[k, 0]
+            gy = p[k, 1] - wp[k, 1]
+            if not (math.sqrt(gx * gx + gy * gy) >= tol):
+                return True, True
+        return False, False
+    lead = leader[i]
+    if lead < 0 or not alive[lead]:
+        return True, False
+    gx = p[lead, 0] - wp[lead, 0]
+    gy = p[lead, 1] - wp[lead, 1]
+    hit = not (math.sqrt(gx * gx + gy * gy) >= tol)
+    return hit, hit
+
+
+@njit(cache=True)
 def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
     """One tick of MSCIDCPlanner.step, writing the commands into p_ref, v_ff, spray."""
     role, fire_of, wp, theta, theta_r, mu, sector, alive = V
-    bounds, swarm_of, swarm_fire, replan, repel_phi, dest, leader = S
+    bounds, swarm_of, swarm_fire, replan, repel_phi, dest, leader, repel_n = S
     fc, fa, fb, fdet, fout, quen, nq, fsw, nfs = F
     t, p, v, T, dTdt, P, ofc, ofa, ofb, oalive = obs
     n = p.shape[0]
@@ -398,6 +418,18 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                     fire_of[k] = -1
             nfs[j] = 0
             nq[j] = 0
+    # a repulsion ends where its leg does (MSCIDCPlanner._end_repulsion_legs)
+    for i in range(n_s):
+        if np.isnan(repel_phi[i]) or swarm_fire[i] >= 0:
+            continue
+        nl = _live(bounds, alive, i, live)
+        if nl == 0:
+            continue
+        over, reached = _leg_over(i, live, nl, p, wp, alive, leader, fp)
+        if over:
+            repel_phi[i] = np.nan
+            if reached:
+                repel_n[i, 1] += 1.0
     # encounters: searching swarms whose live members sense a burning fire (P > gamma0)
     cand = np.zeros(n_s, dtype=np.bool_)
     for i in range(n_s):
@@ -439,6 +471,7 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                     phi = heading_of(v[k_star, 0], v[k_star, 1], rng.uniform(-math.pi, math.pi))
                     repel_phi[i] = phi + math.pi
                     replan[i] = True
+                    repel_n[i, 0] += 1.0
     # global recruitment late in the mission (F_r < delta_f)
     if f_r < fp[DELTA_F]:
         for i in range(n_s):
@@ -535,6 +568,8 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                 else:
                     p_ref[k, 0] = wp[k, 0]
                     p_ref[k, 1] = wp[k, 1]
+        if not np.isnan(repel_phi[i]):
+            repel_n[i, 2] += fp[DT]                  # a tick of a repulsion leg
     # divide-and-conquer mitigation (eqs 18-21)
     for j in range(n_f):
         if nfs[j] == 0 or not np.isfinite(fa[j]):

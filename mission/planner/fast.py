@@ -83,6 +83,7 @@ class FastMSCIDCPlanner(_FastPlanner):
         self.repel_phi = np.full(n_s, np.nan)
         self.dest = np.full((n_s, 2), np.nan)            # "leader": the swarm's destination
         self.leader = np.full(n_s, -1, dtype=np.int64)   # "leader": k* at the last swarm replan
+        self.repel_n = np.zeros((n_s, 3))                # repulsions begun, legs flown, seconds
         self.F = _Fires(params.n_fires, n, n_s)
 
     def state(self) -> tuple:
@@ -90,12 +91,18 @@ class FastMSCIDCPlanner(_FastPlanner):
         return ((self.role, self.fire_of, self.wp, self.theta, self.theta_r, self.mu, self.sector,
                  self.alive),
                 (self.bounds, self.swarm_of, self.swarm_fire, self.replan, self.repel_phi,
-                 self.dest, self.leader),
+                 self.dest, self.leader, self.repel_n),
                 (F.centre, F.a, F.b, F.detected_at, F.out, F.quen, F.nq, F.fsw, F.nfs))
 
     def _tick(self, obs, p_ref, v_ff, spray) -> None:
         V, S, F = self.state()
         compiled.mscidc_tick(V, S, F, obs, self.rng, self.fp, p_ref, v_ff, spray)
+
+    @property
+    def repulsion_counts(self) -> tuple[int, int, float]:
+        """MSCIDCPlanner.repulsion_counts."""
+        return (int(self.repel_n[:, 0].sum()), int(self.repel_n[:, 1].sum()),
+                float(self.repel_n[:, 2].sum()))
 
     def phase_counts(self) -> tuple[int, int]:
         """(swarms searching S_s, swarms mitigating S_q), swarms with a live member only."""

@@ -48,7 +48,11 @@ class MSCIDCPlanner:
         self.sector = np.full(self.n, -1)
         self.swarm_fire = np.full(len(swarm_sizes), -1)      # fire a swarm mitigates, -1 searching
         self.replan = np.ones(len(swarm_sizes), dtype=bool)   # needs a new waypoint set
-        self.repel_phi = np.full(len(swarm_sizes), np.nan)    # pending repulsion heading
+        # Repulsion (Sec. III-B): the heading of the repulsion leg a swarm flies, NaN when none.
+        # Taken once when the repulsion begins and held until the leg's waypoint is reached.
+        self.repel_phi = np.full(len(swarm_sizes), np.nan)
+        # per swarm: repulsions begun, repulsion legs flown to their waypoint, seconds repelling
+        self.repel_n = np.zeros((len(swarm_sizes), 3))
         # member_waypoints = "leader": the swarm's destination (k*'s waypoint at the last swarm
         # replan) and that member, the leader, whose arrival replans the swarm
         self.dest = np.full((len(swarm_sizes), 2), np.nan)
@@ -68,6 +72,7 @@ class MSCIDCPlanner:
             self._resource_events(obs)
         self._drop_lost_vehicles()
         self._update_fire_knowledge(obs)
+        self._end_repulsion_legs(obs)
         for i in self._encounter_candidates(obs):
             self._search_events(i, obs)
         self._global_recruitment()
@@ -155,6 +160,12 @@ class MSCIDCPlanner:
         """F_r: fires not yet put out (n_f assumed known)."""
         return sum(not fk.out for fk in self.fires)
 
+    @property
+    def repulsion_counts(self) -> tuple[int, int, float]:
+        """(repulsions begun, repulsion legs flown to their waypoint, swarm-seconds repelled)."""
+        return (int(self.repel_n[:, 0].sum()), int(self.repel_n[:, 1].sum()),
+                float(self.repel_n[:, 2].sum()))
+
     def phase_counts(self) -> tuple[int, int]:
         """(swarms searching S_s, swarms mitigating S_q), swarms with a live member only."""
         live = [i for i in range(len(self.members)) if self.live_members(i).size]
@@ -241,10 +252,48 @@ class MSCIDCPlanner:
                     self._join(i, j, obs.t)               # global regulative merging
                     return
                 if repelled(pmax, prm.gamma0, prm.gamma) and np.isnan(self.repel_phi[i]):
-                    k_star = live[max_information_member(obs.dTdt[live])]
-                    phi = heading_of(obs.v[k_star], self.rng.uniform(-np.pi, np.pi))
-                    self.repel_phi[i] = phi + np.pi       # explore away from max information
-                    self.replan[i] = True
+                    self._begin_repulsion(i, live, obs)
+
+    def _begin_repulsion(self, i: int, live: np.ndarray, obs: Observation) -> None:
+        """Global regulative repulsion: "The repelled swarm uses cooperative information-driven
+        exploration in the direction opposite to the maximum information direction" (Sec. III-B).
+        The heading is taken once, now, and the swarm replans one exploration leg along it; the
+        repulsion lasts until that leg's waypoint is reached (``_end_repulsion_legs``: "only after
+        reaching the current waypoint, a new waypoint is generated", Sec. III-A).  Re-deciding it
+        every tick would point it back at the fire: k*'s velocity already flies the escape."""
+        k_star = live[max_information_member(obs.dTdt[live])]
+        phi = heading_of(obs.v[k_star], self.rng.uniform(-np.pi, np.pi))
+        self.repel_phi[i] = phi + np.pi           # explore away from max information
+        self.replan[i] = True
+        self.repel_n[i, 0] += 1
+
+    def _end_repulsion_legs(self, obs: Observation) -> None:
+        """A repulsion ends where its leg does: when the swarm would replan at a reached waypoint
+        (``leg_reached``), before this tick's encounters, so a swarm still in the band at the
+        end of its leg is repelled again at once, with a new heading."""
+        for i in np.flatnonzero(~np.isnan(self.repel_phi)):
+            live = self.live_members(i)
+            if self.swarm_fire[i] >= 0 or not live.size:
+                continue
+            over, reached = self._leg_over(i, live, obs)
+            if over:
+                self.repel_phi[i] = np.nan
+                self.repel_n[i, 1] += reached
+
+    def _leg_over(self, i: int, live: np.ndarray, obs: Observation) -> tuple[bool, bool]:
+        """(the swarm's leg is over, by reaching its waypoint): the condition on which
+        ``_search`` replans the swarm.  "leader": its leader reached its waypoint (the swarm's
+        destination), or the leader is lost (over, not reached); "swarm" and "per_member": some
+        member reached its own waypoint (the swarm-wide repulsion replan drew them all)."""
+        gap = obs.p[live] - self.wp[live]
+        reached = ~(np.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2) >= self.prm.waypoint_tolerance_m)
+        if self.prm.member_waypoints != "leader":
+            return bool(reached.any()), bool(reached.any())
+        lead = self.leader[i]
+        if lead < 0 or not self.alive[lead]:
+            return True, False
+        hit = bool(reached[int(np.flatnonzero(live == lead)[0])])
+        return hit, hit
 
     def _global_recruitment(self) -> None:
         """Late in the mission (F_r < delta_f) free swarms merge with the largest fire under
@@ -290,6 +339,8 @@ class MSCIDCPlanner:
         outside = np.sqrt(off[:, 0] ** 2 + off[:, 1] ** 2) >= prm.swarm_radius_m
         p_ref = np.where(outside[:, None], centre, self.wp)
         cmd.p_ref[searching] = p_ref[searching]
+        flying = np.logical_or.reduceat(searching, self._starts) & ~np.isnan(self.repel_phi)
+        self.repel_n[flying, 2] += prm.dt          # a tick of a repulsion leg
 
     def _search_heading(self, i: int, live: np.ndarray, obs: Observation):
         """Eqs 14-16 on the swarm's current information: (k*, phi, phi0, explore?)."""
@@ -344,7 +395,6 @@ class MSCIDCPlanner:
             w = keep_in_projected_boundary(w, self.wp[others], prm.swarm_radius_m)
             self.wp[k] = reflect_into_area(w[None, :], prm.width_m, prm.height_m)[0]
         self.replan[i] = False
-        self.repel_phi[i] = np.nan
 
     def _replan_leader(self, need: np.ndarray, obs: Observation) -> None:
         """``member_waypoints = "leader"``: the swarm flies k*'s leg, its members free around it.
@@ -402,7 +452,6 @@ class MSCIDCPlanner:
         wp = attract_waypoints(wp, anchor, prm.swarm_radius_m)          # local attraction
         self.wp[live] = reflect_into_area(wp, prm.width_m, prm.height_m)
         self.replan[i] = False
-        self.repel_phi[i] = np.nan
         return int(k_star)
 
     # -- divide-and-conquer mitigation (eqs 18-21) -----------------------------------------------
