@@ -163,7 +163,8 @@ def _at_destination(pl, i, lead, dest, p):
     return bool((np.hypot(gap[:, 0], gap[:, 1]) < tol).any())
 
 
-@pytest.mark.parametrize("scenario,seed", [("small", 6), ("small", 3), ("small-leader", 3),
+@pytest.mark.parametrize("scenario,seed", [("small", 3), ("small-leader", 3),
+                                           pytest.param("small", 6, marks=pytest.mark.slow),
                                            pytest.param("paper", 1, marks=pytest.mark.slow)])
 def test_no_repulsion_re_triggers_within_a_leg(request, scenario, seed):
     """Whole missions (the readable planner; small.toml's with its first reading ("swarm") and
@@ -208,3 +209,41 @@ def test_repulsion_counts_reach_the_mission_result(small):
     assert "repulsions" in a.to_dict()
     base = run_mission(small, "Levy-DFC", None, 1, time_cap_s=60.0)
     assert base.repulsions is None and "repulsions" not in base.to_dict()
+
+
+def test_runs_csv_counts_repulsions_and_old_files_still_read(small, tmp_path):
+    """runs.csv gains the three repulsion columns at the end (MSCIDC's counts; empty for a
+    baseline) and the summary their means; a runs file of before (the archived default, no
+    resource or repulsion columns) still reads and summarises, with no repulsion means."""
+    from pathlib import Path
+
+    from mission.lab.experiment import (CSV_FIELDS, REPULSION_FIELDS, read_runs, run_experiment,
+                                        summarise)
+    summary = run_experiment(tmp_path, runs=1, seed=6, scenario_path=str(small.path), workers=1,
+                             progress=False, methods=["MSCIDC", "Levy-DFC"])
+    rows = read_runs(tmp_path / "runs.csv")
+    assert list(rows[0]) == CSV_FIELDS and CSV_FIELDS[-3:] == REPULSION_FIELDS
+    ms = [r for r in rows if r["method"] == "MSCIDC" and r["swarm_sizes"] == "2-2-2"]
+    direct = run_mission(small, "MSCIDC", [2, 2, 2], int(ms[0]["seed"]))
+    assert ms[0]["repulsions"] == repr(direct.repulsions)
+    assert ms[0]["repulsion_time_s"] == repr(direct.repulsion_time_s)
+    assert all(r["repulsions"] == "" for r in rows if r["method"] == "Levy-DFC")
+    assert summary["table3"]["MSCIDC"]["repulsion"]["repulsions"] == direct.repulsions
+    assert summary["table3"]["Levy-DFC"]["repulsion"]["repulsions"] is None
+    old = Path(__file__).parents[1] / "docs" / "data" / "leader-100-runs.csv"
+    old_rows = read_runs(old)
+    assert "repulsions" not in old_rows[0] and len(old_rows) == 800
+    from vehicle_sim.scenario import load_scenario
+    cell = summarise(old_rows, load_scenario())["table3"]["MSCIDC"]
+    assert cell["completed"] == 100 and cell["repulsion"]["repulsions"] is None
+
+
+def test_swarmfire_run_shows_the_repulsions(small, capsys):
+    from mission.cli.main import main
+    main(["run", "--scenario", str(small.path), "--swarms", "2,2,2", "--seed", "6"])
+    direct = run_mission(small, "MSCIDC", [2, 2, 2], 6)
+    out = capsys.readouterr().out
+    assert (f"repulsions      {direct.repulsions} begun, {direct.repulsion_legs} legs flown to "
+            f"their waypoint") in out
+    main(["run", "--scenario", str(small.path), "--swarms", "2,2,2", "--seed", "6", "--json"])
+    assert f'"repulsions": {direct.repulsions}' in capsys.readouterr().out
