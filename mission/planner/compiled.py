@@ -362,20 +362,23 @@ def _leg_over(i, live, nl, p, wp, alive, leader, fp):
     """MSCIDCPlanner._leg_over: (the swarm's leg is over, by reaching its waypoint)."""
     tol = fp[WP_TOL]
     if fp[MEMBER_WP] != 2.0:
+        over = False
+        at = False
         for m in range(nl):
             k = live[m]
             gx = p[k, 0] - wp[k, 0]
             gy = p[k, 1] - wp[k, 1]
-            if not (math.sqrt(gx * gx + gy * gy) >= tol):
-                return True, True
-        return False, False
+            d = math.sqrt(gx * gx + gy * gy)
+            over = over or not (d >= tol)              # reached, or no waypoint
+            at = at or d < tol
+        return over, at
     lead = leader[i]
     if lead < 0 or not alive[lead]:
         return True, False
     gx = p[lead, 0] - wp[lead, 0]
     gy = p[lead, 1] - wp[lead, 1]
-    hit = not (math.sqrt(gx * gx + gy * gy) >= tol)
-    return hit, hit
+    d = math.sqrt(gx * gx + gy * gy)
+    return not (d >= tol), d < tol
 
 
 @njit(cache=True)

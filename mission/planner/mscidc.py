@@ -284,16 +284,19 @@ class MSCIDCPlanner:
         """(the swarm's leg is over, by reaching its waypoint): the condition on which
         ``_search`` replans the swarm.  "leader": its leader reached its waypoint (the swarm's
         destination), or the leader is lost (over, not reached); "swarm" and "per_member": some
-        member reached its own waypoint (the swarm-wide repulsion replan drew them all)."""
+        member reached its own waypoint (the swarm-wide repulsion replan drew them all).  A
+        member without a waypoint (back from an errand, ``_rejoin``) ends the leg unreached."""
         gap = obs.p[live] - self.wp[live]
-        reached = ~(np.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2) >= self.prm.waypoint_tolerance_m)
+        dist = np.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2)
+        tol = self.prm.waypoint_tolerance_m
+        over, at = ~(dist >= tol), dist < tol          # reached or no waypoint; reached
         if self.prm.member_waypoints != "leader":
-            return bool(reached.any()), bool(reached.any())
+            return bool(over.any()), bool(at.any())
         lead = self.leader[i]
         if lead < 0 or not self.alive[lead]:
             return True, False
-        hit = bool(reached[int(np.flatnonzero(live == lead)[0])])
-        return hit, hit
+        m = int(np.flatnonzero(live == lead)[0])
+        return bool(over[m]), bool(at[m])
 
     def _global_recruitment(self) -> None:
         """Late in the mission (F_r < delta_f) free swarms merge with the largest fire under
