@@ -81,6 +81,8 @@ def _assert_parity(res, ref):
     assert res["mission_time_s"] == ref.mission_time_s
     assert res["fer"] == ref.fer
     assert res["sim_time_s"] == ref.sim_time_s
+    for key in ("repulsions", "repulsion_legs", "repulsion_time_s"):   # MSCIDC's (issue 22)
+        assert res.get(key) == getattr(ref, key, None), key
     for f, g in zip(res["fires"], ref.fires):
         assert f["detection_time_s"] == g.detection_time_s
         assert f["extinction_time_s"] == g.extinction_time_s

@@ -59,7 +59,7 @@ from mission.link.mavlink.autopilot import ARDUPILOT, PX4
 from mission.link.mavlink.fleet import MISSION_COMPID, Fleet, VehicleLink
 from mission.link.mavlink.planning import PlannerWorker
 from mission.link.mavlink.safe_stop import safe_stop
-from mission.link.runner import FireResult, MissionResult, MissionSetup, needs_per_tick
+from mission.link.runner import FireResult, MissionResult, MissionSetup, needs_per_tick, repulsion_totals
 from mission.planner.protocol import PlannerError
 from vehicle_sim.protocol import (
     DEFAULT_BASE_PORT, FIRE_FLAG_DETECTED, MISSION_SYSID, MSG_FIRE_REPORT, MSG_THERMAL_READING,
@@ -1092,6 +1092,7 @@ class MavlinkMission:
             burnt_area_m2=float(peak.sum()), initial_area_m2=float(init.sum()),
             sim_time_s=float(t_end), fires=fires,
             dfc_buffer_s=float(getattr(self.planner, "buffer_s", 0.0)),
+            **repulsion_totals(self.planner),
             **(self._totals if self._totals is not None else self._resource_totals()))
 
     def _resource_totals(self) -> dict:
