@@ -8,10 +8,16 @@ os.environ.setdefault("MAVLINK20", "1")
 # Hypothesis checks properties, not speed: its per-example deadline is a timed test, and on this
 # 2-core machine a first example that triggers a numba compile or meets a busy core exceeds it
 # (test_wind failed so once on main).  Speed lives in the benchmarks (docs/performance.md).
+# Two profiles, chosen by HYPOTHESIS_PROFILE: "dev" (the default) draws new examples every run
+# and remembers failures in .hypothesis/, so development keeps exploring; "ci" (.ci/run) is
+# derandomised (the examples are a function of each test alone) with no example database, so a
+# submission passes or fails on its code, never on a newly drawn example.  A failure found in
+# development is pinned with @example (tests/test_geometry.py).
 from hypothesis import settings  # noqa: E402
 
-settings.register_profile("swarmfire", deadline=None, print_blob=True)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "swarmfire"))
+settings.register_profile("dev", deadline=None, print_blob=True)
+settings.register_profile("ci", deadline=None, print_blob=True, derandomize=True, database=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
 DATA = Path(__file__).parent / "data"
 
