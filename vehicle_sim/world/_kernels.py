@@ -13,15 +13,29 @@ import numpy as np
 from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+from vehicle_sim.world.ellipse import BISECTIONS, FLAT_RATIO, NORMAL_MIN, S_MAX
 
 TWO_PI = 2.0 * math.pi
 SQRT_HALF = math.sqrt(0.5)
 
 
 @njit(cache=True, fastmath=False)
+def _norm(x, y, x2y2):
+    """|(x, y)| given x2y2 = x*x + y*y: its square root where x2y2 is a normal finite double
+    (every point of a mission: the same operations as before), else hypot, which neither
+    underflows near the centre nor overflows far away (``ellipse._norm``)."""
+    if NORMAL_MIN <= x2y2 < math.inf:
+        return math.sqrt(x2y2)
+    return math.hypot(x, y)
+
+
+@njit(cache=True, fastmath=False)
 def _unit_nearest(px, py, a, b):
     """The 4 evolute iterations of ``ellipse.nearest_on_ellipse`` for a query (px, py) >= 0:
-    (cos t, sin t) of the nearest point's parametric angle, in the first quadrant."""
+    (cos t, sin t) of the nearest point's parametric angle, in the first quadrant; flatter than
+    ``FLAT_RATIO``: ``_flat_nearest``."""
+    if a > FLAT_RATIO * b or b > FLAT_RATIO * a:
+        return _flat_nearest(px, py, a, b)
     tx = SQRT_HALF
     ty = SQRT_HALF
     a2_b2 = a * a - b * b
@@ -38,14 +52,14 @@ def _unit_nearest(px, py, a, b):
         ry = y - ey
         qx = px - ex
         qy = py - ey
-        r = math.sqrt(rx * rx + ry * ry)
-        q = math.sqrt(qx * qx + qy * qy)
+        r = _norm(rx, ry, rx * rx + ry * ry)
+        q = _norm(qx, qy, qx * qx + qy * qy)
         if q <= 0.0:
             q = 1e-12
-        s = r / q
+        s = min(r / q, S_MAX)
         tx = min(max((qx * s + ex) * ia, 0.0), 1.0)
         ty = min(max((qy * s + ey) * ib, 0.0), 1.0)
-        n = math.sqrt(tx * tx + ty * ty)
+        n = _norm(tx, ty, tx * tx + ty * ty)
         if n == 0.0:                 # query at the centre: pick the nearer co-vertex
             tx, ty = (1.0, 0.0) if a < b else (0.0, 1.0)
         else:
@@ -53,6 +67,57 @@ def _unit_nearest(px, py, a, b):
             tx *= inv
             ty *= inv
     return tx, ty
+
+
+@njit(cache=True, fastmath=False)
+def _flat_nearest(px, py, a, b):
+    """``ellipse._flat_nearest``, scalar: (cos t, sin t) of the nearest point of a very flat
+    ellipse by bisection on the Lagrange multiplier (Eberly 2013)."""
+    swap = a < b
+    if swap:                          # the major axis along the first coordinate
+        a, b, px, py = b, a, py, px
+    if py > 0.0 and px > 0.0:
+        z0 = px / a
+        z1 = py / b
+        r0 = (a / b) * (a / b)
+        n0 = r0 * z0
+        r1 = r0 - 1.0
+        g = z0 * z0 + z1 * z1 - 1.0
+        lo = z1
+        hi = math.hypot(n0, z1) if g > 0.0 else 1.0
+        s = 0.5 * (lo + hi)
+        if not hi < math.inf:         # so far that r0 z0 overflows: the normal's limit
+            m = max(px, py)
+            return _flat_unit(a * (px / m), b * (py / m), swap)
+        for _ in range(BISECTIONS):
+            s = 0.5 * (lo + hi)
+            if s == lo or s == hi:
+                break
+            f0 = n0 / (s + r1)
+            f1 = z1 / s
+            f = f0 * f0 + f1 * f1 - 1.0
+            if f > 0.0:
+                lo = s
+            elif f < 0.0:
+                hi = s
+            else:
+                break
+        u = n0 / (s + r1)             # x / a and y / b of the nearest point
+        v = z1 / s
+    elif py > 0.0:                    # on the minor axis: the co-vertex
+        u, v = 0.0, 1.0
+    else:                             # on the major axis: inside the evolute's cusp, or the vertex
+        u = min(a * px / (a * a - b * b), 1.0)
+        v = math.sqrt(max(1.0 - u * u, 0.0))
+    return _flat_unit(u, v, swap)
+
+
+@njit(cache=True, fastmath=False)
+def _flat_unit(u, v, swap):
+    n = math.hypot(u, v)
+    u /= n
+    v /= n
+    return (v, u) if swap else (u, v)
 
 
 @njit(cache=True, fastmath=False)
