@@ -12,6 +12,7 @@
     swarmfire bench       the benchmark suite
     swarmfire sim         the simulated vehicles as MAVLink 2 endpoints over UDP (SITL)
     swarmfire sense       our fire world sensed at real autopilots' positions (HIL companion)
+    swarmfire scenario    scenario files: ``upgrade`` one of an older schema to the current one
 
 Every subcommand takes ``--scenario FILE`` (default: the paper's scenario shipped with the package).
 """
@@ -434,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_export(sub)
     _add_bench(sub)
     for mod in ("vehicle_sim.cli.sim", "vehicle_sim.cli.sense", "mission.cli.mission", "gcs.cli", "mission.cli.sitl",
-                "mission.cli.new_planner"):
+                "mission.cli.new_planner", "mission.cli.scenario"):
         try:
             module = __import__(mod, fromlist=["add_parser"])
         except ModuleNotFoundError as exc:   # a subcommand not installed in this build
@@ -471,9 +472,24 @@ def _profiled(args):
             prof.output_text(unicode=False, color=False), encoding="utf-8")
 
 
+def _show_notices() -> None:
+    """A scenario file of an older schema: its one notice as a plain stderr line."""
+    import warnings
+    from vehicle_sim.scenario.upgrade import ScenarioUpgradeNotice
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, ScenarioUpgradeNotice):
+            print(f"swarmfire: notice: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+    warnings.showwarning = show
+
+
 def main(argv: list[str] | None = None) -> int:
     from mission.planner.protocol import PlannerError
     from vehicle_sim.scenario import ScenarioError
+    _show_notices()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

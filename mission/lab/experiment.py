@@ -1,5 +1,7 @@
-"""Monte-Carlo experiments of the paper: Table II (MSCIDC, 3/5/6/7 swarms) and Table III (five
-methods, 15 UAVs).
+"""Monte-Carlo experiments of the paper: Table II (MSCIDC, each swarm split of the scenario's
+[fleet]) and Table III (five methods on the scenario's fleet; the paper's: 15 UAVs).  The paper's
+values stand beside ours only for a scenario that declares itself the paper's
+(``[scenario] reproduces = "paper"``).
 
 Results are appended to ``DIR/runs.csv`` one mission at a time as they finish, so an interrupted
 experiment keeps everything it computed and resumes by skipping the missions already in the file;
@@ -32,7 +34,7 @@ from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario, load_scenario
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "Job", "plan_jobs", "run_experiment", "summarise",
-           "format_tables", "mission_seed", "CSV_FIELDS"]
+           "format_tables", "fleet_titles", "shows_paper", "mission_seed", "CSV_FIELDS"]
 
 # The paper's values: (mean detection time [min], mean mission time [min], mean FER)
 PAPER_TABLE2 = {"3": (41.82, 107.01, 1.029), "5": (31.03, 81.19, 0.642),
@@ -99,17 +101,16 @@ def plan_jobs(scenario: Scenario, runs: int, seed: int, methods=METHODS) -> list
 
 
 def _run_job(args) -> dict:
-    scenario_path, job = args
-    return _job_row(load_scenario(scenario_path), job)
+    scenario_path, job = args       # the parent read the file first: its notice, if any, is given
+    return _job_row(load_scenario(scenario_path, notice=False), job)
 
 
 def _run_job_text(args) -> dict:
     """A Dask task: the scenario travels as its TOML text, so a worker on another machine needs
     the package but not the file."""
-    import tomllib
-    from vehicle_sim.scenario import parse_scenario
+    from vehicle_sim.scenario.load import loads_scenario
     scenario_path, text, job = args
-    return _job_row(parse_scenario(tomllib.loads(text), scenario_path), job)
+    return _job_row(loads_scenario(text, scenario_path, notice=False), job)
 
 
 def _job_row(scn: Scenario, job: Job) -> dict:
@@ -282,21 +283,33 @@ def _cell(rows: list[dict]) -> dict:
             "incomplete_seeds": sorted(int(r["seed"]) for r in rows if not int(r["completed"]))}
 
 
+def fleet_summary(scenario: Scenario) -> dict:
+    """The scenario's own fleet, which every table names: its UAV count and Table III split."""
+    fleet = scenario.section("fleet")
+    return {"n_uavs": fleet.int("n_uavs", lo=1), "table3_swarms": fleet.int_list("table3_swarms")}
+
+
 def summarise(rows: list[dict], scenario: Scenario) -> dict:
+    """Tables II and III of ``rows``.  The paper's values and our ratios to them are filled in
+    only for a scenario that declares itself the paper's (``[scenario] reproduces = "paper"``):
+    on any other they belong to another scenario, and stay None."""
     fleet = scenario.section("fleet")
     t3 = "-".join(map(str, fleet.int_list("table3_swarms")))
+    paper = scenario.reproduces == "paper"
+    none = (None,) * len(METRICS)
     table2, table3 = {}, {}
     for split in fleet.int_lists("table2_swarms"):
         key = "-".join(map(str, split))
         sel = [r for r in rows if r["method"] == "MSCIDC" and r["swarm_sizes"] == key]
-        table2[str(len(split))] = dict(_cell(sel), swarm_sizes=key,
-                                       paper=dict(zip(METRICS, PAPER_TABLE2.get(str(len(split)), (None,) * 3))))
+        ref = PAPER_TABLE2.get(str(len(split)), none) if paper else none
+        table2[str(len(split))] = dict(_cell(sel), swarm_sizes=key, paper=dict(zip(METRICS, ref)))
     paper_order = ("Uniform-DFC", "Normal-DFC", "Levy-DFC", "OMS-DFC", "MSCIDC")
     plugins = list(dict.fromkeys(r["method"] for r in rows if r["table"] == "table3"
                                  and r["method"] not in paper_order))   # in the order flown
     for m in paper_order + tuple(plugins):
         sel = [r for r in rows if r["method"] == m and (m != "MSCIDC" or r["swarm_sizes"] == t3)]
-        table3[m] = dict(_cell(sel), paper=dict(zip(METRICS, PAPER_TABLE3.get(m, (None,) * 3))))
+        ref = PAPER_TABLE3.get(m, none) if paper else none
+        table3[m] = dict(_cell(sel), paper=dict(zip(METRICS, ref)))
     for table in (table2, table3):
         for cell in table.values():
             cell["ratio"] = {k: (cell[k] / cell["paper"][k] if cell[k] is not None and cell["paper"][k] else None)
@@ -308,11 +321,16 @@ def summarise(rows: list[dict], scenario: Scenario) -> dict:
     resources = any(c["resources"][f] for t in (table2, table3) for c in t.values()
                     for f in RESOURCE_FIELDS if c["resources"][f] is not None)
     return {"table2": table2, "table3": table3,
+            "fleet": fleet_summary(scenario), "reproduces": scenario.reproduces,
             "resources": bool(resources or _has_resources(scenario)),
             "reduction_vs_oms_pct": red,
-            "paper_reduction_vs_oms_pct": {"mission_min": (1 - 71.56 / 180.11) * 100,
-                                           "fer": (1 - 0.477 / 1.319) * 100,
-                                           "detection_min": (1 - 24.13 / 52.63) * 100}}
+            "paper_reduction_vs_oms_pct": _paper_reduction() if paper else None}
+
+
+def _paper_reduction() -> dict:
+    """MSCIDC's reduction against OMS-DFC in the paper's Table III, per cent."""
+    ms, oms = PAPER_TABLE3["MSCIDC"], PAPER_TABLE3["OMS-DFC"]
+    return {k: (1 - ms[i] / oms[i]) * 100 for i, k in enumerate(METRICS)}
 
 
 def _has_resources(scenario: Scenario) -> bool:
@@ -323,11 +341,37 @@ def _fmt(x, nd=2):
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
+def fleet_titles(fleet: dict | None) -> tuple[str, str]:
+    """The titles of Tables II and III with the scenario's own fleet (``summary["fleet"]``)."""
+    if not fleet:                    # a summary written before the fleet was recorded
+        return ("Table II: MSCIDC for different swarm numbers",
+                "Table III: performance of the methods")
+    t3 = fleet["table3_swarms"]
+    return (f"Table II: MSCIDC for different swarm numbers ({fleet['n_uavs']} UAVs)",
+            f"Table III: performance of the methods ({fleet['n_uavs']} UAVs; MSCIDC with the "
+            f"{len(t3)}-swarm split {'-'.join(map(str, t3))})")
+
+
+def shows_paper(summary: dict) -> bool:
+    """Whether the summary's scenario declared itself the paper's (its tables carry the paper's
+    columns).  A summary from before ``reproduces`` was recorded: when it holds paper values."""
+    if "reproduces" in summary:
+        return summary["reproduces"] == "paper"
+    return any(v is not None for c in summary["table3"].values() for v in c["paper"].values())
+
+
 def format_tables(summary: dict) -> str:
     lines = []
+    paper = shows_paper(summary)
     w = max([14] + [len(m) for m in summary["table3"]])     # a plug-in's name may be long
-    hdr = (f"{'':{w}s} | {'detection (min)':^25s} | {'mission (min)':^25s} | {'FER':^25s} | runs")
-    sub = f"{'':{w}s} | " + " | ".join(f"{'ours':>7s} {'paper':>7s} {'ratio':>6s}  " for _ in METRICS) + " | done/all"
+    cols = ("ours", "paper", "ratio") if paper else ("ours",)
+    width = len(" ".join(f"{c:>7s}" for c in cols)) + 1
+    hdr = (f"{'':{w}s} | " + " | ".join(f"{t:^{width}s}" for t in ("detection (min)",
+                                                                   "mission (min)", "FER"))
+           + " | runs")
+    sub = (f"{'':{w}s} | " + " | ".join(
+        (f"{'ours':>7s} {'paper':>7s} {'ratio':>6s}  " if paper else f"{'ours':>7s} ")
+        for _ in METRICS) + " | done/all")
 
     res_cols = bool(summary.get("resources"))
     if res_cols:           # per mission: refills, battery swaps, vehicles lost to a failsafe
@@ -338,9 +382,9 @@ def format_tables(summary: dict) -> str:
         for name, c in table.items():
             parts = []
             for k in METRICS:
-                st = c[f"{k}_stats"]
                 nd = 3 if k == "fer" else 2
-                parts.append(f"{_fmt(c[k], nd):>7s} {_fmt(c['paper'][k], nd):>7s} {_fmt(c['ratio'][k]):>6s}  ")
+                parts.append(f"{_fmt(c[k], nd):>7s} {_fmt(c['paper'][k], nd):>7s} "
+                             f"{_fmt(c['ratio'][k]):>6s}  " if paper else f"{_fmt(c[k], nd):>7s} ")
             extra = ""
             if res_cols:
                 r = c.get("resources") or {}
@@ -352,17 +396,19 @@ def format_tables(summary: dict) -> str:
                 for k in METRICS)
             lines.append(f"{'':{w}s}   {spread}")
 
-    lines.append("Table II: MSCIDC for different swarm numbers (15 UAVs)")
+    title2, title3 = fleet_titles(summary.get("fleet"))
+    lines.append(title2)
     lines += [hdr, sub]
     rows(summary["table2"], lambda n: f"{n} swarms")
     lines.append("")
-    lines.append("Table III: performance of the methods (15 UAVs; MSCIDC with the 7-swarm split)")
+    lines.append(title3)
     lines += [hdr, sub]
     rows(summary["table3"], lambda n: n)
-    red, pr = summary["reduction_vs_oms_pct"], summary["paper_reduction_vs_oms_pct"]
+    red, pr = summary["reduction_vs_oms_pct"], summary.get("paper_reduction_vs_oms_pct")
     lines.append("")
     lines.append("MSCIDC reduction against OMS-DFC: " + ", ".join(
-        f"{k} {_fmt(red[k], 1)}% (paper {_fmt(pr[k], 1)}%)" for k in ("detection_min", "mission_min", "fer")))
+        f"{k} {_fmt(red[k], 1)}%" + (f" (paper {_fmt(pr[k], 1)}%)" if paper and pr else "")
+        for k in ("detection_min", "mission_min", "fer")))
     inc = [(t, n, c["incomplete"]) for t in ("table2", "table3") for n, c in summary[t].items() if c["incomplete"]]
     if inc:
         lines.append("Incomplete missions (time cap reached, excluded from the means): " +

@@ -39,7 +39,13 @@ def _save(fig, path: Path, dpi: int = 110) -> Path:
     return path
 
 
-def fig13_boxplots(runs_csv: Path, out: Path, t3_split: str) -> Path:
+def _fleet(scn: Scenario) -> str:
+    """The scenario's own fleet, as the figures' titles name it."""
+    fleet = scn.section("fleet")
+    return f"{fleet.int('n_uavs', lo=1)} UAVs"
+
+
+def fig13_boxplots(runs_csv: Path, out: Path, t3_split: str, fleet: str = "") -> Path:
     plt = _plt()
     with Path(runs_csv).open(newline="") as fh:
         rows = [r for r in csv.DictReader(fh) if int(r["completed"])]
@@ -55,7 +61,8 @@ def fig13_boxplots(runs_csv: Path, out: Path, t3_split: str) -> Path:
         ax.boxplot(vals, tick_labels=[_label(m) for m in order])
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    fig.suptitle("Fig 13: detection time, mission time and FER per method (completed missions)")
+    fig.suptitle("Fig 13: detection time, mission time and FER per method (completed missions"
+                 + (f"; {fleet}, MSCIDC {t3_split}" if fleet else "") + ")")
     return _save(fig, out / "fig13_boxplots.png")
 
 
@@ -183,7 +190,8 @@ def fig12_area(scn: Scenario, seed: int, swarms: list[int], out: Path,
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("fire area (km²)")
     axes[1].legend()
-    fig.suptitle(f"Fig 12: fire area against time, one run (seed {seed})")
+    fig.suptitle(f"Fig 12: fire area against time, one run (seed {seed}; {_fleet(scn)}, "
+                 f"MSCIDC {'-'.join(map(str, swarms))})")
     return _save(fig, out / "fig12_area.png")
 
 
@@ -248,5 +256,5 @@ def draw_all(scn: Scenario, runs_csv: Path | None, out: Path, seed: int = 1, mc_
              *fig10_11_phases(scn, swarms, [mission_seed(seed, r) for r in range(mc_runs)], out),
              fig12_area(scn, s1, swarms, out, other=method)]
     if runs_csv is not None and Path(runs_csv).exists():
-        paths.append(fig13_boxplots(runs_csv, out, "-".join(map(str, swarms))))
+        paths.append(fig13_boxplots(runs_csv, out, "-".join(map(str, swarms)), _fleet(scn)))
     return paths

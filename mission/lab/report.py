@@ -6,8 +6,10 @@ font, nothing fetched from anywhere.  Its parts:
 
 * the experiment (runs, seed, missions, scenario file) and the scenario: area, fires (Table I),
   fleet, and every parameter table of the TOML;
-* Tables II and III from ``DIR/summary.json`` (what ``mission.lab.experiment.summarise`` wrote), each
-  cell ours / paper / ratio with sd and IQR, and MSCIDC's reduction against OMS-DFC;
+* Tables II and III from ``DIR/summary.json`` (what ``mission.lab.experiment.summarise`` wrote),
+  titled with the scenario's own fleet; each cell ours / paper / ratio with sd and IQR, and
+  MSCIDC's reduction against OMS-DFC (the paper's columns only for a scenario that declares
+  itself the paper's, ``[scenario] reproduces = "paper"``; ours alone on any other);
 * the figures: every PNG in ``DIR/figures`` (``swarmfire figures --out DIR/figures``); when there
   are none, they are drawn there first with ``mission.lab.figures.draw_all`` (unless ``draw=False``);
 * ``runs.csv`` and ``summary.json`` for download.
@@ -21,7 +23,7 @@ import html
 import json
 from pathlib import Path
 
-from mission.lab.experiment import METRICS
+from mission.lab.experiment import METRICS, fleet_summary, fleet_titles, shows_paper
 from vehicle_sim.scenario import Scenario, load_scenario
 
 __all__ = ["write_report", "render_report", "FIGURE_TITLES"]
@@ -108,9 +110,11 @@ def _ratio_class(r) -> str:
     return " class=ratio-ok" if 0.8 <= r <= 1.25 else (" class=ratio-far" if r < 0.5 or r > 2 else "")
 
 
-def _table_html(title: str, table: dict, label) -> str:
-    head = "".join(f"<th colspan=3>{_LABELS[k]}</th>" for k in METRICS)
-    sub = "".join("<th>ours</th><th>paper</th><th>ratio</th>" for _ in METRICS)
+def _table_html(title: str, table: dict, label, paper: bool) -> str:
+    """One table; the paper's column and our ratio to it only when ``paper``."""
+    head = "".join(f"<th colspan={3 if paper else 1}>{_LABELS[k]}</th>" for k in METRICS)
+    sub = "".join(("<th>ours</th><th>paper</th><th>ratio</th>" if paper else "<th>ours</th>")
+                  for _ in METRICS)
     out = [f"<h3>{_e(title)}</h3><table><tr><th class=l rowspan=2></th>{head}"
            "<th rowspan=2>done / runs</th><th rowspan=2 class=l>spread (sd; IQR)</th></tr>",
            f"<tr>{sub}</tr>"]
@@ -121,7 +125,8 @@ def _table_html(title: str, table: dict, label) -> str:
             nd = 3 if k == "fer" else 2
             r = c["ratio"][k]
             cells.append(f"<td>{_num(c[k], nd)}</td><td>{_num(c['paper'][k], nd)}</td>"
-                         f"<td{_ratio_class(r)}>{_num(r)}</td>")
+                         f"<td{_ratio_class(r)}>{_num(r)}</td>" if paper
+                         else f"<td>{_num(c[k], nd)}</td>")
             st = c[f"{k}_stats"]
             spread.append(f"{_LABELS[k]}: {_num(st['std'], nd)}; [{_num(st['q1'], nd)}, {_num(st['q3'], nd)}]")
         inc = (f"<br><span class=muted>incomplete seeds: {_e(', '.join(map(str, c['incomplete_seeds'])))}</span>"
@@ -134,17 +139,22 @@ def _table_html(title: str, table: dict, label) -> str:
 
 
 def _tables_html(summary: dict) -> str:
-    parts = [_table_html("Table II: MSCIDC for different swarm numbers", summary["table2"],
-                         lambda n, c: f"{n} swarms ({c.get('swarm_sizes', '')})"),
-             _table_html("Table III: performance of the methods", summary["table3"],
-                         lambda n, c: n)]
-    red, pr = summary.get("reduction_vs_oms_pct", {}), summary.get("paper_reduction_vs_oms_pct", {})
+    paper = shows_paper(summary)
+    title2, title3 = fleet_titles(summary.get("fleet"))
+    parts = [_table_html(title2, summary["table2"],
+                         lambda n, c: f"{n} swarms ({c.get('swarm_sizes', '')})", paper),
+             _table_html(title3, summary["table3"], lambda n, c: n, paper)]
+    red, pr = summary.get("reduction_vs_oms_pct", {}), summary.get("paper_reduction_vs_oms_pct")
     if red:
         parts.append("<p>MSCIDC's reduction against OMS-DFC: " + ", ".join(
-            f"{_LABELS[k]} {_num(red.get(k), 1)} % (paper {_num(pr.get(k), 1)} %)"
+            f"{_LABELS[k]} {_num(red.get(k), 1)} %"
+            + (f" (paper {_num(pr.get(k), 1)} %)" if paper and pr else "")
             for k in ("detection_min", "mission_min", "fer")) + "</p>")
     parts.append("<p class=muted>Means over completed missions; ratio = ours / paper (green within "
-                 "0.8&ndash;1.25, red beyond 0.5&ndash;2). Minutes of simulated time.</p>")
+                 "0.8&ndash;1.25, red beyond 0.5&ndash;2). Minutes of simulated time.</p>" if paper
+                 else "<p class=muted>Means over completed missions, minutes of simulated time. "
+                 "This scenario does not declare itself the paper's ([scenario] reproduces), so "
+                 "the paper's values, which belong to its own scenario, are not shown.</p>")
     failed = summary.get("failed") or []
     if failed:          # plug-in planners refused at the seam (docs/planners.md)
         parts.append(f"<p><b>Failed missions ({len(failed)})</b>, not in runs.csv (flown again "
@@ -195,7 +205,7 @@ of UAVs for Forest Firefighting", reproduced by swarmfire. Report written {now} 
 <p>Reproduce any mission: <code>swarmfire run --method M --seed SEED</code> with a seed from runs.csv.</p>
 <h2>Scenario</h2>
 {_scenario_html(scn)}
-<h2>Results beside the paper's</h2>
+<h2>{"Results beside the paper's" if shows_paper(summary) else "Results"}</h2>
 {_tables_html(summary)}
 <h2>Figures</h2>
 {_figures_html(fig_dir)}
@@ -218,6 +228,9 @@ def write_report(runs_dir: str | Path, out: str | Path | None = None, *,
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     exp = summary.get("experiment", {})
     scn = load_scenario(scenario_path or exp.get("scenario"))
+    # a summary written before it recorded them: the scenario's own fleet and declaration
+    summary.setdefault("fleet", fleet_summary(scn))
+    summary.setdefault("reproduces", scn.reproduces)
     fig_dir = runs_dir / "figures"
     if draw and not any(fig_dir.glob("*.png")):
         from mission.lab.figures import draw_all

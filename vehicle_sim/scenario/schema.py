@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_sim.scenario.keys import KNOWN, unknown_key
 from vehicle_sim.world.resources import (FAILSAFE_ACTIONS, BatteryBase, BatterySpec, WaterSource,
                                    WaterSpec)
 from vehicle_sim.world.wind import Wind
@@ -25,7 +26,14 @@ __all__ = [
     "Scenario",
     "default_scenario_path",
     "parse_wind",
+    "REPRODUCES",
 ]
+
+
+# [scenario] reproduces: what a scenario declares itself the reproduction of.  "paper": the MSCIDC
+# paper's Sec. IV scenario (15 UAVs, Table I's fires), so the tables set the paper's own values
+# beside ours; a scenario without it gets its own numbers only (docs/parameters.md).
+REPRODUCES = ("paper",)
 
 
 class ScenarioError(ValueError):
@@ -46,12 +54,23 @@ class Section:
         self.source = source
 
     def __contains__(self, key: str) -> bool:
+        self._known(key)
         return key in self._data
 
     def _where(self, key: str) -> str:
         return f"{self.source}: [{self.name}] {key}"
 
+    def _known(self, key: str) -> None:
+        """A key the code reads must be in the schema's list (keys.KNOWN), or files that hold it
+        would be refused as holding an unknown key: a programming error, caught by any test that
+        reads the key."""
+        known = KNOWN.get(self.name.split(" #")[0])
+        if known is not None and key not in known:
+            raise ScenarioError(f"{self._where(key)}: read by the code but missing from "
+                                f"vehicle_sim/scenario/keys.py KNOWN")
+
     def _get(self, key: str) -> Any:
+        self._known(key)
         if key not in self._data:
             raise ScenarioError(f"{self._where(key)}: missing (expected a value)")
         return self._data[key]
@@ -83,6 +102,7 @@ class Section:
         return value
 
     def str(self, key: str, default: str | None = None) -> str:
+        self._known(key)
         if default is not None and key not in self._data:
             return default
         value = self._get(key)
@@ -137,6 +157,7 @@ class Scenario:
     wind: Wind | None = None     # [wind] (vehicle_sim.world.wind), None when absent
     water: WaterSpec | None = None       # [water] (issue 14): None = unlimited water
     battery: BatterySpec | None = None   # [battery] (issue 14): None = no battery model
+    reproduces: str | None = None        # [scenario] reproduces: "paper" = the paper's Sec. IV
 
     def section(self, name: str) -> Section:
         table = self.data.get(name)
@@ -162,7 +183,11 @@ class Scenario:
 
 
 def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
-    """Validate the geometry part of a scenario; model sections are validated by their users."""
+    """Validate the geometry part of a scenario; model sections are validated by their users.
+    Every table and key must be one the schema knows (``keys.KNOWN``)."""
+    problem = unknown_key(data, source)
+    if problem:
+        raise ScenarioError(problem)
     scenario = Section(data.get("scenario", {}), "scenario", source)
     area_tbl = data.get("area")
     if not isinstance(area_tbl, dict):
@@ -195,6 +220,8 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         wind=parse_wind(data, source),
         water=parse_water(data, source, width, height),
         battery=parse_battery(data, source, width, height),
+        reproduces=(scenario.choice("reproduces", REPRODUCES) if "reproduces" in scenario
+                    else None),
     )
 
 
