@@ -69,9 +69,10 @@ def test_report_is_self_contained_with_tables_figures_and_data(experiment, tmp_p
     assert len(rows) == 12
     summ = json.loads(base64.b64decode(p.links["summary.json"].split(",", 1)[1]))
     assert summ["experiment"]["runs"] == 2
-    # tables beside the paper's: Table III's MSCIDC paper value and ours
-    assert "Table II" in text and "Table III" in text
-    assert "24.13" in text and "71.56" in text and "0.477" in text
+    # small.toml does not declare itself the paper's: its own fleet, our values only (the
+    # paper's columns on a scenario that does: tests/test_honest_tables.py)
+    assert "Table II" in text and "(6 UAVs; MSCIDC with the 3-swarm split 2-2-2)" in text
+    assert "24.13" not in text and "71.56" not in text and "<th>paper</th>" not in text
     ours = summ["table3"]["MSCIDC"]["mission_min"]
     assert f"{ours:.2f}" in text
     # scenario and parameters from the TOML

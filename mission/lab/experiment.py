@@ -364,13 +364,12 @@ def format_tables(summary: dict) -> str:
     lines = []
     paper = shows_paper(summary)
     w = max([14] + [len(m) for m in summary["table3"]])     # a plug-in's name may be long
-    cols = ("ours", "paper", "ratio") if paper else ("ours",)
-    width = len(" ".join(f"{c:>7s}" for c in cols)) + 1
+    width = 25 if paper else 16          # ours / paper / ratio, or ours alone
     hdr = (f"{'':{w}s} | " + " | ".join(f"{t:^{width}s}" for t in ("detection (min)",
                                                                    "mission (min)", "FER"))
            + " | runs")
     sub = (f"{'':{w}s} | " + " | ".join(
-        (f"{'ours':>7s} {'paper':>7s} {'ratio':>6s}  " if paper else f"{'ours':>7s} ")
+        (f"{'ours':>7s} {'paper':>7s} {'ratio':>6s}  " if paper else f"{'ours':>15s} ")
         for _ in METRICS) + " | done/all")
 
     res_cols = bool(summary.get("resources"))
@@ -384,7 +383,7 @@ def format_tables(summary: dict) -> str:
             for k in METRICS:
                 nd = 3 if k == "fer" else 2
                 parts.append(f"{_fmt(c[k], nd):>7s} {_fmt(c['paper'][k], nd):>7s} "
-                             f"{_fmt(c['ratio'][k]):>6s}  " if paper else f"{_fmt(c[k], nd):>7s} ")
+                             f"{_fmt(c['ratio'][k]):>6s}  " if paper else f"{_fmt(c[k], nd):>15s} ")
             extra = ""
             if res_cols:
                 r = c.get("resources") or {}
