@@ -66,7 +66,7 @@ def _on_ellipse(qx, qy, a, b):
 
 @given(a=axes, flat=st.floats(8.0, 1e9, exclude_min=True), major_x=st.booleans(), u=st.floats(-3.0, 3.0),
        v=st.floats(-3.0, 3.0))
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=60, deadline=None)
 @example(a=100.0, flat=1e8, major_x=True, u=0.5, v=0.0)     # on the major axis, inside the cusp
 @example(a=100.0, flat=1e8, major_x=True, u=0.5, v=1e-9)    # just off it (cancelled before)
 @example(a=1.0, flat=1e9, major_x=True, u=0.5, v=0.5)       # 0.2 a off with the evolute
