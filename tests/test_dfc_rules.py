@@ -135,5 +135,7 @@ def test_bad_baseline_readings_are_refused_by_name(small, key, value, match):
 
 
 def test_rules_without_a_footprint_are_refused(small):
+    scn = small.with_overrides({"baselines": {"dfc_rules": "oms"}})
+    del scn.data["baselines"]["dfc_footprint_m2"]     # small.toml carries schema 2's A_fp
     with pytest.raises(ScenarioError, match="dfc_footprint_m2"):
-        PlannerParams.from_scenario(small.with_overrides({"baselines": {"dfc_rules": "oms"}}))
+        PlannerParams.from_scenario(scn)
