@@ -18,7 +18,9 @@ import numba
 __all__ = ["CACHE_DIR"]
 
 _ROOT = Path(__file__).resolve().parents[2]
-_SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py", "mission/link/engine.py")
+# ellipse.py: _kernels compiles its FLAT_RATIO, NORMAL_MIN, S_MAX and BISECTIONS in as constants
+_SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py", "mission/link/engine.py",
+            "vehicle_sim/world/ellipse.py")
 
 
 def _digest() -> str:

@@ -68,7 +68,7 @@ def nearest_on_ellipse(dx: np.ndarray, dy: np.ndarray, a: np.ndarray, b: np.ndar
     45-degree start in a few iterations for every point, inside or outside.  With 4 iterations the
     distance is exact to 6.2e-5 a for aspect ratios up to 3:1 (measured; the worst points lie near
     the evolute's cusps on the major axis, e.g. 2 cm on a 300 m fire), 5e-5 a at 5:1 away from
-    the cusps and 1e-3 a at 8:1; flatter ellipses: ``_flat_nearest`` (exact).  The point is on
+    the cusps and 6e-4 a at 8:1 (measured, 3000 points); flatter: ``_flat_nearest`` (exact).  On
     the ellipse to rounding for every finite query (the centre, the axes, 1e300 m away).
     """
     px = np.abs(dx)
