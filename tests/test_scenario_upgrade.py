@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from mission.cli.main import main
-from mission.link.runner import run_mission
+from mission.link.runner import REPULSION_KEYS, run_mission
 from vehicle_sim.scenario import ScenarioError, load_scenario
 from vehicle_sim.scenario.keys import KNOWN
 from vehicle_sim.scenario.upgrade import (CURRENT_SCHEMA, LEGACY, ScenarioUpgradeNotice,
@@ -59,12 +59,16 @@ def test_previous_release_file_loads_with_one_notice_naming_each_key_and_value(o
 
 @pytest.mark.parametrize("method,seed", [("MSCIDC", 1), ("OMS-DFC", 1), ("Uniform-DFC", 1)])
 def test_previous_release_file_flies_that_releases_missions_bit_for_bit(old, method, seed):
-    """The whole mission record hashes as the old release's code wrote it."""
+    """The whole mission record hashes as the old release's code wrote it (MSCIDC's entries as
+    re-recorded by issue 22's repulsion fix, which changed MSCIDC's missions in every reading:
+    tests/test_readings.py)."""
     expected = json.loads((DATA / "first_reading_missions.json").read_text())[f"{method}/{seed}"]
     r = run_mission(old[0], method, T3 if method == "MSCIDC" else None, seed, record=True,
                     record_every_s=60.0)
     d = r.to_dict()
     assert d.pop("dfc_buffer_s", 0.0) == 0.0         # a field added since (DFC rule 2), 0 here
+    for k in REPULSION_KEYS:                          # MSCIDC's repulsion counts (issue 22), since
+        d.pop(k, None)
     assert hashlib.sha256(json.dumps(d).encode()).hexdigest() == expected["sha256"]
 
 
