@@ -5,6 +5,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 RUNS ?= 100
+# test workers (pytest-xdist): this machine has 2 cores; JOBS=0 runs in one process
+JOBS ?= 2
 
 .PHONY: setup reproduce test test-slow browser-deps clean
 
@@ -25,11 +27,11 @@ reproduce: $(STAMP)
 
 ## The default test suite (slow and soak tests excluded, see pyproject.toml).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(JOBS)
 
 ## A bounded slice of the slow tests (CI runs it too).
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -n $(JOBS) -m slow
 
 ## The headless browser of tests/test_web_gcs.py: Debian's chromium (installed only when missing,
 ## and only as root) and the playwright client library (pip extra web-test; no browser download).
