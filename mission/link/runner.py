@@ -106,9 +106,7 @@ class MissionSetup:
 
     def start(self, compiled: bool = True):
         """(planner, initial positions, sensor-noise generator) for this seed; ``compiled=False``
-        gives the readable planner instead of the compiled one (same commands).  A scenario the
-        compiled planner does not model (``needs_per_tick``) always gets the readable one."""
-        compiled = compiled and needs_per_tick(self.scenario) is None
+        gives the readable planner instead of the compiled one (same commands)."""
         rng_init, rng_plan, rng_sense = mission_streams(self.seed)
         fleet = self.scenario.section("fleet")
         margin = fleet.float("start_margin_m", lo=0.0)

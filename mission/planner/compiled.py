@@ -26,7 +26,8 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-from vehicle_sim.world._kernels import signed_distance
+from mission.planner import compiled_resources as cr  # noqa: E402
+from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E402
 
 __all__ = ["float_params", "mscidc_tick", "dfc_tick", "WALK_CODES", "MEMBER_WP_CODES"]
 
@@ -89,13 +90,14 @@ def brownian_leg(rng, fp):
 
 
 @njit(cache=True)
-def fire_update(j, fc, fa, fb, ofc, ofa, ofb):
-    """FireKnowledge.update: take the reported profile if one is reported."""
+def fire_update(j, fc, fa, fb, fth, ofc, ofa, ofb, oth):
+    """FireKnowledge.update: take the reported profile (and orientation) if one is reported."""
     if np.isfinite(ofa[j]):
         fc[j, 0] = ofc[j, 0]
         fc[j, 1] = ofc[j, 1]
         fa[j] = ofa[j]
         fb[j] = ofb[j]
+        fth[j] = oth[j]
 
 
 @njit(cache=True)
@@ -104,18 +106,33 @@ def fire_area(j, fa, fb):
 
 
 @njit(cache=True)
-def approach_target(px, py, cx, cy, a, b):
-    """common.approach_targets for one vehicle: (target x, target y, distance, angle)."""
-    d, t = signed_distance(px - cx, py - cy, a, b)
-    return cx + a * math.cos(t), cy + b * math.sin(t), d, t
+def approach_target(px, py, cx, cy, a, b, theta_f):
+    """common.approach_targets for one vehicle: (target x, target y, distance, angle); on a fire
+    of orientation theta_f the query in the fire's frame and the target back (ellipse.py)."""
+    u, w = to_fire_frame(px - cx, py - cy, theta_f)
+    d, t = signed_distance(u, w, a, b)
+    if theta_f == 0.0:
+        return cx + a * math.cos(t), cy + b * math.sin(t), d, t
+    fu = a * math.cos(t)
+    fw = b * math.sin(t)
+    c = math.cos(theta_f)
+    s = math.sin(theta_f)
+    return cx + (c * fu - s * fw), cy + (s * fu + c * fw), d, t
 
 
 @njit(cache=True)
-def front_point(cx, cy, a, b, th, th_dot):
-    """mitigation.front_waypoint (eq 21) for one angle: (px, py, vx, vy)."""
+def front_point(cx, cy, a, b, th, th_dot, theta_f):
+    """mitigation.front_waypoint (eq 21) for one angle: (px, py, vx, vy), the offset rotated by
+    the fire's orientation theta_f (0: the paper's axis-aligned form)."""
     c = math.cos(th)
     s = math.sin(th)
-    return cx + a * c, cy + b * s, -a * s * th_dot, b * c * th_dot
+    if theta_f == 0.0:
+        return cx + a * c, cy + b * s, -a * s * th_dot, b * c * th_dot
+    cf = math.cos(theta_f)
+    sf = math.sin(theta_f)
+    u, w = a * c, b * s
+    du, dw = -a * s * th_dot, b * c * th_dot
+    return cx + cf * u - sf * w, cy + sf * u + cf * w, cf * du - sf * dw, sf * du + cf * dw
 
 
 @njit(cache=True)
@@ -152,9 +169,9 @@ def _drop_lost(j, quen, nq, alive):
 
 
 @njit(cache=True)
-def _command_front(k, fc, j, a, b, th, th_dot, p_ref, v_ff, spray):
+def _command_front(k, fc, j, a, b, th, th_dot, fth, p_ref, v_ff, spray):
     """Fly vehicle k to the front waypoint at angle th with its feed-forward, spraying (eq 21)."""
-    px, py, vx, vy = front_point(fc[j, 0], fc[j, 1], a, b, th, th_dot)
+    px, py, vx, vy = front_point(fc[j, 0], fc[j, 1], a, b, th, th_dot, fth[j])
     p_ref[k, 0] = px
     p_ref[k, 1] = py
     v_ff[k, 0] = vx
@@ -163,10 +180,10 @@ def _command_front(k, fc, j, a, b, th, th_dot, p_ref, v_ff, spray):
 
 
 @njit(cache=True)
-def _approach(k, j, p, P, fc, a, b, gamma, fp, p_ref, role, theta, quen, nq):
+def _approach(k, j, p, P, fc, a, b, fth, gamma, fp, p_ref, role, theta, quen, nq):
     """Vehicle k approaching fire j: fly to the nearest front point; on arrival (within spray
     range and seeing the fire) it becomes a quencher at that angle, last in joining order."""
-    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], fc[j, 0], fc[j, 1], a, b)
+    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], fc[j, 0], fc[j, 1], a, b, fth[j])
     p_ref[k, 0] = tx
     p_ref[k, 1] = ty
     if abs(d) <= fp[SPRAY_RANGE] and P[k, j] > gamma:
@@ -359,18 +376,23 @@ def _free_member_waypoints(i, live, nl, due, nd, p, v, T, dTdt, wp, dest, repel_
 
 
 @njit(cache=True)
-def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
-    """One tick of MSCIDCPlanner.step, writing the commands into p_ref, v_ff, spray."""
+def mscidc_tick(V, S, F, obs, rng, fp, pol, pp, p_ref, v_ff, spray):
+    """One tick of MSCIDCPlanner.step, writing the commands into p_ref, v_ff, spray; ``pol``,
+    ``pp``: the resource policy's state and parameters (``compiled_resources``; ``pp.on`` false
+    without [resource_policy])."""
     role, fire_of, wp, theta, theta_r, mu, sector, alive = V
     bounds, swarm_of, swarm_fire, replan, repel_phi, dest, leader = S
-    fc, fa, fb, fdet, fout, quen, nq, fsw, nfs = F
-    t, p, v, T, dTdt, P, ofc, ofa, ofb, oalive = obs
+    fc, fa, fb, fdet, fout, quen, nq, fsw, nfs, fth = F
+    t, p, v, T, dTdt, P, ofc, ofa, ofb, oalive, oth, owater, ofrac, odocked = obs
     n = p.shape[0]
     n_s = swarm_fire.shape[0]
     n_f = fa.shape[0]
     gamma, gamma0 = fp[GAMMA], fp[GAMMA0]
     live = np.empty(n, dtype=np.int64)
     _begin_tick(alive, oalive, p, p_ref, v_ff, spray)
+    if pp.on:
+        _mscidc_resource_events(pol, pp, obs, alive, swarm_of, swarm_fire, fout, role, fire_of,
+                                wp, live)
     # lost vehicles leave their sectors
     for j in range(n_f):
         if _drop_lost(j, quen, nq, alive):
@@ -386,8 +408,9 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                 if P[live[m], j] > gamma:
                     sees = True
         if sees:
-            fire_update(j, fc, fa, fb, ofc, ofa, ofb)
-        elif nq[j] > 0:
+            fire_update(j, fc, fa, fb, fth, ofc, ofa, ofb, oth)
+        elif nq[j] > 0 or (pp.on and _swarms_find_fire_out(j, bounds, alive, role, fsw, nfs, p,
+                                                            fc, fa, fb, fth, fp, live)):
             fout[j] = True
             for s in range(nfs[j]):
                 i = fsw[j, s]
@@ -423,7 +446,7 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                 pmax = max(pmax, P[live[m], j])
             if nfs[j] == 0:
                 if pmax > gamma:                               # a member detects fire j
-                    fire_update(j, fc, fa, fb, ofc, ofa, ofb)
+                    fire_update(j, fc, fa, fb, fth, ofc, ofa, ofb, oth)
                     _join(i, j, t, bounds, role, fire_of, swarm_fire, repel_phi, fdet, fsw, nfs)
                     break
             elif pmax > gamma0:                                # a fire another swarm mitigates
@@ -451,6 +474,8 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                         best = j
             if best >= 0:
                 _join(i, best, np.nan, bounds, role, fire_of, swarm_fire, repel_phi, fdet, fsw, nfs)
+    if pp.on:
+        _call_in(t, p, oalive, pol, pp, bounds, alive, S, F, role, fire_of, fp, live)
     # search: replan where a waypoint is reached (or missing), then local attraction
     tol = fp[WP_TOL]
     due = np.empty(n, dtype=np.int64)
@@ -547,7 +572,7 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                 k = live[m]
                 if role[k] != APPROACH:
                     continue
-                if _approach(k, j, p, P, fc, a, b, gamma, fp, p_ref, role, theta, quen, nq):
+                if _approach(k, j, p, P, fc, a, b, fth, gamma, fp, p_ref, role, theta, quen, nq):
                     mu[k] = 1.0
                     arrived = True
         if arrived:
@@ -572,7 +597,9 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
             th_dot = omega + fp[K_M] * e_new
             theta[k] = th_r + e_new
             theta_r[k] = th_r
-            _command_front(k, fc, j, a, b, theta[k], th_dot, p_ref, v_ff, spray)   # eq 21
+            _command_front(k, fc, j, a, b, theta[k], th_dot, fth, p_ref, v_ff, spray)   # eq 21
+    if pp.on:
+        cr.policy_command(pol, p_ref, v_ff, spray)
 
 
 # -- the baselines: independent search, dynamic formation control --------------------------------
@@ -648,15 +675,17 @@ def _successor_gaps(th, n):
 
 
 @njit(cache=True)
-def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
-    """One tick of IndependentDFCPlanner.step."""
+def dfc_tick(V, F, obs, walk, rng, fp, pol, pp, p_ref, v_ff, spray):
+    """One tick of IndependentDFCPlanner.step (``pol``, ``pp``: as ``mscidc_tick``)."""
     role, fire_of, wp, theta, alive, p_last = V
-    fc, fa, fb, fdet, fout, quen, nq, rem, buf = F
-    t, p, v, T, dTdt, P, ofc, ofa, ofb, oalive = obs
+    fc, fa, fb, fdet, fout, quen, nq, rem, buf, fth = F
+    t, p, v, T, dTdt, P, ofc, ofa, ofb, oalive, oth, owater, ofrac, odocked = obs
     n = p.shape[0]
     n_f = fa.shape[0]
     gamma = fp[GAMMA]
     _begin_tick(alive, oalive, p, p_ref, v_ff, spray)
+    if pp.on:
+        _dfc_resource_events(pol, pp, obs, alive, fire_of, fout, fa, fb, role, wp, fp)
     for j in range(n_f):
         _drop_lost(j, quen, nq, alive)
     # fires: nobody on the front sees it any more: out
@@ -673,8 +702,9 @@ def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
         if not on:
             continue
         if sees:
-            fire_update(j, fc, fa, fb, ofc, ofa, ofb)
-        elif nq[j] > 0:
+            fire_update(j, fc, fa, fb, fth, ofc, ofa, ofb, oth)
+        elif nq[j] > 0 or (pp.on and _uavs_find_fire_out(j, fire_of, alive, role, p, fc, fa, fb,
+                                                         fth, fp)):
             fout[j] = True
             nq[j] = 0
             for k in range(n):
@@ -689,7 +719,7 @@ def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
             continue
         for j in range(n_f):
             if P[k, j] > gamma and not fout[j]:
-                fire_update(j, fc, fa, fb, ofc, ofa, ofb)
+                fire_update(j, fc, fa, fb, fth, ofc, ofa, ofb, oth)
                 if np.isnan(fdet[j]):
                     fdet[j] = t
                 if fp[DFC_RULES] != 0.0 and not _may_join(_committed(j, fire_of, alive),
@@ -715,7 +745,7 @@ def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
         a, b = fa[j], fb[j]
         for k in range(n):
             if role[k] == APPROACH and fire_of[k] == j and alive[k]:
-                _approach(k, j, p, P, fc, a, b, gamma, fp, p_ref, role, theta, quen, nq)
+                _approach(k, j, p, P, fc, a, b, fth, gamma, fp, p_ref, role, theta, quen, nq)
         nqj = nq[j]
         if nqj == 0:
             continue
@@ -735,5 +765,151 @@ def dfc_tick(V, F, obs, walk, rng, fp, p_ref, v_ff, spray):
             k = quen[j, m]
             th_dot = omega + fp[DFC_GAIN] * (gaps[m] - TWO_PI / nqj)
             theta[k] = (theta[k] + th_dot * fp[DT]) % TWO_PI
-            _command_front(k, fc, j, a, b, theta[k], th_dot, p_ref, v_ff, spray)
+            _command_front(k, fc, j, a, b, theta[k], th_dot, fth, p_ref, v_ff, spray)
             spray[k] = m < k_on
+    if pp.on:
+        cr.policy_command(pol, p_ref, v_ff, spray)
+
+
+# -- the resource policy's hooks (mscidc.py / baselines.py "resources" sections) -----------------
+@njit(cache=True)
+def _within_spray_of_front(k, j, p, fc, fa, fb, fth, fp):
+    """|d| of vehicle k to fire j's known front within spray range (approach_targets' d)."""
+    _, _, d, _ = approach_target(p[k, 0], p[k, 1], fc[j, 0], fc[j, 1], fa[j], fb[j], fth[j])
+    return abs(d) <= fp[SPRAY_RANGE]
+
+
+@njit(cache=True)
+def _swarms_find_fire_out(j, bounds, alive, role, fsw, nfs, p, fc, fa, fb, fth, fp, live):
+    """MSCIDCPlanner._front_reached_unseen: every quencher may have been away when the fire went
+    out; an approacher of its swarms within spray range of the known front that sees nothing
+    finds it out."""
+    if not np.isfinite(fa[j]):
+        return False
+    for s in range(nfs[j]):
+        nl = _live(bounds, alive, fsw[j, s], live)
+        for m in range(nl):
+            k = live[m]
+            if role[k] == APPROACH and _within_spray_of_front(k, j, p, fc, fa, fb, fth, fp):
+                return True
+    return False
+
+
+@njit(cache=True)
+def _uavs_find_fire_out(j, fire_of, alive, role, p, fc, fa, fb, fth, fp):
+    """IndependentDFCPlanner._front_reached_unseen (the UAVs on fire j)."""
+    if not np.isfinite(fa[j]):
+        return False
+    for k in range(fire_of.shape[0]):
+        if fire_of[k] == j and alive[k] and role[k] == APPROACH and \
+                _within_spray_of_front(k, j, p, fc, fa, fb, fth, fp):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _policy_events(pol, pp, obs, alive, back):
+    """ResourcePolicy.update_from(obs), then the planner's alive masked by ``on_duty``; returns
+    how many UAVs are back (their indices in ``back``)."""
+    t, p, oalive, owater, ofrac, odocked = obs[0], obs[1], obs[9], obs[11], obs[12], obs[13]
+    nb = cr.policy_update(pol, pp, t, p, oalive, owater, ofrac, odocked, back)
+    cr.on_duty_only(pol, alive)
+    return nb
+
+
+@njit(cache=True)
+def _mscidc_resource_events(pol, pp, obs, alive, swarm_of, swarm_fire, fout, role, fire_of, wp,
+                            back):
+    """MSCIDCPlanner._resource_events and _rejoin: a UAV back rejoins its swarm's task (it
+    approaches the swarm's fire while that burns, else searches from a new waypoint)."""
+    nb = _policy_events(pol, pp, obs, alive, back)
+    for m in range(nb):
+        k = back[m]
+        j = swarm_fire[swarm_of[k]]
+        if j >= 0 and not fout[j]:
+            role[k] = APPROACH
+            fire_of[k] = j
+        else:
+            role[k] = SEARCH
+            fire_of[k] = -1
+        wp[k, 0] = np.nan
+        wp[k, 1] = np.nan
+
+
+@njit(cache=True)
+def _dfc_resource_events(pol, pp, obs, alive, fire_of, fout, fa, fb, role, wp, fp):
+    """IndependentDFCPlanner._resource_events and _rejoin: a UAV back returns to the fire it
+    left while that burns and rule 1 has room for it, else resumes its own search."""
+    back = np.empty(alive.shape[0], dtype=np.int64)
+    nb = _policy_events(pol, pp, obs, alive, back)
+    for m in range(nb):
+        k = back[m]
+        j = fire_of[k]
+        room = j >= 0 and not fout[j] and (
+            fp[DFC_RULES] == 0.0 or _may_join(_committed(j, fire_of, alive) - int(alive[k]),
+                                              fire_area(j, fa, fb), fp[DFC_FOOTPRINT]))
+        if room:
+            role[k] = APPROACH
+        else:
+            role[k] = SEARCH
+            fire_of[k] = -1
+        wp[k, 0] = np.nan
+        wp[k, 1] = np.nan
+
+
+@njit(cache=True)
+def _committed_present(j, pol, oalive, alive, bounds, fsw, nfs):
+    """(members committed to fire j: present, away refilling or swapping included; members on
+    its front) of the swarms on fire j (MSCIDCPlanner._call_in)."""
+    committed = 0
+    on_front = 0
+    for s in range(nfs[j]):
+        i = fsw[j, s]
+        for k in range(bounds[i], bounds[i + 1]):
+            e = pol.errand[k]
+            if oalive[k] and (e == cr.ON_DUTY or e == cr.WATER or e == cr.BATTERY):
+                committed += 1
+            if alive[k]:
+                on_front += 1
+    return committed, on_front
+
+
+@njit(cache=True)
+def _nearest_searching_swarm(cx, cy, p, bounds, alive, swarm_fire, live):
+    """The searching swarm with a live member whose centre (eq 3) is nearest (cx, cy), or -1."""
+    best = -1
+    d_best = np.inf
+    for i in range(swarm_fire.shape[0]):
+        if swarm_fire[i] >= 0:
+            continue
+        nl = _live(bounds, alive, i, live)
+        if nl == 0:
+            continue
+        sx = 0.0
+        sy = 0.0
+        for m in range(nl):
+            sx += p[live[m], 0]
+            sy += p[live[m], 1]
+        d = math.hypot(sx / nl - cx, sy / nl - cy)
+        if best < 0 or d < d_best:
+            best = i
+            d_best = d
+    return best
+
+
+@njit(cache=True)
+def _call_in(t, p, oalive, pol, pp, bounds, alive, S, F, role, fire_of, fp, live):
+    """MSCIDCPlanner._call_in: a fire whose members on the front fell below call_in_below_frac
+    of those committed calls in the nearest searching swarm (one per fire per period) while
+    N_qs < delta_s."""
+    swarm_fire, repel_phi = S[2], S[4]
+    fc, fa, fdet, fout, fsw, nfs = F[0], F[1], F[3], F[4], F[7], F[8]
+    for j in range(fa.shape[0]):
+        if fout[j] or nfs[j] == 0 or not np.isfinite(fa[j]) or nfs[j] >= fp[DELTA_S]:
+            continue
+        committed, on_front = _committed_present(j, pol, oalive, alive, bounds, fsw, nfs)
+        if committed == 0 or on_front >= pp.call_in_frac * committed:
+            continue
+        i = _nearest_searching_swarm(fc[j, 0], fc[j, 1], p, bounds, alive, swarm_fire, live)
+        if i >= 0:
+            _join(i, j, t, bounds, role, fire_of, swarm_fire, repel_phi, fdet, fsw, nfs)

@@ -25,10 +25,6 @@ def make_planner(method: str, params: PlannerParams, swarm_sizes: list[int],
 
 def build_planner(spec: PlannerSpec, params: PlannerParams, swarm_sizes: list[int],
                   rng: np.random.Generator, compiled: bool = True):
-    if spec.builtin and getattr(params, "resources", None) is not None:
-        # the compiled twins have no resource policy (mission/planner/resources.py): a scenario
-        # with [resource_policy] flies the readable planner on every link (docs/resources.md)
-        compiled = False
     factory = spec.factory if compiled else getattr(spec.factory, "readable", spec.factory)
     if spec.builtin:
         return factory(params, list(swarm_sizes), rng)

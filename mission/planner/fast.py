@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from mission.planner import compiled
+from mission.planner import compiled_resources as cr
 from mission.planner.common import SEARCH
 from mission.planner.params import PlannerParams
 from vehicle_sim.seam import Commands, Observation
@@ -18,11 +19,19 @@ __all__ = ["FastMSCIDCPlanner", "FastDFCPlanner", "obs_tuple"]
 
 
 def obs_tuple(obs: Observation) -> tuple:
-    """An observation as the compiled ticks take it (contiguous float64 / bool arrays)."""
+    """An observation as the compiled ticks take it (contiguous float64 / bool arrays), the
+    seam's optional fields filled with what None means: orientation 0 (the paper's fires), an
+    unlimited tank (inf) and battery (1.0), docked 0 (free)."""
     f = np.ascontiguousarray
+    n, n_f = obs.n, obs.fire_a.shape[0]
+    theta = np.zeros(n_f) if obs.fire_theta is None else f(obs.fire_theta, dtype=float)
+    water = np.full(n, np.inf) if obs.water_kg is None else f(obs.water_kg, dtype=float)
+    frac = np.ones(n) if obs.battery_frac is None else f(obs.battery_frac, dtype=float)
+    docked = np.zeros(n, np.int8) if obs.docked is None else f(obs.docked, dtype=np.int8)
     return (float(obs.t), f(obs.p, dtype=float), f(obs.v, dtype=float), f(obs.T, dtype=float),
             f(obs.dTdt, dtype=float), f(obs.P, dtype=float), f(obs.fire_centre, dtype=float),
-            f(obs.fire_a, dtype=float), f(obs.fire_b, dtype=float), f(obs.alive, dtype=bool))
+            f(obs.fire_a, dtype=float), f(obs.fire_b, dtype=float), f(obs.alive, dtype=bool),
+            theta, water, frac, docked)
 
 
 class _Fires:
@@ -38,17 +47,20 @@ class _Fires:
         self.nq = np.zeros(n_f, dtype=np.int64)
         self.fsw = np.zeros((n_f, max(n_s, 1)), dtype=np.int64)   # swarms on the fire
         self.nfs = np.zeros(n_f, dtype=np.int64)
+        self.theta = np.zeros(n_f)                          # orientation (wind-driven fires)
 
 
 class _FastPlanner:
+    def _policy(self, params: PlannerParams, n: int) -> None:
+        """The resource policy's record and state (``compiled_resources``; off without
+        [resource_policy])."""
+        self.pp = cr.policy_params(getattr(params, "resources", None))
+        self.pol = cr.policy_state(n)
+
     def _commands(self, n: int):
         return np.empty((n, 2)), np.empty((n, 2)), np.empty(n, dtype=bool)
 
     def step(self, obs: Observation) -> Commands:
-        if obs.fire_theta is not None:
-            raise ValueError(f"{self.method}: the compiled planner knows only axis-aligned, fixed "
-                             f"fires; a wind-driven scenario flies the readable planner "
-                             f"(mission.link.runner.needs_per_tick)")
         p_ref, v_ff, spray = self._commands(obs.n)
         self._tick(obs_tuple(obs), p_ref, v_ff, spray)
         return Commands(p_ref=p_ref, v_ff=v_ff, spray=spray)
@@ -84,6 +96,7 @@ class FastMSCIDCPlanner(_FastPlanner):
         self.dest = np.full((n_s, 2), np.nan)            # "leader": the swarm's destination
         self.leader = np.full(n_s, -1, dtype=np.int64)   # "leader": k* at the last swarm replan
         self.F = _Fires(params.n_fires, n, n_s)
+        self._policy(params, n)
 
     def state(self) -> tuple:
         F = self.F
@@ -91,11 +104,12 @@ class FastMSCIDCPlanner(_FastPlanner):
                  self.alive),
                 (self.bounds, self.swarm_of, self.swarm_fire, self.replan, self.repel_phi,
                  self.dest, self.leader),
-                (F.centre, F.a, F.b, F.detected_at, F.out, F.quen, F.nq, F.fsw, F.nfs))
+                (F.centre, F.a, F.b, F.detected_at, F.out, F.quen, F.nq, F.fsw, F.nfs, F.theta))
 
     def _tick(self, obs, p_ref, v_ff, spray) -> None:
         V, S, F = self.state()
-        compiled.mscidc_tick(V, S, F, obs, self.rng, self.fp, p_ref, v_ff, spray)
+        compiled.mscidc_tick(V, S, F, obs, self.rng, self.fp, self.pol, self.pp, p_ref, v_ff,
+                             spray)
 
     def phase_counts(self) -> tuple[int, int]:
         """(swarms searching S_s, swarms mitigating S_q), swarms with a live member only."""
@@ -125,6 +139,7 @@ class FastDFCPlanner(_FastPlanner):
         self.F = _Fires(params.n_fires, n, 0)
         self.remainder = np.zeros(params.n_fires)
         self.buffer = np.zeros(params.n_fires)
+        self._policy(params, n)
 
     @property
     def buffer_s(self) -> float:
@@ -135,11 +150,12 @@ class FastDFCPlanner(_FastPlanner):
         F = self.F
         return ((self.role, self.fire_of, self.wp, self.theta, self.alive, self.P_last),
                 (F.centre, F.a, F.b, F.detected_at, F.out, F.quen, F.nq, self.remainder,
-                 self.buffer))
+                 self.buffer, F.theta))
 
     def _tick(self, obs, p_ref, v_ff, spray) -> None:
         V, F = self.state()
-        compiled.dfc_tick(V, F, obs, self.walk_code, self.rng, self.fp, p_ref, v_ff, spray)
+        compiled.dfc_tick(V, F, obs, self.walk_code, self.rng, self.fp, self.pol, self.pp,
+                          p_ref, v_ff, spray)
 
     def phase_counts(self) -> tuple[int, int]:
         q = int(np.sum(self.alive & (self.role != SEARCH)))

@@ -18,7 +18,8 @@ import numba
 __all__ = ["CACHE_DIR"]
 
 _ROOT = Path(__file__).resolve().parents[2]
-_SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py", "mission/link/engine.py")
+_SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py",
+            "mission/planner/compiled_resources.py", "mission/link/engine.py")
 
 
 def _digest() -> str:
