@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mission.lab.experiment import CSV_FIELDS, RESOURCE_FIELDS, format_tables, run_experiment
-from mission.link.runner import MissionSetup, needs_per_tick, run_mission
+from mission.link.runner import MissionSetup, run_mission
 from mission.planner.baselines import IndependentDFCPlanner
 from mission.planner.mscidc import MSCIDCPlanner
 from mission.planner.params import PlannerParams
@@ -22,11 +22,10 @@ def real():
     return load_scenario(realistic_scenario_path())
 
 
-def test_realistic_scenario_has_every_table_and_flies_per_tick(real):
+def test_realistic_scenario_has_every_table(real):
     assert real.water is not None and len(real.water.sources) == 2
     assert real.battery is not None and len(real.battery.bases) == 1
     assert real.wind is not None and real.section("fleet").int("n_uavs") == 15
-    assert needs_per_tick(real) is not None
     rp = PlannerParams.from_scenario(real).resources
     assert rp is not None and rp.water_limited and rp.battery_limited
     assert rp.failsafe_frac == real.battery.low_frac
@@ -34,9 +33,13 @@ def test_realistic_scenario_has_every_table_and_flies_per_tick(real):
 
 
 @pytest.mark.parametrize("method,cls", [("MSCIDC", MSCIDCPlanner), ("OMS-DFC", IndependentDFCPlanner)])
-def test_every_link_builds_the_readable_planner_with_the_policy(real, method, cls):
+def test_every_link_builds_the_compiled_planner_with_the_policy(real, method, cls):
+    """The compiled planner carries the policy (compiled_resources); the readable one, its
+    reference, too."""
     planner, _, _ = MissionSetup.build(real, method, None, 1).start(compiled=True)
-    assert isinstance(planner, cls) and planner.policy is not None
+    assert planner.compiled_loop is not None and planner.pp.on and planner.pp.battery_limited
+    readable, _, _ = MissionSetup.build(real, method, None, 1).start(compiled=False)
+    assert isinstance(readable, cls) and readable.policy is not None
 
 
 def test_realistic_mission_is_deterministic_and_uses_resources(real):

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.link.runner import needs_per_tick, run_mission
+from mission.link.runner import run_mission
 from vehicle_sim.world import resources as res
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.world.power import G, hover_power_w, power_w
@@ -47,7 +47,6 @@ def _with(scn, table: str, **values):
 def test_paper_scenario_has_no_resource_tables(paper, small):
     for scn in (paper, small):
         assert scn.water is None and scn.battery is None
-        assert needs_per_tick(scn) is None
         w, obs = _world(scn, 2, [[100.0, 100.0], [200.0, 200.0]], "numba")
         assert obs.water_kg is None and obs.battery_frac is None and obs.docked is None
         assert np.all(np.isinf(w.water_kg)) and np.all(np.isinf(w.battery_j))
@@ -58,7 +57,6 @@ def test_resource_scenario_parses_and_runs_per_tick(rsc):
     assert rsc.water.tank_capacity_kg == 20.0 and len(rsc.water.sources) == 1
     assert rsc.battery.capacity_j == pytest.approx(400.0 * 3600.0)
     assert rsc.battery.low_code == res.ACTION_RTL and rsc.battery.critical_code == res.ACTION_LAND
-    assert "resources" in needs_per_tick(rsc)
 
 
 @pytest.mark.parametrize("table, values, message", [
@@ -444,7 +442,7 @@ def test_resource_kernel_without_resources_is_advance_bit_for_bit(small):
     ka = K.advance(pa, va, p_ref, v_ff, spray, alive, *fa, 0, *args)
     pb, vb, fb = p.copy(), v.copy(), fires()
     z = np.zeros(n)
-    RS = (np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, np.int8), np.zeros(n, np.int64), z.copy(),
+    RS = K.ResourceState(np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, np.int8), np.zeros(n, np.int64), z.copy(),
           np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64), p.copy(), p.copy(),
           np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64), z.copy(),
           np.zeros(n, bool), np.ones(n, bool))
@@ -473,7 +471,6 @@ def test_resources_on_the_wind_driven_ellipse_numba_equals_numpy(rsc, method):
     """Both issue-14 halves at once: advance_resources_wind (resources' vehicles, the wind's
     fires) against the NumPy reference; the fire moves and rotates while tanks refill."""
     scn = _with_wind(rsc)
-    assert "wind" in needs_per_tick(scn)
     a = run_mission(scn, method, seed=2, time_cap_s=400.0, record=True)
     b = run_mission(scn, method, seed=2, time_cap_s=400.0, engine="reference")
     assert a.vehicles == b.vehicles or all(

@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.link.runner import needs_per_tick, run_mission
+from mission.link.runner import run_mission
 from mission.planner.common import FireKnowledge, approach_targets
 from mission.planner.mitigation import front_waypoint
 from mission.planner.sectors import sector_bounds_parametric
@@ -25,7 +25,6 @@ from vehicle_sim.world.ellipse import front_point, perimeter, signed_distance_to
 from vehicle_sim.world.fire import FireField, WindFireField, grow_rotated
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import ScenarioError, load_scenario, parse_wind
-from vehicle_sim.seam import Observation
 from vehicle_sim.world.spread import WindSpread, ellipse_rates, head_to_back, length_to_breadth
 from vehicle_sim.world.wind import Wind, downwind_angle
 from vehicle_sim.world.core import World
@@ -103,9 +102,8 @@ def test_scenario_tables_validated():
     for key in ("no_wind_rate_mps", "wind_factor_coefficient", "wind_factor_exponent",
                 "max_midflame_wind_mps", "wind_adjustment_factor"):      # ours vs pyretechnics'
         assert getattr(prm.wind_spread, key) == pytest.approx(getattr(GR2, key), rel=1e-4)
-    assert needs_per_tick(scn) is not None
     paper = load_scenario()
-    assert paper.wind is None and needs_per_tick(paper) is None
+    assert paper.wind is None
     assert PhysicsParams.from_scenario(paper).fire_model == "paper"
     with pytest.raises(ScenarioError, match=r"\[wind\]"):     # wind without the wind model
         PhysicsParams.from_scenario(paper.with_overrides(
@@ -310,22 +308,6 @@ def test_wind_missions_complete_identically_on_every_engine(method):
         assert res.completed and res.mission_time_s == ref.mission_time_s
         assert res.fer == pytest.approx(ref.fer, rel=1e-9)
     assert ref.completed
-
-
-def test_compiled_planner_refuses_a_rotated_fire():
-    from mission.planner.factory import make_planner
-    from mission.planner.params import PlannerParams
-    scn = load_scenario(WIND)
-    prm = PhysicsParams.from_scenario(scn)
-    planner = make_planner("MSCIDC", PlannerParams.from_scenario(scn, prm), [2, 2, 2],
-                           np.random.default_rng(0), compiled=True)
-    n, nf = 6, 2
-    obs = Observation(t=0.0, p=np.zeros((n, 2)), v=np.zeros((n, 2)), T=np.zeros(n),
-                      dTdt=np.zeros(n), P=np.zeros((n, nf)), fire_centre=np.full((nf, 2), np.nan),
-                      fire_a=np.full(nf, np.nan), fire_b=np.full(nf, np.nan),
-                      alive=np.ones(n, dtype=bool), fire_theta=np.full(nf, np.nan))
-    with pytest.raises(ValueError, match="readable planner"):
-        planner.step(obs)
 
 
 # -- over MAVLink ----------------------------------------------------------------------------------

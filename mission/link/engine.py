@@ -2,15 +2,24 @@
 
 ``mission.link.runner.run_mission`` written as one compiled loop over the same kernels the per-tick
 objects use (``vehicle_sim.world._kernels`` for the world, ``mission.planner.compiled`` for the
-planners), with the seam's float32 rounding in between, so a mission costs microseconds per
+planners), with the seam's wire rounding in between, so a mission costs microseconds per
 simulated second instead of the ~60 us of interpreter overhead a Python loop pays per tick.
-The loop leaves to Python only to record a timeline sample and at the end; the result is the
-per-tick loop's bit for bit (tests/test_compiled_planner.py).
+Every scenario flies it: the paper's fires, the wind-driven ellipse and the resources (tanks,
+refills, batteries, failsafes) are branches of one world tick (``world_tick``), as in
+``World.step``.  The loop leaves to Python only to record a timeline sample and at the end; the
+result is the per-tick loop's bit for bit (tests/test_compiled_planner.py,
+tests/test_compiled_resources.py).
 
     fly(...)  ->  RECORD: the time of the next timeline sample is reached (obs is current)
                   DONE:   every fire is out or the time cap is reached
+
+Records: ``WorldParams`` (the physics constants), ``WorldState`` (the world's arrays, shared with
+the ``World`` object, stepped in place), the observation arrays in ``OBS_FIELDS`` order.
 """
 from __future__ import annotations
+
+import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -19,130 +28,288 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 
 from mission.planner.compiled import dfc_tick, mscidc_tick  # noqa: E402
 from vehicle_sim.world import _kernels  # noqa: E402
+from vehicle_sim.world.wind import downwind_angle  # noqa: E402
 
-__all__ = ["RECORD", "DONE", "fly_mscidc", "fly_dfc", "world_params", "world_tick"]
+__all__ = ["RECORD", "DONE", "OBS_FIELDS", "WorldParams", "WorldState", "fly_mscidc", "fly_dfc",
+           "world_params", "world_state", "obs_arrays", "world_tick"]
 
 RECORD, DONE = 1, 2
+# the observation arrays the compiled loop writes (the Observation's fields after t)
+OBS_FIELDS = ("p", "v", "T", "dTdt", "P", "fire_centre", "fire_a", "fire_b", "alive",
+              "fire_theta", "water_kg", "battery_frac", "docked")
 
-# world parameter vector
-(W_SUBSTEPS, W_DT, W_V0, W_TAU, W_LAM, W_R, W_RQ, W_SWATH, W_RANGE, W_PDT, W_WATER, W_DT_FRONT,
- W_ELL, W_ST, W_SD, W_SIGMA, W_RSEN, W_GAMMA, W_VMAX, W_SPREAD_SPRAYED) = range(20)
+
+class WorldParams(NamedTuple):
+    substeps: int
+    dt: float                   # physics step, s
+    V0: float                   # eqs 5-7
+    tau: float
+    lam: float
+    v_max: float
+    R: float                    # eq 2 (the paper's fire)
+    r_q: float                  # eqs 9-13
+    swath: float
+    spray_range: float
+    spread_under_spray: bool
+    planner_dt: float
+    water_rate: float           # W_r, kg/s (water used without [water])
+    dT_front: float             # sensors: temperature and eq 8
+    ell: float
+    sigma_T: float
+    sigma_D: float
+    sigma: float
+    R_sen: float
+    gamma: float
+    moving: bool                # the wind-driven ellipse
+    resources: bool             # [water] or [battery]
+    battery_mah: int            # BATTERY_STATUS's pack (0 without [battery])
 
 
-def world_params(prm, water_rate: float) -> np.ndarray:
-    return np.array([prm.substeps, prm.physics_dt_s, prm.cruise_speed_mps, prm.tau_m, prm.lam,
-                     prm.spread_rate_mps, prm.quench_rate_m2ps, prm.spray_swath_m,
-                     prm.spray_range_m, prm.planner_dt_s, water_rate,
-                     prm.front_excess_temperature_k, prm.temperature_decay_length_m,
-                     prm.temperature_noise_k, prm.dtdt_noise_k_per_s, prm.sigma_m,
-                     prm.sensing_radius_m, prm.gamma, prm.max_speed_mps,
-                     1.0 if prm.spread_under_spray else 0.0], dtype=float)
+class WorldState(NamedTuple):
+    p: np.ndarray
+    v: np.ndarray
+    alive: np.ndarray
+    spraying: np.ndarray
+    water_used: np.ndarray
+    centres: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    theta: np.ndarray
+    burning: np.ndarray
+    peak: np.ndarray
+    out_time: np.ndarray
+    T_clean: np.ndarray
+    RS: _kernels.ResourceState  # tanks, batteries, docked states (World.resource_state)
+    RP: np.ndarray              # _kernels' resource parameters (R_*)
+    sources: tuple              # (xy, radius, rate, refill time)
+    bases: tuple                # (xy, radius, swap steps)
+    wind: tuple                 # per wind-schedule entry: (t_s, da/dt, db/dt, dc/dt, phi)
+
+
+def world_params(world) -> WorldParams:
+    prm = world.params
+    bs = world.battery_spec
+    return WorldParams(
+        int(prm.substeps), prm.physics_dt_s, prm.cruise_speed_mps, prm.tau_m, prm.lam,
+        prm.max_speed_mps, prm.spread_rate_mps, prm.quench_rate_m2ps, prm.spray_swath_m,
+        prm.spray_range_m, bool(prm.spread_under_spray), prm.planner_dt_s, world._water_rate(),
+        prm.front_excess_temperature_k, prm.temperature_decay_length_m,
+        prm.temperature_noise_k, prm.dtdt_noise_k_per_s, prm.sigma_m, prm.sensing_radius_m,
+        prm.gamma, bool(world.fires.moving), bool(world.resources_on),
+        0 if bs is None else int(bs.capacity_mah))
+
+
+def _wind_table(fires) -> tuple:
+    """WindFireField.rates_at for each entry of the wind schedule (calm: one entry of 0)."""
+    if not fires.moving:
+        return tuple(np.zeros(1) for _ in range(5))
+    wind = fires.wind
+    t_s = np.zeros(1) if wind is None else np.asarray(wind.t_s, dtype=float)
+    speed = np.zeros(1) if wind is None else np.asarray(wind.speed_mps, dtype=float)
+    phi = np.zeros(1) if wind is None else np.array(
+        [downwind_angle(float(d)) for d in wind.direction_deg])
+    rates = np.array([fires.spread.rates(float(s)) for s in speed], dtype=float).reshape(-1, 3)
+    return (t_s, rates[:, 0].copy(), rates[:, 1].copy(), rates[:, 2].copy(), phi)
+
+
+def world_state(world) -> WorldState:
+    """The record of a reset ``World``: its own arrays, so the compiled tick steps the object."""
+    f = world.fires
+    RS = world.resource_state()
+    sources, bases = world._resource_geometry()
+    theta = f.theta if f.moving else np.zeros(f.n)
+    return WorldState(world.p, world.v, world.alive, world.spraying, world.water_used_kg,
+                      f.centres, f.a, f.b, theta, f.burning, f.peak_area, f.out_time,
+                      world._T_clean, RS, world._resource_params, sources, bases,
+                      _wind_table(f))
+
+
+def obs_arrays(obs) -> tuple:
+    """The observation's arrays (``OBS_FIELDS``), copies the compiled loop writes in place."""
+    from mission.planner.fast import obs_tuple
+    return tuple(x.copy() for x in obs_tuple(obs)[1:])
+
+
+# -- one world tick: World.step then seam.wire_observation ---------------------------------------
+@njit(cache=True)
+def _wind_rates(wind, t):
+    """WindFireField.rates_at(t): the schedule entry in force (Wind.index)."""
+    t_s = wind[0]
+    i = 0
+    for m in range(t_s.shape[0]):
+        if t_s[m] <= t + 1e-9:
+            i = m
+    return wind[1][i], wind[2][i], wind[3][i], wind[4][i]
 
 
 @njit(cache=True)
-def _detections(obs, detect, gamma):
+def _advance_paper(W, k, p_ref, v_ff, wp):
+    return _kernels.advance(W.p, W.v, p_ref, v_ff, W.spraying, W.alive, W.centres, W.a, W.b,
+                            W.burning, W.peak, W.out_time, k, wp.substeps, wp.dt, wp.V0,
+                            wp.tau, wp.lam, wp.R, wp.r_q, wp.swath, wp.spray_range, wp.v_max,
+                            wp.spread_under_spray)
+
+
+@njit(cache=True)
+def _advance_wind(W, k, p_ref, v_ff, wp):
+    a_r, b_r, c_r, phi = _wind_rates(W.wind, k * wp.dt)
+    return _kernels.advance_wind(W.p, W.v, p_ref, v_ff, W.spraying, W.alive, W.centres, W.a,
+                                 W.b, W.theta, W.burning, W.peak, W.out_time, k, wp.substeps,
+                                 wp.dt, wp.V0, wp.tau, wp.lam, a_r, b_r, c_r, phi, wp.r_q,
+                                 wp.swath, wp.spray_range, wp.v_max, wp.spread_under_spray)
+
+
+@njit(cache=True)
+def _advance_resources(W, k, p_ref, v_ff, wp):
+    """World._advance_resources: tanks, batteries and failsafes, on either fire model."""
+    sprayed = np.zeros(W.p.shape[0], dtype=np.bool_)
+    (src_xy, src_r, src_rate, src_time), (base_xy, base_r, base_steps) = W.sources, W.bases
+    if wp.moving:
+        a_r, b_r, c_r, phi = _wind_rates(W.wind, k * wp.dt)
+        k = _kernels.advance_resources_wind(
+            W.p, W.v, p_ref, v_ff, W.spraying, W.alive, W.centres, W.a, W.b, W.theta,
+            W.burning, W.peak, W.out_time, k, wp.substeps, wp.dt, wp.V0, wp.tau, wp.lam, a_r,
+            b_r, c_r, phi, wp.r_q, wp.swath, wp.spray_range, wp.v_max, wp.spread_under_spray,
+            W.RS, W.RP, src_xy, src_r, src_rate, src_time, base_xy, base_r, base_steps, sprayed)
+    else:
+        k = _kernels.advance_resources(
+            W.p, W.v, p_ref, v_ff, W.spraying, W.alive, W.centres, W.a, W.b, W.burning, W.peak,
+            W.out_time, k, wp.substeps, wp.dt, wp.V0, wp.tau, wp.lam, wp.R, wp.r_q, wp.swath,
+            wp.spray_range, wp.v_max, wp.spread_under_spray, W.RS, W.RP, src_xy, src_r,
+            src_rate, src_time, base_xy, base_r, base_steps, sprayed)
+    W.spraying[:] = sprayed
+    return k
+
+
+@njit(cache=True)
+def _physics(W, k, p_ref, v_ff, spray, wp):
+    """World.step up to the sensing: the commands as MAVLink carries them (seam.wire_commands),
+    then one planner period of sub-steps on the scenario's models; returns the step count."""
+    for i in range(W.p.shape[0]):
+        W.spraying[i] = spray[i] and W.alive[i]
+        for c in range(2):
+            p_ref[i, c] = _kernels.f32(p_ref[i, c])
+            v_ff[i, c] = _kernels.f32(v_ff[i, c])
+    if wp.resources:
+        return _advance_resources(W, k, p_ref, v_ff, wp)
+    if wp.moving:
+        k = _advance_wind(W, k, p_ref, v_ff, wp)
+    else:
+        k = _advance_paper(W, k, p_ref, v_ff, wp)
+    for i in range(W.p.shape[0]):
+        W.water_used[i] += (1.0 if W.spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
+    return k
+
+
+@njit(cache=True)
+def _wire_resources(W, wp, water_o, frac_o, docked_o):
+    """World._resource_observation through seam.wire_*: the tank in whole mL, the charge in
+    whole mAh consumed (truncated), docked as is; inf and 1.0 where the feature is off."""
+    water, battery, docked = W.RS.water, W.RS.battery, W.RS.docked
+    cap = float(wp.battery_mah)
+    for k in range(water.shape[0]):
+        water_o[k] = np.rint(water[k] * 1000.0) / 1000.0
+        if wp.battery_mah > 0:
+            frac = battery[k] / W.RP[_kernels.R_CAP_J]
+            frac_o[k] = (cap - np.trunc(cap * (1.0 - frac))) / cap
+        else:
+            frac_o[k] = 1.0
+        docked_o[k] = docked[k]
+
+
+@njit(cache=True)
+def _sense(W, wp, rng, obs_arrays):
+    """World._observe_numba then seam.wire_observation, into the observation arrays."""
+    p_o, v_o, T, dTdt, P, fc, fa, fb, alive_o, theta_o, water_o, frac_o, docked_o = obs_arrays
+    n = W.p.shape[0]
+    T_new = np.empty(n)
+    if wp.moving:
+        d = _kernels.clean_temperature_rot(W.p, W.centres, W.a, W.b, W.theta, W.burning,
+                                           wp.dT_front, wp.ell, T_new)
+    else:
+        d = _kernels.clean_temperature(W.p, W.centres, W.a, W.b, W.burning, wp.dT_front,
+                                       wp.ell, T_new)
+    dTdt_clean = np.empty(n)
+    for k in range(n):
+        dTdt_clean[k] = (T_new[k] - W.T_clean[k]) / wp.planner_dt
+        W.T_clean[k] = T_new[k]
+    _kernels.observe(d, W.T_clean, dTdt_clean, W.alive, W.centres, W.a, W.b, rng, wp.sigma_T,
+                     wp.sigma_D, wp.sigma, wp.R_sen, wp.gamma, True, T, dTdt, P, fc, fa, fb)
+    for k in range(n):
+        for c in range(2):
+            p_o[k, c] = _kernels.f32(W.p[k, c])
+            v_o[k, c] = _kernels.f32(W.v[k, c])
+        alive_o[k] = W.alive[k]
+    for j in range(fa.shape[0]):          # World._observed_theta: where some vehicle sees it
+        theta_o[j] = _kernels.f32(W.theta[j]) if np.isfinite(fa[j]) else np.nan
+    _wire_resources(W, wp, water_o, frac_o, docked_o)
+
+
+@njit(cache=True)
+def world_tick(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays):
+    """One planner period of the world from the planner's commands to the wired observation
+    (``wire_observation(World.step(wire_commands(cmd)))``); returns the new step count.  Also
+    called from Python (mission.env steps the world with it)."""
+    k_step = _physics(W, k_step, p_ref, v_ff, spray, wp)
+    _sense(W, wp, rng, obs_arrays)
+    return k_step
+
+
+# -- the loops --------------------------------------------------------------------------------------
+@njit(cache=True)
+def _detections(t, P, detect, gamma):
     """runner.run_mission: a fire's detection time is the first tick some vehicle has P > gamma."""
-    P = obs[5]
     for j in range(P.shape[1]):
-        if np.isnan(detect[j]):
+        if math.isnan(detect[j]):
             for k in range(P.shape[0]):
                 if P[k, j] > gamma:
-                    detect[j] = obs[0]
+                    detect[j] = t
                     break
 
 
 @njit(cache=True)
-def _burning(burning):
-    for j in range(burning.shape[0]):
-        if burning[j]:
-            return True
-    return False
-
-
-@njit(cache=True)
-def _world_tick(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays):
-    """World.step (numba backend) then seam.wire_observation, writing the observation arrays.
-    Returns the new step count."""
-    p, v, alive, spraying, water, centres, a, b, burning, peak, out_time, T_clean = W
-    p_o, v_o, T, dTdt, P, fc, fa, fb, alive_o = obs_arrays
-    n = p.shape[0]
-    for k in range(n):
-        spraying[k] = spray[k] and alive[k]
-        p_ref[k, 0] = _kernels.f32(p_ref[k, 0])        # seam.wire_commands
-        p_ref[k, 1] = _kernels.f32(p_ref[k, 1])
-        v_ff[k, 0] = _kernels.f32(v_ff[k, 0])
-        v_ff[k, 1] = _kernels.f32(v_ff[k, 1])
-    k_step = _kernels.advance(p, v, p_ref, v_ff, spraying, alive, centres, a, b, burning, peak,
-                              out_time, k_step, int(wp[W_SUBSTEPS]), wp[W_DT], wp[W_V0],
-                              wp[W_TAU], wp[W_LAM], wp[W_R], wp[W_RQ], wp[W_SWATH], wp[W_RANGE],
-                              wp[W_VMAX], wp[W_SPREAD_SPRAYED] != 0.0)
-    for k in range(n):
-        water[k] += (1.0 if spraying[k] else 0.0) * wp[W_PDT] * wp[W_WATER]
-    T_new = np.empty(n)
-    d = _kernels.clean_temperature(p, centres, a, b, burning, wp[W_DT_FRONT], wp[W_ELL], T_new)
-    dTdt_clean = np.empty(n)
-    for k in range(n):
-        dTdt_clean[k] = (T_new[k] - T_clean[k]) / wp[W_PDT]
-        T_clean[k] = T_new[k]
-    _kernels.observe(d, T_clean, dTdt_clean, alive, centres, a, b, rng, wp[W_ST], wp[W_SD],
-                     wp[W_SIGMA], wp[W_RSEN], wp[W_GAMMA], True, T, dTdt, P, fc, fa, fb)
-    for k in range(n):
-        p_o[k, 0] = _kernels.f32(p[k, 0])
-        p_o[k, 1] = _kernels.f32(p[k, 1])
-        v_o[k, 0] = _kernels.f32(v[k, 0])
-        v_o[k, 1] = _kernels.f32(v[k, 1])
-        alive_o[k] = alive[k]
-    return k_step
-
-
-world_tick = _world_tick     # one world tick from Python (mission.env steps the world with it)
-
-
-@njit(cache=True)
-def _stop(obs, detect, burning, wp, t_record, cap):
-    _detections(obs, detect, wp[W_GAMMA])
-    if obs[0] >= t_record - 1e-9:
+def _stop(t, P, detect, burning, wp, t_record, cap):
+    _detections(t, P, detect, wp.gamma)
+    if t >= t_record - 1e-9:
         return RECORD
-    if not _burning(burning) or obs[0] >= cap - 1e-9:
+    if not burning.any() or t >= cap - 1e-9:
         return DONE
     return 0
 
 
 @njit(cache=True)
-def fly_mscidc(PS, W, k_step, obs_arrays, t0, rng_plan, rng_sense, fp, wp, detect, t_record, cap):
+def fly_mscidc(PS, W, k_step, obs_arrays, t0, rng_plan, rng_sense, fp, pol, pp, wp, detect,
+               t_record, cap):
     """Fly MSCIDC from the observation at t0 until RECORD or DONE: (status, step count, t)."""
     V, S, F = PS
-    n = W[0].shape[0]
+    n = W.p.shape[0]
     p_ref = np.empty((n, 2))
     v_ff = np.empty((n, 2))
     spray = np.empty(n, dtype=np.bool_)
     t = t0
     while True:
-        obs = (t,) + obs_arrays
-        status = _stop(obs, detect, W[8], wp, t_record, cap)
+        status = _stop(t, obs_arrays[4], detect, W.burning, wp, t_record, cap)
         if status:
             return status, k_step, t
-        mscidc_tick(V, S, F, obs, rng_plan, fp, p_ref, v_ff, spray)
-        k_step = _world_tick(W, k_step, p_ref, v_ff, spray, rng_sense, wp, obs_arrays)
-        t = k_step * wp[W_DT]
+        mscidc_tick(V, S, F, (t,) + obs_arrays, rng_plan, fp, pol, pp, p_ref, v_ff, spray)
+        k_step = world_tick(W, k_step, p_ref, v_ff, spray, rng_sense, wp, obs_arrays)
+        t = k_step * wp.dt
 
 
 @njit(cache=True)
-def fly_dfc(PS, walk, W, k_step, obs_arrays, t0, rng_plan, rng_sense, fp, wp, detect, t_record,
-            cap):
+def fly_dfc(PS, walk, W, k_step, obs_arrays, t0, rng_plan, rng_sense, fp, pol, pp, wp, detect,
+            t_record, cap):
     """fly_mscidc for the DFC baselines."""
     V, F = PS
-    n = W[0].shape[0]
+    n = W.p.shape[0]
     p_ref = np.empty((n, 2))
     v_ff = np.empty((n, 2))
     spray = np.empty(n, dtype=np.bool_)
     t = t0
     while True:
-        obs = (t,) + obs_arrays
-        status = _stop(obs, detect, W[8], wp, t_record, cap)
+        status = _stop(t, obs_arrays[4], detect, W.burning, wp, t_record, cap)
         if status:
             return status, k_step, t
-        dfc_tick(V, F, obs, walk, rng_plan, fp, p_ref, v_ff, spray)
-        k_step = _world_tick(W, k_step, p_ref, v_ff, spray, rng_sense, wp, obs_arrays)
-        t = k_step * wp[W_DT]
-
+        dfc_tick(V, F, (t,) + obs_arrays, walk, rng_plan, fp, pol, pp, p_ref, v_ff, spray)
+        k_step = world_tick(W, k_step, p_ref, v_ff, spray, rng_sense, wp, obs_arrays)
+        t = k_step * wp.dt

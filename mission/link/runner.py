@@ -137,21 +137,9 @@ def baseline_start(scenario: Scenario) -> str:
 
 
 def needs_per_tick(scenario: Scenario) -> str | None:
-    """Why ``scenario`` must fly the per-tick loop rather than the compiled engine
-    (``mission.link.engine``), or None when the compiled loop may run.  The one place for the rule:
-    each issue-14 feature the compiled loop does not model adds its condition here.  A scenario
-    with a reason runs on the per-tick loop with the readable planner (``run_mission(engine=
-    "compiled")`` falls back to it; every link builds the readable planner for it,
-    ``MissionSetup.start``): the compiled twins know only the paper's model."""
-    fire_model = scenario.data.get("fire_model")
-    if isinstance(fire_model, dict) and fire_model.get("model", "paper") != "paper":
-        return "the wind-driven fire model (rotated, moving fires: docs/wind.md)"
-    if scenario.water is not None or scenario.battery is not None:
-        return ("resources ([water] / [battery]) run on the per-tick loop: the compiled mission "
-                "loop does not model tanks, batteries or failsafes")
-    fire_model = scenario.data.get("fire_model")
-    if isinstance(fire_model, dict) and fire_model.get("model", "paper") != "paper":
-        return "the wind-driven fire model (rotated, moving fires: docs/wind.md)"
+    """Kept for the callers of before (mission.link.mavlink.mission): every scenario now flies
+    the compiled loop and the compiled planner (the wind-driven fire, tanks, batteries and the
+    resource policy are branches of ``mission.link.engine``), so there is never a reason."""
     return None
 
 
@@ -165,10 +153,8 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     the planner has a compiled loop (its ``compiled_loop`` hook: the built-ins), else the
     per-tick loop below; ``"python"`` runs the per-tick loop with the compiled planner,
     ``"readable"`` the same loop with the readable NumPy planner (both on the numba world): all
-    three give the same mission bit for bit (tests/test_compiled_planner.py).  A scenario the
-    compiled loop does not model (``needs_per_tick``: the wind-driven fire, issue 14's tanks
-    and batteries) flies the per-tick loop with the readable planner on the first three.
-    ``"reference"`` is the readable planner on the NumPy reference world (equal to the numba
+    three give the same mission bit for bit on every scenario (tests/test_compiled_planner.py,
+    tests/test_compiled_resources.py).  ``"reference"`` is the readable planner on the NumPy reference world (equal to the numba
     world to rounding, see tests/test_mission.py).  A plug-in is the same object on every engine but
     ``"reference"``'s world; one that fails the seam's check raises ``PlannerError``."""
     engines = ("compiled", "python", "readable", "reference")
@@ -176,8 +162,6 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
         raise ValueError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
     setup = MissionSetup.build(scenario, method, swarm_sizes, seed)
     physics = setup.physics
-    per_tick = needs_per_tick(scenario)
-    # (a scenario the compiled loop does not model gets the readable planner: MissionSetup.start)
     planner, p0, rng_sense = setup.start(compiled=engine in ("compiled", "python"))
     world = World(scenario, physics, p0.shape[0],
                   backend="numpy" if engine == "reference" else "numba")
@@ -186,8 +170,7 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     cap = physics.time_cap_s if time_cap_s is None else float(time_cap_s)
     detect = np.full(scenario.n_fires, np.nan)
     timeline = _Timeline(scenario.n_fires) if record else None
-    if engine == "compiled" and getattr(planner, "compiled_loop", None) is not None and \
-            per_tick is None:
+    if engine == "compiled" and getattr(planner, "compiled_loop", None) is not None:
         _fly_compiled(planner, world, obs, detect, cap, timeline, record_every_s)
         return _result(setup, world, detect, timeline, planner)
     gamma = physics.gamma
@@ -210,29 +193,23 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
 def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, cap: float,
                   timeline, record_every_s: float) -> None:
     """The loop of ``run_mission`` in ``mission.link.engine``, back in Python only to record."""
-    prm = world.params
-    f = world.fires
-    W = (world.p, world.v, world.alive, world.spraying, world.water_used_kg, f.centres, f.a, f.b,
-         f.burning, f.peak_area, f.out_time, world._T_clean)
-    arrays = tuple(np.ascontiguousarray(x).copy() for x in
-                   (obs.p, obs.v, obs.T, obs.dTdt, obs.P, obs.fire_centre, obs.fire_a,
-                    obs.fire_b, obs.alive))
-    wp = engine.world_params(prm, world._water_rate())
-    fp = planner.fp
+    W, wp = engine.world_state(world), engine.world_params(world)
+    arrays = engine.obs_arrays(obs)
     k, t = world._k, obs.t
     next_rec = 0.0 if timeline is not None else np.inf
     loop = planner.compiled_loop
     if loop not in ("mscidc", "dfc"):
         raise ValueError(f"planner {planner.method!r}: unknown compiled loop {loop!r}")
+    common = (planner.rng, world._rng, planner.fp, planner.pol, planner.pp, wp, detect)
     while True:
         if loop == "mscidc":
-            status, k, t = engine.fly_mscidc(planner.state(), W, k, arrays, t, planner.rng,
-                                             world._rng, fp, wp, detect, next_rec, cap)
+            status, k, t = engine.fly_mscidc(planner.state(), W, k, arrays, t, *common,
+                                             next_rec, cap)
         else:
             status, k, t = engine.fly_dfc(planner.state(), planner.walk_code, W, k, arrays, t,
-                                          planner.rng, world._rng, fp, wp, detect, next_rec, cap)
-        world._k, world.t = k, k * prm.physics_dt_s
-        now = _observation(t, arrays)
+                                          *common, next_rec, cap)
+        world._k, world.t = k, k * world.params.physics_dt_s
+        now = _observation(t, arrays, world)
         if status == engine.RECORD:
             timeline.add(now, world, planner, detect)
             next_rec += record_every_s
@@ -242,10 +219,19 @@ def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, c
         return
 
 
-def _observation(t: float, arrays: tuple) -> Observation:
-    p, v, T, dTdt, P, fc, fa, fb, alive = (x.copy() for x in arrays)
-    return Observation(t=t, p=p, v=v, T=T, dTdt=dTdt, P=P, fire_centre=fc, fire_a=fa, fire_b=fb,
-                       alive=alive)
+def _observation(t: float, arrays: tuple, world: World) -> Observation:
+    """The compiled loop's observation arrays as the seam's Observation (the optional fields
+    None where the world does not model them, as ``World.step`` gives them)."""
+    obs = dict(zip(engine.OBS_FIELDS, (x.copy() for x in arrays)))
+    if not world.fires.moving:
+        obs["fire_theta"] = None
+    if world.water_spec is None:
+        obs["water_kg"] = None
+    if world.battery_spec is None:
+        obs["battery_frac"] = None
+    if not world.resources_on:
+        obs["docked"] = None
+    return Observation(t=t, **obs)
 
 
 class _Timeline:

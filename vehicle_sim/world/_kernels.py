@@ -8,6 +8,7 @@ checks the two paths agree.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -330,6 +331,27 @@ NEWTON_STEPS = 6
 N_RESOURCE_PARAMS = 19
 
 
+class ResourceState(NamedTuple):
+    """Per vehicle (World's arrays, stepped in place; the kernels read them by name: a record's
+    fields cost nothing, unpacking 16 arrays per vehicle and step cost more than the rules)."""
+    water: np.ndarray           # kg in the tank
+    battery: np.ndarray         # J
+    docked: np.ndarray          # FREE ... DOWN
+    dock_steps: np.ndarray      # steps left of a swap / a landing
+    rate: np.ndarray            # refill rate, kg/s
+    src: np.ndarray             # the source refilling it
+    fs_level: np.ndarray        # highest failsafe level reached
+    fs_action: np.ndarray       # ACTION_* while FAILSAFE
+    home: np.ndarray            # (n, 2) where an RTL returns
+    hold: np.ndarray            # (n, 2) where a failsafe landing holds
+    refills: np.ndarray
+    swaps: np.ndarray
+    failsafes: np.ndarray
+    water_used: np.ndarray      # kg sprayed
+    swapped: np.ndarray         # swapped this visit of a base
+    motors_on: np.ndarray
+
+
 @njit(cache=True)
 def power_w(V, m, disc, drag, eta, avionics, rho):
     """Scalar twin of ``power.power_w`` (the same operations in the same order)."""
@@ -353,145 +375,181 @@ def power_w(V, m, disc, drag, eta, avionics, rho):
 
 @njit(cache=True)
 def _failsafe(i, code, RS, p):
-    """A failsafe level's action ``code`` taking vehicle i (World._failsafe)."""
-    water, battery, docked, dock_steps, rate, src, fs_level, fs_action, home, hold, refills, \
-        swaps, failsafes, water_used, swapped, motors_on = RS
+    """A failsafe level's action ``code`` taking vehicle i (World._failsafe): RTL does not
+    override a landing."""
     if code == ACTION_NONE:
         return
-    if docked[i] != FAILSAFE:
-        failsafes[i] += 1
-        docked[i] = FAILSAFE
-        dock_steps[i] = -1
-        fs_action[i] = ACTION_NONE
-    if code == ACTION_RTL and fs_action[i] == ACTION_NONE:
-        fs_action[i] = ACTION_RTL
-    elif code == ACTION_LAND and fs_action[i] != ACTION_LAND:
-        fs_action[i] = ACTION_LAND
-        hold[i, 0] = p[i, 0]
-        hold[i, 1] = p[i, 1]
+    if RS.docked[i] != FAILSAFE:
+        RS.failsafes[i] += 1
+        RS.docked[i] = FAILSAFE
+        RS.dock_steps[i] = -1
+        RS.fs_action[i] = ACTION_NONE
+    if code == ACTION_RTL and RS.fs_action[i] == ACTION_NONE:
+        RS.fs_action[i] = ACTION_RTL
+    elif code == ACTION_LAND and RS.fs_action[i] != ACTION_LAND:
+        RS.fs_action[i] = ACTION_LAND
+        RS.hold[i, 0] = p[i, 0]
+        RS.hold[i, 1] = p[i, 1]
+
+
+# World._resources_after_step, rule by rule for every vehicle (a vehicle's rules depend on its
+# own row only, so rule-major order is the reference's vehicle-major order).  ``st``: the docked
+# state at the start of the step; ``done``: the reference returned for that vehicle.  Loops over
+# the vehicles inside each rule: a numba call per vehicle costs more than the rule.
+
+@njit(cache=True)
+def _drain(sprayed, st, speed, done, water, water_used, battery, docked, motors_on, RP, dt):
+    """The tank loses W_r dt while spraying; the battery P(|v|, airframe + water) dt while the
+    motors run (not swapping, not down); an empty battery: DOWN."""
+    has_water = RP[R_HAS_WATER] != 0.0
+    has_battery = RP[R_HAS_BATTERY] != 0.0
+    for i in range(st.shape[0]):
+        if done[i]:
+            continue
+        if sprayed[i] and has_water:
+            water[i] -= RP[R_WR] * dt
+            water_used[i] += RP[R_WR] * dt
+            if water[i] < 0.0:
+                water[i] = 0.0
+        if has_battery and st[i] != SWAPPING and st[i] != DOWN and motors_on[i]:
+            m = RP[R_MASS0] + (water[i] if has_water else 0.0)
+            battery[i] -= power_w(speed[i], m, RP[R_DISC], RP[R_DRAG], RP[R_ETA],
+                                  RP[R_AVIONICS], RP[R_RHO]) * dt
+            if battery[i] <= 0.0:
+                battery[i] = 0.0
+                docked[i] = DOWN
+                done[i] = True
 
 
 @njit(cache=True)
-def _resources_after_step(i, spray_cmd, sprayed, RS, RP, p, v, dt, src_xy, src_r, src_rate,
-                          src_time, base_xy, base_r, base_steps):
-    """World._resources_after_step for vehicle i: tank, battery, docked transitions, failsafe."""
-    water, battery, docked, dock_steps, rate, src, fs_level, fs_action, home, hold, refills, \
-        swaps, failsafes, water_used, swapped, motors_on = RS
+def _refilling(i, spray_cmd, speed, p, RS, RP, dt, src_xy, src_r):
+    """A refill ends when the vehicle sprays, moves or leaves the source, or the tank is full."""
+    s = RS.src[i]
+    dx = p[i, 0] - src_xy[s, 0]
+    dy = p[i, 1] - src_xy[s, 1]
+    if spray_cmd or speed >= RP[R_HOLD_W] or dx * dx + dy * dy > src_r[s] * src_r[s]:
+        RS.docked[i] = FREE                  # left before the tank was full
+    else:
+        RS.water[i] += RS.rate[i] * dt
+        if RS.water[i] >= RP[R_TANK]:
+            RS.water[i] = RP[R_TANK]
+            RS.docked[i] = FREE
+            RS.refills[i] += 1
+
+
+@njit(cache=True)
+def _docked_steps(spray, st, speed, done, p, RS, RP, dt, src_xy, src_r):
+    """Refilling, swapping (the swap done: full battery, free), a failsafe landing counted
+    down or an RTL home (then it lands); a vehicle down does nothing more."""
+    for i in range(st.shape[0]):
+        if done[i]:
+            continue
+        if st[i] == REFILLING:
+            _refilling(i, spray[i], speed[i], p, RS, RP, dt, src_xy, src_r)
+        elif st[i] == SWAPPING:
+            RS.dock_steps[i] -= 1
+            if RS.dock_steps[i] <= 0:
+                RS.battery[i] = RP[R_CAP_J]
+                RS.fs_level[i] = 0
+                RS.docked[i] = FREE
+                RS.swaps[i] += 1
+                RS.swapped[i] = True
+            done[i] = True
+        elif st[i] == FAILSAFE:
+            if RS.dock_steps[i] > 0:                 # landing
+                RS.dock_steps[i] -= 1
+                if RS.dock_steps[i] == 0:
+                    RS.docked[i] = DOWN
+                    done[i] = True
+            elif RS.fs_action[i] == ACTION_RTL:
+                dx = p[i, 0] - RS.home[i, 0]
+                dy = p[i, 1] - RS.home[i, 1]
+                if dx * dx + dy * dy <= RP[R_RTL_RADIUS] * RP[R_RTL_RADIUS]:
+                    RS.dock_steps[i] = int(RP[R_LAND_STEPS])     # home: land
+                    if RS.dock_steps[i] == 0:
+                        RS.docked[i] = DOWN
+                        done[i] = True
+        if st[i] == DOWN:
+            done[i] = True
+
+
+@njit(cache=True)
+def _failsafe_levels(done, p, RS, RP):
+    """The state of charge below critical_frac / low_frac: that level's action, once per level
+    and battery; a failsafe landing starts (altitude / land speed)."""
+    for i in range(done.shape[0]):
+        if done[i]:
+            continue
+        frac = RS.battery[i] / RP[R_CAP_J]
+        if RS.fs_level[i] < 2 and frac < RP[R_CRIT]:
+            RS.fs_level[i] = 2
+            _failsafe(i, int(RP[R_CRIT_ACT]), RS, p)
+        elif RS.fs_level[i] < 1 and frac < RP[R_LOW]:
+            RS.fs_level[i] = 1
+            _failsafe(i, int(RP[R_LOW_ACT]), RS, p)
+        if RS.docked[i] == FAILSAFE and RS.fs_action[i] == ACTION_LAND and RS.dock_steps[i] < 0:
+            RS.dock_steps[i] = int(RP[R_LAND_STEPS])
+            if RS.dock_steps[i] == 0:
+                RS.docked[i] = DOWN
+
+
+@njit(cache=True)
+def _inside(x, y, xy, r):
+    """The first site whose radius holds (x, y), or -1."""
+    for s in range(xy.shape[0]):
+        dx = x - xy[s, 0]
+        dy = y - xy[s, 1]
+        if dx * dx + dy * dy <= r[s] * r[s]:
+            return s
+    return -1
+
+
+@njit(cache=True)
+def _docking(spray, st, speed, done, p, v, RS, RP, src_xy, src_r, src_rate, src_time, base_xy,
+             base_r, base_steps):
+    """One swap per visit (a vehicle swapped is swapped again only once it has left every
+    base's radius: a fresh battery drains at once while it hovers there); then a free vehicle
+    holding inside a base's radius with a battery not full is swapped, inside a source's with
+    a tank not full (not spraying) starts a refill, at the source's rate or from its level to
+    full in the source's refill time."""
     has_water = RP[R_HAS_WATER] != 0.0
     has_battery = RP[R_HAS_BATTERY] != 0.0
-    st = docked[i]
-    speed = math.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
-    if sprayed and has_water:
-        water[i] -= RP[R_WR] * dt
-        water_used[i] += RP[R_WR] * dt
-        if water[i] < 0.0:
-            water[i] = 0.0
-    if has_battery and st != SWAPPING and st != DOWN and motors_on[i]:
-        m = RP[R_MASS0] + (water[i] if has_water else 0.0)
-        battery[i] -= power_w(speed, m, RP[R_DISC], RP[R_DRAG], RP[R_ETA], RP[R_AVIONICS],
-                              RP[R_RHO]) * dt
-        if battery[i] <= 0.0:
-            battery[i] = 0.0
-            docked[i] = DOWN
-            return
-    if st == REFILLING:
-        s = src[i]
-        dx = p[i, 0] - src_xy[s, 0]
-        dy = p[i, 1] - src_xy[s, 1]
-        if spray_cmd or speed >= RP[R_HOLD_W] or dx * dx + dy * dy > src_r[s] * src_r[s]:
-            docked[i] = FREE                  # left before the tank was full
-        else:
-            water[i] += rate[i] * dt
-            if water[i] >= RP[R_TANK]:
-                water[i] = RP[R_TANK]
-                docked[i] = FREE
-                refills[i] += 1
-    elif st == SWAPPING:
-        dock_steps[i] -= 1
-        if dock_steps[i] <= 0:
-            battery[i] = RP[R_CAP_J]
-            fs_level[i] = 0
-            docked[i] = FREE
-            swaps[i] += 1
-            swapped[i] = True
-        return
-    elif st == FAILSAFE:
-        if dock_steps[i] > 0:                 # landing
-            dock_steps[i] -= 1
-            if dock_steps[i] == 0:
-                docked[i] = DOWN
-                return
-        elif fs_action[i] == ACTION_RTL:
-            dx = p[i, 0] - home[i, 0]
-            dy = p[i, 1] - home[i, 1]
-            if dx * dx + dy * dy <= RP[R_RTL_RADIUS] * RP[R_RTL_RADIUS]:
-                dock_steps[i] = int(RP[R_LAND_STEPS])     # home: land
-                if dock_steps[i] == 0:
-                    docked[i] = DOWN
-                    return
-    if st == DOWN:
-        return
-    if has_battery:
-        frac = battery[i] / RP[R_CAP_J]
-        if fs_level[i] < 2 and frac < RP[R_CRIT]:
-            fs_level[i] = 2
-            _failsafe(i, int(RP[R_CRIT_ACT]), RS, p)
-        elif fs_level[i] < 1 and frac < RP[R_LOW]:
-            fs_level[i] = 1
-            _failsafe(i, int(RP[R_LOW_ACT]), RS, p)
-        if docked[i] == FAILSAFE and fs_action[i] == ACTION_LAND and dock_steps[i] < 0:
-            dock_steps[i] = int(RP[R_LAND_STEPS])
-            if dock_steps[i] == 0:
-                docked[i] = DOWN
-    if swapped[i]:
-        # one swap per visit: a vehicle swapped at a base is swapped again only after it has
-        # left every base's radius (a fresh battery drains at once while it hovers there)
-        inside = False
-        for b in range(base_xy.shape[0]):
-            dx = p[i, 0] - base_xy[b, 0]
-            dy = p[i, 1] - base_xy[b, 1]
-            if dx * dx + dy * dy <= base_r[b] * base_r[b]:
-                inside = True
-        if not inside:
-            swapped[i] = False
-    if st != FREE or docked[i] != FREE or spray_cmd:
-        return
-    # a free vehicle holding inside a base's radius: battery swap; a source's: refill
-    if has_battery and not swapped[i] and speed < RP[R_HOLD_B] and battery[i] < RP[R_CAP_J]:
-        for b in range(base_xy.shape[0]):
-            dx = p[i, 0] - base_xy[b, 0]
-            dy = p[i, 1] - base_xy[b, 1]
-            if dx * dx + dy * dy <= base_r[b] * base_r[b]:
-                v[i, 0] = 0.0
-                v[i, 1] = 0.0
-                if base_steps[b] <= 0:
-                    battery[i] = RP[R_CAP_J]
-                    fs_level[i] = 0
-                    swaps[i] += 1
-                    swapped[i] = True
-                else:
-                    docked[i] = SWAPPING
-                    dock_steps[i] = base_steps[b]
-                return
-    if has_water and speed < RP[R_HOLD_W] and water[i] < RP[R_TANK]:
-        for s in range(src_xy.shape[0]):
-            dx = p[i, 0] - src_xy[s, 0]
-            dy = p[i, 1] - src_xy[s, 1]
-            if dx * dx + dy * dy <= src_r[s] * src_r[s]:
-                docked[i] = REFILLING
-                src[i] = s
-                if src_rate[s] == src_rate[s]:            # not NaN: a rate
-                    rate[i] = src_rate[s]
-                else:                                     # a fixed time from any level to full
-                    rate[i] = (RP[R_TANK] - water[i]) / src_time[s]
-                return
+    for i in range(st.shape[0]):
+        if done[i]:
+            continue
+        if RS.swapped[i] and _inside(p[i, 0], p[i, 1], base_xy, base_r) < 0:
+            RS.swapped[i] = False
+        if st[i] != FREE or RS.docked[i] != FREE or spray[i]:
+            continue
+        b = _inside(p[i, 0], p[i, 1], base_xy, base_r)
+        if has_battery and not RS.swapped[i] and speed[i] < RP[R_HOLD_B] and \
+                RS.battery[i] < RP[R_CAP_J] and b >= 0:
+            v[i, 0] = 0.0
+            v[i, 1] = 0.0
+            if base_steps[b] <= 0:
+                RS.battery[i] = RP[R_CAP_J]
+                RS.fs_level[i] = 0
+                RS.swaps[i] += 1
+                RS.swapped[i] = True
+            else:
+                RS.docked[i] = SWAPPING
+                RS.dock_steps[i] = base_steps[b]
+            continue
+        s = _inside(p[i, 0], p[i, 1], src_xy, src_r)
+        if has_water and speed[i] < RP[R_HOLD_W] and RS.water[i] < RP[R_TANK] and s >= 0:
+            RS.docked[i] = REFILLING
+            RS.src[i] = s
+            if src_rate[s] == src_rate[s]:            # not NaN: a rate
+                RS.rate[i] = src_rate[s]
+            else:                                     # a fixed time from any level to full
+                RS.rate[i] = (RP[R_TANK] - RS.water[i]) / src_time[s]
 
 
 @njit(cache=True)
 def _resource_vehicles(p, v, p_ref, v_ff, spray, alive, RS, dt, V0, tau, decay, gain, v_max,
                        sprayed):
     """One step of every vehicle under its resource state (``advance_resources``)."""
-    water, docked, fs_action, home, hold = RS[0], RS[2], RS[7], RS[8], RS[9]
+    water, docked, fs_action, home, hold = RS.water, RS.docked, RS.fs_action, RS.home, RS.hold
     for i in range(p.shape[0]):
         st = docked[i]
         sprayed[i] = spray[i] and alive[i] and st == FREE and water[i] > 0.0
@@ -513,10 +571,22 @@ def _resource_vehicles(p, v, p_ref, v_ff, spray, alive, RS, dt, V0, tau, decay, 
 @njit(cache=True)
 def _resource_updates(p, v, spray, sprayed, alive, RS, RP, dt, src_xy, src_r, src_rate,
                       src_time, base_xy, base_r, base_steps):
-    for i in range(p.shape[0]):
-        if alive[i]:
-            _resources_after_step(i, spray[i], sprayed[i], RS, RP, p, v, dt, src_xy, src_r,
-                                  src_rate, src_time, base_xy, base_r, base_steps)
+    """World._resources_after_step for every vehicle alive: tank, battery, docked states,
+    failsafe (the rules above, in the reference's order)."""
+    n = p.shape[0]
+    st = RS.docked.copy()
+    speed = np.empty(n)
+    done = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        speed[i] = math.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+        done[i] = not alive[i]
+    _drain(sprayed, st, speed, done, RS.water, RS.water_used, RS.battery, RS.docked,
+           RS.motors_on, RP, dt)
+    _docked_steps(spray, st, speed, done, p, RS, RP, dt, src_xy, src_r)
+    if RP[R_HAS_BATTERY] != 0.0:
+        _failsafe_levels(done, p, RS, RP)
+    _docking(spray, st, speed, done, p, v, RS, RP, src_xy, src_r, src_rate, src_time, base_xy,
+             base_r, base_steps)
 
 
 @njit(cache=True)

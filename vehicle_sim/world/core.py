@@ -358,6 +358,13 @@ class World:
             base = (xy, r, np.round(t / dt).astype(np.int64))
         return src, base
 
+    def resource_state(self) -> _kernels.ResourceState:
+        """The resource arrays as the kernels' record (the arrays themselves: stepped in place)."""
+        return _kernels.ResourceState(
+            self.water_kg, self.battery_j, self.docked, self._dock_steps, self._refill_rate,
+            self._dock_src, self.fs_level, self.fs_action, self.home, self.hold, self.refills,
+            self.swaps, self.failsafes, self.water_used_kg, self._swapped, self.motors_on)
+
     def _advance_resources(self, p_ref: np.ndarray, v_ff: np.ndarray, spray: np.ndarray) -> None:
         prm = self.params
         (src_xy, src_r, src_rate, src_time), (base_xy, base_r, base_steps) = self._resource_geometry()
@@ -366,10 +373,7 @@ class World:
                                           base_xy, base_r, base_steps)
             return
         f = self.fires
-        RS = (self.water_kg, self.battery_j, self.docked, self._dock_steps, self._refill_rate,
-              self._dock_src, self.fs_level, self.fs_action, self.home, self.hold, self.refills,
-              self.swaps, self.failsafes, self.water_used_kg, self._swapped,
-              self.motors_on)
+        RS = self.resource_state()
         sprayed = np.zeros(self.n, dtype=bool)
         if f.moving:                # resources on the wind-driven ellipse (wind read per period)
             a_r, b_r, c_r, phi = f.rates_at(self.t)
