@@ -293,9 +293,35 @@ def test_the_docs_examples_run():
         exec(compile(code, "docs/env.md", "exec"), {})
 
 
-def test_resource_scenarios_are_refused_clearly():
-    """The env steps the compiled world tick, which does not model issue 14's tanks and
-    batteries: refused by name rather than silently ignoring them."""
-    with pytest.raises(ValueError,
-                       match="resources_small.toml: the RL environment does not model resources"):
-        FireEnv(str(DATA / "resources_small.toml"))
+@pytest.mark.parametrize("method", ["MSCIDC", "OMS-DFC"])
+def test_realistic_scenario_through_the_env_is_the_in_process_mission(method):
+    """Resources and wind in the env: the planner fed only the agents' observations (tank,
+    battery, docked and fire orientation included) flies the in-process mission bit for bit,
+    the env's resource policy agreeing with the planner's own."""
+    from mission.bench.realistic import realistic_scenario_path
+    real = load_scenario(realistic_scenario_path())
+    env = FireEnv(real, method=method, time_cap_s=900.0)
+    policy = PlannerPolicy(env)
+    obs, _ = env.reset(seed=3)
+    assert {"water_kg", "battery_frac", "docked", "fire_theta"} <= set(obs["uav_0"])
+    assert env.observation_space("uav_0").contains(obs["uav_0"])
+    policy.reset()
+    while env.agents:
+        obs, *_ = env.step(policy(obs))
+    got = env.mission_result(policy.planner).to_dict()
+    assert got == run_mission(real, method, None, 3, time_cap_s=900.0).to_dict()
+    assert got["refills"] > 0
+
+
+def test_the_resource_policy_stays_on_under_any_actions():
+    """Agents that spray where they are empty their tanks; the policy sends them to a source
+    (the errand overrides their actions) and the world refills them."""
+    from mission.bench.realistic import realistic_scenario_path
+    env = FireEnv(str(realistic_scenario_path()), time_cap_s=300.0)
+    obs, _ = env.reset(seed=1)
+    hold = {a: {"p_ref": o["p"].copy(), "v_ff": np.zeros(2), "spray": 1} for a, o in obs.items()}
+    errands = set()
+    while env.agents:
+        obs, *_ = env.step(hold)
+        errands.update(env.errands().tolist())
+    assert 1 in errands and env.world.refills.sum() > 0

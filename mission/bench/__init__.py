@@ -15,8 +15,8 @@ measured in the same run, because these machines are noisy.
                     reach a target (mission/bench/clients.py)
     plugin      the plug-in path (per-tick loop, boundary check) for the worked example and for
                 MSCIDC as a plug-in, beside MSCIDC's compiled loop (mission/bench/plugin.py)
-    realistic   the realistic scenario (resources and wind) beside the paper's on the same
-                per-tick path, and the paper on its compiled loop (mission/bench/realistic.py)
+    realistic   the realistic scenario (resources and wind) on the compiled loop beside the
+                paper's on the same loop, and the per-tick readable path (mission/bench/realistic.py)
     env         the RL environment's steps per second beside the compiled engine's ticks per
                 second, same run, same seeds (mission/bench/env.py; needs the rl extra)
 """

@@ -1,10 +1,12 @@
-"""The cost of resources and wind per simulated second (issue 14, Measured): the realistic
-scenario beside the paper's in the same run, on the same engine path (the per-tick loop with
-the readable planners, the path every scenario with [water] / [battery] / [wind] flies), and
-the paper on its compiled loop for reference (docs/performance.md, "Resources and wind").
+"""Every scenario at compiled speed (issue 18): the realistic scenario (resources and wind) on the
+compiled loop beside the paper's on the same loop, same run, same seeds, and the per-tick loop
+with the readable planners (the oracle the compiled path is tested against) for reference
+(docs/performance.md, "Resources and wind").
 
 The paper scenario is the one ``swarmfire bench --scenario`` names (default paper.toml); the
-realistic one is ``mission/scenarios/realistic.toml`` shipped with the package.
+realistic one is ``mission/scenarios/realistic.toml`` shipped with the package.  Each figure is
+sim-s per wall second; the note adds the rate per CPU second of this process (the machines are
+shared: CPU time is what one core delivers).
 """
 from __future__ import annotations
 
@@ -23,16 +25,17 @@ def realistic_scenario_path() -> Path:
     return Path(str(resources.files("mission").joinpath("scenarios/realistic.toml")))
 
 
-def _rate(scn, method, seeds, engine) -> tuple[float, float]:
-    """(sim s per wall s, sim s flown) over ``seeds``, after a short warm-up mission."""
+def _rate(scn, method, seeds, engine) -> tuple[float, float, float]:
+    """(sim s per wall s, sim s per CPU s, sim s flown) over ``seeds``, after a short warm-up."""
     from mission.link.runner import run_mission
     run_mission(scn, method, None, seeds[0], time_cap_s=5.0, engine=engine)
-    sim = wall = 0.0
+    sim = wall = cpu = 0.0
     for seed in seeds:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sim += run_mission(scn, method, None, seed, time_cap_s=HORIZON_S, engine=engine).sim_time_s
         wall += time.perf_counter() - t0
-    return sim / wall, sim
+        cpu += time.process_time() - c0
+    return sim / wall, sim / cpu, sim
 
 
 def bench_realistic(scn, quick: bool) -> list[Figure]:
@@ -42,13 +45,12 @@ def bench_realistic(scn, quick: bool) -> list[Figure]:
     note = f"seeds {seeds}, each to {HORIZON_S:g} s or its end"
     out = []
     for method in ("MSCIDC", "OMS-DFC"):
-        paper_tick, _ = _rate(scn, method, seeds, "readable")
-        real_tick, real_sim = _rate(real, method, seeds, "readable")
-        paper_fast, _ = _rate(scn, method, seeds, "compiled")
-        out.append(Figure(f"realistic {method} (per tick)", real_tick, "sim-s/s", paper_tick,
-                          f"{scn.name} on the same path",
-                          f"cost of resources and wind: x{paper_tick / real_tick:.2f} per sim s; "
-                          f"{real_sim:.0f} sim s flown; per-tick loop, readable planner; {note}"))
-        out.append(Figure(f"{scn.name} {method} (compiled loop)", paper_fast, "sim-s/s", real_tick,
-                          "realistic, per tick", f"reference: the paper on its compiled path; {note}"))
+        paper, paper_cpu, _ = _rate(scn, method, seeds, "compiled")
+        fast, fast_cpu, sim = _rate(real, method, seeds, "compiled")
+        tick, _, _ = _rate(real, method, seeds[:1], "readable")
+        out.append(Figure(f"realistic {method} (compiled)", fast, "sim-s/s", paper,
+                          f"{scn.name}, compiled",
+                          f"per CPU s: {fast_cpu:,.0f} vs {paper_cpu:,.0f}; {sim:.0f} sim s; "
+                          f"per-tick readable path {tick:,.0f} sim-s/s (x{fast / tick:.0f}); "
+                          f"{note}"))
     return out

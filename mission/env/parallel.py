@@ -21,7 +21,9 @@ from pettingzoo import ParallelEnv
 from mission.env import spaces as S
 from mission.env.objective import ObjectiveWeights, objective
 from mission.link import engine
-from mission.link.runner import MissionResult, MissionSetup, _result
+from mission.planner import compiled_resources as cr
+from mission.planner.fast import obs_tuple
+from mission.link.runner import MissionResult, MissionSetup, _result, observation_of
 from vehicle_sim.scenario import Scenario, load_scenario
 from vehicle_sim.seam import Commands, Observation, wire_observation
 from vehicle_sim.world.core import World
@@ -49,10 +51,6 @@ class FireEnv(ParallelEnv):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
         scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-        from mission.link.runner import needs_per_tick
-        why = needs_per_tick(scn)
-        if why is not None:      # the env steps the compiled world tick, which knows the paper only
-            raise ValueError(f"{scn.path}: the RL environment does not model {why} yet")
         self.scenario, self.method, self.mode, self.share = scn, method, mode, share
         self.render_mode = render_mode
         self.weights = ObjectiveWeights.from_scenario(scn)
@@ -66,14 +64,20 @@ class FireEnv(ParallelEnv):
         self.possible_agents = [f"uav_{k}" for k in range(n)]
         self.agents: list[str] = []
         self._swarm_rows = _swarm_rows(self.setup.swarm_sizes)
-        self._obs_space = S.observation_space(scn.n_fires, share, self._swarm_rows.shape[1])
+        self.world = World(scn, self.physics, n)
+        self.features = S.features_of(scn, self.world.fires.moving)
+        self._obs_space = S.observation_space(scn.n_fires, share, self._swarm_rows.shape[1],
+                                              self.features)
         self._act_space = S.action_space(mode, scn.width_m, scn.height_m, self.physics.max_speed_mps)
         self._obs_spaces = {a: copy.deepcopy(self._obs_space) for a in self.possible_agents}
         self._act_spaces = {a: copy.deepcopy(self._act_space) for a in self.possible_agents}
         self._keys = tuple(self._obs_space.keys())
         # the global state (centralised critics): every agent's observation, flattened
         self.state_space = S.flat_space(self._obs_space, n)
-        self.world = World(scn, self.physics, n)
+        # the resource policy stays on (docs/env.md): with [resource_policy] it overrides the
+        # actions of the UAVs on an errand, as it overrides a planner's commands
+        self._pp = cr.policy_params(self.setup.planner_params.resources)
+        self._pol = cr.policy_state(n)
         self._seeds = np.random.default_rng()
         self.seam: Observation | None = None
         self.fleet_obs: dict[str, np.ndarray] = {}
@@ -104,12 +108,11 @@ class FireEnv(ParallelEnv):
         self.setup.seed = int(seed)
         _, p0, rng_sense = self.setup.start()
         self.agents = list(self.possible_agents)
-        self.seam = wire_observation(self.world.reset(p0, rng_sense))
-        w, f = self.world, self.world.fires
+        cap_mah = None if self.scenario.battery is None else self.scenario.battery.capacity_mah
+        self.seam = wire_observation(self.world.reset(p0, rng_sense), cap_mah)
+        self._pol = cr.policy_state(self.world.n)
         # the world's state arrays, stepped in place by engine.world_tick (as the compiled loop does)
-        self._W = (w.p, w.v, w.alive, w.spraying, w.water_used_kg, f.centres, f.a, f.b, f.burning,
-                   f.peak_area, f.out_time, w._T_clean)
-        self._wp = engine.world_params(self.physics, w._water_rate())
+        self._W, self._wp = engine.world_state(self.world), engine.world_params(self.world)
         self.detect = np.full(self.scenario.n_fires, np.nan)
         self._detect(self.seam)
         self._J = self._objective()
@@ -120,6 +123,8 @@ class FireEnv(ParallelEnv):
             raise RuntimeError("step() after the episode ended: call reset() first")
         cmd = S.commands(actions, self.possible_agents, self.seam, self.mode,
                          self.physics.planner_dt_s)
+        if self._pp.on:
+            self._resource_policy(cmd)
         self.seam = self._tick(cmd)
         self._detect(self.seam)
         J = self._objective()
@@ -148,15 +153,27 @@ class FireEnv(ParallelEnv):
         """``wire_observation(world.step(wire_commands(cmd)))`` in one compiled call: the world
         tick of the compiled mission loop (``engine.world_tick``, equal to the per-tick loop bit
         for bit, tests/test_compiled_planner.py), with the seam's float32 rounding both ways."""
-        w, n, nf = self.world, self.world.n, self.scenario.n_fires
-        out = (np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n), np.empty((n, nf)),
-               np.empty((nf, 2)), np.empty(nf), np.empty(nf), np.empty(n, dtype=bool))
-        w._k = engine.world_tick(self._W, w._k, cmd.p_ref, cmd.v_ff, cmd.spray, w._rng, self._wp,
-                                 out)
+        w = self.world
+        out = engine.obs_arrays(self.seam)          # fresh arrays the tick writes
+        p_ref = np.array(cmd.p_ref, dtype=float)
+        v_ff = np.array(cmd.v_ff, dtype=float)
+        spray = np.array(cmd.spray, dtype=bool)
+        w._k = engine.world_tick(self._W, w._k, p_ref, v_ff, spray, w._rng, self._wp, out)
         w.t = w._k * self.physics.physics_dt_s
-        p, v, T, dTdt, P, fc, fa, fb, alive = out
-        return Observation(t=w.t, p=p, v=v, T=T, dTdt=dTdt, P=P, fire_centre=fc, fire_a=fa,
-                           fire_b=fb, alive=alive)
+        return observation_of(w.t, out, w)
+
+    def _resource_policy(self, cmd: Commands) -> None:
+        """The policy's departures and returns on this observation, then its commands over the
+        agents' for the UAVs on an errand (``compiled_resources``, what the planners do)."""
+        obs = obs_tuple(self.seam)
+        back = np.empty(self.world.n, dtype=np.int64)
+        cr.policy_update(self._pol, self._pp, obs[0], obs[1], obs[9], obs[11], obs[12],
+                         obs[13], back)
+        cr.policy_command(self._pol, cmd.p_ref, cmd.v_ff, cmd.spray)
+
+    def errands(self) -> np.ndarray:
+        """(n,) the resource policy's errand per UAV (resources.ERRANDS; 0 on duty)."""
+        return self._pol.errand.copy()
 
     def _detect(self, obs: Observation) -> None:
         """runner.run_mission's rule: detected at the first tick some UAV has P > gamma."""
@@ -170,7 +187,8 @@ class FireEnv(ParallelEnv):
     def _observations(self) -> dict:
         # fleet_obs: every agent's observation stacked (key -> (n, ...)), for state() and the
         # flat wrapper; the per-agent dicts are row views of it
-        self.fleet_obs = S.fleet_arrays(self.seam, self.physics.gamma, self.share, self._swarm_rows)
+        self.fleet_obs = S.fleet_arrays(self.seam, self.physics.gamma, self.share, self._swarm_rows,
+                                        self.features)
         return S.observations(self.fleet_obs, self.possible_agents)
 
     def _infos(self) -> dict:

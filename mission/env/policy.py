@@ -33,9 +33,21 @@ def seam_observation(observations: dict[str, dict], agents: list[str]) -> Observ
     for j in np.flatnonzero(seen.any(axis=0)):
         r = rows[first[j]]
         centre[j], fa[j], fb[j] = r["fire_centre"][j], r["fire_a"][j], r["fire_b"][j]
+    extra = {}
+    if "water_kg" in rows[0]:
+        extra["water_kg"] = scalar("water_kg")
+    if "battery_frac" in rows[0]:
+        extra["battery_frac"] = scalar("battery_frac")
+    if "docked" in rows[0]:
+        extra["docked"] = scalar("docked").astype(np.int8)
+    if "fire_theta" in rows[0]:
+        theta = np.full(n_f, np.nan)
+        for j in np.flatnonzero(seen.any(axis=0)):
+            theta[j] = rows[first[j]]["fire_theta"][j]
+        extra["fire_theta"] = theta
     return Observation(t=float(rows[0]["t"][0]), p=col("p"), v=col("v"), T=scalar("T"),
                        dTdt=scalar("dTdt"), P=col("P"), fire_centre=centre, fire_a=fa,
-                       fire_b=fb, alive=scalar("alive", bool))
+                       fire_b=fb, alive=scalar("alive", bool), **extra)
 
 
 def actions_of(cmd: Commands, agents: list[str]) -> dict[str, dict]:

@@ -13,6 +13,15 @@ planner fed them computes exactly what it computes in-process; time is the seam'
     fire_a/b     (n_f,)      m, semi-axes along x / y (0 where unseen)
     alive        (1,)        1 while the vehicle answers
 
+A scenario with resources or wind adds (only then, so the paper's space is unchanged):
+
+    water_kg     (1,)        kg in the tank, to the mL ([water])
+    battery_frac (1,)        state of charge 0..1, to the mAh ([battery])
+    docked       (1,)        0 free, 1 refilling, 2 battery swap, 3 taken by the failsafe,
+                             4 down (the seam's codes; [water] or [battery])
+    fire_theta   (n_f,)      rad, orientation of semi-axis a of the fires it sees (0 where
+                             unseen; the wind-driven ellipse)
+
 ``share="swarm"`` adds what its swarm shares (MSCIDC's information structure: "cooperative
 information sharing within the swarm"): the rows of every member of its launch swarm
 (``swarm_*``, padded to the largest swarm, ``swarm_member`` marking real rows) and the fires any
@@ -32,6 +41,7 @@ from gymnasium import spaces
 from vehicle_sim.seam import Commands, Observation
 
 __all__ = ["MODES", "SHARES", "observation_space", "action_space", "fleet_arrays", "observations",
+           "features_of",
            "commands", "flat_space", "flat"]
 
 MODES = ("position", "velocity")
@@ -43,11 +53,16 @@ def _box(shape, lo=-INF, hi=INF):
     return spaces.Box(lo, hi, shape=shape, dtype=np.float64)
 
 
-def observation_space(n_f: int, share: str, swarm_max: int) -> spaces.Dict:
+def observation_space(n_f: int, share: str, swarm_max: int,
+                      features: tuple[str, ...] = ()) -> spaces.Dict:
+    """``features``: the optional keys the scenario has (``features_of``)."""
     d = {"t": _box((1,), 0.0), "p": _box((2,)), "v": _box((2,)), "T": _box((1,)),
          "dTdt": _box((1,)), "P": _box((n_f,), 0.0, 1.0), "fire_seen": spaces.MultiBinary(n_f),
          "fire_centre": _box((n_f, 2)), "fire_a": _box((n_f,), 0.0), "fire_b": _box((n_f,), 0.0),
          "alive": spaces.MultiBinary(1)}
+    optional = {"water_kg": _box((1,), 0.0), "battery_frac": _box((1,), 0.0, 1.0),
+                "docked": _box((1,), 0.0, 4.0), "fire_theta": _box((n_f,), 0.0, 2.0 * np.pi)}
+    d.update({k: optional[k] for k in features})
     if share == "swarm":
         m = swarm_max
         d.update({"swarm_member": spaces.MultiBinary(m), "swarm_p": _box((m, 2)),
@@ -93,8 +108,8 @@ def _seen_profiles(seen: np.ndarray, obs: Observation):
     return centre, a, b
 
 
-def fleet_arrays(obs: Observation, gamma: float, share: str,
-                 swarm_rows: np.ndarray) -> dict[str, np.ndarray]:
+def fleet_arrays(obs: Observation, gamma: float, share: str, swarm_rows: np.ndarray,
+                 features: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """Every agent's observation at once: key -> array of shape (n, *the key's shape).
     ``swarm_rows`` (n, m) holds, for each vehicle, its swarm's members (-1 padding)."""
     seen = obs.P > gamma
@@ -104,8 +119,36 @@ def fleet_arrays(obs: Observation, gamma: float, share: str,
            "dTdt": obs.dTdt[:, None], "P": obs.P, "fire_seen": seen.astype(np.int8),
            "fire_centre": centre, "fire_a": a, "fire_b": b,
            "alive": obs.alive.astype(np.int8)[:, None]}
+    out.update(_optional_arrays(obs, seen, features))
     if share == "swarm":
         out.update(_swarm_arrays(obs, seen, swarm_rows))
+    return out
+
+
+def features_of(scenario, moving: bool) -> tuple[str, ...]:
+    """The optional observation keys of ``scenario``: its resources and the wind-driven fire."""
+    keys = []
+    if scenario.water is not None:
+        keys.append("water_kg")
+    if scenario.battery is not None:
+        keys.append("battery_frac")
+    if scenario.water is not None or scenario.battery is not None:
+        keys.append("docked")
+    if moving:
+        keys.append("fire_theta")
+    return tuple(keys)
+
+
+def _optional_arrays(obs: Observation, seen: np.ndarray, features: tuple[str, ...]) -> dict:
+    out = {}
+    if "water_kg" in features:
+        out["water_kg"] = obs.water_kg[:, None]
+    if "battery_frac" in features:
+        out["battery_frac"] = obs.battery_frac[:, None]
+    if "docked" in features:
+        out["docked"] = obs.docked.astype(np.float64)[:, None]
+    if "fire_theta" in features:
+        out["fire_theta"] = np.where(seen, np.nan_to_num(obs.fire_theta)[None], 0.0)
     return out
 
 

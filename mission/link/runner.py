@@ -23,7 +23,7 @@ from vehicle_sim.scenario.seeding import mission_streams
 from vehicle_sim.world.core import World
 
 __all__ = ["FireResult", "MissionResult", "run_mission", "mission_streams", "MissionSetup",
-           "needs_per_tick"]
+           "needs_per_tick", "observation_of"]
 
 
 @dataclass
@@ -209,7 +209,7 @@ def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, c
             status, k, t = engine.fly_dfc(planner.state(), planner.walk_code, W, k, arrays, t,
                                           *common, next_rec, cap)
         world._k, world.t = k, k * world.params.physics_dt_s
-        now = _observation(t, arrays, world)
+        now = observation_of(t, arrays, world)
         if status == engine.RECORD:
             timeline.add(now, world, planner, detect)
             next_rec += record_every_s
@@ -219,7 +219,7 @@ def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, c
         return
 
 
-def _observation(t: float, arrays: tuple, world: World) -> Observation:
+def observation_of(t: float, arrays: tuple, world: World) -> Observation:
     """The compiled loop's observation arrays as the seam's Observation (the optional fields
     None where the world does not model them, as ``World.step`` gives them)."""
     obs = dict(zip(engine.OBS_FIELDS, (x.copy() for x in arrays)))
