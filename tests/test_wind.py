@@ -385,11 +385,21 @@ def test_gcs_fusion_follows_a_moving_rotated_fire():
     assert a == pytest.approx(f.a[0], abs=2.0) and b == pytest.approx(f.b[0], abs=2.0)
 
 
-def test_rl_environment_refuses_the_wind_scenario_by_name():
+def test_rl_environment_flies_the_wind_scenario():
+    """The env takes the wind-driven fire (issue 18): the agents see each fire's orientation,
+    and the mission's planner through the env flies the in-process mission."""
     pytest.importorskip("pettingzoo")
+    from mission.env import PlannerPolicy
     from mission.env.parallel import FireEnv
-    with pytest.raises(ValueError, match="wind-driven"):
-        FireEnv(str(WIND))
+    scn = load_scenario(WIND)
+    env = FireEnv(scn, method="MSCIDC")
+    policy = PlannerPolicy(env)
+    obs, _ = env.reset(seed=2)
+    assert "fire_theta" in obs["uav_0"] and "water_kg" not in obs["uav_0"]
+    policy.reset()
+    while env.agents:
+        obs, *_ = env.step(policy(obs))
+    assert env.mission_result(policy.planner).to_dict() == run_mission(scn, "MSCIDC", None, 2).to_dict()
 
 
 @pytest.mark.parametrize("coupled", [False, True])

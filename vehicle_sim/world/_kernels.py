@@ -548,7 +548,10 @@ def _docking(spray, st, speed, done, p, v, RS, RP, src_xy, src_r, src_rate, src_
 @njit(cache=True)
 def _resource_vehicles(p, v, p_ref, v_ff, spray, alive, RS, dt, V0, tau, decay, gain, v_max,
                        sprayed):
-    """One step of every vehicle under its resource state (``advance_resources``)."""
+    """One step of every vehicle under its resource state (``advance_resources``): swapping or
+    down it does not move; taken by the failsafe it flies home (RTL) or holds (land), no
+    feed-forward; else the planner's setpoints.  ``_move``'s operations, inline (a call per
+    vehicle costs more than the step)."""
     water, docked, fs_action, home, hold = RS.water, RS.docked, RS.fs_action, RS.home, RS.hold
     for i in range(p.shape[0]):
         st = docked[i]
@@ -556,28 +559,41 @@ def _resource_vehicles(p, v, p_ref, v_ff, spray, alive, RS, dt, V0, tau, decay, 
         if alive[i] and (st == SWAPPING or st == DOWN):
             v[i, 0] = 0.0
             v[i, 1] = 0.0
-        elif alive[i] and st == FAILSAFE:
-            if fs_action[i] == ACTION_RTL:
-                _move(p, v, i, home[i, 0], home[i, 1], 0.0, 0.0, True, dt, V0, tau, decay,
-                      gain, v_max)
-            else:
-                _move(p, v, i, hold[i, 0], hold[i, 1], 0.0, 0.0, True, dt, V0, tau, decay,
-                      gain, v_max)
+            continue
+        if alive[i] and st == FAILSAFE:
+            target = home if fs_action[i] == ACTION_RTL else hold
+            prx, pry, vfx, vfy = target[i, 0], target[i, 1], 0.0, 0.0
         else:
-            _move(p, v, i, p_ref[i, 0], p_ref[i, 1], v_ff[i, 0], v_ff[i, 1], alive[i], dt,
-                  V0, tau, decay, gain, v_max)
+            prx, pry, vfx, vfy = p_ref[i, 0], p_ref[i, 1], v_ff[i, 0], v_ff[i, 1]
+        vrx = 0.0
+        vry = 0.0
+        if alive[i]:
+            ex = prx - p[i, 0]
+            ey = pry - p[i, 1]
+            sc = V0 / (tau + math.hypot(ex, ey))
+            vrx = sc * ex + vfx
+            vry = sc * ey + vfy
+            sp = math.sqrt(vrx * vrx + vry * vry)
+            if sp > v_max:                    # airframe limit (kinematics.reference_velocity)
+                f = v_max / sp
+                vrx *= f
+                vry *= f
+        dvx = v[i, 0] - vrx
+        dvy = v[i, 1] - vry
+        p[i, 0] += vrx * dt + dvx * gain
+        p[i, 1] += vry * dt + dvy * gain
+        v[i, 0] = vrx + dvx * decay
+        v[i, 1] = vry + dvy * decay
 
 
 @njit(cache=True)
 def _resource_updates(p, v, spray, sprayed, alive, RS, RP, dt, src_xy, src_r, src_rate,
-                      src_time, base_xy, base_r, base_steps):
+                      src_time, base_xy, base_r, base_steps, st, speed, done):
     """World._resources_after_step for every vehicle alive: tank, battery, docked states,
-    failsafe (the rules above, in the reference's order)."""
-    n = p.shape[0]
-    st = RS.docked.copy()
-    speed = np.empty(n)
-    done = np.empty(n, dtype=np.bool_)
-    for i in range(n):
+    failsafe (the rules above, in the reference's order).  ``st``, ``speed``, ``done``: (n,)
+    scratch arrays."""
+    for i in range(p.shape[0]):
+        st[i] = RS.docked[i]
         speed[i] = math.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
         done[i] = not alive[i]
     _drain(sprayed, st, speed, done, RS.water, RS.water_used, RS.battery, RS.docked,
@@ -607,6 +623,9 @@ def advance_resources(p, v, p_ref, v_ff, spray, alive, centres, a, b, burning, p
     angles = np.empty(n)
     nearest_j = np.empty(n, dtype=np.int64)
     nearest_t = np.empty(n)
+    st = np.empty(n, dtype=np.int8)
+    speed = np.empty(n)
+    done = np.empty(n, dtype=np.bool_)
     k = k0
     for _ in range(substeps):
         _resource_vehicles(p, v, p_ref, v_ff, spray, alive, RS, dt, V0, tau, decay, gain, v_max,
@@ -615,7 +634,7 @@ def advance_resources(p, v, p_ref, v_ff, spray, alive, centres, a, b, burning, p
         _fires_step(p, sprayed, alive, centres, a, b, burning, peak, out_time, k, dt, R, r_q,
                     swath, spray_range, spread_under_spray, angles, nearest_j, nearest_t)
         _resource_updates(p, v, spray, sprayed, alive, RS, RP, dt, src_xy, src_r, src_rate,
-                          src_time, base_xy, base_r, base_steps)
+                          src_time, base_xy, base_r, base_steps, st, speed, done)
     return k
 
 
@@ -701,6 +720,9 @@ def advance_resources_wind(p, v, p_ref, v_ff, spray, alive, centres, a, b, theta
     angles = np.empty(n)
     nearest_j = np.empty(n, dtype=np.int64)
     nearest_t = np.empty(n)
+    st = np.empty(n, dtype=np.int8)
+    speed = np.empty(n)
+    done = np.empty(n, dtype=np.bool_)
     k = k0
     for _ in range(substeps):
         _resource_vehicles(p, v, p_ref, v_ff, spray, alive, RS, dt, V0, tau, decay, gain, v_max,
@@ -710,7 +732,7 @@ def advance_resources_wind(p, v, p_ref, v_ff, spray, alive, centres, a, b, theta
                          a_rate, b_rate, c_rate, phi, r_q, swath, spray_range,
                          spread_under_spray, angles, nearest_j, nearest_t)
         _resource_updates(p, v, spray, sprayed, alive, RS, RP, dt, src_xy, src_r, src_rate,
-                          src_time, base_xy, base_r, base_steps)
+                          src_time, base_xy, base_r, base_steps, st, speed, done)
     return k
 
 
