@@ -391,7 +391,8 @@ def test_rl_environment_flies_the_wind_scenario():
     pytest.importorskip("pettingzoo")
     from mission.env import PlannerPolicy
     from mission.env.parallel import FireEnv
-    scn = load_scenario(WIND)
+    scn = load_scenario(WIND).with_overrides({"objective": {"w1": 1.0, "w2": 1.0,
+                                                            "w3_m2_per_s": 100.0}})
     env = FireEnv(scn, method="MSCIDC")
     policy = PlannerPolicy(env)
     obs, _ = env.reset(seed=2)

@@ -143,14 +143,6 @@ def _wind_rates(wind, t):
 
 
 @njit(cache=True)
-def _advance_paper(W, k, p_ref, v_ff, wp):
-    return _kernels.advance(W.p, W.v, p_ref, v_ff, W.spraying, W.alive, W.centres, W.a, W.b,
-                            W.burning, W.peak, W.out_time, k, wp.substeps, wp.dt, wp.V0,
-                            wp.tau, wp.lam, wp.R, wp.r_q, wp.swath, wp.spray_range, wp.v_max,
-                            wp.spread_under_spray)
-
-
-@njit(cache=True)
 def _advance_wind(W, k, p_ref, v_ff, wp):
     a_r, b_r, c_r, phi = _wind_rates(W.wind, k * wp.dt)
     return _kernels.advance_wind(W.p, W.v, p_ref, v_ff, W.spraying, W.alive, W.centres, W.a,
@@ -182,29 +174,9 @@ def _advance_resources(W, k, p_ref, v_ff, wp):
 
 
 @njit(cache=True)
-def _physics(W, k, p_ref, v_ff, spray, wp):
-    """World.step up to the sensing: the commands as MAVLink carries them (seam.wire_commands),
-    then one planner period of sub-steps on the scenario's models; returns the step count."""
-    for i in range(W.p.shape[0]):
-        W.spraying[i] = spray[i] and W.alive[i]
-        for c in range(2):
-            p_ref[i, c] = _kernels.f32(p_ref[i, c])
-            v_ff[i, c] = _kernels.f32(v_ff[i, c])
-    if wp.resources:
-        return _advance_resources(W, k, p_ref, v_ff, wp)
-    if wp.moving:
-        k = _advance_wind(W, k, p_ref, v_ff, wp)
-    else:
-        k = _advance_paper(W, k, p_ref, v_ff, wp)
-    for i in range(W.p.shape[0]):
-        W.water_used[i] += (1.0 if W.spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
-    return k
-
-
-@njit(cache=True)
 def _wire_resources(W, wp, water_o, frac_o, docked_o):
     """World._resource_observation through seam.wire_*: the tank in whole mL, the charge in
-    whole mAh consumed (truncated), docked as is; inf and 1.0 where the feature is off."""
+    whole mAh consumed (truncated), docked as is; 1.0 without [battery]."""
     water, battery, docked = W.RS.water, W.RS.battery, W.RS.docked
     cap = float(wp.battery_mah)
     for k in range(water.shape[0]):
@@ -218,40 +190,62 @@ def _wire_resources(W, wp, water_o, frac_o, docked_o):
 
 
 @njit(cache=True)
-def _sense(W, wp, rng, obs_arrays):
-    """World._observe_numba then seam.wire_observation, into the observation arrays."""
-    p_o, v_o, T, dTdt, P, fc, fa, fb, alive_o, theta_o, water_o, frac_o, docked_o = obs_arrays
-    n = W.p.shape[0]
-    T_new = np.empty(n)
-    if wp.moving:
-        d = _kernels.clean_temperature_rot(W.p, W.centres, W.a, W.b, W.theta, W.burning,
-                                           wp.dT_front, wp.ell, T_new)
-    else:
-        d = _kernels.clean_temperature(W.p, W.centres, W.a, W.b, W.burning, wp.dT_front,
-                                       wp.ell, T_new)
-    dTdt_clean = np.empty(n)
-    for k in range(n):
-        dTdt_clean[k] = (T_new[k] - W.T_clean[k]) / wp.planner_dt
-        W.T_clean[k] = T_new[k]
-    _kernels.observe(d, W.T_clean, dTdt_clean, W.alive, W.centres, W.a, W.b, rng, wp.sigma_T,
-                     wp.sigma_D, wp.sigma, wp.R_sen, wp.gamma, True, T, dTdt, P, fc, fa, fb)
-    for k in range(n):
-        for c in range(2):
-            p_o[k, c] = _kernels.f32(W.p[k, c])
-            v_o[k, c] = _kernels.f32(W.v[k, c])
-        alive_o[k] = W.alive[k]
-    for j in range(fa.shape[0]):          # World._observed_theta: where some vehicle sees it
-        theta_o[j] = _kernels.f32(W.theta[j]) if np.isfinite(fa[j]) else np.nan
-    _wire_resources(W, wp, water_o, frac_o, docked_o)
+def _observed_theta(theta, fa, theta_o):
+    """World._observed_theta through the wire: the orientation where some vehicle sees it."""
+    for j in range(fa.shape[0]):
+        theta_o[j] = _kernels.f32(theta[j]) if np.isfinite(fa[j]) else np.nan
 
 
 @njit(cache=True)
 def world_tick(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays):
-    """One planner period of the world from the planner's commands to the wired observation
-    (``wire_observation(World.step(wire_commands(cmd)))``); returns the new step count.  Also
-    called from Python (mission.env steps the world with it)."""
-    k_step = _physics(W, k_step, p_ref, v_ff, spray, wp)
-    _sense(W, wp, rng, obs_arrays)
+    """``wire_observation(World.step(wire_commands(cmd)))`` in one call, into the observation
+    arrays; returns the new step count.  The optional physics are branches (the record ``W``
+    goes only to them: the paper's path passes arrays, as cheap as before).  Also called from
+    Python (mission.env steps the world with it)."""
+    p_o, v_o, T, dTdt, P, fc, fa, fb, alive_o, theta_o, water_o, frac_o, docked_o = obs_arrays
+    p, v, alive, spraying, T_clean = W.p, W.v, W.alive, W.spraying, W.T_clean
+    centres, a, b, burning = W.centres, W.a, W.b, W.burning
+    n = p.shape[0]
+    for k in range(n):
+        spraying[k] = spray[k] and alive[k]
+        p_ref[k, 0] = _kernels.f32(p_ref[k, 0])        # seam.wire_commands
+        p_ref[k, 1] = _kernels.f32(p_ref[k, 1])
+        v_ff[k, 0] = _kernels.f32(v_ff[k, 0])
+        v_ff[k, 1] = _kernels.f32(v_ff[k, 1])
+    if wp.resources:
+        k_step = _advance_resources(W, k_step, p_ref, v_ff, wp)
+    elif wp.moving:
+        k_step = _advance_wind(W, k_step, p_ref, v_ff, wp)
+    else:
+        k_step = _kernels.advance(p, v, p_ref, v_ff, spraying, alive, centres, a, b, burning,
+                                  W.peak, W.out_time, k_step, wp.substeps, wp.dt, wp.V0, wp.tau,
+                                  wp.lam, wp.R, wp.r_q, wp.swath, wp.spray_range, wp.v_max,
+                                  wp.spread_under_spray)
+    if not wp.resources:
+        water = W.water_used
+        for k in range(n):
+            water[k] += (1.0 if spraying[k] else 0.0) * wp.planner_dt * wp.water_rate
+    T_new = np.empty(n)
+    if wp.moving:
+        d = _kernels.clean_temperature_rot(p, centres, a, b, W.theta, burning, wp.dT_front,
+                                           wp.ell, T_new)
+    else:
+        d = _kernels.clean_temperature(p, centres, a, b, burning, wp.dT_front, wp.ell, T_new)
+    dTdt_clean = np.empty(n)
+    for k in range(n):
+        dTdt_clean[k] = (T_new[k] - T_clean[k]) / wp.planner_dt
+        T_clean[k] = T_new[k]
+    _kernels.observe(d, T_clean, dTdt_clean, alive, centres, a, b, rng, wp.sigma_T, wp.sigma_D,
+                     wp.sigma, wp.R_sen, wp.gamma, True, T, dTdt, P, fc, fa, fb)
+    for k in range(n):
+        p_o[k, 0] = _kernels.f32(p[k, 0])
+        p_o[k, 1] = _kernels.f32(p[k, 1])
+        v_o[k, 0] = _kernels.f32(v[k, 0])
+        v_o[k, 1] = _kernels.f32(v[k, 1])
+        alive_o[k] = alive[k]
+    _observed_theta(W.theta, fa, theta_o)
+    if wp.resources:
+        _wire_resources(W, wp, water_o, frac_o, docked_o)
     return k_step
 
 
