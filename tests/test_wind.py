@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.link.runner import needs_per_tick, run_mission
+from mission.link.runner import run_mission
 from mission.planner.common import FireKnowledge, approach_targets
 from mission.planner.mitigation import front_waypoint
 from mission.planner.sectors import sector_bounds_parametric
@@ -25,7 +25,6 @@ from vehicle_sim.world.ellipse import front_point, perimeter, signed_distance_to
 from vehicle_sim.world.fire import FireField, WindFireField, grow_rotated
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import ScenarioError, load_scenario, parse_wind
-from vehicle_sim.seam import Observation
 from vehicle_sim.world.spread import WindSpread, ellipse_rates, head_to_back, length_to_breadth
 from vehicle_sim.world.wind import Wind, downwind_angle
 from vehicle_sim.world.core import World
@@ -103,9 +102,8 @@ def test_scenario_tables_validated():
     for key in ("no_wind_rate_mps", "wind_factor_coefficient", "wind_factor_exponent",
                 "max_midflame_wind_mps", "wind_adjustment_factor"):      # ours vs pyretechnics'
         assert getattr(prm.wind_spread, key) == pytest.approx(getattr(GR2, key), rel=1e-4)
-    assert needs_per_tick(scn) is not None
     paper = load_scenario()
-    assert paper.wind is None and needs_per_tick(paper) is None
+    assert paper.wind is None
     assert PhysicsParams.from_scenario(paper).fire_model == "paper"
     with pytest.raises(ScenarioError, match=r"\[wind\]"):     # wind without the wind model
         PhysicsParams.from_scenario(paper.with_overrides(
@@ -312,22 +310,6 @@ def test_wind_missions_complete_identically_on_every_engine(method):
     assert ref.completed
 
 
-def test_compiled_planner_refuses_a_rotated_fire():
-    from mission.planner.factory import make_planner
-    from mission.planner.params import PlannerParams
-    scn = load_scenario(WIND)
-    prm = PhysicsParams.from_scenario(scn)
-    planner = make_planner("MSCIDC", PlannerParams.from_scenario(scn, prm), [2, 2, 2],
-                           np.random.default_rng(0), compiled=True)
-    n, nf = 6, 2
-    obs = Observation(t=0.0, p=np.zeros((n, 2)), v=np.zeros((n, 2)), T=np.zeros(n),
-                      dTdt=np.zeros(n), P=np.zeros((n, nf)), fire_centre=np.full((nf, 2), np.nan),
-                      fire_a=np.full(nf, np.nan), fire_b=np.full(nf, np.nan),
-                      alive=np.ones(n, dtype=bool), fire_theta=np.full(nf, np.nan))
-    with pytest.raises(ValueError, match="readable planner"):
-        planner.step(obs)
-
-
 # -- over MAVLink ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("method,seed", [("MSCIDC", 2), ("OMS-DFC", 2)])
 def test_lockstep_sitl_on_the_wind_scenario_equals_the_in_process_mission(tmp_path, method, seed):
@@ -403,11 +385,22 @@ def test_gcs_fusion_follows_a_moving_rotated_fire():
     assert a == pytest.approx(f.a[0], abs=2.0) and b == pytest.approx(f.b[0], abs=2.0)
 
 
-def test_rl_environment_refuses_the_wind_scenario_by_name():
+def test_rl_environment_flies_the_wind_scenario():
+    """The env takes the wind-driven fire (issue 18): the agents see each fire's orientation,
+    and the mission's planner through the env flies the in-process mission."""
     pytest.importorskip("pettingzoo")
+    from mission.env import PlannerPolicy
     from mission.env.parallel import FireEnv
-    with pytest.raises(ValueError, match="wind-driven"):
-        FireEnv(str(WIND))
+    scn = load_scenario(WIND).with_overrides({"objective": {"w1": 1.0, "w2": 1.0,
+                                                            "w3_m2_per_s": 100.0}})
+    env = FireEnv(scn, method="MSCIDC")
+    policy = PlannerPolicy(env)
+    obs, _ = env.reset(seed=2)
+    assert "fire_theta" in obs["uav_0"] and "water_kg" not in obs["uav_0"]
+    policy.reset()
+    while env.agents:
+        obs, *_ = env.step(policy(obs))
+    assert env.mission_result(policy.planner).to_dict() == run_mission(scn, "MSCIDC", None, 2).to_dict()
 
 
 @pytest.mark.parametrize("coupled", [False, True])

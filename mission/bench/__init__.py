@@ -15,8 +15,8 @@ measured in the same run, because these machines are noisy.
                     reach a target; MAVProxy's connect to parameters loaded (mission/bench/clients.py)
     plugin      the plug-in path (per-tick loop, boundary check) for the worked example and for
                 MSCIDC as a plug-in, beside MSCIDC's compiled loop (mission/bench/plugin.py)
-    realistic   the realistic scenario (resources and wind) beside the paper's on the same
-                per-tick path, and the paper on its compiled loop (mission/bench/realistic.py)
+    realistic   the realistic scenario (resources and wind) on the compiled loop beside the
+                paper's on the same loop, and the per-tick readable path (mission/bench/realistic.py)
     harness     the testing API (vehicle_sim.testing): fixture start-up to the first HEARTBEAT in
                 process (1 vehicle) and as a subprocess (10), and 100 pytest tests flying
                 arm-takeoff-goto-land on 3 lockstep vehicles, serial and under pytest-xdist -n 4
