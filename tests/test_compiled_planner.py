@@ -168,7 +168,8 @@ def test_float_params_cover_every_index():
     from mission.planner.params import PlannerParams
     prm = PlannerParams.from_scenario(load_scenario())
     fp = compiled.float_params(prm)
-    assert fp.shape == (compiled.OMS_IMAGER + 1,)
+    assert fp.shape == (compiled.REPULSION + 1,)
+    assert fp[compiled.REPULSION] == 1.0                                  # repulsion on
     assert fp[compiled.BROWN_ABS] == 1.0                                  # the second reading
     assert fp[compiled.MEMBER_WP] == compiled.MEMBER_WP_CODES[prm.member_waypoints]
     assert fp[compiled.GAMMA] == prm.gamma and fp[compiled.DT] == prm.dt

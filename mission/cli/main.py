@@ -7,6 +7,7 @@
     swarmfire ablation    named variants (scenario overrides) of a base scenario, same seeds
     swarmfire figures     the paper's figures (6, 9-13) from our runs, as PNG
     swarmfire report      one self-contained HTML report of an experiment directory
+    swarmfire claims      every measurable claim of the paper with its computed verdict
     swarmfire animate     an animated GIF of one mission
     swarmfire export      one mission as GeoJSON (detections, tracks) and CSV (metrics)
     swarmfire bench       the benchmark suite
@@ -320,6 +321,9 @@ def _add_report(sub) -> None:
     p.add_argument("--no-draw", action="store_true",
                    help="embed only the PNGs already in RUNS_DIR/figures; draw none")
     p.add_argument("--mc-runs", type=count, default=20, help="runs for the mean curves when drawing")
+    p.add_argument("--claims", action="store_true",
+                   help="judge the paper's claims first (swarmfire claims; RUNS_DIR/claims.md); "
+                        "without it the report shows RUNS_DIR/claims.json if there is one")
     p.set_defaults(func=_cmd_report)
 
 
@@ -327,11 +331,46 @@ def _cmd_report(args) -> int:
     from mission.lab.report import write_report
     try:
         path = write_report(args.runs_dir, args.out, scenario_path=args.scenario,
-                            draw=not args.no_draw, mc_runs=args.mc_runs)
+                            draw=not args.no_draw, mc_runs=args.mc_runs, claims=args.claims)
     except FileNotFoundError as exc:
         print(f"swarmfire report: {exc}", file=sys.stderr)
         return 2
     print(path)
+    return 0
+
+
+def _add_claims(sub) -> None:
+    p = sub.add_parser("claims", help="every measurable claim of the paper, with its verdict",
+                       description="Judge the paper's claims on an experiment's runs.csv (re-flying "
+                                   "MSCIDC's Table III seeds, with repulsion and merging each off, "
+                                   "for what runs.csv lacks) and write the table (docs/claims.md). "
+                                   "Repeat --runs-csv / --scenario for one column per reading.")
+    p.add_argument("--runs-csv", action="append", required=True,
+                   help="an experiment's runs.csv (repeatable)")
+    p.add_argument("--scenario", action="append", default=None,
+                   help="the scenario those runs flew, one per --runs-csv (default: the paper's)")
+    p.add_argument("--out", default=None, help="Markdown page (default: beside the first runs.csv, "
+                                               "claims.md); its JSON goes beside it (.json)")
+    p.set_defaults(func=_cmd_claims)
+
+
+def _cmd_claims(args) -> int:
+    from mission.lab.claims import run_claims
+    scenarios = args.scenario or [None] * len(args.runs_csv)
+    if len(scenarios) != len(args.runs_csv):
+        print("swarmfire claims: give one --scenario per --runs-csv (or none)", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path(args.runs_csv[0]).parent / "claims.md"
+    try:
+        readings = run_claims(list(zip(args.runs_csv, scenarios)), out, out.with_suffix(".json"),
+                              progress=lambda msg: print(msg, file=sys.stderr))
+    except (OSError, ValueError) as exc:        # a missing file, runs of another scenario
+        print(f"swarmfire claims: {exc}", file=sys.stderr)
+        return 2
+    for r in readings:
+        print(f"{r['name']}: " + ", ".join(f"{k} {sum(c['verdict'] == k for c in r['claims'])}"
+                                           for k in ("holds", "partly", "fails")))
+    print(f"claims: {out}")
     return 0
 
 
@@ -430,6 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_ablation(sub)
     _add_figures(sub)
     _add_report(sub)
+    _add_claims(sub)
     _add_animate(sub)
     _add_export(sub)
     _add_bench(sub)

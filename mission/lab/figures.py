@@ -18,7 +18,7 @@ import numpy as np
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario
 
-__all__ = ["draw_all", "draw_frame", "fig6_quench_time", "fig9_frames", "fig10_11_phases", "fig12_area", "fig13_boxplots"]
+__all__ = ["draw_all", "draw_frame", "quench_slopes", "fig6_quench_time", "fig9_frames", "fig10_11_phases", "fig12_area", "fig13_boxplots"]
 
 METHOD_ORDER = ("Uniform-DFC", "Normal-DFC", "Levy-DFC", "OMS-DFC", "MSCIDC")
 
@@ -212,16 +212,42 @@ def quench_time(scn: Scenario, area_m2: float, n_uavs: int, growth: bool = True,
     return float(w.fires.out_time[0]) if not w.fires.burning[0] else float("nan")
 
 
-def fig6_quench_time(scn: Scenario, out: Path, uav_counts=(1, 2, 3, 4, 6, 8)) -> Path:
-    plt = _plt()
-    areas = np.linspace(2e4, 6e5, 8)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2))
-    slopes = []
+FIG6_AREAS_M2 = np.linspace(2e4, 6e5, 8)
+FIG6_UAV_COUNTS = (1, 2, 3, 4, 6, 8)
+
+
+def quench_slopes(scn: Scenario, areas=None, uav_counts=None) -> list[dict]:
+    """Fig 6's experiment: per UAV count (default ``FIG6_UAV_COUNTS``), the quench times (s) of
+    ``areas`` (default ``FIG6_AREAS_M2``; NaN where the cap was reached) and the least-squares
+    slope of quench time against area (s per m²) with its standard error (NaN with fewer than
+    four finished areas)."""
+    areas = np.asarray(FIG6_AREAS_M2 if areas is None else areas, dtype=float)
+    uav_counts = FIG6_UAV_COUNTS if uav_counts is None else uav_counts
+    out = []
     for n in uav_counts:
         qt = np.array([quench_time(scn, A, n) for A in areas])
         ok = np.isfinite(qt)
-        a1.plot(areas[ok] / 1e6, qt[ok] / 60, "o-", label=f"{n} UAVs")
-        slopes.append(np.polyfit(areas[ok], qt[ok], 1)[0] * 1e6 / 60 if ok.sum() > 1 else np.nan)
+        slope = se = np.nan
+        if ok.sum() > 3:
+            coef, cov = np.polyfit(areas[ok], qt[ok], 1, cov=True)
+            slope, se = float(coef[0]), float(np.sqrt(max(cov[0, 0], 0.0)))
+        elif ok.sum() > 1:
+            slope = float(np.polyfit(areas[ok], qt[ok], 1)[0])
+        out.append({"n_uavs": int(n), "areas_m2": areas.tolist(), "quench_s": qt.tolist(),
+                    "slope_s_per_m2": slope, "slope_se": se})
+    return out
+
+
+def fig6_quench_time(scn: Scenario, out: Path, uav_counts=None) -> Path:
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    lines = quench_slopes(scn, uav_counts=uav_counts)
+    uav_counts = [line["n_uavs"] for line in lines]
+    for line in lines:
+        areas, qt = np.asarray(line["areas_m2"]), np.asarray(line["quench_s"])
+        ok = np.isfinite(qt)
+        a1.plot(areas[ok] / 1e6, qt[ok] / 60, "o-", label=f"{line['n_uavs']} UAVs")
+    slopes = [line["slope_s_per_m2"] * 1e6 / 60 for line in lines]       # min per km²
     a1.set_xlabel("fire area (km²)")
     a1.set_ylabel("quench time (min)")
     a1.set_title("quench time against fire area (growth on)")

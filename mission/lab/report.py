@@ -10,6 +10,8 @@ font, nothing fetched from anywhere.  Its parts:
   cell ours / paper / ratio with sd and IQR, and MSCIDC's reduction against OMS-DFC;
 * the figures: every PNG in ``DIR/figures`` (``swarmfire figures --out DIR/figures``); when there
   are none, they are drawn there first with ``mission.lab.figures.draw_all`` (unless ``draw=False``);
+* the paper's claims with their verdicts, from ``DIR/claims.json`` (``swarmfire claims --runs-csv
+  DIR/runs.csv``; computed first when asked, ``claims=True``);
 * ``runs.csv`` and ``summary.json`` for download.
 """
 from __future__ import annotations
@@ -43,7 +45,8 @@ h1{font-size:1.6em;margin-bottom:.2em}h2{border-bottom:2px solid #e2e6ee;padding
 table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.92em}
 th,td{border:1px solid #d5dae3;padding:.25em .55em;text-align:right;vertical-align:top}
 th{background:#f1f4f9}td.l,th.l{text-align:left}
-.ratio-ok{background:#e6f4ea}.ratio-far{background:#fdecea}.muted{color:#6b7385;font-size:.85em}
+.ratio-ok{background:#e6f4ea}.ratio-far{background:#fdecea}.v-holds{background:#e6f4ea}
+.v-fails{background:#fdecea}.v-partly{background:#fff6e0}.muted{color:#6b7385;font-size:.85em}
 figure{margin:1.2em 0}figure img{max-width:100%;border:1px solid #e2e6ee}
 figcaption{font-weight:600;margin-bottom:.3em}
 .params{display:flex;flex-wrap:wrap;gap:0 1.5em;align-items:flex-start}.params table{margin-top:.2em}
@@ -154,6 +157,27 @@ def _tables_html(summary: dict) -> str:
     return "\n".join(parts)
 
 
+def _claims_html(runs_dir: Path) -> str:
+    """The claims table of ``DIR/claims.json`` (one column per reading it holds)."""
+    path = runs_dir / "claims.json"
+    if not path.exists():
+        return ("<p class=muted>No claims table (judge the paper's claims on these runs with "
+                f"<code>swarmfire claims --runs-csv {_e(runs_dir / 'runs.csv')}</code>).</p>")
+    readings = json.loads(path.read_text(encoding="utf-8"))
+    head = "".join(f"<th>{_e(r['name'])}</th>" for r in readings)
+    out = [f"<table><tr><th>#</th><th class=l>claim</th><th class=l>where</th>{head}</tr>"]
+    for i, c in enumerate(readings[0]["claims"]):
+        cells = "".join(f"<td class='l v-{_e(r['claims'][i]['verdict'])}'><b>"
+                        f"{_e(r['claims'][i]['verdict'])}</b><br><span class=muted>"
+                        f"{_e(r['claims'][i]['summary'])}</span></td>" for r in readings)
+        out.append(f"<tr><td>{i + 1}</td><td class=l>{_e(c['title'])}</td>"
+                   f"<td class=l>{_e(c['where'])}</td>{cells}</tr>")
+    out.append("</table><p class=muted>Each verdict is computed by its rule (mission/lab/claims.py, "
+               "docs/claims.md): 95 % bootstrap intervals over the runs; holds = every part "
+               "holds, fails = every part fails, partly otherwise.</p>")
+    return "\n".join(out)
+
+
 def _figures_html(fig_dir: Path) -> str:
     pngs = sorted(fig_dir.glob("*.png"), key=lambda p: (_fig_order(p.stem), p.name))
     if not pngs:
@@ -197,6 +221,8 @@ of UAVs for Forest Firefighting", reproduced by swarmfire. Report written {now} 
 {_scenario_html(scn)}
 <h2>Results beside the paper's</h2>
 {_tables_html(summary)}
+<h2>The paper's claims</h2>
+{_claims_html(runs_dir)}
 <h2>Figures</h2>
 {_figures_html(fig_dir)}
 <h2>Data</h2>
@@ -209,8 +235,10 @@ detection_time_s, mission_time_s, fer, burnt_area_m2, sim_time_s).</span></p>
 
 
 def write_report(runs_dir: str | Path, out: str | Path | None = None, *,
-                 scenario_path: str | None = None, draw: bool = True, mc_runs: int = 20) -> Path:
-    """Write the report of the experiment in ``runs_dir``; returns the HTML file's path."""
+                 scenario_path: str | None = None, draw: bool = True, mc_runs: int = 20,
+                 claims: bool = False) -> Path:
+    """Write the report of the experiment in ``runs_dir``; returns the HTML file's path.
+    ``claims``: judge the paper's claims first (``DIR/claims.md``, ``DIR/claims.json``)."""
     runs_dir = Path(runs_dir)
     summary_path = runs_dir / "summary.json"
     if not summary_path.exists():
@@ -224,6 +252,10 @@ def write_report(runs_dir: str | Path, out: str | Path | None = None, *,
         runs_csv = runs_dir / "runs.csv"
         draw_all(scn, runs_csv if runs_csv.exists() else None, fig_dir,
                  int(exp.get("seed", 1)), mc_runs)
+    if claims:
+        from mission.lab.claims import run_claims
+        run_claims([(runs_dir / "runs.csv", str(scn.path))], runs_dir / "claims.md",
+                   runs_dir / "claims.json")
     out = Path(out) if out is not None else runs_dir / "report.html"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(render_report(runs_dir, summary, scn, fig_dir), encoding="utf-8")

@@ -37,7 +37,7 @@ WALK_CODES = {"Uniform": 0, "Normal": 1, "Levy": 2, "OMS": 3}
 # Indices into the float parameter vector (``float_params``).
 (GAMMA, GAMMA0, XI, K_PHI, K_E, LEVY_MU, LEVY_MAX, LEVY_STEP, BROWN_STEP, WP_TOL, R_S, K_M,
  D_THETA, Q_SPEED, SPRAY_RANGE, DELTA_A, DFC_GAIN, OMS_CONE, DT, WIDTH, HEIGHT, DELTA_F,
- DELTA_S, BROWN_ABS, MEMBER_WP, DFC_RULES, DFC_FOOTPRINT, OMS_IMAGER) = range(28)
+ DELTA_S, BROWN_ABS, MEMBER_WP, DFC_RULES, DFC_FOOTPRINT, OMS_IMAGER, REPULSION) = range(29)
 # fp[MEMBER_WP]: [swarm] member_waypoints as a code
 MEMBER_WP_CODES = {"swarm": 0.0, "per_member": 1.0, "leader": 2.0}
 
@@ -52,7 +52,8 @@ def float_params(prm) -> np.ndarray:
                      prm.delta_s, 1.0 if prm.brownian_leg == "abs" else 0.0,
                      MEMBER_WP_CODES[prm.member_waypoints],
                      1.0 if prm.dfc_rules == "oms" else 0.0, prm.dfc_footprint_m2,
-                     1.0 if prm.oms_variant == "imager" else 0.0], dtype=float)
+                     1.0 if prm.oms_variant == "imager" else 0.0,
+                     1.0 if prm.repulsion == "on" else 0.0], dtype=float)
 
 
 # -- pieces shared by both planners -------------------------------------------------------------
@@ -430,7 +431,7 @@ def mscidc_tick(V, S, F, obs, rng, fp, p_ref, v_ff, spray):
                 if _merge_ok(fire_area(j, fa, fb), f_r, nfs[j], fp):
                     _join(i, j, t, bounds, role, fire_of, swarm_fire, repel_phi, fdet, fsw, nfs)
                     break
-                if np.isnan(repel_phi[i]):                     # repulsion
+                if fp[REPULSION] != 0.0 and np.isnan(repel_phi[i]):   # repulsion
                     ks = 0
                     for m in range(1, nl):
                         if dTdt[live[m]] > dTdt[live[ks]]:

@@ -240,7 +240,8 @@ class MSCIDCPlanner:
                                    prm.delta_a_m2, prm.delta_f, prm.delta_s):
                     self._join(i, j, obs.t)               # global regulative merging
                     return
-                if repelled(pmax, prm.gamma0, prm.gamma) and np.isnan(self.repel_phi[i]):
+                if prm.repulsion == "on" and repelled(pmax, prm.gamma0, prm.gamma) \
+                        and np.isnan(self.repel_phi[i]):
                     k_star = live[max_information_member(obs.dTdt[live])]
                     phi = heading_of(obs.v[k_star], self.rng.uniform(-np.pi, np.pi))
                     self.repel_phi[i] = phi + np.pi       # explore away from max information

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario, ScenarioError
 
-__all__ = ["PlannerParams", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS", "DFC_RULES", "OMS_VARIANTS"]
+__all__ = ["PlannerParams", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS", "DFC_RULES", "OMS_VARIANTS",
+           "REPULSION"]
 
 # [search] brownian_leg: eq 17's l ~ N(0, 1) as a length, |N(0, 1)| ("abs", the second reading), or
 # signed ("signed", the first reading: a negative l walks backwards along the heading).  Used by
@@ -29,6 +30,9 @@ DFC_RULES = ("none", "oms")
 # baselines.oms_variant: "chemotaxis" (the first reading: levels on the temperature detector) or
 # "imager" (levels on the thermal imager's eq 8 reading, see docs/baselines.md)
 OMS_VARIANTS = ("chemotaxis", "imager")
+# merging.repulsion: "on" (Algorithm 1's global regulative repulsion; absent means "on") or "off"
+# (never repelled: the ablation of the claim that repulsion speeds detection, docs/claims.md)
+REPULSION = ("on", "off")
 
 
 def _choice(section, key: str, choices: tuple[str, ...]) -> str:
@@ -71,6 +75,7 @@ class PlannerParams:
     delta_a_m2: float
     delta_f: int
     delta_s: int
+    repulsion: str            # REPULSION
     # baselines
     dfc_gain: float
     oms_cone_rad: float
@@ -117,6 +122,7 @@ class PlannerParams:
             delta_a_m2=me.float("delta_a_m2", lo=0.0),
             delta_f=me.int("delta_f", lo=0),
             delta_s=me.int("delta_s", lo=1),
+            repulsion=_choice(me, "repulsion", REPULSION),
             dfc_gain=ba.float("dfc_gain", lo=0.0, lo_open=True),
             oms_cone_rad=ba.float("oms_cone_rad", lo=0.0, hi=math.pi, lo_open=True),
             dfc_rules=(rules := _choice(ba, "dfc_rules", DFC_RULES)),
