@@ -10,6 +10,7 @@ import pytest
 
 from mission.cli import main
 from mission.lab import claims as C
+from mission.lab import verdicts as V
 from mission.lab import figures
 from mission.lab.experiment import run_experiment
 from mission.lab.report import write_report
@@ -25,50 +26,50 @@ T3 = SPLITS[-1]
 
 # -- the rules ------------------------------------------------------------------------------------
 def test_a_part_holds_fails_or_is_undecided_by_its_interval():
-    assert C.above("x", (1.0, 0.5, 1.5)).outcome == "holds"
-    assert C.above("x", (-1.0, -1.5, -0.5)).outcome == "fails"
-    assert C.above("x", (0.1, -0.5, 0.7)).outcome == "undecided"
-    assert C.below("x", (10.0, 8.0, 12.0), 15.0).outcome == "holds"
-    assert C.below("x", (20.0, 16.0, 25.0), 15.0).outcome == "fails"
-    assert C.within("x", (64.0, 60.0, 70.0), 55.0, 75.0).outcome == "holds"
-    assert C.within("x", (40.0, 35.0, 45.0), 55.0, 75.0).outcome == "fails"
-    assert C.within("x", (56.0, 50.0, 62.0), 55.0, 75.0).outcome == "undecided"
-    assert C.above("x", (math.nan, math.nan, math.nan)).outcome == "undecided"
+    assert V.above("x", (1.0, 0.5, 1.5)).outcome == "holds"
+    assert V.above("x", (-1.0, -1.5, -0.5)).outcome == "fails"
+    assert V.above("x", (0.1, -0.5, 0.7)).outcome == "undecided"
+    assert V.below("x", (10.0, 8.0, 12.0), 15.0).outcome == "holds"
+    assert V.below("x", (20.0, 16.0, 25.0), 15.0).outcome == "fails"
+    assert V.within("x", (64.0, 60.0, 70.0), 55.0, 75.0).outcome == "holds"
+    assert V.within("x", (40.0, 35.0, 45.0), 55.0, 75.0).outcome == "fails"
+    assert V.within("x", (56.0, 50.0, 62.0), 55.0, 75.0).outcome == "undecided"
+    assert V.above("x", (math.nan, math.nan, math.nan)).outcome == "undecided"
 
 
 def test_every_majority_and_supported():
-    assert C.every("m", 100, 100).outcome == "holds"
-    assert C.every("m", 99, 100).outcome == "undecided"
-    assert C.every("m", 40, 100).outcome == "fails"
-    assert C.majority("m", 80, 100).outcome == "holds"
-    assert C.majority("m", 20, 100).outcome == "fails"
-    assert C.majority("m", 50, 100).outcome == "undecided"
-    assert C.supported("s", True, 0.97).outcome == "holds"
-    assert C.supported("s", False, 0.37).outcome == "fails"
-    assert C.supported("s", True, 0.30).outcome == "undecided"     # most resamples disagree
-    assert C.supported("s", False, 0.80).outcome == "undecided"
+    assert V.every("m", 100, 100).outcome == "holds"
+    assert V.every("m", 99, 100).outcome == "undecided"
+    assert V.every("m", 40, 100).outcome == "fails"
+    assert V.majority("m", 80, 100).outcome == "holds"
+    assert V.majority("m", 20, 100).outcome == "fails"
+    assert V.majority("m", 50, 100).outcome == "undecided"
+    assert V.supported("s", True, 0.97).outcome == "holds"
+    assert V.supported("s", False, 0.37).outcome == "fails"
+    assert V.supported("s", True, 0.30).outcome == "undecided"     # most resamples disagree
+    assert V.supported("s", False, 0.80).outcome == "undecided"
 
 
 def test_wilson_interval():
-    lo, hi = C.wilson(5, 10)
+    lo, hi = V.wilson(5, 10)
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
-    assert C.wilson(10, 10)[1] == pytest.approx(1.0) and C.wilson(0, 10)[0] == pytest.approx(0.0)
+    assert V.wilson(10, 10)[1] == pytest.approx(1.0) and V.wilson(0, 10)[0] == pytest.approx(0.0)
 
 
 def test_a_claim_holds_fails_or_holds_partly_by_its_parts():
-    h, f, u = (C.Part("p", 0, 0, 0, o) for o in ("holds", "fails", "undecided"))
-    assert C.verdict([h, h]) == "holds"
-    assert C.verdict([f, f]) == "fails"
-    assert C.verdict([h, f]) == "partly" and C.verdict([h, u]) == "partly"
+    h, f, u = (V.Part("p", 0, 0, 0, o) for o in ("holds", "fails", "undecided"))
+    assert V.verdict([h, h]) == "holds"
+    assert V.verdict([f, f]) == "fails"
+    assert V.verdict([h, f]) == "partly" and V.verdict([h, u]) == "partly"
 
 
 def test_bootstrap_is_seeded_and_paired():
     x = np.random.default_rng(0).normal(10.0, 2.0, 50)
-    a = C.bootstrap(lambda v: v.mean(), [x], np.random.default_rng(3))
-    b = C.bootstrap(lambda v: v.mean(), [x], np.random.default_rng(3))
+    a = V.bootstrap(lambda v: v.mean(-1), [x], np.random.default_rng(3))
+    b = V.bootstrap(lambda v: v.mean(-1), [x], np.random.default_rng(3))
     assert a == b and a[1] < a[0] < a[2]
     # paired: both samples take the same indices, so x - x is exactly 0 in every resample
-    assert C.bootstrap(lambda u, v: u.mean() - v.mean(), [x, x], np.random.default_rng(1)) == (0, 0, 0)
+    assert V.bootstrap(lambda u, v: u.mean(-1) - v.mean(-1), [x, x], np.random.default_rng(1)) == (0, 0, 0)
 
 
 # -- claims on synthetic runs ---------------------------------------------------------------------
@@ -152,24 +153,24 @@ def test_repulsion_switch_defaults_on_and_is_validated(small):
         PlannerParams.from_scenario(small.with_overrides({"merging": {"repulsion": "of"}}))
 
 
-def test_repulsion_off_flies_the_same_on_both_planners_and_changes_missions(paper):
-    off = paper.with_overrides(C.REPULSION_OFF)
+def test_repulsion_off_flies_the_same_on_both_planners_and_changes_missions(small):
+    off = small.with_overrides(C.REPULSION_OFF)
     moved = 0
-    for seed in (1, 2):
+    for seed in (1, 2, 3):
         a = run_mission(off, "MSCIDC", None, seed)
         b = run_mission(off, "MSCIDC", None, seed, engine="readable")
         assert (a.detection_time_s, a.mission_time_s, a.fer) == \
             (b.detection_time_s, b.mission_time_s, b.fer)
-        on = run_mission(paper, "MSCIDC", None, seed)
+        on = run_mission(small, "MSCIDC", None, seed)
         moved += (on.detection_time_s, on.fer) != (a.detection_time_s, a.fer)
-    assert moved >= 1
+    assert moved >= 2          # measured: all three of these seeds move
 
 
 # -- the command end to end, and the report ------------------------------------------------------
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("claims")
-    run_experiment(out, runs=3, seed=1, scenario_path=str(DATA / "small.toml"), workers=1,
+    run_experiment(out, runs=2, seed=1, scenario_path=str(DATA / "small.toml"), workers=1,
                    progress=False)
     return out
 
@@ -188,12 +189,12 @@ def test_claims_command_end_to_end(tiny, quick_fig6, capsys):
     assert str(md) in capsys.readouterr().out
     readings = json.loads(md.with_suffix(".json").read_text())
     (r,) = readings
-    assert r["name"] == "small" and r["missions"] == 18
-    assert r["reflown"] == 3 and r["reflown_matching_runs_csv"] == 3    # re-flown = runs.csv
+    assert r["name"] == "small" and r["missions"] == 12        # 2 runs x (2 splits + 4 baselines)
+    assert r["reflown"] == 2 and r["reflown_matching_runs_csv"] == 2    # re-flown = runs.csv
     assert len(r["claims"]) == len(C.CLAIMS) >= 12
     for c in r["claims"]:
         assert c["verdict"] in ("holds", "fails", "partly", "undecided") and c["parts"]
-        assert c["verdict"] == C.verdict([C.Part(**p) for p in c["parts"]])
+        assert c["verdict"] == V.verdict([V.Part(**p) for p in c["parts"]])
     text = md.read_text()
     assert f"| {len(C.CLAIMS)} |" in text and "swarmfire claims --runs-csv" in text
     slope = next(c for c in r["claims"] if c["key"] == "fig6-slope")

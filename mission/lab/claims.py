@@ -5,29 +5,9 @@ III (``swarmfire experiment``), re-flies MSCIDC's Table III seeds for what runs.
 (per-fire detection and extinction times, the swarms searching over time), flies the same seeds
 again with repulsion off (``merging.repulsion = "off"``) and with merging off
 (``merging.delta_s = 1``: no fire ever takes a second swarm), runs Fig 6's world experiment, and
-judges every claim by one of the rules below.  Nothing is typed in: each verdict is the outcome
-of its rule on the numbers.
-
-The rules (``above``, ``below``, ``within``, ``every``, ``majority``, ``supported``), one per part
-of a claim:
-
-* a bound ("less than 35 %", "falls", "more than 55 %"): the part holds when the whole 95 %
-  interval lies on the claimed side of the bound, fails when it lies wholly on the other side,
-  and is undecided when the interval straddles it;
-* "about X" (a reduction of 65 %, search half the time): holds when the interval lies within
-  X +- 10 points (the tolerance issue 12 set for the reductions), fails when it lies wholly
-  outside, undecided otherwise;
-* a property of every mission: holds when every mission has it, fails when fewer than half do;
-* a property of a typical single run: holds when the Wilson interval of the share of missions
-  that have it lies above one half, fails when below;
-* a yes/no property of the sample itself (Fig 13's outliers): the sample's answer, holds or
-  fails, unless most bootstrap resamples give the other answer (then undecided); the share of
-  resamples where it is true is its spread.
-
-A claim **holds** when every part holds, **fails** when every part fails, and holds **partly**
-otherwise.  Intervals: percentile bootstrap, 2000 resamples, 95 %; resampling the run index, so
-paired comparisons keep the experiment's common random numbers (every method and swarm split flies
-run r with the same seed).  Means are over completed missions, as Tables II and III are.
+judges every claim by the rules of ``mission.lab.verdicts`` (listed on the page, docs/claims.md).
+Nothing is typed in: each verdict is the outcome of its rule on the numbers.  Each claim's
+bootstrap has its own seeded stream, so the page is the same on every run of the same data.
 """
 from __future__ import annotations
 
@@ -35,132 +15,22 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from mission.lab.experiment import read_runs
+from mission.lab.verdicts import (ABOUT_POINTS, FAILS, HOLDS, LEVEL, N_BOOT, RULES, Part, above,
+                                  below, bootstrap, every, majority, supported, verdict, within,
+                                  z_score)
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario, load_scenario
 
-__all__ = ["Part", "Claim", "above", "below", "within", "every", "majority", "supported",
-           "verdict", "bootstrap", "wilson", "Flight", "fly", "Reading", "measure_reading",
-           "CLAIMS", "render_markdown", "run_claims", "REPULSION_OFF", "MERGING_OFF"]
+__all__ = ["Claim", "Flight", "fly", "Reading", "measure_reading", "CLAIMS", "render_markdown",
+           "run_claims", "REPULSION_OFF", "MERGING_OFF"]
 
-HOLDS, FAILS, PARTLY, UNDECIDED = "holds", "fails", "partly", "undecided"
-N_BOOT = 2000
-LEVEL = 0.95
-ABOUT_POINTS = 10.0          # "about X %": X +- 10 points
 REPULSION_OFF = {"merging": {"repulsion": "off"}}
 MERGING_OFF = {"merging": {"delta_s": 1}}       # eq 22's N_qs < delta_s never true
 METHODS = ("Uniform-DFC", "Normal-DFC", "Levy-DFC", "OMS-DFC", "MSCIDC")
-
-
-# -- the rules ------------------------------------------------------------------------------------
-@dataclass
-class Part:
-    """One measured part of a claim: its estimate, 95 % interval and outcome."""
-    label: str
-    estimate: float
-    lo: float
-    hi: float
-    outcome: str
-    unit: str = ""
-    note: str = ""
-
-
-def _side(label, est, lo, hi, ok: bool, bad: bool, unit: str, note: str) -> Part:
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        return Part(label, est, lo, hi, UNDECIDED, unit, note or "no data")
-    return Part(label, est, lo, hi, HOLDS if ok else FAILS if bad else UNDECIDED, unit, note)
-
-
-def above(label: str, ci: tuple, bound: float = 0.0, unit: str = "", note: str = "") -> Part:
-    """The claim "estimate > bound"."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, lo > bound, hi < bound, unit, note)
-
-
-def below(label: str, ci: tuple, bound: float = 0.0, unit: str = "", note: str = "") -> Part:
-    """The claim "estimate < bound"."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, hi < bound, lo > bound, unit, note)
-
-
-def within(label: str, ci: tuple, a: float, b: float, unit: str = "", note: str = "") -> Part:
-    """The claim "estimate is about (a + b) / 2": the interval inside [a, b]."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, a <= lo and hi <= b, hi < a or lo > b, unit, note)
-
-
-def wilson(k: int, n: int, level: float = LEVEL) -> tuple[float, float]:
-    """Wilson score interval of a proportion k / n."""
-    if n == 0:
-        return math.nan, math.nan
-    z = _z(level)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, c - h), min(1.0, c + h)
-
-
-def _z(level: float) -> float:
-    from statistics import NormalDist
-    return NormalDist().inv_cdf(0.5 + level / 2)
-
-
-def every(label: str, k: int, n: int, note: str = "") -> Part:
-    """The claim "every mission has it": holds if all n do, fails if fewer than half."""
-    lo, hi = wilson(k, n)
-    if n == 0:
-        return Part(label, math.nan, lo, hi, UNDECIDED, "share", note or "no data")
-    out = HOLDS if k == n else FAILS if 2 * k < n else UNDECIDED
-    return Part(label, k / n, lo, hi, out, "share", note or f"{k} of {n} missions")
-
-
-def majority(label: str, k: int, n: int, note: str = "") -> Part:
-    """The claim "a single run shows it": the share of missions that do is above one half."""
-    lo, hi = wilson(k, n)
-    return _side(label, k / n if n else math.nan, lo, hi, lo > 0.5, hi < 0.5, "share",
-                 note or f"{k} of {n} missions")
-
-
-def supported(label: str, true_in_data: bool, support: float, note: str = "") -> Part:
-    """A yes/no property of the sample itself (the paper's plots), with the share of bootstrap
-    resamples where it is true: the sample's answer, undecided when most resamples disagree."""
-    if not math.isfinite(support):
-        return Part(label, float(true_in_data), support, support, UNDECIDED, "yes/no", note)
-    out = HOLDS if true_in_data and support >= 0.5 else \
-        FAILS if not true_in_data and support <= 0.5 else UNDECIDED
-    return Part(label, float(true_in_data), support, support, out, "yes/no", note)
-
-
-def verdict(parts: list[Part]) -> str:
-    """holds if every part holds, fails if every part fails, partly otherwise."""
-    if not parts:
-        return UNDECIDED
-    outs = {p.outcome for p in parts}
-    return HOLDS if outs == {HOLDS} else FAILS if outs == {FAILS} else PARTLY
-
-
-def bootstrap(stat: Callable, samples: list[np.ndarray], rng: np.random.Generator,
-              paired: bool = True, n_boot: int = N_BOOT) -> tuple[float, float, float]:
-    """(statistic, lo, hi): percentile bootstrap interval of ``stat(*samples)``.  ``paired``: the
-    samples are aligned (one entry per run) and resampled with the same indices."""
-    samples = [np.asarray(s, dtype=float) for s in samples]
-    if any(s.size == 0 for s in samples):
-        return math.nan, math.nan, math.nan
-    est = float(stat(*samples))
-    reps = np.empty(n_boot)
-    for b in range(n_boot):
-        if paired:
-            idx = rng.integers(0, samples[0].size, samples[0].size)
-            reps[b] = stat(*(s[idx] for s in samples))
-        else:
-            reps[b] = stat(*(s[rng.integers(0, s.size, s.size)] for s in samples))
-    lo, hi = np.percentile(reps, [100 * (1 - LEVEL) / 2, 100 * (1 + LEVEL) / 2])
-    return est, float(lo), float(hi)
 
 
 # -- the measurements -----------------------------------------------------------------------------
@@ -331,7 +201,7 @@ def _paired(*cells: dict[int, float]) -> list[np.ndarray]:
 
 def _diff(a: dict, b: dict, rng) -> tuple:
     """Paired mean difference a - b, with its interval."""
-    return bootstrap(lambda x, y: x.mean() - y.mean(), _paired(a, b), rng)
+    return bootstrap(lambda x, y: x.mean(-1) - y.mean(-1), _paired(a, b), rng)
 
 
 def _mean(c: dict) -> float:
@@ -387,7 +257,7 @@ def claim_t2_mission(rd: Reading, rng) -> Claim:
     n1, n2, n3 = _nsw(first), _nsw(second), _nsw(last)
 
     def slowing(a, b, c):      # drop per added swarm, first step minus the rest
-        return (a.mean() - b.mean()) / (n2 - n1) - (b.mean() - c.mean()) / (n3 - n2)
+        return (a.mean(-1) - b.mean(-1)) / (n2 - n1) - (b.mean(-1) - c.mean(-1)) / (n3 - n2)
     parts = [above(f"{n1} -> {n3} swarms: fall in mean mission time", _diff(c1, c3, rng), 0, "min")]
     if n3 > n2:             # the decline needs three splits
         parts.append(above(f"the fall per added swarm is larger from {n1} to {n2} than from {n2} "
@@ -421,7 +291,7 @@ def _done(flights: list[Flight]) -> list[Flight]:
 
 def claim_t80(rd: Reading, rng) -> Claim:
     done = _done(rd.flights)
-    ci = bootstrap(lambda a, b: 100 * a.mean() / b.mean(),
+    ci = bootstrap(lambda a, b: 100 * a.mean(-1) / b.mean(-1),
                    [[f.t80_s for f in done], [f.mission_s for f in done]], rng)
     t80 = np.mean([f.t80_s for f in done]) / 60 if done else math.nan
     mis = np.mean([f.mission_s for f in done]) / 60 if done else math.nan
@@ -437,7 +307,7 @@ def claim_t80(rd: Reading, rng) -> Claim:
 
 def claim_search_share(rd: Reading, rng) -> Claim:
     fl = rd.flights
-    ci = bootstrap(lambda s, t: 100 * s.sum() / t.sum(),
+    ci = bootstrap(lambda s, t: 100 * s.sum(-1) / t.sum(-1),
                    [[f.search_swarm_s for f in fl], [f.swarm_s for f in fl]], rng)
     return Claim("search-share", "Swarms search about half of the mission time",
                  "About 50% of the total mission time, swarms perform the search operation.",
@@ -451,7 +321,7 @@ def claim_search_share(rd: Reading, rng) -> Claim:
 
 def claim_detection_share(rd: Reading, rng) -> Claim:
     det, mis = _paired(rd.values("MSCIDC", "detection_time_s"), rd.values("MSCIDC", "mission_time_s"))
-    ci = bootstrap(lambda a, b: 100 * a.mean() / b.mean(), [det, mis], rng)
+    ci = bootstrap(lambda a, b: 100 * a.mean(-1) / b.mean(-1), [det, mis], rng)
     return Claim("detection-share", "Detecting all five fires takes under 35 % of the mission",
                  "The Monte-Carlo analysis shows that the total time to detect all the five targets "
                  "in the search area is less than 35% of mission time.", "Sec. VI",
@@ -476,7 +346,7 @@ def claim_search_kept(rd: Reading, rng) -> Claim:
 
 
 def claim_fig6_slope(rd: Reading, rng) -> Claim:
-    z = _z(LEVEL)
+    z = z_score(LEVEL)
     sl = [(d["n_uavs"], d["slope_s_per_m2"] * 1e6 / 60,
            (0.0 if not math.isfinite(d["slope_se"]) else d["slope_se"]) * 1e6 / 60) for d in rd.slopes]
     parts = []
@@ -541,7 +411,7 @@ def claim_t3_uniform_worst(rd: Reading, rng) -> Claim:
 
 def _reduction(rd: Reading, rng, key: str) -> tuple:
     m, o = _paired(rd.values("MSCIDC", key), rd.values("OMS-DFC", key))
-    return bootstrap(lambda a, b: 100 * (1 - a.mean() / b.mean()), [m, o], rng)
+    return bootstrap(lambda a, b: 100 * (1 - a.mean(-1) / b.mean(-1)), [m, o], rng)
 
 
 def claim_reduction_fer(rd: Reading, rng) -> Claim:
@@ -580,9 +450,10 @@ def claim_reduction_detection(rd: Reading, rng) -> Claim:
                  f"{_fmt(ci[0], 1)} % [{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]")
 
 
-def _iqr(x: np.ndarray) -> float:
-    q1, q3 = np.percentile(x, [25, 75])
-    return float(q3 - q1)
+def _iqr(x: np.ndarray) -> np.ndarray:
+    """Interquartile range over the last axis."""
+    q1, q3 = np.percentile(x, [25, 75], axis=-1)
+    return q3 - q1
 
 
 def claim_iqr(rd: Reading, rng) -> Claim:
@@ -601,12 +472,13 @@ def claim_iqr(rd: Reading, rng) -> Claim:
                  "resampled on its own (runs.csv)", parts, _count(parts))
 
 
-def _outliers_below(m: np.ndarray, o: np.ndarray) -> bool:
-    """Every value of m beyond its box plot's whiskers (1.5 IQR, matplotlib's rule) is below
-    the 75th percentile of o (true when m has none)."""
-    q1, q3 = np.percentile(m, [25, 75])
-    out = m[(m < q1 - 1.5 * (q3 - q1)) | (m > q3 + 1.5 * (q3 - q1))]
-    return bool(out.size == 0 or out.max() < np.percentile(o, 75))
+def _outliers_below(m: np.ndarray, o: np.ndarray) -> np.ndarray:
+    """Over the last axis: every value of m beyond its box plot's whiskers (1.5 IQR, matplotlib's
+    rule) is below the 75th percentile of o (true when m has none)."""
+    q1, q3 = np.percentile(m, [25, 75], axis=-1, keepdims=True)
+    out = (m < q1 - 1.5 * (q3 - q1)) | (m > q3 + 1.5 * (q3 - q1))
+    largest = np.where(out, m, -np.inf).max(axis=-1)
+    return ~out.any(axis=-1) | (largest < np.percentile(o, 75, axis=-1))
 
 
 def claim_outliers(rd: Reading, rng) -> Claim:
@@ -617,13 +489,14 @@ def claim_outliers(rd: Reading, rng) -> Claim:
         if not (m.size and o.size):
             parts.append(supported(f"{_METRIC[k][0]}", False, math.nan, "no data"))
             continue
-        reps = [_outliers_below(m[rng.integers(0, m.size, m.size)], o[rng.integers(0, o.size, o.size)])
-                for _ in range(N_BOOT)]
+        reps = _outliers_below(m[rng.integers(0, m.size, (N_BOOT, m.size))],
+                               o[rng.integers(0, o.size, (N_BOOT, o.size))])
         q1, q3 = np.percentile(m, [25, 75])
         out = m[(m < q1 - 1.5 * (q3 - q1)) | (m > q3 + 1.5 * (q3 - q1))]
         note = (f"{out.size} outlier(s), largest {_fmt(out.max())}; OMS-DFC's 75th percentile "
                 f"{_fmt(float(np.percentile(o, 75)))}") if out.size else "no outliers (true vacuously)"
-        parts.append(supported(_METRIC[k][0], _outliers_below(m, o), float(np.mean(reps)), note))
+        parts.append(supported(_METRIC[k][0], bool(_outliers_below(m, o)), float(np.mean(reps)),
+                               note))
         notes.append(f"{_METRIC[k][0]}: {note}")
     return Claim("fig13-outliers", "MSCIDC's outliers lie below OMS-DFC's 75th percentile",
                  "Even though there are outliers in plots of the proposed method, the outlier values "
@@ -714,20 +587,6 @@ CLAIMS = (claim_t2_detection, claim_t2_fer, claim_t2_mission, claim_t2_best, cla
 
 
 # -- the page -------------------------------------------------------------------------------------
-RULES = [
-    "* a bound (\"less than 35 %\", \"falls\", \"more than 55 %\"): the part *holds* when its "
-    "whole interval lies on the claimed side, *fails* when wholly on the other side, and is "
-    "*undecided* when the interval straddles the bound;",
-    f"* \"about X %\": holds when the interval lies within X +- {ABOUT_POINTS:.0f} points, fails when "
-    "it lies wholly outside, undecided otherwise;",
-    "* a property of every mission: holds when every mission has it, fails when fewer than half "
-    "do (the Wilson interval of the share is its spread);",
-    "* what a single run shows: holds when the Wilson interval of the share of missions that show "
-    "it lies above one half, fails when below;",
-    "* a yes/no property of the sample itself (Fig 13's outliers): the sample's answer, unless "
-    "most bootstrap resamples give the other (undecided); the share of resamples where it is "
-    "true is its spread.",
-]
 def reading_dict(rd: Reading) -> dict:
     return {"name": rd.name, "scenario": rd.scenario_path, "runs_csv": rd.runs_csv,
             "missions": sum(len(c) for c in rd.rows.values()), "reflown": len(rd.flights),
