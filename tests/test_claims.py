@@ -17,6 +17,7 @@ from mission.lab.report import write_report
 from mission.link.runner import run_mission
 from mission.planner.params import PlannerParams
 from vehicle_sim.scenario import ScenarioError
+from vehicle_sim.scenario.schema import default_scenario_path
 
 from conftest import DATA
 
@@ -203,8 +204,13 @@ def test_claims_command_end_to_end(tiny, quick_fig6, capsys):
 
 def test_claims_command_refuses_runs_of_another_scenario(tiny, capsys):
     # the runs flew small.toml (Table III split 2-2-2); the paper's scenario splits 3-2-2-2-2-2-2
-    assert main(["claims", "--runs-csv", str(tiny / "runs.csv"), "--out", str(tiny / "x.md")]) == 2
+    assert main(["claims", "--runs-csv", str(tiny / "runs.csv"), "--scenario",
+                 str(default_scenario_path()), "--out", str(tiny / "x.md")]) == 2
     assert "Table III split 3-2-2-2-2-2-2" in capsys.readouterr().err
+
+
+def test_claims_command_takes_the_scenario_from_summary_json(tiny):
+    assert C.scenario_of(tiny / "runs.csv") == str(DATA / "small.toml")
 
 
 def test_report_shows_the_claims_table(tiny, quick_fig6, tmp_path):

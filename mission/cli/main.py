@@ -348,7 +348,8 @@ def _add_claims(sub) -> None:
     p.add_argument("--runs-csv", action="append", required=True,
                    help="an experiment's runs.csv (repeatable)")
     p.add_argument("--scenario", action="append", default=None,
-                   help="the scenario those runs flew, one per --runs-csv (default: the paper's)")
+                   help="the scenario those runs flew, one per --runs-csv (default: the one "
+                        "named in the summary.json beside runs.csv, else the paper's)")
     p.add_argument("--out", default=None, help="Markdown page (default: beside the first runs.csv, "
                                                "claims.md); its JSON goes beside it (.json)")
     p.set_defaults(func=_cmd_claims)

@@ -660,15 +660,29 @@ def _rel(path: str) -> str:
         return path
 
 
+def scenario_of(runs_csv: str | Path) -> str | None:
+    """The scenario an experiment flew, from the summary.json beside its runs.csv (None if none)."""
+    import json
+    summary = Path(runs_csv).parent / "summary.json"
+    if not summary.exists():
+        return None
+    return json.loads(summary.read_text(encoding="utf-8")).get("experiment", {}).get("scenario")
+
+
 def run_claims(pairs: list[tuple[str, str | None]], out_md: str | Path | None = None,
                out_json: str | Path | None = None, progress=None) -> list[dict]:
-    """Judge every claim on each (runs.csv, scenario) pair; write the page and its JSON."""
+    """Judge every claim on each (runs.csv, scenario) pair (scenario None: the one summary.json
+    beside runs.csv names, else the paper's); write the page and its JSON."""
     import json
     readings = []
     for runs_csv, scenario in pairs:
-        rd = measure_reading(runs_csv, scenario)
+        rd = measure_reading(runs_csv, scenario or scenario_of(runs_csv))
         if progress:
             progress(f"{rd.name}: {len(rd.claims)} claims in {rd.seconds:.1f} s")
+            if rd.refly_matched < len(rd.flights):
+                progress(f"{rd.name}: only {rd.refly_matched} of {len(rd.flights)} re-flown MSCIDC "
+                         f"missions equal their {runs_csv} rows: the runs flew another scenario "
+                         "or another version of the code")
         readings.append(reading_dict(rd))
     for r in readings:
         r["runs_csv"], r["scenario"] = _rel(r["runs_csv"]), _rel(r["scenario"])
