@@ -143,7 +143,14 @@ def test_phases_from_a_timeline():
           "fires_under_mitigation": [0, 0, 0]}
     C._phases(f, tl, 30.0)
     assert (f.search_swarm_s, f.swarm_s) == (50.0, 60.0)
-    assert f.searching_until_detected and f.merged      # one swarm on no fire under mitigation
+    assert f.searching_until_detected
+
+
+def test_a_merge_is_a_mission_that_flies_differently_without_merging():
+    on = [_flight(0, [5.0, 15.0], 30.0), _flight(1, [5.0, 15.0], 30.0)]
+    off = [_flight(0, [5.0, 15.0], 30.0), _flight(1, [5.0, 15.0], 45.0)]
+    C._merged(on, off)
+    assert [f.merged for f in on] == [False, True]
 
 
 # -- the switch the repulsion ablation flies ------------------------------------------------------

@@ -48,7 +48,7 @@ class Flight:
     search_swarm_s: float = math.nan     # swarm-seconds searching over the mission ...
     swarm_s: float = math.nan            # ... of all swarm-seconds (searching or mitigating)
     searching_until_detected: bool | None = None   # S_s >= 1 at every sample before the last detection
-    merged: bool | None = None           # some sample with more swarms mitigating than fires
+    merged: bool | None = None           # a merge happened (see ``_merged``)
 
     @property
     def t80_s(self) -> float:
@@ -89,7 +89,6 @@ def _phases(f: Flight, tl: dict, end_s: float) -> None:
     f.swarm_s = float(np.sum((s + q) * dt))
     before = t < (f.detection_s if math.isfinite(f.detection_s) else end_s)
     f.searching_until_detected = bool(np.all(s[before] >= 1))
-    f.merged = bool(np.any(q > np.asarray(tl["fires_under_mitigation"], float)))
 
 
 @dataclass
@@ -138,6 +137,18 @@ def _same(row: dict, f: Flight) -> bool:
             and (mis == f.mission_s or math.isnan(mis) and math.isnan(f.mission_s)))
 
 
+def _merged(flights: list[Flight], no_merging: list[Flight]) -> None:
+    """A mission merged swarms (eq 22, or the late recruitment) exactly when the same seed with
+    merging off (delta_s = 1) flies differently: until eq 22's condition first holds, both take
+    the same branches (repulsion), draw the same numbers and so fly the same mission."""
+    off = {f.run: f for f in no_merging}
+    for f in flights:
+        g = off[f.run]
+        f.merged = not (f.completed == g.completed and f.fer == g.fer
+                        and np.array_equal(f.fire_detected_s, g.fire_detected_s, equal_nan=True)
+                        and np.array_equal(f.fire_out_s, g.fire_out_s, equal_nan=True))
+
+
 def measure_reading(runs_csv: str | Path, scenario_path: str | None = None,
                     name: str | None = None) -> Reading:
     """Read the runs, re-fly MSCIDC's Table III seeds (as flown, repulsion off, merging off), run
@@ -164,6 +175,7 @@ def measure_reading(runs_csv: str | Path, scenario_path: str | None = None,
                  fly(scn.with_overrides(MERGING_OFF), t3_list, seeds),
                  quench_slopes(scn))
     rd.refly_matched = sum(_same(index[("MSCIDC", t3)][f.run], f) for f in rd.flights)
+    _merged(rd.flights, rd.no_merging)
     rd.claims = [claim(rd, _rng(i)) for i, claim in enumerate(CLAIMS)]
     rd.seconds = time.perf_counter() - t0
     return rd
@@ -573,9 +585,10 @@ def claim_single_run_merge(rd: Reading, rng) -> Claim:
     k = sum(f.merged for f in fl)
     return Claim("single-run-merge", "A single run: two swarms merge on one fire (Fig 9d)",
                  "In Fig. 9d, two swarms s1 and s3 merge to mitigate fire 1 to reduce the quench "
-                 "time.", "Sec. IV, Fig 9", "share of missions with, at some 1 s sample, more swarms "
-                 f"mitigating than fires under mitigation (two swarms on one fire), MSCIDC {rd.t3} "
-                 "re-flown", [majority("missions with a merge", k, len(fl))],
+                 "time.", "Sec. IV, Fig 9", "share of missions in which swarms merged: those the "
+                 "same seed flies differently with merging off (merging.delta_s = 1; until eq 22's "
+                 f"condition first holds both fly alike), MSCIDC {rd.t3} re-flown",
+                 [majority("missions with a merge", k, len(fl))],
                  f"{k} of {len(fl)} missions")
 
 
