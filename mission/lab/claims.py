@@ -361,11 +361,15 @@ def claim_fig6_slope(rd: Reading, rng) -> Claim:
     z = z_score(LEVEL)
     sl = [(d["n_uavs"], d["slope_s_per_m2"] * 1e6 / 60,
            (0.0 if not math.isfinite(d["slope_se"]) else d["slope_se"]) * 1e6 / 60) for d in rd.slopes]
+    unfinished = {d["n_uavs"]: sum(not math.isfinite(q) for q in d["quench_s"]) for d in rd.slopes}
     parts = []
     for (n1, s1, e1), (n2, s2, e2) in zip(sl, sl[1:]):
         h = z * math.hypot(e1, e2)
+        note = "; ".join(f"{n} UAV(s) never put out {unfinished[n]} of the {len(rd.slopes[0]['quench_s'])} "
+                         "areas (the 20000 s cap; fitted on the others)"
+                         for n in (n1, n2) if unfinished[n])
         parts.append(above(f"{n1} -> {n2} UAVs: fall in slope", (s1 - s2, s1 - s2 - h, s1 - s2 + h),
-                           0, "min/km²"))
+                           0, "min/km²", note))
     (na, sa, ea), (nb, sb, eb) = sl[0], sl[1]
     (nc, sc, ec), (nd, sd, ed) = sl[-2], sl[-1]
     d = (sc - sd) / (nd - nc) - (sa - sb) / (nb - na)
