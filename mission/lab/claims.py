@@ -620,9 +620,10 @@ def _part_text(p: dict) -> str:
     return f"{_fmt(p['estimate'])} [{_fmt(p['lo'])}, {_fmt(p['hi'])}] {p['unit']}".rstrip()
 
 
-def _cmd(readings: list[dict]) -> str:
+def _cmd(readings: list[dict], out_md: str | Path | None = None) -> str:
+    out = f" --out {_rel(str(out_md))}" if out_md is not None else ""
     return "swarmfire claims " + " ".join(f"--runs-csv {r['runs_csv']} --scenario {r['scenario']}"
-                                          for r in readings)
+                                          for r in readings) + out
 
 
 def render_markdown(readings: list[dict], command: str | None = None) -> str:
@@ -705,7 +706,7 @@ def run_claims(pairs: list[tuple[str, str | None]], out_md: str | Path | None = 
         r["runs_csv"], r["scenario"] = _rel(r["runs_csv"]), _rel(r["scenario"])
     if out_md is not None:
         Path(out_md).parent.mkdir(parents=True, exist_ok=True)
-        Path(out_md).write_text(render_markdown(readings), encoding="utf-8")
+        Path(out_md).write_text(render_markdown(readings, _cmd(readings, out_md)), encoding="utf-8")
     if out_json is not None:
         Path(out_json).write_text(json.dumps(readings, indent=2, default=_json_num), encoding="utf-8")
     return readings
