@@ -251,7 +251,8 @@ class MSCIDCPlanner:
                                    prm.delta_a_m2, prm.delta_f, prm.delta_s):
                     self._join(i, j, obs.t)               # global regulative merging
                     return
-                if repelled(pmax, prm.gamma0, prm.gamma) and np.isnan(self.repel_phi[i]):
+                if prm.repulsion == "on" and repelled(pmax, prm.gamma0, prm.gamma) \
+                        and np.isnan(self.repel_phi[i]):
                     self._begin_repulsion(i, live, obs)
 
     def _begin_repulsion(self, i: int, live: np.ndarray, obs: Observation) -> None:
