@@ -34,7 +34,7 @@ KNOWN: dict[str, frozenset[str]] = {name: frozenset(keys) for name, keys in {
                "brownian_step_m", "waypoint_tolerance_m", "brownian_leg"),
     "swarm": ("radius_m", "member_waypoints"),
     "mitigation": ("k_m", "delta_theta_rad"),
-    "merging": ("gamma0", "delta_a_m2", "delta_f", "delta_s"),
+    "merging": ("gamma0", "delta_a_m2", "delta_f", "delta_s", "repulsion"),
     "baselines": ("dfc_gain", "oms_cone_rad", "oms_variant", "dfc_rules", "dfc_footprint_m2"),
     "fleet": ("n_uavs", "table2_swarms", "table3_swarms", "start_margin_m", "baseline_start"),
     "simulation": ("physics_dt_s", "planner_dt_s", "time_cap_s"),

@@ -12,7 +12,8 @@ key; they belong to one of two releases:
   ``[resource_policy]``) mean "off" when absent, the older behaviour, so they need no filling.
 * schema 3 (this release): ``[scenario] schema`` itself and the optional ``[scenario]
   reproduces`` (a scenario that declares itself the paper's; the tables show the paper's
-  columns only for it).
+  columns only for it), and ``merging.repulsion`` (the repulsion ablation switch; older files
+  fly "on", as they always did).
 
 A file of an older schema, or without the key, loads with every key its release did not have
 filled in with the value that flies that release's missions (each value below was read from
@@ -63,6 +64,8 @@ LEGACY: tuple[Legacy, ...] = (
            "schema 1 had no RL environment: schema 2's weight, no mission reads it"),
     Legacy(2, "objective", "w3_m2_per_s", 100.0,
            "schema 1 had no RL environment: schema 2's weight, no mission reads it"),
+    Legacy(3, "merging", "repulsion", "on",
+           "schemas 1 and 2 always repelled (Algorithm 1's global regulative repulsion)"),
 )
 
 
