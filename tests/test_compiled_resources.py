@@ -28,7 +28,7 @@ from vehicle_sim.world.core import World
 
 from conftest import DATA
 
-ARCHIVE = Path(__file__).resolve().parents[1] / "docs" / "data" / "realistic-20-runs.csv"
+ARCHIVE = Path(__file__).resolve().parents[1] / "docs" / "data" / "realistic-20-repulsion-runs.csv"
 
 
 @pytest.fixture(scope="module")
