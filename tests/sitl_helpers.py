@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 import random
 import socket
+import subprocess
+import sys
 import time
 
 from vehicle_sim.protocol import load_dialect, port_of
@@ -201,3 +203,24 @@ class Gcs:
 
 def hypot(a, b) -> float:
     return math.hypot(a, b)
+
+
+def swarmfire_process(*args, **kw) -> subprocess.Popen:
+    """``swarmfire ARGS`` as a child process, its stdout and stderr merged into one text pipe."""
+    return subprocess.Popen([sys.executable, "-m", "mission.cli", *args], text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, **kw)
+
+
+def wait_line(proc, needle: str, wall_s: float = 30.0) -> str:
+    """Read ``proc``'s output until a line holds ``needle`` (bounded in wall time and by the end
+    of the output); the text read so far, or AssertionError with its last 2000 characters."""
+    deadline = time.monotonic() + wall_s
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        seen.append(line)
+        if needle in line:
+            return "".join(seen)
+    raise AssertionError(f"no {needle!r} in: {''.join(seen)[-2000:]}")

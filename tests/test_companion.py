@@ -35,6 +35,7 @@ from vehicle_sim.companion.links import parse_url                         # noqa
 from vehicle_sim.protocol.stream import chunks, split_frames             # noqa: E402
 from vehicle_sim.protocol import MSG_FIRE_REPORT, MSG_THERMAL_READING, load_dialect  # noqa: E402
 from vehicle_sim.scenario import load_scenario                           # noqa: E402
+from sitl_helpers import swarmfire_process, wait_line                  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 ONE_FIRE = DATA / "one_fire.toml"
@@ -233,22 +234,6 @@ def test_mission_layer_takes_a_companions_sensing_as_the_autopilots():
 
 
 # -- the recipe, as written in docs/hil.md ------------------------------------------------------
-def _swarmfire(*args):
-    return subprocess.Popen([sys.executable, "-m", "mission.cli", *args], text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-
-
-def _wait_line(proc, needle, wall_s=30.0):
-    deadline = time.monotonic() + wall_s
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        seen.append(line)
-        if needle in line:
-            return
-    raise AssertionError(f"no {needle!r} in: {''.join(seen)[-2000:]}")
 
 
 def _stop(proc):
@@ -274,17 +259,17 @@ def _recipe(tmp_path, autopilot, seed=1, companion=True):
     master = ["--autopilot-scheme", "tcp", "--autopilot-base-port", str(ap - 1000),
               "--autopilot-stride", "10"] if tcp else ["--autopilot-base-port", str(ap)]
     out, summary = tmp_path / f"m_{autopilot}_{seed}.json", tmp_path / f"s_{autopilot}_{seed}.json"
-    sim = _swarmfire("sim", "--scenario", str(ONE_FIRE), "--vehicles", "2", "--autopilot", autopilot,
+    sim = swarmfire_process("sim", "--scenario", str(ONE_FIRE), "--vehicles", "2", "--autopilot", autopilot,
                      "--speedup", "10", "--base-port", str(ap), "--start-positions", str(p0),
                      "--no-fire-sensing", "--duration", str(WALL_S + 30), *tcp)
     sense = None
     try:
-        _wait_line(sim, "Ctrl-C to stop.")
+        wait_line(sim, "Ctrl-C to stop.", 30.0)
         if companion:
-            sense = _swarmfire("sense", "--scenario", str(ONE_FIRE), "--seed", str(seed),
+            sense = swarmfire_process("sense", "--scenario", str(ONE_FIRE), "--seed", str(seed),
                                "--vehicles", "2", *master, "--base-port",
                                str(cp), "--summary", str(summary), "--duration", str(WALL_S + 20))
-            _wait_line(sense, "Ctrl-C to stop.")
+            wait_line(sense, "Ctrl-C to stop.", 30.0)
         mission = subprocess.run(
             [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE), "--seed",
              str(seed), "--autopilot", autopilot, "--base-port", str(cp if companion else ap),

@@ -35,7 +35,7 @@ from mission.link.ports import free_udp_block                             # noqa
 from mission.link.runner import MissionSetup                              # noqa: E402
 from vehicle_sim.companion import Companion                               # noqa: E402
 from vehicle_sim.scenario import load_scenario                            # noqa: E402
-from sitl_helpers import start_sim                                        # noqa: E402
+from sitl_helpers import start_sim, swarmfire_process, wait_line         # noqa: E402
 
 ONE_FIRE = Path(__file__).parent / "data" / "one_fire.toml"
 WALL_S = 90.0
@@ -89,22 +89,6 @@ def test_recipe_in_process_gcs_fuses_the_companion(autopilot):
 
 
 # -- the four processes, as docs/hil.md starts them ---------------------------------------------
-def _swarmfire(*args):
-    return subprocess.Popen([sys.executable, "-m", "mission.cli", *args], text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-
-
-def _wait_line(proc, needle, wall_s=60.0):
-    deadline = time.monotonic() + wall_s
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        seen.append(line)
-        if needle in line:
-            return "".join(seen)
-    raise AssertionError(f"no {needle!r} in: {''.join(seen)[-2000:]}")
 
 
 def _stop(proc) -> str:
@@ -133,19 +117,19 @@ def run_recipe(tmp_path, autopilot, seed=1, speedup=5):
     gcs_at = f"127.0.0.1:{gport}"
     summary, out = tmp_path / "gcs.json", tmp_path / "mission.json"
     logs = {}
-    sim = _swarmfire("sim", "--scenario", str(ONE_FIRE), "--vehicles", "2", "--autopilot", autopilot,
+    sim = swarmfire_process("sim", "--scenario", str(ONE_FIRE), "--vehicles", "2", "--autopilot", autopilot,
                      "--speedup", str(speedup), "--base-port", str(ap), "--start-positions",
                      str(p0), "--no-fire-sensing", "--gcs-out", gcs_at, "--duration", str(WALL_S + 30), *tcp)
     gcs = sense = None
     try:
-        logs["sim"] = _wait_line(sim, "Ctrl-C to stop.")
-        gcs = _swarmfire("gcs", "--scenario", str(ONE_FIRE), "--listen", gcs_at, "--summary",
+        logs["sim"] = wait_line(sim, "Ctrl-C to stop.", 60.0)
+        gcs = swarmfire_process("gcs", "--scenario", str(ONE_FIRE), "--listen", gcs_at, "--summary",
                          str(summary), "--every", "5", "--duration", str(WALL_S + 20))
-        logs["gcs"] = _wait_line(gcs, "listening on")
-        sense = _swarmfire("sense", "--scenario", str(ONE_FIRE), "--seed", str(seed), "--vehicles",
+        logs["gcs"] = wait_line(gcs, "listening on", 60.0)
+        sense = swarmfire_process("sense", "--scenario", str(ONE_FIRE), "--seed", str(seed), "--vehicles",
                            "2", *master, "--base-port", str(cp), "--gcs-out", gcs_at,
                            "--duration", str(WALL_S + 20))
-        logs["sense"] = _wait_line(sense, "Ctrl-C to stop.")
+        logs["sense"] = wait_line(sense, "Ctrl-C to stop.", 60.0)
         mission = subprocess.run(
             [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE), "--seed",
              str(seed), "--autopilot", autopilot, "--base-port", str(cp), "--gcs", gcs_at,

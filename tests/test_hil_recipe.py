@@ -8,12 +8,12 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from mission.link.ports import free_udp_block
+from sitl_helpers import swarmfire_process, wait_line
 
 SMALL = Path(__file__).parent / "data" / "small.toml"
 N = 6
@@ -21,22 +21,6 @@ CAP_S = 120.0
 WALL_S = 120.0
 
 
-def _swarmfire(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "mission.cli", *args], text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, **kw)
-
-
-def _wait_line(proc, needle, wall_s=30.0):
-    deadline = time.monotonic() + wall_s
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        seen.append(line)
-        if needle in line:
-            return
-    raise AssertionError(f"no {needle!r} in: {''.join(seen)[-2000:]}")
 
 
 def _stop(proc):
@@ -53,15 +37,15 @@ def _stop(proc):
 def test_hil_recipe_on_our_simulator(tmp_path, autopilot):
     base, gport = free_udp_block(N), free_udp_block(1)
     summary, out = tmp_path / "gcs.json", tmp_path / "mission.json"
-    sim = _swarmfire("sim", "--scenario", str(SMALL), "--vehicles", str(N), "--autopilot", autopilot,
+    sim = swarmfire_process("sim", "--scenario", str(SMALL), "--vehicles", str(N), "--autopilot", autopilot,
                      "--speedup", "10", "--base-port", str(base), "--duration", str(WALL_S + 30))
     gcs = None
     try:
-        _wait_line(sim, "Ctrl-C to stop.")
-        gcs = _swarmfire("gcs", "--scenario", str(SMALL), "--vehicles", str(N), "--base-port",
+        wait_line(sim, "Ctrl-C to stop.", 30.0)
+        gcs = swarmfire_process("gcs", "--scenario", str(SMALL), "--vehicles", str(N), "--base-port",
                          str(base), "--listen", f"127.0.0.1:{gport}", "--summary", str(summary),
                          "--quiet", "--duration", str(WALL_S + 20))
-        _wait_line(gcs, "listening on")
+        wait_line(gcs, "listening on", 30.0)
         mission = subprocess.run(
             [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(SMALL), "--autopilot",
              autopilot, "--base-port", str(base), "--gcs", f"127.0.0.1:{gport}", "--time-cap",

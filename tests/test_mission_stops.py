@@ -28,7 +28,7 @@ from mission.link.runner import MissionSetup                              # noqa
 from vehicle_sim.protocol import load_dialect                             # noqa: E402
 from vehicle_sim.protocol.intake import Intake                            # noqa: E402
 from vehicle_sim.scenario import load_scenario                            # noqa: E402
-from sitl_helpers import start_sim                                        # noqa: E402
+from sitl_helpers import start_sim, swarmfire_process, wait_line         # noqa: E402
 from test_mission_sitl import SMALL, _start_sim, _stop                    # noqa: E402
 
 ONE_FIRE = Path(__file__).parent / "data" / "one_fire.toml"
@@ -322,21 +322,10 @@ def test_sitl_interrupted_stops_the_mission_first_sprayers_off(tmp_path):
     it: the children run in sessions of their own): the mission child is stopped first and its
     safe stop is confirmed by every vehicle, the simulator still answering."""
     out = tmp_path / "mission.json"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "mission.cli", "sitl", "--scenario", str(ONE_FIRE), "--speedup", "5",
-         "--mission-out", str(out), "--wall-timeout", "90", "--no-gcs"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = swarmfire_process("sitl", "--scenario", str(ONE_FIRE), "--speedup", "5",
+                             "--mission-out", str(out), "--wall-timeout", "90", "--no-gcs")
     try:
-        deadline = time.monotonic() + 90
-        seen = []
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            seen.append(line)
-            if "mission start at sim t" in line:
-                break
-        assert any("mission start at sim t" in s for s in seen), "".join(seen)
+        wait_line(proc, "mission start at sim t", 90)
         proc.send_signal(signal.SIGINT)
         text, _ = proc.communicate(timeout=60)
     finally:
