@@ -69,7 +69,7 @@ def _fly_sitl(tmp_path, method, seed, *sim_extra, scenario=SMALL, **cfg):
     proc, base = _start_sim(tmp_path, setup, "--lockstep", *sim_extra, scenario=scenario)
     try:
         return fly(setup, LinkConfig(base_port=base, lockstep=True, wall_timeout_s=WALL_S,
-                                     verbose=False, linger_s=0.0, **cfg))
+                                     verbose=False, **{"linger_s": 0.0, **cfg}))
     finally:
         _stop(proc)
 
@@ -81,10 +81,9 @@ def _assert_parity(res, ref):
     assert res["mission_time_s"] == ref.mission_time_s
     assert res["fer"] == ref.fer
     assert res["sim_time_s"] == ref.sim_time_s
-    # MSCIDC's repulsions begun and flown to their waypoints (issue 22).  repulsion_time_s is
-    # left out: the three-process wind run counted 54 swarm-s against the in-process 49 with every
-    # metric above equal (not yet explained; the session 6 note says so).
-    for key in ("repulsions", "repulsion_legs"):
+    # MSCIDC's repulsions begun, flown to their waypoints and swarm-seconds repelled (issue 22),
+    # counted at the mission's end also when the link lingers after it
+    for key in ("repulsions", "repulsion_legs", "repulsion_time_s"):
         assert res.get(key) == getattr(ref, key, None), key
     for f, g in zip(res["fires"], ref.fires):
         assert f["detection_time_s"] == g.detection_time_s

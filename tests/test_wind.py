@@ -317,11 +317,14 @@ def test_lockstep_sitl_on_the_wind_scenario_equals_the_in_process_mission(tmp_pa
     field axis_angle, the mission layer fills Observation.fire_theta from it and flies the
     readable planner: the same mission bit for bit as run_mission in-process.  (Both missions
     change when the planner ignores the orientation, measured: MSCIDC seed 2 418.3 s -> 425.8 s,
-    OMS-DFC seed 2 FER 0.18287 -> 0.18239, so a lost axis_angle fails this test.)"""
+    OMS-DFC seed 2 FER 0.18287 -> 0.18239, so a lost axis_angle fails this test.)
+    Flown with the CLI's 5 s linger after the end: MSCIDC seed 2 has a swarm on a repulsion leg
+    then, which the result once counted (repulsion_time_s 54 against the in-process 49)."""
     from test_mission_sitl import _assert_parity, _fly_sitl
     ref = run_mission(load_scenario(WIND), method, None, seed)
     assert ref.completed
-    res = _fly_sitl(tmp_path, method, seed, "--wait-mission-start", scenario=WIND)
+    res = _fly_sitl(tmp_path, method, seed, "--wait-mission-start", scenario=WIND, linger_s=5.0)
+    assert res["sim_time_s"] == ref.sim_time_s and res["link"]["planner_ticks"] > ref.sim_time_s + 4
     _assert_parity(res, ref)
 
 

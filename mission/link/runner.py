@@ -23,7 +23,7 @@ from vehicle_sim.scenario.seeding import mission_streams
 from vehicle_sim.world.core import World
 
 __all__ = ["FireResult", "MissionResult", "run_mission", "mission_streams", "MissionSetup",
-           "needs_per_tick", "observation_of", "repulsion_totals", "REPULSION_KEYS"]
+           "observation_of", "repulsion_totals", "REPULSION_KEYS"]
 
 
 @dataclass
@@ -145,13 +145,6 @@ def baseline_start(scenario: Scenario) -> str:
         raise ScenarioError(f"{scenario.path}: [fleet] baseline_start: expected one of "
                             f"{', '.join(BASELINE_STARTS)}, got {value!r}")
     return value
-
-
-def needs_per_tick(scenario: Scenario) -> str | None:
-    """Kept for the callers of before (mission.link.mavlink.mission): every scenario now flies
-    the compiled loop and the compiled planner (the wind-driven fire, tanks, batteries and the
-    resource policy are branches of ``mission.link.engine``), so there is never a reason."""
-    return None
 
 
 def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None = None,

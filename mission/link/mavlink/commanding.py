@@ -1,0 +1,121 @@
+"""The planner's Commands to the vehicles: SET_POSITION_TARGET_LOCAL_NED (scenario east/north
+-> NED), DO_SET_ACTUATOR on a sprayer change (re-sent until ACKed), the setpoint stream re-sent
+between planner ticks in real time, OFFBOARD re-requested for a PX4 vehicle found in Hold, and
+the swarm phases announced to the ground station."""
+from __future__ import annotations
+
+import math
+import time
+
+from mission.link.mavlink.announce import PHASE_OF_ROLE
+from mission.link.mavlink.fleet import VehicleLink
+from mission.link.mavlink.ids import (
+    MAV_CMD_DO_SET_ACTUATOR, MAV_CMD_DO_SET_MODE, MAV_FRAME_LOCAL_NED, MODE_HOLD,
+    TYPE_MASK_POS_VEL,
+)
+from mission.link.mavlink.progress import log
+
+
+class Commanding:
+    """Part of ``MavlinkMission``: setpoints, sprayers, resumes and announcements."""
+
+    def _setpoint(self, link: VehicleLink, p_xy, v_xy) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED: x north = scenario y, y east = scenario x,
+        z = -altitude; velocity feed-forward likewise."""
+        link.mav.set_position_target_local_ned_send(
+            link.time_ms & 0xFFFFFFFF, link.sysid, 1, MAV_FRAME_LOCAL_NED, TYPE_MASK_POS_VEL,
+            float(p_xy[1]), float(p_xy[0]), -self.alt_m, float(v_xy[1]), float(v_xy[0]), 0.0,
+            0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _spray_command(self, link: VehicleLink) -> None:
+        """DO_SET_ACTUATOR, actuator 1 of set 0: on (1) or off (0), as the planner last said."""
+        nan = math.nan
+        self.fleet.command(link, MAV_CMD_DO_SET_ACTUATOR, 1.0 if self.spray[link.instance] else 0.0,
+                           nan, nan, nan, nan, nan, 0.0)
+        self._spray_pending[link.instance] = time.monotonic()
+
+    def _settle_spray(self) -> None:
+        """A sprayer command whose COMMAND_ACK has come since it was last sent is done (the ACK
+        is cleared on every send); the others are sent again (idempotent)."""
+        for k in list(self._spray_pending):
+            if MAV_CMD_DO_SET_ACTUATOR in self.fleet.links[k].acks or self.fleet.links[k].lost:
+                del self._spray_pending[k]
+
+    def _resend(self, force: bool = False) -> None:
+        """Real time: re-send the latest setpoints every ``setpoint_interval_s`` (sim or wall
+        seconds, whichever comes first), so PX4's offboard loss timeout never runs; and a
+        sprayer command not ACKed within ``spray_resend_s``."""
+        if self._stream is None:
+            return
+        if self._spray_pending:
+            self._settle_spray()
+            now = time.monotonic()
+            for k, sent in list(self._spray_pending.items()):
+                if now - sent >= self.cfg.spray_resend_s:
+                    self.spray_resends += 1
+                    self._spray_command(self.fleet.links[k])
+        t_sim, now = self._sim_time(), time.monotonic()
+        iv = self.cfg.setpoint_interval_s
+        if not force and t_sim - self._last_sp[0] < iv and now - self._last_sp[1] < iv:
+            return
+        p_ref, v_ff = self._stream
+        for link in self._alive():
+            self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+        self._last_sp = (t_sim, now)
+
+    def _send_commands(self, cmd) -> None:
+        """The planner's commands: in real time sent now (setpoint, and DO_SET_ACTUATOR when the
+        sprayer changes, re-sent until ACKed); in lockstep they go with the next tick."""
+        self._stream = (cmd.p_ref, cmd.v_ff)
+        for link in self._alive():
+            k = link.instance
+            on = bool(cmd.spray[k])
+            changed = on != self.spray[k]
+            self.spray[k] = on
+            if self.cfg.lockstep:
+                if changed:                     # goes with the next tick, until ACKed
+                    link.acks.pop(MAV_CMD_DO_SET_ACTUATOR, None)
+                    self._spray_pending[k] = -math.inf
+                continue
+            with self.fleet.batch(link):
+                self._setpoint(link, cmd.p_ref[k], cmd.v_ff[k])
+                if changed:
+                    self._spray_command(link)
+        self._last_sp = (self._sim_time(), time.monotonic())
+
+    def _bring_back(self, now: float) -> None:
+        """A living vehicle that left OFFBOARD in flight (PX4's setpoint-loss failsafe puts it in
+        Hold: a lossy link, a mission layer restarted) gets its setpoints re-sent and DO_SET_MODE
+        OFFBOARD again, at most once per ``resume_every_s`` wall seconds.  Its ACK is not waited
+        for: the next HEARTBEAT shows whether it worked."""
+        for link in self._alive():
+            if not link.conv.resume_mission_mode:   # ArduCopter: left GUIDED by someone's decision
+                continue
+            if link.custom_mode in (None, link.conv.mission_mode) or not link.armed or \
+                    link.altitude_m < 1.0:
+                continue
+            if link.custom_mode in link.conv.battery_failsafe_modes:
+                continue                 # the battery failsafe's RTL / LAND: docked = 3, left alone
+            if now - self._resume_sent.get(link.instance, -math.inf) < self.cfg.resume_every_s:
+                continue
+            self._resume_sent[link.instance] = now
+            self.resumed[link.instance] = self.resumed.get(link.instance, 0) + 1
+            if self._stream is not None:
+                p_ref, v_ff = self._stream
+                self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+            self.fleet.command(link, MAV_CMD_DO_SET_MODE, *link.conv.mission_mode_set)
+            log(self.cfg, f"vehicle {link.instance} (sysid {link.sysid}) in "
+                           f"{'Hold' if link.custom_mode == MODE_HOLD else link.custom_mode}: "
+                           "re-entering OFFBOARD")
+
+    def _announce(self) -> None:
+        if self.announcer is None:
+            return
+        role = getattr(self.planner, "role", None)
+        swarm_of = getattr(self.planner, "swarm_of", None)
+        for link in self._alive():
+            k = link.instance
+            phase = PHASE_OF_ROLE.get(int(role[k]), 0) if role is not None else 1
+            swarm = int(swarm_of[k]) if swarm_of is not None else k
+            self.announcer.announce(k, phase, swarm, link.time_ms,
+                                    int(round(self.t_start * 1000)))
