@@ -123,3 +123,42 @@ def test_the_layers_exist():
     """The test means something only if it sees the layers it checks."""
     for prefix in RANK:
         assert any(_rank(m)[0] == prefix for m in MODULES), prefix
+
+
+# -- short functions (docs/architecture.md; issue 18 item 5) --------------------------------------
+MAX_FUNCTION_LINES = 80          # lines from `def` to the last line of the body, decorators aside
+# Functions the world and planner engineers are shrinking this session (issue 18 items 1 and 5);
+# the coordinator removes this allow-list once their branches are merged.  Nothing else may be
+# added here: a long function anywhere else fails the test.
+LONG_FUNCTIONS_BEING_SPLIT = {
+    ("mission/planner/compiled.py", "mscidc_tick"),
+    ("mission/planner/compiled.py", "dfc_tick"),
+    ("vehicle_sim/world/_kernels.py", "advance"),
+    ("vehicle_sim/world/core.py", "_resources_after_step"),
+}
+
+
+def _long_in(path: Path) -> list[tuple[str, int]]:
+    """(function, lines) of every function of ``path`` over MAX_FUNCTION_LINES lines."""
+    return [(node.name, node.end_lineno - node.lineno + 1)
+            for node in ast.walk(ast.parse(path.read_text(), str(path)))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES]
+
+
+def test_no_function_over_80_lines():
+    """Every function of vehicle_sim/ and mission/ (the generated MAVLink dialect aside:
+    pymavlink's generator writes it) is 80 lines or less, but the allow-list's."""
+    long = {(path.relative_to(ROOT).as_posix(), fn): lines
+            for name, path in sorted(MODULES.items()) if name.startswith(("vehicle_sim", "mission"))
+            for fn, lines in _long_in(path)}
+    # (an allow-listed function already split is no failure: the branches merge in any order)
+    assert not {k: v for k, v in long.items() if k not in LONG_FUNCTIONS_BEING_SPLIT}, long
+
+
+def test_the_function_length_check_sees_a_long_function(tmp_path):
+    """81 lines (a def and 80 of body) fail the check, 80 pass it."""
+    for n_body, found in ((79, []), (80, [("f", 81)])):
+        path = tmp_path / f"f{n_body}.py"
+        path.write_text("def f():\n" + "".join(f"    x{i} = {i}\n" for i in range(n_body)))
+        assert _long_in(path) == found

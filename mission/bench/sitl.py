@@ -201,110 +201,137 @@ def _sim_child(n: int, base_port: int, gcs, conn, profile: str | None = None,
 
 # -- mission-layer load driver process -----------------------------------------------------------
 def _driver_child(n: int, base_port: int, seconds: float, q, go) -> None:
-    from types import SimpleNamespace
     from mission.link.mavlink.fleet import Fleet
-    from mission.link.mavlink.mission import MODE_OFFBOARD, MAV_CMD_DO_SET_MODE, MavlinkMission
-    from vehicle_sim.protocol import Px4Mode, load_dialect
-    from vehicle_sim.scenario import load_scenario
-    from vehicle_sim.scenario.models import PhysicsParams
-    phys = PhysicsParams.from_scenario(load_scenario())
-    shim = SimpleNamespace(alt_m=float(phys.altitude_m))   # all _setpoint reads of the mission
+    from vehicle_sim.protocol import load_dialect
     fleet = Fleet(n, load_dialect(), base_port)
     q.put(("ready", os.getpid()))
     go.wait(120)
-    setpoint = MavlinkMission._setpoint
-    beat = [-1e9]
-
-    def pump(timeout):
-        fleet.poll(timeout)
-        now = time.monotonic()
-        if now - beat[0] >= 1.0:
-            beat[0] = now
-            for link in fleet:
-                fleet.heartbeat(link)
+    drv = _Driver(fleet, n)
     t0 = time.monotonic()
     while any(l.ned is None for l in fleet) and time.monotonic() - t0 < 30:
-        pump(0.02)
+        drv.pump(0.02)
     t_conn = time.monotonic() - t0
-    # a 40 m circle round a point 50 m north-east of where each vehicle is (inside the area)
-    centre = np.array([[l.ned[1] + 50.0, l.ned[0] + 50.0] if l.ned else [100.0, 100.0] for l in fleet])
-    phase = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    omega, radius = 0.1, 40.0
-
-    def targets(t):
-        a = omega * t + phase
-        p = centre + radius * np.stack([-np.cos(a), -np.sin(a)], axis=1)
-        v = radius * omega * np.stack([np.sin(a), -np.cos(a)], axis=1)
-        return p, v
-    iv = 1.0 / SETPOINT_HZ
-    stats = {"bursts": 0, "sent": 0, "burst_s": [], "burst_late_s": []}
-
-    def burst(t_rel):
-        p, v = targets(t_rel)
-        b0 = time.monotonic()
-        for link in fleet:
-            setpoint(shim, link, p[link.instance], v[link.instance])
-        stats["burst_s"].append(time.monotonic() - b0)
-        stats["bursts"] += 1
-        stats["sent"] += n
-    # OFFBOARD as the mission layer enters it: stream first, then DO_SET_MODE until each says so
+    drv.circle_round_each_vehicle()
     t_start = time.monotonic()
-    next_sp = t_start
-    t_mode = t_start + 0.4
-    asked = 0.0
-    while time.monotonic() - t_start < 30:
-        now = time.monotonic()
-        if now >= next_sp:
-            burst(0.0)
-            next_sp += iv
-        if now >= t_mode and now - asked > 0.5:
-            asked = now
-            for link in fleet:
-                if link.custom_mode != MODE_OFFBOARD:
-                    fleet.command(link, MAV_CMD_DO_SET_MODE, 1 | 128, Px4Mode.MAIN_OFFBOARD, 0)
-        if all(l.custom_mode == MODE_OFFBOARD for l in fleet):
-            break
-        pump(max(0.0, min(0.02, next_sp - time.monotonic())))
-    offboard0 = sum(1 for l in fleet if l.custom_mode == MODE_OFFBOARD)
+    drv.enter_offboard()
+    offboard0 = sum(1 for l in fleet if l.custom_mode == drv.MODE_OFFBOARD)
     t_off = time.monotonic() - t_start
-    stats["burst_s"], stats["burst_late_s"] = [], []
-    cpu0 = proc_cpu_s(os.getpid())
-    rx0 = sum(l.rx for l in fleet)
-    failsafe_texts = [0]
-
-    def on_text(link, text):
-        if text.startswith("Failsafe"):
-            failsafe_texts[0] += 1
-    fleet.on_text = on_text
-    t_load = time.monotonic()
-    q.put(("streaming", t_load, offboard0))
-    next_sp = t_load
-    sent0, bursts0 = stats["sent"], stats["bursts"]
-    while True:
-        now = time.monotonic()
-        if now - t_load >= seconds:
-            break
-        if now >= next_sp:
-            stats["burst_late_s"].append(now - next_sp)
-            burst(now - t_load)
-            next_sp += iv
-            if next_sp < now:               # fell a whole period behind: do not burst twice
-                next_sp = now + iv
-        pump(max(0.0, min(0.05, next_sp - time.monotonic())))
-    el = time.monotonic() - t_load
-    q.put(("done", {
-        "seconds": el, "setpoints_sent": stats["sent"] - sent0, "bursts": stats["bursts"] - bursts0,
-        "setpoints_per_s": (stats["sent"] - sent0) / el,
-        "burst_ms_p50": 1e3 * _pct(stats["burst_s"], 50), "burst_ms_max": 1e3 * max(stats["burst_s"], default=0),
-        "burst_late_ms_p99": 1e3 * _pct(stats["burst_late_s"], 99),
-        "burst_late_ms_max": 1e3 * max(stats["burst_late_s"], default=0),
-        "rx_per_s": (sum(l.rx for l in fleet) - rx0) / el,
-        "cpu_frac": (proc_cpu_s(os.getpid()) - cpu0) / el,
-        "offboard_at_start": offboard0, "connect_s": t_conn, "offboard_s": t_off,
-        "setpoints_sent_total": stats["sent"], "failsafes_in_load": failsafe_texts[0],
-        "offboard_at_end": sum(1 for l in fleet if l.custom_mode == MODE_OFFBOARD),
-        "rx_bad": sum(l.rx_bad for l in fleet)}))
+    drv.stats["burst_s"], drv.stats["burst_late_s"] = [], []
+    q.put(("done", {**drv.load(seconds, q, offboard0), "offboard_at_start": offboard0,
+                    "connect_s": t_conn, "offboard_s": t_off}))
     fleet.close()
+
+
+class _Driver:
+    """The mission layer's load, as it flies: heartbeats at 1 Hz, SET_POSITION_TARGET_LOCAL_NED
+    bursts at SETPOINT_HZ (its own ``_setpoint``), OFFBOARD entered as it enters it."""
+
+    def __init__(self, fleet, n: int):
+        from types import SimpleNamespace
+        from mission.link.mavlink.mission import MODE_OFFBOARD, MavlinkMission
+        from vehicle_sim.scenario import load_scenario
+        from vehicle_sim.scenario.models import PhysicsParams
+        phys = PhysicsParams.from_scenario(load_scenario())
+        self.shim = SimpleNamespace(alt_m=float(phys.altitude_m))   # all _setpoint reads
+        self.setpoint = MavlinkMission._setpoint
+        self.MODE_OFFBOARD = MODE_OFFBOARD
+        self.fleet, self.n = fleet, n
+        self.beat = -1e9
+        self.stats = {"bursts": 0, "sent": 0, "burst_s": [], "burst_late_s": []}
+        self.iv = 1.0 / SETPOINT_HZ
+
+    def pump(self, timeout: float) -> None:
+        self.fleet.poll(timeout)
+        now = time.monotonic()
+        if now - self.beat >= 1.0:
+            self.beat = now
+            for link in self.fleet:
+                self.fleet.heartbeat(link)
+
+    def circle_round_each_vehicle(self) -> None:
+        """A 40 m circle round a point 50 m north-east of where each vehicle is (inside the area)."""
+        self.centre = np.array([[l.ned[1] + 50.0, l.ned[0] + 50.0] if l.ned else [100.0, 100.0]
+                                for l in self.fleet])
+        self.phase = np.linspace(0, 2 * np.pi, self.n, endpoint=False)
+        self.omega, self.radius = 0.1, 40.0
+
+    def targets(self, t):
+        a = self.omega * t + self.phase
+        p = self.centre + self.radius * np.stack([-np.cos(a), -np.sin(a)], axis=1)
+        v = self.radius * self.omega * np.stack([np.sin(a), -np.cos(a)], axis=1)
+        return p, v
+
+    def burst(self, t_rel: float) -> None:
+        p, v = self.targets(t_rel)
+        b0 = time.monotonic()
+        for link in self.fleet:
+            self.setpoint(self.shim, link, p[link.instance], v[link.instance])
+        self.stats["burst_s"].append(time.monotonic() - b0)
+        self.stats["bursts"] += 1
+        self.stats["sent"] += self.n
+
+    def enter_offboard(self) -> None:
+        """OFFBOARD as the mission layer enters it: stream first, then DO_SET_MODE until each
+        says so (at most 30 s)."""
+        from mission.link.mavlink.mission import MAV_CMD_DO_SET_MODE
+        from vehicle_sim.protocol import Px4Mode
+        fleet = self.fleet
+        t_start = time.monotonic()
+        next_sp = t_start
+        t_mode = t_start + 0.4
+        asked = 0.0
+        while time.monotonic() - t_start < 30:
+            now = time.monotonic()
+            if now >= next_sp:
+                self.burst(0.0)
+                next_sp += self.iv
+            if now >= t_mode and now - asked > 0.5:
+                asked = now
+                for link in fleet:
+                    if link.custom_mode != self.MODE_OFFBOARD:
+                        fleet.command(link, MAV_CMD_DO_SET_MODE, 1 | 128, Px4Mode.MAIN_OFFBOARD, 0)
+            if all(l.custom_mode == self.MODE_OFFBOARD for l in fleet):
+                break
+            self.pump(max(0.0, min(0.02, next_sp - time.monotonic())))
+
+    def load(self, seconds: float, q, offboard0: int) -> dict:
+        """``seconds`` of setpoint bursts on the circles; what it cost and what came back."""
+        fleet, stats = self.fleet, self.stats
+        cpu0 = proc_cpu_s(os.getpid())
+        rx0 = sum(l.rx for l in fleet)
+        failsafe_texts = [0]
+
+        def on_text(link, text):
+            if text.startswith("Failsafe"):
+                failsafe_texts[0] += 1
+        fleet.on_text = on_text
+        t_load = time.monotonic()
+        q.put(("streaming", t_load, offboard0))
+        next_sp = t_load
+        sent0, bursts0 = stats["sent"], stats["bursts"]
+        while True:
+            now = time.monotonic()
+            if now - t_load >= seconds:
+                break
+            if now >= next_sp:
+                stats["burst_late_s"].append(now - next_sp)
+                self.burst(now - t_load)
+                next_sp += self.iv
+                if next_sp < now:               # fell a whole period behind: do not burst twice
+                    next_sp = now + self.iv
+            self.pump(max(0.0, min(0.05, next_sp - time.monotonic())))
+        el = time.monotonic() - t_load
+        return {
+            "seconds": el, "setpoints_sent": stats["sent"] - sent0, "bursts": stats["bursts"] - bursts0,
+            "setpoints_per_s": (stats["sent"] - sent0) / el,
+            "burst_ms_p50": 1e3 * _pct(stats["burst_s"], 50), "burst_ms_max": 1e3 * max(stats["burst_s"], default=0),
+            "burst_late_ms_p99": 1e3 * _pct(stats["burst_late_s"], 99),
+            "burst_late_ms_max": 1e3 * max(stats["burst_late_s"], default=0),
+            "rx_per_s": (sum(l.rx for l in fleet) - rx0) / el,
+            "cpu_frac": (proc_cpu_s(os.getpid()) - cpu0) / el,
+            "setpoints_sent_total": stats["sent"], "failsafes_in_load": failsafe_texts[0],
+            "offboard_at_end": sum(1 for l in fleet if l.custom_mode == self.MODE_OFFBOARD),
+            "rx_bad": sum(l.rx_bad for l in fleet)}
 
 
 # -- the run ---------------------------------------------------------------------------------
@@ -323,6 +350,67 @@ class _LagGcs:
             if t_unix is not None and msg.get_msgId() == 32:
                 self.lags.append(t_unix - msg.time_boot_ms / 1000.0)
         self.gs.handle = handle
+
+
+class _Sampler:
+    """One sample a second of the real-time run: the GCS's message rate, its socket's queue and
+    drops, the lag of the positions it got, every process's RSS and CPU, the load average."""
+
+    def __init__(self, lg: _LagGcs, pids: dict):
+        self.lg, self.pids = lg, pids
+        self.gport = lg.gs.address[1]
+        self.m_last, self.lag_mark = lg.gs.messages, len(lg.lags)
+        self.cpu_last = {p: proc_cpu_s(p) for p in pids.values()}
+        self.t_last = time.monotonic()
+
+    def sample(self, now: float, phase: str) -> dict:
+        lg, gport, pids = self.lg, self.gport, self.pids
+        q = udp_queues([gport])
+        cpu = {p: proc_cpu_s(p) for p in pids.values()}
+        dt = now - self.t_last
+        lags = lg.lags[self.lag_mark:]
+        x = {"t": now, "phase": phase, "msgs_per_s": (lg.gs.messages - self.m_last) / dt,
+             "rxq_bytes": q.get(gport, (0, 0))[0], "drops": q.get(gport, (0, 0))[1],
+             "lag_med": statistics.median(lags) if lags else None,
+             "lag_min": min(lags) if lags else None,
+             "lag_max": max(lags) if lags else None,
+             "rss": {k: proc_rss_mib(p) for k, p in pids.items()},
+             "cpu": {k: None if cpu[p] is None or self.cpu_last[p] is None
+                     else (cpu[p] - self.cpu_last[p]) / dt for k, p in pids.items()},
+             "load": load_avg()}
+        self.m_last, self.cpu_last, self.t_last = lg.gs.messages, cpu, now
+        lg.lags = lg.lags[len(lg.lags):]
+        self.lag_mark = 0
+        return x
+
+
+def _correct_lags(samples: list, res: dict) -> None:
+    """lag = reception wall time - the message's sim time = the GCS's own delay (its backlog)
+    + how far the sim clock is behind the wall clock (steps dropped as overruns) + a constant
+    (clock origins).  The sim's part is known from its step times; the constant is the smallest
+    lag seen: both taken off, in place."""
+    starts = np.asarray(res.get("starts", []))
+    step = res.get("step_wall_s", 0.1)
+    for x in samples:
+        k = int(np.searchsorted(starts, x["t"], side="right")) if len(starts) else 0
+        x["sim_deficit_s"] = (x["t"] - starts[0]) - step * k if k else 0.0
+        for key in ("lag_med", "lag_max", "lag_min"):
+            if x[key] is not None:
+                x[key] -= x["sim_deficit_s"]
+    offset = min((x["lag_min"] for x in samples if x["lag_min"] is not None), default=0.0)
+    for x in samples:
+        for key in ("lag_med", "lag_max", "lag_min"):
+            if x[key] is not None:
+                x[key] -= offset
+
+
+def _started(sim_conn, dq) -> tuple[int, int]:
+    """(simulator pid, driver pid) once both children said they are ready (120 s each)."""
+    hello = sim_conn.recv() if sim_conn.poll(120) else None
+    if hello is None:
+        raise RuntimeError("vehicle_sim process did not start")
+    kind, dpid = dq.get(timeout=120)
+    return hello["pid"], dpid
 
 
 def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
@@ -345,12 +433,7 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
     drvp.start()
     stallp.start()
     try:
-        hello = sim_conn.recv() if sim_conn.poll(120) else None
-        if hello is None:
-            raise RuntimeError("vehicle_sim process did not start")
-        kind, dpid = dq.get(timeout=120)
-        sim_pid = hello["pid"]
-        me = os.getpid()
+        (sim_pid, dpid), me = _started(sim_conn, dq), os.getpid()
         sim_conn.send("go")
         t0 = time.monotonic()
         while len(gs.fleet) < n and time.monotonic() - t0 < 30:
@@ -363,9 +446,7 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
         drv = None
         offboard0 = None
         next_sample = time.monotonic() + 1.0
-        m_last, lag_mark = gs.messages, len(lg.lags)
-        cpu_last = {p: proc_cpu_s(p) for p in (sim_pid, dpid, me)}
-        t_last = time.monotonic()
+        sampler = _Sampler(lg, {"sim": sim_pid, "driver": dpid, "gcs": me})
         deadline = time.monotonic() + baseline_s + load_s + 90
         while time.monotonic() < deadline:
             gs.poll(0.02)
@@ -389,47 +470,14 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
                     break
             if now >= next_sample:
                 next_sample += 1.0
-                q = udp_queues([gport])
-                cpu = {p: proc_cpu_s(p) for p in (sim_pid, dpid, me)}
-                dt = now - t_last
-                lags = lg.lags[lag_mark:]
-                samples.append({
-                    "t": now, "phase": phase, "msgs_per_s": (gs.messages - m_last) / dt,
-                    "rxq_bytes": q.get(gport, (0, 0))[0], "drops": q.get(gport, (0, 0))[1],
-                    "lag_med": statistics.median(lags) if lags else None,
-                    "lag_min": min(lags) if lags else None,
-                    "lag_max": max(lags) if lags else None,
-                    "rss": {"sim": proc_rss_mib(sim_pid), "driver": proc_rss_mib(dpid),
-                            "gcs": proc_rss_mib(me)},
-                    "cpu": {k: None if cpu[p] is None or cpu_last[p] is None else (cpu[p] - cpu_last[p]) / dt
-                            for k, p in (("sim", sim_pid), ("driver", dpid), ("gcs", me))},
-                    "load": load_avg()})
-                m_last, lag_mark, cpu_last, t_last = gs.messages, len(lg.lags), cpu, now
-                lg.lags = lg.lags[lag_mark:]
-                lag_mark = 0
+                samples.append(sampler.sample(now, phase))
         # a last second of GCS reading after the driver stops, then stop the sim
         sim_conn.send("stop")
         res = sim_conn.recv() if sim_conn.poll(30) else {}
         stall_stop.set()
         stalls = stall_conn.recv() if stall_conn.poll(10) else {}
         lost = sum(v.lost for v in gs.fleet)
-        # lag = reception wall time - the message's sim time = the GCS's own delay (its backlog)
-        # + how far the sim clock is behind the wall clock (steps dropped as overruns) + a
-        # constant (clock origins).  The sim's part is known from its step times; the constant
-        # is the smallest lag seen.
-        starts = np.asarray(res.get("starts", []))
-        step = res.get("step_wall_s", 0.1)
-        for x in samples:
-            k = int(np.searchsorted(starts, x["t"], side="right")) if len(starts) else 0
-            x["sim_deficit_s"] = (x["t"] - starts[0]) - step * k if k else 0.0
-            for key in ("lag_med", "lag_max", "lag_min"):
-                if x[key] is not None:
-                    x[key] -= x["sim_deficit_s"]
-        offset = min((x["lag_min"] for x in samples if x["lag_min"] is not None), default=0.0)
-        for x in samples:
-            for key in ("lag_med", "lag_max", "lag_min"):
-                if x[key] is not None:
-                    x[key] -= offset
+        _correct_lags(samples, res)
         return {"n": n, "all_rows_s": t_all, "samples": samples, "sim": res, "driver": drv,
                 "t_load": t_load, "t_done": t_done, "gcs_lost_by_seq": lost, "gcs_bad": gs.link.bad,
                 "host_stalls": stalls,
@@ -618,8 +666,6 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
     """Target 5 (250 vehicles in real time with 5 Hz setpoints each, no tick overrun, the GCS
     keeping up; its ceiling) and target 6 (memory per vehicle, per concurrent Monte-Carlo
     mission, growth over the run).  Quick: about a minute; full: a 10-minute load phase."""
-    from mission.bench.figure import Figure
-    figs = []
     n = 250
     print(f"  sitl-realtime: {n} vehicles, real time (load average {load_avg()})", flush=True)
     run = realtime_run(n, baseline_s=5.0 if quick else 15.0,
@@ -627,6 +673,25 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
     sim = run["sim"]
     b = _phase_stats(run, "baseline", None, run["t_load"] and run["t_load"] - 3.0)
     l = _phase_stats(run, "load", run["t_load"], run["t_done"])
+    load_figs, hs = _load_figures(run, n, b, l)
+    mem_figs, mem, cei, mc = _memory_figures(scn, quick, l, n)
+    figs = load_figs + mem_figs
+    bench_sitl_realtime.last = {"run": {k: v for k, v in run.items() if k not in ("samples", "sim")},
+                                "sim": {k: v for k, v in sim.items() if k not in ("starts", "durs", "cpus")},
+                                "step_starts": sim.get("starts"), "step_cpu": sim.get("cpus"),
+                                "samples": run["samples"], "baseline": b, "load": l, "memory": mem,
+                                "host_stalls": hs,
+                                "ceiling": cei, "mc": mc, "load_avg_end": load_avg()}
+    return figs
+
+
+def _load_figures(run: dict, n: int, b: dict, l: dict) -> tuple[list, dict]:
+    """The load phase against the baseline: setpoints handled, late steps, host stalls, step
+    CPU, process CPU, the GCS stream and its lag, the sim clock, RSS growth; and the stall
+    summary."""
+    from mission.bench.figure import Figure
+    figs = []
+    sim = run["sim"]
     d = run["driver"] or {}
     la = l["load"]
     delivered = sim.get("setpoints", 0) / max(1, d.get("setpoints_sent_total", 0))
@@ -680,6 +745,14 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
                            ys[0] if ys else None, "RSS at start of load, MiB",
                            f"{ys[-1] if ys else float('nan'):.1f} MiB at the end of "
                            f"{(ts[-1] - ts[0]) / 60 if len(ts) > 1 else 0:.1f} min of load"))
+    return figs, hs
+
+
+def _memory_figures(scn, quick: bool, l: dict, n: int) -> tuple[list, dict, dict, dict]:
+    """Target 6 and the GCS's ceiling: memory per vehicle, the GCS's lossless rate, memory per
+    concurrent Monte-Carlo mission; and their raw measurements."""
+    from mission.bench.figure import Figure
+    figs = []
     mem = sim_memory((1, 50, 250), seconds=2.0 if quick else 5.0)
     figs.append(Figure("sim memory per vehicle", mem["per_vehicle_kib"], "KiB", 1024 * (mem["rss_mib"][1] or 0),
                        "1-vehicle sim RSS, KiB",
@@ -697,13 +770,7 @@ def bench_sitl_realtime(scn, quick: bool, load_s: float | None = None) -> list:
                        bw[1]["pss_sum"], "1 worker, PSS",
                        f"worker RSS {bw[1]['rss_max']:.0f}/{bw[2]['rss_max']:.0f} MiB with 1/2 workers; "
                        f"parent {mc['parent_rss_mib']:.0f} MiB"))
-    bench_sitl_realtime.last = {"run": {k: v for k, v in run.items() if k not in ("samples", "sim")},
-                                "sim": {k: v for k, v in sim.items() if k not in ("starts", "durs", "cpus")},
-                                "step_starts": sim.get("starts"), "step_cpu": sim.get("cpus"),
-                                "samples": run["samples"], "baseline": b, "load": l, "memory": mem,
-                                "host_stalls": hs,
-                                "ceiling": cei, "mc": mc, "load_avg_end": load_avg()}
-    return figs
+    return figs, mem, cei, mc
 
 
 def main(argv=None) -> int:

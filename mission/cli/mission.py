@@ -101,12 +101,14 @@ def start_positions(setup) -> list[list[float]]:
     return [[float(x), float(y)] for x, y in p0]
 
 
-def main(args) -> int:
-    from mission.link.mavlink import LinkConfig, LinkError, fly
-    from mission.link.runner import MissionSetup
-    from vehicle_sim.scenario import load_scenario
+class _Refused(Exception):
+    """A command line that cannot fly: the message, exit status 2."""
 
+
+def main(args) -> int:
+    from mission.link.runner import MissionSetup
     from vehicle_sim.cli.args import signing_key_of
+    from vehicle_sim.scenario import load_scenario
     try:
         key = signing_key_of(args)
     except ValueError as exc:
@@ -119,43 +121,62 @@ def main(args) -> int:
         args.write_start_positions.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
         print(f"swarmfire mission: {n} start positions written to {args.write_start_positions}")
         return 0
-    if args.vehicles is not None and args.vehicles != n:
-        print(f"swarmfire mission: --vehicles {args.vehicles} but the swarms {setup.swarm_sizes} "
-              f"need {n}", file=sys.stderr)
+    try:
+        cfg = _link_config(args, setup, key)
+    except _Refused as exc:
+        print(f"swarmfire mission: {exc}", file=sys.stderr)
         return 2
+    res = _fly(setup, cfg)
+    if isinstance(res, int):
+        return res
+    _report(args, res)
+    return _exit_status(res)
+
+
+def _link_config(args, setup, key):
+    """The LinkConfig of the command line; _Refused naming what cannot fly."""
+    from mission.link.mavlink import LinkConfig
+    n = sum(setup.swarm_sizes)
+    if args.vehicles is not None and args.vehicles != n:
+        raise _Refused(f"--vehicles {args.vehicles} but the swarms {setup.swarm_sizes} need {n}")
     autopilots = None
     if args.autopilot != "auto":
         from vehicle_sim.cli.args import fleet_autopilots
         try:
             autopilots = tuple(fleet_autopilots(args.autopilot, None, n))
         except ValueError as exc:
-            print(f"swarmfire mission: {exc}", file=sys.stderr)
-            return 2
+            raise _Refused(str(exc)) from None
     if args.sensors == "standard" and args.lockstep:
-        print("swarmfire mission: --sensors standard needs real time: lockstep is our simulator's "
-              "clock (LOCKSTEP_TICK/READY are our dialect)", file=sys.stderr)
-        return 2
-    cfg = LinkConfig(base_port=args.base_port, host=args.host, lockstep=args.lockstep, gcs=args.gcs,
-                     heartbeat_timeout_s=args.heartbeat_timeout, connect_timeout_s=args.connect_timeout,
-                     linger_s=args.linger, time_cap_s=args.time_cap,
-                     wall_timeout_s=args.wall_timeout, verbose=not args.quiet,
-                     signing_key=key, tick_resend_s=args.tick_resend,
-                     command_retries=args.command_retries,
-                     setpoint_interval_s=args.setpoint_interval,
-                     sensor_rate_hz=args.sensor_rate,
-                     tick_copies=args.tick_copies,
-                     lost_after_ticks=args.lost_after_ticks,
-                     autopilots=autopilots, sensors=args.sensors)
+        raise _Refused("--sensors standard needs real time: lockstep is our simulator's "
+                       "clock (LOCKSTEP_TICK/READY are our dialect)")
+    return LinkConfig(base_port=args.base_port, host=args.host, lockstep=args.lockstep, gcs=args.gcs,
+                      heartbeat_timeout_s=args.heartbeat_timeout, connect_timeout_s=args.connect_timeout,
+                      linger_s=args.linger, time_cap_s=args.time_cap,
+                      wall_timeout_s=args.wall_timeout, verbose=not args.quiet,
+                      signing_key=key, tick_resend_s=args.tick_resend,
+                      command_retries=args.command_retries,
+                      setpoint_interval_s=args.setpoint_interval,
+                      sensor_rate_hz=args.sensor_rate,
+                      tick_copies=args.tick_copies,
+                      lost_after_ticks=args.lost_after_ticks,
+                      autopilots=autopilots, sensors=args.sensors)
+
+
+def _fly(setup, cfg):
+    """The mission's result dict, or the exit status when there is none (a link error or an
+    interrupt during set-up).  SIGINT / SIGTERM are handled once: a safe stop in progress
+    finishes (``safe_stop.on_signal``)."""
     import signal
     import threading
 
+    from mission.link.mavlink import LinkError, fly
     from mission.link.mavlink.safe_stop import on_signal
     old = {}
     if threading.current_thread() is threading.main_thread():
-        for s in (signal.SIGINT, signal.SIGTERM):   # once: a safe stop in progress finishes
+        for s in (signal.SIGINT, signal.SIGTERM):
             old[s] = signal.signal(s, on_signal)
     try:
-        res = fly(setup, cfg)
+        return fly(setup, cfg)
     except (LinkError, OSError) as exc:
         print(f"swarmfire mission: {exc}", file=sys.stderr)
         return 1
@@ -166,26 +187,36 @@ def main(args) -> int:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def _report(args, res: dict) -> None:
+    """``--out``, then ``--json`` or the one-line summary."""
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(res, indent=2), encoding="utf-8")
     if args.json:
         print(json.dumps(res, indent=2), flush=True)
-    else:
-        def m(x):
-            return "not reached" if x is None else f"{x:.1f} s"
-        link = res["link"]
-        print(f"swarmfire mission: {res['method']} swarms {res['swarm_sizes']} seed {res['seed']}: "
-              f"{'completed' if res['completed'] else 'NOT completed'} ({link['end']}); "
-              f"detection {m(res['detection_time_s'])}, mission {m(res['mission_time_s'])}, "
-              f"FER {res['fer']:.4f}; {link['planner_ticks']} planner ticks, "
-              f"{link['sim_s_per_wall_s']} sim s per wall s; lost {link['lost_vehicles'] or 'none'}",
-              flush=True)
-    if res["link"]["end"].startswith("link error"):
+        return
+
+    def m(x):
+        return "not reached" if x is None else f"{x:.1f} s"
+    link = res["link"]
+    print(f"swarmfire mission: {res['method']} swarms {res['swarm_sizes']} seed {res['seed']}: "
+          f"{'completed' if res['completed'] else 'NOT completed'} ({link['end']}); "
+          f"detection {m(res['detection_time_s'])}, mission {m(res['mission_time_s'])}, "
+          f"FER {res['fer']:.4f}; {link['planner_ticks']} planner ticks, "
+          f"{link['sim_s_per_wall_s']} sim s per wall s; lost {link['lost_vehicles'] or 'none'}",
+          flush=True)
+
+
+def _exit_status(res: dict) -> int:
+    """0 completed, 1 link error, 3 not completed, 4 planner error, 130 interrupted."""
+    end = res["link"]["end"]
+    if end.startswith("link error"):
         return 1
-    if res["link"]["end"].startswith("planner error"):
-        print(f"swarmfire mission: {res['link']['end']}", file=sys.stderr, flush=True)
+    if end.startswith("planner error"):
+        print(f"swarmfire mission: {end}", file=sys.stderr, flush=True)
         return 4
-    if res["link"]["end"] == "interrupted":
+    if end == "interrupted":
         return 130
     return 0 if res["completed"] else 3

@@ -38,8 +38,7 @@ STOP_GRACE_S = 5.0
 # the mission's safe stop (sprayers off, then Hold): two commands of up to RETRIES x 0.5 s each
 COMMAND_TRY_S = 0.5
 TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
-
-
+PY = [sys.executable, "-m", "mission.cli"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -194,202 +193,249 @@ class _Child:
         self._t.join(timeout=1.0)
 
 
+class _Plan:
+    """What ``main`` starts: the three command lines, the fault proxy, the ports."""
+
+    def __init__(self, args, setup, autopilots, key, tmp):
+        self.args, self.setup, self.autopilots, self.key = args, setup, autopilots, key
+        self.n = sum(setup.swarm_sizes)
+        self.lockstep = args.speedup is None
+        self.spec = fault_spec(args)
+        self.faulty = not self.spec.clean
+        self.have_gcs = not args.no_gcs and importlib.util.find_spec("gcs.cli") is not None
+        self.base = args.base_port if args.base_port is not None else free_udp_block(self.n)
+        self.gport = args.gcs_port if args.gcs_port is not None else free_udp_block(1)
+        self.proxy, self.sim_base, self.sim_gcs_out = self._fault_proxy()
+        self.p0_file = Path(tmp.name) / "start_positions.json"
+        self.mission_out = args.mission_out or Path(tmp.name) / "mission.json"
+        from vehicle_sim.scenario import default_scenario_path
+        # Every child gets the scenario by name, the default too: the GCS needs its fire count to
+        # know when the mission is complete (without it, "every fire seen is out" ended it early).
+        self.scn = ["--scenario", str(args.scenario if args.scenario is not None
+                                      else default_scenario_path())]
+        self.sim_argv, self.gcs_argv = self._sim_argv(), self._gcs_argv()
+        self.mission_argv = self._mission_argv()
+        if key is not None:
+            for argv in (self.sim_argv, self.gcs_argv, self.mission_argv):
+                argv += ["--signing-key", key.hex()]
+        retries = int(self.mission_argv[self.mission_argv.index("--command-retries") + 1]) \
+            if "--command-retries" in self.mission_argv else 3
+        self.mission_grace = STOP_GRACE_S + 2 * retries * COMMAND_TRY_S
+
+    def _fault_proxy(self):
+        """(proxy or None, the simulator's base port, where the simulator sends the GCS stream):
+        the proxy takes the vehicles' ports the mission layer sends to; the sim moves."""
+        from vehicle_sim.sitl.faults import FaultProxy, FaultSpec
+        args, n = self.args, self.n
+        if not self.faulty:
+            return None, self.base, self.gport
+        specs = {i: (self.spec if i in set(args.link_vehicles) else FaultSpec()) for i in range(n)} \
+            if args.link_vehicles else {}
+        sim_base = free_udp_block(n)
+        gproxy = free_udp_block(1) if self.have_gcs and not args.link_no_gcs else None
+        proxy = FaultProxy(n, sim_base, self.base,
+                           None if gproxy is None else (gproxy, ("127.0.0.1", self.gport)),
+                           default=FaultSpec() if specs else self.spec, specs=specs,
+                           seed=args.link_seed, time_scale=1.0 if self.lockstep else args.speedup)
+        return proxy, sim_base, (gproxy if gproxy is not None else self.gport)
+
+    def _sim_argv(self) -> list[str]:
+        args = self.args
+        argv = PY + ["sim", *self.scn, "--vehicles", str(self.n), "--seed", str(args.seed),
+                     "--base-port", str(self.sim_base), "--start-positions", str(self.p0_file),
+                     "--autopilot", ",".join(self.autopilots)]
+        argv += ["--lockstep"] + ([] if args.airborne else ["--wait-mission-start"]) \
+            if self.lockstep else ["--speedup", str(args.speedup)]
+        if args.airborne:
+            argv.append("--airborne")
+        for inst, at in args.fail:
+            argv += ["--fail", f"{inst}@{at!r}"]
+        if self.have_gcs:
+            argv += ["--gcs-out", f"127.0.0.1:{self.sim_gcs_out}"]
+        if self.faulty and self.lockstep:
+            argv += ["--tick-copies", str(TICK_COPIES)]
+        return argv
+
+    def _gcs_argv(self) -> list[str]:
+        args = self.args
+        argv = PY + ["gcs", *self.scn, "--listen", f"127.0.0.1:{self.gport}", "--until-complete",
+                     "--quiet"]
+        if args.summary:
+            argv += ["--summary", str(args.summary)]
+        if args.tlog:
+            argv += ["--tlog", str(args.tlog)]
+        if args.gcs_web:
+            argv += ["--web", args.gcs_web]
+        return argv
+
+    def _mission_argv(self) -> list[str]:
+        args = self.args
+        argv = PY + ["mission", *self.scn, "--method", args.method, "--seed", str(args.seed),
+                     "--base-port", str(self.base), "--out", str(self.mission_out),
+                     "--autopilot", ",".join(self.autopilots)]
+        argv += self._lossy_link_options()
+        if not self.faulty and args.setpoint_interval is not None:
+            argv += ["--setpoint-interval", str(args.setpoint_interval)]
+        if args.swarms:
+            argv += ["--swarms", ",".join(str(s) for s in args.swarms)]
+        if self.lockstep:
+            argv.append("--lockstep")
+        if self.have_gcs:
+            argv += ["--gcs", f"127.0.0.1:{self.gport}"]
+        if args.time_cap is not None:
+            argv += ["--time-cap", str(args.time_cap)]
+        if args.wall_timeout is not None:
+            argv += ["--wall-timeout", str(args.wall_timeout)]
+        return argv
+
+    def _lossy_link_options(self) -> list[str]:
+        """The mission layer's options on a faulty link (none on a clean one)."""
+        if not self.faulty:
+            return []
+        # a lossy link: P(no ACK in 10 tries) = (1 - (1 - loss)^2)^10
+        argv = ["--command-retries", "10", "--setpoint-interval", "0.05"]
+        # and a longer liveness timeout: at 20 % loss plus jitter three 1 Hz heartbeats in a row
+        # go missing too often for MAVSDK's 3 s rule to mean "this vehicle is gone"
+        argv += ["--heartbeat-timeout", "10"]
+        if not self.lockstep:      # one fresh FIRE_REPORT per planner period despite the loss
+            argv += ["--sensor-rate", "5"]
+        else:
+            # each tick (with its setpoint) and each tick observation goes TICK_COPIES times, so
+            # one attempt fails only when every copy one way is lost; an unanswered tick is
+            # repeated just after the worst round trip (link times in wall ms in lockstep);
+            # liveness in attempts
+            rtt_s = 2.0 * self.spec.max_delay_ms / 1000.0
+            argv += ["--tick-copies", str(TICK_COPIES), "--lost-after-ticks", "8",
+                     "--tick-resend", f"{max(0.1, 1.1 * rtt_s + 0.05):.3f}"]
+        return argv
+
+
 def main(args) -> int:
     from mission.cli.mission import start_positions
     from mission.link.runner import MissionSetup
+    from vehicle_sim.cli.args import fleet_autopilots, signing_key_of
     from vehicle_sim.scenario import load_scenario
-
-    from vehicle_sim.cli.args import signing_key_of
-    from vehicle_sim.sitl.faults import FaultProxy, FaultSpec
     try:
         key = signing_key_of(args)
     except ValueError as exc:
         print(f"swarmfire sitl: {exc}", file=sys.stderr)
         return 2
-    scenario = load_scenario(args.scenario)
-    setup = MissionSetup.build(scenario, args.method, args.swarms, args.seed)
-    n = sum(setup.swarm_sizes)
-    from vehicle_sim.cli.args import fleet_autopilots
+    setup = MissionSetup.build(load_scenario(args.scenario), args.method, args.swarms, args.seed)
     try:
-        autopilots = fleet_autopilots(args.autopilot, None, n)
+        autopilots = fleet_autopilots(args.autopilot, None, sum(setup.swarm_sizes))
     except ValueError as exc:
         print(f"swarmfire sitl: {exc}", file=sys.stderr)
         return 2
-    lockstep = args.speedup is None
-    spec = fault_spec(args)
-    faulty = not spec.clean
-    if args.link_vehicles:
-        chosen = set(args.link_vehicles)
-        specs = {i: (spec if i in chosen else FaultSpec()) for i in range(n)}
-    else:
-        specs = {}
-    have_gcs = not args.no_gcs and importlib.util.find_spec("gcs.cli") is not None
-    if not args.no_gcs and not have_gcs:
-        print("swarmfire sitl: the gcs package is not installed; flying without a ground station")
-    base = args.base_port if args.base_port is not None else free_udp_block(n)
-    gport = args.gcs_port if args.gcs_port is not None else free_udp_block(1)
-    proxy = None
-    mission_base, sim_gcs_out = base, gport
-    if faulty:   # the proxy takes the vehicles' ports the mission layer sends to; the sim moves
-        sim_base = free_udp_block(n)
-        gproxy = free_udp_block(1) if have_gcs and not args.link_no_gcs else None
-        proxy = FaultProxy(n, sim_base, base,
-                           None if gproxy is None else (gproxy, ("127.0.0.1", gport)),
-                           default=FaultSpec() if specs else spec, specs=specs,
-                           seed=args.link_seed, time_scale=1.0 if lockstep else args.speedup)
-        if gproxy is not None:
-            sim_gcs_out = gproxy
-    else:
-        sim_base = base
-    py = [sys.executable, "-m", "mission.cli"]
-    # Every child gets the scenario by name, the default too: the GCS needs its fire count to
-    # know when the mission is complete (without it, "every fire seen is out" ended it early).
-    from vehicle_sim.scenario import default_scenario_path
-    scn = ["--scenario", str(args.scenario if args.scenario is not None else default_scenario_path())]
     tmp = tempfile.TemporaryDirectory(prefix="swarmfire-sitl-")
-    p0_file = Path(tmp.name) / "start_positions.json"
-    p0_file.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
-    mission_out = args.mission_out or Path(tmp.name) / "mission.json"
-
-    sim_argv = py + ["sim", *scn, "--vehicles", str(n), "--seed", str(args.seed), "--base-port",
-                     str(sim_base), "--start-positions", str(p0_file),
-                     "--autopilot", ",".join(autopilots)]
-    sim_argv += ["--lockstep"] + ([] if args.airborne else ["--wait-mission-start"]) if lockstep \
-        else ["--speedup", str(args.speedup)]
-    if args.airborne:
-        sim_argv.append("--airborne")
-    for inst, at in args.fail:
-        sim_argv += ["--fail", f"{inst}@{at!r}"]
-    if have_gcs:
-        sim_argv += ["--gcs-out", f"127.0.0.1:{sim_gcs_out}"]
-    gcs_argv = py + ["gcs", *scn, "--listen", f"127.0.0.1:{gport}", "--until-complete", "--quiet"]
-    if args.summary:
-        gcs_argv += ["--summary", str(args.summary)]
-    if args.tlog:
-        gcs_argv += ["--tlog", str(args.tlog)]
-    if args.gcs_web:
-        gcs_argv += ["--web", args.gcs_web]
-    mission_argv = py + ["mission", *scn, "--method", args.method, "--seed", str(args.seed),
-                         "--base-port", str(mission_base), "--out", str(mission_out),
-                         "--autopilot", ",".join(autopilots)]
-    if key is not None:
-        for argv in (sim_argv, gcs_argv, mission_argv):
-            argv += ["--signing-key", key.hex()]
-    if faulty:                # a lossy link: P(no ACK in 10 tries) = (1 - (1 - loss)^2)^10
-        mission_argv += ["--command-retries", "10", "--setpoint-interval", "0.05"]
-        # and a longer liveness timeout: at 20 % loss plus jitter three 1 Hz heartbeats in a row
-        # go missing too often for MAVSDK's 3 s rule to mean "this vehicle is gone"
-        mission_argv += ["--heartbeat-timeout", "10"]
-        if not lockstep:      # one fresh FIRE_REPORT per planner period despite the loss
-            mission_argv += ["--sensor-rate", "5"]
-    elif args.setpoint_interval is not None:
-        mission_argv += ["--setpoint-interval", str(args.setpoint_interval)]
-    if faulty and lockstep:
-        # each tick (with its setpoint) and each tick observation goes TICK_COPIES times, so one
-        # attempt fails only when every copy one way is lost; an unanswered tick is repeated just
-        # after the worst round trip (link times in wall ms in lockstep); liveness in attempts
-        rtt_s = 2.0 * spec.max_delay_ms / 1000.0
-        sim_argv += ["--tick-copies", str(TICK_COPIES)]
-        mission_argv += ["--tick-copies", str(TICK_COPIES), "--lost-after-ticks", "8",
-                         "--tick-resend", f"{max(0.1, 1.1 * rtt_s + 0.05):.3f}"]
-    if args.swarms:
-        mission_argv += ["--swarms", ",".join(str(s) for s in args.swarms)]
-    if lockstep:
-        mission_argv.append("--lockstep")
-    if have_gcs:
-        mission_argv += ["--gcs", f"127.0.0.1:{gport}"]
-    if args.time_cap is not None:
-        mission_argv += ["--time-cap", str(args.time_cap)]
-    if args.wall_timeout is not None:
-        mission_argv += ["--wall-timeout", str(args.wall_timeout)]
-
-    retries = int(mission_argv[mission_argv.index("--command-retries") + 1]) \
-        if "--command-retries" in mission_argv else 3
-    mission_grace = STOP_GRACE_S + 2 * retries * COMMAND_TRY_S
+    plan = _Plan(args, setup, autopilots, key, tmp)
+    if not args.no_gcs and not plan.have_gcs:
+        print("swarmfire sitl: the gcs package is not installed; flying without a ground station")
+    plan.p0_file.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
     children: list[_Child] = []
-    stopping = threading.Event()
     old = {}
 
     def _on_signal(signum, frame):
-        stopping.set()
         raise KeyboardInterrupt
     if threading.current_thread() is threading.main_thread():
         for s in (signal.SIGINT, signal.SIGTERM):
             old[s] = signal.signal(s, _on_signal)
     rc = 1
-    wall0 = time.monotonic()
     try:
-        clock = "lockstep" if lockstep else f"speed-up {args.speedup:g}"
-        kinds = sorted(set(autopilots))
-        print(f"swarmfire sitl: {setup.method} swarms {setup.swarm_sizes} seed {args.seed}, "
-              f"{n} vehicles ({'/'.join(kinds) if len(kinds) > 1 else kinds[0]}), {clock}",
-              flush=True)
-        if proxy is not None:
-            proxy.start()
-            print(f"  faults   loss {spec.loss:g}, delay {spec.delay_ms:g} ms, jitter "
-                  f"{spec.jitter_ms:g} ms, dup {spec.duplicate:g}, reorder {spec.reorder:g}, seed "
-                  f"{args.link_seed} on udp 127.0.0.1:{base}..{base + n - 1} -> sim "
-                  f"{sim_base}..{sim_base + n - 1}"
-                  + ("" if proxy.gcs_listen is None else f"; gcs link via {proxy.gcs_listen[1]}"),
-                  flush=True)
-        sim = _Child("sim", sim_argv, args.quiet)
-        children.append(sim)
-        if not sim.wait_line("Ctrl-C to stop.", STARTUP_TIMEOUT_S):
-            print("swarmfire sitl: the simulator did not start\n" + sim.tail(), file=sys.stderr)
-            return 1
-        print(f"  sim      vehicles on udp 127.0.0.1:{base}..{base + n - 1} (sysid 1..{n})", flush=True)
-        if have_gcs:
-            gcs = _Child("gcs", gcs_argv, args.quiet)
-            children.append(gcs)
-            if not gcs.wait_line("listening on", STARTUP_TIMEOUT_S):
-                print("swarmfire sitl: the ground station did not start\n" + gcs.tail(),
-                      file=sys.stderr)
-                return 1
-            print(f"  gcs      listening on udp 127.0.0.1:{gport}"
-                  + (f", summary {args.summary}" if args.summary else "")
-                  + (f", tlog {args.tlog}" if args.tlog else "")
-                  + (f", live view http://{args.gcs_web}/" if args.gcs_web else ""), flush=True)
-        mission = _Child("mission", mission_argv, args.quiet, progress=_progress_bar(args.quiet))
-        children.append(mission)
-        from vehicle_sim.protocol import MISSION_SYSID
-        print(f"  mission  sysid {MISSION_SYSID} component 191, one udp socket per vehicle"
-              + (f", phases to 127.0.0.1:{gport}" if have_gcs else ""), flush=True)
-        while mission.proc.poll() is None:
-            if args.wall_timeout is not None and time.monotonic() - wall0 > args.wall_timeout + 30:
-                print("swarmfire sitl: wall-time limit reached", file=sys.stderr)
-                mission.stop(grace=mission_grace)
-                break
-            time.sleep(0.05)
-        rc = mission.proc.returncode if mission.proc.returncode is not None else 1
-        if have_gcs:                              # the GCS stops by itself once every fire is out
-            try:
-                gcs.proc.wait(GCS_FINISH_S if rc == 0 else 1.0)
-            except subprocess.TimeoutExpired:
-                pass
-        if mission_out.exists():
-            res = json.loads(mission_out.read_text(encoding="utf-8"))
-            if proxy is not None:          # what was injected, beside what it did
-                res["link_faults"] = proxy.stats()
-                mission_out.write_text(json.dumps(res, indent=2), encoding="utf-8")
-            print(f"swarmfire sitl: mission {'completed' if res['completed'] else 'NOT completed'}: "
-                  f"detection {res['detection_time_s']} s, mission {res['mission_time_s']} s, "
-                  f"FER {res['fer']:.4f}, {res['link']['sim_s_per_wall_s']} sim s per wall s",
-                  flush=True)
+        rc = _fly(plan, children)
     except KeyboardInterrupt:
         print("swarmfire sitl: interrupted, stopping", file=sys.stderr)
         rc = 130
     finally:
         for c in reversed(children):             # mission (safe stop), gcs (summary), sim
             c.stop(signal.SIGINT if c.name == "sim" else signal.SIGTERM,
-                   mission_grace if c.name == "mission" else STOP_GRACE_S)
-        if proxy is not None:
-            proxy.close()
+                   plan.mission_grace if c.name == "mission" else STOP_GRACE_S)
+        if plan.proxy is not None:
+            plan.proxy.close()
         for s, h in old.items():
             signal.signal(s, h)
         tmp.cleanup()
-    if have_gcs and args.summary and args.summary.exists():
+    if plan.have_gcs and args.summary and args.summary.exists():
         m = json.loads(args.summary.read_text(encoding="utf-8")).get("metrics", {})
         print(f"swarmfire sitl: GCS summary {args.summary}: completed {m.get('completed')}, "
               f"detection {m.get('detection_time_s')} s, mission {m.get('mission_time_s')} s, "
               f"FER {m.get('fer')}", flush=True)
+    return rc
+
+
+def _announce(plan: _Plan) -> None:
+    """The first lines: what flies, and the faults injected."""
+    args, spec, base, n = plan.args, plan.spec, plan.base, plan.n
+    clock = "lockstep" if plan.lockstep else f"speed-up {args.speedup:g}"
+    kinds = sorted(set(plan.autopilots))
+    print(f"swarmfire sitl: {plan.setup.method} swarms {plan.setup.swarm_sizes} seed {args.seed}, "
+          f"{n} vehicles ({'/'.join(kinds) if len(kinds) > 1 else kinds[0]}), {clock}",
+          flush=True)
+    if plan.proxy is not None:
+        plan.proxy.start()
+        sim_base = plan.sim_base
+        print(f"  faults   loss {spec.loss:g}, delay {spec.delay_ms:g} ms, jitter "
+              f"{spec.jitter_ms:g} ms, dup {spec.duplicate:g}, reorder {spec.reorder:g}, seed "
+              f"{args.link_seed} on udp 127.0.0.1:{base}..{base + n - 1} -> sim "
+              f"{sim_base}..{sim_base + n - 1}"
+              + ("" if plan.proxy.gcs_listen is None else f"; gcs link via {plan.proxy.gcs_listen[1]}"),
+              flush=True)
+
+
+def _start(plan: _Plan, children: list) -> "_Child | None":
+    """The simulator, then the GCS, then the mission layer, each once the one before listens;
+    the mission child, or None (with the reason on stderr) when a child did not start."""
+    args, n, base, gport = plan.args, plan.n, plan.base, plan.gport
+    sim = _Child("sim", plan.sim_argv, args.quiet)
+    children.append(sim)
+    if not sim.wait_line("Ctrl-C to stop.", STARTUP_TIMEOUT_S):
+        print("swarmfire sitl: the simulator did not start\n" + sim.tail(), file=sys.stderr)
+        return None
+    print(f"  sim      vehicles on udp 127.0.0.1:{base}..{base + n - 1} (sysid 1..{n})", flush=True)
+    if plan.have_gcs:
+        gcs = _Child("gcs", plan.gcs_argv, args.quiet)
+        children.append(gcs)
+        if not gcs.wait_line("listening on", STARTUP_TIMEOUT_S):
+            print("swarmfire sitl: the ground station did not start\n" + gcs.tail(),
+                  file=sys.stderr)
+            return None
+        print(f"  gcs      listening on udp 127.0.0.1:{gport}"
+              + (f", summary {args.summary}" if args.summary else "")
+              + (f", tlog {args.tlog}" if args.tlog else "")
+              + (f", live view http://{args.gcs_web}/" if args.gcs_web else ""), flush=True)
+    mission = _Child("mission", plan.mission_argv, args.quiet, progress=_progress_bar(args.quiet))
+    children.append(mission)
+    from vehicle_sim.protocol import MISSION_SYSID
+    print(f"  mission  sysid {MISSION_SYSID} component 191, one udp socket per vehicle"
+          + (f", phases to 127.0.0.1:{gport}" if plan.have_gcs else ""), flush=True)
+    return mission
+
+
+def _fly(plan: _Plan, children: list) -> int:
+    """Start the children, wait for the mission to end; its exit status."""
+    args, wall0 = plan.args, time.monotonic()
+    _announce(plan)
+    mission = _start(plan, children)
+    if mission is None:
+        return 1
+    while mission.proc.poll() is None:
+        if args.wall_timeout is not None and time.monotonic() - wall0 > args.wall_timeout + 30:
+            print("swarmfire sitl: wall-time limit reached", file=sys.stderr)
+            mission.stop(grace=plan.mission_grace)
+            break
+        time.sleep(0.05)
+    rc = mission.proc.returncode if mission.proc.returncode is not None else 1
+    for gcs in (c for c in children if c.name == "gcs"):   # it stops by itself once all are out
+        try:
+            gcs.proc.wait(GCS_FINISH_S if rc == 0 else 1.0)
+        except subprocess.TimeoutExpired:
+            pass
+    if plan.mission_out.exists():
+        res = json.loads(plan.mission_out.read_text(encoding="utf-8"))
+        if plan.proxy is not None:          # what was injected, beside what it did
+            res["link_faults"] = plan.proxy.stats()
+            plan.mission_out.write_text(json.dumps(res, indent=2), encoding="utf-8")
+        print(f"swarmfire sitl: mission {'completed' if res['completed'] else 'NOT completed'}: "
+              f"detection {res['detection_time_s']} s, mission {res['mission_time_s']} s, "
+              f"FER {res['fer']:.4f}, {res['link']['sim_s_per_wall_s']} sim s per wall s",
+              flush=True)
     return rc

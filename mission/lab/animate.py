@@ -47,90 +47,115 @@ def animate_mission(scn: Scenario, method: str, seed: int, out: str | Path, *,
     """Fly the mission and write the GIF; returns (path, number of frames)."""
     import matplotlib
     matplotlib.use("Agg")
-    from vehicle_sim.world.ellipse import front_point
     import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection
 
     rec = 5.0 if every_s is None else max(0.5, min(float(every_s), 5.0))
     res = run_mission(scn, method, swarm_sizes, seed, record=True, record_every_s=rec,
                       time_cap_s=time_cap_s)
-    tl = res.timeline
-    t = np.asarray(tl["t"], float)
-    pos = np.asarray(tl["positions"], float)              # (k, n, 2)
-    roles = np.asarray(tl["roles"], int)                  # (k, n)
-    fa, fb = np.asarray(tl["fire_a_m"], float), np.asarray(tl["fire_b_m"], float)
+    t = np.asarray(res.timeline["t"], float)
     if every_s is None:
         every_s = max(rec, math.ceil(t[-1] / TARGET_FRAMES / rec) * rec)
     idx = frame_indices(t, float(every_s), max_frames)
-    sizes = res.swarm_sizes
-    swarm_of = np.repeat(np.arange(len(sizes)), sizes)
-    colours = plt.cm.tab10(swarm_of % 10)
-    centres = np.asarray(scn.fire_centres, float)
-    trail_n = max(1, int(round(trail_s / rec)))
+    frame = _Frame(scn, res, max(1, int(round(trail_s / rec))))
+    try:
+        return _write_gif(frame, idx, Path(out), fps, dpi)
+    finally:
+        plt.close(frame.fig)
 
-    fig, ax = plt.subplots(figsize=(6.4, 6.4 * scn.height_m / scn.width_m + 0.4))
-    ax.set_xlim(0, scn.width_m)
-    ax.set_ylim(0, scn.height_m)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x east (m)")
-    ax.set_ylabel("y north (m)")
-    ax.grid(alpha=0.2)
-    trails = LineCollection([], linewidths=0.7, alpha=0.55)
-    ax.add_collection(trails)
-    th = np.linspace(0, 2 * np.pi, 90)
-    fronts = [ax.plot([], [], "-", color="red", lw=1.4)[0] for _ in range(len(centres))]
-    for j, c in enumerate(centres):
-        ax.plot(*c, "x", color="darkred", ms=5)
-        ax.annotate(f"f{j + 1}", c, xytext=(4, 4), textcoords="offset points", color="darkred",
-                    fontsize=8)
-    markers = [rm for rm in ROLE_MARKERS if (roles == rm[0]).any() or rm[0] >= 0]
-    dots = {r: ax.scatter([], [], marker=m, s=40, edgecolors="k", linewidths=0.3, label=lab, zorder=3)
-            for r, m, lab in markers}
-    from matplotlib.lines import Line2D
-    ax.legend(handles=[Line2D([], [], marker=m, ls="", color="0.55", mec="k", mew=0.4, label=lab)
-                       for _, m, lab in markers] +
-                      [Line2D([], [], color="red", label="fire front")],
-              loc="upper right", fontsize=7, framealpha=0.8)
-    title = ax.set_title("", fontsize=9)
-    fig.tight_layout()
 
-    def draw(frame_no: int):
-        k = int(idx[frame_no])
-        lo = max(0, k - trail_n)
-        trails.set_segments([pos[lo:k + 1, i] for i in range(pos.shape[1])])
-        trails.set_color(colours)
-        for j, c in enumerate(centres):
-            a, b = fa[k, j], fb[k, j]
-            if a > 0 and "fire_centre_m" in tl:   # a wind-driven fire: moving and rotated
-                x, y = front_point(*tl["fire_centre_m"][k][j], a, b, th, tl["fire_theta_rad"][k][j])
-                fronts[j].set_data(x, y)
-                fronts[j].set_color("red" if tl["fire_area_m2"][k][j] > 0 else "grey")
-            elif a > 0:
-                fronts[j].set_data(c[0] + a * np.cos(th), c[1] + b * np.sin(th))
-                fronts[j].set_color("red" if tl["fire_area_m2"][k][j] > 0 else "grey")
-            else:
-                fronts[j].set_data([], [])
-        for r, _, _ in markers:
-            sel = roles[k] == r
-            dots[r].set_offsets(pos[k, sel] if sel.any() else np.empty((0, 2)))
-            dots[r].set_facecolors(colours[sel] if sel.any() else np.empty((0, 4)))
-        title.set_text(
-            f"{res.method} {sizes} seed {res.seed}   t = {t[k]:6.0f} s ({t[k] / 60:5.1f} min)\n"
+class _Frame:
+    """The figure of one mission and how to draw its sample k: the area, the fires' fronts,
+    the vehicles (colour: swarm, marker: role) and their trails, the title line."""
+
+    def __init__(self, scn: Scenario, res, trail_n: int):
+        import matplotlib.pyplot as plt
+        tl = self.tl = res.timeline
+        self.res, self.trail_n = res, trail_n
+        self.t = np.asarray(tl["t"], float)
+        self.pos = np.asarray(tl["positions"], float)              # (k, n, 2)
+        self.roles = np.asarray(tl["roles"], int)                  # (k, n)
+        self.fa, self.fb = np.asarray(tl["fire_a_m"], float), np.asarray(tl["fire_b_m"], float)
+        swarm_of = np.repeat(np.arange(len(res.swarm_sizes)), res.swarm_sizes)
+        self.colours = plt.cm.tab10(swarm_of % 10)
+        self.centres = np.asarray(scn.fire_centres, float)
+        self.th = np.linspace(0, 2 * np.pi, 90)
+        self.fig, ax = plt.subplots(figsize=(6.4, 6.4 * scn.height_m / scn.width_m + 0.4))
+        self._area(ax, scn)
+        self._artists(ax)
+        self.fig.tight_layout()
+
+    def _area(self, ax, scn: Scenario) -> None:
+        ax.set_xlim(0, scn.width_m)
+        ax.set_ylim(0, scn.height_m)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x east (m)")
+        ax.set_ylabel("y north (m)")
+        ax.grid(alpha=0.2)
+
+    def _artists(self, ax) -> None:
+        from matplotlib.collections import LineCollection
+        from matplotlib.lines import Line2D
+        self.trails = LineCollection([], linewidths=0.7, alpha=0.55)
+        ax.add_collection(self.trails)
+        self.fronts = [ax.plot([], [], "-", color="red", lw=1.4)[0] for _ in range(len(self.centres))]
+        for j, c in enumerate(self.centres):       # drawn above the trails and fronts
+            ax.plot(*c, "x", color="darkred", ms=5)
+            ax.annotate(f"f{j + 1}", c, xytext=(4, 4), textcoords="offset points", color="darkred",
+                        fontsize=8)
+        roles = self.roles
+        self.markers = [rm for rm in ROLE_MARKERS if (roles == rm[0]).any() or rm[0] >= 0]
+        self.dots = {r: ax.scatter([], [], marker=m, s=40, edgecolors="k", linewidths=0.3, label=lab,
+                                   zorder=3)
+                     for r, m, lab in self.markers}
+        ax.legend(handles=[Line2D([], [], marker=m, ls="", color="0.55", mec="k", mew=0.4, label=lab)
+                           for _, m, lab in self.markers] +
+                          [Line2D([], [], color="red", label="fire front")],
+                  loc="upper right", fontsize=7, framealpha=0.8)
+        self.title = ax.set_title("", fontsize=9)
+
+    def draw(self, k: int) -> None:
+        pos, tl, res, t = self.pos, self.tl, self.res, self.t
+        lo = max(0, k - self.trail_n)
+        self.trails.set_segments([pos[lo:k + 1, i] for i in range(pos.shape[1])])
+        self.trails.set_color(self.colours)
+        self._fronts(k)
+        for r, _, _ in self.markers:
+            sel = self.roles[k] == r
+            self.dots[r].set_offsets(pos[k, sel] if sel.any() else np.empty((0, 2)))
+            self.dots[r].set_facecolors(self.colours[sel] if sel.any() else np.empty((0, 4)))
+        self.title.set_text(
+            f"{res.method} {res.swarm_sizes} seed {res.seed}   t = {t[k]:6.0f} s ({t[k] / 60:5.1f} min)\n"
             f"swarms searching {tl['searching'][k]} mitigating {tl['mitigating'][k]}   "
             f"fires detected {tl['fires_detected'][k]} remaining {tl['fires_remaining'][k]}")
-        return [trails, *fronts, *dots.values(), title]
 
+    def _fronts(self, k: int) -> None:
+        from vehicle_sim.world.ellipse import front_point
+        tl, th = self.tl, self.th
+        for j, c in enumerate(self.centres):
+            a, b = self.fa[k, j], self.fb[k, j]
+            if a > 0 and "fire_centre_m" in tl:   # a wind-driven fire: moving and rotated
+                x, y = front_point(*tl["fire_centre_m"][k][j], a, b, th, tl["fire_theta_rad"][k][j])
+                self.fronts[j].set_data(x, y)
+                self.fronts[j].set_color("red" if tl["fire_area_m2"][k][j] > 0 else "grey")
+            elif a > 0:
+                self.fronts[j].set_data(c[0] + a * np.cos(th), c[1] + b * np.sin(th))
+                self.fronts[j].set_color("red" if tl["fire_area_m2"][k][j] > 0 else "grey")
+            else:
+                self.fronts[j].set_data([], [])
+
+
+def _write_gif(frame: _Frame, idx: np.ndarray, out: Path, fps: float, dpi: int) -> tuple[Path, int]:
+    """One Agg draw per sample of ``idx``, straight into Pillow; the GIF at ``fps``."""
     from PIL import Image
-    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    fig = frame.fig
     fig.set_dpi(dpi)
     frames = []
-    for n in range(len(idx)):            # one Agg draw per frame, straight into Pillow
-        draw(n)
+    for k in idx:
+        frame.draw(int(k))
         fig.canvas.draw()
         rgb = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])
         frames.append(rgb.quantize(colors=64, method=Image.Quantize.MEDIANCUT))
-    plt.close(fig)
     frames[0].save(out, save_all=True, append_images=frames[1:], loop=0,
                    duration=max(20, int(round(1000.0 / fps))), disposal=1)
     return out, len(frames)

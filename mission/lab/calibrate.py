@@ -556,6 +556,8 @@ def _f(x, nd=2):
 
 
 def format_report(rep: dict) -> str:
+    """The calibration report as Markdown: the fit, the near-best fits, the predictions, the
+    best fit re-measured and the sensitivity."""
     p = rep["protocol"]
     best = rep["best"]
     L = ["# Calibration report", "",
@@ -588,6 +590,18 @@ def format_report(rep: dict) -> str:
     if re_:
         L += ["", f"Loss of the best fit re-measured at {re_['runs']} runs: {re_['loss']:.4f} "
                   f"(trial estimate at {p['runs']} runs: {best['loss']:.4f})."]
+    L += (_near_best_md(rep) + _predictions_md(rep) + _remeasured_md(rep)
+          + _sensitivity_md(rep))
+    L += ["", f"Fitted scenario: {rep.get('scenario_out', '-')}"]
+    return "\n".join(L) + "\n"
+
+
+
+
+def _near_best_md(rep: dict) -> list[str]:
+    """The near-best fits and how many trials came within 10 % of the best."""
+    p, best = rep["protocol"], rep["best"]
+    L: list[str] = []
     L += ["", f"## Near-best fits (the {len(rep['near_best'])} lowest losses)", "",
           "| trial | loss | " + " | ".join(p["fit"]) + " |", "|---|---|" + "---|" * len(p["fit"])]
     for f in rep["near_best"]:
@@ -597,6 +611,12 @@ def format_report(rep: dict) -> str:
     L += ["", f"Trials within 10 % of the best loss: {len(within)} of {len(rep['trials'])} finished; "
               f"{len(rep['pruned'])} more were stopped early (after the Levy or Normal walk, their "
               f"loss could no longer enter the near-best set)."]
+    return L
+
+
+def _predictions_md(rep: dict) -> list[str]:
+    """The rows never fitted, per near-best fit, and their spread across fits."""
+    L: list[str] = []
     pr = rep["predictions"]
     L += ["", f"## Predictions (never fitted): {pr['runs']} runs per near-best fit, means over finished missions",
           "", "| row | trial | detection (min) | mission (min) | FER | done |", "|---|---|---|---|---|---|"]
@@ -613,32 +633,47 @@ def format_report(rep: dict) -> str:
             for k in METRICS) + " | |")
         if paper:
             L.append(f"| {label} paper | | {paper[0]} | {paper[1]} | {paper[2]} | |")
-    if re_:
-        L += ["", f"## Best fit re-measured at {re_['runs']} runs (all rows; means over finished "
-                  f"missions, as `swarmfire experiment` reports them)", "",
-              "| row | detection (min) | mission (min) | FER | done | paper |", "|---|---|---|---|---|---|"]
-        for label, c in re_["cells"].items():
-            cm = c["completed_means"]
-            L.append(f"| {label} | {_f(cm['detection_min'])} | {_f(cm['mission_min'])} | "
-                     f"{_f(cm['fer'], 3)} | {c['completed']}/{c['runs']} | {_paper_txt(label)} |")
-        ms, oms = re_["cells"].get("MSCIDC"), re_["cells"].get("OMS-DFC")
-        if ms and oms:
-            red = {k: (1 - ms["completed_means"][k] / oms["completed_means"][k]) * 100
-                   for k in METRICS if ms["completed_means"][k] and oms["completed_means"][k]}
-            L += ["", "MSCIDC's reduction against OMS-DFC (positive: MSCIDC better): " + ", ".join(
-                f"{k} {v:+.1f} %" for k, v in red.items())
-                  + " (paper: detection +54.2 %, mission +60.3 %, FER +63.8 %)."]
-    if rep.get("sensitivity"):
-        L += ["", f"## Sensitivity, one at a time ({p['runs']} runs, the fit's seeds; capped missions at the cap)",
-              "", "| setting | " + " | ".join(f"{m.split('-')[0]} det / mis / FER" for m in WALK_METHODS) +
-              " | loss |", "|---|" + "---|" * (len(WALK_METHODS) + 1)]
-        for tag, s in rep["sensitivity"].items():
-            L.append(f"| {tag} | " + " | ".join(
-                f"{s['cells'][m]['detection_min']:.1f} / {s['cells'][m]['mission_min']:.1f} / "
-                f"{s['cells'][m]['fer']:.3f} ({s['cells'][m]['completed']}/{s['cells'][m]['runs']})"
-                for m in WALK_METHODS) + f" | {s['loss']:.4f} |")
-    L += ["", f"Fitted scenario: {rep.get('scenario_out', '-')}"]
-    return "\n".join(L) + "\n"
+    return L
+
+
+def _remeasured_md(rep: dict) -> list[str]:
+    """Every row of the best fit re-measured at more runs (none without)."""
+    re_ = rep.get("remeasure")
+    L: list[str] = []
+    if not re_:
+        return L
+    L += ["", f"## Best fit re-measured at {re_['runs']} runs (all rows; means over finished "
+              f"missions, as `swarmfire experiment` reports them)", "",
+          "| row | detection (min) | mission (min) | FER | done | paper |", "|---|---|---|---|---|---|"]
+    for label, c in re_["cells"].items():
+        cm = c["completed_means"]
+        L.append(f"| {label} | {_f(cm['detection_min'])} | {_f(cm['mission_min'])} | "
+                 f"{_f(cm['fer'], 3)} | {c['completed']}/{c['runs']} | {_paper_txt(label)} |")
+    ms, oms = re_["cells"].get("MSCIDC"), re_["cells"].get("OMS-DFC")
+    if ms and oms:
+        red = {k: (1 - ms["completed_means"][k] / oms["completed_means"][k]) * 100
+               for k in METRICS if ms["completed_means"][k] and oms["completed_means"][k]}
+        L += ["", "MSCIDC's reduction against OMS-DFC (positive: MSCIDC better): " + ", ".join(
+            f"{k} {v:+.1f} %" for k, v in red.items())
+              + " (paper: detection +54.2 %, mission +60.3 %, FER +63.8 %)."]
+    return L
+
+
+def _sensitivity_md(rep: dict) -> list[str]:
+    """The one-at-a-time sensitivity table (none without)."""
+    p = rep["protocol"]
+    L: list[str] = []
+    if not rep.get("sensitivity"):
+        return L
+    L += ["", f"## Sensitivity, one at a time ({p['runs']} runs, the fit's seeds; capped missions at the cap)",
+          "", "| setting | " + " | ".join(f"{m.split('-')[0]} det / mis / FER" for m in WALK_METHODS) +
+          " | loss |", "|---|" + "---|" * (len(WALK_METHODS) + 1)]
+    for tag, s in rep["sensitivity"].items():
+        L.append(f"| {tag} | " + " | ".join(
+            f"{s['cells'][m]['detection_min']:.1f} / {s['cells'][m]['mission_min']:.1f} / "
+            f"{s['cells'][m]['fer']:.3f} ({s['cells'][m]['completed']}/{s['cells'][m]['runs']})"
+            for m in WALK_METHODS) + f" | {s['loss']:.4f} |")
+    return L
 
 
 def _paper_txt(label: str) -> str:

@@ -81,7 +81,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def main(args) -> int:
     from vehicle_sim.scenario import load_scenario
-    from vehicle_sim.sitl import Sim
 
     if not 1 <= args.vehicles <= MAX_VEHICLES:
         print(f"swarmfire sim: --vehicles must be in 1..{MAX_VEHICLES}", file=sys.stderr)
@@ -95,30 +94,45 @@ def main(args) -> int:
         print(f"swarmfire sim: {exc}", file=sys.stderr)
         return 2
     scenario = load_scenario(args.scenario)
-    start, per_vehicle = None, None
     try:
-        if args.start_positions is not None:
-            try:
-                data = json.loads(args.start_positions.read_text(encoding="utf-8"))
-            except (OSError, json.JSONDecodeError) as exc:
-                raise ValueError(f"--start-positions: cannot read {args.start_positions}: {exc}")
-            start, per_vehicle = parse_start_positions(data)
-            if len(start) != args.vehicles:
-                raise ValueError(f"--start-positions: {len(start)} entries for "
-                                 f"{args.vehicles} vehicles")
-        autopilots = fleet_autopilots(args.autopilot, per_vehicle, args.vehicles)
-        sim = Sim(scenario, args.vehicles, seed=args.seed, speedup=args.speedup,
-                  lockstep=args.lockstep, bind=args.bind, base_port=args.base_port,
-                  gcs_out=args.gcs_out, start_positions=start, airborne=args.airborne,
-                  wait_mission_start=args.wait_mission_start, fail_at=dict(args.fail),
-                  signing_key=key, tick_copies=args.tick_copies, autopilot=autopilots,
-                  fire_sensing=not args.no_fire_sensing, tcp_base_port=args.tcp_base_port)
+        sim, autopilots = _make_sim(args, scenario, key)
     except OSError as exc:
         print(f"swarmfire sim: cannot open the vehicles' UDP ports: {exc}", file=sys.stderr)
         return 1
     except ValueError as exc:
         print(f"swarmfire sim: {exc}", file=sys.stderr)
         return 2
+    _banner(args, scenario, sim, autopilots, key)
+    _serve(args, sim)
+    return 0
+
+
+def _make_sim(args, scenario, key):
+    """(the Sim of the command line, its autopilot per vehicle); ValueError naming a bad
+    option, OSError when a port cannot be opened."""
+    from vehicle_sim.sitl import Sim
+    start, per_vehicle = None, None
+    if args.start_positions is not None:
+        try:
+            data = json.loads(args.start_positions.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"--start-positions: cannot read {args.start_positions}: {exc}")
+        start, per_vehicle = parse_start_positions(data)
+        if len(start) != args.vehicles:
+            raise ValueError(f"--start-positions: {len(start)} entries for "
+                             f"{args.vehicles} vehicles")
+    autopilots = fleet_autopilots(args.autopilot, per_vehicle, args.vehicles)
+    sim = Sim(scenario, args.vehicles, seed=args.seed, speedup=args.speedup,
+              lockstep=args.lockstep, bind=args.bind, base_port=args.base_port,
+              gcs_out=args.gcs_out, start_positions=start, airborne=args.airborne,
+              wait_mission_start=args.wait_mission_start, fail_at=dict(args.fail),
+              signing_key=key, tick_copies=args.tick_copies, autopilot=autopilots,
+              fire_sensing=not args.no_fire_sensing, tcp_base_port=args.tcp_base_port)
+    return sim, autopilots
+
+
+def _banner(args, scenario, sim, autopilots, key) -> None:
+    """What runs and where each vehicle listens; "Ctrl-C to stop." last (callers wait for it)."""
     clock = "lockstep" if args.lockstep else f"speed-up {args.speedup:g}"
     if args.wait_mission_start:
         clock += ", world held until MISSION_START"
@@ -138,6 +152,10 @@ def main(args) -> int:
     if key is not None:
         print("  MAVLink 2 signing on: only frames signed with the key are accepted")
     print("Ctrl-C to stop.", flush=True)
+
+
+def _serve(args, sim) -> None:
+    """Run until ``--duration``, SIGINT or SIGTERM; then close and say why and how it went."""
     import signal
     import threading
     old = {}
@@ -161,7 +179,6 @@ def main(args) -> int:
               f"{sim.overruns} overruns, {bad} bad datagrams"
               + (" (" + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) + ")" if kinds else "")
               + "; sockets closed", flush=True)
-    return 0
 
 
 def standalone(argv=None) -> int:

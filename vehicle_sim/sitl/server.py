@@ -143,14 +143,7 @@ class Sim:
                  wait_mission_start: bool = False, fail_at: dict[int, float] | None = None,
                  signing_key: bytes | None = None, tick_copies: int = 1, autopilot="px4",
                  fire_sensing: bool = True, tcp_base_port: int | None = None):
-        if not 1 <= n_vehicles <= MAX_VEHICLES:
-            raise ValueError(f"--vehicles must be in 1..{MAX_VEHICLES}, got {n_vehicles}")
-        if not (speedup > 0 and math.isfinite(speedup)):
-            raise ValueError(f"--speedup must be a positive number, got {speedup}")
-        if wait_mission_start and not lockstep:
-            raise ValueError("--wait-mission-start needs --lockstep")
-        if not 1 <= int(tick_copies) <= 10:
-            raise ValueError(f"--tick-copies must be in 1..10, got {tick_copies}")
+        self._check_clock(n_vehicles, speedup, lockstep, wait_mission_start, tick_copies)
         self.tick_copies = int(tick_copies)
         self.fail_at = {int(k): float(t) for k, t in (fail_at or {}).items()}
         for k in self.fail_at:
@@ -216,6 +209,18 @@ class Sim:
                 for name in ("COMMAND_LONG", "COMMAND_INT"):
                     table[name] = _without_dialect_sensing(table[name])
         self._open(p0, airborne)
+
+    @staticmethod
+    def _check_clock(n_vehicles, speedup, lockstep, wait_mission_start, tick_copies) -> None:
+        """The options a Sim cannot run with, each named (ValueError)."""
+        if not 1 <= n_vehicles <= MAX_VEHICLES:
+            raise ValueError(f"--vehicles must be in 1..{MAX_VEHICLES}, got {n_vehicles}")
+        if not (speedup > 0 and math.isfinite(speedup)):
+            raise ValueError(f"--speedup must be a positive number, got {speedup}")
+        if wait_mission_start and not lockstep:
+            raise ValueError("--wait-mission-start needs --lockstep")
+        if not 1 <= int(tick_copies) <= 10:
+            raise ValueError(f"--tick-copies must be in 1..10, got {tick_copies}")
 
     # -- set-up ----------------------------------------------------------------------------
     def _open(self, p0: np.ndarray, airborne: bool) -> None:
