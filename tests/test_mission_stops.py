@@ -320,10 +320,22 @@ def test_companion_stop_turns_every_sprayer_off_and_holds(autopilot):
 def test_sitl_interrupted_stops_the_mission_first_sprayers_off(tmp_path):
     """SIGINT to ``swarmfire sitl`` (the orchestrator alone, as a terminal's Ctrl-C now reaches
     it: the children run in sessions of their own): the mission child is stopped first and its
-    safe stop is confirmed by every vehicle, the simulator still answering."""
+    safe stop is confirmed by every vehicle, the simulator still answering.
+
+    Nothing here depends on the machine's speed: in lockstep the world waits for the mission
+    layer, and the plug-in ``Hover`` (tests/plugin_planners.py) never puts the fire out, so the
+    mission can end only by the signal (or, were the signal lost, by the bounded wall timeout,
+    which fails the test by its end reason).  It once flew MSCIDC in real time at speed-up 5,
+    where the fire was out about 5 wall s after the mission's start: a test process not
+    scheduled for that long saw "every fire out" instead of "interrupted"."""
     out = tmp_path / "mission.json"
-    proc = swarmfire_process("sitl", "--scenario", str(ONE_FIRE), "--speedup", "5",
-                             "--mission-out", str(out), "--wall-timeout", "90", "--no-gcs")
+    tests = str(Path(__file__).resolve().parent)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        p for p in (tests, os.environ.get("PYTHONPATH", "")) if p)}
+    proc = swarmfire_process("sitl", "--scenario", str(ONE_FIRE), "--lockstep",
+                             "--method", "plugin_planners:Hover", "--time-cap", "1000000",
+                             "--mission-out", str(out), "--wall-timeout", "90", "--no-gcs",
+                             env=env)
     try:
         wait_line(proc, "mission start at sim t", 90)
         proc.send_signal(signal.SIGINT)
