@@ -131,13 +131,14 @@ def mavproxy_flow(sim, workdir: str) -> dict:
     return clock.phases
 
 
-def _mavproxy(sim, workdir: str, lines: list):
-    """MAVProxy on vehicle 0, its output lines (wall time, text) pumped into ``lines``."""
+def _mavproxy(sim, workdir: str, lines: list, extra: tuple = ()):
+    """MAVProxy on vehicle 0 (``extra``: more of its options), its output lines (wall time,
+    text) pumped into ``lines``."""
     from vehicle_sim.protocol import pymavlink_url
     exe = mavproxy_executable()
     if exe is None:
         raise FlowError("mavproxy.py not installed (make setup installs it: pip install --no-deps MAVProxy)")
-    p = subprocess.Popen([sys.executable, exe, f"--master={pymavlink_url(0, sim.base_port)}"],
+    p = subprocess.Popen([sys.executable, exe, f"--master={pymavlink_url(0, sim.base_port)}", *extra],
                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                          text=True, bufsize=1, cwd=workdir)
 
@@ -162,7 +163,7 @@ def _stop_mavproxy(p) -> None:
 
 
 def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float = 2000.0, *,
-                         answer_ftp: bool = True) -> dict:
+                         answer_ftp: bool = True, mavproxy_options: tuple = ()) -> dict:
     """MAVProxy's connect to parameters loaded on an ArduCopter-flavoured vehicle 0, then
     ``param set`` right after.  Wall seconds: ``connect`` (MAVProxy started -> "online system"),
     ``params`` ("online system" -> "Received N parameters"), of which ``first_ftp_request``
@@ -170,7 +171,11 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
     module's 1 Hz check) and ``ftp_transfer`` (first request -> loaded); ``param_set``
     (typed -> the vehicle's parameter changed).  ``output``: every line MAVProxy printed.
     ``answer_ftp=False``: the vehicle drops FILE_TRANSFER_PROTOCOL, as before it had MAVFTP
-    (the baseline: MAVProxy falls back to PARAM_REQUEST_LIST after its FTP timeout)."""
+    (the baseline: MAVProxy falls back to PARAM_REQUEST_LIST after its FTP timeout).
+    ``first_packet``: MAVProxy started -> the vehicle's first frame from it (its HEARTBEAT),
+    ``start_to_loaded``: MAVProxy started -> loaded.  ``mavproxy_options``: e.g.
+    ``("--target-system", "1")`` (its param module's timer then starts with MAVProxy, not at
+    the vehicle's first packet: docs/sitl.md "MAVProxy's parameters")."""
     v = sim.vehicles[0]
     table = sim.handlers[v.autopilot]
     ftp_times: list[float] = []
@@ -181,16 +186,27 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
         if answer_ftp:
             inner(s, veh, m)
     table["FILE_TRANSFER_PROTOCOL"] = counted
+    rx_times: list[float] = []
+    inner_beat = table["HEARTBEAT"]
+
+    def heard(s, veh, m):                    # the first frame MAVProxy sends is its HEARTBEAT
+        if not rx_times:
+            rx_times.append(time.monotonic())
+        inner_beat(s, veh, m)
+    table["HEARTBEAT"] = heard
     lines: list = []
     w0 = time.monotonic()
-    p = _mavproxy(sim, workdir, lines)
+    p = _mavproxy(sim, workdir, lines, mavproxy_options)
 
     def seen(text):
         return next((t for t, line in list(lines) if text in line), None)
     try:
-        _wait_for(lambda: seen("online system"), "MAVProxy online", lines)
+        # "online system N" (target system found from the first HEARTBEAT), or with
+        # --target-system given only "Detected vehicle N:1 on link 0"
+        _wait_for(lambda: seen("online system") or seen("Detected vehicle"), "MAVProxy online", lines)
         _wait_for(lambda: seen("parameters (ftp)") or seen("Received "), "parameters loaded", lines)
-        online, loaded = seen("online system"), seen("parameters (ftp)") or seen("Received ")
+        online = min(t for t in (seen("online system"), seen("Detected vehicle")) if t is not None)
+        loaded = seen("parameters (ftp)") or seen("Received ")
         t_set = time.monotonic()
         p.stdin.write(f"param set {param} {value:g}\n")
         p.stdin.flush()
@@ -198,9 +214,12 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
         done = time.monotonic()
     finally:
         table["FILE_TRANSFER_PROTOCOL"] = inner
+        table["HEARTBEAT"] = inner_beat
         _stop_mavproxy(p)
     first = ftp_times[0] if ftp_times and answer_ftp else None
     return {"connect": round(online - w0, 3), "params": round(loaded - online, 3),
+            "first_packet": round(rx_times[0] - w0, 3) if rx_times else None,
+            "start_to_loaded": round(loaded - w0, 3),
             "first_ftp_request": None if first is None else round(first - online, 3),
             "ftp_transfer": None if first is None else round(loaded - first, 3),
             "param_set": round(done - t_set, 3), "output": [line for _, line in lines]}
@@ -400,37 +419,44 @@ def bench_sitl_clients(scn=None, quick: bool = False) -> list:
 
 
 def bench_mavproxy_params(runs: int = 3) -> list:
-    """MAVProxy's connect to parameters loaded on ArduCopter at speed-up 1, ``runs`` times: the
-    median of each part (docs/performance.md)."""
-    import statistics
+    """MAVProxy's connect to parameters loaded on ArduCopter at speed-up 1, ``runs`` times as
+    started by default and ``runs`` times with ``--target-system 1``, alternately: the median of
+    each part (docs/performance.md, docs/sitl.md "MAVProxy's parameters")."""
     import tempfile
 
-    from mission.bench.figure import Figure
     from vehicle_sim.scenario import load_scenario
     from vehicle_sim.sitl import Sim
-    results = []
-    for _ in range(runs):
+
+    def flow(**kw):
         sim = _start(load_scenario(), 1.0, "ardupilot", Sim)
         try:
             with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
-                results.append(mavproxy_params_flow(sim, tmp))
+                return mavproxy_params_flow(sim, tmp, **kw)
         finally:
             sim.close()
+    plain, target = [], []
+    for _ in range(runs):
+        plain.append(flow())
+        target.append(flow(mavproxy_options=("--target-system", "1")))
+    base = flow(answer_ftp=False)["params"]      # the baseline: the vehicle without MAVFTP
+    return [_mavproxy_figure("MAVProxy online->params (AP x1)", plain, base, runs),
+            _mavproxy_figure("same, --target-system 1", target, base, runs)]
+
+
+def _mavproxy_figure(name: str, results: list, base: float, runs: int):
+    import statistics
+
+    from mission.bench.figure import Figure
 
     def med(k):
         return statistics.median(r[k] for r in results)
     breach = sum(any("fence breach" in line for line in r["output"]) for r in results)
-    sim = _start(load_scenario(), 1.0, "ardupilot", Sim)
-    try:                                # the baseline: the same, the vehicle without MAVFTP
-        with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
-            base = mavproxy_params_flow(sim, tmp, answer_ftp=False)["params"]
-    finally:
-        sim.close()
-    return [Figure("MAVProxy online->params (AP x1)", med("params"), "s", base, "no MAVFTP",
-                   f"median of {runs}: {med('params'):.3f} s, of it MAVProxy's own wait before its FTP request "
-                   f"{med('first_ftp_request'):.3f} s, FTP transfer {med('ftp_transfer'):.3f} s; "
-                   f"start->online {med('connect'):.3f} s; param set {med('param_set'):.3f} s; "
-                   f"'fence breach' in {breach} of {runs}")]
+    return Figure(name, med("params"), "s", base, "no MAVFTP",
+                  f"median of {runs}: {med('params'):.3f} s, of it MAVProxy's own wait before its FTP "
+                  f"request {med('first_ftp_request'):.3f} s, FTP transfer {med('ftp_transfer'):.3f} s; "
+                  f"start->online {med('connect'):.3f} s, start->its first HEARTBEAT at the vehicle "
+                  f"{med('first_packet'):.3f} s, start->loaded {med('start_to_loaded'):.3f} s; "
+                  f"param set {med('param_set'):.3f} s; 'fence breach' in {breach} of {runs}")
 
 
 def _start(scenario, speedup, flavour, Sim):
