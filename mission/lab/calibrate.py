@@ -37,7 +37,7 @@ import re
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -297,7 +297,7 @@ def _constants(scn: Scenario, fit, bounds: dict) -> list[Constant]:
             lo, hi = (float(x) for x in bounds[name])
             if not 0 < lo < hi:
                 raise CalibrationError(f"calibrate: --bounds {name}={lo}:{hi}: expected 0 < lo < hi")
-            c = Constant(c.table, c.key, c.symbol, lo, hi, c.why + f" (bounds set by --bounds)")
+            c = Constant(c.table, c.key, c.symbol, lo, hi, c.why + " (bounds set by --bounds)")
         if c.key not in scn.data.get(c.table, {}):
             raise ScenarioError(f"{scn.path}: [{c.table}] {c.key}: missing, cannot be fitted")
         consts.append(c)
