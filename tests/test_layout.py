@@ -3,6 +3,8 @@ function, goes to the same layer or a lower one, and no circle of imports exists
 
     vehicle_sim  <  mission.planner  <  mission.link  <  mission.lab, mission.env  <  mission.bench  <  mission.cli
     vehicle_sim  <  gcs  <  mission.bench, mission.cli        (gcs knows nothing of mission)
+
+And no function in vehicle_sim/ or mission/ is over 80 lines (an allow-list aside, below).
 """
 from __future__ import annotations
 
