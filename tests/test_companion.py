@@ -37,6 +37,11 @@ from vehicle_sim.protocol import MSG_FIRE_REPORT, MSG_THERMAL_READING, load_dial
 from vehicle_sim.scenario import load_scenario                           # noqa: E402
 from sitl_helpers import swarmfire_process, wait_line                  # noqa: E402
 
+# the suite shares two cores with other tests: MAVSDK's 3 x 0.5 wall s per command was once
+# too short through the companion's hop under load; what these tests check is the recipe's
+# outcome, not the retry budget (a user on a busy host raises it the same way)
+BUSY_HOST = ["--command-retries", "10"]
+
 DATA = Path(__file__).parent / "data"
 ONE_FIRE = DATA / "one_fire.toml"
 SMALL = DATA / "small.toml"
@@ -274,7 +279,7 @@ def _recipe(tmp_path, autopilot, seed=1, companion=True):
             [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE), "--seed",
              str(seed), "--autopilot", autopilot, "--base-port", str(cp if companion else ap),
              "--time-cap", str(CAP_S if companion else 30.0), "--wall-timeout", str(WALL_S),
-             "--out", str(out), "--quiet"],
+             "--out", str(out), "--quiet", *BUSY_HOST],
             capture_output=True, text=True, timeout=WALL_S + 30)
     finally:
         if sense is not None:

@@ -37,6 +37,11 @@ from vehicle_sim.companion import Companion                               # noqa
 from vehicle_sim.scenario import load_scenario                            # noqa: E402
 from sitl_helpers import start_sim, swarmfire_process, wait_line         # noqa: E402
 
+# the suite shares two cores with other tests: MAVSDK's 3 x 0.5 wall s per command was once
+# too short through the companion's hop under load; what these tests check is the recipe's
+# outcome, not the retry budget (a user on a busy host raises it the same way)
+BUSY_HOST = ["--command-retries", "10"]
+
 ONE_FIRE = Path(__file__).parent / "data" / "one_fire.toml"
 WALL_S = 90.0
 
@@ -133,7 +138,7 @@ def run_recipe(tmp_path, autopilot, seed=1, speedup=5):
         mission = subprocess.run(
             [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE), "--seed",
              str(seed), "--autopilot", autopilot, "--base-port", str(cp), "--gcs", gcs_at,
-             "--time-cap", "5000", "--wall-timeout", str(WALL_S), "--out", str(out)],
+             "--time-cap", "5000", "--wall-timeout", str(WALL_S), "--out", str(out), *BUSY_HOST],
             capture_output=True, text=True, timeout=WALL_S + 30)
         time.sleep(0.5)
     finally:

@@ -15,6 +15,11 @@ import pytest
 from mission.link.ports import free_udp_block
 from sitl_helpers import swarmfire_process, wait_line
 
+# the suite shares two cores with other tests: MAVSDK's 3 x 0.5 wall s per command was once
+# too short through the companion's hop under load; what these tests check is the recipe's
+# outcome, not the retry budget (a user on a busy host raises it the same way)
+BUSY_HOST = ["--command-retries", "10"]
+
 SMALL = Path(__file__).parent / "data" / "small.toml"
 N = 6
 CAP_S = 120.0
@@ -49,7 +54,7 @@ def test_hil_recipe_on_our_simulator(tmp_path, autopilot):
         mission = subprocess.run(
             [sys.executable, "-m", "mission.cli", "mission", "--scenario", str(SMALL), "--autopilot",
              autopilot, "--base-port", str(base), "--gcs", f"127.0.0.1:{gport}", "--time-cap",
-             str(CAP_S), "--wall-timeout", str(WALL_S), "--out", str(out), "--quiet"],
+             str(CAP_S), "--wall-timeout", str(WALL_S), "--out", str(out), "--quiet", *BUSY_HOST],
             capture_output=True, text=True, timeout=WALL_S + 30)
         assert mission.returncode == 3, mission.stdout + mission.stderr     # ended at the cap
         res = json.loads(out.read_text())
