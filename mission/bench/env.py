@@ -1,9 +1,13 @@
 """The RL environment's speed (``swarmfire bench env``): env steps per second beside the compiled
-engine's planner ticks per second, measured in alternation in the same run.
+engine's planner ticks per second, measured in alternation in the same run, and the batched env
+(``mission.env.batch``, B = 1, 8, 64) in agent-steps per second (sub-envs x agents x steps) beside
+the engine's agent-ticks (ticks x agents).
 
 One env step is one planner period (``planner_dt_s``), the same unit as one engine tick, so the
 ratio is what an RL loop pays for stepping the world through Python and per-agent dictionaries
-instead of inside the compiled mission loop (docs/performance.md).  This machine's speed moves by
+instead of inside the compiled mission loop (docs/performance.md).  Actions of the sampled-action
+figures are drawn before the clock starts (a pool of batches from a seeded Generator, replayed in
+turn), so the figures are the environment's cost alone.  This machine's speed moves by
 2x within seconds when it is shared, so every figure is measured in short slices that alternate
 round by round with the engine's, and the median of the per-round ratios is reported beside the
 median rates.
@@ -12,6 +16,8 @@ from __future__ import annotations
 
 import statistics
 import time
+
+import numpy as np
 
 from mission.bench.figure import Figure
 
@@ -62,6 +68,43 @@ def _flat_steps(env, n: int, acts) -> float:
     return n / (time.perf_counter() - t0)
 
 
+class _BatchSlice:
+    """Agent-steps per second of ``steps`` batch steps of a batched env of B sub-envs from the
+    start of seeds 1 ... B (reset outside the clock), with a pool of 16 action batches drawn
+    beforehand from a seeded Generator, uniform over the action space (as ``sample()``)."""
+
+    def __init__(self, scn, B: int, steps: int, vector: bool = False):
+        from mission.env import BatchFireEnv, FireVectorEnv
+        self.env = FireVectorEnv(B, flatten=True, scenario=scn) if vector else BatchFireEnv(B, scn)
+        batch = self.env.batch if vector else self.env
+        self.steps, self.agents = steps, B * batch.n_agents
+        rng = np.random.default_rng(1)
+        if vector:
+            self.env.action_space.seed(1)
+            self.acts = [self.env.action_space.sample() for _ in range(16)]
+        else:
+            n, v = batch.n_agents, batch.envs[0].physics.max_speed_mps
+            self.acts = [{"p_ref": rng.uniform(0.0, 1.0, (B, n, 2)) * [scn.width_m, scn.height_m],
+                          "v_ff": rng.uniform(-v, v, (B, n, 2)),
+                          "spray": rng.integers(0, 2, (B, n))} for _ in range(16)]
+
+    def __call__(self) -> float:
+        self.env.reset(seed=1)
+        t0 = time.perf_counter()
+        for k in range(self.steps):
+            self.env.step(self.acts[k % 16])
+        return self.steps * self.agents / (time.perf_counter() - t0)
+
+
+def _batch_slices(scn, n: int) -> dict:
+    """The batched env at B = 1, 8, 64 (each slice about 8 n sub-env steps) and its Gymnasium
+    vector env (flat Box spaces) at B = 64."""
+    out = {f"batched env B={B}, sampled": _BatchSlice(scn, B, max(20, 8 * n // B))
+           for B in (1, 8, 64)}
+    out["vector env B=64 (flat), sampled"] = _BatchSlice(scn, 64, max(20, 8 * n // 64), True)
+    return out
+
+
 def bench_env(scn, quick: bool) -> list[Figure]:
     from mission.env import CentralisedFireEnv, FireEnv, PlannerPolicy
     from mission.link.runner import run_mission
@@ -72,12 +115,15 @@ def bench_env(scn, quick: bool) -> list[Figure]:
     policy, replay, replay_swarm = PlannerPolicy(plain), _Replay(plain), _Replay(swarm)
     flat.action_space.seed(1)
     flat_acts = [flat.action_space.sample() for _ in range(64)]
+    n_agents = len(plain.possible_agents)
     slices = {
         "env steps, MSCIDC policy": lambda: _steps(plain, n, policy),
         "env steps, sampled actions": lambda: _steps(plain, n, replay),
         "env steps, share=swarm": lambda: _steps(swarm, n, replay_swarm),
         "gymnasium flat wrapper steps": lambda: _flat_steps(flat, n, flat_acts),
         "per-tick runner (python engine)": lambda: _engine(scn, 1, float(n), "python"),
+        "single env, sampled (agent-steps)": lambda: n_agents * _steps(plain, n, replay),
+        **_batch_slices(scn, n),
     }
     _engine(scn, 1, 5.0)                            # warm-up: compilation outside the clock
     for fn in slices.values():
@@ -90,24 +136,31 @@ def bench_env(scn, quick: bool) -> list[Figure]:
             rates[name].append(fn())
     # the whole mission through the env, once: the same mission as in-process
     env = FireEnv(scn)
-    _steps_to_end(env, PlannerPolicy(env))
-    same = env.mission_result().to_dict() == run_mission(scn, "MSCIDC", None, 1).to_dict()
-    base = statistics.median(engine)
-    out = []
-    for name, r in rates.items():
-        ratio = statistics.median(x / e for x, e in zip(r, engine))
-        unit = "ticks/s" if "runner" in name else "steps/s"
-        note = (f"median of {rounds} slices of {n} steps alternated with the engine's; "
-                f"median per-slice ratio x{ratio:.2f}")
-        if "MSCIDC" in name:
-            note += f"; whole mission seed 1 through the env = in-process: {same}"
-        out.append(Figure(name, statistics.median(r), unit, base,
-                          "compiled engine, ticks/s, same rounds", note))
-    return out
+    planner = _steps_to_end(env, PlannerPolicy(env))     # it books its repulsion counts
+    same = env.mission_result(planner).to_dict() == run_mission(scn, "MSCIDC", None, 1).to_dict()
+    return [_figure(name, r, engine, rounds, n, n_agents, same) for name, r in rates.items()]
 
 
-def _steps_to_end(env, policy) -> None:
+def _figure(name, r, engine, rounds, n, n_agents, same) -> Figure:
+    """Per-agent figures (the batch's, the single env's agent-steps) beside the engine's
+    agent-ticks, the rest beside its ticks; the ratio is the median per-round one."""
+    per_agent = "agent" in name or "batch" in name or "vector" in name
+    eng = [e * n_agents for e in engine] if per_agent else engine
+    ratio = statistics.median(x / e for x, e in zip(r, eng))
+    unit = "agent-steps/s" if per_agent else ("ticks/s" if "runner" in name else "steps/s")
+    note = (f"median of {rounds} slices alternated with the engine's; median per-slice ratio "
+            f"x{ratio:.2f}")
+    if "MSCIDC" in name:
+        note += f"; whole mission seed 1 through the env = in-process: {same}"
+    label = "compiled engine, agent-ticks/s" if per_agent else "compiled engine, ticks/s"
+    return Figure(name, statistics.median(r), unit, statistics.median(eng), label + ", same rounds",
+                  note)
+
+
+def _steps_to_end(env, policy):
+    """Fly seed 1 to its end with ``policy``; returns the planner that flew it."""
     obs, _ = env.reset(seed=1)
     policy.reset()
     while env.agents:
         obs, *_ = env.step(policy(obs))
+    return policy.planner

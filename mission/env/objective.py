@@ -21,13 +21,17 @@ The weights live in the scenario's ``[objective]`` table (docs/parameters.md giv
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from vehicle_sim.scenario import Scenario
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-__all__ = ["ObjectiveWeights", "quench_times", "objective"]
+from vehicle_sim.scenario import Scenario  # noqa: E402
+
+__all__ = ["ObjectiveWeights", "quench_times", "objective", "objective_value", "detect_fires"]
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,36 @@ def objective(w: ObjectiveWeights, t: float, burnt_m2: np.ndarray, detect: np.nd
               out_time: np.ndarray) -> float:
     """J(t) of Sec. II-F for burnt areas ``burnt_m2``, detection times ``detect`` (NaN where not
     detected) and extinction times ``out_time`` (NaN where burning)."""
-    seen = ~np.isnan(detect)
-    return float(w.w1 * burnt_m2[seen].sum() + w.w2 * burnt_m2[~seen].sum()
-                 + w.w3 * quench_times(t, detect, out_time).sum())
+    return float(objective_value(w.w1, w.w2, w.w3, float(t), np.asarray(burnt_m2, dtype=float),
+                                 np.asarray(detect, dtype=float),
+                                 np.asarray(out_time, dtype=float)))
+
+
+@njit(cache=True)
+def objective_value(w1, w2, w3, t, burnt_m2, detect, out_time):
+    """``objective`` compiled: the one implementation, called by FireEnv per step and by the
+    batched env's kernel (mission.env.batch) per sub-env, so both give the same reward bit for
+    bit.  Each term summed fire by fire in index order."""
+    a_seen = 0.0
+    a_unseen = 0.0
+    q = 0.0
+    for j in range(burnt_m2.shape[0]):
+        if math.isnan(detect[j]):
+            a_unseen += burnt_m2[j]
+        else:
+            a_seen += burnt_m2[j]
+            end = t if math.isnan(out_time[j]) else min(out_time[j], t)
+            q += end - detect[j]
+    return w1 * a_seen + w2 * a_unseen + w3 * q
+
+
+@njit(cache=True)
+def detect_fires(t, P, gamma, detect):
+    """The runner's detection rule (mission.link.runner.run_mission): fire j is detected at the
+    first tick some vehicle has P > gamma; ``detect`` (NaN where not yet) is updated in place."""
+    for j in range(P.shape[1]):
+        if math.isnan(detect[j]):
+            for k in range(P.shape[0]):
+                if P[k, j] > gamma:
+                    detect[j] = t
+                    break

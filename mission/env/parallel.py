@@ -19,7 +19,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from mission.env import spaces as S
-from mission.env.objective import ObjectiveWeights, objective
+from mission.env.objective import ObjectiveWeights, detect_fires, objective
 from mission.link import engine
 from mission.planner import compiled_resources as cr
 from mission.planner.fast import obs_tuple
@@ -178,8 +178,8 @@ class FireEnv(ParallelEnv):
 
     def _detect(self, obs: Observation) -> None:
         """runner.run_mission's rule: detected at the first tick some UAV has P > gamma."""
-        seen = (obs.P > self.physics.gamma).any(axis=0) & np.isnan(self.detect)
-        self.detect[seen] = obs.t
+        detect_fires(float(obs.t), np.ascontiguousarray(obs.P, dtype=float), self.physics.gamma,
+                     self.detect)
 
     def _objective(self) -> float:
         f = self.world.fires

@@ -82,10 +82,11 @@ def flat_space(one: spaces.Dict, n: int) -> spaces.Box:
 def flat(fleet: dict[str, np.ndarray], keys: tuple[str, ...]) -> np.ndarray:
     """The fleet's observations (``fleet_arrays``) as one vector: agents in number order, each
     agent's keys in ``keys`` order (the Dict space's sorted order), each raveled C-order; equal to
-    ``gymnasium.spaces.flatten`` of each agent's Dict, concatenated (tests/test_env.py)."""
-    n = fleet["p"].shape[0]
-    return np.concatenate([fleet[k].reshape(n, -1) for k in keys], axis=1,
-                          dtype=np.float64).ravel()
+    ``gymnasium.spaces.flatten`` of each agent's Dict, concatenated (tests/test_env.py).  A
+    batched fleet (key -> (B, n, ...)) gives (B, n * per-agent size), row b the vector of b."""
+    rows = fleet["p"].shape[:-1]                    # (n,) or (B, n)
+    per = np.concatenate([fleet[k].reshape(*rows, -1) for k in keys], axis=-1, dtype=np.float64)
+    return per.reshape(*rows[:-1], -1)
 
 
 def action_space(mode: str, width_m: float, height_m: float, v_max: float) -> spaces.Dict:
@@ -101,24 +102,29 @@ def action_space(mode: str, width_m: float, height_m: float, v_max: float) -> sp
 
 def _seen_profiles(seen: np.ndarray, obs: Observation):
     """(centre, a, b) per row of ``seen`` (rows x n_f bool), 0 where not seen."""
-    # a fire some row sees has its profile in obs (NaN only where no vehicle sees it)
-    centre = np.where(seen[:, :, None], obs.fire_centre[None], 0.0)
-    a = np.where(seen, obs.fire_a[None], 0.0)
-    b = np.where(seen, obs.fire_b[None], 0.0)
+    # a fire some row sees has its profile in obs (NaN only where no vehicle sees it); any
+    # leading batch axes of obs (mission.env.batch) broadcast over the rows
+    centre = np.where(seen[..., None], obs.fire_centre[..., None, :, :], 0.0)
+    a = np.where(seen, obs.fire_a[..., None, :], 0.0)
+    b = np.where(seen, obs.fire_b[..., None, :], 0.0)
     return centre, a, b
 
 
 def fleet_arrays(obs: Observation, gamma: float, share: str, swarm_rows: np.ndarray,
                  features: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """Every agent's observation at once: key -> array of shape (n, *the key's shape).
-    ``swarm_rows`` (n, m) holds, for each vehicle, its swarm's members (-1 padding)."""
+    ``swarm_rows`` (n, m) holds, for each vehicle, its swarm's members (-1 padding).
+
+    The batched env passes B observations stacked (``t`` of shape (B,), every array with a
+    leading axis B): the result is then key -> (B, n, ...), row b what ``obs`` b alone gives."""
     seen = obs.P > gamma
     centre, a, b = _seen_profiles(seen, obs)
-    n = obs.p.shape[0]
-    out = {"t": np.full((n, 1), obs.t), "p": obs.p, "v": obs.v, "T": obs.T[:, None],
-           "dTdt": obs.dTdt[:, None], "P": obs.P, "fire_seen": seen.astype(np.int8),
+    rows = obs.p.shape[:-1]                         # (n,) or (B, n)
+    t = np.broadcast_to(np.asarray(obs.t, dtype=float)[..., None, None], (*rows, 1)).copy()
+    out = {"t": t, "p": obs.p, "v": obs.v, "T": obs.T[..., None],
+           "dTdt": obs.dTdt[..., None], "P": obs.P, "fire_seen": seen.astype(np.int8),
            "fire_centre": centre, "fire_a": a, "fire_b": b,
-           "alive": obs.alive.astype(np.int8)[:, None]}
+           "alive": obs.alive.astype(np.int8)[..., None]}
     out.update(_optional_arrays(obs, seen, features))
     if share == "swarm":
         out.update(_swarm_arrays(obs, seen, swarm_rows))
@@ -142,13 +148,13 @@ def features_of(scenario, moving: bool) -> tuple[str, ...]:
 def _optional_arrays(obs: Observation, seen: np.ndarray, features: tuple[str, ...]) -> dict:
     out = {}
     if "water_kg" in features:
-        out["water_kg"] = obs.water_kg[:, None]
+        out["water_kg"] = obs.water_kg[..., None]
     if "battery_frac" in features:
-        out["battery_frac"] = obs.battery_frac[:, None]
+        out["battery_frac"] = obs.battery_frac[..., None]
     if "docked" in features:
-        out["docked"] = obs.docked.astype(np.float64)[:, None]
+        out["docked"] = obs.docked.astype(np.float64)[..., None]
     if "fire_theta" in features:
-        out["fire_theta"] = np.where(seen, np.nan_to_num(obs.fire_theta)[None], 0.0)
+        out["fire_theta"] = np.where(seen, np.nan_to_num(obs.fire_theta)[..., None, :], 0.0)
     return out
 
 
@@ -161,14 +167,19 @@ def observations(fleet: dict[str, np.ndarray], agents: list[str]) -> dict[str, d
 def _swarm_arrays(obs: Observation, seen: np.ndarray, rows: np.ndarray) -> dict[str, np.ndarray]:
     member = rows >= 0
     idx = np.where(member, rows, 0)
-    swarm_seen = (seen[idx] & member[..., None]).any(axis=1)
+    lead = obs.p.shape[:-2]                         # () or (B,)
+
+    def of(x, k):                                   # x's rows of every swarm: (..., n, m, ...)
+        return np.take(x, idx, axis=x.ndim - k)
+
+    swarm_seen = (of(seen, 2) & member[..., None]).any(axis=-2)
     centre, a, b = _seen_profiles(swarm_seen, obs)
-    return {"swarm_member": member.astype(np.int8),
-            "swarm_p": np.where(member[..., None], obs.p[idx], 0.0),
-            "swarm_v": np.where(member[..., None], obs.v[idx], 0.0),
-            "swarm_T": np.where(member, obs.T[idx], 0.0),
-            "swarm_dTdt": np.where(member, obs.dTdt[idx], 0.0),
-            "swarm_alive": (member & obs.alive[idx]).astype(np.int8),
+    return {"swarm_member": np.broadcast_to(member.astype(np.int8), (*lead, *member.shape)).copy(),
+            "swarm_p": np.where(member[..., None], of(obs.p, 2), 0.0),
+            "swarm_v": np.where(member[..., None], of(obs.v, 2), 0.0),
+            "swarm_T": np.where(member, of(obs.T, 1), 0.0),
+            "swarm_dTdt": np.where(member, of(obs.dTdt, 1), 0.0),
+            "swarm_alive": (member & of(obs.alive, 1)).astype(np.int8),
             "swarm_fire_seen": swarm_seen.astype(np.int8), "swarm_fire_centre": centre,
             "swarm_fire_a": a, "swarm_fire_b": b}
 

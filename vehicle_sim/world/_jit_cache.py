@@ -18,10 +18,11 @@ import numba
 __all__ = ["CACHE_DIR"]
 
 _ROOT = Path(__file__).resolve().parents[2]
+# objective.py: the batched env (mission/env/batch.py) inlines its reward
 # ellipse.py: _kernels compiles its FLAT_RATIO, NORMAL_MIN, S_MAX and BISECTIONS in as constants
 _SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py",
             "mission/planner/compiled_resources.py", "mission/link/engine.py",
-            "vehicle_sim/world/ellipse.py")
+            "vehicle_sim/world/ellipse.py", "mission/env/objective.py")
 
 
 def _digest() -> str:
