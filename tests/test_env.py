@@ -313,6 +313,24 @@ def test_realistic_scenario_through_the_env_is_the_in_process_mission(method):
     assert got["refills"] > 0
 
 
+@pytest.mark.parametrize("path", ["mission/scenarios/realistic.toml", "tests/data/wind_small.toml"])
+def test_resource_and_wind_scenarios_pass_the_api_checks(path):
+    """FireEnv and CentralisedFireEnv on the realistic scenario (tanks, batteries, wind) and on
+    the wind-only one: PettingZoo's API test and Gymnasium's env checker, the optional keys
+    present where the scenario has them."""
+    from pathlib import Path
+    full = str(Path(__file__).resolve().parents[1] / path)
+    env = FireEnv(full, time_cap_s=40.0)
+    obs, _ = env.reset(seed=2)
+    want = {"fire_theta"} | ({"water_kg", "battery_frac", "docked"} if "realistic" in path
+                             else set())
+    assert want <= set(obs["uav_0"]) and env.observation_space("uav_0").contains(obs["uav_0"])
+    parallel_api_test(env, num_cycles=50)
+    for flatten in (False, True):
+        check_env(CentralisedFireEnv(scenario=full, flatten=flatten, time_cap_s=20.0),
+                  skip_render_check=True)
+
+
 def test_the_resource_policy_stays_on_under_any_actions():
     """Agents that spray where they are empty their tanks; the policy sends them to a source
     (the errand overrides their actions) and the world refills them."""

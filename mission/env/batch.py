@@ -61,52 +61,43 @@ _P, _ALIVE, _WATER, _FRAC, _DOCKED = (engine.OBS_FIELDS.index(k) for k in
 _POS = engine.OBS_FIELDS.index("p")
 
 
-# The typed lists are made and written by compiled functions: numba compiles a typed list's
-# Python-side methods per item type on first use, uncached (seconds at every start).
+# The records of the sub-envs, one typed-list item (world record, sense Generator, resource-policy
+# state, observation arrays) per sub-env.  Made and written by compiled functions: numba compiles
+# a typed list's Python-side methods per item type on first use, uncached (seconds every start).
 @njit(cache=True)
-def _records(W, rng, pol, view, n):
-    """Typed lists of n copies of each sub-env record, for ``_put`` to overwrite."""
-    Ws = List()
-    rngs = List()
-    pols = List()
-    views = List()
+def _records(rec, n):
+    """A typed list of n copies of ``rec``, for ``_put`` to overwrite."""
+    out = List()
     for _ in range(n):
-        Ws.append(W)
-        rngs.append(rng)
-        pols.append(pol)
-        views.append(view)
-    return Ws, rngs, pols, views
+        out.append(rec)
+    return out
 
 
 @njit(cache=True)
-def _put(lists, b, W, rng, pol, view):
-    Ws, rngs, pols, views = lists
-    Ws[b] = W
-    rngs[b] = rng
-    pols[b] = pol
-    views[b] = view
+def _put(records, b, rec):
+    records[b] = rec
 
 
 @njit(cache=True, nogil=True)
-def batch_step(lists, ks, wp, pp, p_ref, v_ff, spray, active, detect, J, w, cap, reward, done,
+def batch_step(records, ks, wp, pp, p_ref, v_ff, spray, active, detect, J, w, cap, reward, done,
                capped, burning, lo, hi):
-    """FireEnv.step for each active sub-env b in [lo, hi), on its records (``lists``: the world
-    records, sense Generators, resource-policy states and observation arrays), in place: ``ks``,
+    """FireEnv.step for each active sub-env b in [lo, hi), on its records (``records[b]``: world
+    record, sense Generator, resource-policy state, observation arrays), in place: ``ks``,
     ``J``, ``detect`` and the outputs ``reward``, ``done``, ``capped``, ``burning`` (fires still
     burning).  ``p_ref``, ``v_ff``, ``spray``: (B, n, ...) commands, rounded to float32 in place
     as the seam does.  Releases the GIL: threads may step disjoint ranges."""
-    Ws, rngs, pols, views = lists
     for b in range(lo, hi):
         reward[b], done[b], capped[b] = 0.0, False, False
         if not active[b]:
             continue
-        W, o, k = Ws[b], views[b], ks[b]
+        W, rng, pol, o = records[b]
+        k = ks[b]
         if pp.on:                      # FireEnv._resource_policy, on the observation of step k
             back = np.empty(W.p.shape[0], dtype=np.int64)
-            cr.policy_update(pols[b], pp, k * wp.dt, o[_POS], o[_ALIVE], o[_WATER], o[_FRAC],
+            cr.policy_update(pol, pp, k * wp.dt, o[_POS], o[_ALIVE], o[_WATER], o[_FRAC],
                              o[_DOCKED], back)
-            cr.policy_command(pols[b], p_ref[b], v_ff[b], spray[b])
-        k = engine.world_tick(W, k, p_ref[b], v_ff[b], spray[b], rngs[b], wp, o)
+            cr.policy_command(pol, p_ref[b], v_ff[b], spray[b])
+        k = engine.world_tick(W, k, p_ref[b], v_ff[b], spray[b], rng, wp, o)
         t = k * wp.dt
         detect_fires(t, o[_P], wp.gamma, detect[b])
         J_new = objective_value(w[0], w[1], w[2], t, W.peak, detect[b], W.out_time)
@@ -201,10 +192,10 @@ class BatchFireEnv:
             self._wp = e._wp
         for row, x in zip(self._obs, engine.obs_arrays(e.seam)):
             row[b] = x
-        view = tuple(row[b] for row in self._obs)        # sub-env b's rows, written in place
-        if first:                                           # numba typed lists, one item per sub-env
-            self._lists = _records(e._W, e.world._rng, e._pol, view, self.num_envs)
-        _put(self._lists, b, e._W, e.world._rng, e._pol, view)
+        rec = (e._W, e.world._rng, e._pol, tuple(row[b] for row in self._obs))
+        if first:
+            self._records = _records(rec, self.num_envs)
+        _put(self._records, b, rec)
         self._ks[b] = e.world._k
         self._detect[b] = e.detect
         e.detect = self._detect[b]
@@ -219,7 +210,7 @@ class BatchFireEnv:
             raise RuntimeError("step() before reset()")
         p_ref, v_ff, spray = self._commands(actions)
         resetting = self._term | self._trunc               # next-step autoreset
-        args = (self._lists, self._ks, self._wp, self._pp, p_ref, v_ff, spray, ~resetting,
+        args = (self._records, self._ks, self._wp, self._pp, p_ref, v_ff, spray, ~resetting,
                 self._detect, self._J, self._w, float(self.time_cap_s), self._reward, self._term,
                 self._trunc, self._burning)
         self._run(args)
