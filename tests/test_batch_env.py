@@ -147,22 +147,27 @@ def test_threads_do_not_change_the_result(paper):
                 assert np.array_equal(x, y)
 
 
-@pytest.mark.slow
-def test_planners_per_sub_env_fly_the_in_process_missions(paper):
-    """MSCIDC per sub-env (BatchPlannerPolicy) flies each seed's in-process mission to its end."""
-    seeds = [1, 2]
-    batch = BatchFireEnv(2, paper)
+def _planners_through_batch(scn, method, seeds, cap):
+    batch = BatchFireEnv(len(seeds), scn, method=method, time_cap_s=cap)
     policy = BatchPlannerPolicy(batch)
     batch.reset(seed=seeds)
     results = {}
-    for _ in range(21_600):                                  # the paper's cap in planner periods
+    for _ in range(21_601):                                  # the paper's cap in planner periods
         _, _, term, trunc, _ = batch.step(policy())
         for b in np.flatnonzero(term | trunc):
-            results.setdefault(b, batch.mission_result(b, policy.planners[b]).to_dict())
-        if len(results) == 2:
+            results.setdefault(int(b), batch.mission_result(b, policy.planners[b]).to_dict())
+        if len(results) == len(seeds):
             break
+    batch.close()
     for b, s in enumerate(seeds):
-        assert results[b] == run_mission(paper, "MSCIDC", None, s).to_dict()
+        assert results[b] == run_mission(scn, method, None, s, time_cap_s=cap).to_dict(), b
+
+
+@pytest.mark.parametrize("method", ["MSCIDC", "OMS-DFC"])
+def test_planners_per_sub_env_fly_the_in_process_missions(paper, method):
+    """A planner per sub-env (BatchPlannerPolicy) flies each seed's whole in-process mission; the
+    sub-env that ends first autoresets and flies on while the other finishes."""
+    _planners_through_batch(paper, method, [1, 2], None)
 
 
 # -- the Gymnasium vector env ---------------------------------------------------------------------
