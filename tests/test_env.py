@@ -288,7 +288,7 @@ def test_the_docs_examples_run():
     from pathlib import Path
     text = (Path(__file__).resolve().parents[1] / "docs" / "env.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) == 3
+    assert len(blocks) == 4
     for code in blocks:
         exec(compile(code, "docs/env.md", "exec"), {})
 

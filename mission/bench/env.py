@@ -73,9 +73,10 @@ class _BatchSlice:
     start of seeds 1 ... B (reset outside the clock), with a pool of 16 action batches drawn
     beforehand from a seeded Generator, uniform over the action space (as ``sample()``)."""
 
-    def __init__(self, scn, B: int, steps: int, vector: bool = False):
+    def __init__(self, scn, B: int, steps: int, vector: bool = False, threads: int | None = None):
         from mission.env import BatchFireEnv, FireVectorEnv
-        self.env = FireVectorEnv(B, flatten=True, scenario=scn) if vector else BatchFireEnv(B, scn)
+        self.env = (FireVectorEnv(B, flatten=True, scenario=scn, threads=threads) if vector
+                    else BatchFireEnv(B, scn, threads=threads))
         batch = self.env.batch if vector else self.env
         self.steps, self.agents = steps, B * batch.n_agents
         rng = np.random.default_rng(1)
@@ -97,10 +98,11 @@ class _BatchSlice:
 
 
 def _batch_slices(scn, n: int) -> dict:
-    """The batched env at B = 1, 8, 64 (each slice about 8 n sub-env steps) and its Gymnasium
-    vector env (flat Box spaces) at B = 64."""
+    """The batched env at B = 1, 8, 64 (each slice about 8 n sub-env steps; threads: one per
+    core), at B = 64 on one thread, and its Gymnasium vector env (flat Box spaces) at B = 64."""
     out = {f"batched env B={B}, sampled": _BatchSlice(scn, B, max(20, 8 * n // B))
            for B in (1, 8, 64)}
+    out["batched env B=64, 1 thread"] = _BatchSlice(scn, 64, max(20, 8 * n // 64), threads=1)
     out["vector env B=64 (flat), sampled"] = _BatchSlice(scn, 64, max(20, 8 * n // 64), True)
     return out
 
