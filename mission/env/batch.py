@@ -33,6 +33,7 @@ with reward 0 and both flags false.  ``mission_result(b)`` between the two gives
 """
 from __future__ import annotations
 
+import itertools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
@@ -46,14 +47,16 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 
 from mission.env import spaces as S  # noqa: E402
 from mission.env.objective import detect_fires, objective_value  # noqa: E402
+from mission.env import parallel  # noqa: E402
 from mission.env.parallel import FireEnv  # noqa: E402
 from mission.link import engine  # noqa: E402
 from mission.link.runner import MissionResult, observation_of  # noqa: E402
-from mission.planner import compiled_resources as cr  # noqa: E402
 from vehicle_sim.scenario import Scenario, load_scenario  # noqa: E402
 from vehicle_sim.seam import Observation  # noqa: E402
 
 __all__ = ["BatchFireEnv", "BatchPlannerPolicy", "batch_step"]
+
+cr = parallel.cr            # the compiled resource policy FireEnv runs (one import to follow)
 
 # the index in engine.OBS_FIELDS of the fields the kernel reads
 _P, _ALIVE, _WATER, _FRAC, _DOCKED = (engine.OBS_FIELDS.index(k) for k in
@@ -134,8 +137,10 @@ class BatchFireEnv:
         self._obs = None                                    # (B, ...) per OBS_FIELDS, at reset
         self._entry = None                                  # batch_step's entry point
         self.threads = _threads(threads, self.num_envs)
-        edges = np.linspace(0, self.num_envs, self.threads + 1).round().astype(int)
-        self._ranges = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+        # contiguous chunks, four per thread (at most one sub-env each)
+        parts = min(self.num_envs, 4 * self.threads) if self.threads > 1 else 1
+        edges = np.linspace(0, self.num_envs, parts + 1).round().astype(int)
+        self._chunks = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
         self._pool = (ThreadPoolExecutor(self.threads - 1, thread_name_prefix="swarmfire-batch")
                       if self.threads > 1 else None)
         B = self.num_envs
@@ -221,8 +226,9 @@ class BatchFireEnv:
                 self._infos())
 
     def _run(self, args) -> None:
-        """``batch_step`` over the sub-envs, split in ``threads`` contiguous ranges (the calling
-        thread takes the first).  Its compiled entry point is called directly: that skips the
+        """``batch_step`` over the sub-envs in chunks that ``threads`` threads take in turn (the
+        calling thread one of them; a thread the machine does not schedule for a while delays
+        only its current chunk).  Its compiled entry point is called directly: that skips the
         dispatcher's per-call typing of the nested records (about 1.5 ms a call at B = 64)."""
         if self._entry is None:
             batch_step(*args, 0, self.num_envs)           # compiles or loads it
@@ -232,8 +238,17 @@ class BatchFireEnv:
         if self._pool is None:
             self._entry(*args, 0, self.num_envs)
             return
-        jobs = [self._pool.submit(self._entry, *args, lo, hi) for lo, hi in self._ranges[1:]]
-        self._entry(*args, *self._ranges[0])
+        chunks, entry = self._chunks, self._entry
+        turn = itertools.count()                         # next() is atomic under the GIL
+
+        def work():
+            c = next(turn)
+            while c < len(chunks):
+                entry(*args, *chunks[c])
+                c = next(turn)
+
+        jobs = [self._pool.submit(work) for _ in range(self.threads - 1)]
+        work()
         for job in jobs:
             job.result()
 
