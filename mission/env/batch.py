@@ -137,7 +137,7 @@ class BatchFireEnv:
         self._obs = None                                    # (B, ...) per OBS_FIELDS, at reset
         self._entry = None                                  # batch_step's entry point
         self.threads = _threads(threads, self.num_envs)
-        # contiguous chunks, four per thread (at most one sub-env each)
+        # contiguous chunks of sub-envs, four per thread (at least one sub-env each)
         parts = min(self.num_envs, 4 * self.threads) if self.threads > 1 else 1
         edges = np.linspace(0, self.num_envs, parts + 1).round().astype(int)
         self._chunks = list(zip(edges[:-1].tolist(), edges[1:].tolist()))

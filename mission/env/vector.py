@@ -55,7 +55,8 @@ class FireVectorEnv(VectorEnv):
         self._k = 3 if self.batch.mode == "velocity" else 5
 
     def reset(self, *, seed=None, options: dict | None = None):
-        super().reset(seed=seed if isinstance(seed, int) else None)
+        one = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
+        super().reset(seed=int(seed) if one else None)          # np_random, Gymnasium's own
         fleet, infos = self.batch.reset(seed=seed, options=options)
         return self._observation(fleet), self._infos(infos, seeds=True)
 
