@@ -6,6 +6,8 @@ spaces, seeding, autoreset mode, reset_mask, make_vec, a vector wrapper); the pl
 bad input refused by name."""
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("pettingzoo")
 import gymnasium  # noqa: E402
@@ -110,6 +112,16 @@ def test_batch_velocity_mode_and_swarm_share(paper):
 def test_batch_of_seeds_is_the_single_missions_realistic(realistic):
     """Resources and wind on: tanks emptied by spraying, the resource policy's errands, refills."""
     assert _fly_against_singles(realistic, [3, 4], steps=260, cap=240.0, spray_p=0.9) == 2
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.integers(0, 2**31 - 2), min_size=1, max_size=4),
+       st.sampled_from(["position", "velocity"]), st.integers(1, 3))
+def test_any_seeds_any_threads_are_the_single_missions(paper, seeds, mode, threads):
+    """Property: any seeds (repeats allowed), either action mode, 1-3 threads, across one
+    autoreset (a 4 s cap, 6 steps)."""
+    ends = _fly_against_singles(paper, seeds, steps=6, cap=4.0, mode=mode, threads=threads)
+    assert ends == len(seeds)
 
 
 def test_batch_realistic_exercises_the_resource_policy(realistic):
