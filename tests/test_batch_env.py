@@ -250,8 +250,31 @@ def test_vector_env_seeding(paper):
     _, i2 = venv.reset()                  # without a seed: each sub-env's next, from its last one
     assert i1["seed"].tolist() == i2["seed"].tolist()
     want = [int(np.random.default_rng(s).integers(0, 2**31 - 1)) for s in (7, 8)]
-    assert i1["seed"].tolist() == want    # FireEnv.reset()'s rule per sub-env
+    assert i1["seed"].tolist() == want    # CentralisedFireEnv.reset()'s rule per sub-env
     venv.close()
+
+
+def test_vector_env_is_gymnasiums_sync_vector_env(paper):
+    """Gymnasium's own vector implementation of the single env (SyncVectorEnv of
+    CentralisedFireEnv, next-step autoreset) is the reference: the same observations, rewards,
+    flags and infos (seeds at the resets included) step for step, across two autoresets."""
+    from gymnasium.utils.env_checker import data_equivalence
+    from gymnasium.vector import SyncVectorEnv
+    B, cap = 3, 5.0
+    ours = FireVectorEnv(B, flatten=True, scenario=paper, time_cap_s=cap)
+    ref = SyncVectorEnv([lambda: CentralisedFireEnv(flatten=True, scenario=paper, time_cap_s=cap)
+                         for _ in range(B)], autoreset_mode=AutoresetMode.NEXT_STEP)
+    assert ours.observation_space == ref.observation_space
+    assert ours.action_space == ref.action_space
+    got, want = ours.reset(seed=40), ref.reset(seed=40)
+    assert data_equivalence(got, want, exact=True)
+    ours.action_space.seed(2)
+    for _ in range(13):                           # 5 steps, autoreset, 5 steps, autoreset, ...
+        act = ours.action_space.sample()
+        got, want = ours.step(act), ref.step(act)
+        assert data_equivalence(got, want, exact=True), (got[1:], want[1:])
+    ours.close()
+    ref.close()
 
 
 def test_vector_env_reset_mask(paper):

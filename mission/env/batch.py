@@ -157,21 +157,30 @@ class BatchFireEnv:
         """``seed``: None (each sub-env draws its next mission seed from its own generator), an
         int s (sub-env b flies mission seed s + b, Gymnasium's vector convention) or a sequence
         of B ints / Nones.  ``options={"reset_mask": (B,) bool}`` resets only those sub-envs."""
-        seeds = self._seeds_of(seed)
-        mask = np.ones(self.num_envs, dtype=bool)
-        if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
-                raise ValueError(f"options['reset_mask'] must be a ({self.num_envs},) bool array,"
-                                 f" got {mask!r}")
-            if self._obs is None and not mask.all():
-                raise ValueError("the first reset must reset every sub-env (reset_mask all true)")
+        seeds, mask = self._seeds_of(seed), self._mask_of(options)
         for b in np.flatnonzero(mask):
             self.envs[b].reset(seed=seeds[b])
             self._load(int(b))
         self._term[mask] = False
         self._trunc[mask] = False
         return self._fleet(), self._infos()
+
+    def _mask_of(self, options: dict | None) -> np.ndarray:
+        """The sub-envs a reset resets: all, or ``options["reset_mask"]`` (checked)."""
+        if not options or "reset_mask" not in options:
+            return np.ones(self.num_envs, dtype=bool)
+        mask = np.asarray(options["reset_mask"])
+        if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+            raise ValueError(f"options['reset_mask'] must be a ({self.num_envs},) bool array, "
+                             f"got {mask!r}")
+        if self._obs is None and not mask.all():
+            raise ValueError("the first reset must reset every sub-env (reset_mask all true)")
+        return mask
+
+    def autoreset_seed(self, b: int) -> int | None:
+        """The seed sub-env b's autoreset passes to ``FireEnv.reset``: None, i.e. FireEnv's rule
+        (the next seed from its own generator).  FireVectorEnv overrides it with Gymnasium's."""
+        return None
 
     def _seeds_of(self, seed) -> list:
         B = self.num_envs
@@ -220,7 +229,7 @@ class BatchFireEnv:
                 self._trunc, self._burning)
         self._run(args)
         for b in np.flatnonzero(resetting):
-            self.envs[b].reset()
+            self.envs[b].reset(seed=self.autoreset_seed(int(b)))
             self._load(int(b))
         return (self._fleet(), self._reward.copy(), self._term.copy(), self._trunc.copy(),
                 self._infos())

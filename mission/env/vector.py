@@ -5,22 +5,25 @@
   (``flatten=False``, the default as there: Dicts keyed by agent; ``flatten=True``: one Box
   each way); ``observation_space`` / ``action_space`` are Gymnasium's ``batch_space`` of them
   (Box (B, size), or a Dict of (B, ...) leaves).
-* Seeding: ``reset(seed=s)`` gives sub-env i mission seed s + i (as Gymnasium's SyncVectorEnv
-  seeds its copies); ``reset(seed=[s_0, ..., s_{B-1}])`` one seed per sub-env; ``reset()``
-  without seed: each sub-env draws its next mission seed from its own generator
-  (``FireEnv.reset()``).  Sub-env i is then ``CentralisedFireEnv().reset(seed=s_i)``'s mission
-  bit for bit under the same actions (tests/test_batch_env.py).
+* Seeding, as Gymnasium's ``SyncVectorEnv`` of ``CentralisedFireEnv`` seeds its copies:
+  ``reset(seed=s)`` gives sub-env i mission seed s + i; ``reset(seed=[s_0, ..., s_{B-1}])`` one
+  per sub-env; a reset without a seed (``reset()``, a None entry, an autoreset) draws sub-env i's
+  next mission seed from its own ``np_random`` (Gymnasium's seeding of the last explicit seed),
+  as ``CentralisedFireEnv.reset()`` does.  So this env equals that SyncVectorEnv step for step,
+  autoresets included (tests/test_batch_env.py).
 * Autoreset: next-step (``metadata["autoreset_mode"]``, Gymnasium's default): the step that ends
   a sub-env returns its last observation; the next step resets it, ignores its action and
   returns its first observation with reward 0.  ``options={"reset_mask": mask}`` resets only the
   masked sub-envs.
-* Infos: ``objective``, ``fires_detected``, ``fires_burning``, ``t`` (and ``seed`` after a
-  reset), each (B,) with Gymnasium's ``_key`` mask beside it (all true: every sub-env reports).
+* Infos: ``objective``, ``fires_detected``, ``fires_burning``, ``t``, each (B,) with Gymnasium's
+  ``_key`` mask beside it (all true: every sub-env reports), and ``seed`` where sub-envs were
+  reset (masked to them, 0 elsewhere, as SyncVectorEnv packs a key only some sub-envs give).
 """
 from __future__ import annotations
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.utils import seeding
 from gymnasium.vector.utils import batch_space
 
 from mission.env import spaces as S
@@ -53,16 +56,34 @@ class FireVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
         self._k = 3 if self.batch.mode == "velocity" else 5
+        self._np_randoms: list = [None] * self.num_envs      # each sub-env's, as CentralisedFireEnv's
+        self.batch.autoreset_seed = lambda b: self._seed(b, None)
 
     def reset(self, *, seed=None, options: dict | None = None):
         one = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
         super().reset(seed=int(seed) if one else None)          # np_random, Gymnasium's own
-        fleet, infos = self.batch.reset(seed=seed, options=options)
-        return self._observation(fleet), self._infos(infos, seeds=True)
+        seeds = self.batch._seeds_of(seed)                      # checked, one entry per sub-env
+        mask = self.batch._mask_of(options)
+        drawn = [self._seed(i, s) if mask[i] else None for i, s in enumerate(seeds)]
+        before = self.batch.episodes.copy()
+        fleet, infos = self.batch.reset(seed=drawn, options=options)
+        return self._observation(fleet), self._infos(infos, self.batch.episodes != before)
 
     def step(self, actions):
+        before = self.batch.episodes.copy()
         fleet, rewards, terms, truncs, infos = self.batch.step(self._actions(actions))
-        return self._observation(fleet), rewards, terms, truncs, self._infos(infos)
+        return (self._observation(fleet), rewards, terms, truncs,
+                self._infos(infos, self.batch.episodes != before))
+
+    def _seed(self, i: int, seed: int | None) -> int:
+        """CentralisedFireEnv.reset's rule for sub-env i: an explicit seed reseeds its np_random;
+        without one, the mission seed is drawn from it."""
+        if seed is not None:
+            self._np_randoms[i], _ = seeding.np_random(int(seed))
+            return int(seed)
+        if self._np_randoms[i] is None:
+            self._np_randoms[i], _ = seeding.np_random()
+        return int(self._np_randoms[i].integers(0, 2**31 - 1))
 
     def mission_result(self, i: int):
         """Sub-env i's mission (``BatchFireEnv.mission_result``), before its autoreset."""
@@ -94,10 +115,11 @@ class FireVectorEnv(VectorEnv):
             return {"v": rows[..., 0:2], "spray": spray}
         return {"p_ref": rows[..., 0:2], "v_ff": rows[..., 2:4], "spray": spray}
 
-    def _infos(self, infos: dict, seeds: bool = False) -> dict:
+    def _infos(self, infos: dict, reset: np.ndarray) -> dict:
         out = dict(infos)
-        if seeds:
-            out["seed"] = self.batch.seeds.copy()
         for key in list(out):
             out[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        if reset.any():
+            out["seed"] = np.where(reset, self.batch.seeds, 0)
+            out["_seed"] = reset
         return out
