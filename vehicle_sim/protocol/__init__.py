@@ -291,6 +291,21 @@ def _generate(target: Path, xml_text: bytes) -> None:
         os.replace(py, target)   # atomic: parallel processes never see a half-written module
 
 
+def _compile_once(target: Path) -> None:
+    """The generated module's bytecode beside it (``__pycache__``), written once, whatever
+    ``PYTHONDONTWRITEBYTECODE`` says: the module is 1.8 MB of Python whose compile costs about a
+    second, and without the bytecode every process that loads the dialect (each vehicle process,
+    each test worker) would pay it again.  It is this cache's own artefact, as the module is;
+    ``exec_module`` below reads it (and recompiles if the source is newer)."""
+    import py_compile
+    cfile = importlib.util.cache_from_source(str(target))
+    if not os.path.exists(cfile):
+        try:
+            py_compile.compile(str(target), cfile=cfile, doraise=True)   # (written atomically)
+        except OSError:                 # a read-only cache: compiled on every load, as before
+            pass
+
+
 def load_dialect() -> ModuleType:
     """The generated swarmfire dialect module (common.xml + our messages), generated on first use.
 
@@ -310,6 +325,7 @@ def load_dialect() -> ModuleType:
             try:
                 if not target.exists():
                     _generate(target, xml_text)
+                _compile_once(target)
                 spec = importlib.util.spec_from_file_location(f"swarmfire_dialect_{key}", target)
                 mod = importlib.util.module_from_spec(spec)
                 spec.loader.exec_module(mod)

@@ -3,13 +3,20 @@ of a vehicle in another process.
 
 One UDP socket, bound on 127.0.0.1, is the simulator's ``--gcs-out`` (``Sim(gcs_out=...)``):
 every frame every vehicle sends reaches it once, whoever it was for (streams, answers to the
-code under test, STATUSTEXTs, the lockstep tick observation).  A thread reads it without pause
-and, per vehicle (told apart by source port),
+code under test, STATUSTEXTs, the lockstep tick observation).  It is read, per vehicle (told
+apart by source port), to
 
 * writes the frames to that vehicle's .tlog (``tlog.TlogWriter``) when recording;
 * keeps the last message of each type and every STATUSTEXT (``last``, ``texts``): the state of
   a vehicle run as a separate process, where the simulator's objects cannot be read;
 * notes the tick of each LOCKSTEP_READY, which ``step`` waits for.
+
+Who reads it: in real time a thread, without pause (the vehicles stream on their own clock).
+In lockstep the caller's thread, when it needs to (``tick`` until every LOCKSTEP_READY is in,
+``pump`` before a subprocess fleet's state is read, ``close``): between two ticks the vehicles
+send only answers and a once-a-wall-second repeat, which the socket's 4 MB buffer holds, and a
+tick then costs one thread hand-over less (the simulator's thread -> the test's, rather than
+simulator -> reader -> test), which on a loaded machine is most of a tick's wall time.
 
 ``step`` sends LOCKSTEP_TICK from the same socket, so the vehicles answer the clock where they
 stream anyway (a peer that is also ``--gcs-out`` gets every frame once, ``Vehicle.destinations``).
@@ -25,16 +32,39 @@ import time
 
 from vehicle_sim.protocol import MSG_LOCKSTEP_READY, sysid_of
 
-__all__ = ["Driver", "HARNESS_SYSID", "ClockError"]
+__all__ = ["Driver", "HARNESS_SYSID", "ClockError", "split_frames"]
 
 # What the driver decodes (the rest is only split into frames for the .tlog): the clock and what
 # a subprocess fleet's ``state`` reads.  Decoding every frame in Python tripled a test's time.
 DECODED = frozenset((0, 30, 32, 33, 147, 253, MSG_LOCKSTEP_READY))   # HEARTBEAT, ATTITUDE,
 #  LOCAL_POSITION_NED, GLOBAL_POSITION_INT, BATTERY_STATUS, STATUSTEXT, LOCKSTEP_READY
+# In process the state is read from the simulator's objects: the clock and the texts suffice.
+DECODED_INPROCESS = frozenset((253, MSG_LOCKSTEP_READY))
 MAVLINK2_STX, MAVLINK2_HEADER, SIGNATURE_LEN = 0xFD, 10, 13
 
 HARNESS_SYSID = 253          # clear of the vehicles (1..250), the mission layer (251), a GCS (255)
 HARNESS_COMPONENT = 240      # MAV_COMP_ID_UDP_BRIDGE: a link, not a ground station
+
+
+def split_frames(data: bytes, parser, decoded=frozenset()) -> tuple[list, list]:
+    """A datagram's whole frames (MAVLink 2, as every vehicle sends), and the decoded ones of
+    the ids in ``decoded``; anything else (MAVLink 1, not a frame boundary) goes through
+    pymavlink's ``parser``, whose messages are all decoded."""
+    frames, msgs, k, n = [], [], 0, len(data)
+    while k < n:
+        if data[k] != MAVLINK2_STX or k + MAVLINK2_HEADER > n:
+            rest = [m for m in (parser.parse_buffer(data[k:]) or []) if m.get_type() != "BAD_DATA"]
+            return frames + [m.get_msgbuf() for m in rest], msgs + rest
+        size = MAVLINK2_HEADER + data[k + 1] + 2 + (SIGNATURE_LEN if data[k + 2] & 1 else 0)
+        frame = data[k:k + size]
+        frames.append(frame)
+        if data[k + 7] | data[k + 8] << 8 | data[k + 9] << 16 in decoded:
+            try:
+                msgs.append(parser.decode(bytearray(frame)))
+            except Exception:               # a bad CRC or length: not a frame after all
+                pass
+        k += size
+    return frames, msgs
 
 
 class ClockError(RuntimeError):
@@ -42,7 +72,8 @@ class ClockError(RuntimeError):
 
 
 class Driver:
-    def __init__(self, vehicle_ports: list[int], dialect, tlogs=None, host: str = "127.0.0.1"):
+    def __init__(self, vehicle_ports: list[int], dialect, tlogs=None, host: str = "127.0.0.1",
+                 reader_thread: bool = True, decoded=DECODED):
         self.n = len(vehicle_ports)
         self.host = host
         self.addrs = [(host, p) for p in vehicle_ports]
@@ -58,6 +89,7 @@ class Driver:
             p = dialect.MAVLink(None)
             p.robust_parsing = True
             self.parsers.append(p)
+        self.decoded = frozenset(decoded)
         self.tlogs = list(tlogs) if tlogs is not None else [None] * self.n
         self.last: list[dict] = [{} for _ in range(self.n)]
         self.texts: list[list[str]] = [[] for _ in range(self.n)]
@@ -66,53 +98,56 @@ class Driver:
         self.ready_tick = [-1] * self.n
         self.frames = [0] * self.n
         self.cond = threading.Condition()
+        self._io = threading.Lock()         # one reader at a time (a test may read from threads)
         self._stop = threading.Event()
         self._sel = selectors.DefaultSelector()
         self._sel.register(self.sock, selectors.EVENT_READ)
-        self._thread = threading.Thread(target=self._run, name="swarmfire-testing-driver",
-                                        daemon=True)
-        self._thread.start()
+        self._thread: threading.Thread | None = None
+        if reader_thread:
+            self._thread = threading.Thread(target=self._run, name="swarmfire-testing-driver",
+                                            daemon=True)
+            self._thread.start()
 
     # -- the reader ------------------------------------------------------------------------
     def _run(self) -> None:
         while not self._stop.is_set():
-            if not self._sel.select(0.05):
-                continue
+            if self._sel.select(0.05) and not self.pump():
+                return
+
+    def pump(self, wait_s: float = 0.0) -> bool:
+        """Read every datagram waiting (after up to ``wait_s`` for the first); False once the
+        socket is closed."""
+        if wait_s > 0 and not self._sel.select(wait_s):
+            return True
+        with self._io:
             for _ in range(4096):
                 try:
                     data, addr = self.sock.recvfrom(65536)
                 except (BlockingIOError, InterruptedError):
                     break
                 except OSError:
-                    if self._stop.is_set():
-                        return
+                    if self._stop.is_set() or self.sock.fileno() == -1:
+                        return False
                     continue
                 i = self._by_port.get(addr[1])
                 if i is not None:
                     self._datagram(i, data)
+        return True
 
-    def _split(self, i: int, data: bytes) -> tuple[list, list]:
-        """A datagram's whole frames (MAVLink 2, as every vehicle sends), and the decoded ones
-        of ``DECODED``; anything else (not a frame boundary) goes through pymavlink's parser."""
-        frames, msgs, k, n = [], [], 0, len(data)
-        while k < n:
-            if data[k] != MAVLINK2_STX or k + MAVLINK2_HEADER > n:
-                rest = [m for m in (self.parsers[i].parse_buffer(data[k:]) or [])
-                        if m.get_type() != "BAD_DATA"]
-                return frames + [m.get_msgbuf() for m in rest], msgs + rest
-            size = MAVLINK2_HEADER + data[k + 1] + 2 + (SIGNATURE_LEN if data[k + 2] & 1 else 0)
-            frame = data[k:k + size]
-            frames.append(frame)
-            if data[k + 7] | data[k + 8] << 8 | data[k + 9] << 16 in DECODED:
-                try:
-                    msgs.append(self.parsers[i].decode(bytearray(frame)))
-                except Exception:           # a bad CRC or length: not a frame after all
-                    pass
-            k += size
-        return frames, msgs
+    def _wait(self, left_s: float) -> None:
+        """Until something new was read (or ``left_s``): the reader thread's notification, or
+        this thread's own read."""
+        if self._thread is not None:
+            self.cond.wait(left_s)
+        else:
+            self.cond.release()
+            try:
+                self.pump(left_s)
+            finally:
+                self.cond.acquire()
 
     def _datagram(self, i: int, data: bytes) -> None:
-        frames, msgs = self._split(i, data)
+        frames, msgs = split_frames(data, self.parsers[i], self.decoded)
         if not frames:
             return
         if self.tlogs[i] is not None:
@@ -152,7 +187,7 @@ class Driver:
                 if left <= 0:
                     raise ClockError(f"vehicles {quiet} sent nothing within {wall_s:g} s wall "
                                      "of the start")
-                self.cond.wait(min(left, 0.25))
+                self._wait(min(left, 0.25))
 
     def tick(self, tick: int, instances, wall_s: float = 60.0) -> None:
         """LOCKSTEP_TICK ``tick`` to each vehicle of ``instances``; wait until each has said
@@ -176,7 +211,7 @@ class Driver:
                     for i in late:
                         msg = self.mav.lockstep_tick_encode(sysid_of(i), 1, tick)
                         self.sock.sendto(msg.pack(self.mav), self.addrs[i])
-                self.cond.wait(min(0.2, deadline - now))
+                self._wait(min(0.2, deadline - now))
 
     def wake(self, addr) -> None:
         """A datagram to ``addr`` (a loop waiting in ``select`` returns at once): a frame
@@ -189,9 +224,12 @@ class Driver:
 
     def close(self) -> None:
         self._stop.set()
-        self.wake((self.host, self.port))       # our own reader: it stops without its timeout
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(5.0)
+        if self._thread is not None:
+            self.wake((self.host, self.port))   # our own reader: it stops without its timeout
+            if self._thread.is_alive() and self._thread is not threading.current_thread():
+                self._thread.join(5.0)
+        else:
+            self.pump()                         # the last frames, into the .tlog
         try:
             self._sel.unregister(self.sock)
         except (KeyError, ValueError):
@@ -201,4 +239,4 @@ class Driver:
 
     @property
     def alive_threads(self) -> list[threading.Thread]:
-        return [self._thread] if self._thread.is_alive() else []
+        return [self._thread] if self._thread is not None and self._thread.is_alive() else []

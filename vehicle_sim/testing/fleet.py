@@ -30,7 +30,9 @@ from vehicle_sim.sitl.flavour import autopilots_for
 from vehicle_sim.testing.common import (
     DEFAULT_WORLD, Connection, LeakError, VehicleState, WaitTimeout, mode_name,
 )
-from vehicle_sim.testing.driver import ClockError, Driver
+from vehicle_sim.testing.driver import (
+    DECODED, DECODED_INPROCESS, ClockError, Driver, split_frames,
+)
 from vehicle_sim.testing.ports import free_udp_block
 from vehicle_sim.testing.tlog import TlogWriter
 
@@ -113,7 +115,9 @@ class Fleet:
         for attempt in range(20):
             self.base_port = free_udp_block(self.n)
             ports = [port_of(i, self.base_port) for i in range(self.n)]
-            self.driver = Driver(ports, self.dialect, self.tlogs or None)
+            self.driver = Driver(ports, self.dialect, self.tlogs or None,
+                                 reader_thread=not self.lockstep,
+                                 decoded=DECODED_INPROCESS if self.process == "inprocess" else DECODED)
             try:
                 if self.process == "inprocess":
                     self._start_inprocess(kw)
@@ -169,9 +173,7 @@ class Fleet:
 
         def recording(v, data, addr):
             datagram(v, data, addr)
-            p = self._uplink_parsers[v.instance]
-            tlogs[v.instance].write_frames([m.get_msgbuf() for m in (p.parse_buffer(data) or [])
-                                            if m.get_type() != "BAD_DATA"])
+            tlogs[v.instance].write_frames(split_frames(data, self._uplink_parsers[v.instance])[0])
         self._uplink_parsers = []
         for _ in range(self.n):
             p = self.dialect.MAVLink(None)
@@ -231,6 +233,7 @@ class Fleet:
     def sim_time_s(self) -> float:
         if self.sim is not None:
             return self.sim.t
+        self.driver.pump()
         return max(self.driver.time_boot_ms) / 1000.0
 
     def _live(self) -> list[int]:
@@ -313,6 +316,7 @@ class Fleet:
                             bool(v.spray_on), not v.failed)
 
     def _state_telemetry(self, i: int) -> VehicleState:
+        self.driver.pump()
         last = self.driver.last[i]
         hb, lp = last.get("HEARTBEAT"), last.get("LOCAL_POSITION_NED")
         ap = self.autopilots[i]
@@ -408,7 +412,8 @@ class Fleet:
         self._stop_vehicles()
         if self.driver is not None:
             self._owned_sockets.append(self.driver.sock)
-            self._owned_threads.append(self.driver._thread)
+            if self.driver._thread is not None:
+                self._owned_threads.append(self.driver._thread)
             self.driver.close()
         for t in self.tlogs:
             t.close()

@@ -24,6 +24,7 @@ from __future__ import annotations
 import collections
 import math
 import re
+import select
 import socket
 import threading
 import time
@@ -126,8 +127,15 @@ class Gcs:
         if self.fleet.lockstep and self.fleet.proxy is None and self._alive():
             deadline = time.monotonic() + 2.0
             while self._obs_tick < self.fleet._tick and time.monotonic() < deadline:
-                time.sleep(0.0005)
+                self._readable(deadline - time.monotonic())
                 self._read()
+
+    def _readable(self, wall_s: float) -> None:
+        """Sleep until a datagram is waiting, at most ``wall_s`` (one wake-up, not a poll)."""
+        try:
+            select.select([self.sock], [], [], max(0.0, wall_s))
+        except (OSError, ValueError):       # closed meanwhile
+            pass
 
     def _alive(self) -> bool:
         return self.instance in self.fleet._live()
@@ -245,7 +253,7 @@ class Gcs:
                     m = self.queue.popleft()
                     if m.get_type() == types and condition(m):
                         return m
-                time.sleep(0.0005)
+                self._readable(min(0.05, deadline - time.monotonic()))
         raise WaitTimeout(f"no {what} after {attempts} attempt(s) of {self.answer_wall_s:g} s "
                           f"wall; sim time {self.fleet.sim_time_s:.1f} s")
 
