@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 
 from vehicle_sim.protocol import SPRAY_ACTUATOR_INDEX, geodetic_to_ned, ned_to_scenario
-from vehicle_sim.sitl import missions, modes, telemetry
+from vehicle_sim.sitl import missions, modes, reboot, telemetry
 from vehicle_sim.sitl.modes import (
     MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED,
 )
@@ -233,6 +233,7 @@ COMMANDS = {
     MAV_CMD_GET_MESSAGE_INTERVAL: _get_message_interval,
     MAV_CMD_REQUEST_MESSAGE: _request_message,
     MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _request_capabilities,
+    reboot.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: reboot.px4_reboot,
 }
 
 

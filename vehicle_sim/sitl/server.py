@@ -62,7 +62,7 @@ from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
 from vehicle_sim.scenario.seeding import mission_streams
-from vehicle_sim.sitl import flight, modes, sensing, setpoints, telemetry
+from vehicle_sim.sitl import flight, gps, modes, reboot, sensing, setpoints, telemetry
 from vehicle_sim.sitl import resources as sitl_resources
 from vehicle_sim.sitl.flavour import autopilots_for
 from vehicle_sim.sitl.flavours import flavour
@@ -287,8 +287,14 @@ class Sim:
     def t(self) -> float:
         return float(self.world.t)
 
-    def time_boot_ms(self) -> int:
-        return int(round(self.world.t * 1000.0)) & 0xFFFFFFFF
+    # sim seconds a rebooting vehicle is silent (sitl.reboot): an assumption of the order of a
+    # flight controller's boot to its first HEARTBEAT, not a measured figure; settable
+    reboot_boot_s = 3.0
+
+    def time_boot_ms(self, v: Vehicle | None = None) -> int:
+        """The world's clock in ms, or vehicle ``v``'s: since its last boot (sitl.reboot)."""
+        t = self.world.t - (v.boot_t_s if v is not None else 0.0)
+        return int(round(t * 1000.0)) & 0xFFFFFFFF
 
     def tick_number(self) -> int:
         return self.tick if self.lockstep else 0
@@ -551,6 +557,8 @@ class Sim:
         handlers = self.handlers[v.autopilot]
         for m in msgs:
             name = m.get_type()
+            if v.booting_until_s is not None and name != "LOCKSTEP_TICK":
+                continue                    # rebooting: deaf but to the simulator's clock
             v.rx_packets += 1
             v1 = is_mavlink1(m)             # (accepted on an unsigned link only: the intake)
             v.rx_mavlink1 += v1
@@ -587,6 +595,8 @@ class Sim:
         if self.world.resources_on:
             sitl_resources.before_step(self)   # a vehicle taken back from the battery failsafe
         for v in self.vehicles:
+            reboot.step(self, v)               # a reboot's reset and boot (sitl.reboot)
+            gps.step(self, v)                  # a lost fix: estimator, failsafe (sitl.gps)
             v.flavour.step_checks(self, v)     # failsafes, geofence
             p_ref[v.instance], v_ff[v.instance], spray[v.instance] = flight.reference(
                 self, v, self.world.p[v.instance], dt)
@@ -663,6 +673,8 @@ class Sim:
         with self.together():
             for v in self.vehicles:
                 if not v.connected:
+                    if v.booting_until_s is not None and not v.failed:
+                        self._send_tick_observation(v)     # rebooting: READY alone
                     continue
                 with v.gcs_batch():         # the other streams due now: one datagram, to the
                     if seeing[v.instance]:  # GCS link (and to a peer that is not a companion)
@@ -685,6 +697,9 @@ class Sim:
         """The tick observation, LOCKSTEP_READY last, packed in one datagram (as PX4 fills a UDP
         packet), ``tick_copies`` times: on a lossy link the whole observation arrives or none of
         it, and one copy of several is enough."""
+        if v.booting_until_s is not None:   # rebooting: the clock's answer alone (sitl.reboot)
+            v.mav.send(v.mav.lockstep_ready_encode(self.tick, self.time_boot_ms()))
+            return
         for _ in range(v.tick_copies if copies is None else copies):
             with v.batch():
                 for name in self.TICK_OBSERVATION + self._tick_extra:

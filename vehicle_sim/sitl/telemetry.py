@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from vehicle_sim.protocol import MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING, ned_to_geodetic
-from vehicle_sim.sitl import missions, resources, sensing
+from vehicle_sim.sitl import gps, missions, resources, sensing
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED
 
 __all__ = ["STREAMS", "DEFAULT_INTERVALS_S", "DATA_STREAM_GROUPS", "HANDLERS", "on_step",
@@ -30,7 +30,10 @@ PX4_SENSORS = GYRO | ACCEL | MAG | ABS_PRESSURE | GPS | MOTOR_OUTPUTS | AHRS | B
 
 
 def px4_sensor_bits(sim, v) -> tuple[int, int, int]:
-    """(present, enabled, health) of SYS_STATUS, PX4 flavour."""
+    """(present, enabled, health) of SYS_STATUS, PX4 flavour; without a GPS fix the GPS is
+    unhealthy and the vehicle cannot arm (sitl.gps)."""
+    if gps.fix_lost(v):
+        return PX4_SENSORS, PX4_SENSORS, PX4_SENSORS & ~GPS
     return PX4_SENSORS, PX4_SENSORS, PX4_SENSORS | PREARM_CHECK
 CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x20 | 0x80 | 0x2000   # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP,
 #                                                      SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
@@ -38,7 +41,7 @@ FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255    # "1.15.0 release
 
 
 def _pos(sim, v):
-    p, vel = sim.position(v), sim.velocity(v)
+    p, vel = gps.reported(sim, v)            # the estimate (the truth unless the GPS is lost)
     h = sim.home
     n, e, d = float(p[1]), float(p[0]), -v.alt_m
     lat, lon, alt = ned_to_geodetic(n, e, d, h[0], h[1], h[2])
@@ -60,10 +63,17 @@ def _sys_status(sim, v):
 
 
 def _system_time(sim, v):
-    return [v.mav.system_time_encode(int((sim.unix_epoch_s + sim.t) * 1e6), sim.time_boot_ms())]
+    return [v.mav.system_time_encode(int((sim.unix_epoch_s + sim.t) * 1e6), sim.time_boot_ms(v))]
 
 
 def _gps_raw_int(sim, v):
+    if gps.fix_lost(v):                     # no fix: the last one's position (sitl.gps)
+        h = sim.home
+        p0 = v.gps_loss.p0
+        lat, lon, alt = ned_to_geodetic(float(p0[1]), float(p0[0]), -v.alt_m, h[0], h[1], h[2])
+        return [v.mav.gps_raw_int_encode(int(sim.t * 1e6), gps.GPS_FIX_TYPE_NO_FIX,
+                                         int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                         int(round(alt * 1000)), 65535, 65535, 65535, 65535, 0)]
     p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
     speed = float(np.hypot(*vel))
     cog = centidegrees(math.atan2(vel[0], vel[1])) if speed > 0.1 else 65535
@@ -88,14 +98,14 @@ def _global_position_int(sim, v):
     p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
     hdg = centidegrees(v.yaw_rad)
     return [v.mav.global_position_int_encode(
-        sim.time_boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+        sim.time_boot_ms(v), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
         int(round(v.alt_m * 1000)), _int16(vel[1] * 100), _int16(vel[0] * 100),
         _int16(-v.vz_mps * 100), hdg)]
 
 
 def _local_position_ned(sim, v):
-    p, vel = sim.position(v), sim.velocity(v)
-    return [v.mav.local_position_ned_encode(sim.time_boot_ms(), float(p[1]), float(p[0]), -v.alt_m,
+    p, vel = gps.reported(sim, v)
+    return [v.mav.local_position_ned_encode(sim.time_boot_ms(v), float(p[1]), float(p[0]), -v.alt_m,
                                             float(vel[1]), float(vel[0]), -v.vz_mps)]
 
 
@@ -105,7 +115,7 @@ def _attitude(sim, v):
     # (the heading itself is the flight layer's: flight.update_heading, every step)
     # a multirotor leans into its speed: small-angle tilt, pitch forward with ground speed
     pitch = -min(0.35, 0.02 * speed)
-    return [v.mav.attitude_encode(sim.time_boot_ms(), 0.0, pitch,
+    return [v.mav.attitude_encode(sim.time_boot_ms(v), 0.0, pitch,
                                   (v.yaw_rad + math.pi) % (2 * math.pi) - math.pi, 0.0, 0.0, 0.0)]
 
 
@@ -160,6 +170,14 @@ def _mission_current(sim, v):
     return [missions.current_message(sim, v)]
 
 
+def _estimator_status(sim, v):
+    """PX4's ESTIMATOR_STATUS (flags; the test ratios not modelled: 0); ArduPilot sends none."""
+    if v.autopilot == "ardupilot":
+        return []
+    flags = gps.ESTIMATOR_NO_POSITION if gps.position_lost(sim, v) else gps.ESTIMATOR_HEALTHY
+    return [v.mav.estimator_status_encode(int(sim.t * 1e6), flags, 0, 0, 0, 0, 0, 0, 0, 0)]
+
+
 def _ekf_status_report(sim, v):
     """ArduCopter's EKF_STATUS_REPORT (the flavour's hook, ardupilot.streams); PX4 sends none."""
     if v.flavour.ekf_status_report is None:
@@ -180,6 +198,7 @@ STREAMS = {   # message id -> (name, builder)
     147: ("BATTERY_STATUS", _battery_status),
     148: ("AUTOPILOT_VERSION", _autopilot_version),
     193: ("EKF_STATUS_REPORT", _ekf_status_report),
+    230: ("ESTIMATOR_STATUS", _estimator_status),
     242: ("HOME_POSITION", _home_position),
     245: ("EXTENDED_SYS_STATE", _extended_sys_state),
     MSG_THERMAL_READING: ("THERMAL_READING", sensing.thermal_reading),

@@ -268,6 +268,14 @@ class Vehicle:
     last_repeat_wall: float = -math.inf    # last answer to a repeated LOCKSTEP_TICK
     # fault injection (Sim.fail): the vehicle has stopped answering for good
     failed: bool = False
+    # reboot (sitl.reboot): the reset's sim time once accepted; silent until booting_until_s;
+    # the sim time of the last boot (time_boot_ms counts from it)
+    reboot_at_s: float | None = None
+    booting_until_s: float | None = None
+    boot_t_s: float = 0.0
+    # GPS loss (sitl.gps): the loss's state while the fix is lost (or the EKF still recovers)
+    gps_loss: object = field(default=None, repr=False)
+    gps_fix_back: bool = False
     # sensing announcements: fire id -> sim time last announced in STATUSTEXT
     announced: dict[int, float] = field(default_factory=dict)
     params: object = field(default=None, repr=False)
@@ -353,7 +361,8 @@ class Vehicle:
 
     @property
     def connected(self) -> bool:
-        return not self.failed and (bool(self.peers) or self.gcs_out is not None)
+        return not self.failed and self.booting_until_s is None and \
+            (bool(self.peers) or self.gcs_out is not None)
 
     def send(self, msg, *, mavlink1: bool = True) -> None:
         """``msg`` to every destination, in the version each takes (``mavlink1=False``: not to

@@ -96,6 +96,7 @@ class Driver:
         self.batteries: list[dict] = [{} for _ in range(self.n)]   # BATTERY_STATUS by id
         self.time_boot_ms = [0] * self.n
         self.ready_tick = [-1] * self.n
+        self.observed_tick = [-1] * self.n  # the last tick whose READY came with an observation
         self.frames = [0] * self.n
         self.cond = threading.Condition()
         self._io = threading.Lock()         # one reader at a time (a test may read from threads)
@@ -170,6 +171,8 @@ class Driver:
             self.frames[i] += len(frames)
             if ready is not None and ready > self.ready_tick[i]:
                 self.ready_tick[i] = ready
+                if len(frames) > 1:         # not a rebooting vehicle's bare READY
+                    self.observed_tick[i] = ready
             self.cond.notify_all()
 
     # -- the clock -------------------------------------------------------------------------

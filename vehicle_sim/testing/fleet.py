@@ -362,6 +362,31 @@ class Fleet:
         self.sim.fail(instance)
         self._dead.add(instance)
 
+    def reboot(self, instance: int, sim_timeout_s: float = 30.0, want_result: int | None = 0):
+        """Reboot vehicle ``instance`` as a ground station does (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN,
+        param1 1, from a link of its own, system 254) and wait until it is back
+        (``Gcs.reboot``); the COMMAND_ACK.  Armed, PX4 answers DENIED and ArduPilot FAILED
+        (``want_result=None`` to take a refusal without an assertion).  sitl.reboot says what a
+        reboot keeps."""
+        from vehicle_sim.testing.gcs import Gcs
+        g = Gcs(self, instance, sysid=254, component=190)
+        try:
+            return g.reboot(sim_timeout_s, want_result)
+        finally:
+            self._owned_sockets.append(g.sock)
+            g.close()
+
+    def gps_loss(self, instance: int, on: bool = True) -> None:
+        """Vehicle ``instance``'s GPS loses its fix now (``on``), or has it back (``on=False``):
+        its GPS_RAW_INT says no fix, its estimator dead-reckons and gives the position up, and
+        its autopilot reacts as its own does (sitl.gps: ArduCopter's EKF failsafe, LAND; PX4's
+        position-loss fallback, Descend).  ``state(i)`` stays the truth; the telemetry degrades."""
+        if self.sim is None:
+            raise ValueError("gps_loss() needs process='inprocess'")
+        from vehicle_sim.sitl import gps
+        v = next(u for u in self.sim.vehicles if u.instance == instance)
+        gps.set_lost(self.sim, v, bool(on))
+
     def set_battery(self, instance: int, frac: float) -> None:
         """Set vehicle ``instance``'s state of charge (0..1) now: below the scenario's
         ``[battery] low_frac`` / ``critical_frac`` the world's failsafe fires on the next step."""

@@ -39,6 +39,7 @@ __all__ = ["Gcs", "ACCEPTED", "TEMPORARILY_REJECTED", "DENIED", "UNSUPPORTED", "
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF = 20, 21, 22
 MAV_CMD_DO_SET_MODE, MAV_CMD_DO_REPOSITION, MAV_CMD_COMPONENT_ARM_DISARM = 176, 192, 400
+MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, MAV_CMD_REQUEST_MESSAGE, MSG_SYSTEM_TIME = 246, 512, 2
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 1, 128
 FORCE_MAGIC = 21196                 # param2 of a forced arm/disarm (MAVLink spec)
 
@@ -122,9 +123,15 @@ class Gcs:
             self._send_heartbeat()
 
     def poll(self) -> None:
-        """Read every datagram waiting; in lockstep, until this tick's observation is in."""
+        """Read every datagram waiting; in lockstep, until this tick's observation is in, when
+        the vehicle sent one (the harness's link saw it) and this link had the last tick's (a
+        vehicle rebooting sends none, and after its boot none to a link it does not know yet:
+        no wall time is then spent waiting)."""
         self._read()
-        if self.fleet.lockstep and self.fleet.proxy is None and self._alive():
+        tick = self.fleet._tick
+        if self.fleet.lockstep and self.fleet.proxy is None and self._alive() and \
+                self._obs_tick >= tick - 1 and \
+                self.fleet.driver.observed_tick[self.instance] >= tick:
             deadline = time.monotonic() + 2.0
             while self._obs_tick < self.fleet._tick and time.monotonic() < deadline:
                 self._readable(deadline - time.monotonic())
@@ -346,3 +353,34 @@ class Gcs:
 
     def rtl(self):
         return self.run_cmd(MAV_CMD_NAV_RETURN_TO_LAUNCH)
+
+    def reboot(self, sim_timeout_s: float = 30.0, want_result: int | None = ACCEPTED):
+        """autotest's reboot_sitl: MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN param1 1, its COMMAND_ACK
+        (``want_result`` asserted; a refusal returns at once), then wait until the vehicle is
+        back: a frame whose ``time_boot_ms`` is behind the clock the vehicle had before by more
+        than a second, i.e. it restarted (SYSTEM_TIME asked for with REQUEST_MESSAGE, before and
+        after each HEARTBEAT, since an ArduCopter streams nothing until asked).  Returns the
+        ACK."""
+        self.drain()
+        before = self._answer(self._ask_time, "SYSTEM_TIME", lambda m: True, "SYSTEM_TIME",
+                              3).time_boot_ms
+        ack = self.run_cmd(MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, want_result=want_result)
+        if ack.result != ACCEPTED:
+            return ack
+        t_ack = self.fleet.sim_time_s
+
+        def restarted(m) -> bool:
+            if m.get_type() == "HEARTBEAT":     # alive: ask for its clock
+                self._ask_time()
+                return False
+            unbooted_ms = before + 1000.0 * (self.fleet.sim_time_s - t_ack)
+            return m.time_boot_ms < unbooted_ms - 1000.0
+        self.wait_message(("HEARTBEAT", "SYSTEM_TIME", "ATTITUDE", "LOCAL_POSITION_NED",
+                           "GLOBAL_POSITION_INT"), restarted, sim_timeout_s,
+                          what=f"system {self.target} back from its reboot (time_boot_ms "
+                               f"restarted)", value=lambda m: m.get_type())
+        return ack
+
+    def _ask_time(self, attempt: int = 0) -> None:
+        self.send(self.mav.command_long_encode(self.target, 1, MAV_CMD_REQUEST_MESSAGE, attempt,
+                                               MSG_SYSTEM_TIME, 0, 0, 0, 0, 0, 0))

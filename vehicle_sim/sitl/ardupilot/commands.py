@@ -13,7 +13,7 @@ import math
 from vehicle_sim.protocol import SPRAY_SERVO_CHANNEL, SPRAY_SERVO_PWM_ON, CopterMode
 from vehicle_sim.sitl import auto
 from vehicle_sim.sitl import commands as shared
-from vehicle_sim.sitl import missions
+from vehicle_sim.sitl import missions, reboot
 from vehicle_sim.sitl.ardupilot import arming, guided, mission, modes
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED
 
@@ -79,6 +79,7 @@ COMMANDS.update({
     shared.MAV_CMD_MISSION_START: _mission_start,
     shared.MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
     shared.MAV_CMD_DO_SET_SERVO: _set_servo,
+    reboot.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: reboot.ardupilot_reboot,
 })
 
 

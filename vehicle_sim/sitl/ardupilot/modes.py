@@ -105,6 +105,9 @@ def request_mode(sim, v, ap_mode: int) -> int:
         return _failed(v, ap_mode, "not simulated")
     if ap_mode in PILOTED and v.armed and v.landed_state != LANDED_ON_GROUND:
         return _failed(v, ap_mode, "no pilot input")
+    from vehicle_sim.sitl import gps
+    if gps.copter_mode_refused(sim, v, ap_mode):
+        return _failed(v, ap_mode, "requires position")
     enter(sim, v, ap_mode)
     return MAV_RESULT_ACCEPTED
 

@@ -29,6 +29,8 @@ def _rows(physics, sysid: int, speedup: float) -> list:
         ("AUTO_OPTIONS", 0, INT32, True),            # bits: 1 arming in AUTO, 2 AUTO takeoff without throttle
         ("FS_GCS_ENABLE", 0, INT8, True),            # GCS failsafe: 0 off, 1 RTL, 5 LAND, ...
         ("FS_GCS_TIMEOUT", 5.0, REAL32, True),       # s without SYSID_MYGCS's HEARTBEAT
+        ("FS_EKF_ACTION", 1, INT8, True),            # EKF failsafe: 1 LAND, 2 AltHold, 3 LAND even in STABILIZE
+        ("FS_EKF_THRESH", 0.8, REAL32, True),        # EKF check threshold; 0 disables it (sitl.gps)
         ("RTL_ALT", 1500, INT32, True),              # cm: return altitude (min)
         ("WPNAV_SPEED", p.cruise_speed_mps * 100.0, REAL32, False),   # cm/s: V0 of eq 6 (shared)
         ("WPNAV_SPEED_UP", 250.0, REAL32, True),     # cm/s climb

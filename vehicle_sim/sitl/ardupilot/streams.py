@@ -40,8 +40,9 @@ def ekf_status_report(sim, v):
     message class from pymavlink's ardupilotmega dialect, packed by this vehicle's encoder (it is
     not in the swarmfire dialect, which extends common.xml only).  Variances 0.01: all healthy."""
     from vehicle_sim.protocol import ardupilotmega_message
-    return [ardupilotmega_message("EKF_STATUS_REPORT", EKF_FLAGS_HEALTHY, 0.01, 0.01, 0.01, 0.01,
-                                  0.0, 0.0)]
+    from vehicle_sim.sitl import gps
+    flags = gps.ESTIMATOR_NO_POSITION if gps.position_lost(sim, v) else EKF_FLAGS_HEALTHY
+    return [ardupilotmega_message("EKF_STATUS_REPORT", flags, 0.01, 0.01, 0.01, 0.01, 0.0, 0.0)]
 
 
 # SYS_STATUS as GCS::update_sensor_status_flags and GCS_Copter::update_vehicle_sensor_status_flags
@@ -55,7 +56,7 @@ def ekf_status_report(sim, v):
 # ARMING_CHECK is not 0, healthy (this vehicle's checks pass) when enabled.
 _COPTER_SENSORS = (0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x400 | 0x800 | 0x1000 | 0x2000 | 0x4000
                    | 0x8000 | 0x200000 | 0x2000000)
-_GEOFENCE, _PREARM = 0x100000, 0x10000000
+_GEOFENCE, _PREARM, _GPS = 0x100000, 0x10000000, 0x20
 
 
 def sensor_bits(sim, v) -> tuple[int, int, int]:
@@ -65,5 +66,7 @@ def sensor_bits(sim, v) -> tuple[int, int, int]:
     failed = present and v.fence_breached
     fence_p, fence_e = (_GEOFENCE if present else 0), (_GEOFENCE if enabled else 0)
     prearm = _PREARM if int(prm["ARMING_CHECK"]) != 0 else 0
+    from vehicle_sim.sitl import gps
+    gps_bad = _GPS if gps.fix_lost(v) else 0            # no fix: the GPS unhealthy (sitl.gps)
     return (_COPTER_SENSORS | fence_p | _PREARM, _COPTER_SENSORS | fence_e | prearm,
-            _COPTER_SENSORS | (0 if failed else _GEOFENCE) | prearm)
+            (_COPTER_SENSORS & ~gps_bad) | (0 if failed else _GEOFENCE) | prearm)
