@@ -315,13 +315,16 @@ class Vehicle:
 
     def destinations(self, mavlink1: bool = False):
         """Every peer of that MAVLink version (or, while answering a datagram, its sender if it
-        is) and ``--gcs-out`` (a MAVLink 2 link: the GCS and mission layer take our dialect)."""
+        is) and ``--gcs-out`` (a MAVLink 2 link: the GCS and mission layer take our dialect),
+        always last: a harness that is ``--gcs-out`` (vehicle_sim.testing) then knows, once its
+        copy is in, that every other peer's copy of the same datagram was sent before it."""
         peers = (self.reply_to,) if self.reply_to is not None else self.peers
+        out = self.gcs_out
         for addr in peers:
-            if self._is_v1(addr) == mavlink1:
+            if addr != out and self._is_v1(addr) == mavlink1:
                 yield addr
-        if not mavlink1 and self.gcs_out is not None and self.gcs_out not in peers:
-            yield self.gcs_out
+        if out is not None and (self._is_v1(out) if out in peers else False) == mavlink1:
+            yield out
 
     def gcs_destinations(self, mavlink1: bool = False):
         """Where a stream the onboard peers do not take goes: the GCS link, and every peer but

@@ -126,7 +126,9 @@ class Gcs:
         """Read every datagram waiting; in lockstep, until this tick's observation is in, when
         the vehicle sent one (the harness's link saw it) and this link had the last tick's (a
         vehicle rebooting sends none, and after its boot none to a link it does not know yet:
-        no wall time is then spent waiting)."""
+        no wall time is then spent waiting).  The vehicle sends the harness's copy of a datagram
+        last (``Vehicle.destinations``), so the wait is a safeguard: on the loopback this
+        link's copy is in by the time the harness has its own."""
         self._read()
         tick = self.fleet._tick
         if self.fleet.lockstep and self.fleet.proxy is None and self._alive() and \
