@@ -77,6 +77,56 @@ def test_arm_takeoff_goto_land(swarmfire_fleet, k):
 '''
 
 
+FIRST_SUBPROCESS_TEST = '''
+import json, os, time
+import pytest
+
+OUT = os.environ["SWARMFIRE_BENCH_OUT"]
+
+
+@pytest.mark.parametrize("k", range(int(os.environ["SWARMFIRE_BENCH_BEFORE"])))
+def test_in_process_before(swarmfire_fleet, k):
+    g = swarmfire_fleet.gcs(0)
+    g.takeoff(10.0)
+    g.land()
+
+
+@pytest.mark.swarmfire(vehicles=10, process="subprocess")
+def test_z_first_subprocess_fleet(swarmfire_fleet_factory):
+    t0 = time.monotonic()
+    fleet = swarmfire_fleet_factory()
+    fleet.gcs(0).wait_heartbeat()
+    start_s = time.monotonic() - t0
+    from vehicle_sim.testing import forkserver
+    with open(OUT, "w") as fh:
+        json.dump({"start_s": start_s, "server_s": forkserver.server().start_wall_s}, fh)
+'''
+
+
+def first_subprocess_in_session(workdir: Path, before: int) -> dict:
+    """A pytest session whose first subprocess fleet (10 vehicles) comes after ``before``
+    in-process tests: that fixture's start -> first HEARTBEAT (``start_s``), and the fork
+    server's own warm-up (``server_s``), which the plugin starts at the end of the collection
+    (a test marked for subprocess vehicles was collected) on a thread beside the tests."""
+    test = workdir / f"test_first_subprocess_{before}.py"
+    test.write_text(textwrap.dedent(FIRST_SUBPROCESS_TEST))
+    out = workdir / f"first-{before}.json"
+    env = dict(os.environ, SWARMFIRE_BENCH_OUT=str(out), SWARMFIRE_BENCH_BEFORE=str(before))
+    r = subprocess.run(_pytest_cmd(workdir, test), cwd=workdir, env=env, capture_output=True,
+                       text=True, timeout=600)
+    if r.returncode != 0:
+        raise RuntimeError(f"the first-subprocess session failed:\n{r.stdout[-3000:]}")
+    return json.loads(out.read_text())
+
+
+def _pytest_cmd(workdir: Path, test: Path) -> list[str]:
+    from importlib import metadata
+    eps = metadata.entry_points(group="pytest11")
+    plugin = [] if any(ep.name == "swarmfire" for ep in eps) else ["-p", "vehicle_sim.testing.plugin"]
+    return [sys.executable, "-m", "pytest", "-q", *plugin, "-p", "no:cacheprovider",
+            "--rootdir", str(workdir), "-c", os.devnull, str(test)]
+
+
 def _children_cpu_s() -> float:
     """User + system CPU seconds of every finished child process (and theirs): the suite's CPU
     cost, which on a shared machine says more than its wall time."""
@@ -92,11 +142,7 @@ def suite_s(workdir: Path, n_tests: int, workers: int) -> tuple[float, dict, str
     test = workdir / "test_suite.py"
     test.write_text(textwrap.dedent(SUITE_TEST))
     env = dict(os.environ, SWARMFIRE_BENCH_OUT=str(out), SWARMFIRE_BENCH_TESTS=str(n_tests))
-    from importlib import metadata
-    eps = metadata.entry_points(group="pytest11")
-    plugin = [] if any(ep.name == "swarmfire" for ep in eps) else ["-p", "vehicle_sim.testing.plugin"]
-    cmd = [sys.executable, "-m", "pytest", "-q", *plugin, "-p", "no:cacheprovider",
-           "--rootdir", str(workdir), "-c", os.devnull, str(test)]
+    cmd = _pytest_cmd(workdir, test)
     if workers > 1:
         cmd += ["-n", str(workers)]
     t0, cpu0 = time.monotonic(), _children_cpu_s()
@@ -123,6 +169,14 @@ def bench_harness(scn=None, quick: bool = False) -> list:
     figs.append(Figure("harness start subprocess x10", 1000 * statistics.median(sub), "ms",
                        1000 * sub_cold, "the process's first (fork server started)",
                        f"median of {len(sub)}, max {1000 * max(sub):.0f} ms; target < 2000 ms"))
+    with tempfile.TemporaryDirectory(prefix="swarmfire-bench-harness-") as tmp:
+        for before in (0, 5):
+            r = first_subprocess_in_session(Path(tmp), before)
+            figs.append(Figure(f"harness first subprocess x10 in pytest, after {before} tests",
+                               1000 * r["start_s"], "ms", 1000 * r["server_s"],
+                               "fork server warm-up (from the collection's end, on a thread)",
+                               "the session's first subprocess fleet: fixture start -> first "
+                               "HEARTBEAT; target < 2000 ms"))
     n_tests = 20 if quick else 100
     with tempfile.TemporaryDirectory(prefix="swarmfire-bench-harness-") as tmp:
         serial, res1, sum1 = suite_s(Path(tmp), n_tests, 1)

@@ -86,6 +86,7 @@ class Child:
 
 class ForkServer:
     def __init__(self, ready_wall_s: float = 120.0):
+        t0 = time.monotonic()
         self.proc = subprocess.Popen([sys.executable, "-m", "vehicle_sim.testing.forkserver"],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                      bufsize=1)
@@ -94,6 +95,7 @@ class ForkServer:
         if line.strip() != "ready":
             self.close()
             raise RuntimeError(f"the testing fork server did not start (said {line!r})")
+        self.start_wall_s = time.monotonic() - t0     # its warm-up (swarmfire bench harness)
 
     def _ask(self, request: dict) -> dict:
         with self._io:

@@ -54,14 +54,31 @@ def pytest_configure(config) -> None:
                    "seed, ...; docs/testing.md)")
 
 
+def _start_forkserver() -> None:
+    """The fork server's seconds of warm-up (testing.forkserver) on a thread of their own,
+    beside the collection or the first tests, rather than in the first subprocess fleet."""
+    from vehicle_sim.testing import forkserver
+    if forkserver.enabled():
+        threading.Thread(target=forkserver.server, name="fork server start", daemon=True).start()
+
+
 def pytest_sessionstart(session) -> None:
-    """Subprocess fleets asked for on the command line: start the fork server now, beside the
-    collection, rather than in the first test (its seconds of warm-up; testing.forkserver)."""
+    """Subprocess fleets asked for on the command line: start the fork server now."""
     if session.config.getoption("--swarmfire-process") == "subprocess":
-        from vehicle_sim.testing import forkserver
-        if forkserver.enabled():
-            threading.Thread(target=forkserver.server, name="fork server start",
-                             daemon=True).start()
+        _start_forkserver()
+
+
+def pytest_collection_finish(session) -> None:
+    """A collected test whose ``swarmfire`` marker asks for a subprocess fleet: start the fork
+    server now, not when that test's fixture first needs it (nothing is started for a session
+    without one: the plugin loads in every pytest run of an environment with swarmfire)."""
+    if session.config.getoption("--swarmfire-process") == "subprocess":
+        return                                  # started at the session's start
+    for item in session.items:
+        marker = item.get_closest_marker(MARKER)
+        if marker is not None and marker.kwargs.get("process") == "subprocess":
+            _start_forkserver()
+            return
 
 
 def pytest_unconfigure(config) -> None:
