@@ -21,7 +21,9 @@ not move meanwhile: it is on the ground (a reboot is refused armed).
 
 In lockstep the simulator's clock still ticks through a reboot: a booting vehicle answers the
 harness's LOCKSTEP_TICK with LOCKSTEP_READY alone (the clock's message, not the autopilot's), so
-the barrier never waits on it.
+the barrier never waits on it.  The times are sim time: a simulator held at its reset state
+(``--wait-mission-start``, before MISSION_START) does not advance it, so a reboot asked for
+then completes once the world's clock runs.
 """
 from __future__ import annotations
 
