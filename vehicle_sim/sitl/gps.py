@@ -19,7 +19,8 @@ What is modelled, both flavours (``set_lost(sim, v, True)``, the testing API's
   The flight itself is not flown on the estimate before that (a simplification: the world's
   vehicle follows its commands on its true position); after it, the vehicle has no horizontal
   position control at all: level, its velocity decays (the hold point follows it).
-* the reaction, once the position is given up:
+* the reaction, once the position is given up (each flavour's own module: ``ardupilot.failsafe.
+  ekf_check``, ``px4.gps_fallback``; this module is the receiver and the estimator):
   - ArduCopter (ArduCopter/ekf_check.cpp): 10 failed checks at 10 Hz (``EKF_CHECK_S`` = 1 s)
     -> "EKF variance", then ``failsafe_ekf_event``: disarmed nothing; in a mode that needs a
     position (GUIDED, LOITER, RTL, AUTO, BRAKE, POSHOLD...) FS_EKF_ACTION: 1 (default) or 3
@@ -42,9 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from vehicle_sim.protocol import CopterMode
-from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_OFFBOARD
 
-__all__ = ["GpsLoss", "set_lost", "step", "reported", "position_lost", "fix_lost",
+__all__ = ["GpsLoss", "set_lost", "step", "clear", "reported", "position_lost", "fix_lost",
+           "copter_mode_refused", "COPTER_NEEDS_POSITION",
            "DEAD_RECKON_S", "EKF_CHECK_S", "GPS_FIX_TYPE_NO_FIX", "ESTIMATOR_HEALTHY",
            "ESTIMATOR_NO_POSITION"]
 
@@ -57,7 +58,7 @@ EKF_CHECK_S = 1.0
 ESTIMATOR_HEALTHY = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512
 ESTIMATOR_NO_POSITION = 1 | 4 | 32 | 128
 # ArduCopter modes whose Mode::requires_GPS() is true (those this simulator knows)
-_COPTER_NEEDS_POSITION = frozenset({CopterMode.GUIDED, CopterMode.LOITER, CopterMode.RTL,
+COPTER_NEEDS_POSITION = frozenset({CopterMode.GUIDED, CopterMode.LOITER, CopterMode.RTL,
                                     CopterMode.AUTO, CopterMode.BRAKE, CopterMode.POSHOLD,
                                     CopterMode.CIRCLE, CopterMode.DRIFT, CopterMode.SMART_RTL})
 
@@ -105,71 +106,19 @@ def reported(sim, v) -> tuple[np.ndarray, np.ndarray]:
 
 
 def step(sim, v) -> None:
-    """Before each step's references: the estimator's and the autopilot's part."""
-    g = v.gps_loss
-    if g is None:
-        return
-    if v.gps_fix_back:
-        _recover(sim, v)
-        return
-    if not position_lost(sim, v):
-        return
-    if v.armed and v.alt_m > 0.0:       # no position control: the hold point follows it
+    """Before each step's references: once the position is given up, no horizontal position
+    control (the hold point follows the vehicle).  The reactions are the flavours' own
+    (``ardupilot.failsafe.ekf_check``, ``px4.gps_fallback``)."""
+    if position_lost(sim, v) and v.armed and v.alt_m > 0.0:
         v.hold_xy = sim.position(v).copy()
-    if v.autopilot == "ardupilot":
-        _ardupilot_ekf_check(sim, v)
-    else:
-        _px4_fallback(sim, v)
 
 
-def _ardupilot_ekf_check(sim, v) -> None:
-    g = v.gps_loss
-    if g.reacted or v.params["FS_EKF_THRESH"] <= 0:
-        return
-    if sim.t - g.since_s < DEAD_RECKON_S["ardupilot"] + EKF_CHECK_S - 1e-9:
-        return
-    g.reacted = True
-    v.statustext(2, "EKF variance")
-    if not v.armed or v.ap_mode not in _COPTER_NEEDS_POSITION and \
-            int(v.params["FS_EKF_ACTION"]) != 3:
-        return
-    from vehicle_sim.sitl.ardupilot import modes
-    if v.ap_mode != CopterMode.LAND:
-        if int(v.params["FS_EKF_ACTION"]) != 2 or \
-                modes.request_mode(sim, v, CopterMode.ALT_HOLD) != 0:
-            modes.enter(sim, v, CopterMode.LAND)
-    v.statustext(2, f"EKF Failsafe: changed to {'LAND' if v.ap_mode == CopterMode.LAND else 'ALT_HOLD'} Mode")
-
-
-def _px4_fallback(sim, v) -> None:
-    from vehicle_sim.sitl import modes
-    g = v.gps_loss
-    if not v.armed or v.landed_state == LANDED_ON_GROUND or v.mode == MODE_LAND:
-        return
-    g.intended_mode = v.mode
-    if not g.reacted:
-        v.statustext(2, "Failsafe: no position estimate, descending")
-    g.reacted = True
-    modes.enter(sim, v, MODE_LAND)
-
-
-def _recover(sim, v) -> None:
-    g = v.gps_loss
-    if v.autopilot == "ardupilot":
-        if g.reacted and sim.t - g.good_since_s < EKF_CHECK_S - 1e-9:
-            return                      # the EKF check counts down its failures first
-        if g.reacted:
-            v.statustext(2, "EKF Failsafe Cleared")
-    elif g.intended_mode is not None and v.armed and v.landed_state != LANDED_ON_GROUND:
-        from vehicle_sim.sitl import modes
-        back = g.intended_mode
-        if back == MODE_OFFBOARD and not sim.setpoint_fresh(v):
-            back = MODE_HOLD
-        modes.enter(sim, v, back)
+def clear(v) -> None:
+    """The loss is over for good (the flavour's estimator has recovered)."""
     v.gps_loss = None
     v.gps_fix_back = False
 
 
 def copter_mode_refused(sim, v, ap_mode: int) -> bool:
     """ArduCopter's Copter::set_mode: a mode that needs a position, without one."""
-    return ap_mode in _COPTER_NEEDS_POSITION and position_lost(sim, v)
+    return ap_mode in COPTER_NEEDS_POSITION and position_lost(sim, v)

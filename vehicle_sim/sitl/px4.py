@@ -4,10 +4,13 @@ behaviours per autopilot)."""
 from __future__ import annotations
 
 from vehicle_sim.sitl import (
-    commands, ftp, geofence, missions, modes, params, px4_mission, resources, setpoints, telemetry,
+    commands, ftp, geofence, gps, missions, modes, params, px4_mission, resources, setpoints,
+    telemetry,
 )
 from vehicle_sim.sitl.flavour import Flavour
-from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_LAND, MODE_RTL
+from vehicle_sim.sitl.vehicle import (
+    LANDED_IN_AIR, LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_OFFBOARD, MODE_RTL,
+)
 
 __all__ = ["FLAVOUR"]
 
@@ -26,9 +29,36 @@ def boot(sim, v, airborne: bool) -> None:
         v.alt_target_m, v.landed_state = v.alt_m, LANDED_IN_AIR
 
 
+def gps_fallback(sim, v) -> None:
+    """PX4's mode fallback without a position (commander's Failsafe::checkModeFallback, for a
+    lost GPS, sitl.gps): flying in a mode that needs one, Descend (shown as AUTO.LAND), again
+    at every check while the position is invalid; the fix back: the fallback ends and the
+    mode it replaced resumes if the vehicle still flies (Offboard only with fresh setpoints)."""
+    g = v.gps_loss
+    if g is None:
+        return
+    flying = v.armed and v.landed_state != LANDED_ON_GROUND
+    if v.gps_fix_back:
+        if g.intended_mode is not None and flying:
+            back = g.intended_mode
+            if back == MODE_OFFBOARD and not sim.setpoint_fresh(v):
+                back = MODE_HOLD
+            modes.enter(sim, v, back)
+        gps.clear(v)
+        return
+    if not gps.position_lost(sim, v) or not flying or v.mode == MODE_LAND:
+        return
+    g.intended_mode = v.mode
+    if not g.reacted:
+        v.statustext(2, "Failsafe: no position estimate, descending")
+    g.reacted = True
+    modes.enter(sim, v, MODE_LAND)
+
+
 def step_checks(sim, v) -> None:
     setpoints.check_failsafe(sim, v)
     geofence.check(sim, v)
+    gps_fallback(sim, v)
     missions.update(sim, v)
 
 

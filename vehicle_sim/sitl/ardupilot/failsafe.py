@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 from vehicle_sim.protocol import CopterMode
+from vehicle_sim.sitl import gps
 from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND
 
 __all__ = ["check", "fence_enabled", "fence_breach"]
@@ -90,9 +91,42 @@ def _fence(sim, v) -> None:
         _react(sim, v, _FENCE_MODE.get(action, CopterMode.RTL))
 
 
+def ekf_check(sim, v) -> None:
+    """Copter::ekf_check and failsafe_ekf_event (ArduCopter/ekf_check.cpp) for a lost GPS
+    (sitl.gps): EKF_CHECK_S of failed checks once the EKF has given the position up -> "EKF
+    variance", then, armed in a mode that needs a position (or FS_EKF_ACTION 3), LAND
+    (FS_EKF_ACTION 2: AltHold, which without a pilot is refused here, so LAND as the source falls
+    back); the fix back: as long again of passing checks, then "EKF Failsafe Cleared"."""
+    g = v.gps_loss
+    if g is None:
+        return
+    if v.gps_fix_back:
+        if not g.reacted or sim.t - g.good_since_s >= gps.EKF_CHECK_S - 1e-9:
+            if g.reacted:
+                v.statustext(2, "EKF Failsafe Cleared")
+            gps.clear(v)
+        return
+    if g.reacted or v.params["FS_EKF_THRESH"] <= 0:
+        return
+    if sim.t - g.since_s < gps.DEAD_RECKON_S["ardupilot"] + gps.EKF_CHECK_S - 1e-9:
+        return
+    g.reacted = True
+    v.statustext(2, "EKF variance")
+    action = int(v.params["FS_EKF_ACTION"])
+    if not v.armed or (v.ap_mode not in gps.COPTER_NEEDS_POSITION and action != 3):
+        return
+    from vehicle_sim.sitl.ardupilot import modes
+    if v.ap_mode != CopterMode.LAND and \
+            (action != 2 or modes.request_mode(sim, v, CopterMode.ALT_HOLD) != 0):
+        modes.enter(sim, v, CopterMode.LAND)
+    name = "LAND" if v.ap_mode == CopterMode.LAND else "ALT_HOLD"
+    v.statustext(2, f"EKF Failsafe: changed to {name} Mode")
+
+
 def check(sim, v) -> None:
     _gcs(sim, v)
     _fence(sim, v)
+    ekf_check(sim, v)
 
 
 def battery_failsafe(sim, v, rtl: bool) -> None:
