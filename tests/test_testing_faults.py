@@ -227,3 +227,17 @@ def test_gps_loss_disarmed_takes_no_action():
         assert "EKF variance" in gs[1].texts
         assert not any("Failsafe" in t for t in gs[0].texts + gs[1].texts)
         assert [fleet.state(i).mode for i in range(2)] == ["AUTO.LOITER", "STABILIZE"]
+
+
+@pytest.mark.slow
+def test_reboot_of_a_subprocess_fleet():
+    """Over MAVLink only (the vehicles in another process): the ACK, then the vehicle back with
+    its clock restarted, disarmed, in its boot mode."""
+    with Fleet(2, "px4,ardupilot", process="subprocess") as fleet:
+        for i, mode in enumerate(("AUTO.LOITER", "STABILIZE")):
+            g = fleet.gcs(i)
+            g.wait_heartbeat()
+            fleet.advance(5.0)
+            assert fleet.reboot(i).result == ACCEPTED       # waits for the restarted clock
+            hb = g.wait_heartbeat()
+            assert g.mode_of(hb) == mode and not hb.base_mode & 128
