@@ -106,8 +106,8 @@ def test_z_first_subprocess_fleet(swarmfire_fleet_factory):
 def first_subprocess_in_session(workdir: Path, before: int) -> dict:
     """A pytest session whose first subprocess fleet (10 vehicles) comes after ``before``
     in-process tests: that fixture's start -> first HEARTBEAT (``start_s``), and the fork
-    server's own warm-up (``server_s``), which the plugin starts at the end of the collection
-    (a test marked for subprocess vehicles was collected) on a thread beside the tests."""
+    server's own warm-up (``server_s``), which the plugin starts when it collects a test
+    marked for subprocess vehicles, on a thread beside the collection and the tests."""
     test = workdir / f"test_first_subprocess_{before}.py"
     test.write_text(textwrap.dedent(FIRST_SUBPROCESS_TEST))
     out = workdir / f"first-{before}.json"
@@ -174,7 +174,7 @@ def bench_harness(scn=None, quick: bool = False) -> list:
             r = first_subprocess_in_session(Path(tmp), before)
             figs.append(Figure(f"harness first subprocess x10 in pytest, after {before} tests",
                                1000 * r["start_s"], "ms", 1000 * r["server_s"],
-                               "fork server warm-up (from the collection's end, on a thread)",
+                               "fork server warm-up (from its test's collection, on a thread)",
                                "the session's first subprocess fleet: fixture start -> first "
                                "HEARTBEAT; target < 2000 ms"))
     n_tests = 20 if quick else 100

@@ -33,6 +33,7 @@ import threading
 import pytest
 
 MARKER = "swarmfire"
+_FORKSERVER_ASKED = pytest.StashKey[bool]()
 
 # The simulated vehicles take MAVLink 2 only; pymavlink speaks MAVLink 1 unless MAVLINK20 is set
 # before it is first imported, which for a test module is after this plugin loads.
@@ -68,17 +69,21 @@ def pytest_sessionstart(session) -> None:
         _start_forkserver()
 
 
-def pytest_collection_finish(session) -> None:
-    """A collected test whose ``swarmfire`` marker asks for a subprocess fleet: start the fork
-    server now, not when that test's fixture first needs it (nothing is started for a session
-    without one: the plugin loads in every pytest run of an environment with swarmfire)."""
-    if session.config.getoption("--swarmfire-process") == "subprocess":
-        return                                  # started at the session's start
-    for item in session.items:
-        marker = item.get_closest_marker(MARKER)
-        if marker is not None and marker.kwargs.get("process") == "subprocess":
-            _start_forkserver()
-            return
+def pytest_itemcollected(item) -> None:
+    """The first collected test whose ``swarmfire`` marker asks for a subprocess fleet: start
+    the fork server now, while the rest is collected, not when that test's fixture first needs
+    it (nothing is started for a session without one: the plugin loads in every pytest run of
+    an environment with swarmfire)."""
+    stash = item.config.stash
+    if stash.get(_FORKSERVER_ASKED, False):
+        return
+    if item.config.getoption("--swarmfire-process") == "subprocess":
+        stash[_FORKSERVER_ASKED] = True                 # started at the session's start
+        return
+    marker = item.get_closest_marker(MARKER)
+    if marker is not None and marker.kwargs.get("process") == "subprocess":
+        stash[_FORKSERVER_ASKED] = True
+        _start_forkserver()
 
 
 def pytest_unconfigure(config) -> None:
