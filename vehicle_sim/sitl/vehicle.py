@@ -268,6 +268,14 @@ class Vehicle:
     last_repeat_wall: float = -math.inf    # last answer to a repeated LOCKSTEP_TICK
     # fault injection (Sim.fail): the vehicle has stopped answering for good
     failed: bool = False
+    # reboot (sitl.reboot): the reset's sim time once accepted; silent until booting_until_s;
+    # the sim time of the last boot (time_boot_ms counts from it)
+    reboot_at_s: float | None = None
+    booting_until_s: float | None = None
+    boot_t_s: float = 0.0
+    # GPS loss (sitl.gps): the loss's state while the fix is lost (or the EKF still recovers)
+    gps_loss: object = field(default=None, repr=False)
+    gps_fix_back: bool = False
     # sensing announcements: fire id -> sim time last announced in STATUSTEXT
     announced: dict[int, float] = field(default_factory=dict)
     params: object = field(default=None, repr=False)
@@ -307,13 +315,16 @@ class Vehicle:
 
     def destinations(self, mavlink1: bool = False):
         """Every peer of that MAVLink version (or, while answering a datagram, its sender if it
-        is) and ``--gcs-out`` (a MAVLink 2 link: the GCS and mission layer take our dialect)."""
+        is) and ``--gcs-out`` (a MAVLink 2 link: the GCS and mission layer take our dialect),
+        always last: a harness that is ``--gcs-out`` (vehicle_sim.testing) then knows, once its
+        copy is in, that every other peer's copy of the same datagram was sent before it."""
         peers = (self.reply_to,) if self.reply_to is not None else self.peers
+        out = self.gcs_out
         for addr in peers:
-            if self._is_v1(addr) == mavlink1:
+            if addr != out and self._is_v1(addr) == mavlink1:
                 yield addr
-        if not mavlink1 and self.gcs_out is not None and self.gcs_out not in peers:
-            yield self.gcs_out
+        if out is not None and (self._is_v1(out) if out in peers else False) == mavlink1:
+            yield out
 
     def gcs_destinations(self, mavlink1: bool = False):
         """Where a stream the onboard peers do not take goes: the GCS link, and every peer but
@@ -353,7 +364,8 @@ class Vehicle:
 
     @property
     def connected(self) -> bool:
-        return not self.failed and (bool(self.peers) or self.gcs_out is not None)
+        return not self.failed and self.booting_until_s is None and \
+            (bool(self.peers) or self.gcs_out is not None)
 
     def send(self, msg, *, mavlink1: bool = True) -> None:
         """``msg`` to every destination, in the version each takes (``mavlink1=False``: not to

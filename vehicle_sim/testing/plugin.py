@@ -33,6 +33,7 @@ import threading
 import pytest
 
 MARKER = "swarmfire"
+_FORKSERVER_ASKED = pytest.StashKey[bool]()
 
 # The simulated vehicles take MAVLink 2 only; pymavlink speaks MAVLink 1 unless MAVLINK20 is set
 # before it is first imported, which for a test module is after this plugin loads.
@@ -54,14 +55,35 @@ def pytest_configure(config) -> None:
                    "seed, ...; docs/testing.md)")
 
 
+def _start_forkserver() -> None:
+    """The fork server's seconds of warm-up (testing.forkserver) on a thread of their own,
+    beside the collection or the first tests, rather than in the first subprocess fleet."""
+    from vehicle_sim.testing import forkserver
+    if forkserver.enabled():
+        threading.Thread(target=forkserver.server, name="fork server start", daemon=True).start()
+
+
 def pytest_sessionstart(session) -> None:
-    """Subprocess fleets asked for on the command line: start the fork server now, beside the
-    collection, rather than in the first test (its seconds of warm-up; testing.forkserver)."""
+    """Subprocess fleets asked for on the command line: start the fork server now."""
     if session.config.getoption("--swarmfire-process") == "subprocess":
-        from vehicle_sim.testing import forkserver
-        if forkserver.enabled():
-            threading.Thread(target=forkserver.server, name="fork server start",
-                             daemon=True).start()
+        _start_forkserver()
+
+
+def pytest_itemcollected(item) -> None:
+    """The first collected test whose ``swarmfire`` marker asks for a subprocess fleet: start
+    the fork server now, while the rest is collected, not when that test's fixture first needs
+    it (nothing is started for a session without one: the plugin loads in every pytest run of
+    an environment with swarmfire)."""
+    stash = item.config.stash
+    if stash.get(_FORKSERVER_ASKED, False):
+        return
+    if item.config.getoption("--swarmfire-process") == "subprocess":
+        stash[_FORKSERVER_ASKED] = True                 # started at the session's start
+        return
+    marker = item.get_closest_marker(MARKER)
+    if marker is not None and marker.kwargs.get("process") == "subprocess":
+        stash[_FORKSERVER_ASKED] = True
+        _start_forkserver()
 
 
 def pytest_unconfigure(config) -> None:
