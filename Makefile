@@ -7,6 +7,11 @@ STAMP := $(VENV)/.installed-stamp
 RUNS ?= 100
 # test workers (pytest-xdist): this machine has 2 cores; JOBS=0 runs in one process
 JOBS ?= 2
+# Bytecode for the test runs: an environment with PYTHONDONTWRITEBYTECODE=1 (this machine's) makes
+# every test worker and every vehicle process compile every module again and pytest rewrite its
+# asserts again (measured: a one-test run 4.8-5.7 CPU s against 2.9 with bytecode kept); the test
+# targets keep the bytecode in one cache directory outside the source tree instead.
+TEST_ENV := PYTHONDONTWRITEBYTECODE= PYTHONPYCACHEPREFIX=$(CURDIR)/.cache/pycache
 
 .PHONY: setup reproduce test test-slow browser-deps clean
 
@@ -27,11 +32,11 @@ reproduce: $(STAMP)
 
 ## The default test suite (slow and soak tests excluded, see pyproject.toml).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(JOBS)
+	$(TEST_ENV) $(BIN)/python -m pytest -q -n $(JOBS)
 
 ## A bounded slice of the slow tests (CI runs it too).
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(JOBS) -m slow
+	$(TEST_ENV) $(BIN)/python -m pytest -q -n $(JOBS) -m slow
 
 ## The headless browser of tests/test_web_gcs.py: Debian's chromium (installed only when missing,
 ## and only as root) and the playwright client library (pip extra web-test; no browser download).
@@ -45,4 +50,4 @@ browser-deps: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test,web-test]'
 
 clean:
-	rm -rf $(VENV) results .pytest_cache .hypothesis
+	rm -rf $(VENV) results .pytest_cache .hypothesis .cache
