@@ -1,4 +1,4 @@
-"""Whole missions in-process: completion, determinism, kernels against the reference path."""
+"""Whole missions in-process: completion, determinism, eq 13."""
 import json
 
 import numpy as np
@@ -35,23 +35,6 @@ def test_time_cap_reports_incomplete(small):
     res = run_mission(small, "Uniform-DFC", None, seed=1, time_cap_s=20.0)
     assert not res.completed and res.mission_time_s is None
     assert res.sim_time_s == pytest.approx(20.0)
-
-
-def test_numba_kernels_match_numpy_reference(small):
-    setup = MissionSetup.build(small, "MSCIDC", [3, 3], 4)
-    worlds = []
-    for backend in ("numba", "numpy"):
-        planner, p0, rng = setup.start()
-        w = World(small, setup.physics, p0.shape[0], backend=backend)
-        obs = w.reset(p0, rng)
-        trace = []
-        for _ in range(400):
-            obs = w.step(planner.step(obs))
-            trace.append((obs.p.copy(), w.fires.a.copy(), w.fires.peak_area.copy()))
-        worlds.append(trace)
-    for (p1, a1, k1), (p2, a2, k2) in zip(*worlds):
-        assert np.allclose(p1, p2, atol=1e-6) and np.allclose(a1, a2, atol=1e-6)
-        assert np.allclose(k1, k2, rtol=1e-9)
 
 
 def test_quenching_uavs_on_front_extinguish_at_eq13_rate(paper):

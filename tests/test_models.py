@@ -7,9 +7,24 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vehicle_sim.world import fire, kinematics, sensors
-from vehicle_sim.world.fire import FireField
+from vehicle_sim.world.fire import FireField, spray_coverage
 from vehicle_sim.scenario.models import PhysicsParams
-from vehicle_sim.world.core import spray_coverage
+
+
+def reference_velocity(p, ref, v_ff, V0, tau, v_max=math.inf):
+    """Eqs 6-7 (kinematics.reference_velocity) for each row of arrays."""
+    return np.array([kinematics.reference_velocity(p[i, 0], p[i, 1], ref[i, 0], ref[i, 1],
+                                                   v_ff[i, 0], v_ff[i, 1], V0, tau, v_max)
+                     for i in range(p.shape[0])])
+
+
+def first_order_step(p, v, v_r, lam, dt):
+    """Eq 5's exact step (kinematics.first_order_step) for each row of arrays."""
+    decay, gain = kinematics.zoh_gains(lam, dt)
+    out = np.array([kinematics.first_order_step(p[i, 0], p[i, 1], v[i, 0], v[i, 1], v_r[i, 0],
+                                                v_r[i, 1], dt, decay, gain)
+                    for i in range(p.shape[0])])
+    return out[:, :2], out[:, 2:]
 
 
 def test_spread_rate_pine_forest_hand_computed():
@@ -70,8 +85,8 @@ def test_uav_step_response_matches_first_order_solution():
     v = np.zeros((1, 2))
     target = np.array([[1e9, 0.0]])
     for k in range(1, 31):
-        v_r = kinematics.reference_velocity(p, target, np.zeros((1, 2)), V0, tau)
-        p, v = kinematics.first_order_step(p, v, v_r, lam, dt)
+        v_r = reference_velocity(p, target, np.zeros((1, 2)), V0, tau)
+        p, v = first_order_step(p, v, v_r, lam, dt)
         t = k * dt
         assert v[0, 0] == pytest.approx(V0 * (1 - math.exp(-lam * t)), rel=1e-6)
         assert p[0, 0] == pytest.approx(V0 * (t - (1 - math.exp(-lam * t)) / lam), rel=1e-6)
@@ -80,7 +95,7 @@ def test_uav_step_response_matches_first_order_solution():
 def test_reference_velocity_eq6_saturates_at_cruise_and_is_linear_near_target():
     p = np.zeros((2, 2))
     ref = np.array([[5000.0, 0.0], [1.0, 0.0]])
-    v = kinematics.reference_velocity(p, ref, np.zeros((2, 2)), 20.0, 10.0)
+    v = reference_velocity(p, ref, np.zeros((2, 2)), 20.0, 10.0)
     assert v[0, 0] == pytest.approx(20.0 * 5000 / 5010)
     assert v[1, 0] == pytest.approx(20.0 * 1.0 / 11.0)
 
@@ -90,14 +105,14 @@ def test_closed_loop_converges_to_waypoint():
     v = np.zeros((1, 2))
     ref = np.array([[300.0, -200.0]])
     for _ in range(600):
-        v_r = kinematics.reference_velocity(p, ref, np.zeros((1, 2)), 20.0, 10.0)
-        p, v = kinematics.first_order_step(p, v, v_r, 2.0, 0.1)
+        v_r = reference_velocity(p, ref, np.zeros((1, 2)), 20.0, 10.0)
+        p, v = first_order_step(p, v, v_r, 2.0, 0.1)
     assert np.hypot(*(p - ref)[0]) < 0.5
 
 
 def test_detection_probability_eq8():
     d = np.array([-5.0, 0.0, 200.0, 599.0, 601.0])
-    P = sensors.detection_probability(d, 200.0, 600.0)
+    P = [sensors.detection_probability(x, 200.0, 600.0) for x in d]
     assert P[0] == 1.0 and P[1] == 1.0
     assert P[2] == pytest.approx(math.exp(-0.5))
     assert P[3] == pytest.approx(math.exp(-599.0 ** 2 / (2 * 200.0 ** 2)))
@@ -105,18 +120,19 @@ def test_detection_probability_eq8():
 
 
 def test_temperature_decays_from_front():
-    T = sensors.excess_temperature(np.array([-10.0, 0.0, 150.0]), 300.0, 150.0)
+    T = [sensors.excess_temperature(x, 300.0, 150.0) for x in (-10.0, 0.0, 150.0)]
     assert T[0] == 300.0 and T[1] == 300.0
     assert T[2] == pytest.approx(300.0 / math.e)
 
 
 def test_spray_coverage_overlap_wastes_water():
     # two sprayers at the same spot cover one swath; spread far apart they cover two
-    assert spray_coverage(np.array([1.0, 1.0]), 2000.0, 40.0) == pytest.approx(40.0)
-    assert spray_coverage(np.array([0.0, math.pi]), 2000.0, 40.0) == pytest.approx(80.0)
+    assert spray_coverage(np.array([1.0, 1.0]), 2, 2000.0, 40.0) == pytest.approx(40.0)
+    assert spray_coverage(np.array([0.0, math.pi]), 2, 2000.0, 40.0) == pytest.approx(80.0)
     # a front shorter than the summed swaths caps the coverage at the perimeter
-    assert spray_coverage(np.linspace(0, 2 * math.pi, 5)[:-1], 100.0, 40.0) == pytest.approx(100.0)
-    assert spray_coverage(np.array([0.3]), 20.0, 40.0) == pytest.approx(20.0)
+    assert spray_coverage(np.linspace(0, 2 * math.pi, 5)[:-1], 4, 100.0, 40.0) == pytest.approx(100.0)
+    assert spray_coverage(np.array([0.3]), 1, 20.0, 40.0) == pytest.approx(20.0)
+    assert spray_coverage(np.array([0.3, 2.0]), 0, 20.0, 40.0) == 0.0      # nobody on the front
 
 
 @settings(max_examples=200, deadline=None)
@@ -126,8 +142,8 @@ def test_reference_velocity_is_eqs_6_7_below_the_airframe_limit_and_clipped_abov
     p = np.zeros((1, 2))
     ref = np.array([e], dtype=float)
     v_ff = np.array([ff], dtype=float)
-    free = kinematics.reference_velocity(p, ref, v_ff, 20.0, 10.0)
-    lim = kinematics.reference_velocity(p, ref, v_ff, 20.0, 10.0, v_max=23.0)
+    free = reference_velocity(p, ref, v_ff, 20.0, 10.0)
+    lim = reference_velocity(p, ref, v_ff, 20.0, 10.0, v_max=23.0)
     speed = float(np.hypot(*free[0]))
     if speed <= 23.0:
         assert np.array_equal(lim, free)

@@ -148,25 +148,34 @@ def test_coupled_quench_keeps_spreading_under_the_spray():
     assert f.area[0] > np.pi * 100.0 ** 2 > g.area[0]
 
 
-@pytest.mark.parametrize("model", ["paper", "coupled"])
-def test_quench_models_agree_between_numba_and_numpy_worlds(small, model):
+def test_the_quench_model_changes_the_world_only_under_the_spray(small):
+    """The two quench models fly the same mission bit for bit until the first spray; then the
+    "coupled" fires (growing under the spray) burn at least as much as the "paper" ones on
+    that tick, and the missions part."""
     from mission.link.runner import MissionSetup
     from vehicle_sim.world.core import World
-    scn = small.with_overrides({"quench": {"model": model}})
-    setup = MissionSetup.build(scn, "OMS-DFC", None, 2)
-    traces = []
-    for backend in ("numba", "numpy"):
+    worlds = []
+    for model in ("paper", "coupled"):
+        scn = small.with_overrides({"quench": {"model": model}})
+        setup = MissionSetup.build(scn, "OMS-DFC", None, 2)
         planner, p0, rng = setup.start()
-        w = World(scn, setup.physics, p0.shape[0], backend=backend)
-        obs = w.reset(p0, rng)
-        trace = []
-        for _ in range(300):
-            obs = w.step(planner.step(obs))
-            trace.append((w.fires.a.copy(), w.fires.peak_area.copy(), w.spraying.any()))
-        traces.append(trace)
-    assert any(s for _, _, s in traces[0])                       # somebody sprayed
-    for (a1, k1, _), (a2, k2, _) in zip(*traces):
-        assert np.allclose(a1, a2, atol=1e-6) and np.allclose(k1, k2, rtol=1e-9)
+        w = World(scn, setup.physics, p0.shape[0])
+        worlds.append((planner, w, w.reset(p0, rng)))
+    for _ in range(300):
+        stepped = []
+        for planner, w, obs in worlds:
+            stepped.append((planner, w, w.step(planner.step(obs))))
+        worlds = stepped
+        (_, wp, op), (_, wc, oc) = worlds
+        if wp.spraying.any():
+            assert np.all(wc.fires.peak_area >= wp.fires.peak_area)
+            break
+        assert np.array_equal(op.p, oc.p) and np.array_equal(wp.fires.a, wc.fires.a)
+    else:
+        pytest.fail("nobody sprayed in 300 s")
+    for _ in range(60):
+        worlds = [(pl, w, w.step(pl.step(obs))) for pl, w, obs in worlds]
+    assert not np.array_equal(worlds[0][1].fires.a, worlds[1][1].fires.a)
 
 
 # -- item 6: members free inside the swarm ---------------------------------------------------------

@@ -24,8 +24,10 @@ from mission.planner.search import cone_half_angle
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.seam import Observation, wire_commands, wire_observation
 from vehicle_sim.world.core import World
-from vehicle_sim.world.kinematics import first_order_step, reference_velocity
-from vehicle_sim.world.sensors import detection_probability, excess_temperature
+from vehicle_sim.world import kinematics, sensors
+
+excess_temperature = np.vectorize(sensors.excess_temperature)        # the world's, per element
+detection_probability = np.vectorize(sensors.detection_probability)
 
 SIZE = 200_000.0                       # the synthetic area, m (no leg reaches its edge)
 C = np.array([SIZE / 2, SIZE / 2])     # the fire's centre
@@ -61,10 +63,15 @@ def _observe(t, p, v, phys, n_f):
 
 def _fly(phys, cmd, p, v):
     """One planner period of eqs 5-7, as the world integrates it (physics steps, p_ref held)."""
+    decay, gain = kinematics.zoh_gains(phys.lam, phys.physics_dt_s)
+    p, v = p.copy(), v.copy()
     for _ in range(phys.substeps):
-        v_r = reference_velocity(p, cmd.p_ref, cmd.v_ff, phys.cruise_speed_mps, phys.tau_m,
-                                 phys.max_speed_mps)
-        p, v = first_order_step(p, v, v_r, phys.lam, phys.physics_dt_s)
+        for i in range(p.shape[0]):
+            v_r = kinematics.reference_velocity(*p[i], *cmd.p_ref[i], *cmd.v_ff[i],
+                                                phys.cruise_speed_mps, phys.tau_m,
+                                                phys.max_speed_mps)
+            p[i, 0], p[i, 1], v[i, 0], v[i, 1] = kinematics.first_order_step(
+                *p[i], *v[i], *v_r, phys.physics_dt_s, decay, gain)
     return p, v
 
 

@@ -1,4 +1,4 @@
-"""Issue 14 resources in the world: tanks, sources, batteries, bases, failsafes (both backends)."""
+"""Issue 14 resources in the world: tanks, sources, batteries, bases, failsafes."""
 from __future__ import annotations
 
 import json
@@ -18,16 +18,13 @@ from vehicle_sim.world.core import World
 
 from conftest import DATA
 
-BACKENDS = ("numba", "numpy")
-
-
 @pytest.fixture(scope="module")
 def rsc():
     return load_scenario(DATA / "resources_small.toml")
 
 
-def _world(scn, n, p0, backend, seed=1):
-    w = World(scn, PhysicsParams.from_scenario(scn), n, backend=backend)
+def _world(scn, n, p0, seed=1):
+    w = World(scn, PhysicsParams.from_scenario(scn), n)
     obs = w.reset(np.asarray(p0, dtype=float).reshape(n, 2), np.random.default_rng(seed))
     return w, obs
 
@@ -109,24 +106,16 @@ def test_power_model_hover_is_momentum_theory_and_grows_with_mass():
         assert hover_power_w(m, A, eta, av, rho) == pytest.approx(
             (m * G) ** 1.5 / (eta * np.sqrt(2 * rho * A)) + av)
     speeds = np.linspace(0.0, 25.0, 26)
-    light, heavy = power_w(speeds, 20.0, A, CdA, eta, av, rho), power_w(speeds, 40.0, A, CdA, eta, av, rho)
+    light, heavy = (np.array([power_w(V, m, A, CdA, eta, av, rho) for V in speeds])
+                    for m in (20.0, 40.0))
     assert np.all(heavy > light)
     # the bucket curve: translational lift first lowers the power, parasitic drag then raises it
     assert light[8] < light[0] < light[-1]
 
 
-def test_kernel_power_equals_numpy_power():
-    from vehicle_sim.world import _kernels
-    for V in (0.0, 3.3, 12.0, 23.0):
-        for m in (20.0, 31.7):
-            assert _kernels.power_w(V, m, 1.47, 0.3, 0.65, 50.0, 1.225) == \
-                power_w(V, m, 1.47, 0.3, 0.65, 50.0, 1.225)
-
-
 # -- water ------------------------------------------------------------------------------------
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_spraying_empties_the_tank_at_w_r_and_an_empty_tank_sprays_nothing(rsc, backend):
-    w, _ = _world(rsc, 1, [[1000.0, 1000.0]], backend)
+def test_spraying_empties_the_tank_at_w_r_and_an_empty_tank_sprays_nothing(rsc):
+    w, _ = _world(rsc, 1, [[1000.0, 1000.0]])
     rate = w._water_rate()
     assert rate == pytest.approx(1.85)
     obs = w.step(_hold([1000.0, 1000.0], spray=True))
@@ -138,26 +127,24 @@ def test_spraying_empties_the_tank_at_w_r_and_an_empty_tank_sprays_nothing(rsc, 
     assert w.water_used_kg[0] == pytest.approx(20.0, abs=rate * 0.1)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_empty_tank_does_not_quench(rsc, backend):
+def test_empty_tank_does_not_quench(rsc):
     """A UAV on the front with an empty tank leaves the fire growing."""
     fire = rsc.fire_centres[0] + [rsc.fire_a0[0], 0.0]
-    w, _ = _world(rsc, 1, [fire], backend)
+    w, _ = _world(rsc, 1, [fire])
     w.water_kg[:] = 0.0
     a0 = w.fires.a[0]
     for _ in range(5):
         w.step(_hold(fire, spray=True))
     assert w.fires.a[0] > a0 and not w.spraying[0]
-    w2, _ = _world(rsc, 1, [fire], backend)
+    w2, _ = _world(rsc, 1, [fire])
     for _ in range(5):
         w2.step(_hold(fire, spray=True))
     assert w2.fires.area[0] < w.fires.area[0]
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_holding_at_a_source_refills_to_full_then_frees(rsc, backend):
+def test_holding_at_a_source_refills_to_full_then_frees(rsc):
     src = [400.0, 400.0]
-    w, _ = _world(rsc, 1, [src], backend)
+    w, _ = _world(rsc, 1, [src])
     w.water_kg[:] = 4.0
     obs = w.step(_hold(src))
     assert obs.docked[0] == res.REFILLING
@@ -171,13 +158,12 @@ def test_holding_at_a_source_refills_to_full_then_frees(rsc, backend):
     assert levels == sorted(levels) and 7 <= len(levels) <= 8
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_refill_time_fills_from_any_level_in_that_time(rsc, backend):
+def test_refill_time_fills_from_any_level_in_that_time(rsc):
     scn = _with(rsc, "water", sources=[{"x_m": 400.0, "y_m": 400.0, "radius_m": 30.0,
                                         "refill_time_s": 5.0}])
     src = [400.0, 400.0]
     for level in (0.0, 15.0):
-        w, _ = _world(scn, 1, [src], backend)
+        w, _ = _world(scn, 1, [src])
         w.water_kg[:] = level
         times = []
         for _ in range(8):
@@ -188,9 +174,8 @@ def test_refill_time_fills_from_any_level_in_that_time(rsc, backend):
         assert 4 <= times.count(res.REFILLING) <= 6
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_leaving_a_source_ends_the_refill_uncounted(rsc, backend):
-    w, _ = _world(rsc, 1, [[400.0, 400.0]], backend)
+def test_leaving_a_source_ends_the_refill_uncounted(rsc):
+    w, _ = _world(rsc, 1, [[400.0, 400.0]])
     w.water_kg[:] = 2.0
     w.step(_hold([400.0, 400.0]))
     assert w.docked[0] == res.REFILLING
@@ -198,9 +183,8 @@ def test_leaving_a_source_ends_the_refill_uncounted(rsc, backend):
     assert w.docked[0] == res.FREE and w.refills[0] == 0 and 2.0 < w.water_kg[0] < 20.0
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_flying_past_a_source_does_not_refill(rsc, backend):
-    w, _ = _world(rsc, 1, [[300.0, 400.0]], backend)
+def test_flying_past_a_source_does_not_refill(rsc):
+    w, _ = _world(rsc, 1, [[300.0, 400.0]])
     w.water_kg[:] = 2.0
     w.v[0] = [20.0, 0.0]
     for _ in range(10):
@@ -210,10 +194,9 @@ def test_flying_past_a_source_does_not_refill(rsc, backend):
 
 
 # -- battery ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_battery_drains_at_the_power_model_with_the_water_on_board(rsc, backend):
+def test_battery_drains_at_the_power_model_with_the_water_on_board(rsc):
     b = rsc.battery
-    w, _ = _world(rsc, 2, [[1000.0, 1000.0], [1100.0, 1000.0]], backend)
+    w, _ = _world(rsc, 2, [[1000.0, 1000.0], [1100.0, 1000.0]])
     w.water_kg[1] = 0.0
     w.step(Commands(p_ref=w.p.copy(), v_ff=np.zeros((2, 2)), spray=np.zeros(2, bool)))
     used = b.capacity_j - w.battery_j
@@ -223,10 +206,9 @@ def test_battery_drains_at_the_power_model_with_the_water_on_board(rsc, backend)
     assert used[0] > 2 * used[1]
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_holding_at_a_base_swaps_the_battery_without_moving(rsc, backend):
+def test_holding_at_a_base_swaps_the_battery_without_moving(rsc):
     base = [1600.0, 400.0]
-    w, _ = _world(rsc, 1, [base], backend)
+    w, _ = _world(rsc, 1, [base])
     w.battery_j[:] = 0.5 * rsc.battery.capacity_j
     obs = w.step(_hold(base))
     assert obs.docked[0] == res.SWAPPING
@@ -241,10 +223,9 @@ def test_holding_at_a_base_swaps_the_battery_without_moving(rsc, backend):
     assert w.battery_frac[0] > 0.95 and w.fs_level[0] == 0
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_low_battery_rtl_flies_home_lands_and_is_down(rsc, backend):
+def test_low_battery_rtl_flies_home_lands_and_is_down(rsc):
     home = [1000.0, 400.0]
-    w, _ = _world(rsc, 1, [home], backend)
+    w, _ = _world(rsc, 1, [home])
     cap = rsc.battery.capacity_j
     w.battery_j[:] = 0.31 * cap
     trace = []
@@ -262,9 +243,8 @@ def test_low_battery_rtl_flies_home_lands_and_is_down(rsc, backend):
     assert w.battery_frac[0] == frac and not w.v.any()
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_critical_battery_lands_where_it_is(rsc, backend):
-    w, _ = _world(rsc, 1, [[1000.0, 400.0]], backend)
+def test_critical_battery_lands_where_it_is(rsc):
+    w, _ = _world(rsc, 1, [[1000.0, 400.0]])
     w.battery_j[:] = 0.16 * rsc.battery.capacity_j
     w.fs_level[:] = 1                               # the low level already passed (warned)
     p_at = None
@@ -278,10 +258,9 @@ def test_critical_battery_lands_where_it_is(rsc, backend):
     assert obs.docked[0] == res.DOWN and np.hypot(*(w.p[0] - p_at)) < 20.0
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_battery_empty_without_failsafe_is_down(rsc, backend):
+def test_battery_empty_without_failsafe_is_down(rsc):
     scn = _with(rsc, "battery", low_action="none", critical_action="none")
-    w, _ = _world(scn, 1, [[1000.0, 400.0]], backend)
+    w, _ = _world(scn, 1, [[1000.0, 400.0]])
     w.battery_j[:] = 0.02 * scn.battery.capacity_j
     for _ in range(30):
         obs = w.step(_hold([1900.0, 400.0]))
@@ -289,22 +268,7 @@ def test_battery_empty_without_failsafe_is_down(rsc, backend):
     assert w.fs_level[0] == 2
 
 
-# -- both backends, whole missions --------------------------------------------------------------
-@pytest.mark.parametrize("method", ["MSCIDC", "Levy-DFC", "resource_planners:Shuttle"])
-def test_numba_world_equals_numpy_world_with_resources(rsc, method):
-    a = run_mission(rsc, method, seed=3, time_cap_s=400.0)
-    b = run_mission(rsc, method, seed=3, time_cap_s=400.0, engine="reference")
-    if "Shuttle" in method:                  # the fixture refills and swaps in this time
-        assert a.refills > 0 and a.swaps > 0
-    assert a.refills == b.refills and a.swaps == b.swaps
-    assert a.lost_to_failsafe == b.lost_to_failsafe
-    for va, vb in zip(a.vehicles, b.vehicles):
-        assert va["docked"] == vb["docked"] and va["failsafes"] == vb["failsafes"]
-        assert va["water_kg"] == pytest.approx(vb["water_kg"], abs=1e-6)
-        assert va["battery_frac"] == pytest.approx(vb["battery_frac"], abs=1e-6)
-    assert a.burnt_area_m2 == pytest.approx(b.burnt_area_m2, rel=1e-9)
-
-
+# -- whole missions ---------------------------------------------------------------------------
 def test_resource_mission_totals_and_determinism(rsc):
     a = run_mission(rsc, "MSCIDC", seed=2, time_cap_s=600.0)
     b = run_mission(rsc, "MSCIDC", seed=2, time_cap_s=600.0)
@@ -327,7 +291,7 @@ def test_wire_rounds_tank_to_the_millilitre_and_battery_to_the_percent(rsc):
     assert wire_water_kg(np.array([1.23456, 20.0, 0.0004]))[0] == 1.235
     # 1000 mAh: 0.9995 consumed 0.5 mAh -> 0 whole mAh -> 1.0; 0.3054: 694.6 -> 694 -> 0.306
     assert list(wire_battery_frac(np.array([0.9995, 0.3054, 0.0]), 1000)) == [1.0, 0.306, 0.0]
-    w, obs = _world(rsc, 1, [[1000.0, 1000.0]], "numba")
+    w, obs = _world(rsc, 1, [[1000.0, 1000.0]])
     w.water_kg[:] = 3.14159
     raw = w.step(_hold([1000.0, 1000.0]))
     with pytest.raises(ValueError, match="battery_capacity_mah"):
@@ -356,15 +320,15 @@ def test_swarmfire_run_prints_resource_totals(capsys):
 
 @settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
-def test_random_commands_keep_the_resource_invariants_on_both_backends(seed):
+def test_random_commands_keep_the_resource_invariants(seed):
     """Random held setpoints at the source, the base, the fire and elsewhere, random sprays: tank in
     [0, capacity], battery in [0, capacity] and only rising at a swap, docked in 0..4, DOWN
-    final, and the numba world equal to the NumPy one."""
+    final."""
     scn = load_scenario(DATA / "resources_small.toml")
     rng = np.random.default_rng(seed)
     spots = np.array([[400.0, 400.0], [1600.0, 400.0], [1060.0, 1200.0], [1000.0, 400.0]])
     p0 = spots[rng.integers(0, 4, 3)] + rng.normal(0.0, 5.0, (3, 2))
-    worlds = [_world(scn, 3, p0, b, seed=seed)[0] for b in BACKENDS]
+    worlds = [_world(scn, 3, p0, seed=seed)[0]]
     batt, water = rng.uniform(0.2, 1.0, 3) * scn.battery.capacity_j, rng.uniform(0.0, 20.0, 3)
     for w in worlds:
         w.battery_j[:], w.water_kg[:] = batt, water
@@ -383,16 +347,9 @@ def test_random_commands_keep_the_resource_invariants_on_both_backends(seed):
             assert np.all(w.swaps[rose] > s0[rose])
             assert np.all(w.docked[d0 == res.DOWN] == res.DOWN)
             assert set(np.unique(w.docked)) <= {0, 1, 2, 3, 4}
-        a, b = worlds
-        assert np.array_equal(a.docked, b.docked) and np.array_equal(a.swaps, b.swaps)
-        assert np.array_equal(a.refills, b.refills)
-        np.testing.assert_allclose(a.p, b.p, atol=1e-6)
-        np.testing.assert_allclose(a.battery_j, b.battery_j, rtol=1e-9)
-        np.testing.assert_allclose(a.water_kg, b.water_kg, atol=1e-9)
 
 
-@pytest.mark.parametrize("backend", ["numba", "numpy"])
-def test_one_swap_per_visit(backend):
+def test_one_swap_per_visit():
     """A vehicle holding at a base is swapped once, not again and again while it hovers there on
     its fresh battery (which drains at once); it is swapped again after it has left the base."""
     from vehicle_sim.scenario.models import PhysicsParams
@@ -400,7 +357,7 @@ def test_one_swap_per_visit(backend):
     from vehicle_sim.world.core import World
     scn = load_scenario(DATA / "resources_small.toml")
     base = np.array([[1600.0, 400.0]])
-    w = World(scn, PhysicsParams.from_scenario(scn), 1, backend=backend)
+    w = World(scn, PhysicsParams.from_scenario(scn), 1)
     w.reset(base, np.random.default_rng(0))
     w.battery_j[:] = 0.5 * scn.battery.capacity_j
     hold = Commands(p_ref=base.copy(), v_ff=np.zeros((1, 2)), spray=np.zeros(1, bool))
@@ -415,48 +372,6 @@ def test_one_swap_per_visit(backend):
     assert w.swaps.tolist() == [2]
 
 
-def test_resource_kernel_without_resources_is_advance_bit_for_bit(small):
-    """advance_resources with neither tank nor battery (RP zero, no sources or bases) moves the
-    vehicles and fires exactly as the paper's advance: _move / _fires_step are its twins."""
-    from vehicle_sim.world import _kernels as K
-    prm = PhysicsParams.from_scenario(small)
-    rng = np.random.default_rng(7)
-    n = 6
-    p = rng.uniform(300.0, 1700.0, (n, 2))
-    p[:3] = small.fire_centres[0] + [small.fire_a0[0] + 5.0, 0.0]     # sprayers on a front
-    v = rng.normal(0.0, 3.0, (n, 2))
-    p_ref = p + rng.normal(0.0, 80.0, (n, 2))
-    v_ff = rng.normal(0.0, 1.0, (n, 2))
-    spray = np.array([True, True, True, False, True, False])
-    alive = np.array([True, True, True, True, True, False])
-
-    def fires():
-        return (small.fire_centres.copy(), small.fire_a0.copy(), small.fire_b0.copy(),
-                np.ones(small.n_fires, bool), np.pi * small.fire_a0 * small.fire_b0,
-                np.full(small.n_fires, np.nan))
-
-    args = (prm.substeps, prm.physics_dt_s, prm.cruise_speed_mps, prm.tau_m, prm.lam,
-            prm.spread_rate_mps, prm.quench_rate_m2ps, prm.spray_swath_m, prm.spray_range_m,
-            prm.max_speed_mps, prm.spread_under_spray)
-    pa, va, fa = p.copy(), v.copy(), fires()
-    ka = K.advance(pa, va, p_ref, v_ff, spray, alive, *fa, 0, *args)
-    pb, vb, fb = p.copy(), v.copy(), fires()
-    z = np.zeros(n)
-    RS = K.ResourceState(np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, np.int8), np.zeros(n, np.int64), z.copy(),
-          np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64), p.copy(), p.copy(),
-          np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64), z.copy(),
-          np.zeros(n, bool), np.ones(n, bool))
-    RP = np.zeros(K.N_RESOURCE_PARAMS)
-    RP[K.R_TANK] = RP[K.R_CAP_J] = np.inf
-    e2, e1 = np.zeros((0, 2)), np.zeros(0)
-    kb = K.advance_resources(pb, vb, p_ref, v_ff, spray, alive, *fb, 0, *args, RS, RP, e2, e1, e1,
-                             e1, e2, e1, np.zeros(0, np.int64), np.zeros(n, bool))
-    assert ka == kb and np.array_equal(pa, pb) and np.array_equal(va, vb)
-    for x, y in zip(fa, fb):
-        assert np.array_equal(x, y, equal_nan=True)
-    assert not np.array_equal(fa[1], small.fire_a0)      # the fires did change (sprayed, grew)
-
-
 def _with_wind(scn):
     """The resource scenario on the wind-driven ellipse (wind_small.toml's [fire_model], [wind])."""
     import tomllib
@@ -467,17 +382,15 @@ def _with_wind(scn):
 
 
 @pytest.mark.parametrize("method", ["resource_planners:Shuttle", "Levy-DFC"])
-def test_resources_on_the_wind_driven_ellipse_numba_equals_numpy(rsc, method):
-    """Both issue-14 halves at once: advance_resources_wind (resources' vehicles, the wind's
-    fires) against the NumPy reference; the fire moves and rotates while tanks refill."""
+def test_resources_on_the_wind_driven_ellipse(rsc, method):
+    """Both issue-14 halves at once (the resources' branch and the wind's in one step): the fire
+    moves and rotates while tanks refill, the compiled loop equal to the per-tick World."""
     scn = _with_wind(rsc)
     a = run_mission(scn, method, seed=2, time_cap_s=400.0, record=True)
-    b = run_mission(scn, method, seed=2, time_cap_s=400.0, engine="reference")
-    assert a.vehicles == b.vehicles or all(
-        va["docked"] == vb["docked"] and va["refills"] == vb["refills"] and va["swaps"] == vb["swaps"]
-        and va["battery_frac"] == pytest.approx(vb["battery_frac"], abs=2e-4)
-        for va, vb in zip(a.vehicles, b.vehicles))
-    assert a.burnt_area_m2 == pytest.approx(b.burnt_area_m2, rel=1e-9)
+    b = run_mission(scn, method, seed=2, time_cap_s=400.0, record=True, engine="python")
+    assert json.dumps(a.to_dict()) == json.dumps(b.to_dict())
+    centre = np.array(a.timeline["fire_centre_m"])
+    assert np.ptp(centre[:, 0, 0]) + np.ptp(centre[:, 0, 1]) > 1.0        # the fire moves
     if "Shuttle" in method:
         assert a.refills > 0
     assert World(scn, PhysicsParams.from_scenario(scn), 1).fires.moving   # the wind's fire

@@ -20,8 +20,8 @@ from mission.link.runner import run_mission
 from mission.planner.common import FireKnowledge, approach_targets
 from mission.planner.mitigation import front_waypoint
 from mission.planner.sectors import sector_bounds_parametric
-from vehicle_sim.world import _kernels
-from vehicle_sim.world.ellipse import front_point, perimeter, signed_distance_to_front
+from vehicle_sim.world.ellipse import (front_distances, front_point, perimeter,
+                                       signed_distance_to_front)
 from vehicle_sim.world.fire import FireField, WindFireField, grow_rotated
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import ScenarioError, load_scenario, parse_wind
@@ -161,10 +161,10 @@ def test_distance_invariant_under_rotation_and_translation(x, y, a, ratio, theta
     X, Y = cx + c * x - s * y, cy + s * x + c * y          # the point carried with the fire
     d1, t1 = signed_distance_to_front(np.array(X - cx), np.array(Y - cy), a, b, theta)
     assert float(d1) == pytest.approx(float(d0), abs=1e-6 * max(a, b))
-    # the compiled kernel agrees with the NumPy reference on the rotated fire
-    dk = _kernels.front_distances_rot(np.array([[X, Y]]), np.array([[cx, cy]]), np.array([a]),
-                                      np.array([b]), np.array([theta]), np.array([True]))
-    assert dk[0, 0] == pytest.approx(float(d1), abs=1e-6 * max(a, b))
+    # the world's front distances (no angle) give the same distance on the rotated fire
+    dk = front_distances(np.array([[X, Y]]), np.array([[cx, cy]]), np.array([a]),
+                         np.array([b]), np.array([theta]), np.array([True]))
+    assert dk[0, 0] == float(d1)
     # and the nearest point lies on the rotated front
     qx, qy = front_point(cx, cy, a, b, float(t1), theta)
     assert math.hypot(X - qx, Y - qy) == pytest.approx(abs(float(d1)), abs=1e-6 * max(a, b))
@@ -248,7 +248,15 @@ def test_rotated_growth_never_shrinks_and_stays_continuous(a, ratio, theta, phi,
     assert a1 * b1 >= a * b * (1 - 1e-12)
     off = (th1 - theta + math.pi) % (2 * math.pi) - math.pi
     assert abs(off) <= math.pi / 4 + 1e-9
-    assert _kernels.grow_rotated(a, b, theta, da, 0.7 * da, phi) == (a1, b1, th1)
+
+
+def test_rotated_growth_hand_checked():
+    """Along its own axis the increment adds exactly; across it (phi = theta + pi/2) the
+    semi-axis across grows: a = 100, b = 60, da = 0.2, db = 0.1 at phi = pi/2 on theta = 0:
+    S + S_w = diag(100 + 0.1, 60 + 0.2) (the wind's a-increment lies along y)."""
+    assert grow_rotated(100.0, 60.0, 0.3, 0.2, 0.1, 0.3) == (100.0 + 0.2, 60.0 + 0.1, 0.3)
+    a, b, th = grow_rotated(100.0, 60.0, 0.0, 0.2, 0.1, 0.5 * math.pi)
+    assert (a, b) == pytest.approx((100.1, 60.2), rel=1e-13) and th == pytest.approx(0.0, abs=1e-13)
 
 
 def test_a_90_degree_shift_makes_the_across_axis_the_long_one():
@@ -278,35 +286,32 @@ def test_planner_front_geometry_on_a_rotated_fire(px, py, a, ratio, theta, t, td
 
 
 # -- the world and the missions ------------------------------------------------------------------
-def test_numba_and_numpy_worlds_agree_on_the_wind_scenario():
+def test_the_wind_turns_and_moves_the_fires_in_the_world():
+    """Held setpoints and sprays past the wind shift at 300 s: the shift turns the first fire,
+    every unsprayed fire moves downwind; the fires' state stays finite and burning area positive."""
     scn = load_scenario(WIND)
     prm = PhysicsParams.from_scenario(scn)
     p0 = np.array([[560.0, 1380.0], [700.0, 1450.0], [1500.0, 530.0], [200.0, 200.0]])
-    worlds = [World(scn, prm, 4, backend=bk) for bk in ("numba", "numpy")]
-    obs = [w.reset(p0, np.random.default_rng(5)) for w in worlds]
+    w = World(scn, prm, 4)
+    obs = w.reset(p0, np.random.default_rng(5))
     from vehicle_sim.seam import Commands
     rng = np.random.default_rng(1)
     for k in range(400):                 # past the wind shift at 300 s
         cmd = Commands(p_ref=p0 + rng.normal(0, 20, p0.shape), v_ff=np.zeros_like(p0),
                        spray=np.array([k > 50, k > 80, True, False]))
-        obs = [w.step(cmd) for w in worlds]
-    a, b = worlds
-    assert np.allclose(a.fires.centres, b.fires.centres, rtol=0, atol=1e-6)
-    assert np.allclose(a.fires.a, b.fires.a, rtol=1e-9) and np.allclose(a.fires.b, b.fires.b, rtol=1e-9)
-    assert np.allclose(a.fires.theta, b.fires.theta, atol=1e-12)
-    assert np.allclose(obs[0].P, obs[1].P, atol=1e-9)
-    assert a.fires.theta[0] != downwind_angle(225.0)    # the shift turned the first fire
-    assert not np.array_equal(a.fires.centres, scn.fire_centres)   # the fires moved downwind
+        obs = w.step(cmd)
+    assert np.all(np.isfinite(obs.P)) and np.all(w.fires.a[w.fires.burning] > 0.0)
+    assert w.fires.theta[0] != downwind_angle(225.0)    # the shift turned the first fire
+    assert not np.array_equal(w.fires.centres, scn.fire_centres)   # the fires moved downwind
 
 
 @pytest.mark.parametrize("method", ["MSCIDC", "OMS-DFC"])
 def test_wind_missions_complete_identically_on_every_engine(method):
     scn = load_scenario(WIND)
-    ref = run_mission(scn, method, seed=2, engine="reference")
-    for engine in ("compiled", "python", "readable"):
+    ref = run_mission(scn, method, seed=2, engine="compiled")
+    for engine in ("python", "readable"):
         res = run_mission(scn, method, seed=2, engine=engine)
-        assert res.completed and res.mission_time_s == ref.mission_time_s
-        assert res.fer == pytest.approx(ref.fer, rel=1e-9)
+        assert json.dumps(res.to_dict()) == json.dumps(ref.to_dict())
     assert ref.completed
 
 

@@ -165,17 +165,16 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     per-tick loop below; ``"python"`` runs the per-tick loop with the compiled planner,
     ``"readable"`` the same loop with the readable NumPy planner (both on the numba world): all
     three give the same mission bit for bit on every scenario (tests/test_compiled_planner.py,
-    tests/test_compiled_resources.py).  ``"reference"`` is the readable planner on the NumPy reference world (equal to the numba
-    world to rounding, see tests/test_mission.py).  A plug-in is the same object on every engine but
-    ``"reference"``'s world; one that fails the seam's check raises ``PlannerError``."""
-    engines = ("compiled", "python", "readable", "reference")
+    tests/test_compiled_resources.py).  The world is the same on every engine
+    (``vehicle_sim.world.step``).  A plug-in is the same object on every engine; one that fails
+    the seam's check raises ``PlannerError``."""
+    engines = ("compiled", "python", "readable")
     if engine not in engines:
         raise ValueError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
     setup = MissionSetup.build(scenario, method, swarm_sizes, seed)
     physics = setup.physics
     planner, p0, rng_sense = setup.start(compiled=engine in ("compiled", "python"))
-    world = World(scenario, physics, p0.shape[0],
-                  backend="numpy" if engine == "reference" else "numba")
+    world = World(scenario, physics, p0.shape[0])
     cap_mah = None if scenario.battery is None else scenario.battery.capacity_mah
     obs = wire_observation(world.reset(p0, rng_sense), cap_mah)
     cap = physics.time_cap_s if time_cap_s is None else float(time_cap_s)

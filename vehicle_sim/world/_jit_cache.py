@@ -2,8 +2,8 @@
 
 numba's on-disk cache (``cache=True``) is invalidated only when the file of the cached function
 itself changes.  Our compiled loop (mission/link/engine.py) inlines kernels from other files
-(vehicle_sim/world/_kernels.py, mission/planner/compiled.py), so after an edit of one of those the
-cache would silently serve machine code built from the old source.  Keying the cache directory
+(every module of vehicle_sim/world, mission/planner/compiled.py), so after an edit of one of those
+the cache would silently serve machine code built from the old source.  Keying the cache directory
 by a hash of all of them makes an edit anywhere a fresh compile.  Import this module before any
 ``@njit(cache=True)`` decorator runs (each compiled module does, first).
 """
@@ -18,15 +18,21 @@ import numba
 __all__ = ["CACHE_DIR"]
 
 _ROOT = Path(__file__).resolve().parents[2]
-# ellipse.py: _kernels compiles its FLAT_RATIO, NORMAL_MIN, S_MAX and BISECTIONS in as constants
-_SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py",
-            "mission/planner/compiled_resources.py", "mission/link/engine.py",
-            "vehicle_sim/world/ellipse.py")
+# every module of the world (each compiles its own and its imports' constants in), and the
+# compiled planners and mission loop
+_SOURCES = ("mission/planner/compiled.py", "mission/planner/compiled_resources.py",
+            "mission/link/engine.py")
+
+
+def _sources() -> list[str]:
+    world = sorted(p.relative_to(_ROOT).as_posix()
+                   for p in (_ROOT / "vehicle_sim" / "world").glob("*.py"))
+    return world + list(_SOURCES)
 
 
 def _digest() -> str:
     h = hashlib.sha256(numba.__version__.encode())
-    for rel in _SOURCES:
+    for rel in _sources():
         path = _ROOT / rel
         h.update(rel.encode())
         h.update(path.read_bytes() if path.exists() else b"")

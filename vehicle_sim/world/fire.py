@@ -19,23 +19,29 @@ Two fire models behind one interface (``[fire_model] model``, ``make_fire_field`
   wind grows at da/dt, b across at db/dt, the centre moves downwind at dc/dt (``spread``), so the
   ignition point stays the rear focus; the orientation theta follows the wind.
 The quench models keep their meaning in both: "paper", a sprayed fire neither grows nor moves.
+
+The field objects hold the fires' arrays (the world's step advances them in place); the step of
+one fire is ``grow_and_quench`` (compiled), the sprayers' coverage of a front ``spray_coverage``.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numba import njit
 
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 from vehicle_sim.world.ellipse import perimeter
 from vehicle_sim.world.spread import WindSpread
 
 __all__ = [
     "fireline_intensity", "spread_rate", "critical_flow_rate", "quench_area_rate",
     "quench_time", "FireField", "WindFireField", "make_fire_field", "FIRE_MODELS",
-    "grow_rotated",
+    "grow_rotated", "spray_coverage", "quench_rate", "grow_and_quench",
 ]
 
 FIRE_MODELS = ("paper", "wind_ellipse")
+TWO_PI = 2.0 * math.pi
 
 
 def fireline_intensity(alpha: float, beta: float, flame_length_m: float) -> float:
@@ -64,83 +70,50 @@ def quench_time(area_m2, n_uavs, r_q):
     return np.asarray(area_m2, dtype=float) / (np.asarray(n_uavs, dtype=float) * r_q)
 
 
-class FireField:
-    """State of all fires, as arrays (one entry per fire)."""
+# -- one physics step of a fire (compiled; step.advance calls these) ----------------------------------
+@njit(cache=True)
+def spray_coverage(angles, count, perimeter_m, swath_m):
+    """Length of fire front covered by the union of the swaths of the ``count`` sprayers whose
+    nearest front points have the parametric angles ``angles[:count]``.
 
-    def __init__(self, centres: np.ndarray, a0: np.ndarray, b0: np.ndarray, spread_rate_mps: float,
-                 spread_under_spray: bool = False):
-        self.spread_under_spray = bool(spread_under_spray)     # "coupled" model when True
-        self.centres = np.array(centres, dtype=float)
-        self.a0 = np.array(a0, dtype=float)
-        self.b0 = np.array(b0, dtype=float)
-        self.R = float(spread_rate_mps)
-        self.a = self.a0.copy()
-        self.b = self.b0.copy()
-        self.burning = np.ones(self.a.shape, dtype=bool)
-        self.peak_area = self.area.copy()
-        self.out_time = np.full(self.a.shape, np.nan)
-
-    moving = False        # centres fixed and theta 0: the paper's axis-aligned fast paths hold
-
-    @property
-    def n(self) -> int:
-        return int(self.a.shape[0])
-
-    @property
-    def theta(self) -> np.ndarray:
-        """Orientation of semi-axis a, counter-clockwise from +x: 0 (Table I's ellipses)."""
-        return np.zeros(self.a.shape)
-
-    @property
-    def area(self) -> np.ndarray:
-        return np.pi * self.a * self.b
-
-    @property
-    def perimeter(self) -> np.ndarray:
-        return perimeter(self.a, self.b)
-
-    @property
-    def initial_area(self) -> np.ndarray:
-        return np.pi * self.a0 * self.b0
-
-    def step(self, dt: float, quench_m2ps: np.ndarray, t_end: float) -> None:
-        """Advance by ``dt``: spread (eq 2) then remove ``quench_m2ps * dt`` of area per fire.
-
-        Spread and quench are applied together on the area: dA = pi R (a + b) dt - q dt (the exact
-        area growth of two semi-axes growing at R, to first order), and the new semi-axes keep the
-        ratio a:b of the grown ellipse.  In the "paper" model a fire with q > 0 (sprayed) does not
-        grow: dA = -q dt.
-        """
-        b = self.burning
-        if not b.any():
-            return
-        quench_m2ps = np.broadcast_to(np.asarray(quench_m2ps, dtype=float), self.a.shape)
-        grow = np.ones(self.a.shape) if self.spread_under_spray else (quench_m2ps <= 0.0)
-        a_g = self.a + grow * (self.R * dt)
-        b_g = self.b + grow * (self.R * dt)
-        area_g = np.pi * a_g * b_g
-        new_area = area_g - quench_m2ps * dt
-        # Peak area: the largest of the grown-then-quenched area (growth is applied first, so a
-        # fire whose quench already wins never registers the transient growth of the step).
-        out = b & (new_area <= 0.0)
-        scale = np.sqrt(np.clip(new_area, 0.0, None) / area_g)
-        self.a = np.where(b, a_g * scale, self.a)
-        self.b = np.where(b, b_g * scale, self.b)
-        self.peak_area = np.where(b, np.maximum(self.peak_area, np.pi * self.a * self.b), self.peak_area)
-        if out.any():
-            self.a = np.where(out, 0.0, self.a)
-            self.b = np.where(out, 0.0, self.b)
-            self.out_time = np.where(out, t_end, self.out_time)
-            self.burning = b & ~out
+    Each sprayer covers an arc of ``swath_m`` centred on its nearest front point (parametric angle
+    mapped linearly to arc length).  Overlapping swaths waste water: the quench rate of a fire is
+    ``r_q * coverage / swath`` rather than ``N r_q``.
+    """
+    if count == 0:
+        return 0.0
+    if count == 1:
+        return min(swath_m, perimeter_m)
+    s = np.sort(angles[:count] % TWO_PI) * (perimeter_m / TWO_PI)
+    total = 0.0
+    for i in range(count):
+        nxt = s[i + 1] if i + 1 < count else s[0] + perimeter_m
+        total += min(nxt - s[i], swath_m)
+    return total
 
 
-def _wrap_pi(x: float) -> float:
+@njit(cache=True)
+def quench_rate(j, nearest_j, nearest_t, angles, a, b, r_q, swath):
+    """Eqs 11-12 with the spray's coverage: the area per second the sprayers whose nearest front
+    is fire j's (``nearest_j``, at parametric angles ``nearest_t``) remove from it."""
+    c = 0
+    for i in range(nearest_j.shape[0]):
+        if nearest_j[i] == j:
+            angles[c] = nearest_t[i]
+            c += 1
+    if c == 0:
+        return 0.0
+    return r_q * spray_coverage(angles, c, perimeter(a, b), swath) / swath
+
+
+@njit(cache=True)
+def _wrap_pi(x):
     """x in [-pi, pi)."""
-    return (x + math.pi) % (2.0 * math.pi) - math.pi
+    return (x + math.pi) % TWO_PI - math.pi
 
 
-def grow_rotated(a: float, b: float, theta: float, da: float, db: float, phi: float
-                 ) -> tuple[float, float, float]:
+@njit(cache=True)
+def grow_rotated(a, b, theta, da, db, phi):
     """The fire ellipse (a, b, theta) after a growth increment (da, db) oriented along phi.
 
     An ellipse is {C + S u : |u| <= 1} with S = R(theta) diag(a, b) R(theta)^T; the growth of one
@@ -154,22 +127,123 @@ def grow_rotated(a: float, b: float, theta: float, da: float, db: float, phi: fl
     """
     if phi == theta:
         return a + da, b + db, theta
-    c, s = math.cos(theta), math.sin(theta)       # libm, as the compiled twin (_kernels)
-    cw, sw = math.cos(phi), math.sin(phi)
+    c = math.cos(theta)
+    s = math.sin(theta)
+    cw = math.cos(phi)
+    sw = math.sin(phi)
     p = a * c * c + b * s * s + da * cw * cw + db * sw * sw
     r = a * s * s + b * c * c + da * sw * sw + db * cw * cw
     q = (a - b) * c * s + (da - db) * cw * sw
     psi = 0.5 * math.atan2(2.0 * q, p - r)
     mid = 0.5 * (p + r)
     rad = math.sqrt(0.25 * (p - r) ** 2 + q * q)
-    best = None
+    best_off = 0.0
+    best_k = -1
     for k in range(4):                     # the four axis directions psi + k pi/2
-        off = _wrap_pi(psi + 0.5 * np.pi * k - theta)
-        if best is None or abs(off) < abs(best[0]):
-            best = (off, k)
-    off, k = best
-    along, across = (mid + rad, mid - rad) if k % 2 == 0 else (mid - rad, mid + rad)
-    return along, across, (theta + off) % (2.0 * math.pi)
+        off = _wrap_pi(psi + 0.5 * math.pi * k - theta)
+        if best_k < 0 or abs(off) < abs(best_off):
+            best_off = off
+            best_k = k
+    if best_k % 2 == 0:
+        return mid + rad, mid - rad, (theta + best_off) % TWO_PI
+    return mid - rad, mid + rad, (theta + best_off) % TWO_PI
+
+
+@njit(cache=True)
+def grow_and_quench(j, q, t_end, dt, growth, spread_under_spray, moving, centres, a, b, theta,
+                    burning, peak, out_time):
+    """Fire j over one step ``dt``: spread, then remove ``q dt`` of area (eqs 12-13), scaling
+    both semi-axes about the centre; out (a = b = 0, ``out_time`` = t_end) when nothing is left.
+
+    ``growth`` = (da/dt, db/dt, dc/dt, phi): the paper's fire (not ``moving``) grows both
+    semi-axes at R = da/dt = db/dt; the wind-driven one along phi (``grow_rotated``), its centre
+    moving downwind at dc/dt (cos phi, sin phi precomputed in growth[4:6]).  The "paper" quench
+    model (not ``spread_under_spray``) holds a sprayed fire (q > 0): it neither grows nor moves.
+    Burnt area: the largest area after the step (the paper's fire books the computed area, the
+    wind's the area of the scaled axes; each as its archived runs were flown)."""
+    a_g = a[j]
+    b_g = b[j]
+    if spread_under_spray or not q > 0.0:
+        if moving:
+            a_g, b_g, theta[j] = grow_rotated(a_g, b_g, theta[j], growth[0] * dt,
+                                              growth[1] * dt, growth[3])
+            centres[j, 0] += growth[2] * dt * growth[4]
+            centres[j, 1] += growth[2] * dt * growth[5]
+        else:
+            a_g = a_g + growth[0] * dt
+            b_g = b_g + growth[1] * dt
+    area_g = math.pi * a_g * b_g
+    new_area = area_g - q * dt
+    if new_area <= 0.0:
+        a[j] = 0.0
+        b[j] = 0.0
+        burning[j] = False
+        out_time[j] = t_end
+        return
+    scale = math.sqrt(new_area / area_g)
+    a[j] = a_g * scale
+    b[j] = b_g * scale
+    area = new_area if not moving else math.pi * a[j] * b[j]
+    if area > peak[j]:
+        peak[j] = area
+
+
+# -- the fires' state -------------------------------------------------------------------------------
+class FireField:
+    """State of all fires, as arrays (one entry per fire), advanced in place by the world's step."""
+
+    moving = False        # centres fixed and theta 0: the paper's axis-aligned ellipses
+
+    def __init__(self, centres: np.ndarray, a0: np.ndarray, b0: np.ndarray, spread_rate_mps: float,
+                 spread_under_spray: bool = False):
+        self.spread_under_spray = bool(spread_under_spray)     # "coupled" model when True
+        self.centres = np.array(centres, dtype=float)
+        self.a0 = np.array(a0, dtype=float)
+        self.b0 = np.array(b0, dtype=float)
+        self.R = float(spread_rate_mps)
+        self.a = self.a0.copy()
+        self.b = self.b0.copy()
+        self.burning = np.ones(self.a.shape, dtype=bool)
+        self.peak_area = self.area.copy()
+        self.out_time = np.full(self.a.shape, np.nan)
+        self.theta = np.zeros(self.a.shape)   # orientation of semi-axis a, counter-clockwise from +x
+
+    @property
+    def n(self) -> int:
+        return int(self.a.shape[0])
+
+    @property
+    def area(self) -> np.ndarray:
+        return np.pi * self.a * self.b
+
+    @property
+    def perimeter(self) -> np.ndarray:
+        return np.array([perimeter(float(a), float(b)) for a, b in zip(self.a, self.b)])
+
+    @property
+    def initial_area(self) -> np.ndarray:
+        return np.pi * self.a0 * self.b0
+
+    def growth_at(self, t: float) -> tuple:
+        """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) at t: the paper's R on both axes."""
+        return (self.R, self.R, 0.0, 0.0, 1.0, 0.0)
+
+    def step(self, dt: float, quench_m2ps, t_end: float) -> None:
+        """Every burning fire over ``dt`` ending at ``t_end``, fire j losing ``quench_m2ps[j] dt``
+        of area (scalar: the same for all): ``grow_and_quench``, as the world's step calls it
+        (for tests and readers; the world steps its fires inside ``step.advance``)."""
+        q = np.broadcast_to(np.asarray(quench_m2ps, dtype=float), self.a.shape)
+        growth = self.growth_at(t_end - dt)
+        for j in np.flatnonzero(self.burning):
+            grow_and_quench(int(j), float(q[j]), float(t_end), float(dt), growth,
+                            self.spread_under_spray, self.moving, self.centres, self.a, self.b,
+                            self.theta, self.burning, self.peak_area, self.out_time)
+
+    def growth_table(self) -> tuple:
+        """(t_s, da/dt, db/dt, dc/dt, phi) per entry of the wind schedule: one entry of the
+        paper's constant R here."""
+        one = np.ones(1)
+        return (np.zeros(1), self.R * one, self.R * one, np.zeros(1), np.zeros(1))
 
 
 class WindFireField(FireField):
@@ -187,11 +261,7 @@ class WindFireField(FireField):
         self.spread = spread
         self.wind = wind
         _, phi0 = self.wind_at(0.0)
-        self._theta = np.full(self.a.shape, phi0)
-
-    @property
-    def theta(self) -> np.ndarray:
-        return self._theta
+        self.theta = np.full(self.a.shape, phi0)
 
     def wind_at(self, t: float) -> tuple[float, float]:
         """(20-ft wind speed, downwind angle) at t; calm (0, 0) without a [wind] table."""
@@ -202,38 +272,19 @@ class WindFireField(FireField):
         speed, phi = self.wind_at(t)
         return (*self.spread.rates(speed), phi)
 
-    def step(self, dt: float, quench_m2ps: np.ndarray, t_end: float,
-             rates: tuple[float, float, float, float] | None = None) -> None:
-        """Advance by ``dt`` under ``rates`` (``rates_at`` of the planner period's start; the
-        World reads the wind once per planner period, as the compiled kernel does): grow (and
-        move) every fire not held by the quench model, then remove ``quench_m2ps * dt`` of area,
-        scaling both semi-axes about the centre."""
-        burning = self.burning
-        if not burning.any():
-            return
-        a_r, b_r, c_r, phi = self.rates_at(t_end - dt) if rates is None else rates
-        quench_m2ps = np.broadcast_to(np.asarray(quench_m2ps, dtype=float), self.a.shape)
-        for j in np.flatnonzero(burning):
-            q = float(quench_m2ps[j])
-            if self.spread_under_spray or not q > 0.0:
-                a_g, b_g, th = grow_rotated(float(self.a[j]), float(self.b[j]),
-                                            float(self._theta[j]), a_r * dt, b_r * dt, phi)
-                self.centres[j, 0] += c_r * dt * math.cos(phi)
-                self.centres[j, 1] += c_r * dt * math.sin(phi)
-                self._theta[j] = th
-            else:
-                a_g, b_g = float(self.a[j]), float(self.b[j])
-            area_g = np.pi * a_g * b_g
-            new_area = area_g - q * dt
-            if new_area <= 0.0:
-                self.a[j] = self.b[j] = 0.0
-                self.burning[j] = False
-                self.out_time[j] = t_end
-                continue
-            scale = np.sqrt(new_area / area_g)
-            self.a[j] = a_g * scale
-            self.b[j] = b_g * scale
-            self.peak_area[j] = max(self.peak_area[j], np.pi * self.a[j] * self.b[j])
+    def growth_at(self, t: float) -> tuple:
+        """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) of the wind in force at t."""
+        a_r, b_r, c_r, phi = self.rates_at(t)
+        return (a_r, b_r, c_r, phi, math.cos(phi), math.sin(phi))
+
+    def growth_table(self) -> tuple:
+        """(t_s, da/dt, db/dt, dc/dt, phi) per entry of the wind schedule (calm: one entry)."""
+        if self.wind is None:
+            t_s = np.zeros(1)
+        else:
+            t_s = np.asarray(self.wind.t_s, dtype=float)
+        rates = np.array([self.rates_at(float(t)) for t in t_s], dtype=float).reshape(-1, 4)
+        return (t_s, *(rates[:, c].copy() for c in range(4)))
 
 
 def make_fire_field(scenario, params) -> FireField:

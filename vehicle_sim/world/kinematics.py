@@ -12,32 +12,50 @@ quencher's sector changes; below V_max the model is eqs 5-7 exactly.
 
 The velocity equation is integrated exactly over a step with v_r held (zero-order hold), so the
 velocity response is unconditionally stable and matches the analytic first-order solution.
+Scalar functions, compiled; the world's step calls them per vehicle (``step.advance``).
 """
 from __future__ import annotations
 
-import numpy as np
+import math
 
-__all__ = ["reference_velocity", "first_order_step"]
+from numba import njit
 
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-def reference_velocity(p: np.ndarray, p_ref: np.ndarray, v_ff: np.ndarray,
-                       V0: float, tau: float, v_max: float = np.inf) -> np.ndarray:
-    """Eqs 6-7 for arrays of shape (n, 2): ``V0 e / (tau + |e|) + v_ff``, clipped to ``v_max``."""
-    e = p_ref - p
-    norm = np.sqrt(e[:, 0] ** 2 + e[:, 1] ** 2)
-    v_r = V0 * e / (tau + norm)[:, None] + v_ff
-    speed = np.sqrt(v_r[:, 0] * v_r[:, 0] + v_r[:, 1] * v_r[:, 1])
-    scale = np.where(speed > v_max, v_max / np.where(speed > 0.0, speed, 1.0), 1.0)
-    return v_r * scale[:, None]
+__all__ = ["reference_velocity", "first_order_step", "zoh_gains"]
 
 
-def first_order_step(p: np.ndarray, v: np.ndarray, v_r: np.ndarray, lam: float,
-                     dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact solution of eq 5 over ``dt`` with ``v_r`` constant.
+@njit(cache=True)
+def reference_velocity(px, py, prx, pry, vfx, vfy, V0, tau, v_max):
+    """Eqs 6-7: v_r = V0 e / (tau + |e|) + v_ff, e = p_r - p, clipped to ``v_max``."""
+    ex = prx - px
+    ey = pry - py
+    s = V0 / (tau + math.hypot(ex, ey))
+    vrx = s * ex + vfx
+    vry = s * ey + vfy
+    sp = math.sqrt(vrx * vrx + vry * vry)
+    if sp > v_max:                        # the airframe's limit
+        f = v_max / sp
+        vrx *= f
+        vry *= f
+    return vrx, vry
+
+
+@njit(cache=True)
+def zoh_gains(lam, dt):
+    """(e^{-lambda dt}, (1 - e^{-lambda dt}) / lambda): eq 5's exact step, once per period."""
+    decay = math.exp(-lam * dt)
+    return decay, (1.0 - decay) / lam
+
+
+@njit(cache=True)
+def first_order_step(px, py, vx, vy, vrx, vry, dt, decay, gain):
+    """Exact solution of eq 5 over ``dt`` with v_r constant (``zoh_gains``):
 
     v(t+dt) = v_r + (v - v_r) e^{-lambda dt}
     p(t+dt) = p + v_r dt + (v - v_r)(1 - e^{-lambda dt}) / lambda
     """
-    k = np.exp(-lam * dt)
-    dv = v - v_r
-    return p + v_r * dt + dv * ((1.0 - k) / lam), v_r + dv * k
+    dvx = vx - vrx
+    dvy = vy - vry
+    return (px + (vrx * dt + dvx * gain), py + (vry * dt + dvy * gain),
+            vrx + dvx * decay, vry + dvy * decay)

@@ -19,11 +19,16 @@ al. write T = W + D; the vector sum used here is the same balance of forces for 
 
 v_i is solved by ``NEWTON_STEPS`` Newton steps from the hover value (f(v) = v g(v) - v_h^2 is
 increasing and convex and f(v_h) >= 0, so Newton converges monotonically from the right); the
-count is fixed so the numba twin (``vehicle_sim._kernels.power_w``) does the same operations.
+count is fixed (the same operations whatever the speed).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
+
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
 __all__ = ["G", "NEWTON_STEPS", "power_w", "hover_power_w", "endurance_s"]
 
@@ -31,23 +36,23 @@ G = 9.80665           # m/s^2, standard gravity
 NEWTON_STEPS = 6
 
 
-def power_w(speed_mps, mass_kg, disc_area_m2: float, drag_area_m2: float, efficiency: float,
-            avionics_w: float, rho: float):
-    """Electrical power [W] at horizontal speed ``speed_mps`` with ``mass_kg`` on board (arrays
-    broadcast)."""
-    V = np.asarray(speed_mps, dtype=float)
-    W = np.asarray(mass_kg, dtype=float) * G
+@njit(cache=True)
+def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
+    """Electrical power [W] at horizontal speed ``V`` with ``m`` kg on board (scalars; the
+    world's battery drain, the SITL's BATTERY_STATUS current and the resource policy's energy
+    estimates all call this one function)."""
+    W = m * G
     D = 0.5 * rho * drag_area_m2 * V * V
-    T = np.sqrt(W * W + D * D)
+    T = math.sqrt(W * W + D * D)
     sin_a = D / T
     cos_a = W / T
     u = V * cos_a                      # airflow parallel to the disc
     w = V * sin_a                      # airflow through the disc
     vh2 = T / (2.0 * rho * disc_area_m2)
-    vi = np.sqrt(vh2)
+    vi = math.sqrt(vh2)
     for _ in range(NEWTON_STEPS):
         s = w + vi
-        g = np.sqrt(u * u + s * s)
+        g = math.sqrt(u * u + s * s)
         f = vi * g - vh2
         df = g + vi * s / g
         vi = vi - f / df
@@ -64,7 +69,7 @@ def hover_power_w(mass_kg, disc_area_m2: float, efficiency: float, avionics_w: f
 def endurance_s(spec, speed_mps: float = 0.0, payload_kg: float = 0.0) -> float:
     """Flight time [s] on a full battery of a ``resources.BatterySpec`` at a constant speed and
     payload (a figure for the docs and the scenario check, not used by the world)."""
-    p = power_w(speed_mps, spec.airframe_mass_kg + payload_kg, spec.rotor_disc_area_m2,
-                spec.drag_area_m2, spec.power_efficiency, spec.avionics_power_w,
+    p = power_w(float(speed_mps), float(spec.airframe_mass_kg + payload_kg),
+                spec.rotor_disc_area_m2, spec.drag_area_m2, spec.power_efficiency, spec.avionics_power_w,
                 spec.air_density_kg_per_m3)
     return float(spec.capacity_j / p)

@@ -12,21 +12,29 @@ noiseless field along the UAV's path between two readings, plus Gaussian noise.
 
 Thermal imager, eq 8: P_j^k = exp(-d_jk^2 / (2 sigma^2)), d_jk the distance from UAV k to the
 front of fire j (zero inside the burning area), reported only within the sensing radius R_sen.
-A fire is detected when P > gamma.
+A fire is detected when P > gamma.  Scalar functions, compiled (``step.sense`` calls them).
 """
 from __future__ import annotations
 
-import numpy as np
+import math
+
+from numba import njit
+
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
 __all__ = ["excess_temperature", "detection_probability"]
 
 
-def excess_temperature(d: np.ndarray, dT_front: float, ell_m: float) -> np.ndarray:
+@njit(cache=True)
+def excess_temperature(d, dT_front, ell):
     """Excess temperature over ambient at signed front distance ``d`` (negative inside)."""
-    return dT_front * np.exp(-np.clip(d, 0.0, None) / ell_m)
+    return dT_front * math.exp(-max(d, 0.0) / ell)
 
 
-def detection_probability(d: np.ndarray, sigma_m: float, sensing_radius_m: float) -> np.ndarray:
+@njit(cache=True)
+def detection_probability(d, sigma, R_sen):
     """Eq 8, with d the distance to the fire front (0 inside), zero beyond ``R_sen``."""
-    dd = np.clip(d, 0.0, None)
-    return np.where(dd <= sensing_radius_m, np.exp(-dd * dd / (2.0 * sigma_m * sigma_m)), 0.0)
+    dd = max(d, 0.0)
+    if dd > R_sen:
+        return 0.0
+    return math.exp(-dd * dd / (2.0 * sigma * sigma))

@@ -1,0 +1,453 @@
+"""The world as ``init`` / ``step`` over named records (brax's layout), compiled with numba.
+
+    wp = world_params(scenario, physics, n)          WorldParams: constants (a NamedTuple)
+    W = init_state(scenario, physics, positions)     WorldState: arrays, stepped in place
+    k = world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire)    one planner period
+
+One planner period (``world_step``): the commands held for ``substeps`` physics steps
+(``advance``), each of them eqs 5-7 for every vehicle (``kinematics``), one step of every fire
+(the sprayers' nearest fronts, eqs 9-13 with the spray's coverage and eq 2 or the wind-driven
+ellipse: ``fire``) and, with ``[water]`` or ``[battery]``, the resource rules (``supply``); then
+the sensors (``sense``: temperature, dT/dt, eq 8, the fires seen) write the observation arrays.
+The optional physics are branches on flags of ``WorldParams`` (``moving``: the wind-driven
+ellipse; ``resources``), so there is one step, compiled once.  ``wire`` rounds what crosses the
+seam as MAVLink carries it (``seam.wire_commands`` / ``wire_observation``): ``world_tick`` is the
+step the compiled mission loop and the RL environment call, ``core.World`` the stateful wrapper
+(SITL, per-tick runner) that calls it unrounded.
+
+Under ``NUMBA_DISABLE_JIT=1`` the same functions run as plain Python (slowly) for reading and
+debugging with pdb; tests/test_world_step.py flies a short mission that way.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+from vehicle_sim.world.ellipse import front_distances, signed_distance, to_fire_frame
+from vehicle_sim.world.fire import grow_and_quench, quench_rate
+from vehicle_sim.world.kinematics import first_order_step, reference_velocity, zoh_gains
+from vehicle_sim.world.resources import DOWN, FAILSAFE, FREE, SWAPPING, ACTION_RTL
+from vehicle_sim.world.sensors import detection_probability, excess_temperature
+from vehicle_sim.world.supply import after_step
+
+__all__ = ["WorldParams", "WorldState", "ResourceParams", "ResourceState", "Sources", "Bases",
+           "Growth", "OBS_FIELDS", "world_params", "init_state", "world_step", "world_tick",
+           "advance", "sense", "f32"]
+
+# the observation arrays the step writes (the seam's Observation fields after t)
+OBS_FIELDS = ("p", "v", "T", "dTdt", "P", "fire_centre", "fire_a", "fire_b", "alive",
+              "fire_theta", "water_kg", "battery_frac", "docked")
+
+
+class ResourceParams(NamedTuple):
+    """``[water]`` and ``[battery]`` (resources.WaterSpec / BatterySpec) as the rules read them."""
+    has_water: bool
+    water_rate: float           # W_r, kg/s
+    tank_kg: float              # inf without [water]
+    hold_water_mps: float       # below this speed inside a source: refilling
+    has_battery: bool
+    capacity_j: float           # inf without [battery]
+    airframe_kg: float          # power model (power.power_w)
+    disc_m2: float
+    drag_m2: float
+    efficiency: float
+    avionics_w: float
+    rho: float
+    hold_battery_mps: float     # below this speed inside a base: swapped
+    low_frac: float             # the failsafe's two levels and their actions (ACTION_*)
+    low_action: int
+    critical_frac: float
+    critical_action: int
+    land_steps: int             # physics steps of a failsafe landing
+    rtl_radius_m: float
+
+
+class WorldParams(NamedTuple):
+    substeps: int
+    dt: float                   # physics step, s
+    V0: float                   # eqs 5-7
+    tau: float
+    lam: float
+    v_max: float
+    R: float                    # eq 2 (the paper's fire)
+    r_q: float                  # eqs 9-13
+    swath: float
+    spray_range: float
+    spread_under_spray: bool
+    planner_dt: float
+    water_rate: float           # W_r, kg/s (water used without [water])
+    dT_front: float             # sensors: temperature and eq 8
+    ell: float
+    sigma_T: float
+    sigma_D: float
+    sigma: float
+    R_sen: float
+    gamma: float
+    moving: bool                # the wind-driven ellipse
+    resources: bool             # [water] or [battery]
+    battery_mah: int            # BATTERY_STATUS's pack (0 without [battery])
+    res: ResourceParams
+
+
+class ResourceState(NamedTuple):
+    """Per vehicle: tanks, batteries, docked states (``World``'s arrays, stepped in place)."""
+    water: np.ndarray           # kg in the tank
+    battery: np.ndarray         # J
+    docked: np.ndarray          # FREE ... DOWN (int8)
+    dock_steps: np.ndarray      # steps left of a swap / a landing
+    rate: np.ndarray            # refill rate, kg/s
+    src: np.ndarray             # the source refilling it
+    fs_level: np.ndarray        # highest failsafe level reached
+    fs_action: np.ndarray       # ACTION_* while FAILSAFE
+    home: np.ndarray            # (n, 2) where an RTL returns
+    hold: np.ndarray            # (n, 2) where a failsafe landing holds
+    refills: np.ndarray
+    swaps: np.ndarray
+    failsafes: np.ndarray
+    water_used: np.ndarray      # kg sprayed
+    swapped: np.ndarray         # swapped this visit of a base
+    motors_on: np.ndarray       # the battery drains (the SITL clears it on the ground)
+
+
+class Sources(NamedTuple):
+    xy: np.ndarray              # (n_s, 2)
+    radius: np.ndarray
+    rate: np.ndarray            # kg/s, NaN: a fixed refill time
+    time: np.ndarray            # s, NaN: a rate
+
+
+class Bases(NamedTuple):
+    xy: np.ndarray              # (n_b, 2)
+    radius: np.ndarray
+    steps: np.ndarray           # physics steps of a swap
+
+
+class Growth(NamedTuple):
+    """The fires' growth per wind-schedule entry (fire.FireField.growth_table)."""
+    t_s: np.ndarray
+    a_rate: np.ndarray          # da/dt
+    b_rate: np.ndarray          # db/dt
+    c_rate: np.ndarray          # dc/dt, the centre downwind
+    phi: np.ndarray             # downwind angle
+
+
+class WorldState(NamedTuple):
+    p: np.ndarray               # (n, 2) vehicles
+    v: np.ndarray
+    alive: np.ndarray
+    spraying: np.ndarray
+    water_used: np.ndarray      # kg (without [water]: W_r per planner period sprayed)
+    centres: np.ndarray         # (n_f, 2) fires
+    a: np.ndarray
+    b: np.ndarray
+    theta: np.ndarray
+    burning: np.ndarray
+    peak: np.ndarray            # burnt area, m^2
+    out_time: np.ndarray
+    T_clean: np.ndarray         # noiseless temperature at the last reading
+    RS: ResourceState
+    sources: Sources
+    bases: Bases
+    wind: Growth
+
+
+# -- init ----------------------------------------------------------------------------------------
+def _resource_params(scenario, physics) -> ResourceParams:
+    ws, bs = scenario.water, scenario.battery
+    w_r = physics.quench_rate_m2ps * physics.critical_flow_rate
+    water = (ws is not None, w_r, math.inf if ws is None else ws.tank_capacity_kg,
+             0.0 if ws is None else ws.hold_speed_mps)
+    if bs is None:
+        return ResourceParams(*water, False, math.inf, *(0.0,) * 8, 0, 0.0, 0, 0, 0.0)
+    land = int(round(physics.altitude_m / bs.land_speed_mps / physics.physics_dt_s))
+    return ResourceParams(
+        *water, True, bs.capacity_j, bs.airframe_mass_kg, bs.rotor_disc_area_m2,
+        bs.drag_area_m2, bs.power_efficiency, bs.avionics_power_w, bs.air_density_kg_per_m3,
+        bs.hold_speed_mps, bs.low_frac, bs.low_code, bs.critical_frac, bs.critical_code, land,
+        bs.rtl_acceptance_radius_m)
+
+
+def world_params(scenario, physics, moving: bool) -> WorldParams:
+    """The constants of a scenario's world (``moving``: its fire model is the wind's)."""
+    prm, bs = physics, scenario.battery
+    res = _resource_params(scenario, physics)
+    return WorldParams(
+        int(prm.substeps), prm.physics_dt_s, prm.cruise_speed_mps, prm.tau_m, prm.lam,
+        prm.max_speed_mps, prm.spread_rate_mps, prm.quench_rate_m2ps, prm.spray_swath_m,
+        prm.spray_range_m, bool(prm.spread_under_spray), prm.planner_dt_s, res.water_rate,
+        prm.front_excess_temperature_k, prm.temperature_decay_length_m,
+        prm.temperature_noise_k, prm.dtdt_noise_k_per_s, prm.sigma_m, prm.sensing_radius_m,
+        prm.gamma, bool(moving), scenario.water is not None or bs is not None,
+        0 if bs is None else int(bs.capacity_mah), res)
+
+
+def resource_state(n: int, positions: np.ndarray, rp: ResourceParams) -> ResourceState:
+    """Full tanks and batteries (inf without the table), every vehicle free, home where it
+    starts."""
+    zeros = [np.zeros(n, dtype=np.int64) for _ in range(6)]
+    return ResourceState(
+        np.full(n, rp.tank_kg), np.full(n, rp.capacity_j), np.zeros(n, dtype=np.int8),
+        zeros[0], np.zeros(n), zeros[1], zeros[2], zeros[3], positions.copy(),
+        positions.copy(), zeros[4], zeros[5], np.zeros(n, dtype=np.int64), np.zeros(n),
+        np.zeros(n, dtype=bool), np.ones(n, dtype=bool))
+
+
+def _sites(scenario, dt: float) -> tuple[Sources, Bases]:
+    ws, bs = scenario.water, scenario.battery
+    src = Sources(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0)) if ws is None \
+        else Sources(*ws.source_arrays())
+    if bs is None:
+        return src, Bases(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64))
+    xy, r, t = bs.base_arrays()
+    return src, Bases(xy, r, np.round(t / dt).astype(np.int64))
+
+
+def init_state(scenario, physics, fires, positions: np.ndarray, rp: ResourceParams) -> WorldState:
+    """A world at t = 0: the vehicles at ``positions`` at rest, the fires of ``fires``
+    (fire.make_fire_field; its arrays are the state's), nothing sprayed."""
+    p = np.array(positions, dtype=float).reshape(-1, 2)
+    n = p.shape[0]
+    sources, bases = _sites(scenario, physics.physics_dt_s)
+    return WorldState(p, np.zeros((n, 2)), np.ones(n, dtype=bool), np.zeros(n, dtype=bool),
+                      np.zeros(n), fires.centres, fires.a, fires.b, fires.theta, fires.burning,
+                      fires.peak_area, fires.out_time, np.zeros(n),
+                      resource_state(n, p, rp), sources, bases, Growth(*fires.growth_table()))
+
+
+# -- step ----------------------------------------------------------------------------------------
+@njit(cache=True)
+def f32(x):
+    """A float as MAVLink's float32 fields carry it (round to nearest), back in float64."""
+    return float(np.float32(x))
+
+
+@njit(cache=True)
+def growth_at(W, wp, t):
+    """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) in force at t: the wind-schedule entry
+    (wind.Wind.index), read once per planner period; the paper's fire grows at R."""
+    if not wp.moving:
+        return wp.R, wp.R, 0.0, 0.0, 1.0, 0.0
+    g = W.wind
+    i = 0
+    for m in range(g.t_s.shape[0]):
+        if g.t_s[m] <= t + 1e-9:
+            i = m
+    phi = g.phi[i]
+    return g.a_rate[i], g.b_rate[i], g.c_rate[i], phi, math.cos(phi), math.sin(phi)
+
+
+@njit(cache=True)
+def move(W, p_ref, v_ff, wp, decay, gain, sprayed):
+    """Eqs 5-7 for every vehicle over one physics step.  With resources: a vehicle swapping or
+    down does not move; one the failsafe took flies home (RTL) or holds (land), no feed-forward,
+    spray off; the others fly the planner's setpoints and spray when free with water in the tank
+    (``sprayed``)."""
+    p, v, alive, RS = W.p, W.v, W.alive, W.RS
+    for i in range(p.shape[0]):
+        prx, pry, vfx, vfy = p_ref[i, 0], p_ref[i, 1], v_ff[i, 0], v_ff[i, 1]
+        if wp.resources:
+            st = RS.docked[i]
+            sprayed[i] = W.spraying[i] and alive[i] and st == FREE and RS.water[i] > 0.0
+            if alive[i] and (st == SWAPPING or st == DOWN):
+                v[i, 0] = 0.0
+                v[i, 1] = 0.0
+                continue
+            if alive[i] and st == FAILSAFE:
+                target = RS.home if RS.fs_action[i] == ACTION_RTL else RS.hold
+                prx, pry, vfx, vfy = target[i, 0], target[i, 1], 0.0, 0.0
+        vrx = 0.0
+        vry = 0.0
+        if alive[i]:                       # a lost vehicle has v_r = 0
+            vrx, vry = reference_velocity(p[i, 0], p[i, 1], prx, pry, vfx, vfy, wp.V0, wp.tau,
+                                          wp.v_max)
+        p[i, 0], p[i, 1], v[i, 0], v[i, 1] = first_order_step(p[i, 0], p[i, 1], v[i, 0],
+                                                              v[i, 1], vrx, vry, wp.dt, decay,
+                                                              gain)
+
+
+@njit(cache=True)
+def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
+    """Which front each sprayer is on (the nearest within ``spray_range``; -1: none) and the
+    parametric angle of its nearest point there; True if any sprayer is on a front."""
+    p, centres, a, b = W.p, W.centres, W.a, W.b
+    found = False
+    for i in range(p.shape[0]):
+        nearest_j[i] = -1
+        if not (sprayed[i] and W.alive[i]):
+            continue
+        best = spray_range
+        for j in range(centres.shape[0]):
+            if not W.burning[j]:
+                continue
+            dx = p[i, 0] - centres[j, 0]
+            dy = p[i, 1] - centres[j, 1]
+            # The front lies between the circles of radius b and a about the centre: beyond
+            # them by more than the spray range (plus 1 m of rounding margin) |d| cannot be
+            # within range, so the nearest-point iteration is skipped (same result, exactly).
+            r2 = dx * dx + dy * dy
+            outer = max(a[j], b[j]) + spray_range + 1.0
+            inner = min(a[j], b[j]) - spray_range - 1.0
+            if r2 > outer * outer or (inner > 0.0 and r2 < inner * inner):
+                continue
+            u, w = to_fire_frame(dx, dy, W.theta[j])
+            d, t = signed_distance(u, w, a[j], b[j])
+            if abs(d) <= best:
+                best = abs(d)
+                nearest_j[i] = j
+                nearest_t[i] = t
+                found = True
+    return found
+
+
+@njit(cache=True)
+def fires_step(W, sprayed, k, wp, growth, scratch):
+    """One physics step of every burning fire: the quench of the sprayers on its front (eqs
+    9-13), its spread (eq 2 or the wind-driven ellipse), ending at step k."""
+    nearest_j, nearest_t, angles = scratch
+    any_spray = nearest_fronts(W, sprayed, wp.spray_range, nearest_j, nearest_t)
+    for j in range(W.centres.shape[0]):
+        if not W.burning[j]:
+            continue
+        q = 0.0
+        if any_spray:
+            q = quench_rate(j, nearest_j, nearest_t, angles, W.a[j], W.b[j], wp.r_q, wp.swath)
+        grow_and_quench(j, q, k * wp.dt, wp.dt, growth, wp.spread_under_spray, wp.moving,
+                        W.centres, W.a, W.b, W.theta, W.burning, W.peak, W.out_time)
+
+
+@njit(cache=True)
+def advance(W, k, p_ref, v_ff, wp):
+    """``substeps`` physics steps with the commands held (zero-order hold); returns the new step
+    count.  Per step: the vehicles move, the fires step, the resource rules (with resources)."""
+    n = W.p.shape[0]
+    decay, gain = zoh_gains(wp.lam, wp.dt)
+    growth = growth_at(W, wp, k * wp.dt)
+    scratch = (np.empty(n, dtype=np.int64), np.empty(n), np.empty(n))
+    sprayed = np.empty(n, dtype=np.bool_) if wp.resources else W.spraying
+    st = np.empty(n, dtype=np.int8)
+    speed = np.empty(n)
+    done = np.empty(n, dtype=np.bool_)
+    for _ in range(wp.substeps):
+        move(W, p_ref, v_ff, wp, decay, gain, sprayed)
+        k += 1
+        fires_step(W, sprayed, k, wp, growth, scratch)
+        if wp.resources:
+            after_step(W.p, W.v, W.spraying, sprayed, W.alive, W.RS, wp.res, wp.dt, W.sources,
+                       W.bases, st, speed, done)
+    if wp.resources:
+        W.spraying[:] = sprayed            # who sprayed in the last physics step
+    return k
+
+
+@njit(cache=True)
+def _temperature(W, wp, T_out):
+    """The noiseless excess temperature at each vehicle (summed over the fires) and the (n, n_f)
+    signed front distances it came from."""
+    d = front_distances(W.p, W.centres, W.a, W.b, W.theta, W.burning)
+    for k in range(W.p.shape[0]):
+        s = 0.0
+        for j in range(W.centres.shape[0]):
+            s += excess_temperature(d[k, j], wp.dT_front, wp.ell)
+        T_out[k] = s
+    return d
+
+
+@njit(cache=True)
+def _readings(d, W, rng, wp, dTdt_clean, wire, obs):
+    """Sensor noise (every T draw, then every dT/dt draw), eq 8 and the profiles of the fires
+    some vehicle sees (NaN for the others)."""
+    T, dTdt, P, fc, fa, fb = obs[2], obs[3], obs[4], obs[5], obs[6], obs[7]
+    n, nf = d.shape
+    for k in range(n):
+        T[k] = W.T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else W.T_clean[k]
+    for k in range(n):
+        dTdt[k] = dTdt_clean[k] + rng.normal(0.0, wp.sigma_D) if wp.sigma_D else dTdt_clean[k]
+    for j in range(nf):
+        seen = False
+        for k in range(n):
+            pk = detection_probability(d[k, j], wp.sigma, wp.R_sen) if W.alive[k] else 0.0
+            P[k, j] = f32(pk) if wire else pk
+            seen = seen or pk > wp.gamma
+        fc[j, 0] = W.centres[j, 0] if seen else np.nan
+        fc[j, 1] = W.centres[j, 1] if seen else np.nan
+        fa[j] = W.a[j] if seen else np.nan
+        fb[j] = W.b[j] if seen else np.nan
+        obs[9][j] = W.theta[j] if seen else np.nan
+
+
+@njit(cache=True)
+def _own_state(W, wp, wire, obs):
+    """Positions, velocities, liveness and (with resources) tank, charge and docked state; on
+    the wire the tank in whole mL, the charge in whole mAh consumed (truncated)."""
+    RS, cap = W.RS, float(wp.battery_mah)
+    for k in range(W.p.shape[0]):
+        for c in range(2):
+            obs[0][k, c] = f32(W.p[k, c]) if wire else W.p[k, c]
+            obs[1][k, c] = f32(W.v[k, c]) if wire else W.v[k, c]
+        obs[8][k] = W.alive[k]
+        if not wp.resources:
+            continue
+        frac = RS.battery[k] / wp.res.capacity_j
+        obs[10][k] = np.rint(RS.water[k] * 1000.0) / 1000.0 if wire else RS.water[k]
+        if wire:
+            frac = (cap - np.trunc(cap * (1.0 - frac))) / cap if wp.battery_mah > 0 else 1.0
+        obs[11][k] = frac
+        obs[12][k] = RS.docked[k]
+
+
+@njit(cache=True)
+def sense(W, rng, wp, first, wire, obs):
+    """The sensors after a planner period into the observation arrays (``OBS_FIELDS``):
+    temperature (dT/dt: its change since the last reading, 0 at the ``first``), eq 8, the fires
+    seen, the vehicles' own state."""
+    n = W.p.shape[0]
+    T_new = np.empty(n)
+    d = _temperature(W, wp, T_new)
+    dTdt_clean = np.zeros(n)
+    for k in range(n):
+        if not first:
+            dTdt_clean[k] = (T_new[k] - W.T_clean[k]) / wp.planner_dt
+        W.T_clean[k] = T_new[k]
+    _readings(d, W, rng, wp, dTdt_clean, wire, obs)
+    if wire:
+        for k in range(n):
+            obs[2][k] = f32(obs[2][k])
+            obs[3][k] = f32(obs[3][k])
+        for j in range(d.shape[1]):
+            obs[5][j, 0] = f32(obs[5][j, 0])
+            obs[5][j, 1] = f32(obs[5][j, 1])
+            obs[6][j] = f32(obs[6][j])
+            obs[7][j] = f32(obs[7][j])
+            obs[9][j] = f32(obs[9][j])
+    _own_state(W, wp, wire, obs)
+
+
+@njit(cache=True)
+def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
+    """One planner period: the commands (``spray`` of the vehicles alive; rounded to float32 in
+    place with ``wire``) held over ``advance``, the water used without [water], then ``sense``.
+    Returns the new physics step count."""
+    for i in range(W.p.shape[0]):
+        W.spraying[i] = spray[i] and W.alive[i]
+        if wire:                                     # seam.wire_commands
+            p_ref[i, 0] = f32(p_ref[i, 0])
+            p_ref[i, 1] = f32(p_ref[i, 1])
+            v_ff[i, 0] = f32(v_ff[i, 0])
+            v_ff[i, 1] = f32(v_ff[i, 1])
+    k = advance(W, k, p_ref, v_ff, wp)
+    if not wp.resources:
+        for i in range(W.p.shape[0]):
+            W.water_used[i] += (1.0 if W.spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
+    sense(W, rng, wp, False, wire, obs)
+    return k
+
+
+@njit(cache=True)
+def world_tick(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays):
+    """``wire_observation(World.step(wire_commands(cmd)))`` in one call, into the observation
+    arrays; returns the new step count (the compiled mission loop's and the env's world tick)."""
+    return world_step(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays, True)

@@ -1,0 +1,223 @@
+"""Tanks, refills, batteries, swaps and failsafes: one physics step of each vehicle's resources
+(issue 14; the specs and docked states are ``vehicle_sim.world.resources``).
+
+Compiled rules over the named records of ``step`` (``ResourceState`` per vehicle,
+``ResourceParams`` from the scenario's ``[water]`` / ``[battery]``), applied in this order after
+the vehicles have moved and the fires have stepped (``after_step``):
+
+1. ``drain``: spraying takes W_r dt from the tank; the battery loses P(|v|, airframe + water) dt
+   (``power.power_w``) while the motors run (not swapping, not down); empty: DOWN;
+2. ``docked_steps``: a refill goes on (or ends: the vehicle sprays, moves or leaves the source, or
+   the tank is full), a swap counts down (then a full battery, FREE), a failsafe landing counts
+   down (then DOWN), an RTL home starts its landing;
+3. ``failsafe_levels``: the state of charge below critical_frac / low_frac takes that level's
+   action, once per level and battery;
+4. ``docking``: a free vehicle holding inside a base's radius with a battery not full is swapped
+   (once per visit), inside a source's with a tank not full (not spraying) starts a refill.
+
+A vehicle's rules depend on its own row only, so the rules loop over the vehicles one rule at a
+time (one call per rule, not per vehicle); ``done`` marks a vehicle whose step has ended.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+from vehicle_sim.world.power import power_w
+from vehicle_sim.world.resources import (ACTION_LAND, ACTION_NONE, ACTION_RTL, DOWN, FAILSAFE,
+                                         FREE, REFILLING, SWAPPING)
+
+__all__ = ["after_step", "inside"]
+
+
+@njit(cache=True)
+def after_step(p, v, spray, sprayed, alive, RS, rp, dt, sources, bases, st, speed, done):
+    """Every rule for every vehicle alive, in order (module docstring).  ``spray``: the
+    commanded sprayers, ``sprayed``: who sprayed this step; ``st``, ``speed``, ``done``: (n,)
+    scratch arrays."""
+    for i in range(p.shape[0]):
+        st[i] = RS.docked[i]
+        speed[i] = math.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+        done[i] = not alive[i]
+    drain(sprayed, st, speed, done, RS, rp, dt)
+    docked_steps(spray, st, speed, done, p, RS, rp, dt, sources)
+    if rp.has_battery:
+        failsafe_levels(done, p, RS, rp)
+    docking(spray, st, speed, done, p, v, RS, rp, sources, bases)
+
+
+@njit(cache=True)
+def drain(sprayed, st, speed, done, RS, rp, dt):
+    """The tank loses W_r dt while spraying; the battery P(|v|, airframe + water) dt while the
+    motors run (not swapping, not down); an empty battery: DOWN."""
+    water, battery = RS.water, RS.battery
+    for i in range(st.shape[0]):
+        if done[i]:
+            continue
+        if sprayed[i] and rp.has_water:
+            water[i] -= rp.water_rate * dt
+            RS.water_used[i] += rp.water_rate * dt
+            if water[i] < 0.0:
+                water[i] = 0.0
+        if rp.has_battery and st[i] != SWAPPING and st[i] != DOWN and RS.motors_on[i]:
+            m = rp.airframe_kg + (water[i] if rp.has_water else 0.0)
+            battery[i] -= power_w(speed[i], m, rp.disc_m2, rp.drag_m2, rp.efficiency,
+                                  rp.avionics_w, rp.rho) * dt
+            if battery[i] <= 0.0:
+                battery[i] = 0.0
+                RS.docked[i] = DOWN
+                done[i] = True
+
+
+@njit(cache=True)
+def _refilling(i, spray_cmd, speed, p, RS, rp, dt, sources):
+    """A refill ends when the vehicle sprays, moves or leaves the source, or the tank is full."""
+    s = RS.src[i]
+    dx = p[i, 0] - sources.xy[s, 0]
+    dy = p[i, 1] - sources.xy[s, 1]
+    r = sources.radius[s]
+    if spray_cmd or speed >= rp.hold_water_mps or dx * dx + dy * dy > r * r:
+        RS.docked[i] = FREE                  # left before the tank was full
+    else:
+        RS.water[i] += RS.rate[i] * dt
+        if RS.water[i] >= rp.tank_kg:
+            RS.water[i] = rp.tank_kg
+            RS.docked[i] = FREE
+            RS.refills[i] += 1
+
+
+@njit(cache=True)
+def _land_or_down(i, RS, rp, done):
+    """A failsafe landing starts (altitude / land speed); no time to land: DOWN at once."""
+    RS.dock_steps[i] = rp.land_steps
+    if RS.dock_steps[i] == 0:
+        RS.docked[i] = DOWN
+        done[i] = True
+
+
+@njit(cache=True)
+def docked_steps(spray, st, speed, done, p, RS, rp, dt, sources):
+    """Refilling, swapping (the swap done: full battery, free), a failsafe landing counted
+    down or an RTL home (then it lands); a vehicle down does nothing more."""
+    for i in range(st.shape[0]):
+        if done[i]:
+            continue
+        if st[i] == REFILLING:
+            _refilling(i, spray[i], speed[i], p, RS, rp, dt, sources)
+        elif st[i] == SWAPPING:
+            RS.dock_steps[i] -= 1
+            if RS.dock_steps[i] <= 0:
+                RS.battery[i] = rp.capacity_j
+                RS.fs_level[i] = 0
+                RS.docked[i] = FREE
+                RS.swaps[i] += 1
+                RS.swapped[i] = True
+            done[i] = True
+        elif st[i] == FAILSAFE:
+            if RS.dock_steps[i] > 0:                 # landing
+                RS.dock_steps[i] -= 1
+                if RS.dock_steps[i] == 0:
+                    RS.docked[i] = DOWN
+                    done[i] = True
+            elif RS.fs_action[i] == ACTION_RTL:
+                dx = p[i, 0] - RS.home[i, 0]
+                dy = p[i, 1] - RS.home[i, 1]
+                if dx * dx + dy * dy <= rp.rtl_radius_m * rp.rtl_radius_m:
+                    _land_or_down(i, RS, rp, done)   # home: land
+        if st[i] == DOWN:
+            done[i] = True
+
+
+@njit(cache=True)
+def _failsafe(i, code, RS, p):
+    """A failsafe level's action ``code`` taking vehicle i: RTL does not override a landing."""
+    if code == ACTION_NONE:
+        return
+    if RS.docked[i] != FAILSAFE:
+        RS.failsafes[i] += 1
+        RS.docked[i] = FAILSAFE
+        RS.dock_steps[i] = -1
+        RS.fs_action[i] = ACTION_NONE
+    if code == ACTION_RTL and RS.fs_action[i] == ACTION_NONE:
+        RS.fs_action[i] = ACTION_RTL
+    elif code == ACTION_LAND and RS.fs_action[i] != ACTION_LAND:
+        RS.fs_action[i] = ACTION_LAND
+        RS.hold[i, 0] = p[i, 0]
+        RS.hold[i, 1] = p[i, 1]
+
+
+@njit(cache=True)
+def failsafe_levels(done, p, RS, rp):
+    """The state of charge below critical_frac / low_frac: that level's action, once per level
+    and battery; a failsafe landing starts (altitude / land speed)."""
+    for i in range(done.shape[0]):
+        if done[i]:
+            continue
+        frac = RS.battery[i] / rp.capacity_j
+        if RS.fs_level[i] < 2 and frac < rp.critical_frac:
+            RS.fs_level[i] = 2
+            _failsafe(i, rp.critical_action, RS, p)
+        elif RS.fs_level[i] < 1 and frac < rp.low_frac:
+            RS.fs_level[i] = 1
+            _failsafe(i, rp.low_action, RS, p)
+        if RS.docked[i] == FAILSAFE and RS.fs_action[i] == ACTION_LAND and RS.dock_steps[i] < 0:
+            RS.dock_steps[i] = rp.land_steps
+            if RS.dock_steps[i] == 0:
+                RS.docked[i] = DOWN
+
+
+@njit(cache=True)
+def inside(x, y, xy, r):
+    """The first site whose radius holds (x, y), or -1."""
+    for s in range(xy.shape[0]):
+        dx = x - xy[s, 0]
+        dy = y - xy[s, 1]
+        if dx * dx + dy * dy <= r[s] * r[s]:
+            return s
+    return -1
+
+
+@njit(cache=True)
+def _start_refill(i, s, RS, rp, sources):
+    """Refilling at source s: at its rate, or from the tank's level to full in its time."""
+    RS.docked[i] = REFILLING
+    RS.src[i] = s
+    rate = sources.rate[s]
+    if rate == rate:                            # not NaN: a rate
+        RS.rate[i] = rate
+    else:                                       # a fixed time from any level to full
+        RS.rate[i] = (rp.tank_kg - RS.water[i]) / sources.time[s]
+
+
+@njit(cache=True)
+def docking(spray, st, speed, done, p, v, RS, rp, sources, bases):
+    """One swap per visit (a vehicle swapped is swapped again only once it has left every
+    base's radius: a fresh battery drains at once while it hovers there); then a free vehicle
+    holding inside a base's radius with a battery not full is swapped, inside a source's with
+    a tank not full (not spraying) starts a refill."""
+    for i in range(st.shape[0]):
+        if done[i]:
+            continue
+        if RS.swapped[i] and inside(p[i, 0], p[i, 1], bases.xy, bases.radius) < 0:
+            RS.swapped[i] = False
+        if st[i] != FREE or RS.docked[i] != FREE or spray[i]:
+            continue
+        b = inside(p[i, 0], p[i, 1], bases.xy, bases.radius)
+        if rp.has_battery and not RS.swapped[i] and speed[i] < rp.hold_battery_mps and \
+                RS.battery[i] < rp.capacity_j and b >= 0:
+            v[i, 0] = 0.0
+            v[i, 1] = 0.0
+            if bases.steps[b] <= 0:
+                RS.battery[i] = rp.capacity_j
+                RS.fs_level[i] = 0
+                RS.swaps[i] += 1
+                RS.swapped[i] = True
+            else:
+                RS.docked[i] = SWAPPING
+                RS.dock_steps[i] = bases.steps[b]
+            continue
+        s = inside(p[i, 0], p[i, 1], sources.xy, sources.radius)
+        if rp.has_water and speed[i] < rp.hold_water_mps and RS.water[i] < rp.tank_kg and s >= 0:
+            _start_refill(i, s, RS, rp, sources)
