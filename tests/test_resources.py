@@ -44,7 +44,7 @@ def _with(scn, table: str, **values):
 def test_paper_scenario_has_no_resource_tables(paper, small):
     for scn in (paper, small):
         assert scn.water is None and scn.battery is None
-        w, obs = _world(scn, 2, [[100.0, 100.0], [200.0, 200.0]], "numba")
+        w, obs = _world(scn, 2, [[100.0, 100.0], [200.0, 200.0]])
         assert obs.water_kg is None and obs.battery_frac is None and obs.docked is None
         assert np.all(np.isinf(w.water_kg)) and np.all(np.isinf(w.battery_j))
         assert np.all(w.battery_frac == 1.0) and not w.docked.any()
@@ -116,7 +116,7 @@ def test_power_model_hover_is_momentum_theory_and_grows_with_mass():
 # -- water ------------------------------------------------------------------------------------
 def test_spraying_empties_the_tank_at_w_r_and_an_empty_tank_sprays_nothing(rsc):
     w, _ = _world(rsc, 1, [[1000.0, 1000.0]])
-    rate = w._water_rate()
+    rate = w.wp.water_rate                       # W_r
     assert rate == pytest.approx(1.85)
     obs = w.step(_hold([1000.0, 1000.0], spray=True))
     assert obs.water_kg[0] == pytest.approx(20.0 - rate * 1.0)

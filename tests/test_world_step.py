@@ -127,6 +127,7 @@ def test_world_attributes_are_the_state_records_arrays(small):
     being replaced (set their elements)."""
     w, _ = _world(small, [[10.0, 10.0], [20.0, 20.0]])
     assert w.p is w.state.p and w.docked is w.state.RS.docked and w.fires.a is w.state.a
+    assert w.state.RS.water_used is w.state.water_used          # one count of the water sprayed
     with pytest.raises(AttributeError):
         w.p = np.zeros((2, 2))
 

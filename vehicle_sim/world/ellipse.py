@@ -219,8 +219,13 @@ def front_distances(p, centres, a, b, theta, burning):
     for j in range(centres.shape[0]):
         if not burning[j]:
             continue
+        c = math.cos(theta[j])          # to_fire_frame's rotation, once per fire
+        s = math.sin(theta[j])
         for k in range(p.shape[0]):
-            u, w = to_fire_frame(p[k, 0] - centres[j, 0], p[k, 1] - centres[j, 1], theta[j])
+            u = p[k, 0] - centres[j, 0]
+            w = p[k, 1] - centres[j, 1]
+            if theta[j] != 0.0:
+                u, w = c * u + s * w, -s * u + c * w
             out[k, j] = front_distance(u, w, a[j], b[j])
     return out
 

@@ -25,7 +25,7 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 __all__ = ["reference_velocity", "first_order_step", "zoh_gains"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reference_velocity(px, py, prx, pry, vfx, vfy, V0, tau, v_max):
     """Eqs 6-7: v_r = V0 e / (tau + |e|) + v_ff, e = p_r - p, clipped to ``v_max``."""
     ex = prx - px
@@ -41,14 +41,14 @@ def reference_velocity(px, py, prx, pry, vfx, vfy, V0, tau, v_max):
     return vrx, vry
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def zoh_gains(lam, dt):
     """(e^{-lambda dt}, (1 - e^{-lambda dt}) / lambda): eq 5's exact step, once per period."""
     decay = math.exp(-lam * dt)
     return decay, (1.0 - decay) / lam
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def first_order_step(px, py, vx, vy, vrx, vry, dt, decay, gain):
     """Exact solution of eq 5 over ``dt`` with v_r constant (``zoh_gains``):
 

@@ -25,13 +25,13 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 __all__ = ["excess_temperature", "detection_probability"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def excess_temperature(d, dT_front, ell):
     """Excess temperature over ambient at signed front distance ``d`` (negative inside)."""
     return dT_front * math.exp(-max(d, 0.0) / ell)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def detection_probability(d, sigma, R_sen):
     """Eq 8, with d the distance to the fire front (0 inside), zero beyond ``R_sen``."""
     dd = max(d, 0.0)

@@ -185,14 +185,15 @@ def world_params(scenario, physics, moving: bool) -> WorldParams:
         0 if bs is None else int(bs.capacity_mah), res)
 
 
-def resource_state(n: int, positions: np.ndarray, rp: ResourceParams) -> ResourceState:
+def resource_state(n: int, positions: np.ndarray, rp: ResourceParams,
+                   water_used: np.ndarray) -> ResourceState:
     """Full tanks and batteries (inf without the table), every vehicle free, home where it
-    starts."""
+    starts; ``water_used``: the world's own array (one count of the water sprayed)."""
     zeros = [np.zeros(n, dtype=np.int64) for _ in range(6)]
     return ResourceState(
         np.full(n, rp.tank_kg), np.full(n, rp.capacity_j), np.zeros(n, dtype=np.int8),
         zeros[0], np.zeros(n), zeros[1], zeros[2], zeros[3], positions.copy(),
-        positions.copy(), zeros[4], zeros[5], np.zeros(n, dtype=np.int64), np.zeros(n),
+        positions.copy(), zeros[4], zeros[5], np.zeros(n, dtype=np.int64), water_used,
         np.zeros(n, dtype=bool), np.ones(n, dtype=bool))
 
 
@@ -212,10 +213,12 @@ def init_state(scenario, physics, fires, positions: np.ndarray, rp: ResourcePara
     p = np.array(positions, dtype=float).reshape(-1, 2)
     n = p.shape[0]
     sources, bases = _sites(scenario, physics.physics_dt_s)
+    water_used = np.zeros(n)
     return WorldState(p, np.zeros((n, 2)), np.ones(n, dtype=bool), np.zeros(n, dtype=bool),
-                      np.zeros(n), fires.centres, fires.a, fires.b, fires.theta, fires.burning,
+                      water_used, fires.centres, fires.a, fires.b, fires.theta, fires.burning,
                       fires.peak_area, fires.out_time, np.zeros(n),
-                      resource_state(n, p, rp), sources, bases, Growth(*fires.growth_table()))
+                      resource_state(n, p, rp, water_used), sources, bases,
+                      Growth(*fires.growth_table()))
 
 
 # -- step ----------------------------------------------------------------------------------------
@@ -225,7 +228,7 @@ def f32(x):
     return float(np.float32(x))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def growth_at(W, wp, t):
     """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) in force at t: the wind-schedule entry
     (wind.Wind.index), read once per planner period; the paper's fire grows at R."""
@@ -240,24 +243,29 @@ def growth_at(W, wp, t):
     return g.a_rate[i], g.b_rate[i], g.c_rate[i], phi, math.cos(phi), math.sin(phi)
 
 
-@njit(cache=True)
+# Each function takes its record's arrays into locals before its loops: reading a field of a
+# record (W.a) inside a loop costs a reference count per read, more than the arithmetic.
+
+@njit(cache=True, inline="always")
 def move(W, p_ref, v_ff, wp, decay, gain, sprayed):
     """Eqs 5-7 for every vehicle over one physics step.  With resources: a vehicle swapping or
     down does not move; one the failsafe took flies home (RTL) or holds (land), no feed-forward,
     spray off; the others fly the planner's setpoints and spray when free with water in the tank
     (``sprayed``)."""
-    p, v, alive, RS = W.p, W.v, W.alive, W.RS
+    p, v, alive, spraying = W.p, W.v, W.alive, W.spraying
+    docked, water, fs_action, home, hold = (W.RS.docked, W.RS.water, W.RS.fs_action, W.RS.home,
+                                            W.RS.hold)
     for i in range(p.shape[0]):
         prx, pry, vfx, vfy = p_ref[i, 0], p_ref[i, 1], v_ff[i, 0], v_ff[i, 1]
         if wp.resources:
-            st = RS.docked[i]
-            sprayed[i] = W.spraying[i] and alive[i] and st == FREE and RS.water[i] > 0.0
+            st = docked[i]
+            sprayed[i] = spraying[i] and alive[i] and st == FREE and water[i] > 0.0
             if alive[i] and (st == SWAPPING or st == DOWN):
                 v[i, 0] = 0.0
                 v[i, 1] = 0.0
                 continue
             if alive[i] and st == FAILSAFE:
-                target = RS.home if RS.fs_action[i] == ACTION_RTL else RS.hold
+                target = home if fs_action[i] == ACTION_RTL else hold
                 prx, pry, vfx, vfy = target[i, 0], target[i, 1], 0.0, 0.0
         vrx = 0.0
         vry = 0.0
@@ -269,19 +277,19 @@ def move(W, p_ref, v_ff, wp, decay, gain, sprayed):
                                                               gain)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
     """Which front each sprayer is on (the nearest within ``spray_range``; -1: none) and the
     parametric angle of its nearest point there; True if any sprayer is on a front."""
-    p, centres, a, b = W.p, W.centres, W.a, W.b
+    p, alive, centres, a, b, theta, burning = W.p, W.alive, W.centres, W.a, W.b, W.theta, W.burning
     found = False
     for i in range(p.shape[0]):
         nearest_j[i] = -1
-        if not (sprayed[i] and W.alive[i]):
+        if not (sprayed[i] and alive[i]):
             continue
         best = spray_range
         for j in range(centres.shape[0]):
-            if not W.burning[j]:
+            if not burning[j]:
                 continue
             dx = p[i, 0] - centres[j, 0]
             dy = p[i, 1] - centres[j, 1]
@@ -293,7 +301,7 @@ def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
             inner = min(a[j], b[j]) - spray_range - 1.0
             if r2 > outer * outer or (inner > 0.0 and r2 < inner * inner):
                 continue
-            u, w = to_fire_frame(dx, dy, W.theta[j])
+            u, w = to_fire_frame(dx, dy, theta[j])
             d, t = signed_distance(u, w, a[j], b[j])
             if abs(d) <= best:
                 best = abs(d)
@@ -303,20 +311,22 @@ def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
     return found
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fires_step(W, sprayed, k, wp, growth, scratch):
     """One physics step of every burning fire: the quench of the sprayers on its front (eqs
     9-13), its spread (eq 2 or the wind-driven ellipse), ending at step k."""
     nearest_j, nearest_t, angles = scratch
+    centres, a, b, theta, burning, peak, out_time = (W.centres, W.a, W.b, W.theta, W.burning,
+                                                      W.peak, W.out_time)
     any_spray = nearest_fronts(W, sprayed, wp.spray_range, nearest_j, nearest_t)
-    for j in range(W.centres.shape[0]):
-        if not W.burning[j]:
+    for j in range(centres.shape[0]):
+        if not burning[j]:
             continue
         q = 0.0
         if any_spray:
-            q = quench_rate(j, nearest_j, nearest_t, angles, W.a[j], W.b[j], wp.r_q, wp.swath)
+            q = quench_rate(j, nearest_j, nearest_t, angles, a[j], b[j], wp.r_q, wp.swath)
         grow_and_quench(j, q, k * wp.dt, wp.dt, growth, wp.spread_under_spray, wp.moving,
-                        W.centres, W.a, W.b, W.theta, W.burning, W.peak, W.out_time)
+                        centres, a, b, theta, burning, peak, out_time)
 
 
 @njit(cache=True)
@@ -327,76 +337,82 @@ def advance(W, k, p_ref, v_ff, wp):
     decay, gain = zoh_gains(wp.lam, wp.dt)
     growth = growth_at(W, wp, k * wp.dt)
     scratch = (np.empty(n, dtype=np.int64), np.empty(n), np.empty(n))
-    sprayed = np.empty(n, dtype=np.bool_) if wp.resources else W.spraying
-    st = np.empty(n, dtype=np.int8)
-    speed = np.empty(n)
-    done = np.empty(n, dtype=np.bool_)
+    spraying = W.spraying
+    sprayed = np.empty(n, dtype=np.bool_) if wp.resources else spraying
+    m = n if wp.resources else 0           # the rules' scratch arrays
+    st = np.empty(m, dtype=np.int8)
+    speed = np.empty(m)
+    done = np.empty(m, dtype=np.bool_)
     for _ in range(wp.substeps):
         move(W, p_ref, v_ff, wp, decay, gain, sprayed)
         k += 1
         fires_step(W, sprayed, k, wp, growth, scratch)
         if wp.resources:
-            after_step(W.p, W.v, W.spraying, sprayed, W.alive, W.RS, wp.res, wp.dt, W.sources,
+            after_step(W.p, W.v, spraying, sprayed, W.alive, W.RS, wp.res, wp.dt, W.sources,
                        W.bases, st, speed, done)
     if wp.resources:
-        W.spraying[:] = sprayed            # who sprayed in the last physics step
+        spraying[:] = sprayed              # who sprayed in the last physics step
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _temperature(W, wp, T_out):
     """The noiseless excess temperature at each vehicle (summed over the fires) and the (n, n_f)
     signed front distances it came from."""
     d = front_distances(W.p, W.centres, W.a, W.b, W.theta, W.burning)
-    for k in range(W.p.shape[0]):
+    for k in range(d.shape[0]):
         s = 0.0
-        for j in range(W.centres.shape[0]):
+        for j in range(d.shape[1]):
             s += excess_temperature(d[k, j], wp.dT_front, wp.ell)
         T_out[k] = s
     return d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _readings(d, W, rng, wp, dTdt_clean, wire, obs):
     """Sensor noise (every T draw, then every dT/dt draw), eq 8 and the profiles of the fires
     some vehicle sees (NaN for the others)."""
-    T, dTdt, P, fc, fa, fb = obs[2], obs[3], obs[4], obs[5], obs[6], obs[7]
+    T, dTdt, P, fc, fa, fb, theta_o = obs[2], obs[3], obs[4], obs[5], obs[6], obs[7], obs[9]
+    T_clean, alive, centres, a, b, theta = W.T_clean, W.alive, W.centres, W.a, W.b, W.theta
     n, nf = d.shape
     for k in range(n):
-        T[k] = W.T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else W.T_clean[k]
+        T[k] = T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else T_clean[k]
     for k in range(n):
         dTdt[k] = dTdt_clean[k] + rng.normal(0.0, wp.sigma_D) if wp.sigma_D else dTdt_clean[k]
     for j in range(nf):
         seen = False
         for k in range(n):
-            pk = detection_probability(d[k, j], wp.sigma, wp.R_sen) if W.alive[k] else 0.0
+            pk = detection_probability(d[k, j], wp.sigma, wp.R_sen) if alive[k] else 0.0
             P[k, j] = f32(pk) if wire else pk
             seen = seen or pk > wp.gamma
-        fc[j, 0] = W.centres[j, 0] if seen else np.nan
-        fc[j, 1] = W.centres[j, 1] if seen else np.nan
-        fa[j] = W.a[j] if seen else np.nan
-        fb[j] = W.b[j] if seen else np.nan
-        obs[9][j] = W.theta[j] if seen else np.nan
+        fc[j, 0] = centres[j, 0] if seen else np.nan
+        fc[j, 1] = centres[j, 1] if seen else np.nan
+        fa[j] = a[j] if seen else np.nan
+        fb[j] = b[j] if seen else np.nan
+        theta_o[j] = theta[j] if seen else np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _own_state(W, wp, wire, obs):
     """Positions, velocities, liveness and (with resources) tank, charge and docked state; on
     the wire the tank in whole mL, the charge in whole mAh consumed (truncated)."""
-    RS, cap = W.RS, float(wp.battery_mah)
-    for k in range(W.p.shape[0]):
+    p_o, v_o, alive_o, water_o, frac_o, docked_o = obs[0], obs[1], obs[8], obs[10], obs[11], obs[12]
+    p, v, alive = W.p, W.v, W.alive
+    water, battery, docked = W.RS.water, W.RS.battery, W.RS.docked
+    cap = float(wp.battery_mah)
+    for k in range(p.shape[0]):
         for c in range(2):
-            obs[0][k, c] = f32(W.p[k, c]) if wire else W.p[k, c]
-            obs[1][k, c] = f32(W.v[k, c]) if wire else W.v[k, c]
-        obs[8][k] = W.alive[k]
+            p_o[k, c] = f32(p[k, c]) if wire else p[k, c]
+            v_o[k, c] = f32(v[k, c]) if wire else v[k, c]
+        alive_o[k] = alive[k]
         if not wp.resources:
             continue
-        frac = RS.battery[k] / wp.res.capacity_j
-        obs[10][k] = np.rint(RS.water[k] * 1000.0) / 1000.0 if wire else RS.water[k]
+        frac = battery[k] / wp.res.capacity_j
+        water_o[k] = np.rint(water[k] * 1000.0) / 1000.0 if wire else water[k]
         if wire:
             frac = (cap - np.trunc(cap * (1.0 - frac))) / cap if wp.battery_mah > 0 else 1.0
-        obs[11][k] = frac
-        obs[12][k] = RS.docked[k]
+        frac_o[k] = frac
+        docked_o[k] = docked[k]
 
 
 @njit(cache=True)
@@ -404,25 +420,27 @@ def sense(W, rng, wp, first, wire, obs):
     """The sensors after a planner period into the observation arrays (``OBS_FIELDS``):
     temperature (dT/dt: its change since the last reading, 0 at the ``first``), eq 8, the fires
     seen, the vehicles' own state."""
-    n = W.p.shape[0]
+    T_clean = W.T_clean
+    n = T_clean.shape[0]
     T_new = np.empty(n)
     d = _temperature(W, wp, T_new)
     dTdt_clean = np.zeros(n)
     for k in range(n):
         if not first:
-            dTdt_clean[k] = (T_new[k] - W.T_clean[k]) / wp.planner_dt
-        W.T_clean[k] = T_new[k]
+            dTdt_clean[k] = (T_new[k] - T_clean[k]) / wp.planner_dt
+        T_clean[k] = T_new[k]
     _readings(d, W, rng, wp, dTdt_clean, wire, obs)
     if wire:
+        T, dTdt, fc, fa, fb, theta_o = obs[2], obs[3], obs[5], obs[6], obs[7], obs[9]
         for k in range(n):
-            obs[2][k] = f32(obs[2][k])
-            obs[3][k] = f32(obs[3][k])
+            T[k] = f32(T[k])
+            dTdt[k] = f32(dTdt[k])
         for j in range(d.shape[1]):
-            obs[5][j, 0] = f32(obs[5][j, 0])
-            obs[5][j, 1] = f32(obs[5][j, 1])
-            obs[6][j] = f32(obs[6][j])
-            obs[7][j] = f32(obs[7][j])
-            obs[9][j] = f32(obs[9][j])
+            fc[j, 0] = f32(fc[j, 0])
+            fc[j, 1] = f32(fc[j, 1])
+            fa[j] = f32(fa[j])
+            fb[j] = f32(fb[j])
+            theta_o[j] = f32(theta_o[j])
     _own_state(W, wp, wire, obs)
 
 
@@ -431,8 +449,9 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
     """One planner period: the commands (``spray`` of the vehicles alive; rounded to float32 in
     place with ``wire``) held over ``advance``, the water used without [water], then ``sense``.
     Returns the new physics step count."""
-    for i in range(W.p.shape[0]):
-        W.spraying[i] = spray[i] and W.alive[i]
+    spraying, alive, water_used = W.spraying, W.alive, W.water_used
+    for i in range(spraying.shape[0]):
+        spraying[i] = spray[i] and alive[i]
         if wire:                                     # seam.wire_commands
             p_ref[i, 0] = f32(p_ref[i, 0])
             p_ref[i, 1] = f32(p_ref[i, 1])
@@ -440,8 +459,8 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
             v_ff[i, 1] = f32(v_ff[i, 1])
     k = advance(W, k, p_ref, v_ff, wp)
     if not wp.resources:
-        for i in range(W.p.shape[0]):
-            W.water_used[i] += (1.0 if W.spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
+        for i in range(spraying.shape[0]):
+            water_used[i] += (1.0 if spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
     sense(W, rng, wp, False, wire, obs)
     return k
 

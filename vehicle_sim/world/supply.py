@@ -32,13 +32,14 @@ from vehicle_sim.world.resources import (ACTION_LAND, ACTION_NONE, ACTION_RTL, D
 __all__ = ["after_step", "inside"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def after_step(p, v, spray, sprayed, alive, RS, rp, dt, sources, bases, st, speed, done):
     """Every rule for every vehicle alive, in order (module docstring).  ``spray``: the
     commanded sprayers, ``sprayed``: who sprayed this step; ``st``, ``speed``, ``done``: (n,)
     scratch arrays."""
+    docked = RS.docked
     for i in range(p.shape[0]):
-        st[i] = RS.docked[i]
+        st[i] = docked[i]
         speed[i] = math.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
         done[i] = not alive[i]
     drain(sprayed, st, speed, done, RS, rp, dt)
@@ -48,30 +49,31 @@ def after_step(p, v, spray, sprayed, alive, RS, rp, dt, sources, bases, st, spee
     docking(spray, st, speed, done, p, v, RS, rp, sources, bases)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def drain(sprayed, st, speed, done, RS, rp, dt):
     """The tank loses W_r dt while spraying; the battery P(|v|, airframe + water) dt while the
     motors run (not swapping, not down); an empty battery: DOWN."""
-    water, battery = RS.water, RS.battery
+    water, battery, water_used, motors_on, docked = (RS.water, RS.battery, RS.water_used,
+                                                     RS.motors_on, RS.docked)
     for i in range(st.shape[0]):
         if done[i]:
             continue
         if sprayed[i] and rp.has_water:
             water[i] -= rp.water_rate * dt
-            RS.water_used[i] += rp.water_rate * dt
+            water_used[i] += rp.water_rate * dt
             if water[i] < 0.0:
                 water[i] = 0.0
-        if rp.has_battery and st[i] != SWAPPING and st[i] != DOWN and RS.motors_on[i]:
+        if rp.has_battery and st[i] != SWAPPING and st[i] != DOWN and motors_on[i]:
             m = rp.airframe_kg + (water[i] if rp.has_water else 0.0)
             battery[i] -= power_w(speed[i], m, rp.disc_m2, rp.drag_m2, rp.efficiency,
                                   rp.avionics_w, rp.rho) * dt
             if battery[i] <= 0.0:
                 battery[i] = 0.0
-                RS.docked[i] = DOWN
+                docked[i] = DOWN
                 done[i] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _refilling(i, spray_cmd, speed, p, RS, rp, dt, sources):
     """A refill ends when the vehicle sprays, moves or leaves the source, or the tank is full."""
     s = RS.src[i]
@@ -88,7 +90,7 @@ def _refilling(i, spray_cmd, speed, p, RS, rp, dt, sources):
             RS.refills[i] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _land_or_down(i, RS, rp, done):
     """A failsafe landing starts (altitude / land speed); no time to land: DOWN at once."""
     RS.dock_steps[i] = rp.land_steps
@@ -97,40 +99,41 @@ def _land_or_down(i, RS, rp, done):
         done[i] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def docked_steps(spray, st, speed, done, p, RS, rp, dt, sources):
     """Refilling, swapping (the swap done: full battery, free), a failsafe landing counted
     down or an RTL home (then it lands); a vehicle down does nothing more."""
+    dock_steps, docked, fs_action, home = RS.dock_steps, RS.docked, RS.fs_action, RS.home
     for i in range(st.shape[0]):
         if done[i]:
             continue
         if st[i] == REFILLING:
             _refilling(i, spray[i], speed[i], p, RS, rp, dt, sources)
         elif st[i] == SWAPPING:
-            RS.dock_steps[i] -= 1
-            if RS.dock_steps[i] <= 0:
+            dock_steps[i] -= 1
+            if dock_steps[i] <= 0:
                 RS.battery[i] = rp.capacity_j
                 RS.fs_level[i] = 0
-                RS.docked[i] = FREE
+                docked[i] = FREE
                 RS.swaps[i] += 1
                 RS.swapped[i] = True
             done[i] = True
         elif st[i] == FAILSAFE:
-            if RS.dock_steps[i] > 0:                 # landing
-                RS.dock_steps[i] -= 1
-                if RS.dock_steps[i] == 0:
-                    RS.docked[i] = DOWN
+            if dock_steps[i] > 0:                    # landing
+                dock_steps[i] -= 1
+                if dock_steps[i] == 0:
+                    docked[i] = DOWN
                     done[i] = True
-            elif RS.fs_action[i] == ACTION_RTL:
-                dx = p[i, 0] - RS.home[i, 0]
-                dy = p[i, 1] - RS.home[i, 1]
+            elif fs_action[i] == ACTION_RTL:
+                dx = p[i, 0] - home[i, 0]
+                dy = p[i, 1] - home[i, 1]
                 if dx * dx + dy * dy <= rp.rtl_radius_m * rp.rtl_radius_m:
                     _land_or_down(i, RS, rp, done)   # home: land
         if st[i] == DOWN:
             done[i] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _failsafe(i, code, RS, p):
     """A failsafe level's action ``code`` taking vehicle i: RTL does not override a landing."""
     if code == ACTION_NONE:
@@ -148,27 +151,29 @@ def _failsafe(i, code, RS, p):
         RS.hold[i, 1] = p[i, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def failsafe_levels(done, p, RS, rp):
     """The state of charge below critical_frac / low_frac: that level's action, once per level
     and battery; a failsafe landing starts (altitude / land speed)."""
+    battery, fs_level, docked, fs_action, dock_steps = (RS.battery, RS.fs_level, RS.docked,
+                                                        RS.fs_action, RS.dock_steps)
     for i in range(done.shape[0]):
         if done[i]:
             continue
-        frac = RS.battery[i] / rp.capacity_j
-        if RS.fs_level[i] < 2 and frac < rp.critical_frac:
-            RS.fs_level[i] = 2
+        frac = battery[i] / rp.capacity_j
+        if fs_level[i] < 2 and frac < rp.critical_frac:
+            fs_level[i] = 2
             _failsafe(i, rp.critical_action, RS, p)
-        elif RS.fs_level[i] < 1 and frac < rp.low_frac:
-            RS.fs_level[i] = 1
+        elif fs_level[i] < 1 and frac < rp.low_frac:
+            fs_level[i] = 1
             _failsafe(i, rp.low_action, RS, p)
-        if RS.docked[i] == FAILSAFE and RS.fs_action[i] == ACTION_LAND and RS.dock_steps[i] < 0:
-            RS.dock_steps[i] = rp.land_steps
-            if RS.dock_steps[i] == 0:
-                RS.docked[i] = DOWN
+        if docked[i] == FAILSAFE and fs_action[i] == ACTION_LAND and dock_steps[i] < 0:
+            dock_steps[i] = rp.land_steps
+            if dock_steps[i] == 0:
+                docked[i] = DOWN
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def inside(x, y, xy, r):
     """The first site whose radius holds (x, y), or -1."""
     for s in range(xy.shape[0]):
@@ -179,7 +184,7 @@ def inside(x, y, xy, r):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _start_refill(i, s, RS, rp, sources):
     """Refilling at source s: at its rate, or from the tank's level to full in its time."""
     RS.docked[i] = REFILLING
@@ -191,33 +196,36 @@ def _start_refill(i, s, RS, rp, sources):
         RS.rate[i] = (rp.tank_kg - RS.water[i]) / sources.time[s]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def docking(spray, st, speed, done, p, v, RS, rp, sources, bases):
     """One swap per visit (a vehicle swapped is swapped again only once it has left every
     base's radius: a fresh battery drains at once while it hovers there); then a free vehicle
     holding inside a base's radius with a battery not full is swapped, inside a source's with
     a tank not full (not spraying) starts a refill."""
+    swapped, docked, battery, water = RS.swapped, RS.docked, RS.battery, RS.water
+    base_xy, base_r, base_steps = bases.xy, bases.radius, bases.steps
+    src_xy, src_r = sources.xy, sources.radius
     for i in range(st.shape[0]):
         if done[i]:
             continue
-        if RS.swapped[i] and inside(p[i, 0], p[i, 1], bases.xy, bases.radius) < 0:
-            RS.swapped[i] = False
-        if st[i] != FREE or RS.docked[i] != FREE or spray[i]:
+        if swapped[i] and inside(p[i, 0], p[i, 1], base_xy, base_r) < 0:
+            swapped[i] = False
+        if st[i] != FREE or docked[i] != FREE or spray[i]:
             continue
-        b = inside(p[i, 0], p[i, 1], bases.xy, bases.radius)
-        if rp.has_battery and not RS.swapped[i] and speed[i] < rp.hold_battery_mps and \
-                RS.battery[i] < rp.capacity_j and b >= 0:
+        b = inside(p[i, 0], p[i, 1], base_xy, base_r)
+        if rp.has_battery and not swapped[i] and speed[i] < rp.hold_battery_mps and \
+                battery[i] < rp.capacity_j and b >= 0:
             v[i, 0] = 0.0
             v[i, 1] = 0.0
-            if bases.steps[b] <= 0:
-                RS.battery[i] = rp.capacity_j
+            if base_steps[b] <= 0:
+                battery[i] = rp.capacity_j
                 RS.fs_level[i] = 0
                 RS.swaps[i] += 1
-                RS.swapped[i] = True
+                swapped[i] = True
             else:
-                RS.docked[i] = SWAPPING
-                RS.dock_steps[i] = bases.steps[b]
+                docked[i] = SWAPPING
+                RS.dock_steps[i] = base_steps[b]
             continue
-        s = inside(p[i, 0], p[i, 1], sources.xy, sources.radius)
-        if rp.has_water and speed[i] < rp.hold_water_mps and RS.water[i] < rp.tank_kg and s >= 0:
+        s = inside(p[i, 0], p[i, 1], src_xy, src_r)
+        if rp.has_water and speed[i] < rp.hold_water_mps and water[i] < rp.tank_kg and s >= 0:
             _start_refill(i, s, RS, rp, sources)
