@@ -20,19 +20,15 @@ __all__ = ["CACHE_DIR"]
 _ROOT = Path(__file__).resolve().parents[2]
 # every module of the world (each compiles its own and its imports' constants in), and the
 # compiled planners and mission loop
-_SOURCES = ("mission/planner/compiled.py", "mission/planner/compiled_resources.py",
-            "mission/link/engine.py")
-
-
-def _sources() -> list[str]:
-    world = sorted(p.relative_to(_ROOT).as_posix()
-                   for p in (_ROOT / "vehicle_sim" / "world").glob("*.py"))
-    return world + list(_SOURCES)
+_SOURCES = tuple(sorted(p.relative_to(_ROOT).as_posix()
+                        for p in (_ROOT / "vehicle_sim" / "world").glob("*.py"))) + (
+    "mission/planner/compiled.py", "mission/planner/compiled_resources.py",
+    "mission/link/engine.py")
 
 
 def _digest() -> str:
     h = hashlib.sha256(numba.__version__.encode())
-    for rel in _sources():
+    for rel in _SOURCES:
         path = _ROOT / rel
         h.update(rel.encode())
         h.update(path.read_bytes() if path.exists() else b"")
