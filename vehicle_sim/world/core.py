@@ -86,9 +86,11 @@ class World:
     def step(self, cmd) -> Observation:
         """One planner period under ``cmd`` (a ``seam.Commands``)."""
         obs = self._obs_arrays()
-        self._k = S.world_step(self.state, self._k, np.array(cmd.p_ref, dtype=float),
-                               np.array(cmd.v_ff, dtype=float), np.ascontiguousarray(cmd.spray, dtype=bool),
-                               self._rng, self.wp, obs, False)
+        p_ref = np.array(cmd.p_ref, dtype=float)
+        v_ff = np.array(cmd.v_ff, dtype=float)
+        spray = np.ascontiguousarray(cmd.spray, dtype=bool)
+        self._k = S.world_step(self.state, self._k, p_ref, v_ff, spray, self._rng, self.wp, obs,
+                               False)
         self.t = self._k * self.params.physics_dt_s    # counted in steps: no drift
         return self._observation(obs)
 

@@ -70,7 +70,7 @@ def quench_time(area_m2, n_uavs, r_q):
     return np.asarray(area_m2, dtype=float) / (np.asarray(n_uavs, dtype=float) * r_q)
 
 
-# -- one physics step of a fire (compiled; step.advance calls these) ----------------------------------
+# -- one physics step of a fire (compiled; step.advance calls these) ---------------------------
 @njit(cache=True)
 def spray_coverage(angles, count, perimeter_m, swath_m):
     """Length of fire front covered by the union of the swaths of the ``count`` sprayers whose
@@ -188,7 +188,7 @@ def grow_and_quench(j, q, t_end, dt, growth, spread_under_spray, moving, centres
         peak[j] = area
 
 
-# -- the fires' state -------------------------------------------------------------------------------
+# -- the fires' state --------------------------------------------------------------------------
 class FireField:
     """State of all fires, as arrays (one entry per fire), advanced in place by the world's step."""
 
@@ -206,7 +206,7 @@ class FireField:
         self.burning = np.ones(self.a.shape, dtype=bool)
         self.peak_area = self.area.copy()
         self.out_time = np.full(self.a.shape, np.nan)
-        self.theta = np.zeros(self.a.shape)   # orientation of semi-axis a, counter-clockwise from +x
+        self.theta = np.zeros(self.a.shape)   # orientation of semi-axis a, anticlockwise from +x
 
     @property
     def n(self) -> int:

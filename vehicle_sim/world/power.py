@@ -70,6 +70,7 @@ def endurance_s(spec, speed_mps: float = 0.0, payload_kg: float = 0.0) -> float:
     """Flight time [s] on a full battery of a ``resources.BatterySpec`` at a constant speed and
     payload (a figure for the docs and the scenario check, not used by the world)."""
     p = power_w(float(speed_mps), float(spec.airframe_mass_kg + payload_kg),
-                spec.rotor_disc_area_m2, spec.drag_area_m2, spec.power_efficiency, spec.avionics_power_w,
+                spec.rotor_disc_area_m2, spec.drag_area_m2, spec.power_efficiency,
+                spec.avionics_power_w,
                 spec.air_density_kg_per_m3)
     return float(spec.capacity_j / p)
