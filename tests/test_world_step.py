@@ -134,8 +134,11 @@ def test_world_attributes_are_the_state_records_arrays(small):
 
 _NOJIT = """
 import json, sys
+import numba
 from vehicle_sim.scenario import load_scenario
+from vehicle_sim.world import step
 from mission.link.runner import run_mission
+assert numba.config.DISABLE_JIT and not isinstance(step.world_step, numba.core.dispatcher.Dispatcher)
 r = run_mission(load_scenario(sys.argv[1]), sys.argv[2], None, 3, time_cap_s=float(sys.argv[3]),
                 engine=sys.argv[4])
 print(json.dumps(r.to_dict()))
