@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.planner import compiled
 from mission.planner.factory import METHODS
-from mission.planner.fast import FastDFCPlanner, FastMSCIDCPlanner
+from mission.planner.baselines import DFCPlanner as FastDFCPlanner
+from mission.planner.mscidc import MSCIDCPlanner as FastMSCIDCPlanner
 from mission.link.runner import MissionSetup, run_mission
 from vehicle_sim.world import _kernels
 from vehicle_sim.world.ellipse import signed_distance_to_front
@@ -161,19 +161,6 @@ def test_compiled_front_distance_equals_numpy_twin(dx, dy, a, ratio):
     d_nb, t_nb = _kernels.signed_distance(dx, dy, a, b)
     assert d_nb == pytest.approx(float(d_np[0]), rel=1e-12, abs=1e-9)
     assert np.cos(t_nb) == pytest.approx(np.cos(float(t_np[0])), abs=1e-9)
-
-
-def test_float_params_cover_every_index():
-    from vehicle_sim.scenario import load_scenario
-    from mission.planner.params import PlannerParams
-    prm = PlannerParams.from_scenario(load_scenario())
-    fp = compiled.float_params(prm)
-    assert fp.shape == (compiled.REPULSION + 1,)
-    assert fp[compiled.REPULSION] == 1.0                                  # repulsion on
-    assert fp[compiled.BROWN_ABS] == 1.0                                  # the second reading
-    assert fp[compiled.MEMBER_WP] == compiled.MEMBER_WP_CODES[prm.member_waypoints]
-    assert fp[compiled.GAMMA] == prm.gamma and fp[compiled.DT] == prm.dt
-    assert fp[compiled.DELTA_F] == prm.delta_f and fp[compiled.DELTA_S] == prm.delta_s
 
 
 def test_kernel_cache_is_keyed_by_every_compiled_source(tmp_path, monkeypatch):

@@ -18,9 +18,9 @@ import pytest
 
 from mission.lab.experiment import Job, _job_row
 from mission.link.runner import MissionSetup, run_mission
-from mission.planner import compiled_resources as cr
+from mission.planner import resources as cr
 from mission.planner.factory import METHODS
-from mission.planner.resources import ResourcePolicy, nearest_site
+from mission.planner._readable.resources import ResourcePolicy, nearest_site
 from mission.bench.realistic import realistic_scenario_path
 from vehicle_sim.scenario import load_scenario
 from vehicle_sim.seam import wire_commands, wire_observation

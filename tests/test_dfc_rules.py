@@ -59,30 +59,32 @@ def _rules(scn, footprint_m2=1000.0, **extra):
 
 
 def _fly_checked(scn, method, seed):
-    """Readable planner on the world, checking the rules at every tick: whenever a UAV takes up a
+    """The planner on the world, checking the rules at every tick: whenever a UAV takes up a
     fire the fire's known area holds every committed UAV's footprint (or it is the first);
     sprayers never exceed the formation; the buffer accrues only while the fire is smaller than
     N footprints.  Returns (joins, ticks with overlap, buffer_s)."""
     setup = MissionSetup.build(scn, method, None, seed)
-    planner, p0, rng = setup.start(compiled=False)
+    planner, p0, rng = setup.start()
+    V, F = planner.V, planner.F
     fp = setup.planner_params.dfc_footprint_m2
     world = World(scn, setup.physics, p0.shape[0])
     obs = wire_observation(world.reset(p0, rng))
     joins = overlap_ticks = 0
     for _ in range(8000):
-        before = planner.role.copy()
-        buf_before = planner.buffer.copy()
+        before = V.role.copy()
+        buf_before = F.buffer.copy()
         cmd = planner.step(obs)
-        for k in np.flatnonzero((before == SEARCH) & (planner.role == APPROACH)):
-            j = planner.fire_of[k]
-            n = int(np.sum((planner.fire_of == j) & planner.alive))
-            assert n == 1 or n * fp <= planner.fires[j].area
+        area = np.where(np.isfinite(F.a), np.pi * F.a * F.b, 0.0)      # the known areas
+        for k in np.flatnonzero((before == SEARCH) & (V.role == APPROACH)):
+            j = V.fire_of[k]
+            n = int(np.sum((V.fire_of == j) & V.alive))
+            assert n == 1 or n * fp <= area[j]
             joins += 1
-        for j, fk in enumerate(planner.fires):
-            q = fk.quenchers
+        for j in range(F.a.size):
+            q = F.quen[j, :F.nq[j]]
             assert int(cmd.spray[q].sum()) <= len(q)
-            if planner.buffer[j] > buf_before[j]:
-                assert len(q) >= 2 and fk.area < len(q) * fp
+            if F.buffer[j] > buf_before[j]:
+                assert len(q) >= 2 and area[j] < len(q) * fp
                 overlap_ticks += 1
         if world.all_out:
             break

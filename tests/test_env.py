@@ -41,12 +41,12 @@ def _episode(env, policy, seed):
     return ret, steps
 
 
-@pytest.mark.parametrize("method,compiled", [("MSCIDC", True), ("MSCIDC", False), ("OMS-DFC", True)])
-def test_planner_through_env_is_the_in_process_mission(scn, method, compiled):
+@pytest.mark.parametrize("method", ["MSCIDC", "OMS-DFC"])
+def test_planner_through_env_is_the_in_process_mission(scn, method):
     """The mission's own planner, fed only the env's per-agent observations, flies the in-process
     mission of the same seed bit for bit (per-tick loop and compiled engine alike)."""
     env = FireEnv(scn, method=method)
-    policy = PlannerPolicy(env, compiled=compiled)
+    policy = PlannerPolicy(env)
     _, steps = _episode(env, policy, seed=1)
     got = env.mission_result(policy.planner).to_dict()
     for engine in ("python", "compiled"):

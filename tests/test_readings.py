@@ -10,10 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.lab.ablation import ISSUE12_VARIANTS, first_reading_path, parse_variant
-from mission.planner import compiled
-from mission.planner.search import cone_half_angle, search_angles, search_waypoints
-from mission.planner.swarm import keep_in_projected_boundary
-from mission.planner.walks import brownian_legs, levy_legs
+from mission.planner.search import cone_half_angle, search_angle, search_waypoint
+from mission.planner.swarm import FILL, keep_in_projected_boundary
+from mission.planner.walks import brownian_leg, levy_leg
 from mission.link.runner import REPULSION_KEYS, run_mission
 from vehicle_sim.world.fire import FireField
 from vehicle_sim.scenario import ScenarioError, load_scenario
@@ -91,26 +90,26 @@ def test_cone_bounds_every_heading_and_no_waypoint_lies_behind_k_star(T_s, phi, 
     rng = np.random.default_rng(seed)
     phi0 = cone_half_angle(T_s, math.pi, k_e)
     assert 0.0 <= phi0 <= math.pi / 2 + 1e-15
-    psi = search_angles(rng, phi, phi0, 64)
+    psi = np.array([search_angle(rng, phi, phi0) for _ in range(64)])
     assert np.all(np.abs(psi - phi) <= phi0 + 1e-12)
-    legs = np.concatenate([levy_legs(rng, 2.0, 20.0, 32), brownian_legs(rng, 32, absolute=True)])
-    k_star = np.array([5000.0, 5000.0])
-    wp = search_waypoints(k_star, 500.0, legs, psi)
-    along = (wp - k_star) @ np.array([math.cos(phi), math.sin(phi)])
-    assert np.all(along >= -1e-9 * 500.0 * legs)
+    legs = [levy_leg(rng, 2.0, 20.0) for _ in range(32)] + \
+        [brownian_leg(rng, True) for _ in range(32)]
+    k_star = np.array([5e5, 5e5])
+    for leg, angle in zip(legs, psi):        # an area large enough that nothing is folded back
+        wp = np.array(search_waypoint(5e5, 5e5, 500.0, leg, angle, 1e6, 1e6))
+        along = (wp - k_star) @ np.array([math.cos(phi), math.sin(phi)])
+        assert along >= -1e-9 * 500.0 * leg
 
 
 # -- item 2: half-normal legs ----------------------------------------------------------------------
 @settings(max_examples=100, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), size=st.integers(1, 50))
 def test_half_normal_legs_are_lengths_and_draw_as_the_signed_ones(seed, size):
-    a = brownian_legs(np.random.default_rng(seed), size, absolute=True)
-    s = brownian_legs(np.random.default_rng(seed), size, absolute=False)
+    ra, rs = np.random.default_rng(seed), np.random.default_rng(seed)
+    a = np.array([brownian_leg(ra, True) for _ in range(size)])
+    s = np.array([brownian_leg(rs, False) for _ in range(size)])
     assert np.all(a >= 0.0) and np.array_equal(a, np.abs(s))     # one draw per leg either way
-    fp = np.zeros(compiled.OMS_IMAGER + 1)
-    fp[compiled.BROWN_ABS] = 1.0
-    rng = np.random.default_rng(seed)
-    assert [compiled.brownian_leg(rng, fp) for _ in range(size)] == a.tolist()
+    assert a.tolist() == np.abs(np.random.default_rng(seed).standard_normal(size)).tolist()
 
 
 # -- item 3: the quench model of eqs 12-13 --------------------------------------------------------
@@ -178,15 +177,17 @@ coord = st.floats(-3000.0, 3000.0)
        r_s=st.floats(50.0, 1000.0))
 def test_per_member_waypoint_lies_inside_the_projected_swarm_boundary(w, others, r_s):
     o = np.array(others, dtype=float).reshape(-1, 2)
-    out = keep_in_projected_boundary(np.array(w), o, r_s)
+    wp = np.vstack([np.full((1, 2), np.nan), o])          # member 0 replans, the others fly
+    live = np.arange(wp.shape[0], dtype=np.int64)
+    out = np.array(keep_in_projected_boundary(0, w[0], w[1], live, wp.shape[0], wp, r_s))
     if not len(others):
         assert np.array_equal(out, np.array(w))                  # a swarm of one is free
         return
     centre = np.vstack([o, out[None, :]]).mean(axis=0)             # eq 3 on the destinations
-    assert math.dist(out, centre) <= 0.9 * r_s * (1 + 1e-9) + 1e-6
+    assert math.dist(out, centre) <= FILL * r_s * (1 + 1e-9) + 1e-6
     # a waypoint already inside is left alone; one outside moves along the same direction
     m = o.mean(axis=0)
-    if math.dist(w, m) * len(others) / (len(others) + 1) <= 0.9 * r_s * (1 - 1e-9):
+    if math.dist(w, m) * len(others) / (len(others) + 1) <= FILL * r_s * (1 - 1e-9):
         assert np.allclose(out, w)
     else:
         u, v = np.subtract(w, m), out - m
@@ -201,17 +202,18 @@ def test_per_member_swarm_replans_member_by_member(small):
     from vehicle_sim.world.core import World
     small = small.with_overrides(ISSUE12_VARIANTS["6 per-member waypoints"])
     setup = MissionSetup.build(small, "MSCIDC", [3, 3], 8)
-    planner, p0, rng = setup.start(compiled=False)
+    planner, p0, rng = setup.start()
     assert isinstance(planner, MSCIDCPlanner)
     world = World(small, setup.physics, p0.shape[0])
     obs = wire_observation(world.reset(p0, rng))
     lone = 0
     for _ in range(600):
-        before = planner.wp.copy()
+        V, S = planner.V, planner.S
+        before = V.wp.copy()
         cmd = wire_commands(planner.step(obs))
-        searching = planner.swarm_fire[planner.swarm_of] < 0
-        changed = np.any(before != planner.wp, axis=1) & searching & np.isfinite(before[:, 0])
-        for m in planner.members:
+        searching = S.fire[S.of] < 0
+        changed = np.any(before != V.wp, axis=1) & searching & np.isfinite(before[:, 0])
+        for m in _members(planner):
             c = changed[m]
             if 0 < c.sum() < m.size:
                 lone += 1
@@ -223,18 +225,24 @@ def test_per_member_swarm_replans_member_by_member(small):
 LEADER = {"swarm": {"member_waypoints": "leader"}}
 
 
+def _members(planner) -> list[np.ndarray]:
+    """Each swarm's members (a contiguous block of vehicles, ``Swarms.bounds``)."""
+    b = planner.S.bounds
+    return [np.arange(b[i], b[i + 1]) for i in range(b.size - 1)]
+
+
 def _fly_leader(scn, splits, seed, ticks):
-    """Fly the readable planner with member_waypoints = "leader"; yield (obs before, planner,
+    """Fly the planner with member_waypoints = "leader"; yield (obs before, planner,
     waypoints before, destinations before) after each planner tick."""
     from mission.link.runner import MissionSetup
     from vehicle_sim.seam import wire_commands, wire_observation
     from vehicle_sim.world.core import World
     setup = MissionSetup.build(scn.with_overrides(LEADER), "MSCIDC", splits, seed)
-    planner, p0, rng = setup.start(compiled=False)
+    planner, p0, rng = setup.start()
     world = World(setup.scenario, setup.physics, p0.shape[0])
     obs = wire_observation(world.reset(p0, rng))
     for _ in range(ticks):
-        before, dest = planner.wp.copy(), planner.dest.copy()
+        before, dest = planner.V.wp.copy(), planner.S.dest.copy()
         cmd = wire_commands(planner.step(obs))
         yield obs, planner, before, dest
         if world.all_out:
@@ -251,13 +259,14 @@ def test_leader_member_waypoints_stay_within_the_boundary_of_the_swarm_destinati
     checked = 0
     for _, pl, _, _ in _fly_leader(small, splits, seed, 500):
         r_s = pl.prm.swarm_radius_m
-        for i, m in enumerate(pl.members):
-            if pl.swarm_fire[i] >= 0:
+        V, S = pl.V, pl.S
+        for i, m in enumerate(_members(pl)):
+            if S.fire[i] >= 0:
                 continue
-            live = m[pl.alive[m]]
-            assert np.array_equal(pl.wp[pl.leader[i]], pl.dest[i])
-            d = np.hypot(*(pl.wp[live] - pl.dest[i]).T)
-            assert np.all(d <= 0.9 * r_s * (1 + 1e-12)), d
+            live = m[V.alive[m]]
+            assert np.array_equal(V.wp[S.leader[i]], S.dest[i])
+            d = np.hypot(*(V.wp[live] - S.dest[i]).T)
+            assert np.all(d <= FILL * r_s * (1 + 1e-12)), d
             checked += live.size
     assert checked > 0
 
@@ -269,25 +278,16 @@ def test_leader_members_replan_individually_and_the_leader_replans_the_swarm(sma
     for obs, pl, before, dest in _fly_leader(small, [3, 3], 8, 1500):
         tol = pl.prm.waypoint_tolerance_m
         reached = ~(np.hypot(*(obs.p - before).T) >= tol)
-        changed = np.any(before != pl.wp, axis=1)
-        for i, m in enumerate(pl.members):
-            if pl.swarm_fire[i] >= 0 or not np.isfinite(before[m, 0]).all():
+        V, S = pl.V, pl.S
+        changed = np.any(before != V.wp, axis=1)
+        for i, m in enumerate(_members(pl)):
+            if S.fire[i] >= 0 or not np.isfinite(before[m, 0]).all():
                 continue
-            if not np.array_equal(dest[i], pl.dest[i]):          # a swarm replan
+            if not np.array_equal(dest[i], S.dest[i]):          # a swarm replan
                 swarm_replans += 1
                 continue
-            assert not reached[pl.leader[i]]                    # the leader has not arrived
+            assert not reached[S.leader[i]]                     # the leader has not arrived
             assert np.array_equal(changed[m], reached[m])       # only the arrivals replan
             if 0 < changed[m].sum() < m.size:
                 lone += 1
     assert lone > 10 and swarm_replans > 2
-
-
-def test_leader_reading_compiled_mission_equals_readable(small):
-    scn = small.with_overrides({**LEADER, "search": {"k_phi_rad": math.pi, "brownian_leg": "abs"},
-                                "quench": {"model": "paper"}})
-    kw = dict(record=True, record_every_s=7.0)
-    a = run_mission(scn, "MSCIDC", [2, 2, 2], seed=5, engine="compiled", **kw)
-    b = run_mission(scn, "MSCIDC", [2, 2, 2], seed=5, engine="readable", **kw)
-    assert a.completed
-    assert json.dumps(a.to_dict()) == json.dumps(b.to_dict())

@@ -8,7 +8,7 @@ import pytest
 
 from mission.lab.experiment import CSV_FIELDS, RESOURCE_FIELDS, format_tables, run_experiment
 from mission.link.runner import MissionSetup, run_mission
-from mission.planner.baselines import IndependentDFCPlanner
+from mission.planner.baselines import DFCPlanner
 from mission.planner.mscidc import MSCIDCPlanner
 from mission.planner.params import PlannerParams
 from mission.bench.realistic import realistic_scenario_path
@@ -32,14 +32,12 @@ def test_realistic_scenario_has_every_table(real):
     assert PlannerParams.from_scenario(load_scenario()).resources is None    # paper: off
 
 
-@pytest.mark.parametrize("method,cls", [("MSCIDC", MSCIDCPlanner), ("OMS-DFC", IndependentDFCPlanner)])
+@pytest.mark.parametrize("method,cls", [("MSCIDC", MSCIDCPlanner), ("OMS-DFC", DFCPlanner)])
 def test_every_link_builds_the_compiled_planner_with_the_policy(real, method, cls):
-    """The compiled planner carries the policy (compiled_resources); the readable one, its
-    reference, too."""
-    planner, _, _ = MissionSetup.build(real, method, None, 1).start(compiled=True)
-    assert planner.compiled_loop is not None and planner.pp.on and planner.pp.battery_limited
-    readable, _, _ = MissionSetup.build(real, method, None, 1).start(compiled=False)
-    assert isinstance(readable, cls) and readable.policy is not None
+    """The planner every link flies carries the policy (resources.PolicyParams)."""
+    planner, _, _ = MissionSetup.build(real, method, None, 1).start()
+    assert isinstance(planner, cls) and planner.compiled_loop is not None
+    assert planner.pp.on and planner.pp.battery_limited and planner.pp.water_limited
 
 
 def test_realistic_mission_is_deterministic_and_uses_resources(real):

@@ -5,11 +5,11 @@ the maximum information direction" (Sec. III-B) and "only after reaching the cur
 new waypoint is generated" (Sec. III-A): the heading is taken once, when the repulsion begins, and
 flown as a leg to its waypoint; a new repulsion only after that waypoint is reached.
 
-The property test flies the readable planner against a synthetic world: one circular fire that
+The property test flies the planner against a synthetic world: one circular fire that
 swarm 0 mitigates, swarm 1 arriving in the repulsion band, the sensors of vehicle_sim.world.sensors
 on the exact front distance (no noise) and the vehicles on the kinematic model of eqs 5-7
 (vehicle_sim.world.kinematics).  The area is made large enough that no leg meets its edge (a leg
-reflected at the boundary may come back: ``reflect_into_area``)."""
+reflected at the boundary may come back: ``swarm.reflect``)."""
 import dataclasses
 
 import numpy as np
@@ -18,6 +18,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from mission.link.runner import MissionSetup, run_mission
+from mission.planner.common import fire_update, seen
+from mission.planner.merging import join
 from mission.planner.mscidc import MSCIDCPlanner
 from mission.planner.params import PlannerParams
 from mission.planner.search import cone_half_angle
@@ -97,8 +99,8 @@ def test_a_repelled_swarm_flies_one_leg_away_from_the_fire(paper_scn, seed, dist
     side = np.array([-to_fire[1], to_fire[0]])
     p[3:] = centre1 + np.outer([-1.0, 0.0, 1.0], side) * 100.0 * spread
     obs = _observe(0.0, p, np.zeros_like(p), phys, n_f)
-    pl._join(0, 0, 0.0)
-    pl.fires[0].update(obs, 0)
+    join(0, 0, 0.0, pl.S, pl.V, pl.F)
+    fire_update(0, pl.F, seen(obs))
     T_s = float(obs.T[3:].max())
     phi0 = cone_half_angle(T_s, prm.k_phi, prm.k_e)
     limit = np.pi / 2 - phi0 - 0.05                  # every cone angle > 90 deg from the fire
@@ -110,40 +112,45 @@ def test_a_repelled_swarm_flies_one_leg_away_from_the_fire(paper_scn, seed, dist
     obs = _observe(0.0, p, v, phys, n_f)
     assert prm.gamma0 < obs.P[3:, 0].max() < prm.gamma               # in the band
     cmd = pl.step(obs)
-    assert pl.repel_n[1, 0] == 1 and np.isfinite(pl.repel_phi[1])     # the repulsion begins
-    phi, dest, lead = pl.repel_phi[1], pl.dest[1].copy(), pl.leader[1]
+    assert pl.S.repel_n[1, 0] == 1 and np.isfinite(pl.S.repel_phi[1])     # the repulsion begins
+    phi, dest, lead = pl.S.repel_phi[1], pl.S.dest[1].copy(), pl.S.leader[1]
     d0 = float(np.hypot(*(p[lead] - C)))
     lowest_leader, lowest_member = d0, d0
     for tick in range(1, 2000):
         p, v = _fly(phys, cmd, p, v)
         obs = _observe(float(tick), p, v, phys, n_f)
         cmd = pl.step(obs)
-        if np.isnan(pl.repel_phi[1]) or pl.repel_n[1, 0] > 1:
+        if np.isnan(pl.S.repel_phi[1]) or pl.S.repel_n[1, 0] > 1:
             break
-        assert pl.repel_phi[1] == phi and np.array_equal(pl.dest[1], dest)   # one leg
+        assert pl.S.repel_phi[1] == phi and np.array_equal(pl.S.dest[1], dest)   # one leg
         r = np.hypot(*(p[3:] - C).T)
         lowest_leader = min(lowest_leader, float(np.hypot(*(p[lead] - C))))
         lowest_member = min(lowest_member, float(r.min()))
     else:
         pytest.fail("the repulsion leg did not end in 2000 s")
     # the leg ended at its waypoint: counted as flown, the leader there, no second repulsion
-    assert pl.repel_n[1, 0] == 1 and pl.repel_n[1, 1] == 1
+    assert pl.S.repel_n[1, 0] == 1 and pl.S.repel_n[1, 1] == 1
     assert np.hypot(*(p[lead] - dest)) < prm.waypoint_tolerance_m
     assert lowest_leader >= d0 - 5.0
     assert lowest_member >= d0 - 0.9 * prm.swarm_radius_m
 
 
-def _readable_mission(scn, seed, swarms=None):
-    """The readable planner flown tick by tick on the numba world: yield (planner, obs) after
-    each planner step."""
+def _members(pl) -> list[np.ndarray]:
+    b = pl.S.bounds
+    return [np.arange(b[i], b[i + 1]) for i in range(b.size - 1)]
+
+
+def _mission(scn, seed, swarms=None):
+    """The planner flown tick by tick on the numba world: yield (planner, obs) after each
+    planner step."""
     setup = MissionSetup.build(scn, "MSCIDC", swarms, seed)
-    pl, p0, rng = setup.start(compiled=False)
+    pl, p0, rng = setup.start()
     world = World(scn, setup.physics, p0.shape[0])
     obs = wire_observation(world.reset(p0, rng))
     for _ in range(int(setup.physics.time_cap_s)):
         if world.all_out:
             return
-        phi_before, n_before = pl.repel_phi.copy(), pl.repel_n.copy()
+        phi_before, n_before = pl.S.repel_phi.copy(), pl.S.repel_n.copy()
         cmd = pl.step(obs)
         yield pl, obs, phi_before, n_before
         obs = wire_observation(world.step(wire_commands(cmd)))
@@ -152,14 +159,14 @@ def _readable_mission(scn, seed, swarms=None):
 def _destination(pl, i):
     """The waypoints that make a swarm's leg: "leader": the swarm's destination (the leader's
     waypoint at the swarm replan); "swarm" (small.toml's first reading): every member's."""
-    return pl.dest[i].copy() if pl.prm.member_waypoints == "leader" else pl.wp[pl.members[i]].copy()
+    return pl.S.dest[i].copy() if pl.prm.member_waypoints == "leader" else pl.V.wp[_members(pl)[i]].copy()
 
 
 def _at_destination(pl, i, lead, dest, p):
     tol = pl.prm.waypoint_tolerance_m
     if pl.prm.member_waypoints == "leader":
         return np.hypot(*(p[lead] - dest)) < tol
-    gap = p[pl.members[i]] - dest
+    gap = p[_members(pl)[i]] - dest
     return bool((np.hypot(gap[:, 0], gap[:, 1]) < tol).any())
 
 
@@ -167,7 +174,7 @@ def _at_destination(pl, i, lead, dest, p):
                                            pytest.param("small", 6, marks=pytest.mark.slow),
                                            pytest.param("paper", 1, marks=pytest.mark.slow)])
 def test_no_repulsion_re_triggers_within_a_leg(request, scenario, seed):
-    """Whole missions (the readable planner; small.toml's with its first reading ("swarm") and
+    """Whole missions (small.toml's with its first reading ("swarm") and
     with "leader", and one of the paper's in the slow slice): a swarm begins a repulsion only
     when it flies none, or in the tick its repulsion leg reached its waypoint; while a leg lasts,
     its heading and the swarm's destination stay; every leg that ends at its waypoint ends there
@@ -177,32 +184,32 @@ def test_no_repulsion_re_triggers_within_a_leg(request, scenario, seed):
         scn = scn.with_overrides({"swarm": {"member_waypoints": "leader"}})
     begun = 0
     legs = {}
-    for pl, obs, phi_before, n_before in _readable_mission(scn, seed, SWARMS[scenario]):
-        for i in range(len(pl.members)):
-            new = pl.repel_n[i, 0] - n_before[i, 0]
-            reached = pl.repel_n[i, 1] - n_before[i, 1]
+    for pl, obs, phi_before, n_before in _mission(scn, seed, SWARMS[scenario]):
+        for i in range(len(_members(pl))):
+            new = pl.S.repel_n[i, 0] - n_before[i, 0]
+            reached = pl.S.repel_n[i, 1] - n_before[i, 1]
             assert new in (0, 1) and reached in (0, 1)
             if reached:
                 lead, dest = legs.pop(i)
                 assert _at_destination(pl, i, lead, dest, obs.p), "leg ended short of its waypoint"
             if new:
                 assert np.isnan(phi_before[i]) or reached, "re-triggered within a leg"
-                legs[i] = (pl.leader[i], _destination(pl, i))
+                legs[i] = (pl.S.leader[i], _destination(pl, i))
                 begun += 1
-            elif np.isfinite(pl.repel_phi[i]):
-                assert pl.repel_phi[i] == phi_before[i]
+            elif np.isfinite(pl.S.repel_phi[i]):
+                assert pl.S.repel_phi[i] == phi_before[i]
                 assert np.array_equal(_destination(pl, i), legs[i][1])
             elif i in legs:
-                assert pl.swarm_fire[i] >= 0        # a leg ends at its waypoint or on a fire
+                assert pl.S.fire[i] >= 0        # a leg ends at its waypoint or on a fire
                 legs.pop(i)
     assert begun >= 2                  # these missions do repel
 
 
 def test_repulsion_counts_reach_the_mission_result(small):
-    """The counts in the result, equal on the compiled loop and the readable planner; none for a
+    """The counts in the result, equal on the compiled loop and the per-tick loop; none for a
     baseline."""
     a = run_mission(small, "MSCIDC", [2, 2, 2], 6)
-    b = run_mission(small, "MSCIDC", [2, 2, 2], 6, engine="readable")
+    b = run_mission(small, "MSCIDC", [2, 2, 2], 6, engine="python")
     assert (a.repulsions, a.repulsion_legs, a.repulsion_time_s) == \
         (b.repulsions, b.repulsion_legs, b.repulsion_time_s)
     assert a.repulsions >= a.repulsion_legs >= 1 and a.repulsion_time_s > 0

@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from mission.planner.baselines import IndependentDFCPlanner
+from mission.planner.baselines import DFCPlanner
 from mission.planner.common import APPROACH, QUENCH, SEARCH
 from mission.planner.mscidc import MSCIDCPlanner
 from mission.planner.params import PlannerParams
-from mission.planner.resources import (AUTOPILOT, BATTERY, DOWN, ON_DUTY, WATER, ResourcePolicy,
-                                       ResourcePolicyParams, energy_to, nearest_site,
-                                       policy_params_from_scenario)
+from mission.planner.resources import (AUTOPILOT, BATTERY, DOWN, ON_DUTY, WATER,
+                                       ResourcePolicyParams, _PowerModel, energy_to, nearest_site,
+                                       policy_command, policy_params, policy_params_from_scenario,
+                                       policy_state, policy_update)
 from mission.planner.sectors import sector_bounds_parametric
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import ScenarioError, load_scenario
@@ -24,8 +25,8 @@ SOURCES = np.array([[100.0, 100.0], [1900.0, 1900.0]])
 BASES = np.array([[1000.0, 0.0]])
 
 
-def hover_power(speed, payload_kg):          # a test power model: P grows with the payload
-    return 400.0 + 20.0 * payload_kg + 0.5 * speed ** 2
+# the world's power model for realistic.toml's airframe: P grows with the payload
+hover_power = _PowerModel(20.0, 1.47, 0.3, 0.65, 50.0, 1.225)
 
 
 def params(**kw) -> ResourcePolicyParams:
@@ -34,6 +35,33 @@ def params(**kw) -> ResourcePolicyParams:
                 battery_reserve_frac=0.05, call_in_below_frac=0.5, power_w=hover_power)
     base.update(kw)
     return ResourcePolicyParams(**base)
+
+
+class ResourcePolicy:
+    """The compiled policy's records, driven as the planners drive them (policy_update, then
+    policy_command), with the seam's None fields filled as the planners fill them."""
+
+    def __init__(self, rp: ResourcePolicyParams, n: int):
+        self.pp, self.st, self.n = policy_params(rp), policy_state(n), n
+
+    errand = property(lambda self: self.st.errand)
+    target = property(lambda self: self.st.target)
+    left = property(lambda self: self.st.left)
+
+    def update(self, t, p, alive, water, frac, docked):
+        n = self.n
+        water = np.full(n, np.inf) if water is None else np.asarray(water, float)
+        frac = np.ones(n) if frac is None else np.asarray(frac, float)
+        docked = np.zeros(n, np.int8) if docked is None else np.asarray(docked, np.int8)
+        before = self.errand.copy()
+        back = np.empty(n, dtype=np.int64)
+        nb = policy_update(self.st, self.pp, float(t), np.asarray(p, float),
+                           np.asarray(alive, bool), water, frac, docked, back)
+        left = np.flatnonzero((before == ON_DUTY) & (self.errand != ON_DUTY))
+        return left, back[:nb]
+
+    def command(self, cmd) -> None:
+        policy_command(self.st, cmd.p_ref, cmd.v_ff, cmd.spray)
 
 
 def update(pol, p, water=None, frac=None, docked=None, alive=None, t=0.0):
@@ -64,7 +92,8 @@ def test_empty_tank_goes_to_the_nearest_source_and_comes_back_after_the_refill()
 def test_battery_threshold_is_failsafe_plus_reserve_plus_the_flight_to_the_base():
     prm = params()
     p = np.array([[1000.0, 1000.0]])                           # 1000 m from the base
-    e_go = energy_to(np.array([1000.0]), np.array([12.0]), prm)[0]
+    e_go = energy_to(1000.0, 12.0, policy_params(prm))
+    assert e_go == pytest.approx(hover_power(20.0, 12.0) * 1000.0 / 20.0, rel=1e-12)
     need = prm.failsafe_frac + prm.battery_reserve_frac + e_go / prm.battery_capacity_j
     stay = ResourcePolicy(prm, 1)
     update(stay, p, water=np.array([12.0]), frac=np.array([need + 1e-6]))
@@ -101,9 +130,11 @@ def test_failsafe_and_down():
        st.lists(st.tuples(st.floats(0, 2000), st.floats(0, 2000)), min_size=1, max_size=4))
 def test_nearest_site_is_the_minimum(points, sites):
     p, s = np.array(points), np.array(sites)
-    i, d = nearest_site(p, s)
     full = np.hypot(p[:, None, 0] - s[None, :, 0], p[:, None, 1] - s[None, :, 1])
-    assert np.allclose(d, full.min(axis=1)) and np.allclose(full[np.arange(len(p)), i], d)
+    for k in range(len(p)):
+        i, d = nearest_site(p[k, 0], p[k, 1], s)
+        assert d == pytest.approx(full[k].min()) and full[k, i] == pytest.approx(d)
+        assert i == int(np.argmin(full[k]))                 # the first of equal ones
 
 
 @settings(max_examples=60, deadline=None)
@@ -119,9 +150,9 @@ def test_leaves_for_the_base_exactly_below_the_threshold(frac, water, x, y):
     base = prm.failsafe_frac + prm.battery_reserve_frac
     need = base + e(np.hypot(x - 1000.0, y), water)
     empty = water < prm.spray_rate_kg_per_s * prm.dt
-    i, to_src = nearest_site(p, SOURCES)
-    src = SOURCES[i[0]]
-    need_via = base + e(to_src[0], water) + e(np.hypot(src[0] - 1000.0, src[1]), 20.0)
+    i, to_src = nearest_site(x, y, SOURCES)
+    src = SOURCES[i]
+    need_via = base + e(to_src, water) + e(np.hypot(src[0] - 1000.0, src[1]), 20.0)
     assert (pol.errand[0] == BATTERY) == (frac <= need or (empty and frac <= need_via))
     if pol.errand[0] != BATTERY:
         assert (pol.errand[0] == WATER) == empty
@@ -183,6 +214,11 @@ def _obs_on_fire(prm, quenchers, n, water, centre=(600.0, 1400.0), a=60.0, b=40.
                   water_kg=np.asarray(water, float))
 
 
+def _quenchers(pl, j) -> list[int]:
+    """Fire j's quenchers, in joining order."""
+    return pl.F.quen[j, :pl.F.nq[j]].tolist()
+
+
 def test_mscidc_redivides_the_sectors_and_calls_in_the_nearest_searching_swarm():
     prm = _planner_params(call_in=0.8)
     pl = MSCIDCPlanner(prm, [4, 2, 2], np.random.default_rng(1))
@@ -191,60 +227,60 @@ def test_mscidc_redivides_the_sectors_and_calls_in_the_nearest_searching_swarm()
     obs = replace(obs, p=np.vstack([obs.p[:4], [[900.0, 1400.0]] * 2, [[1900.0, 100.0]] * 2]))
     for _ in range(3):                                   # swarm 0 detects, approaches, quenches
         pl.step(obs)
-    assert sorted(pl.fires[0].quenchers) == [0, 1, 2, 3]
+    assert sorted(_quenchers(pl, 0)) == [0, 1, 2, 3]
     water = full.copy()
     water[1] = 0.0                                       # UAV 1's tank is empty
     cmd = pl.step(replace(obs, water_kg=water))
-    assert pl.policy.errand[1] == WATER and not cmd.spray[1]
+    assert pl.pol.errand[1] == WATER and not cmd.spray[1]
     assert cmd.p_ref[1].tolist() == [1900.0, 1900.0]    # the nearest source (1379 m vs 1430 m)
-    q = pl.fires[0].quenchers
-    assert sorted(q) == [0, 2, 3] and sorted(pl.sector[q].tolist()) == [0, 1, 2]
+    q = np.array(_quenchers(pl, 0))
+    assert sorted(q) == [0, 2, 3] and sorted(pl.V.sector[q].tolist()) == [0, 1, 2]
     assert np.array_equal(sector_bounds_parametric(3), 2 * np.pi * np.arange(4) / 3)
     # 3 on the front < 0.8 x 4 committed: the nearest searching swarm (swarm 1) is called in
-    assert pl.fire_swarms[0] == [0, 1] and (pl.role[4:6] == APPROACH).all()
+    assert pl.F.fsw[0, :pl.F.nfs[0]].tolist() == [0, 1] and (pl.role[4:6] == APPROACH).all()
     assert (pl.role[6:] == SEARCH).all()
     # UAV 1 refilled: it approaches its swarm's fire again and takes a sector on the front
     pl.step(replace(obs, water_kg=full, docked=np.array([1, 0, 0, 0, 0, 0, 0, 0])))
     pl.step(replace(obs, water_kg=full, docked=np.zeros(8, int)))
-    assert pl.policy.errand[1] == ON_DUTY and pl.role[1] in (APPROACH, QUENCH)
+    assert pl.pol.errand[1] == ON_DUTY and pl.role[1] in (APPROACH, QUENCH)
     pl.step(replace(obs, water_kg=full, docked=np.zeros(8, int)))
-    assert 1 in pl.fires[0].quenchers
+    assert 1 in _quenchers(pl, 0)
 
 
 def test_dfc_formation_respaces_and_rejoins():
     prm = _planner_params()
-    pl = IndependentDFCPlanner(prm, "Levy", 5, np.random.default_rng(1))
+    pl = DFCPlanner(prm, "Levy", 5, np.random.default_rng(1))
     full = np.full(5, 20.0)
     obs = _obs_on_fire(prm, [0, 1, 2], 5, full)
     for _ in range(3):
         pl.step(obs)
-    assert sorted(pl.fires[0].quenchers) == [0, 1, 2]
+    assert sorted(_quenchers(pl, 0)) == [0, 1, 2]
     water = full.copy()
     water[2] = 0.5
     cmd = pl.step(replace(obs, water_kg=water))
-    assert sorted(pl.fires[0].quenchers) == [0, 1] and not cmd.spray[2]
+    assert sorted(_quenchers(pl, 0)) == [0, 1] and not cmd.spray[2]
     assert cmd.p_ref[2].tolist() == [100.0, 100.0]
     pl.step(replace(obs, water_kg=full, docked=np.array([0, 0, 1, 0, 0])))
     pl.step(replace(obs, water_kg=full, docked=np.zeros(5, int)))
-    assert pl.role[2] in (APPROACH, QUENCH) and pl.fire_of[2] == 0
+    assert pl.role[2] in (APPROACH, QUENCH) and pl.V.fire_of[2] == 0
 
 
 def test_fire_found_out_by_a_returning_approacher():
     """Every quencher away when the fire went out: the first one back at the front finds it out."""
     prm = _planner_params()
-    pl = IndependentDFCPlanner(prm, "Levy", 3, np.random.default_rng(1))
+    pl = DFCPlanner(prm, "Levy", 3, np.random.default_rng(1))
     obs = _obs_on_fire(prm, [0], 3, np.full(3, 20.0))
     for _ in range(3):
         pl.step(obs)
-    assert pl.fires[0].quenchers == [0]
+    assert _quenchers(pl, 0) == [0]
     pl.step(replace(obs, water_kg=np.array([0.0, 20, 20])))
-    assert pl.fires[0].quenchers == [] and not pl.fires[0].out
+    assert _quenchers(pl, 0) == [] and not pl.F.out[0]
     gone = replace(obs, P=np.zeros_like(obs.P), fire_centre=np.full_like(obs.fire_centre, np.nan),
                    fire_a=np.full(prm.n_fires, np.nan), fire_b=np.full(prm.n_fires, np.nan))
     pl.step(replace(gone, water_kg=np.full(3, 20.0), docked=np.array([1, 0, 0])))
     pl.step(replace(gone, water_kg=np.full(3, 20.0), docked=np.zeros(3, int)))   # back, on the front
     pl.step(replace(gone, water_kg=np.full(3, 20.0), docked=np.zeros(3, int)))
-    assert pl.fires[0].out and pl.role[0] == SEARCH
+    assert pl.F.out[0] and pl.role[0] == SEARCH
 
 
 def test_no_policy_without_the_table_and_clear_errors():

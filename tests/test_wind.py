@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.link.runner import run_mission
-from mission.planner.common import FireKnowledge, approach_targets
+from mission.planner.common import approach_target
 from mission.planner.mitigation import front_waypoint
 from mission.planner.sectors import sector_bounds_parametric
 from vehicle_sim.world import _kernels
@@ -261,19 +261,19 @@ def test_a_90_degree_shift_makes_the_across_axis_the_long_one():
 
 @given(coords, coords, axes, ratios, angles, angles, st.floats(-0.2, 0.2))
 def test_planner_front_geometry_on_a_rotated_fire(px, py, a, ratio, theta, t, tdot):
-    """approach_targets and eq 21 on a rotated fire: the target and the waypoint lie on its
+    """approach_target and eq 21 on a rotated fire: the target and the waypoint lie on its
     front, and the feed-forward is the waypoint's derivative."""
     b = a * ratio
-    fk = FireKnowledge(centre=np.array([300.0, 200.0]), a=a, b=b, theta=theta)
-    tgt, d, tt = approach_targets(np.array([[px, py]]), fk)
-    dd, _ = signed_distance_to_front(tgt[:, 0] - 300.0, tgt[:, 1] - 200.0, a, b, theta)
+    centre = np.array([300.0, 200.0])
+    tx, ty, d, tt = approach_target(px, py, 300.0, 200.0, a, b, theta)
+    dd, _ = signed_distance_to_front(np.array([tx - 300.0]), np.array([ty - 200.0]), a, b, theta)
     assert abs(float(dd[0])) <= 1e-4 * max(a, b)
-    p, v = front_waypoint(fk.centre, a, b, np.array([t]), tdot, theta)
+    p, v = front_waypoint(centre, a, b, np.array([t]), tdot, theta)
     h = 1e-6
-    p2, _ = front_waypoint(fk.centre, a, b, np.array([t + h * tdot]), tdot, theta)
+    p2, _ = front_waypoint(centre, a, b, np.array([t + h * tdot]), tdot, theta)
     assert np.allclose((p2 - p) / h, v, atol=1e-3 * max(a, b) * max(abs(tdot), 1e-3))
     if theta == 0.0:
-        p0, v0 = front_waypoint(fk.centre, a, b, np.array([t]), tdot)
+        p0, v0 = front_waypoint(centre, a, b, np.array([t]), tdot)
         assert np.array_equal(p0, p) and np.array_equal(v0, v)
 
 
@@ -303,7 +303,7 @@ def test_numba_and_numpy_worlds_agree_on_the_wind_scenario():
 def test_wind_missions_complete_identically_on_every_engine(method):
     scn = load_scenario(WIND)
     ref = run_mission(scn, method, seed=2, engine="reference")
-    for engine in ("compiled", "python", "readable"):
+    for engine in ("compiled", "python"):
         res = run_mission(scn, method, seed=2, engine=engine)
         assert res.completed and res.mission_time_s == ref.mission_time_s
         assert res.fer == pytest.approx(ref.fer, rel=1e-9)
@@ -315,7 +315,7 @@ def test_wind_missions_complete_identically_on_every_engine(method):
 def test_lockstep_sitl_on_the_wind_scenario_equals_the_in_process_mission(tmp_path, method, seed):
     """The simulator (a subprocess) sends each fire's orientation in FIRE_REPORT's extension
     field axis_angle, the mission layer fills Observation.fire_theta from it and flies the
-    readable planner: the same mission bit for bit as run_mission in-process.  (Both missions
+    planner: the same mission bit for bit as run_mission in-process.  (Both missions
     change when the planner ignores the orientation, measured: MSCIDC seed 2 418.3 s -> 425.8 s,
     OMS-DFC seed 2 FER 0.18287 -> 0.18239, so a lost axis_angle fails this test.)"""
     from test_mission_sitl import _assert_parity, _fly_sitl

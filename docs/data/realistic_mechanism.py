@@ -25,10 +25,11 @@ for method in ("MSCIDC", "OMS-DFC", "Levy-DFC"):
             if w.all_out:
                 break
             cmd = pl.step(obs)
-            on = pl.policy.errand == 0
-            det = [j for j, fk in enumerate(pl.fires) if not np.isnan(fk.detected_at) and not fk.out and w.fires.burning[j]]
+            on = pl.pol.errand == 0
+            F = pl.F
+            det = [j for j in range(F.a.size) if not np.isnan(F.detected_at[j]) and not F.out[j] and w.fires.burning[j]]
             if det:
-                committed = [int(np.sum(on & (pl.fire_of == j) & (pl.role != SEARCH))) for j in det]
+                committed = [int(np.sum(on & (pl.V.fire_of == j) & (pl.role != SEARCH))) for j in det]
                 per_fire.append(np.mean(committed))
             away.append(int(np.sum(~on)))
             search.append(int(np.sum(on & (pl.role == SEARCH))))

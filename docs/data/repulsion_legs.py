@@ -1,6 +1,6 @@
 """How close a repelled swarm comes to the fire it was repelled from, leg by leg (issue 22).
 
-The readable MSCIDC planner flown tick by tick on the numba world (the experiment's missions bit for
+The MSCIDC planner flown tick by tick on the numba world (the experiment's missions bit for
 bit), the experiment's seeds mission_seed(1, r), r = 0 .. N-1 (default 20), paper.toml or the
 scenario given.  For every repulsion leg: the fire it was repelled from (the mitigated fire the
 swarm sensed most strongly when the repulsion began), the leader's (k*'s) and the swarm centre's
@@ -22,25 +22,27 @@ from vehicle_sim.world.core import World
 
 def _legs(scn, seed):
     setup = MissionSetup.build(scn, "MSCIDC", None, seed)
-    pl, p0, rng = setup.start(compiled=False)
+    pl, p0, rng = setup.start()
+    S, V, F = pl.S, pl.V, pl.F
     world = World(scn, setup.physics, p0.shape[0])
     obs = wire_observation(world.reset(p0, rng))
     open_legs, done = {}, []
     while not world.all_out and obs.t < setup.physics.time_cap_s - 1e-9:
-        before = pl.repel_n.copy()
+        before = S.repel_n.copy()
         cmd = pl.step(obs)
-        for i in range(len(pl.members)):
-            live = pl.live_members(i)
+        for i in range(S.bounds.size - 1):
+            members = np.arange(S.bounds[i], S.bounds[i + 1])
+            live = members[V.alive[members]]
             if not live.size:
                 continue
             centre = obs.p[live].mean(axis=0)
-            if pl.repel_n[i, 0] > before[i, 0]:                    # a repulsion begins
+            if S.repel_n[i, 0] > before[i, 0]:                    # a repulsion begins
                 if i in open_legs:
                     done.append(open_legs.pop(i))
                 P = obs.P[live].max(axis=0)
-                fires = [j for j, fk in enumerate(pl.fires) if pl.fire_swarms[j] and not fk.out]
+                fires = [j for j in range(F.a.size) if F.nfs[j] and not F.out[j]]
                 j = max(fires, key=lambda jj: P[jj])
-                c, lead = world.fires.centres[j], pl.leader[i]
+                c, lead = world.fires.centres[j], S.leader[i]
                 to_fire = c - obs.p[lead]
                 speed = np.hypot(*obs.v[lead])
                 cos = obs.v[lead] @ to_fire / (speed * np.hypot(*to_fire)) if speed > 0 else 0.0
@@ -50,8 +52,8 @@ def _legs(scn, seed):
             leg = open_legs.get(i)
             if leg is None:
                 continue
-            if np.isnan(pl.repel_phi[i]):                          # the leg is over
-                leg["reached"] = pl.repel_n[i, 1] > before[i, 1]
+            if np.isnan(S.repel_phi[i]):                          # the leg is over
+                leg["reached"] = S.repel_n[i, 1] > before[i, 1]
                 done.append(open_legs.pop(i))
                 continue
             c = world.fires.centres[leg["fire"]]

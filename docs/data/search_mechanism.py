@@ -61,7 +61,7 @@ class _Passes:
 
 def _mission(scn, method, split, seed):
     setup = MissionSetup.build(scn, method, split, seed)
-    planner, p0, rng = setup.start(compiled=True)
+    planner, p0, rng = setup.start()
     world = World(scn, setup.physics, p0.shape[0])
     obs = wire_observation(world.reset(p0, rng))
     phys = setup.physics
@@ -70,7 +70,7 @@ def _mission(scn, method, split, seed):
     n, n_f = obs.n, scn.n_fires
     swarms = method == "MSCIDC"
     # members of a unit are contiguous: a swarm's block (MSCIDC), one UAV (a baseline)
-    starts = np.asarray(planner.bounds[:-1]) if swarms else np.arange(n)
+    starts = np.asarray(planner.S.bounds[:-1]) if swarms else np.arange(n)
     passes = _Passes(starts.size, n_f)
     detect = np.full(n_f, np.nan)
     by_pass = 0

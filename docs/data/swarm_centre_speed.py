@@ -27,12 +27,12 @@ for name, ov in [("swarm", {}), ("per_member", {"swarm": {"member_waypoints": "p
         hist = []
         for t in range(1200):   # first 20 min: searching mostly
             obs = wire_observation(w.step(wire_commands(planner.step(obs))))
-            c = np.array([obs.p[planner.bounds[i]:planner.bounds[i+1]].mean(0) for i in range(7)])
-            srch = planner.swarm_fire < 0
+            c = np.array([obs.p[planner.S.bounds[i]:planner.S.bounds[i+1]].mean(0) for i in range(7)])
+            srch = planner.S.fire < 0
             hist.append((c, srch))
             for i in range(7):
                 if srch[i]:
-                    m = obs.p[planner.bounds[i]:planner.bounds[i+1]]
+                    m = obs.p[planner.S.bounds[i]:planner.S.bounds[i+1]]
                     outside += int((np.hypot(*(m - c[i]).T) >= 400).sum()); n += len(m)
         for k in range(0, 1200 - 300, 300):
             c0, s0 = hist[k]; c1, s1 = hist[k + 300]

@@ -32,15 +32,16 @@ def _mission_rate(scn, method, swarms, seeds, engine, cap):
 
 def bench_engine(scn, quick: bool) -> list[Figure]:
     """One mission on one core: the compiled loop (mission.link.engine) against the per-tick loop
-    with the readable NumPy planner (session 1's engine) in the same run, same seeds."""
+    (the same planner's step from Python, as the other links fly it) in the same run, same
+    seeds."""
     seeds = [1, 2] if quick else [1, 2, 3, 4]
     sim = scn.section("simulation")
     out = []
     for method, swarms in (("MSCIDC", scn.section("fleet").int_list("table3_swarms")),
                            ("OMS-DFC", None)):
         fast = _mission_rate(scn, method, swarms, seeds, "compiled", None)
-        ref = _mission_rate(scn, method, swarms, seeds[:1], "readable", 600.0)
-        out.append(Figure(f"engine {method}", fast, "sim-s/s", ref, "readable planner, per tick",
+        ref = _mission_rate(scn, method, swarms, seeds[:1], "python", 600.0)
+        out.append(Figure(f"engine {method}", fast, "sim-s/s", ref, "per-tick loop",
                           f"whole missions, seeds {seeds}; dt {sim.float('physics_dt_s')} s, "
                           f"planner {sim.float('planner_dt_s')} s; target 20,000"))
     return out

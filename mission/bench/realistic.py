@@ -1,7 +1,7 @@
 """Every scenario at compiled speed (issue 18): the realistic scenario (resources and wind) on the
 compiled loop beside the paper's on the same loop, same run, same seeds, and the per-tick loop
-with the readable planners (the oracle the compiled path is tested against) for reference
-(docs/performance.md, "Resources and wind").
+(the planner's step from Python, as the other links fly it) for reference (docs/performance.md,
+"Resources and wind").
 
 The paper scenario is the one ``swarmfire bench --scenario`` names (default paper.toml); the
 realistic one is ``mission/scenarios/realistic.toml`` shipped with the package.  Each figure is
@@ -47,10 +47,10 @@ def bench_realistic(scn, quick: bool) -> list[Figure]:
     for method in ("MSCIDC", "OMS-DFC"):
         paper, paper_cpu, _ = _rate(scn, method, seeds, "compiled")
         fast, fast_cpu, sim = _rate(real, method, seeds, "compiled")
-        tick, _, _ = _rate(real, method, seeds[:1], "readable")
+        tick, _, _ = _rate(real, method, seeds[:1], "python")
         out.append(Figure(f"realistic {method} (compiled)", fast, "sim-s/s", paper,
                           f"{scn.name}, compiled",
                           f"per CPU s: {fast_cpu:,.0f} vs {paper_cpu:,.0f}; {sim:.0f} sim s; "
-                          f"per-tick readable path {tick:,.0f} sim-s/s (x{fast / tick:.0f}); "
+                          f"per-tick loop {tick:,.0f} sim-s/s (x{fast / tick:.0f}); "
                           f"{note}"))
     return out

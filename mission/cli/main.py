@@ -46,9 +46,9 @@ def _add_run(sub) -> None:
     p.add_argument("--time-cap", type=positive, default=None, help="stop after this many simulated seconds")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--engine", default="compiled",
-                   choices=("compiled", "python", "readable", "reference"),
-                   help="compiled loop (default); per-tick loop with the compiled or the readable "
-                        "planner; or the readable planner on the NumPy reference world")
+                   choices=("compiled", "python", "reference"),
+                   help="compiled loop (default); the per-tick loop (the planner's step, as the "
+                        "other links fly it); or the per-tick loop on the NumPy reference world")
     p.set_defaults(func=_cmd_run)
 
 

@@ -21,8 +21,8 @@ from pettingzoo import ParallelEnv
 from mission.env import spaces as S
 from mission.env.objective import ObjectiveWeights, objective
 from mission.link import engine
-from mission.planner import compiled_resources as cr
-from mission.planner.fast import obs_tuple
+from mission.planner import resources as cr
+from mission.planner.common import seen as obs_tuple
 from mission.link.runner import MissionResult, MissionSetup, _result, observation_of
 from vehicle_sim.scenario import Scenario, load_scenario
 from vehicle_sim.seam import Commands, Observation, wire_observation

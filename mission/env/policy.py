@@ -58,19 +58,17 @@ def actions_of(cmd: Commands, agents: list[str]) -> dict[str, dict]:
 
 class PlannerPolicy:
     """The env's mission planner as a policy: ``policy.reset()`` after every ``env.reset``, then
-    ``actions = policy(observations)``.  ``compiled=False`` flies the readable planner (the same
-    commands bit for bit).  Position mode only: the planners command setpoints."""
+    ``actions = policy(observations)``.  Position mode only: the planners command setpoints."""
 
-    def __init__(self, env, compiled: bool = True):
+    def __init__(self, env):
         if env.mode != "position":
             raise ValueError("PlannerPolicy needs an env in position mode (the planners command "
                              f"setpoints), got mode={env.mode!r}")
         self.env = env
-        self.compiled = compiled
         self.planner = None
 
     def reset(self) -> None:
-        self.planner, _, _ = self.env.setup.start(compiled=self.compiled)
+        self.planner, _, _ = self.env.setup.start()
 
     def __call__(self, observations: dict[str, dict]) -> dict[str, dict]:
         agents = self.env.possible_agents

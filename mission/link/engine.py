@@ -1,8 +1,8 @@
 """The in-process mission loop, compiled: world and planner ticks inside one numba loop.
 
 ``mission.link.runner.run_mission`` written as one compiled loop over the same kernels the per-tick
-objects use (``vehicle_sim.world._kernels`` for the world, ``mission.planner.compiled`` for the
-planners), with the seam's wire rounding in between, so a mission costs microseconds per
+objects use (``vehicle_sim.world._kernels`` for the world, ``mission.planner.mscidc`` and
+``mission.planner.baselines`` for the planners), with the seam's wire rounding in between, so a mission costs microseconds per
 simulated second instead of the ~60 us of interpreter overhead a Python loop pays per tick.
 Every scenario flies it: the paper's fires, the wind-driven ellipse and the resources (tanks,
 refills, batteries, failsafes) are branches of one world tick (``world_tick``), as in
@@ -26,14 +26,17 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-from mission.planner.compiled import dfc_tick, mscidc_tick  # noqa: E402
+from mission.planner.baselines import dfc_tick  # noqa: E402
+from mission.planner.common import Seen, seen  # noqa: E402
+from mission.planner.mscidc import mscidc_tick  # noqa: E402
 from vehicle_sim.world import _kernels  # noqa: E402
 from vehicle_sim.world.wind import downwind_angle  # noqa: E402
 
-__all__ = ["RECORD", "DONE", "OBS_FIELDS", "WorldParams", "WorldState", "fly_mscidc", "fly_dfc",
+__all__ = ["RECORD", "DONE", "OBS_FIELDS", "MSCIDC_LOOP", "WorldParams", "WorldState", "fly",
            "world_params", "world_state", "obs_arrays", "world_tick"]
 
 RECORD, DONE = 1, 2
+MSCIDC_LOOP = -1            # fly's ``walk`` for MSCIDC (the baselines' walks are 0..3)
 # the observation arrays the compiled loop writes (the Observation's fields after t)
 OBS_FIELDS = ("p", "v", "T", "dTdt", "P", "fire_centre", "fire_a", "fire_b", "alive",
               "fire_theta", "water_kg", "battery_frac", "docked")
@@ -126,8 +129,7 @@ def world_state(world) -> WorldState:
 
 def obs_arrays(obs) -> tuple:
     """The observation's arrays (``OBS_FIELDS``), copies the compiled loop writes in place."""
-    from mission.planner.fast import obs_tuple
-    return tuple(x.copy() for x in obs_tuple(obs)[1:])
+    return tuple(x.copy() for x in seen(obs)[1:])
 
 
 # -- one world tick: World.step then seam.wire_observation ---------------------------------------
@@ -272,10 +274,13 @@ def _stop(t, P, detect, burning, wp, t_record, cap):
 
 
 @njit(cache=True)
-def fly_mscidc(PS, W, k_step, obs_arrays, t0, rng_plan, rng_sense, fp, pol, pp, wp, detect,
-               t_record, cap):
-    """Fly MSCIDC from the observation at t0 until RECORD or DONE: (status, step count, t)."""
-    V, S, F = PS
+def fly(planner, walk, W, k_step, obs_arrays, t0, rng_plan, rng_sense, tp, pol, pp, wp, detect,
+        t_record, cap):
+    """Fly a built-in planner from the observation at t0 until RECORD or DONE: (status, step
+    count, t).  ``planner``: its records (Vehicles, Swarms, Fires); ``walk``: MSCIDC_LOOP for
+    MSCIDC, else the baseline's walk code.  One loop for both, so the world is compiled into one
+    mission loop, not two."""
+    V, S, F = planner
     n = W.p.shape[0]
     p_ref = np.empty((n, 2))
     v_ff = np.empty((n, 2))
@@ -285,25 +290,10 @@ def fly_mscidc(PS, W, k_step, obs_arrays, t0, rng_plan, rng_sense, fp, pol, pp, 
         status = _stop(t, obs_arrays[4], detect, W.burning, wp, t_record, cap)
         if status:
             return status, k_step, t
-        mscidc_tick(V, S, F, (t,) + obs_arrays, rng_plan, fp, pol, pp, p_ref, v_ff, spray)
-        k_step = world_tick(W, k_step, p_ref, v_ff, spray, rng_sense, wp, obs_arrays)
-        t = k_step * wp.dt
-
-
-@njit(cache=True)
-def fly_dfc(PS, walk, W, k_step, obs_arrays, t0, rng_plan, rng_sense, fp, pol, pp, wp, detect,
-            t_record, cap):
-    """fly_mscidc for the DFC baselines."""
-    V, F = PS
-    n = W.p.shape[0]
-    p_ref = np.empty((n, 2))
-    v_ff = np.empty((n, 2))
-    spray = np.empty(n, dtype=np.bool_)
-    t = t0
-    while True:
-        status = _stop(t, obs_arrays[4], detect, W.burning, wp, t_record, cap)
-        if status:
-            return status, k_step, t
-        dfc_tick(V, F, (t,) + obs_arrays, walk, rng_plan, fp, pol, pp, p_ref, v_ff, spray)
+        obs = Seen(t, *obs_arrays)
+        if walk == MSCIDC_LOOP:
+            mscidc_tick(V, S, F, obs, rng_plan, tp, pol, pp, p_ref, v_ff, spray)
+        else:
+            dfc_tick(V, F, obs, walk, rng_plan, tp, pol, pp, p_ref, v_ff, spray)
         k_step = world_tick(W, k_step, p_ref, v_ff, spray, rng_sense, wp, obs_arrays)
         t = k_step * wp.dt

@@ -15,6 +15,7 @@ from mission.planner.factory import build_planner, initial_positions
 from mission.planner.params import PlannerParams
 from mission.planner.protocol import phase_counts_of, roles_of
 from mission.planner.registry import PlannerSpec, resolve
+from mission.planner.swarm import swarms
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario, ScenarioError
 from vehicle_sim.seam import (Observation, wire_battery_frac, wire_commands, wire_observation,
@@ -115,9 +116,8 @@ class MissionSetup:
         baseline_start(scenario)            # a bad value fails here, before any flight
         return cls(scenario, physics, pp, method, list(swarm_sizes), int(seed), spec)
 
-    def start(self, compiled: bool = True):
-        """(planner, initial positions, sensor-noise generator) for this seed; ``compiled=False``
-        gives the readable planner instead of the compiled one (same commands)."""
+    def start(self):
+        """(planner, initial positions, sensor-noise generator) for this seed."""
         rng_init, rng_plan, rng_sense = mission_streams(self.seed)
         fleet = self.scenario.section("fleet")
         margin = fleet.float("start_margin_m", lo=0.0)
@@ -127,8 +127,7 @@ class MissionSetup:
             # the baselines' UAVs take off where MSCIDC's swarms would for this seed
             placed, sizes = "MSCIDC", fleet.int_list("table3_swarms")
         p0 = initial_positions(placed, sizes, self.planner_params, margin, rng_init)
-        planner = build_planner(self.planner, self.planner_params, self.swarm_sizes, rng_plan,
-                                compiled=compiled)
+        planner = build_planner(self.planner, self.planner_params, self.swarm_sizes, rng_plan)
         return planner, p0, rng_sense
 
 
@@ -162,18 +161,18 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     ``method``: a registered planner name or ``module:Class`` (``mission.planner.registry``).
     ``engine="compiled"`` runs the whole loop in ``mission.link.engine`` (the default, fast) when
     the planner has a compiled loop (its ``compiled_loop`` hook: the built-ins), else the
-    per-tick loop below; ``"python"`` runs the per-tick loop with the compiled planner,
-    ``"readable"`` the same loop with the readable NumPy planner (both on the numba world): all
-    three give the same mission bit for bit on every scenario (tests/test_compiled_planner.py,
-    tests/test_compiled_resources.py).  ``"reference"`` is the readable planner on the NumPy reference world (equal to the numba
-    world to rounding, see tests/test_mission.py).  A plug-in is the same object on every engine but
-    ``"reference"``'s world; one that fails the seam's check raises ``PlannerError``."""
-    engines = ("compiled", "python", "readable", "reference")
+    per-tick loop below; ``"python"`` runs the per-tick loop (the planner's ``step`` on the
+    numba world, what the other links do): both give the same mission bit for bit on every
+    scenario (tests/test_compiled_planner.py, tests/test_compiled_resources.py).
+    ``"reference"`` is the per-tick loop on the NumPy reference world (equal to the numba world
+    to rounding, see tests/test_mission.py).  A plug-in is the same object on every engine; one
+    that fails the seam's check raises ``PlannerError``."""
+    engines = ("compiled", "python", "reference")
     if engine not in engines:
         raise ValueError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
     setup = MissionSetup.build(scenario, method, swarm_sizes, seed)
     physics = setup.physics
-    planner, p0, rng_sense = setup.start(compiled=engine in ("compiled", "python"))
+    planner, p0, rng_sense = setup.start()
     world = World(scenario, physics, p0.shape[0],
                   backend="numpy" if engine == "reference" else "numba")
     cap_mah = None if scenario.battery is None else scenario.battery.capacity_mah
@@ -201,6 +200,9 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     return _result(setup, world, detect, timeline, planner)
 
 
+_NO_SWARMS = swarms([0])        # the baselines fly the same loop, without swarms
+
+
 def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, cap: float,
                   timeline, record_every_s: float) -> None:
     """The loop of ``run_mission`` in ``mission.link.engine``, back in Python only to record."""
@@ -211,14 +213,11 @@ def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, c
     loop = planner.compiled_loop
     if loop not in ("mscidc", "dfc"):
         raise ValueError(f"planner {planner.method!r}: unknown compiled loop {loop!r}")
-    common = (planner.rng, world._rng, planner.fp, planner.pol, planner.pp, wp, detect)
+    walk = engine.MSCIDC_LOOP if loop == "mscidc" else planner.walk_code
+    records = (planner.V, getattr(planner, "S", None) or _NO_SWARMS, planner.F)
+    common = (planner.rng, world._rng, planner.tp, planner.pol, planner.pp, wp, detect)
     while True:
-        if loop == "mscidc":
-            status, k, t = engine.fly_mscidc(planner.state(), W, k, arrays, t, *common,
-                                             next_rec, cap)
-        else:
-            status, k, t = engine.fly_dfc(planner.state(), planner.walk_code, W, k, arrays, t,
-                                          *common, next_rec, cap)
+        status, k, t = engine.fly(records, walk, W, k, arrays, t, *common, next_rec, cap)
         world._k, world.t = k, k * world.params.physics_dt_s
         now = observation_of(t, arrays, world)
         if status == engine.RECORD:
@@ -309,8 +308,8 @@ def _result(setup: MissionSetup, world: World, detect: np.ndarray, timeline,
 
 
 def repulsion_totals(planner) -> dict:
-    """MissionResult's repulsion counts from a planner's ``repulsion_counts`` (MSCIDC's, both
-    versions); none for a planner without it."""
+    """MissionResult's repulsion counts from a planner's ``repulsion_counts`` (MSCIDC's); none
+    for a planner without it."""
     counts = getattr(planner, "repulsion_counts", None)
     return {} if counts is None else dict(zip(REPULSION_KEYS, counts))
 

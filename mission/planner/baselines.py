@@ -15,233 +15,257 @@ Search walks (a new waypoint only when the current one is reached, headings U(0,
   driven Brownian when P has risen since the last waypoint (docs/baselines.md).
 
 Mitigation: DFC (``dfc.py``), with the two rules of OMS's DFC when ``baselines.dfc_rules = "oms"``.
+
+``dfc_tick`` is one planner period (compiled), ``DFCPlanner`` the planner object around it.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
-from mission.planner.common import (APPROACH, QUENCH, SEARCH, FireKnowledge, approach_targets,
-                                    empty_commands, heading_of)
-from mission.planner.dfc import buffer_fraction, dfc_step, effective_sprayers, may_join, sprayers_on
-from mission.planner.mitigation import front_waypoint, nominal_angular_velocity
-from mission.planner.params import PlannerParams
-from mission.planner.resources import ResourcePolicy
-from mission.planner.swarm import reflect_into_area
-from mission.planner.walks import brownian_legs, levy_legs
-from vehicle_sim.seam import Commands, Observation
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-__all__ = ["IndependentDFCPlanner", "BASELINE_WALKS"]
+from mission.planner import common as c  # noqa: E402
+from mission.planner import resources as res  # noqa: E402
+from mission.planner.common import APPROACH, SEARCH, TWO_PI  # noqa: E402
+from mission.planner.dfc import formation, may_join  # noqa: E402
+from mission.planner.params import PlannerParams, tick_params  # noqa: E402
+from mission.planner.search import search_waypoint  # noqa: E402
+from mission.planner.walks import brownian_leg, levy_leg, normal_leg, uniform_leg  # noqa: E402
+from vehicle_sim.seam import Commands, Observation  # noqa: E402
 
-BASELINE_WALKS = ("Uniform", "Normal", "Levy", "OMS")
+__all__ = ["WALK_CODES", "dfc_tick", "DFCPlanner"]
+
+WALK_CODES = {"Uniform": 0, "Normal": 1, "Levy": 2, "OMS": 3}
+UNIFORM, NORMAL, LEVY, OMS = 0, 1, 2, 3
 
 
-class IndependentDFCPlanner:
+# -- search --------------------------------------------------------------------------------------
+@njit(cache=True)
+def _oms_leg(k, obs, V, psi, rng, tp):
+    """OMS's three levels at vehicle k's waypoint: (L_s, l, heading)."""
+    if tp.oms_imager:                                   # on the imager's reading P = max_j P_j
+        p_k = 0.0
+        for j in range(obs.P.shape[1]):
+            if j == 0 or obs.P[k, j] > p_k:
+                p_k = obs.P[k, j]
+        info, rising = not (p_k <= tp.gamma0), p_k > V.p_last[k]
+        V.p_last[k] = p_k
+    else:                                               # on the temperature detector
+        info, rising = not (obs.T[k] < tp.xi_k), obs.dTdt[k] > 0.0
+    if not info:
+        return tp.levy_step_m, levy_leg(rng, tp.levy_mu, tp.levy_max_leg), psi
+    l = brownian_leg(rng, tp.brownian_abs)
+    if rising:                                          # directionally driven
+        phi = c.heading_of(obs.v[k, 0], obs.v[k, 1], psi)
+        psi = rng.uniform(phi - tp.oms_cone_rad, phi + tp.oms_cone_rad)
+    return tp.brownian_step_m, l, psi
+
+
+@njit(cache=True)
+def baseline_waypoint(k, walk, obs, V, rng, tp):
+    """Vehicle k's next waypoint: eq 17's form from its own position with its walk's leg."""
+    psi = rng.uniform(0.0, TWO_PI)
+    if walk == UNIFORM:
+        step, l = tp.levy_step_m, uniform_leg(rng)
+    elif walk == NORMAL:
+        step, l = tp.levy_step_m, normal_leg(rng)
+    elif walk == LEVY:
+        step, l = tp.levy_step_m, levy_leg(rng, tp.levy_mu, tp.levy_max_leg)
+    else:
+        step, l, psi = _oms_leg(k, obs, V, psi, rng, tp)
+    V.wp[k, 0], V.wp[k, 1] = search_waypoint(obs.p[k, 0], obs.p[k, 1], step, l, psi,
+                                             tp.width_m, tp.height_m)
+
+
+@njit(cache=True)
+def _search(walk, obs, V, rng, tp, p_ref):
+    """Every searching UAV flies to its waypoint, a new one when it is reached (or missing)."""
+    p = obs.p
+    for k in range(p.shape[0]):
+        if V.role[k] != SEARCH or not V.alive[k]:
+            continue
+        d = math.hypot(p[k, 0] - V.wp[k, 0], p[k, 1] - V.wp[k, 1])
+        if d < tp.waypoint_tolerance_m or np.isnan(d):
+            baseline_waypoint(k, walk, obs, V, rng, tp)
+        p_ref[k, 0] = V.wp[k, 0]
+        p_ref[k, 1] = V.wp[k, 1]
+
+
+# -- fires -----------------------------------------------------------------------------------------
+@njit(cache=True)
+def committed(j, V):
+    """UAVs approaching or quenching fire j."""
+    n = 0
+    for k in range(V.fire_of.shape[0]):
+        if V.fire_of[k] == j and V.alive[k]:
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _front_reached_unseen(j, obs, V, F, tp):
+    """Every quencher may have been away when the fire went out: an approacher within spray
+    range of the known front that sees nothing finds it out."""
+    if not np.isfinite(F.a[j]):
+        return False
+    for k in range(V.fire_of.shape[0]):
+        if V.fire_of[k] == j and V.alive[k] and V.role[k] == APPROACH and \
+                c.within_spray_of_front(k, j, obs.p, F, tp):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _fire_out(j, V, F):
+    F.out[j] = True
+    F.nq[j] = 0
+    for k in range(V.fire_of.shape[0]):
+        if V.fire_of[k] == j and V.alive[k]:
+            V.role[k] = SEARCH
+            V.fire_of[k] = -1
+            V.wp[k, 0] = np.nan
+            V.wp[k, 1] = np.nan
+
+
+@njit(cache=True)
+def _update_fires(obs, V, F, tp, policy_on):
+    """A fire's profile from the UAVs on it that see it; nobody on its front sees it: out."""
+    for j in range(F.a.shape[0]):
+        if F.out[j]:
+            continue
+        on = False
+        sees = False
+        for k in range(V.fire_of.shape[0]):
+            if V.fire_of[k] == j and V.alive[k]:
+                on = True
+                if obs.P[k, j] > tp.gamma:
+                    sees = True
+        if not on:
+            continue
+        if sees:
+            c.fire_update(j, F, obs)
+        elif F.nq[j] > 0 or (policy_on and _front_reached_unseen(j, obs, V, F, tp)):
+            _fire_out(j, V, F)
+
+
+@njit(cache=True)
+def _detections(obs, V, F, tp):
+    """A searching UAV that sees a burning fire takes it up (rule 1 permitting)."""
+    for k in range(obs.p.shape[0]):
+        if V.role[k] != SEARCH or not V.alive[k]:
+            continue
+        for j in range(F.a.shape[0]):
+            if obs.P[k, j] > tp.gamma and not F.out[j]:
+                c.fire_update(j, F, obs)
+                if np.isnan(F.detected_at[j]):
+                    F.detected_at[j] = obs.t
+                if tp.dfc_rules and not may_join(committed(j, V), c.fire_area(j, F),
+                                                 tp.dfc_footprint_m2):
+                    continue                            # rule 1: keep searching
+                V.role[k] = APPROACH
+                V.fire_of[k] = j
+                break
+
+
+@njit(cache=True)
+def _mitigate(obs, V, F, tp, p_ref, v_ff, spray):
+    """Approachers fly to the front and join its formation; the formation flies DFC."""
+    th = np.empty(obs.p.shape[0])
+    for j in range(F.a.shape[0]):
+        if F.out[j] or not np.isfinite(F.a[j]):
+            continue
+        for k in range(obs.p.shape[0]):
+            if V.role[k] == APPROACH and V.fire_of[k] == j and V.alive[k]:
+                c.approach(k, j, obs, F, V, tp, p_ref)
+        if F.nq[j] > 0:
+            formation(j, F, V, tp, th, p_ref, v_ff, spray)
+
+
+# -- the resource policy's hooks -------------------------------------------------------------------
+@njit(cache=True)
+def _resource_events(pol, pp, obs, V, F, tp):
+    """The policy's departures and returns: a UAV back returns to the fire it left while that
+    burns and rule 1 has room for it, else resumes its own search."""
+    back = np.empty(V.alive.shape[0], dtype=np.int64)
+    nb = res.policy_events(pol, pp, obs, V.alive, back)
+    for m in range(nb):
+        k = back[m]
+        j = V.fire_of[k]
+        room = j >= 0 and not F.out[j] and (
+            not tp.dfc_rules or may_join(committed(j, V) - int(V.alive[k]), c.fire_area(j, F),
+                                         tp.dfc_footprint_m2))
+        if room:
+            V.role[k] = APPROACH
+        else:
+            V.role[k] = SEARCH
+            V.fire_of[k] = -1
+        V.wp[k, 0] = np.nan
+        V.wp[k, 1] = np.nan
+
+
+# -- one tick --------------------------------------------------------------------------------------
+@njit(cache=True)
+def dfc_tick(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray):
+    """One planner period of a DFC baseline, writing the commands into p_ref, v_ff, spray;
+    ``pol``, ``pp``: the resource policy's state and parameters (``pp.on`` false without
+    [resource_policy])."""
+    c.begin_tick(V, obs, p_ref, v_ff, spray)
+    if pp.on:
+        _resource_events(pol, pp, obs, V, F, tp)
+    for j in range(F.a.shape[0]):
+        c.drop_lost(j, F, V.alive)
+    _update_fires(obs, V, F, tp, pp.on)
+    _detections(obs, V, F, tp)
+    _search(walk, obs, V, rng, tp, p_ref)
+    _mitigate(obs, V, F, tp, p_ref, v_ff, spray)
+    if pp.on:
+        res.policy_command(pol, p_ref, v_ff, spray)
+
+
+class DFCPlanner:
+    """A baseline as a planner (``step(Observation) -> Commands``): independent UAVs searching
+    with ``walk`` (``WALK_CODES``), then DFC; its state in ``common``'s records."""
+
+    compiled_loop = "dfc"
+
     def __init__(self, params: PlannerParams, walk: str, n: int, rng: np.random.Generator):
-        if walk not in BASELINE_WALKS:
-            raise ValueError(f"unknown baseline walk {walk!r}; expected one of {BASELINE_WALKS}")
+        if walk not in WALK_CODES:
+            raise ValueError(f"unknown baseline walk {walk!r}; expected one of "
+                             f"{tuple(WALK_CODES)}")
         self.prm = params
+        self.tp = tick_params(params)
         self.walk = walk
+        self.walk_code = WALK_CODES[walk]
         self.method = f"{walk}-DFC"
         self.n = n
         self.rng = rng
-        self.role = np.full(n, SEARCH)
-        self.fire_of = np.full(n, -1)
-        self.wp = np.full((n, 2), np.nan)
-        self.theta = np.zeros(n)
-        self.fires = [FireKnowledge() for _ in range(params.n_fires)]
-        self.alive = np.ones(n, dtype=bool)
-        self.P_last = np.zeros(n)                  # OMS "imager": P at the last waypoint
-        self.remainder = np.zeros(params.n_fires)  # DFC rule 2: sprayer count carried per fire
-        self.buffer = np.zeros(params.n_fires)     # DFC rule 2: buffer time per fire (s)
-        # the resource policy (mission/planner/resources.py), None without [resource_policy]
-        rp = getattr(params, "resources", None)
-        self.policy = ResourcePolicy(rp, n) if rp is not None else None
+        self.V = c.vehicles(n)
+        self.F = c.fires(params.n_fires, n, 0)
+        self.pp = res.policy_params(params.resources)
+        self.pol = res.policy_state(n)
+
+    def step(self, obs: Observation) -> Commands:
+        cmd = c.commands(obs.n)
+        dfc_tick(self.V, self.F, c.seen(obs), self.walk_code, self.rng, self.tp, self.pol,
+                 self.pp, cmd.p_ref, cmd.v_ff, cmd.spray)
+        return cmd
 
     @property
-    def rules(self) -> bool:
-        return self.prm.dfc_rules == "oms"
+    def role(self) -> np.ndarray:
+        return self.V.role
+
+    @property
+    def fires_remaining(self) -> int:
+        return int(np.sum(~self.F.out))
 
     @property
     def buffer_s(self) -> float:
-        """DFC rule 2's buffer time of this mission so far: the formation-seconds lost to
-        re-quenching overlapped footprints (0 without the rules)."""
-        return float(self.buffer.sum())
+        """DFC rule 2's buffer time: formation-seconds lost to overlapped footprints."""
+        return float(self.F.buffer.sum())
 
     def phase_counts(self) -> tuple[int, int]:
-        live = self.alive
-        q = int(np.sum(live & (self.role != SEARCH)))
-        return int(live.sum()) - q, q
-
-    def step(self, obs: Observation) -> Commands:
-        self.alive = obs.alive.copy()
-        if self.policy is not None:
-            self._resource_events(obs)
-        for fk in self.fires:
-            fk.quenchers = [k for k in fk.quenchers if self.alive[k]]
-        self._update_fires(obs)
-        self._detections(obs)
-        cmd = empty_commands(obs)
-        self._search(obs, cmd)
-        for j in range(len(self.fires)):
-            self._mitigate(j, obs, cmd)
-        if self.policy is not None:
-            self.policy.command(cmd)
-        return cmd
-
-    # -- resources (mission/planner/resources.py; docs/resources.md) ------------------------------
-    def _resource_events(self, obs: Observation) -> None:
-        """The policy's departures and returns.  A UAV away leaves its formation as a vehicle
-        that does not answer: the quenchers left re-space by DFC's law (2 pi / N with the new
-        N), and DFC rule 1 counts only the UAVs on the fire, so a searcher that finds it may
-        take the free place.  Nobody is called in from afar: OMS's search stage runs "without
-        communication between UAVs" (the OMS abstract, docs/baselines.md)."""
-        pol = self.policy
-        back = pol.update_from(obs)
-        self.alive &= pol.on_duty
-        for k in back:
-            self._rejoin(int(k))
-
-    def _rejoin(self, k: int) -> None:
-        """UAV k is back: it returns to the fire it left while that fire burns and rule 1 has
-        room for it (as any UAV taking up a fire), else it resumes its own search."""
-        j = int(self.fire_of[k])
-        fk = self.fires[j] if j >= 0 else None
-        if fk is not None and not fk.out and (
-                not self.rules or may_join(self._committed(j) - int(self.alive[k]), fk.area,
-                                           self.prm.dfc_footprint_m2)):
-            self.role[k] = APPROACH
-        else:
-            self.role[k], self.fire_of[k] = SEARCH, -1
-        self.wp[k] = np.nan
-
-    def _front_reached_unseen(self, j: int, on: np.ndarray, obs: Observation) -> bool:
-        """As MSCIDC's: an approacher within spray range of the known front that sees nothing
-        finds the fire out (every quencher may have been away when it went out)."""
-        fk = self.fires[j]
-        appr = on[self.role[on] == APPROACH]
-        if not appr.size or not fk.known:
-            return False
-        _, d, _ = approach_targets(obs.p[appr], fk)
-        return bool(np.any(np.abs(d) <= self.prm.spray_range_m))
-
-    # -- fires -------------------------------------------------------------------------------------
-    def _update_fires(self, obs: Observation) -> None:
-        g = self.prm.gamma
-        for j, fk in enumerate(self.fires):
-            if fk.out:
-                continue
-            on = np.flatnonzero((self.fire_of == j) & self.alive)
-            if not on.size:
-                continue
-            if np.any(obs.P[on, j] > g):
-                fk.update(obs, j)
-            elif fk.quenchers or (self.policy is not None
-                                  and self._front_reached_unseen(j, on, obs)):
-                # nobody on the front sees it: out
-                fk.out = True
-                fk.quenchers = []
-                self.role[on] = SEARCH
-                self.fire_of[on] = -1
-                self.wp[on] = np.nan
-
-    def _detections(self, obs: Observation) -> None:
-        g = self.prm.gamma
-        searching = np.flatnonzero((self.role == SEARCH) & self.alive)
-        for k in searching:
-            seen = np.flatnonzero(obs.P[k] > g)
-            for j in seen:
-                fk = self.fires[j]
-                if fk.out:
-                    continue
-                fk.update(obs, j)
-                if np.isnan(fk.detected_at):
-                    fk.detected_at = obs.t
-                if self.rules and not may_join(self._committed(j), fk.area,
-                                               self.prm.dfc_footprint_m2):
-                    continue                # rule 1: no room on this fire, keep searching
-                self.role[k] = APPROACH
-                self.fire_of[k] = j
-                break
-
-    def _committed(self, j: int) -> int:
-        """UAVs approaching or quenching fire j."""
-        return int(np.sum((self.fire_of == j) & self.alive))
-
-    # -- search --------------------------------------------------------------------------------------
-    def _search(self, obs: Observation, cmd: Commands) -> None:
-        prm = self.prm
-        s = np.flatnonzero((self.role == SEARCH) & self.alive)
-        if not s.size:
-            return
-        d = np.hypot(*(obs.p[s] - self.wp[s]).T)
-        reached = s[(d < prm.waypoint_tolerance_m) | np.isnan(d)]   # NaN: no waypoint yet
-        for k in reached:
-            self.wp[k] = self._new_waypoint(k, obs)
-        cmd.p_ref[s] = self.wp[s]
-
-    def _new_waypoint(self, k: int, obs: Observation) -> np.ndarray:
-        prm = self.prm
-        rng = self.rng
-        psi = rng.uniform(0.0, 2.0 * np.pi)
-        if self.walk == "Uniform":
-            step = prm.levy_step_m * float(rng.random())
-        elif self.walk == "Normal":
-            step = prm.levy_step_m * abs(float(rng.standard_normal()))
-        elif self.walk == "Levy":
-            step = prm.levy_step_m * float(levy_legs(rng, prm.levy_mu, prm.levy_max_leg, 1)[0])
-        elif prm.oms_variant == "imager":   # OMS: three levels on the imager
-            p_k = float(obs.P[k].max()) if obs.P.shape[1] else 0.0
-            if p_k <= prm.gamma0:
-                step = prm.levy_step_m * float(levy_legs(rng, prm.levy_mu, prm.levy_max_leg, 1)[0])
-            else:
-                step = prm.brownian_step_m * float(
-                    brownian_legs(rng, 1, absolute=prm.brownian_leg == "abs")[0])
-                if p_k > self.P_last[k]:
-                    phi = heading_of(obs.v[k], psi)
-                    psi = rng.uniform(phi - prm.oms_cone_rad, phi + prm.oms_cone_rad)
-            self.P_last[k] = p_k
-        else:   # OMS: three levels on the temperature detector
-            if obs.T[k] < prm.xi_k:
-                step = prm.levy_step_m * float(levy_legs(rng, prm.levy_mu, prm.levy_max_leg, 1)[0])
-            else:
-                step = prm.brownian_step_m * float(
-                    brownian_legs(rng, 1, absolute=prm.brownian_leg == "abs")[0])
-                if obs.dTdt[k] > 0.0:
-                    phi = heading_of(obs.v[k], psi)
-                    psi = rng.uniform(phi - prm.oms_cone_rad, phi + prm.oms_cone_rad)
-        wp = obs.p[k] + step * np.array([np.cos(psi), np.sin(psi)])
-        return reflect_into_area(wp[None, :], prm.width_m, prm.height_m)[0]
-
-    # -- dynamic formation control ---------------------------------------------------------------
-    def _mitigate(self, j: int, obs: Observation, cmd: Commands) -> None:
-        prm = self.prm
-        fk = self.fires[j]
-        if fk.out or not fk.known:
-            return
-        appr = np.flatnonzero((self.role == APPROACH) & (self.fire_of == j) & self.alive)
-        if appr.size:
-            tgt, d, t = approach_targets(obs.p[appr], fk)
-            cmd.p_ref[appr] = tgt
-            arrived = (np.abs(d) <= prm.spray_range_m) & (obs.P[appr, j] > prm.gamma)
-            for k, tk in zip(appr[arrived], t[arrived]):
-                self.role[k] = QUENCH
-                self.theta[k] = tk
-                fk.quenchers.append(int(k))
-        q = np.asarray(fk.quenchers, dtype=int)
-        if not q.size:
-            return
-        omega = nominal_angular_velocity(prm.quench_speed_mps, fk.a, fk.b)
-        th, th_dot = dfc_step(self.theta[q], omega, prm.dfc_gain, prm.dt)
-        self.theta[q] = th
-        p_ref, v_ff = front_waypoint(fk.centre, fk.a, fk.b, th, th_dot, fk.theta)
-        cmd.p_ref[q] = p_ref
-        cmd.v_ff[q] = v_ff
-        if not self.rules:
-            cmd.spray[q] = True
-            return
-        # rule 2: only n_eff footprints' worth meets burning fuel; the rest is buffer time
-        a_fp = prm.dfc_footprint_m2
-        n_eff = effective_sprayers(q.size, fk.area, a_fp)
-        k_on, self.remainder[j] = sprayers_on(self.remainder[j], n_eff)
-        cmd.spray[q[:k_on]] = True
-        self.buffer[j] += buffer_fraction(q.size, fk.area, a_fp) * prm.dt
+        q = int(np.sum(self.V.alive & (self.V.role != SEARCH)))
+        return int(self.V.alive.sum()) - q, q

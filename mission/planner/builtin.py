@@ -1,42 +1,33 @@
 """The paper's five methods as registered planners (entry points ``swarmfire.planners`` in
 pyproject.toml, the same way a plug-in registers).
 
-Each is the compiled planner (``fast``) under the protocol's constructor
-``(params, swarm_sizes, rng)``, with the hooks that keep its fast paths: ``compiled_loop`` names
-its compiled mission loop in ``mission.link.engine``, ``readable`` builds the readable twin it is
-tested against bit for bit (``mscidc``, ``baselines``).
+Each is its compiled planner (``mscidc.MSCIDCPlanner``, ``baselines.DFCPlanner``) under the
+protocol's constructor ``(params, swarm_sizes, rng)``; ``compiled_loop`` names its compiled
+mission loop in ``mission.link.engine``.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from mission.planner.baselines import IndependentDFCPlanner
-from mission.planner.fast import FastDFCPlanner, FastMSCIDCPlanner
+from mission.planner.baselines import DFCPlanner
 from mission.planner.mscidc import MSCIDCPlanner
 from mission.planner.params import PlannerParams
 
 __all__ = ["MSCIDC", "OMS_DFC", "Levy_DFC", "Normal_DFC", "Uniform_DFC", "BUILTINS"]
 
 
-class MSCIDC(FastMSCIDCPlanner):
+class MSCIDC(MSCIDCPlanner):
     """Algorithm 1: the swarms of the scenario's split (``swarms``), searching and mitigating."""
     swarms = True
-    compiled_loop = "mscidc"
-    readable = MSCIDCPlanner
 
 
-class _DFC(FastDFCPlanner):
+class _DFC(DFCPlanner):
     """A baseline: independent UAVs (one group of ``sum(swarm_sizes)``), dynamic formation control."""
     walk = ""
     swarms = False
-    compiled_loop = "dfc"
 
     def __init__(self, params: PlannerParams, swarm_sizes: list[int], rng: np.random.Generator):
         super().__init__(params, self.walk, sum(swarm_sizes), rng)
-
-    @classmethod
-    def readable(cls, params: PlannerParams, swarm_sizes: list[int], rng: np.random.Generator):
-        return IndependentDFCPlanner(params, cls.walk, sum(swarm_sizes), rng)
 
 
 class OMS_DFC(_DFC):
@@ -62,3 +53,13 @@ BUILTINS = {"MSCIDC": "mission.planner.builtin:MSCIDC",
             "Levy-DFC": "mission.planner.builtin:Levy_DFC",
             "Normal-DFC": "mission.planner.builtin:Normal_DFC",
             "Uniform-DFC": "mission.planner.builtin:Uniform_DFC"}
+
+
+# TEMPORARY (the oracle while the compiled planners are restructured): the readable twins
+from mission.planner._readable.baselines import IndependentDFCPlanner  # noqa: E402
+from mission.planner._readable.mscidc import MSCIDCPlanner as _ReadableMSCIDC  # noqa: E402
+
+MSCIDC.readable = _ReadableMSCIDC
+for _cls in (OMS_DFC, Levy_DFC, Normal_DFC, Uniform_DFC):
+    _cls.readable = classmethod(lambda cls, params, swarm_sizes, rng:
+                                IndependentDFCPlanner(params, cls.walk, sum(swarm_sizes), rng))

@@ -1,72 +1,239 @@
-"""Pieces both MSCIDC and the baselines use: roles, fire knowledge, approach and join."""
+"""What MSCIDC and the baselines share: the roles, the planner's records, its knowledge of the
+fires, the approach to a front and the commands of a tick.
+
+Every planner function is compiled (numba ``@njit``) and runs as plain Python under
+``NUMBA_DISABLE_JIT=1``.  Its state lives in named records of arrays mutated in place (brax's
+``init``/``step`` split: a constructor builds the record once, the tick steps it):
+
+    Vehicles  role, fire_of, wp (n, 2), theta, theta_r, mu, sector, alive, p_last
+    Swarms    bounds (S + 1: swarm i is members bounds[i]..bounds[i+1]-1), of, fire, replan,
+              repel_phi, dest (S, 2), leader, repel_n (S, 3)
+    Fires     centre (n_f, 2), a, b, theta, detected_at, out, quen (n_f, n) + nq (the quenchers in
+              joining order), fsw (n_f, S) + nfs (the swarms on the fire in joining order),
+              remainder, buffer (DFC rule 2)
+    Seen      the seam's Observation as the tick reads it (``seen``)
+
+Both planners use the same record types, so a shared piece is compiled once.
+"""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
-from vehicle_sim.world.ellipse import front_point, signed_distance_to_front
-from vehicle_sim.seam import Commands, Observation
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-__all__ = ["SEARCH", "APPROACH", "QUENCH", "FireKnowledge", "empty_commands", "approach_targets",
-           "heading_of"]
+from mission.planner.mitigation import front_point  # noqa: E402
+from vehicle_sim.seam import Commands, Observation  # noqa: E402
+from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E402
+
+__all__ = ["SEARCH", "APPROACH", "QUENCH", "TWO_PI", "Vehicles", "Fires", "Seen", "vehicles",
+           "fires", "seen", "commands", "heading_of", "fire_update", "fire_area",
+           "approach_target", "within_spray_of_front", "approach", "begin_tick", "drop_lost",
+           "command_front", "to_waypoint", "reached"]
 
 SEARCH, APPROACH, QUENCH = 0, 1, 2
+TWO_PI = 2.0 * math.pi
 
 
-@dataclass
-class FireKnowledge:
-    """What the planner knows of one fire (from its own vehicles' thermal imagers)."""
-
-    centre: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
-    a: float = np.nan
-    b: float = np.nan
-    theta: float = 0.0                # orientation of semi-axis a (Observation.fire_theta)
-    detected_at: float = np.nan       # first time a vehicle saw it with P > gamma
-    out: bool = False                 # declared out by the planner
-    quenchers: list[int] = field(default_factory=list)   # vehicle ids, in joining order
-
-    @property
-    def known(self) -> bool:
-        return bool(np.isfinite(self.a))
-
-    @property
-    def area(self) -> float:
-        return float(np.pi * self.a * self.b) if self.known else 0.0
-
-    def update(self, obs: Observation, j: int) -> None:
-        if np.isfinite(obs.fire_a[j]):
-            self.centre = obs.fire_centre[j].copy()
-            self.a = float(obs.fire_a[j])
-            self.b = float(obs.fire_b[j])
-            if obs.fire_theta is not None:
-                self.theta = float(obs.fire_theta[j])
+class Vehicles(NamedTuple):
+    role: np.ndarray        # SEARCH, APPROACH, QUENCH
+    fire_of: np.ndarray     # the fire approached or quenched, -1
+    wp: np.ndarray          # (n, 2) search waypoint, NaN for none
+    theta: np.ndarray       # parametric angle on the front (eq 21)
+    theta_r: np.ndarray     # eq 19's reference angle (MSCIDC)
+    mu: np.ndarray          # eq 20's direction (MSCIDC)
+    sector: np.ndarray      # eq 18's sector index (MSCIDC)
+    alive: np.ndarray       # answering (and on duty) this tick
+    p_last: np.ndarray      # OMS on the imager: the reading at the last waypoint
 
 
-def empty_commands(obs: Observation) -> Commands:
-    return Commands(p_ref=obs.p.copy(), v_ff=np.zeros_like(obs.p), spray=np.zeros(obs.n, dtype=bool))
+class Fires(NamedTuple):
+    """What the planner knows of the fires, one row per fire (from its own vehicles' imagers)."""
+    centre: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    theta: np.ndarray       # orientation of semi-axis a (wind-driven fires)
+    detected_at: np.ndarray
+    out: np.ndarray         # declared out by the planner
+    quen: np.ndarray        # (n_f, n) quenchers, in joining order; nq of them
+    nq: np.ndarray
+    fsw: np.ndarray         # (n_f, S) swarms on the fire, in joining order; nfs of them
+    nfs: np.ndarray
+    remainder: np.ndarray   # DFC rule 2: the running remainder of sprayers on burning fuel
+    buffer: np.ndarray      # DFC rule 2: formation-seconds lost to overlapped footprints
 
 
-def approach_targets(p: np.ndarray, fk: FireKnowledge) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Nearest front points of the known profile for vehicles at ``p`` (m, 2).
+class Seen(NamedTuple):
+    """The seam's Observation (vehicle_sim.seam) as the compiled tick takes it."""
+    t: float
+    p: np.ndarray
+    v: np.ndarray
+    T: np.ndarray
+    dTdt: np.ndarray
+    P: np.ndarray
+    fire_centre: np.ndarray
+    fire_a: np.ndarray
+    fire_b: np.ndarray
+    alive: np.ndarray
+    fire_theta: np.ndarray
+    water_kg: np.ndarray
+    battery_frac: np.ndarray
+    docked: np.ndarray
 
-    Returns (targets, distance to front, parametric angle of the nearest point in the fire's
-    frame).  On a rotated fire (theta != 0) the query is rotated into the fire's frame and the
-    target back (``vehicle_sim.world.ellipse``); theta = 0 computes exactly the paper's axis-aligned
-    form."""
-    dx = p[:, 0] - fk.centre[0]
-    dy = p[:, 1] - fk.centre[1]
-    d, t = signed_distance_to_front(dx, dy, fk.a, fk.b, fk.theta)
-    if fk.theta == 0.0:
-        tgt = np.stack([fk.centre[0] + fk.a * np.cos(t), fk.centre[1] + fk.b * np.sin(t)], axis=1)
-    else:
-        tgt = np.stack(front_point(fk.centre[0], fk.centre[1], fk.a, fk.b, t, fk.theta), axis=1)
-    return tgt, d, t
+
+def vehicles(n: int) -> Vehicles:
+    return Vehicles(np.full(n, SEARCH, dtype=np.int64), np.full(n, -1, dtype=np.int64),
+                    np.full((n, 2), np.nan), np.zeros(n), np.zeros(n), np.ones(n),
+                    np.full(n, -1, dtype=np.int64), np.ones(n, dtype=np.bool_), np.zeros(n))
 
 
-def heading_of(v: np.ndarray, fallback: float) -> float:
+def fires(n_f: int, n: int, n_s: int) -> Fires:
+    return Fires(np.full((n_f, 2), np.nan), np.full(n_f, np.nan), np.full(n_f, np.nan),
+                 np.zeros(n_f), np.full(n_f, np.nan), np.zeros(n_f, dtype=np.bool_),
+                 np.zeros((n_f, n), dtype=np.int64), np.zeros(n_f, dtype=np.int64),
+                 np.zeros((n_f, max(n_s, 1)), dtype=np.int64), np.zeros(n_f, dtype=np.int64),
+                 np.zeros(n_f), np.zeros(n_f))
+
+
+def seen(obs: Observation) -> Seen:
+    """An Observation as the tick takes it (contiguous float64 / bool arrays), the seam's
+    optional fields filled with what None means: orientation 0 (the paper's fires), an
+    unlimited tank (inf) and battery (1.0), docked 0 (free)."""
+    f = np.ascontiguousarray
+    n, n_f = obs.n, obs.fire_a.shape[0]
+    theta = np.zeros(n_f) if obs.fire_theta is None else f(obs.fire_theta, dtype=float)
+    water = np.full(n, np.inf) if obs.water_kg is None else f(obs.water_kg, dtype=float)
+    frac = np.ones(n) if obs.battery_frac is None else f(obs.battery_frac, dtype=float)
+    docked = np.zeros(n, np.int8) if obs.docked is None else f(obs.docked, dtype=np.int8)
+    return Seen(float(obs.t), f(obs.p, dtype=float), f(obs.v, dtype=float),
+                f(obs.T, dtype=float), f(obs.dTdt, dtype=float), f(obs.P, dtype=float),
+                f(obs.fire_centre, dtype=float), f(obs.fire_a, dtype=float),
+                f(obs.fire_b, dtype=float), f(obs.alive, dtype=bool), theta, water, frac, docked)
+
+
+def commands(n: int) -> Commands:
+    """The arrays a tick writes its commands into."""
+    return Commands(p_ref=np.empty((n, 2)), v_ff=np.empty((n, 2)), spray=np.empty(n, dtype=bool))
+
+
+@njit(cache=True)
+def heading_of(vx, vy, fallback):
     """Direction of a velocity vector, or ``fallback`` when the vehicle is (nearly) still."""
-    if v[0] * v[0] + v[1] * v[1] < 1.0:
+    if vx * vx + vy * vy < 1.0:
         return fallback
-    return math.atan2(v[1], v[0])     # libm, as the compiled planner
+    return math.atan2(vy, vx)
+
+
+@njit(cache=True)
+def fire_update(j, F, obs):
+    """Take fire j's reported profile (and orientation), if one is reported."""
+    if np.isfinite(obs.fire_a[j]):
+        F.centre[j, 0] = obs.fire_centre[j, 0]
+        F.centre[j, 1] = obs.fire_centre[j, 1]
+        F.a[j] = obs.fire_a[j]
+        F.b[j] = obs.fire_b[j]
+        F.theta[j] = obs.fire_theta[j]
+
+
+@njit(cache=True)
+def fire_area(j, F):
+    """A_f of the known profile (0 for a fire not seen yet)."""
+    return math.pi * F.a[j] * F.b[j] if np.isfinite(F.a[j]) else 0.0
+
+
+@njit(cache=True)
+def approach_target(px, py, cx, cy, a, b, theta_f):
+    """The nearest front point of a known profile: (target x, target y, signed distance,
+    parametric angle); on a fire of orientation theta_f the query in the fire's frame and the
+    target back (vehicle_sim.world.ellipse), theta_f = 0 exactly the paper's axis-aligned form."""
+    u, w = to_fire_frame(px - cx, py - cy, theta_f)
+    d, t = signed_distance(u, w, a, b)
+    if theta_f == 0.0:
+        return cx + a * math.cos(t), cy + b * math.sin(t), d, t
+    fu = a * math.cos(t)
+    fw = b * math.sin(t)
+    c = math.cos(theta_f)
+    s = math.sin(theta_f)
+    return cx + (c * fu - s * fw), cy + (s * fu + c * fw), d, t
+
+
+@njit(cache=True)
+def within_spray_of_front(k, j, p, F, tp):
+    """|d| of vehicle k to fire j's known front within spray range."""
+    _, _, d, _ = approach_target(p[k, 0], p[k, 1], F.centre[j, 0], F.centre[j, 1], F.a[j],
+                                 F.b[j], F.theta[j])
+    return abs(d) <= tp.spray_range_m
+
+
+@njit(cache=True)
+def approach(k, j, obs, F, V, tp, p_ref):
+    """Vehicle k approaching fire j flies to the nearest front point; on arrival (within spray
+    range and seeing the fire) it becomes a quencher at that angle, last in joining order."""
+    p = obs.p
+    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], F.centre[j, 0], F.centre[j, 1], F.a[j],
+                                    F.b[j], F.theta[j])
+    p_ref[k, 0] = tx
+    p_ref[k, 1] = ty
+    if abs(d) <= tp.spray_range_m and obs.P[k, j] > tp.gamma:
+        V.role[k] = QUENCH
+        V.theta[k] = tk
+        F.quen[j, F.nq[j]] = k
+        F.nq[j] += 1
+        return True
+    return False
+
+
+@njit(cache=True)
+def begin_tick(V, obs, p_ref, v_ff, spray):
+    """Liveness from the link; the empty commands (hold position, no feed-forward, no spray)."""
+    for k in range(obs.p.shape[0]):
+        V.alive[k] = obs.alive[k]
+        p_ref[k, 0] = obs.p[k, 0]
+        p_ref[k, 1] = obs.p[k, 1]
+        v_ff[k, 0] = 0.0
+        v_ff[k, 1] = 0.0
+        spray[k] = False
+
+
+@njit(cache=True)
+def drop_lost(j, F, alive):
+    """Remove lost vehicles from fire j's quenchers, keeping the joining order; True if any."""
+    c = 0
+    for m in range(F.nq[j]):
+        k = F.quen[j, m]
+        if alive[k]:
+            F.quen[j, c] = k
+            c += 1
+    lost = c < F.nq[j]
+    F.nq[j] = c
+    return lost
+
+
+@njit(cache=True)
+def command_front(k, j, F, th, th_dot, p_ref, v_ff, spray):
+    """Fly vehicle k to fire j's front waypoint at angle th with its feed-forward, spraying
+    (eq 21)."""
+    px, py, vx, vy = front_point(F.centre[j, 0], F.centre[j, 1], F.a[j], F.b[j], th, th_dot,
+                                 F.theta[j])
+    p_ref[k, 0] = px
+    p_ref[k, 1] = py
+    v_ff[k, 0] = vx
+    v_ff[k, 1] = vy
+    spray[k] = True
+
+
+@njit(cache=True)
+def to_waypoint(p, wp, k):
+    """Vehicle k's distance to its waypoint (NaN without one)."""
+    gx = p[k, 0] - wp[k, 0]
+    gy = p[k, 1] - wp[k, 1]
+    return math.sqrt(gx * gx + gy * gy)
+
+
+@njit(cache=True)
+def reached(p, wp, k, tol):
+    """Vehicle k is within ``tol`` of its waypoint, or has none (NaN)."""
+    return not (to_waypoint(p, wp, k) >= tol)

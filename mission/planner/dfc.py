@@ -5,9 +5,10 @@ angular velocity omega, each steering by the angular gap to its succeeding neigh
 
     theta_dot_i = omega + K_d (Delta_i - 2 pi / N),   Delta_i = (theta_{i+1} - theta_i) mod 2 pi
 
-so the formation converges to equal angular spacing.  Nothing stops two UAVs' spray footprints
-from overlapping while they converge or once the shrinking front is shorter than their summed
-swaths; the world then wastes that water (``vehicle_sim.world.spray_coverage``).
+so the formation converges to equal angular spacing (explicit Euler at the planner period, stable
+for K_d dt < 1).  Nothing stops two UAVs' spray footprints from overlapping while they converge
+or once the shrinking front is shorter than their summed swaths; the world then wastes that water
+(``vehicle_sim.world.spray_coverage``).
 
 With ``baselines.dfc_rules = "oms"`` the two rules the MSCIDC paper states for OMS's DFC (Sec. I)
 apply on top, each UAV quenching a footprint of area A_fp (``baselines.dfc_footprint_m2``):
@@ -30,48 +31,48 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-__all__ = ["successor_gaps", "dfc_step", "may_join", "effective_sprayers", "buffer_fraction",
-           "sprayers_on"]
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-TWO_PI = 2.0 * np.pi
+from mission.planner.common import TWO_PI, command_front, fire_area  # noqa: E402
+from mission.planner.mitigation import nominal_angular_velocity  # noqa: E402
+
+__all__ = ["successor_gaps", "may_join", "effective_sprayers", "buffer_fraction", "sprayers_on",
+           "formation"]
 
 
-def successor_gaps(theta: np.ndarray) -> np.ndarray:
-    """Delta_i: angle from each UAV to the next one ahead (counter-clockwise), 2 pi for N = 1."""
-    n = theta.size
-    if n == 1:
-        return np.array([TWO_PI])
-    th = np.mod(theta, TWO_PI)
-    order = np.argsort(th, kind="stable")
-    s = th[order]
-    gaps_sorted = np.diff(np.concatenate([s, s[:1] + TWO_PI]))
+@njit(cache=True)
+def successor_gaps(th, n):
+    """Delta_i for th[:n] (angles in [0, 2 pi)): the angle from each UAV to the next one ahead
+    (counter-clockwise), 2 pi for N = 1; equal angles in joining order (a stable sort)."""
     gaps = np.empty(n)
-    gaps[order] = gaps_sorted
+    if n == 1:
+        gaps[0] = TWO_PI
+        return gaps
+    order = np.argsort(th[:n], kind="mergesort")
+    for m in range(n):
+        nxt = th[order[m + 1]] if m + 1 < n else th[order[0]] + TWO_PI
+        gaps[order[m]] = nxt - th[order[m]]
     return gaps
 
 
-def dfc_step(theta: np.ndarray, omega: float, k_d: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """One DFC step (explicit Euler at the planner period; stable for k_d dt < 1)."""
-    n = theta.size
-    theta_dot = omega + k_d * (successor_gaps(theta) - TWO_PI / n)
-    return np.mod(theta + theta_dot * dt, TWO_PI), theta_dot
-
-
-# -- the two rules of OMS's DFC (dfc_rules = "oms") --------------------------------------------------
-def may_join(n_committed: int, area_m2: float, footprint_m2: float) -> bool:
+@njit(cache=True)
+def may_join(n_committed, area_m2, footprint_m2):
     """Rule 1: one more UAV keeps the cumulative footprint within the fire, (N+1) A_fp <= A_f;
     a fire nobody is committed to is always taken up."""
     return n_committed == 0 or (n_committed + 1) * footprint_m2 <= area_m2
 
 
-def effective_sprayers(n: int, area_m2: float, footprint_m2: float) -> float:
+@njit(cache=True)
+def effective_sprayers(n, area_m2, footprint_m2):
     """Rule 2: footprints' worth of water that meets burning fuel, min(N, max(1, A_f / A_fp)).
     One UAV always quenches at r_q (eq 13 with N = 1): overlap is between UAVs' footprints."""
     return min(float(n), max(1.0, area_m2 / footprint_m2))
 
 
-def buffer_fraction(n: int, area_m2: float, footprint_m2: float) -> float:
+@njit(cache=True)
+def buffer_fraction(n, area_m2, footprint_m2):
     """Rule 2: share of the formation's quench lost to re-quenching the overlap,
     1 - n_eff / N: (N A_fp - A_f) / (N A_fp) when A_fp <= A_f < N A_fp, 0 when A_f >= N A_fp."""
     if n == 0:
@@ -79,9 +80,33 @@ def buffer_fraction(n: int, area_m2: float, footprint_m2: float) -> float:
     return 1.0 - effective_sprayers(n, area_m2, footprint_m2) / n
 
 
-def sprayers_on(remainder: float, n_eff: float) -> tuple[int, float]:
+@njit(cache=True)
+def sprayers_on(remainder, n_eff):
     """How many sprayers meet burning fuel this tick, and the remainder carried to the next: the
     running sum of n_eff, so the count averages n_eff exactly (deterministic, no random draw)."""
     total = remainder + n_eff
     k = int(math.floor(total))
     return k, total - k
+
+
+@njit(cache=True)
+def formation(j, F, V, tp, th, p_ref, v_ff, spray):
+    """One DFC step of fire j's quenchers along its front (eq 21's waypoints), with rule 2's
+    sprayers when the rules are on; ``th``: scratch of n angles."""
+    n = F.nq[j]
+    omega = nominal_angular_velocity(tp.quench_speed_mps, F.a[j], F.b[j])
+    for m in range(n):
+        th[m] = V.theta[F.quen[j, m]] % TWO_PI
+    gaps = successor_gaps(th, n)
+    k_on = n
+    if tp.dfc_rules:                                    # rule 2: overlapped footprints
+        area = fire_area(j, F)
+        n_eff = effective_sprayers(n, area, tp.dfc_footprint_m2)
+        k_on, F.remainder[j] = sprayers_on(F.remainder[j], n_eff)
+        F.buffer[j] += buffer_fraction(n, area, tp.dfc_footprint_m2) * tp.dt
+    for m in range(n):
+        k = F.quen[j, m]
+        th_dot = omega + tp.dfc_gain * (gaps[m] - TWO_PI / n)
+        V.theta[k] = (V.theta[k] + th_dot * tp.dt) % TWO_PI
+        command_front(k, j, F, V.theta[k], th_dot, p_ref, v_ff, spray)
+        spray[k] = m < k_on

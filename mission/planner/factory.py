@@ -15,17 +15,17 @@ METHODS = tuple(BUILTINS)      # the paper's five, in the order of Table III's d
 
 
 def make_planner(method: str, params: PlannerParams, swarm_sizes: list[int],
-                 rng: np.random.Generator, compiled: bool = True):
+                 rng: np.random.Generator):
     """The planner ``method`` names (a registered name or ``module:Class``).  A built-in is its
-    compiled planner (the default, what every link flies) or, ``compiled=False``, the readable
-    NumPy version it is tested against (same commands bit for bit).  A plug-in is built from
-    ``(params, swarm_sizes, rng)`` and wrapped in the seam's boundary check (``CheckedPlanner``)."""
-    return build_planner(resolve(method), params, swarm_sizes, rng, compiled=compiled)
+    compiled planner (``mission.planner.builtin``), what every link flies.  A plug-in is built
+    from ``(params, swarm_sizes, rng)`` and wrapped in the seam's boundary check
+    (``CheckedPlanner``)."""
+    return build_planner(resolve(method), params, swarm_sizes, rng)
 
 
 def build_planner(spec: PlannerSpec, params: PlannerParams, swarm_sizes: list[int],
-                  rng: np.random.Generator, compiled: bool = True):
-    factory = spec.factory if compiled else getattr(spec.factory, "readable", spec.factory)
+                  rng: np.random.Generator):
+    factory = spec.factory
     if spec.builtin:
         return factory(params, list(swarm_sizes), rng)
     try:

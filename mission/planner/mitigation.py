@@ -12,23 +12,30 @@ On a wind-driven fire (orientation theta_f != 0, docs/wind.md) theta is the para
 the fire's own frame and eq 21's offset is rotated by theta_f: p_r = C_f + R(theta_f) [a cos theta,
 b sin theta] (the sectors of eq 18 are equal-area in any frame: a rotation keeps areas).
 
-The linear law is integrated exactly over a planner period.
+The linear law is integrated exactly over a planner period.  Compiled (numba); ``front_waypoint``
+is eq 21 for Python callers (plug-in planners, examples/lawnmower.py).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numba import njit
 
-__all__ = ["nominal_angular_velocity", "angular_step", "to_and_fro", "front_waypoint"]
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+
+__all__ = ["nominal_angular_velocity", "angular_step", "to_and_fro", "front_point",
+           "front_waypoint"]
 
 
-def nominal_angular_velocity(speed_mps: float, a: float, b: float) -> float:
+@njit(cache=True)
+def nominal_angular_velocity(speed_mps, a, b):
     """omega giving a mean ground speed ``speed_mps`` along the front (r_eff = sqrt((a^2+b^2)/2))."""
-    r_eff = np.sqrt(0.5 * (a * a + b * b))
+    r_eff = math.sqrt(0.5 * (a * a + b * b))
     return speed_mps / max(r_eff, 1.0)
 
 
+@njit(cache=True)
 def angular_step(theta, theta_r, mu, omega, k_m, dt):
     """Exact solution of eq 19 over dt with mu and omega held.
 
@@ -38,40 +45,49 @@ def angular_step(theta, theta_r, mu, omega, k_m, dt):
     """
     e = theta - theta_r
     e_star = -(1.0 - mu) * omega / k_m
-    decay = math.exp(k_m * dt)          # libm, as the compiled planner
-    e_new = e_star + (e - e_star) * decay
+    e_new = e_star + (e - e_star) * math.exp(k_m * dt)
     theta_r_new = theta_r + mu * omega * dt
     theta_dot = omega + k_m * e_new
     return theta_r_new + e_new, theta_r_new, theta_dot
 
 
+@njit(cache=True)
 def to_and_fro(theta_r, mu, lo, hi, delta_theta):
     """Eq 20: reverse at the sector edges [lo, hi]; otherwise keep mu."""
-    mu = np.where((theta_r - lo < delta_theta) & (mu < 0), 1.0, mu)
-    mu = np.where((hi - theta_r < delta_theta) & (mu > 0), -1.0, mu)
+    if theta_r - lo < delta_theta and mu < 0:
+        mu = 1.0
+    if hi - theta_r < delta_theta and mu > 0:
+        mu = -1.0
     return mu
 
 
-def front_waypoint(centre, a, b, theta, theta_dot, fire_theta: float = 0.0):
-    """Eq 21 and its time derivative (the velocity feed-forward p_r_dot of eq 6), on a fire of
-    orientation ``fire_theta`` (0: the paper's axis-aligned form, computed exactly as before).
-    The feed-forward is eq 21's derivative at a fixed profile, as the paper's: the fire's own
-    growth and drift (at most a few dm/s) are left to the position loop."""
-    theta = np.asarray(theta, dtype=float)
-    c, s = np.cos(theta), np.sin(theta)
-    p = np.empty(theta.shape + (2,))
-    v = np.empty(theta.shape + (2,))
-    if fire_theta == 0.0:
-        p[..., 0] = centre[..., 0] + a * c
-        p[..., 1] = centre[..., 1] + b * s
-        v[..., 0] = -a * s * theta_dot
-        v[..., 1] = b * c * theta_dot
-        return p, v
-    cf, sf = math.cos(fire_theta), math.sin(fire_theta)
-    u, w = a * c, b * s                          # fire frame
-    du, dw = -a * s * theta_dot, b * c * theta_dot
-    p[..., 0] = centre[..., 0] + cf * u - sf * w
-    p[..., 1] = centre[..., 1] + sf * u + cf * w
-    v[..., 0] = cf * du - sf * dw
-    v[..., 1] = sf * du + cf * dw
+@njit(cache=True)
+def front_point(cx, cy, a, b, th, th_dot, theta_f):
+    """Eq 21 and its time derivative (the velocity feed-forward p_r_dot of eq 6) for one angle:
+    (px, py, vx, vy), the offset rotated by the fire's orientation theta_f (0: the paper's
+    axis-aligned form).  The feed-forward is eq 21's derivative at a fixed profile, as the
+    paper's: the fire's own growth and drift (a few dm/s) are left to the position loop."""
+    c = math.cos(th)
+    s = math.sin(th)
+    if theta_f == 0.0:
+        return cx + a * c, cy + b * s, -a * s * th_dot, b * c * th_dot
+    cf = math.cos(theta_f)
+    sf = math.sin(theta_f)
+    u, w = a * c, b * s                                  # fire frame
+    du, dw = -a * s * th_dot, b * c * th_dot
+    return cx + cf * u - sf * w, cy + sf * u + cf * w, cf * du - sf * dw, sf * du + cf * dw
+
+
+def front_waypoint(centre, a: float, b: float, theta, theta_dot,
+                   fire_theta: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Eq 21 for Python callers: ``front_point`` at each angle of ``theta`` (a scalar or an
+    array; ``theta_dot`` broadcast to it), returning (p_r, p_r_dot) of shape theta.shape + (2,)."""
+    th = np.asarray(theta, dtype=float)
+    th_dot = np.broadcast_to(np.asarray(theta_dot, dtype=float), th.shape)
+    p = np.empty(th.shape + (2,))
+    v = np.empty(th.shape + (2,))
+    cx, cy = float(centre[0]), float(centre[1])
+    for i in np.ndindex(th.shape):
+        p[i + (0,)], p[i + (1,)], v[i + (0,)], v[i + (1,)] = front_point(
+            cx, cy, float(a), float(b), float(th[i]), float(th_dot[i]), float(fire_theta))
     return p, v

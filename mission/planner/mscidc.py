@@ -5,504 +5,399 @@ Information structure: a swarm decides from its own members' sensing only (Y_si 
 except for the global inter-swarm cooperation of merging and repulsion, which knows which fires are
 under mitigation, by how many swarms, and their areas.  The number of fires n_f is assumed known
 (the paper's assumption behind F_r in eq 22).
+
+``mscidc_tick`` is one planner period, Algorithm 1's steps in order (compiled, each step a
+function below built from the equation modules); ``MSCIDCPlanner`` the planner object around it.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
-from mission.planner.common import (APPROACH, QUENCH, SEARCH, FireKnowledge, approach_targets,
-                                    empty_commands, heading_of)
-from mission.planner.merging import merge_condition, repelled
-from mission.planner.mitigation import (angular_step, front_waypoint, nominal_angular_velocity,
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+
+from mission.planner import common as c  # noqa: E402
+from mission.planner import resources as res  # noqa: E402
+from mission.planner.common import APPROACH, SEARCH  # noqa: E402
+from mission.planner.merging import (begin_repulsion, end_repulsion_legs,  # noqa: E402
+                                     global_recruitment, join, may_merge)
+from mission.planner.mitigation import (angular_step, nominal_angular_velocity,  # noqa: E402
                                         to_and_fro)
-from mission.planner.params import PlannerParams
-from mission.planner.resources import BATTERY, ON_DUTY, WATER, ResourcePolicy
-from mission.planner.search import (cone_half_angle, max_information_member, search_angles,
-                                    search_waypoints)
-from mission.planner.sectors import sector_bounds_parametric
-from mission.planner.swarm import (attract_waypoints, keep_in_projected_boundary,
-                                   reflect_into_area, swarm_centre)
-from mission.planner.walks import brownian_legs, levy_legs
-from vehicle_sim.seam import Commands, Observation
+from mission.planner.params import PlannerParams, tick_params  # noqa: E402
+from mission.planner.search import (LEADER, PER_MEMBER, free_member_waypoints,  # noqa: E402
+                                    member_waypoints, swarm_waypoints)
+from mission.planner.sectors import assign_sectors, sector_bounds  # noqa: E402
+from mission.planner.swarm import live_members, swarm_centre, swarm_commands, swarms  # noqa: E402
+from vehicle_sim.seam import Commands, Observation  # noqa: E402
 
-__all__ = ["MSCIDCPlanner"]
+__all__ = ["mscidc_tick", "MSCIDCPlanner"]
+
+
+# -- fires: knowledge, out -------------------------------------------------------------------------
+@njit(cache=True)
+def _drop_lost_vehicles(V, F):
+    """A lost vehicle leaves its sector: the front is re-divided among the quenchers left."""
+    for j in range(F.a.shape[0]):
+        if c.drop_lost(j, F, V.alive):
+            assign_sectors(j, F, V)
+
+
+@njit(cache=True)
+def _swarms_see(j, S, V, F, obs, tp, live):
+    """Some live member of the swarms on fire j sees it (P > gamma)."""
+    sees = False
+    for s in range(F.nfs[j]):
+        nl = live_members(S, V.alive, F.fsw[j, s], live)
+        for m in range(nl):
+            if obs.P[live[m], j] > tp.gamma:
+                sees = True
+    return sees
+
+
+@njit(cache=True)
+def _front_reached_unseen(j, S, V, F, obs, tp, live):
+    """Every quencher may have been away when the fire went out: an approacher of its swarms
+    within spray range of the known front that sees nothing finds it out."""
+    if not np.isfinite(F.a[j]):
+        return False
+    for s in range(F.nfs[j]):
+        nl = live_members(S, V.alive, F.fsw[j, s], live)
+        for m in range(nl):
+            k = live[m]
+            if V.role[k] == APPROACH and c.within_spray_of_front(k, j, obs.p, F, tp):
+                return True
+    return False
+
+
+@njit(cache=True)
+def _fire_out(j, S, V, F):
+    """Fire j is out: its swarms search again, from new waypoints."""
+    F.out[j] = True
+    for s in range(F.nfs[j]):
+        i = F.fsw[j, s]
+        S.fire[i] = -1
+        S.replan[i] = True
+        for k in range(S.bounds[i], S.bounds[i + 1]):
+            V.role[k] = SEARCH
+            V.fire_of[k] = -1
+    F.nfs[j] = 0
+    F.nq[j] = 0
+
+
+@njit(cache=True)
+def _update_fire_knowledge(S, V, F, obs, tp, policy_on, live):
+    """Fire knowledge through the swarms on each fire; nobody on the front sees it: out."""
+    for j in range(F.a.shape[0]):
+        if F.out[j] or F.nfs[j] == 0:
+            continue
+        if _swarms_see(j, S, V, F, obs, tp, live):
+            c.fire_update(j, F, obs)
+        elif F.nq[j] > 0 or (policy_on and _front_reached_unseen(j, S, V, F, obs, tp, live)):
+            _fire_out(j, S, V, F)
+
+
+# -- encounters: detection, merging, repulsion ------------------------------------------------------
+@njit(cache=True)
+def _encounter_candidates(S, V, F, obs, tp):
+    """Searching swarms whose live members sense a burning fire (P > gamma0)."""
+    cand = np.zeros(S.fire.shape[0], dtype=np.bool_)
+    for i in range(S.fire.shape[0]):
+        if S.fire[i] >= 0:
+            continue
+        for k in range(S.bounds[i], S.bounds[i + 1]):
+            if V.alive[k]:
+                for j in range(F.a.shape[0]):
+                    if not F.out[j] and obs.P[k, j] > tp.gamma0:
+                        cand[i] = True
+    return cand
+
+
+@njit(cache=True)
+def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
+    """Swarm i meets the fires it senses, in fire order: it takes up a fire nobody mitigates when
+    a member detects it (P > gamma); it joins one another swarm mitigates when eq 22 holds, else
+    it is repelled (once per leg)."""
+    for j in range(F.a.shape[0]):
+        if F.out[j]:
+            continue
+        pmax = obs.P[live[0], j]
+        for m in range(1, nl):
+            pmax = max(pmax, obs.P[live[m], j])
+        if F.nfs[j] == 0:
+            if pmax > tp.gamma:                                    # a member detects fire j
+                c.fire_update(j, F, obs)
+                join(i, j, obs.t, S, V, F)
+                return
+        elif pmax > tp.gamma0:                                     # another swarm mitigates it
+            if may_merge(j, F, f_r, tp):                           # eq 22
+                join(i, j, obs.t, S, V, F)
+                return
+            if tp.repulsion and np.isnan(S.repel_phi[i]):
+                begin_repulsion(S, i, live, nl, obs, rng)
+
+
+@njit(cache=True)
+def _encounters(S, V, F, obs, f_r, rng, tp, live):
+    cand = _encounter_candidates(S, V, F, obs, tp)
+    for i in range(S.fire.shape[0]):
+        if not cand[i]:
+            continue
+        nl = live_members(S, V.alive, i, live)
+        if nl > 0:
+            _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp)
+
+
+# -- search (eqs 3-4, 14-17) -------------------------------------------------------------------------
+@njit(cache=True)
+def _replan_leader(i, live, nl, due, S, V, obs, rng, tp):
+    """"leader": the swarm replans (k*'s leg) when its leader reaches the destination (or is
+    lost); in between every member that reaches its own waypoint replans around it."""
+    tol = tp.waypoint_tolerance_m
+    lead = S.leader[i]
+    swarm_due = S.replan[i] or lead < 0
+    if not swarm_due:
+        swarm_due = not V.alive[lead] or c.reached(obs.p, V.wp, lead, tol)
+    if swarm_due:
+        ks = swarm_waypoints(S, i, live, nl, obs, V.wp, rng, tp)
+        S.leader[i] = live[ks]
+        S.dest[i, 0] = V.wp[live[ks], 0]
+        S.dest[i, 1] = V.wp[live[ks], 1]
+        return
+    nd = 0
+    for m in range(nl):
+        if c.reached(obs.p, V.wp, live[m], tol):
+            due[nd] = live[m]
+            nd += 1
+    if nd > 0:
+        free_member_waypoints(S, i, live, nl, due, nd, obs, V.wp, rng, tp)
+
+
+@njit(cache=True)
+def _replan_members(i, live, nl, due, S, V, obs, rng, tp):
+    """"per_member": every member replans on reaching its own waypoint (all of them after a
+    swarm-wide event)."""
+    nd = 0
+    for m in range(nl):
+        k = live[m]
+        if S.replan[i]:
+            V.wp[k, 0] = np.nan
+            V.wp[k, 1] = np.nan
+            due[nd] = k
+            nd += 1
+        elif c.reached(obs.p, V.wp, k, tp.waypoint_tolerance_m):
+            due[nd] = k
+            nd += 1
+    if nd > 0:
+        member_waypoints(S, i, live, nl, due, nd, obs, V.wp, rng, tp)
+
+
+@njit(cache=True)
+def _search(S, V, obs, rng, tp, live, p_ref):
+    """Every searching swarm with a live member replans where a waypoint is reached (or missing),
+    then flies eq 4; a tick on a repulsion leg is counted."""
+    due = np.empty(obs.p.shape[0], dtype=np.int64)
+    for i in range(S.fire.shape[0]):
+        if S.fire[i] >= 0:
+            continue
+        nl = live_members(S, V.alive, i, live)
+        if nl == 0:
+            continue
+        need = S.replan[i]
+        for m in range(nl):
+            if c.reached(obs.p, V.wp, live[m], tp.waypoint_tolerance_m):
+                need = True
+        if tp.member_waypoints == LEADER:
+            _replan_leader(i, live, nl, due, S, V, obs, rng, tp)
+        elif tp.member_waypoints == PER_MEMBER:
+            _replan_members(i, live, nl, due, S, V, obs, rng, tp)
+        elif need:                                    # "swarm": everyone when anyone arrives
+            swarm_waypoints(S, i, live, nl, obs, V.wp, rng, tp)
+        swarm_commands(S, i, V.alive, obs.p, V.wp, tp.swarm_radius_m, p_ref)
+        if not np.isnan(S.repel_phi[i]):
+            S.repel_n[i, 2] += tp.dt
+
+
+# -- divide-and-conquer mitigation (eqs 18-21) -------------------------------------------------------
+@njit(cache=True)
+def _arrivals(j, S, V, F, obs, tp, live, p_ref):
+    """The approachers of fire j's swarms fly to its front; arrivals re-divide it (eq 18)."""
+    arrived = False
+    for s in range(F.nfs[j]):
+        nl = live_members(S, V.alive, F.fsw[j, s], live)
+        for m in range(nl):
+            k = live[m]
+            if V.role[k] == APPROACH and c.approach(k, j, obs, F, V, tp, p_ref):
+                V.mu[k] = 1.0
+                arrived = True
+    if arrived:
+        assign_sectors(j, F, V)
+
+
+@njit(cache=True)
+def _quench(j, V, F, tp, p_ref, v_ff, spray):
+    """Fire j's quenchers sweep their sectors to and fro (eqs 19-20) on eq 21's waypoints."""
+    n = F.nq[j]
+    omega = nominal_angular_velocity(tp.quench_speed_mps, F.a[j], F.b[j])
+    for m in range(n):
+        k = F.quen[j, m]
+        lo, hi = sector_bounds(V.sector[k], n)
+        V.mu[k] = to_and_fro(V.theta_r[k], V.mu[k], lo, hi, tp.delta_theta)     # eq 20
+        th, V.theta_r[k], th_dot = angular_step(V.theta[k], V.theta_r[k], V.mu[k], omega,
+                                                tp.k_m, tp.dt)                  # eq 19
+        V.theta[k] = th
+        c.command_front(k, j, F, th, th_dot, p_ref, v_ff, spray)                # eq 21
+
+
+@njit(cache=True)
+def _mitigate(S, V, F, obs, tp, live, p_ref, v_ff, spray):
+    for j in range(F.a.shape[0]):
+        if F.nfs[j] == 0 or not np.isfinite(F.a[j]):
+            continue
+        _arrivals(j, S, V, F, obs, tp, live, p_ref)
+        if F.nq[j] > 0:
+            _quench(j, V, F, tp, p_ref, v_ff, spray)
+
+
+# -- the resource policy's hooks ---------------------------------------------------------------------
+@njit(cache=True)
+def _resource_events(pol, pp, S, V, F, obs, back):
+    """The policy's departures and returns: a UAV back rejoins its swarm's task (it approaches
+    the swarm's fire while that burns, else searches from a new waypoint)."""
+    nb = res.policy_events(pol, pp, obs, V.alive, back)
+    for m in range(nb):
+        k = back[m]
+        j = S.fire[S.of[k]]
+        if j >= 0 and not F.out[j]:
+            V.role[k] = APPROACH
+            V.fire_of[k] = j
+        else:
+            V.role[k] = SEARCH
+            V.fire_of[k] = -1
+        V.wp[k, 0] = np.nan
+        V.wp[k, 1] = np.nan
+
+
+@njit(cache=True)
+def _committed_present(j, pol, obs, S, V, F):
+    """(members committed to fire j: present, away refilling or swapping included; members on
+    its front) of the swarms on fire j."""
+    committed = 0
+    on_front = 0
+    for s in range(F.nfs[j]):
+        i = F.fsw[j, s]
+        for k in range(S.bounds[i], S.bounds[i + 1]):
+            e = pol.errand[k]
+            if obs.alive[k] and (e == res.ON_DUTY or e == res.WATER or e == res.BATTERY):
+                committed += 1
+            if V.alive[k]:
+                on_front += 1
+    return committed, on_front
+
+
+@njit(cache=True)
+def _nearest_searching_swarm(x, y, S, V, obs, live):
+    """The searching swarm with a live member whose centre (eq 3) is nearest (x, y), or -1."""
+    best = -1
+    d_best = np.inf
+    for i in range(S.fire.shape[0]):
+        if S.fire[i] >= 0 or live_members(S, V.alive, i, live) == 0:
+            continue
+        cx, cy = swarm_centre(S, i, V.alive, obs.p)
+        d = math.hypot(cx - x, cy - y)
+        if best < 0 or d < d_best:
+            best = i
+            d_best = d
+    return best
+
+
+@njit(cache=True)
+def _call_in(pol, pp, S, V, F, obs, tp, live):
+    """A fire whose members on the front fell below call_in_below_frac of those committed calls
+    in the nearest searching swarm (one per fire per period) while N_qs < delta_s."""
+    for j in range(F.a.shape[0]):
+        if F.out[j] or F.nfs[j] == 0 or not np.isfinite(F.a[j]) or F.nfs[j] >= tp.delta_s:
+            continue
+        committed, on_front = _committed_present(j, pol, obs, S, V, F)
+        if committed == 0 or on_front >= pp.call_in_frac * committed:
+            continue
+        i = _nearest_searching_swarm(F.centre[j, 0], F.centre[j, 1], S, V, obs, live)
+        if i >= 0:
+            join(i, j, obs.t, S, V, F)
+
+
+# -- Algorithm 1, one planner period -------------------------------------------------------------------
+@njit(cache=True)
+def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
+    """One planner period of MSCIDC, writing the commands into p_ref, v_ff, spray; ``pol``,
+    ``pp``: the resource policy's state and parameters (``pp.on`` false without
+    [resource_policy])."""
+    live = np.empty(obs.p.shape[0], dtype=np.int64)
+    c.begin_tick(V, obs, p_ref, v_ff, spray)
+    if pp.on:
+        _resource_events(pol, pp, S, V, F, obs, live)
+    _drop_lost_vehicles(V, F)
+    _update_fire_knowledge(S, V, F, obs, tp, pp.on, live)
+    end_repulsion_legs(S, V, obs, live, tp)
+    f_r = 0
+    for j in range(F.out.shape[0]):
+        f_r += 0 if F.out[j] else 1                       # F_r of eq 22
+    _encounters(S, V, F, obs, f_r, rng, tp, live)
+    global_recruitment(S, V, F, f_r, tp, live)
+    if pp.on:
+        _call_in(pol, pp, S, V, F, obs, tp, live)
+    _search(S, V, obs, rng, tp, live, p_ref)
+    _mitigate(S, V, F, obs, tp, live, p_ref, v_ff, spray)
+    if pp.on:
+        res.policy_command(pol, p_ref, v_ff, spray)
 
 
 class MSCIDCPlanner:
+    """MSCIDC as a planner (``step(Observation) -> Commands``): the swarms of ``swarm_sizes``,
+    their state in ``common``'s and ``swarm``'s records."""
+
     method = "MSCIDC"
+    compiled_loop = "mscidc"
 
     def __init__(self, params: PlannerParams, swarm_sizes: list[int], rng: np.random.Generator):
         self.prm = params
+        self.tp = tick_params(params)
         self.rng = rng
         self.swarm_sizes = list(swarm_sizes)
-        self.n = sum(swarm_sizes)
-        bounds = np.cumsum([0] + self.swarm_sizes)
-        self.members = [np.arange(bounds[i], bounds[i + 1]) for i in range(len(swarm_sizes))]
-        self.swarm_of = np.repeat(np.arange(len(swarm_sizes)), swarm_sizes)
-        self.role = np.full(self.n, SEARCH)
-        self.fire_of = np.full(self.n, -1)
-        self.wp = np.full((self.n, 2), np.nan)
-        self.theta = np.zeros(self.n)
-        self.theta_r = np.zeros(self.n)
-        self.mu = np.ones(self.n)
-        self.sector = np.full(self.n, -1)
-        self.swarm_fire = np.full(len(swarm_sizes), -1)      # fire a swarm mitigates, -1 searching
-        self.replan = np.ones(len(swarm_sizes), dtype=bool)   # needs a new waypoint set
-        # Repulsion (Sec. III-B): the heading of the repulsion leg a swarm flies, NaN when none.
-        # Taken once when the repulsion begins and held until the leg's waypoint is reached.
-        self.repel_phi = np.full(len(swarm_sizes), np.nan)
-        # per swarm: repulsions begun, repulsion legs flown to their waypoint, seconds repelling
-        self.repel_n = np.zeros((len(swarm_sizes), 3))
-        # member_waypoints = "leader": the swarm's destination (k*'s waypoint at the last swarm
-        # replan) and that member, the leader, whose arrival replans the swarm
-        self.dest = np.full((len(swarm_sizes), 2), np.nan)
-        self.leader = np.full(len(swarm_sizes), -1)
-        self.fires = [FireKnowledge() for _ in range(params.n_fires)]
-        self.fire_swarms: list[list[int]] = [[] for _ in range(params.n_fires)]
-        self.alive = np.ones(self.n, dtype=bool)
-        self._starts = bounds[:-1]              # members of a swarm are a contiguous block
-        # the resource policy (mission/planner/resources.py), None without [resource_policy]
-        rp = getattr(params, "resources", None)
-        self.policy = ResourcePolicy(rp, self.n) if rp is not None else None
+        n = self.n = sum(swarm_sizes)
+        self.V = c.vehicles(n)
+        self.S = swarms(self.swarm_sizes)
+        self.F = c.fires(params.n_fires, n, len(swarm_sizes))
+        self.pp = res.policy_params(params.resources)
+        self.pol = res.policy_state(n)
 
-    # -- the seam ---------------------------------------------------------------------------------
     def step(self, obs: Observation) -> Commands:
-        self.alive = obs.alive.copy()
-        if self.policy is not None:
-            self._resource_events(obs)
-        self._drop_lost_vehicles()
-        self._update_fire_knowledge(obs)
-        self._end_repulsion_legs(obs)
-        for i in self._encounter_candidates(obs):
-            self._search_events(i, obs)
-        self._global_recruitment()
-        if self.policy is not None:
-            self._call_in(obs)
-        cmd = empty_commands(obs)
-        self._search(obs, cmd)
-        for j, fk in enumerate(self.fires):
-            if self.fire_swarms[j]:
-                self._mitigate(j, obs, cmd)
-        if self.policy is not None:
-            self.policy.command(cmd)
+        cmd = c.commands(obs.n)
+        mscidc_tick(self.V, self.S, self.F, c.seen(obs), self.rng, self.tp, self.pol, self.pp,
+                    cmd.p_ref, cmd.v_ff, cmd.spray)
         return cmd
 
-    # -- resources (mission/planner/resources.py; docs/resources.md) ------------------------------
-    def _resource_events(self, obs: Observation) -> None:
-        """The policy's departures and returns.  A UAV away is, to the swarm, a member that does
-        not answer: ``_drop_lost_vehicles`` takes it off its fire's quenchers and re-divides the
-        front into equal-area sectors among those left (eq 18: "The members of the swarm should
-        cover an equal non-overlapping area even when the area is shrinking")."""
-        pol = self.policy
-        back = pol.update_from(obs)
-        self.alive &= pol.on_duty
-        for k in back:
-            self._rejoin(int(k))
+    @property
+    def role(self) -> np.ndarray:
+        return self.V.role
 
-    def _rejoin(self, k: int) -> None:
-        """UAV k is back: it rejoins its swarm's task.  A swarm on a fire: k approaches the fire
-        and takes a sector when it reaches the front (sectors re-assigned, eq 18); a searching
-        swarm: k draws a new waypoint, and local attraction (eq 4) pulls it to the swarm centre
-        while it is outside the swarm boundary."""
-        j = int(self.swarm_fire[self.swarm_of[k]])
-        if j >= 0 and not self.fires[j].out:
-            self.role[k], self.fire_of[k] = APPROACH, j
-        else:
-            self.role[k], self.fire_of[k] = SEARCH, -1
-        self.wp[k] = np.nan
-
-    def _front_reached_unseen(self, j: int, group: np.ndarray, obs: Observation) -> bool:
-        """With resources, every quencher of a fire may be away when it goes out; the swarm
-        then learns it on return: an approacher within spray range of the known front that
-        sees nothing (P <= gamma) finds the fire out."""
-        fk = self.fires[j]
-        appr = group[self.role[group] == APPROACH]
-        if not appr.size or not fk.known:
-            return False
-        _, d, _ = approach_targets(obs.p[appr], fk)
-        return bool(np.any(np.abs(d) <= self.prm.spray_range_m))
-
-    def _call_in(self, obs: Observation) -> None:
-        """Eq 22 extended by "target capacity" (the paper's conclusion): a fire whose members
-        on the front fell below ``call_in_below_frac`` of the members its swarms committed
-        (those away refilling or swapping included, those lost not) calls in the nearest
-        searching swarm, one per fire per period, while N_qs < delta_s: merging's condition
-        (A_f > delta_A or F_r < delta_f) with "or short of quenchers" added.  Nearest: its
-        live members' centre (eq 3) to the fire's known centre (global inter-swarm knowledge,
-        which merging already uses)."""
-        prm = self.prm
-        frac = self.policy.prm.call_in_below_frac
-        present = obs.alive & np.isin(self.policy.errand, (ON_DUTY, WATER, BATTERY))
-        for j, fk in enumerate(self.fires):
-            swarms = self.fire_swarms[j]
-            if fk.out or not swarms or not fk.known or len(swarms) >= prm.delta_s:
-                continue
-            members = np.concatenate([self.members[i] for i in swarms])
-            committed = int(present[members].sum())
-            on_front = int(self.alive[members].sum())
-            if committed == 0 or on_front >= frac * committed:
-                continue
-            free = [i for i in range(len(self.members))
-                    if self.swarm_fire[i] < 0 and self.live_members(i).size]
-            if not free:
-                continue
-            dist = [float(np.hypot(*(swarm_centre(obs.p[self.live_members(i)]) - fk.centre)))
-                    for i in free]
-            self._join(free[int(np.argmin(dist))], j, obs.t)
-
-    # -- bookkeeping ------------------------------------------------------------------------------
-    def live_members(self, i: int) -> np.ndarray:
-        m = self.members[i]
-        return m[self.alive[m]]
+    @property
+    def swarm_of(self) -> np.ndarray:
+        return self.S.of
 
     @property
     def fires_remaining(self) -> int:
-        """F_r: fires not yet put out (n_f assumed known)."""
-        return sum(not fk.out for fk in self.fires)
+        return int(np.sum(~self.F.out))
 
     @property
     def repulsion_counts(self) -> tuple[int, int, float]:
         """(repulsions begun, repulsion legs flown to their waypoint, swarm-seconds repelled)."""
-        return (int(self.repel_n[:, 0].sum()), int(self.repel_n[:, 1].sum()),
-                float(self.repel_n[:, 2].sum()))
+        n = self.S.repel_n
+        return int(n[:, 0].sum()), int(n[:, 1].sum()), float(n[:, 2].sum())
 
     def phase_counts(self) -> tuple[int, int]:
         """(swarms searching S_s, swarms mitigating S_q), swarms with a live member only."""
-        live = [i for i in range(len(self.members)) if self.live_members(i).size]
-        q = sum(self.swarm_fire[i] >= 0 for i in live)
-        return len(live) - q, q
-
-    def _drop_lost_vehicles(self) -> None:
-        for j, fk in enumerate(self.fires):
-            lost = [k for k in fk.quenchers if not self.alive[k]]
-            if lost:
-                fk.quenchers = [k for k in fk.quenchers if self.alive[k]]
-                self._assign_sectors(j)
-
-    def _update_fire_knowledge(self, obs: Observation) -> None:
-        g = self.prm.gamma
-        for j, fk in enumerate(self.fires):
-            if fk.out:
-                continue
-            swarms = self.fire_swarms[j]
-            if not swarms:
-                continue
-            group = np.concatenate([self.live_members(i) for i in swarms])
-            sees = group[obs.P[group, j] > g]
-            if sees.size:
-                fk.update(obs, j)
-            elif fk.quenchers or (self.policy is not None
-                                  and self._front_reached_unseen(j, group, obs)):
-                self._fire_out(j)
-
-    def _fire_out(self, j: int) -> None:
-        """Nobody on the front sees the fire any more: it is out; merged swarms split and search."""
-        fk = self.fires[j]
-        fk.out = True
-        for i in self.fire_swarms[j]:
-            self.swarm_fire[i] = -1
-            self.replan[i] = True
-            m = self.members[i]
-            self.role[m] = SEARCH
-            self.fire_of[m] = -1
-        self.fire_swarms[j] = []
-        fk.quenchers = []
-
-    def _join(self, i: int, j: int, t: float) -> None:
-        """Swarm i starts mitigating fire j: local attraction of all its members to the fire."""
-        fk = self.fires[j]
-        if not self.fire_swarms[j] and np.isnan(fk.detected_at):
-            fk.detected_at = t
-        self.fire_swarms[j].append(i)
-        self.swarm_fire[i] = j
-        m = self.members[i]
-        self.role[m] = APPROACH
-        self.fire_of[m] = j
-        self.repel_phi[i] = np.nan
-
-    # -- search (eqs 14-17), detection, merging and repulsion -----------------------------------
-    def _encounter_candidates(self, obs: Observation) -> np.ndarray:
-        """Searching swarms whose live members sense (P > gamma0) a fire not yet out, ascending.
-
-        Every branch of ``_search_events`` needs P > gamma0 (detection needs P > gamma > gamma0),
-        so the other swarms need no look; this keeps a search tick vectorised."""
-        burning = np.array([not fk.out for fk in self.fires])
-        P = np.where(self.alive[:, None] & burning[None, :], obs.P, 0.0)
-        sensed = np.maximum.reduceat(P.max(axis=1), self._starts) > self.prm.gamma0
-        return np.flatnonzero(sensed & (self.swarm_fire < 0))
-
-    def _search_events(self, i: int, obs: Observation) -> None:
-        prm = self.prm
-        live = self.live_members(i)
-        if not live.size:
-            return
-        P = obs.P[live]
-        for j, fk in enumerate(self.fires):
-            if fk.out:
-                continue
-            pmax = float(P[:, j].max())
-            if not self.fire_swarms[j]:
-                if pmax > prm.gamma:                      # member k detects fire j
-                    fk.update(obs, j)
-                    self._join(i, j, obs.t)
-                    return
-            elif pmax > prm.gamma0:                       # a fire another swarm mitigates
-                if merge_condition(fk.area, self.fires_remaining, len(self.fire_swarms[j]),
-                                   prm.delta_a_m2, prm.delta_f, prm.delta_s):
-                    self._join(i, j, obs.t)               # global regulative merging
-                    return
-                if prm.repulsion == "on" and repelled(pmax, prm.gamma0, prm.gamma) \
-                        and np.isnan(self.repel_phi[i]):
-                    self._begin_repulsion(i, live, obs)
-
-    def _begin_repulsion(self, i: int, live: np.ndarray, obs: Observation) -> None:
-        """Global regulative repulsion: "The repelled swarm uses cooperative information-driven
-        exploration in the direction opposite to the maximum information direction" (Sec. III-B).
-        The heading is taken once, now, and the swarm replans one exploration leg along it; the
-        repulsion lasts until that leg's waypoint is reached (``_end_repulsion_legs``: "only after
-        reaching the current waypoint, a new waypoint is generated", Sec. III-A).  Re-deciding it
-        every tick would point it back at the fire: k*'s velocity already flies the escape."""
-        k_star = live[max_information_member(obs.dTdt[live])]
-        phi = heading_of(obs.v[k_star], self.rng.uniform(-np.pi, np.pi))
-        self.repel_phi[i] = phi + np.pi           # explore away from max information
-        self.replan[i] = True
-        self.repel_n[i, 0] += 1
-
-    def _end_repulsion_legs(self, obs: Observation) -> None:
-        """A repulsion ends where its leg does: when the swarm would replan at a reached waypoint
-        (``leg_reached``), before this tick's encounters, so a swarm still in the band at the
-        end of its leg is repelled again at once, with a new heading."""
-        for i in np.flatnonzero(~np.isnan(self.repel_phi)):
-            live = self.live_members(i)
-            if self.swarm_fire[i] >= 0 or not live.size:
-                continue
-            over, reached = self._leg_over(i, live, obs)
-            if over:
-                self.repel_phi[i] = np.nan
-                self.repel_n[i, 1] += reached
-
-    def _leg_over(self, i: int, live: np.ndarray, obs: Observation) -> tuple[bool, bool]:
-        """(the swarm's leg is over, by reaching its waypoint): the condition on which
-        ``_search`` replans the swarm.  "leader": its leader reached its waypoint (the swarm's
-        destination), or the leader is lost (over, not reached); "swarm" and "per_member": some
-        member reached its own waypoint (the swarm-wide repulsion replan drew them all).  A
-        member without a waypoint (back from an errand, ``_rejoin``) ends the leg unreached."""
-        gap = obs.p[live] - self.wp[live]
-        dist = np.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2)
-        tol = self.prm.waypoint_tolerance_m
-        over, at = ~(dist >= tol), dist < tol          # reached or no waypoint; reached
-        if self.prm.member_waypoints != "leader":
-            return bool(over.any()), bool(at.any())
-        lead = self.leader[i]
-        if lead < 0 or not self.alive[lead]:
-            return True, False
-        m = int(np.flatnonzero(live == lead)[0])
-        return bool(over[m]), bool(at[m])
-
-    def _global_recruitment(self) -> None:
-        """Late in the mission (F_r < delta_f) free swarms merge with the largest fire under
-        mitigation that has room (N_qs < delta_s): eq 22 applied by inter-swarm cooperation."""
-        prm = self.prm
-        if self.fires_remaining >= prm.delta_f:
-            return
-        for i in range(len(self.members)):
-            if self.swarm_fire[i] >= 0 or not self.live_members(i).size:
-                continue
-            cands = [j for j, fk in enumerate(self.fires)
-                     if self.fire_swarms[j] and not fk.out
-                     and merge_condition(fk.area, self.fires_remaining, len(self.fire_swarms[j]),
-                                         prm.delta_a_m2, prm.delta_f, prm.delta_s)]
-            if cands:
-                j = max(cands, key=lambda jj: self.fires[jj].area)
-                self._join(i, j, np.nan)
-
-    def _search(self, obs: Observation, cmd: Commands) -> None:
-        """All searching swarms at once: replan where needed, then local attraction."""
-        prm = self.prm
-        searching = (self.swarm_fire[self.swarm_of] < 0) & self.alive
-        if not searching.any():
-            return
-        gap = obs.p - self.wp
-        dist = np.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2)              # NaN where no waypoint yet
-        need = searching & ~(dist >= prm.waypoint_tolerance_m)        # reached, or NaN
-        if prm.member_waypoints == "per_member":
-            self._replan_members(need, obs)
-        elif prm.member_waypoints == "leader":
-            self._replan_leader(need, obs)
-        else:
-            replan = (np.logical_or.reduceat(need, self._starts) | self.replan) & (self.swarm_fire < 0)
-            replan &= np.logical_or.reduceat(searching, self._starts)
-            for i in np.flatnonzero(replan):
-                self._new_waypoints(i, self.live_members(i), obs)
-        # Local attraction: a member outside the swarm boundary (eq 4) is pulled to the centre.
-        live = self.alive[:, None]
-        counts = np.add.reduceat(self.alive.astype(float), self._starts)
-        sums = np.add.reduceat(np.where(live, obs.p, 0.0), self._starts, axis=0)
-        centre = (sums / np.maximum(counts, 1.0)[:, None])[self.swarm_of]     # eq 3
-        off = obs.p - centre
-        outside = np.sqrt(off[:, 0] ** 2 + off[:, 1] ** 2) >= prm.swarm_radius_m
-        p_ref = np.where(outside[:, None], centre, self.wp)
-        cmd.p_ref[searching] = p_ref[searching]
-        flying = np.logical_or.reduceat(searching, self._starts) & ~np.isnan(self.repel_phi)
-        self.repel_n[flying, 2] += prm.dt          # a tick of a repulsion leg
-
-    def _search_heading(self, i: int, live: np.ndarray, obs: Observation):
-        """Eqs 14-16 on the swarm's current information: (k*, phi, phi0, explore?)."""
-        prm = self.prm
-        T_s = float(obs.T[live].max())
-        k_star = live[max_information_member(obs.dTdt[live])]            # eq 14
-        phi = heading_of(obs.v[k_star], self.rng.uniform(-np.pi, np.pi))
-        repel = not np.isnan(self.repel_phi[i])
-        if repel:
-            phi = float(self.repel_phi[i])
-        phi0 = cone_half_angle(max(T_s, 0.0), prm.k_phi, prm.k_e)       # eq 16
-        return k_star, phi, phi0, T_s < prm.xi_k or repel
-
-    def _legs(self, explore: bool, size: int) -> tuple[np.ndarray, float]:
-        """Eq 17's l and L_s: Levy in exploration, Brownian (signed or |N|) in exploitation."""
-        prm = self.prm
-        if explore:
-            return levy_legs(self.rng, prm.levy_mu, prm.levy_max_leg, size), prm.levy_step_m
-        return (brownian_legs(self.rng, size, absolute=prm.brownian_leg == "abs"),
-                prm.brownian_step_m)
-
-    def _replan_members(self, need: np.ndarray, obs: Observation) -> None:
-        """Members free inside the swarm: each searching member that reached its own waypoint
-        draws a new one (Sec. III-A: "only after reaching the current waypoint, a new waypoint is
-        generated"); a swarm-wide event (start, fire out, repulsion) replans every member."""
-        for i in range(len(self.members)):
-            if self.swarm_fire[i] >= 0:
-                continue
-            live = self.live_members(i)
-            if not live.size:
-                continue
-            if self.replan[i]:
-                self.wp[live] = np.nan
-                due = live
-            else:
-                due = live[need[live]]
-            if due.size:
-                self._member_waypoints(i, live, due, obs)
-
-    def _member_waypoints(self, i: int, live: np.ndarray, due: np.ndarray,
-                          obs: Observation) -> None:
-        """Eq 17 for each member in ``due``, around the current k*, one heading and one leg each,
-        kept within the swarm boundary about the swarm's projected centre (local attraction)."""
-        prm = self.prm
-        k_star, phi, phi0, explore = self._search_heading(i, live, obs)
-        for k in due:
-            psi = search_angles(self.rng, phi, phi0, 1)                   # eq 15
-            legs, step = self._legs(explore, 1)
-            w = reflect_into_area(search_waypoints(obs.p[k_star], step, legs, psi),   # eq 17
-                                  prm.width_m, prm.height_m)[0]
-            others = live[(live != k) & np.isfinite(self.wp[live, 0])]
-            w = keep_in_projected_boundary(w, self.wp[others], prm.swarm_radius_m)
-            self.wp[k] = reflect_into_area(w[None, :], prm.width_m, prm.height_m)[0]
-        self.replan[i] = False
-
-    def _replan_leader(self, need: np.ndarray, obs: Observation) -> None:
-        """``member_waypoints = "leader"``: the swarm flies k*'s leg, its members free around it.
-
-        The swarm replans (eqs 14-17, ``_new_waypoints``) on a swarm-wide event (take-off, fire
-        out, repulsion), when its leader is lost, or when the leader (the member that was k* at
-        the last swarm replan) reaches ITS waypoint, the swarm's destination: "The information
-        structure is used by the swarm to push the swarm center towards the desired direction"
-        and "only after reaching the current waypoint, a new waypoint is generated".  Until then
-        every other member that reaches its own waypoint draws a new one
-        (``_free_member_waypoints``): "The swarm members are free to move independently within the
-        swarm boundary"."""
-        for i in range(len(self.members)):
-            if self.swarm_fire[i] >= 0:
-                continue
-            live = self.live_members(i)
-            if not live.size:
-                continue
-            lead = self.leader[i]
-            if self.replan[i] or lead < 0 or not self.alive[lead] or need[lead]:
-                self.leader[i] = self._new_waypoints(i, live, obs)
-                self.dest[i] = self.wp[self.leader[i]]
-                continue
-            due = live[need[live]]
-            if due.size:
-                self._free_member_waypoints(i, live, due, obs)
-
-    def _free_member_waypoints(self, i: int, live: np.ndarray, due: np.ndarray,
-                               obs: Observation) -> None:
-        """A member's own replan under ``member_waypoints = "leader"``: eqs 14-16 on the swarm's
-        information now (T_s, k*, phi, explore: what the swarm knows when the member arrives),
-        then for each member due its own Psi (eq 15) and leg (eq 17) from the current k*'s
-        position, kept within 0.9 r_s of the swarm's current destination (local attraction, as
-        ``_new_waypoints`` keeps every member about k*'s waypoint)."""
-        prm = self.prm
-        k_star, phi, phi0, explore = self._search_heading(i, live, obs)
-        for k in due:
-            psi = search_angles(self.rng, phi, phi0, 1)                   # eq 15
-            legs, step = self._legs(explore, 1)
-            w = reflect_into_area(search_waypoints(obs.p[k_star], step, legs, psi),   # eq 17
-                                  prm.width_m, prm.height_m)
-            w = attract_waypoints(w, self.dest[i], prm.swarm_radius_m)     # local attraction
-            self.wp[k] = reflect_into_area(w, prm.width_m, prm.height_m)[0]
-
-    def _new_waypoints(self, i: int, live: np.ndarray, obs: Observation) -> int:
-        """The first reading (``member_waypoints = "swarm"``): every member's waypoint at once,
-        clipped to 0.9 r_s of k*'s, which drives the swarm.  Returns k*."""
-        prm = self.prm
-        k_star, phi, phi0, explore = self._search_heading(i, live, obs)
-        psi = search_angles(self.rng, phi, phi0, live.size)               # eq 15
-        legs, step = self._legs(explore, live.size)   # Levy (exploration) / Brownian (exploitation)
-        wp = reflect_into_area(search_waypoints(obs.p[k_star], step, legs, psi),   # eq 17
-                               prm.width_m, prm.height_m)
-        anchor = wp[int(np.flatnonzero(live == k_star)[0])]
-        wp = attract_waypoints(wp, anchor, prm.swarm_radius_m)          # local attraction
-        self.wp[live] = reflect_into_area(wp, prm.width_m, prm.height_m)
-        self.replan[i] = False
-        return int(k_star)
-
-    # -- divide-and-conquer mitigation (eqs 18-21) -----------------------------------------------
-    def _assign_sectors(self, j: int) -> None:
-        """Equal-area sectors for the current quenchers, in the cyclic order of their angles."""
-        fk = self.fires[j]
-        q = fk.quenchers
-        if not q:
-            return
-        order = sorted(q, key=lambda k: self.theta[k] % (2 * np.pi))
-        bounds = sector_bounds_parametric(len(q))
-        for m, k in enumerate(order):
-            self.sector[k] = m
-            lo, hi = bounds[m], bounds[m + 1]
-            th = self.theta[k] % (2 * np.pi)
-            self.theta[k] = th
-            self.theta_r[k] = min(max(th, lo), hi)     # reference moves into the new sector
-
-    def _mitigate(self, j: int, obs: Observation, cmd: Commands) -> None:
-        prm = self.prm
-        fk = self.fires[j]
-        if not fk.known:
-            return
-        group = np.concatenate([self.live_members(i) for i in self.fire_swarms[j]])
-        appr = group[self.role[group] == APPROACH]
-        if appr.size:
-            tgt, d, t = approach_targets(obs.p[appr], fk)
-            cmd.p_ref[appr] = tgt
-            arrived = (np.abs(d) <= prm.spray_range_m) & (obs.P[appr, j] > prm.gamma)
-            if arrived.any():
-                for k, tk in zip(appr[arrived], t[arrived]):
-                    self.role[k] = QUENCH
-                    self.theta[k] = tk
-                    self.mu[k] = 1.0
-                    fk.quenchers.append(int(k))
-                self._assign_sectors(j)
-        q = np.asarray(fk.quenchers, dtype=int)
-        if not q.size:
-            return
-        bounds = sector_bounds_parametric(q.size)
-        lo, hi = bounds[self.sector[q]], bounds[self.sector[q] + 1]
-        omega = nominal_angular_velocity(prm.quench_speed_mps, fk.a, fk.b)
-        self.mu[q] = to_and_fro(self.theta_r[q], self.mu[q], lo, hi, prm.delta_theta)   # eq 20
-        th, th_r, th_dot = angular_step(self.theta[q], self.theta_r[q], self.mu[q], omega,
-                                        prm.k_m, prm.dt)                               # eq 19
-        self.theta[q], self.theta_r[q] = th, th_r
-        p_ref, v_ff = front_waypoint(fk.centre, fk.a, fk.b, th, th_dot, fk.theta)                 # eq 21
-        cmd.p_ref[q] = p_ref
-        cmd.v_ff[q] = v_ff
-        cmd.spray[q] = True
+        live = np.logical_or.reduceat(self.V.alive, self.S.bounds[:-1])
+        q = int(np.sum(live & (self.S.fire >= 0)))
+        return int(live.sum()) - q, q

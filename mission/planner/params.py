@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario, ScenarioError
 
-__all__ = ["PlannerParams", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS", "DFC_RULES", "OMS_VARIANTS",
+__all__ = ["PlannerParams", "TickParams", "tick_params", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS", "DFC_RULES", "OMS_VARIANTS",
            "REPULSION"]
 
 # [search] brownian_leg: eq 17's l ~ N(0, 1) as a length, |N(0, 1)| ("abs", the second reading), or
@@ -141,3 +142,54 @@ def _resource_policy(scn: Scenario, physics: PhysicsParams):
     from mission.planner.resources import battery_model, policy_params_from_scenario
     power_w, failsafe_frac = battery_model(scn)
     return policy_params_from_scenario(scn, physics, power_w, failsafe_frac)
+
+
+class TickParams(NamedTuple):
+    """PlannerParams as the compiled ticks read them: the same names, the named readings as
+    flags and codes (numba takes a NamedTuple of scalars as one typed record)."""
+    width_m: float
+    height_m: float
+    dt: float
+    gamma: float
+    gamma0: float
+    xi_k: float
+    k_phi: float
+    k_e: float
+    levy_mu: float
+    levy_max_leg: float
+    levy_step_m: float
+    brownian_step_m: float
+    brownian_abs: bool          # brownian_leg == "abs"
+    waypoint_tolerance_m: float
+    swarm_radius_m: float
+    member_waypoints: int       # MEMBER_WAYPOINTS as search.SWARM, PER_MEMBER, LEADER
+    k_m: float
+    delta_theta: float
+    quench_speed_mps: float
+    spray_range_m: float
+    delta_a_m2: float
+    delta_f: int
+    delta_s: int
+    repulsion: bool             # repulsion == "on"
+    dfc_gain: float
+    oms_cone_rad: float
+    dfc_rules: bool             # dfc_rules == "oms"
+    dfc_footprint_m2: float
+    oms_imager: bool            # oms_variant == "imager"
+
+
+# [swarm] member_waypoints as TickParams.member_waypoints (search.SWARM, PER_MEMBER, LEADER)
+MEMBER_WAYPOINT_CODES = {"swarm": 0, "per_member": 1, "leader": 2}
+
+
+def tick_params(prm: PlannerParams) -> TickParams:
+    f = float
+    return TickParams(
+        f(prm.width_m), f(prm.height_m), f(prm.dt), f(prm.gamma), f(prm.gamma0), f(prm.xi_k),
+        f(prm.k_phi), f(prm.k_e), f(prm.levy_mu), f(prm.levy_max_leg), f(prm.levy_step_m),
+        f(prm.brownian_step_m), prm.brownian_leg == "abs", f(prm.waypoint_tolerance_m),
+        f(prm.swarm_radius_m), MEMBER_WAYPOINT_CODES[prm.member_waypoints], f(prm.k_m),
+        f(prm.delta_theta), f(prm.quench_speed_mps), f(prm.spray_range_m), f(prm.delta_a_m2),
+        int(prm.delta_f), int(prm.delta_s), prm.repulsion == "on", f(prm.dfc_gain),
+        f(prm.oms_cone_rad), prm.dfc_rules == "oms", f(prm.dfc_footprint_m2),
+        prm.oms_variant == "imager")

@@ -5,7 +5,7 @@ work focuses on the allocation of firefighting tasks considering resource availa
 target capacity."  This module decides, for every method alike (MSCIDC and the four DFC
 baselines), from what the seam reports of each UAV (``water_kg``, ``battery_frac``, ``docked``):
 
-* **who leaves, and when** (``ResourcePolicy.update``), checked every planner period:
+* **who leaves, and when** (``policy_update``), checked every planner period:
   - *battery* (first: an empty battery loses the vehicle, an empty tank only a sprayer): a UAV
     leaves for a base when its charge would no longer bring it there above the autopilot's
     failsafe threshold with the documented reserve,
@@ -23,28 +23,39 @@ baselines), from what the seam reports of each UAV (``water_kg``, ``battery_frac
 
 While a UAV is away the planners treat it exactly as a vehicle that does not answer (their
 ``alive`` masked by ``on_duty``): MSCIDC re-divides the front among the quenchers left (eq 18's
-equal-area sectors re-assigned, ``MSCIDCPlanner._drop_lost_vehicles``), DFC's spacing law runs
+equal-area sectors re-assigned, ``sectors.assign_sectors``), DFC's spacing law runs
 over the remaining members (2 pi / N with the new N).  What each method does when a UAV comes
 back (it rejoins its swarm or its fire) and whom it calls in while members are away is the
 planner's own rule (mscidc.py, baselines.py; docs/resources.md).  No method sees anything the
 others do not: the same seam fields, the same sites, the same thresholds.
+
+Compiled (numba), UAV by UAV in the order of the phases below, on two records (fields named as
+the rules): ``PolicyParams`` (what the policy knows: sites, capacities, the power model, its two
+constants) and ``PolicyState`` (errand, target (n, 2), docked_seen, left, leave_time).
+``ResourcePolicyParams`` is the same knowledge as read from the scenario.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
+from numba import njit
 
-from vehicle_sim.scenario import Scenario, ScenarioError
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+
+from vehicle_sim.scenario import Scenario, ScenarioError  # noqa: E402
+from vehicle_sim.world._kernels import power_w  # noqa: E402
 
 __all__ = ["ON_DUTY", "WATER", "BATTERY", "AUTOPILOT", "DOWN", "ERRANDS",
            "DOCK_FREE", "DOCK_REFILL", "DOCK_SWAP", "DOCK_FAILSAFE", "DOCK_DOWN",
-           "ResourcePolicyParams", "ResourcePolicy", "nearest_site", "energy_to",
-           "policy_params_from_scenario"]
+           "ResourcePolicyParams", "PolicyParams", "PolicyState", "policy_params", "policy_state",
+           "nearest_site", "energy_to", "battery_need", "policy_update", "policy_events",
+           "on_duty_only",
+           "policy_command", "policy_params_from_scenario", "battery_model"]
 
-# errands (ResourcePolicy.errand)
+# errands (PolicyState.errand)
 ON_DUTY, WATER, BATTERY, AUTOPILOT, DOWN = 0, 1, 2, 3, 4
 ERRANDS = ("on duty", "water", "battery", "autopilot", "down")
 # the seam's docked codes (issue 14 contract, vehicle_sim/seam.py)
@@ -75,136 +86,197 @@ class ResourcePolicyParams:
         return math.isfinite(self.battery_capacity_j) and self.bases.shape[0] > 0
 
 
-def nearest_site(p: np.ndarray, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For positions ``p`` (n, 2): (index of the nearest site, distance to it, m)."""
-    d = np.hypot(p[:, None, 0] - sites[None, :, 0], p[:, None, 1] - sites[None, :, 1])
-    i = np.argmin(d, axis=1)
-    return i, d[np.arange(p.shape[0]), i]
+class PolicyParams(NamedTuple):
+    on: bool                    # a [resource_policy] table: the policy flies
+    dt: float                   # planner period, s
+    V0: float                   # cruise speed, m/s
+    tank_kg: float              # inf without [water]
+    W_r: float                  # spray rate, kg/s
+    sources: np.ndarray         # (n_s, 2) m
+    bases: np.ndarray           # (n_b, 2) m
+    cap_j: float                # battery capacity, J (inf without [battery])
+    failsafe_frac: float
+    reserve_frac: float
+    call_in_frac: float
+    mass0: float                # the power model P(V, m): airframe mass, kg
+    disc: float
+    drag: float
+    eta: float
+    avionics: float
+    rho: float
+    water_limited: bool
+    battery_limited: bool
 
 
-def energy_to(distance_m: np.ndarray, water_kg: np.ndarray, prm: ResourcePolicyParams) -> np.ndarray:
-    """E_go: energy (J) to fly ``distance_m`` at cruise speed V0 carrying ``water_kg``,
-    P(V0, m) d / V0 with the scenario's power model (no wind term: the planner does not know
-    the wind any better than the paper's planners know the fire's spread rate)."""
-    if prm.power_w is None:
-        raise ValueError("energy_to: the policy has no power model (scenario without [battery])")
-    v0 = prm.cruise_speed_mps
-    power = np.array([prm.power_w(v0, float(m)) for m in np.atleast_1d(water_kg)])
-    return power * np.asarray(distance_m, dtype=float) / v0
+class PolicyState(NamedTuple):
+    errand: np.ndarray          # (n,) int64, ON_DUTY ... DOWN
+    target: np.ndarray          # (n, 2) the site an errand flies to
+    docked_seen: np.ndarray     # (n,) bool: docked for the current errand
+    left: np.ndarray            # (n,) int64: errands started
+    leave_time: np.ndarray      # (n,) s
 
 
-class ResourcePolicy:
-    """Per-UAV errands.  ``update`` once per planner period (before the planner plans), then
-    ``command`` (after it) overwrites the commands of the UAVs that are away."""
-
-    def __init__(self, prm: ResourcePolicyParams, n: int):
-        self.prm = prm
-        self.n = n
-        self.errand = np.full(n, ON_DUTY, dtype=np.int64)
-        self.target = np.full((n, 2), np.nan)
-        self.docked_seen = np.zeros(n, dtype=bool)     # docked for the current errand
-        self.left = np.zeros(n, dtype=np.int64)         # errands started, per UAV
-        self.leave_time = np.full(n, np.nan)
-
-    @property
-    def on_duty(self) -> np.ndarray:
-        return self.errand == ON_DUTY
-
-    def update_from(self, obs) -> np.ndarray:
-        """``update`` on the seam's Observation (every method calls it so, once per tick);
-        returns the UAVs back from an errand this period."""
-        _, back = self.update(obs.t, obs.p, obs.alive, getattr(obs, "water_kg", None),
-                              getattr(obs, "battery_frac", None), getattr(obs, "docked", None))
-        return back
-
-    def update(self, t: float, p: np.ndarray, alive: np.ndarray, water_kg, battery_frac,
-               docked) -> tuple[np.ndarray, np.ndarray]:
-        """Decide this period's departures and returns; returns (left, back) as index arrays.
-
-        ``water_kg``, ``battery_frac``, ``docked``: the seam's arrays (None = feature off)."""
-        prm = self.prm
-        n = self.n
-        docked = np.zeros(n, dtype=np.int64) if docked is None else np.asarray(docked, dtype=np.int64)
-        water = np.full(n, np.inf) if water_kg is None else np.asarray(water_kg, dtype=float)
-        frac = np.ones(n) if battery_frac is None else np.asarray(battery_frac, dtype=float)
-        before = self.errand.copy()
-        # -- the autopilot or the world has the UAV: away until it is given back -----------------
-        taken = (docked == DOCK_FAILSAFE) | (docked == DOCK_DOWN) | ~np.asarray(alive, dtype=bool)
-        self.errand[taken] = np.where(docked[taken] == DOCK_FAILSAFE, AUTOPILOT, DOWN)
-        self.target[taken] = np.nan
-        # -- errands in progress: docked for them, then free again -------------------------------
-        on_water = self.errand == WATER
-        on_batt = self.errand == BATTERY
-        self.docked_seen |= (on_water & (docked == DOCK_REFILL)) | (on_batt & (docked == DOCK_SWAP))
-        free = docked == DOCK_FREE
-        done = free & ((on_water & (self.docked_seen | (water >= prm.tank_capacity_kg)))
-                       | (on_batt & self.docked_seen))
-        back_from_autopilot = (self.errand == AUTOPILOT) & free & ~taken
-        finished = done | back_from_autopilot
-        self.errand[finished] = ON_DUTY
-        self.target[finished] = np.nan
-        self.docked_seen[finished] = False
-        # -- departures: battery first (an empty battery loses the vehicle) ----------------------
-        # checked also while refilling (docked 1: flying off ends the refill), so a UAV the refill
-        # made heavier is sent to the base in time
-        duty = (self.errand == ON_DUTY) | (self.errand == WATER)
-        duty &= ((docked == DOCK_FREE) | (docked == DOCK_REFILL)) & ~taken
-        if prm.battery_limited and duty.any():
-            k = np.flatnonzero(duty)
-            site, dist = nearest_site(p[k], prm.bases)
-            go = frac[k] <= self._battery_need(dist, np.where(np.isfinite(water[k]), water[k], 0.0))
-            self._send_to_base(k[go], site[go])
-        # -- water: a tank that cannot feed one more period of spray --------------------------
-        duty = (self.errand == ON_DUTY) & free & ~taken
-        if prm.water_limited and duty.any():
-            k = np.flatnonzero(duty & (water < prm.spray_rate_kg_per_s * prm.dt))
-            if k.size:
-                site, _ = nearest_site(p[k], prm.sources)
-                self.errand[k] = WATER
-                self.target[k] = prm.sources[site]
-                self.docked_seen[k] = False
-        # -- a water errand must leave enough battery to reach a base from the source with the
-        #    tank full; if not, the battery comes first
-        if prm.water_limited and prm.battery_limited:
-            k = np.flatnonzero((self.errand == WATER) & (docked == DOCK_FREE) & ~taken)
-            if k.size:
-                to_src = np.hypot(*(self.target[k] - p[k]).T)
-                b_site, src_to_base = nearest_site(self.target[k], prm.bases)
-                need = self._battery_need(to_src, np.where(np.isfinite(water[k]), water[k], 0.0)) \
-                    + energy_to(src_to_base, np.full(k.size, prm.tank_capacity_kg), prm) / prm.battery_capacity_j
-                go = frac[k] <= need
-                if go.any():
-                    site, _ = nearest_site(p[k[go]], prm.bases)
-                    self._send_to_base(k[go], site)
-        left = np.flatnonzero((before == ON_DUTY) & (self.errand != ON_DUTY))
-        back = np.flatnonzero((before != ON_DUTY) & (self.errand == ON_DUTY))
-        self.left[np.flatnonzero((self.errand == WATER) & (before != WATER))] += 1
-        self.left[np.flatnonzero((self.errand == BATTERY) & (before != BATTERY))] += 1
-        self.leave_time[left] = t
-        return left, back
-
-    def _battery_need(self, distance_m: np.ndarray, water_kg: np.ndarray) -> np.ndarray:
-        """The state of charge below which a UAV ``distance_m`` from a base leaves for it:
-        failsafe threshold + reserve + E_go(d, m_water) / E_cap."""
-        prm = self.prm
-        return prm.failsafe_frac + prm.battery_reserve_frac + \
-            energy_to(distance_m, water_kg, prm) / prm.battery_capacity_j
-
-    def _send_to_base(self, k: np.ndarray, site: np.ndarray) -> None:
-        self.errand[k] = BATTERY
-        self.target[k] = self.prm.bases[site]
-        self.docked_seen[k] = False
-
-    def command(self, cmd) -> None:
-        """Fly every UAV on an errand to its site and hold there, sprayer off."""
-        away = np.flatnonzero((self.errand == WATER) | (self.errand == BATTERY))
-        if away.size:
-            cmd.p_ref[away] = self.target[away]
-            cmd.v_ff[away] = 0.0
-        off = np.flatnonzero(self.errand != ON_DUTY)
-        cmd.spray[off] = False
+def policy_params(rp) -> PolicyParams:
+    """The record of a ``ResourcePolicyParams`` (None: the policy is off)."""
+    if rp is None:
+        none = np.zeros((0, 2))
+        return PolicyParams(False, 1.0, 1.0, math.inf, 0.0, none, none.copy(), math.inf, 0.0,
+                            0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0, False, False)
+    pw = rp.power_w
+    model = (1.0, 1.0, 0.0, 1.0, 0.0, 1.0) if pw is None else (
+        pw.airframe_mass_kg, pw.disc_area_m2, pw.drag_area_m2, pw.efficiency, pw.avionics_w,
+        pw.rho)
+    f = np.ascontiguousarray
+    return PolicyParams(True, float(rp.dt), float(rp.cruise_speed_mps),
+                        float(rp.tank_capacity_kg), float(rp.spray_rate_kg_per_s),
+                        f(rp.sources, dtype=float).reshape(-1, 2),
+                        f(rp.bases, dtype=float).reshape(-1, 2), float(rp.battery_capacity_j),
+                        float(rp.failsafe_frac), float(rp.battery_reserve_frac),
+                        float(rp.call_in_below_frac), *map(float, model),
+                        bool(rp.water_limited), bool(rp.battery_limited))
 
 
+def policy_state(n: int) -> PolicyState:
+    return PolicyState(np.full(n, ON_DUTY, dtype=np.int64), np.full((n, 2), np.nan),
+                       np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64),
+                       np.full(n, np.nan))
+
+
+@njit(cache=True)
+def nearest_site(x, y, sites):
+    """resources.nearest_site for one position: (index, distance); the first of equal ones."""
+    best = -1
+    d_best = np.inf
+    for s in range(sites.shape[0]):
+        d = math.hypot(x - sites[s, 0], y - sites[s, 1])
+        if best < 0 or d < d_best:
+            best = s
+            d_best = d
+    return best, d_best
+
+
+@njit(cache=True)
+def energy_to(distance_m, water_kg, pp):
+    """E_go = P(V0, m_airframe + m_water) d / V0 (resources.energy_to)."""
+    P = power_w(pp.V0, pp.mass0 + water_kg, pp.disc, pp.drag, pp.eta, pp.avionics, pp.rho)
+    return P * distance_m / pp.V0
+
+
+@njit(cache=True)
+def battery_need(distance_m, water_kg, pp):
+    """f_failsafe + f_reserve + E_go(d, m_water) / E_cap (ResourcePolicy._battery_need)."""
+    return pp.failsafe_frac + pp.reserve_frac + energy_to(distance_m, water_kg, pp) / pp.cap_j
+
+
+@njit(cache=True)
+def _send(k, pol, sites, site, errand):
+    pol.errand[k] = errand
+    pol.target[k, 0] = sites[site, 0]
+    pol.target[k, 1] = sites[site, 1]
+    pol.docked_seen[k] = False
+
+
+@njit(cache=True)
+def _errands_in_progress(k, pol, pp, taken, water, docked):
+    """Phases 1-2: the autopilot or the world has the UAV; an errand docked for, then free."""
+    if taken:
+        pol.errand[k] = AUTOPILOT if docked == DOCK_FAILSAFE else DOWN
+        pol.target[k, 0] = np.nan
+        pol.target[k, 1] = np.nan
+    e = pol.errand[k]
+    if (e == WATER and docked == DOCK_REFILL) or (e == BATTERY and docked == DOCK_SWAP):
+        pol.docked_seen[k] = True
+    free = docked == DOCK_FREE
+    done = free and ((e == WATER and (pol.docked_seen[k] or water >= pp.tank_kg))
+                     or (e == BATTERY and pol.docked_seen[k]))
+    if done or (e == AUTOPILOT and free and not taken):
+        pol.errand[k] = ON_DUTY
+        pol.target[k, 0] = np.nan
+        pol.target[k, 1] = np.nan
+        pol.docked_seen[k] = False
+
+
+@njit(cache=True)
+def _departures(k, pol, pp, px, py, taken, water, frac, docked):
+    """Phases 3-5: battery first, then a tank that cannot feed one more period of spray, then a
+    water errand that would leave too little charge to reach a base with the tank full."""
+    w = water if np.isfinite(water) else 0.0
+    e = pol.errand[k]
+    duty = (e == ON_DUTY or e == WATER) and (docked == DOCK_FREE or docked == DOCK_REFILL)
+    if pp.battery_limited and duty and not taken:
+        site, dist = nearest_site(px, py, pp.bases)
+        if frac <= battery_need(dist, w, pp):
+            _send(k, pol, pp.bases, site, BATTERY)
+    free = docked == DOCK_FREE
+    if pp.water_limited and pol.errand[k] == ON_DUTY and free and not taken and \
+            water < pp.W_r * pp.dt:
+        site, _ = nearest_site(px, py, pp.sources)
+        _send(k, pol, pp.sources, site, WATER)
+    if pp.water_limited and pp.battery_limited and pol.errand[k] == WATER and free and \
+            not taken:
+        tx, ty = pol.target[k, 0], pol.target[k, 1]
+        to_src = math.hypot(tx - px, ty - py)
+        _, src_to_base = nearest_site(tx, ty, pp.bases)
+        need = battery_need(to_src, w, pp) + energy_to(src_to_base, pp.tank_kg, pp) / pp.cap_j
+        if frac <= need:
+            site, _ = nearest_site(px, py, pp.bases)
+            _send(k, pol, pp.bases, site, BATTERY)
+
+
+@njit(cache=True)
+def policy_update(pol, pp, t, p, alive, water, frac, docked, back):
+    """ResourcePolicy.update: this period's departures and returns.  Writes the UAVs back from
+    an errand into ``back`` (ascending) and returns how many."""
+    nb = 0
+    for k in range(p.shape[0]):
+        before = pol.errand[k]
+        dk = docked[k]
+        taken = dk == DOCK_FAILSAFE or dk == DOCK_DOWN or not alive[k]
+        _errands_in_progress(k, pol, pp, taken, water[k], dk)
+        _departures(k, pol, pp, p[k, 0], p[k, 1], taken, water[k], frac[k], dk)
+        e = pol.errand[k]
+        if (e == WATER and before != WATER) or (e == BATTERY and before != BATTERY):
+            pol.left[k] += 1
+        if before == ON_DUTY and e != ON_DUTY:
+            pol.leave_time[k] = t
+        if before != ON_DUTY and e == ON_DUTY:
+            back[nb] = k
+            nb += 1
+    return nb
+
+
+@njit(cache=True)
+def policy_events(pol, pp, obs, alive, back):
+    """``policy_update`` on the planner's observation (``common.Seen``), then the planner's
+    ``alive`` masked by the policy; returns how many UAVs are back (their indices in ``back``)."""
+    nb = policy_update(pol, pp, obs.t, obs.p, obs.alive, obs.water_kg, obs.battery_frac,
+                       obs.docked, back)
+    on_duty_only(pol, alive)
+    return nb
+
+
+@njit(cache=True)
+def on_duty_only(pol, alive):
+    """The planners' ``alive`` masked by the policy: a UAV away does not answer."""
+    for k in range(alive.shape[0]):
+        alive[k] = alive[k] and pol.errand[k] == ON_DUTY
+
+
+@njit(cache=True)
+def policy_command(pol, p_ref, v_ff, spray):
+    """ResourcePolicy.command: a UAV on an errand flies to its site and holds, sprayer off."""
+    for k in range(p_ref.shape[0]):
+        e = pol.errand[k]
+        if e == WATER or e == BATTERY:
+            p_ref[k, 0] = pol.target[k, 0]
+            p_ref[k, 1] = pol.target[k, 1]
+            v_ff[k, 0] = 0.0
+            v_ff[k, 1] = 0.0
+        if e != ON_DUTY:
+            spray[k] = False
+
+
+# -- the policy read from a scenario ------------------------------------------------------------
 def policy_params_from_scenario(scn: Scenario, physics, power_w=None,
                                 failsafe_frac: float | None = None) -> ResourcePolicyParams | None:
     """The policy of ``scn``, or None without a ``[resource_policy]`` table (no policy: the

@@ -1,19 +1,63 @@
-"""Cooperative information-driven search (eqs 14-17)."""
+"""Cooperative information-driven search (eqs 14-17) of one swarm.
+
+    k*   = argmax_k dT_k/dt                                 (eq 14)
+    Psi  ~ U(phi - phi0, phi + phi0)                        (eq 15)
+    phi0 = K_phi / (1 + exp(-K_e T_s))                      (eq 16)
+    p_r  = p^{k*} + L_s l [cos Psi, sin Psi]                (eq 17)
+
+phi is k*'s heading (a random one when it is nearly still), or the repulsion leg's heading while
+the swarm is repelled; l is a Levy leg while the swarm explores (T_s < xi, or repelled) and a
+Brownian one while it exploits (``walks``).  Waypoints are folded into the area
+(``swarm.reflect``) and kept together by local attraction (``swarm.attract``).
+
+Three ways a swarm's members get waypoints (``[swarm] member_waypoints``): the whole swarm at
+once (``swarm_waypoints``), each member on reaching its own (``member_waypoints``), or the swarm's
+leg as k*'s waypoint with the members free around it (``free_member_waypoints``).
+"""
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numba import njit
 
-__all__ = ["max_information_member", "cone_half_angle", "search_angles", "search_waypoints"]
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
+
+from mission.planner.common import heading_of  # noqa: E402
+from mission.planner.swarm import FILL, attract, keep_in_projected_boundary, reflect  # noqa: E402
+from mission.planner.walks import brownian_leg, levy_leg  # noqa: E402
+
+__all__ = ["max_information_member", "max_temperature", "cone_half_angle", "search_angle",
+           "search_waypoint", "search_heading", "leg", "swarm_waypoints", "member_waypoints",
+           "free_member_waypoints", "SWARM", "PER_MEMBER", "LEADER"]
+
+# [swarm] member_waypoints, as TickParams.member_waypoints codes
+SWARM, PER_MEMBER, LEADER = 0, 1, 2
+_LOG_MAX = 709.782712893384          # exp above this overflows: numba gives inf, Python raises
 
 
-def max_information_member(dTdt: np.ndarray) -> int:
-    """Eq 14: k* = argmax_k dT_k/dt (index into the swarm's members)."""
-    return int(np.argmax(dTdt))
+@njit(cache=True)
+def max_information_member(live, nl, dTdt):
+    """Eq 14: the index (into ``live``) of k* = argmax_k dT_k/dt, the first of equal ones."""
+    ks = 0
+    for m in range(1, nl):
+        if dTdt[live[m]] > dTdt[live[ks]]:
+            ks = m
+    return ks
 
 
-def cone_half_angle(T_s: float, k_phi: float, k_e: float) -> float:
+@njit(cache=True)
+def max_temperature(live, nl, T):
+    """T_s: the swarm's maximum excess temperature."""
+    T_s = T[live[0]]
+    for m in range(1, nl):
+        if T[live[m]] > T_s:
+            T_s = T[live[m]]
+    return T_s
+
+
+@njit(cache=True)
+def cone_half_angle(T_s, k_phi, k_e):
     """Eq 16: phi0 = K_phi / (1 + exp(-K_e T_s)).
 
     With K_e < 0, phi0 = K_phi / 2 when no heat is sensed (T_s = 0) and the cone narrows towards 0
@@ -22,23 +66,102 @@ def cone_half_angle(T_s: float, k_phi: float, k_e: float) -> float:
     K_phi = pi (the second reading) keeps every waypoint "in the maximum information direction"
     (a positive component along it) even with no heat.
     """
-    try:
-        e = math.exp(-k_e * T_s)                     # libm, as the compiled planner
-    except OverflowError:                            # numba's exp gives inf there: phi0 = 0
-        e = math.inf
-    return k_phi / (1.0 + e)
+    x = -k_e * T_s
+    return k_phi / (1.0 + (math.exp(x) if x <= _LOG_MAX else math.inf))
 
 
-def search_angles(rng: np.random.Generator, phi: float, phi0: float, size: int) -> np.ndarray:
+@njit(cache=True)
+def search_angle(rng, phi, phi0):
     """Eq 15: Psi ~ U(phi - phi0, phi + phi0)."""
-    return rng.uniform(phi - phi0, phi + phi0, size)
+    return rng.uniform(phi - phi0, phi + phi0)
 
 
-def search_waypoints(p_kstar: np.ndarray, step_m: float, legs: np.ndarray,
-                     psi: np.ndarray) -> np.ndarray:
-    """Eq 17: p_r^k = p^{k*} + L_s l^k [cos Psi^k, sin Psi^k]."""
-    r = step_m * legs
-    out = np.empty((psi.shape[0], 2))
-    out[:, 0] = p_kstar[0] + r * np.cos(psi)
-    out[:, 1] = p_kstar[1] + r * np.sin(psi)
-    return out
+@njit(cache=True)
+def search_waypoint(px, py, step_m, l, psi, width, height):
+    """Eq 17 from k*'s position (px, py), folded into the area."""
+    r = step_m * l
+    return reflect(px + r * math.cos(psi), width), reflect(py + r * math.sin(psi), height)
+
+
+@njit(cache=True)
+def search_heading(S, i, live, nl, obs, rng, tp):
+    """Swarm i's search decision: (index of k* in ``live``, phi, phi0, explore)."""
+    T_s = max_temperature(live, nl, obs.T)
+    ks = max_information_member(live, nl, obs.dTdt)                    # eq 14
+    k_star = live[ks]
+    phi = heading_of(obs.v[k_star, 0], obs.v[k_star, 1], rng.uniform(-math.pi, math.pi))
+    repel = not np.isnan(S.repel_phi[i])
+    if repel:
+        phi = S.repel_phi[i]
+    phi0 = cone_half_angle(max(T_s, 0.0), tp.k_phi, tp.k_e)            # eq 16
+    return ks, phi, phi0, T_s < tp.xi_k or repel
+
+
+@njit(cache=True)
+def leg(explore, rng, tp):
+    """One leg: (l, L_s), Levy while exploring, Brownian while exploiting."""
+    if explore:
+        return levy_leg(rng, tp.levy_mu, tp.levy_max_leg), tp.levy_step_m
+    return brownian_leg(rng, tp.brownian_abs), tp.brownian_step_m
+
+
+@njit(cache=True)
+def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
+    """Eqs 14-17 for the whole swarm (every heading drawn, then every leg), kept within FILL r_s
+    of k*'s waypoint; returns the index of k* in ``live``."""
+    ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
+    k_star = live[ks]
+    psi = np.empty(nl)
+    for m in range(nl):
+        psi[m] = search_angle(rng, phi, phi0)                          # eq 15
+    step = tp.levy_step_m if explore else tp.brownian_step_m
+    legs = np.empty(nl)
+    for m in range(nl):
+        legs[m] = leg(explore, rng, tp)[0]
+    x = np.empty(nl)
+    y = np.empty(nl)
+    for m in range(nl):                                                # eq 17
+        x[m], y[m] = search_waypoint(obs.p[k_star, 0], obs.p[k_star, 1], step, legs[m], psi[m],
+                                     tp.width_m, tp.height_m)
+    cx, cy = x[ks], y[ks]
+    for m in range(nl):                                                # local attraction
+        ax, ay = attract(x[m], y[m], cx, cy, FILL * tp.swarm_radius_m)
+        wp[live[m], 0] = reflect(ax, tp.width_m)
+        wp[live[m], 1] = reflect(ay, tp.height_m)
+    S.replan[i] = False
+    return ks
+
+
+@njit(cache=True)
+def member_waypoints(S, i, live, nl, due, nd, obs, wp, rng, tp):
+    """Eq 17 for the members due, each kept in the swarm's projected boundary."""
+    ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
+    k_star = live[ks]
+    for d in range(nd):
+        k = due[d]
+        psi = search_angle(rng, phi, phi0)                             # eq 15
+        l, step = leg(explore, rng, tp)
+        x, y = search_waypoint(obs.p[k_star, 0], obs.p[k_star, 1], step, l, psi, tp.width_m,
+                               tp.height_m)
+        x, y = keep_in_projected_boundary(k, x, y, live, nl, wp, tp.swarm_radius_m)
+        wp[k, 0] = reflect(x, tp.width_m)
+        wp[k, 1] = reflect(y, tp.height_m)
+    S.replan[i] = False
+
+
+@njit(cache=True)
+def free_member_waypoints(S, i, live, nl, due, nd, obs, wp, rng, tp):
+    """Eqs 14-17 for the members due, from the current k*, kept within FILL r_s of the swarm's
+    destination."""
+    ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
+    k_star = live[ks]
+    cx, cy = S.dest[i, 0], S.dest[i, 1]
+    for d in range(nd):
+        k = due[d]
+        psi = search_angle(rng, phi, phi0)                             # eq 15
+        l, step = leg(explore, rng, tp)
+        x, y = search_waypoint(obs.p[k_star, 0], obs.p[k_star, 1], step, l, psi, tp.width_m,
+                               tp.height_m)
+        ax, ay = attract(x, y, cx, cy, FILL * tp.swarm_radius_m)
+        wp[k, 0] = reflect(ax, tp.width_m)
+        wp[k, 1] = reflect(ay, tp.height_m)

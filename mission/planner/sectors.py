@@ -10,13 +10,19 @@ parametric angles ``2 pi (m - 1) / N``.  The sector angles are solved exactly by
 On a wind-driven fire (rotated by theta_f, docs/wind.md) every angle here is measured in the
 fire's own frame (from its semi-axis a): a rotation keeps areas, so the same parametric
 boundaries give equal-area sectors (tests/test_wind.py checks it on rotated ellipses).
+
+The planner flies the parametric form (``sector_bounds``, ``assign_sectors``, compiled); the
+polar angles are the figures' and the tests' view of the same sectors.
 """
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
 __all__ = ["polar_to_parametric", "parametric_to_polar", "sector_angles", "sector_area",
-           "sector_bounds_parametric"]
+           "sector_bounds_parametric", "sector_bounds", "assign_sectors"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -58,4 +64,31 @@ def sector_angles(a: float, b: float, n: int) -> np.ndarray:
 
 def sector_bounds_parametric(n: int) -> np.ndarray:
     """The same boundaries in parametric angle (the angle of eq 21's waypoint): 2 pi m / n."""
-    return TWO_PI * np.arange(n + 1) / n
+    return TWO_PI * np.arange(n + 1) / n             # sector_bounds for every m at once
+
+
+@njit(cache=True)
+def sector_bounds(m, n):
+    """Sector m of n in parametric angle: [2 pi m / n, 2 pi (m + 1) / n]."""
+    return TWO_PI * m / n, TWO_PI * (m + 1) / n
+
+
+@njit(cache=True)
+def assign_sectors(j, F, V):
+    """Fire j's quenchers take the equal-area sectors in the cyclic order of their angles (a
+    stable sort, the joining order among equal angles); each starts with its reference angle
+    eq 19's theta_r clipped into its sector."""
+    n = F.nq[j]
+    if n == 0:
+        return
+    keys = np.empty(n)
+    for m in range(n):
+        keys[m] = V.theta[F.quen[j, m]] % TWO_PI
+    order = np.argsort(keys, kind="mergesort")
+    for m in range(n):
+        k = F.quen[j, order[m]]
+        V.sector[k] = m
+        lo, hi = sector_bounds(m, n)
+        th = V.theta[k] % TWO_PI
+        V.theta[k] = th
+        V.theta_r[k] = min(max(th, lo), hi)

@@ -18,18 +18,18 @@ import numba
 __all__ = ["CACHE_DIR"]
 
 _ROOT = Path(__file__).resolve().parents[2]
-# ellipse.py: _kernels compiles its FLAT_RATIO, NORMAL_MIN, S_MAX and BISECTIONS in as constants
-_SOURCES = ("vehicle_sim/world/_kernels.py", "mission/planner/compiled.py",
-            "mission/planner/compiled_resources.py", "mission/link/engine.py",
-            "vehicle_sim/world/ellipse.py")
+# every module a compiled function may inline, as glob patterns (a new module is covered without
+# a list to keep); ellipse.py: _kernels compiles its FLAT_RATIO, NORMAL_MIN, S_MAX and
+# BISECTIONS in as constants
+_SOURCES = ("vehicle_sim/world/*.py", "mission/planner/*.py", "mission/link/engine.py")
 
 
 def _digest() -> str:
     h = hashlib.sha256(numba.__version__.encode())
-    for rel in _SOURCES:
-        path = _ROOT / rel
-        h.update(rel.encode())
-        h.update(path.read_bytes() if path.exists() else b"")
+    for pattern in _SOURCES:
+        for path in sorted(_ROOT.glob(pattern)):
+            h.update(path.relative_to(_ROOT).as_posix().encode())
+            h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

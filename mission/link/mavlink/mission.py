@@ -59,7 +59,7 @@ from mission.link.mavlink.autopilot import ARDUPILOT, PX4
 from mission.link.mavlink.fleet import MISSION_COMPID, Fleet, VehicleLink
 from mission.link.mavlink.planning import PlannerWorker
 from mission.link.mavlink.safe_stop import safe_stop
-from mission.link.runner import FireResult, MissionResult, MissionSetup, needs_per_tick, repulsion_totals
+from mission.link.runner import FireResult, MissionResult, MissionSetup, repulsion_totals
 from mission.planner.protocol import PlannerError
 from vehicle_sim.protocol import (
     DEFAULT_BASE_PORT, FIRE_FLAG_DETECTED, MISSION_SYSID, MSG_FIRE_REPORT, MSG_THERMAL_READING,
@@ -202,8 +202,8 @@ class MavlinkMission:
         self.cfg = cfg
         self.physics = setup.physics
         self.dialect = dialect if dialect is not None else load_dialect()
-        # the planner the in-process runner flies for this scenario (runner.needs_per_tick)
-        self.planner, self.p0, _ = setup.start(compiled=needs_per_tick(setup.scenario) is None)
+        # the planner the in-process runner flies (its step: the compiled tick)
+        self.planner, self.p0, _ = setup.start()
         # real time: the step in a worker thread, the setpoint stream never waits for it
         self.worker = PlannerWorker(self.planner, threaded=not cfg.lockstep)
         self.n = int(self.p0.shape[0])

@@ -1,0 +1,1 @@
+"""The readable planners, kept only as the oracle while the compiled ones are restructured."""
