@@ -161,12 +161,12 @@ def test_repulsion_switch_defaults_on_and_is_validated(small):
         PlannerParams.from_scenario(small.with_overrides({"merging": {"repulsion": "of"}}))
 
 
-def test_repulsion_off_flies_the_same_on_both_planners_and_changes_missions(small):
+def test_repulsion_off_flies_the_same_on_both_loops_and_changes_missions(small):
     off = small.with_overrides(C.REPULSION_OFF)
     moved = 0
     for seed in (1, 2, 3):
         a = run_mission(off, "MSCIDC", None, seed)
-        b = run_mission(off, "MSCIDC", None, seed, engine="readable")
+        b = run_mission(off, "MSCIDC", None, seed, engine="python")
         assert (a.detection_time_s, a.mission_time_s, a.fer) == \
             (b.detection_time_s, b.mission_time_s, b.fer)
         on = run_mission(small, "MSCIDC", None, seed)

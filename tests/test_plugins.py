@@ -149,7 +149,7 @@ def test_lawnmower_completes_the_small_scenario_deterministically(small):
     assert set(np.unique(tl["roles"])) <= {0, 2} and max(tl["mitigating"]) > 0
     assert all(s + q == 6 for s, q in zip(tl["searching"], tl["mitigating"]))
     # every engine but the reference world flies a plug-in the same way
-    assert _metrics(run_mission(small, LAWNMOWER, seed=1, engine="readable")) == _metrics(a)
+    assert _metrics(run_mission(small, LAWNMOWER, seed=1, engine="python")) == _metrics(a)
 
 
 @pytest.mark.parametrize("scenario,n", [("small", 6), ("paper", 15), ("paper", 7), ("small", 200)])

@@ -47,10 +47,11 @@ UNIFORM, NORMAL, LEVY, OMS = 0, 1, 2, 3
 def _oms_leg(k, obs, V, psi, rng, tp):
     """OMS's three levels at vehicle k's waypoint: (L_s, l, heading)."""
     if tp.oms_imager:                                   # on the imager's reading P = max_j P_j
+        P = obs.P
         p_k = 0.0
-        for j in range(obs.P.shape[1]):
-            if j == 0 or obs.P[k, j] > p_k:
-                p_k = obs.P[k, j]
+        for j in range(P.shape[1]):
+            if j == 0 or P[k, j] > p_k:
+                p_k = P[k, j]
         info, rising = not (p_k <= tp.gamma0), p_k > V.p_last[k]
         V.p_last[k] = p_k
     else:                                               # on the temperature detector
@@ -83,24 +84,25 @@ def baseline_waypoint(k, walk, obs, V, rng, tp):
 @njit(cache=True)
 def _search(walk, obs, V, rng, tp, p_ref):
     """Every searching UAV flies to its waypoint, a new one when it is reached (or missing)."""
-    p = obs.p
+    p, role, alive, wp = obs.p, V.role, V.alive, V.wp
     for k in range(p.shape[0]):
-        if V.role[k] != SEARCH or not V.alive[k]:
+        if role[k] != SEARCH or not alive[k]:
             continue
-        d = math.hypot(p[k, 0] - V.wp[k, 0], p[k, 1] - V.wp[k, 1])
+        d = math.hypot(p[k, 0] - wp[k, 0], p[k, 1] - wp[k, 1])
         if d < tp.waypoint_tolerance_m or np.isnan(d):
             baseline_waypoint(k, walk, obs, V, rng, tp)
-        p_ref[k, 0] = V.wp[k, 0]
-        p_ref[k, 1] = V.wp[k, 1]
+        p_ref[k, 0] = wp[k, 0]
+        p_ref[k, 1] = wp[k, 1]
 
 
 # -- fires -----------------------------------------------------------------------------------------
 @njit(cache=True)
 def committed(j, V):
     """UAVs approaching or quenching fire j."""
+    fire_of, alive = V.fire_of, V.alive
     n = 0
-    for k in range(V.fire_of.shape[0]):
-        if V.fire_of[k] == j and V.alive[k]:
+    for k in range(fire_of.shape[0]):
+        if fire_of[k] == j and alive[k]:
             n += 1
     return n
 
@@ -111,8 +113,9 @@ def _front_reached_unseen(j, obs, V, F, tp):
     range of the known front that sees nothing finds it out."""
     if not np.isfinite(F.a[j]):
         return False
-    for k in range(V.fire_of.shape[0]):
-        if V.fire_of[k] == j and V.alive[k] and V.role[k] == APPROACH and \
+    fire_of, alive, role = V.fire_of, V.alive, V.role
+    for k in range(fire_of.shape[0]):
+        if fire_of[k] == j and alive[k] and role[k] == APPROACH and \
                 c.within_spray_of_front(k, j, obs.p, F, tp):
             return True
     return False
@@ -122,65 +125,70 @@ def _front_reached_unseen(j, obs, V, F, tp):
 def _fire_out(j, V, F):
     F.out[j] = True
     F.nq[j] = 0
-    for k in range(V.fire_of.shape[0]):
-        if V.fire_of[k] == j and V.alive[k]:
-            V.role[k] = SEARCH
-            V.fire_of[k] = -1
-            V.wp[k, 0] = np.nan
-            V.wp[k, 1] = np.nan
+    fire_of, alive, role, wp = V.fire_of, V.alive, V.role, V.wp
+    for k in range(fire_of.shape[0]):
+        if fire_of[k] == j and alive[k]:
+            role[k] = SEARCH
+            fire_of[k] = -1
+            wp[k, 0] = np.nan
+            wp[k, 1] = np.nan
 
 
 @njit(cache=True)
 def _update_fires(obs, V, F, tp, policy_on):
     """A fire's profile from the UAVs on it that see it; nobody on its front sees it: out."""
-    for j in range(F.a.shape[0]):
-        if F.out[j]:
+    out, nq, fire_of, alive, P = F.out, F.nq, V.fire_of, V.alive, obs.P
+    for j in range(out.shape[0]):
+        if out[j]:
             continue
         on = False
         sees = False
-        for k in range(V.fire_of.shape[0]):
-            if V.fire_of[k] == j and V.alive[k]:
+        for k in range(fire_of.shape[0]):
+            if fire_of[k] == j and alive[k]:
                 on = True
-                if obs.P[k, j] > tp.gamma:
+                if P[k, j] > tp.gamma:
                     sees = True
         if not on:
             continue
         if sees:
             c.fire_update(j, F, obs)
-        elif F.nq[j] > 0 or (policy_on and _front_reached_unseen(j, obs, V, F, tp)):
+        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, obs, V, F, tp)):
             _fire_out(j, V, F)
 
 
 @njit(cache=True)
 def _detections(obs, V, F, tp):
     """A searching UAV that sees a burning fire takes it up (rule 1 permitting)."""
-    for k in range(obs.p.shape[0]):
-        if V.role[k] != SEARCH or not V.alive[k]:
+    role, fire_of, alive, P, out, detected_at = V.role, V.fire_of, V.alive, obs.P, F.out, \
+        F.detected_at
+    for k in range(role.shape[0]):
+        if role[k] != SEARCH or not alive[k]:
             continue
-        for j in range(F.a.shape[0]):
-            if obs.P[k, j] > tp.gamma and not F.out[j]:
+        for j in range(out.shape[0]):
+            if P[k, j] > tp.gamma and not out[j]:
                 c.fire_update(j, F, obs)
-                if np.isnan(F.detected_at[j]):
-                    F.detected_at[j] = obs.t
+                if np.isnan(detected_at[j]):
+                    detected_at[j] = obs.t
                 if tp.dfc_rules and not may_join(committed(j, V), c.fire_area(j, F),
                                                  tp.dfc_footprint_m2):
                     continue                            # rule 1: keep searching
-                V.role[k] = APPROACH
-                V.fire_of[k] = j
+                role[k] = APPROACH
+                fire_of[k] = j
                 break
 
 
 @njit(cache=True)
 def _mitigate(obs, V, F, tp, p_ref, v_ff, spray):
     """Approachers fly to the front and join its formation; the formation flies DFC."""
-    th = np.empty(obs.p.shape[0])
-    for j in range(F.a.shape[0]):
-        if F.out[j] or not np.isfinite(F.a[j]):
+    role, fire_of, alive, out, a, nq = V.role, V.fire_of, V.alive, F.out, F.a, F.nq
+    th = np.empty(role.shape[0])
+    for j in range(a.shape[0]):
+        if out[j] or not np.isfinite(a[j]):
             continue
-        for k in range(obs.p.shape[0]):
-            if V.role[k] == APPROACH and V.fire_of[k] == j and V.alive[k]:
+        for k in range(role.shape[0]):
+            if role[k] == APPROACH and fire_of[k] == j and alive[k]:
                 c.approach(k, j, obs, F, V, tp, p_ref)
-        if F.nq[j] > 0:
+        if nq[j] > 0:
             formation(j, F, V, tp, th, p_ref, v_ff, spray)
 
 
@@ -189,21 +197,22 @@ def _mitigate(obs, V, F, tp, p_ref, v_ff, spray):
 def _resource_events(pol, pp, obs, V, F, tp):
     """The policy's departures and returns: a UAV back returns to the fire it left while that
     burns and rule 1 has room for it, else resumes its own search."""
-    back = np.empty(V.alive.shape[0], dtype=np.int64)
-    nb = res.policy_events(pol, pp, obs, V.alive, back)
+    alive, role, fire_of, wp = V.alive, V.role, V.fire_of, V.wp
+    back = np.empty(alive.shape[0], dtype=np.int64)
+    nb = res.policy_events(pol, pp, obs, alive, back)
     for m in range(nb):
         k = back[m]
-        j = V.fire_of[k]
+        j = fire_of[k]
         room = j >= 0 and not F.out[j] and (
-            not tp.dfc_rules or may_join(committed(j, V) - int(V.alive[k]), c.fire_area(j, F),
+            not tp.dfc_rules or may_join(committed(j, V) - int(alive[k]), c.fire_area(j, F),
                                          tp.dfc_footprint_m2))
         if room:
-            V.role[k] = APPROACH
+            role[k] = APPROACH
         else:
-            V.role[k] = SEARCH
-            V.fire_of[k] = -1
-        V.wp[k, 0] = np.nan
-        V.wp[k, 1] = np.nan
+            role[k] = SEARCH
+            fire_of[k] = -1
+        wp[k, 0] = np.nan
+        wp[k, 1] = np.nan
 
 
 # -- one tick --------------------------------------------------------------------------------------
@@ -215,8 +224,9 @@ def dfc_tick(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray):
     c.begin_tick(V, obs, p_ref, v_ff, spray)
     if pp.on:
         _resource_events(pol, pp, obs, V, F, tp)
+    alive = V.alive
     for j in range(F.a.shape[0]):
-        c.drop_lost(j, F, V.alive)
+        c.drop_lost(j, F, alive)
     _update_fires(obs, V, F, tp, pp.on)
     _detections(obs, V, F, tp)
     _search(walk, obs, V, rng, tp, p_ref)

@@ -130,10 +130,12 @@ def heading_of(vx, vy, fallback):
 @njit(cache=True)
 def fire_update(j, F, obs):
     """Take fire j's reported profile (and orientation), if one is reported."""
-    if np.isfinite(obs.fire_a[j]):
-        F.centre[j, 0] = obs.fire_centre[j, 0]
-        F.centre[j, 1] = obs.fire_centre[j, 1]
-        F.a[j] = obs.fire_a[j]
+    fa = obs.fire_a
+    if np.isfinite(fa[j]):
+        centre, seen_centre = F.centre, obs.fire_centre
+        centre[j, 0] = seen_centre[j, 0]
+        centre[j, 1] = seen_centre[j, 1]
+        F.a[j] = fa[j]
         F.b[j] = obs.fire_b[j]
         F.theta[j] = obs.fire_theta[j]
 
@@ -141,7 +143,8 @@ def fire_update(j, F, obs):
 @njit(cache=True)
 def fire_area(j, F):
     """A_f of the known profile (0 for a fire not seen yet)."""
-    return math.pi * F.a[j] * F.b[j] if np.isfinite(F.a[j]) else 0.0
+    a = F.a[j]
+    return math.pi * a * F.b[j] if np.isfinite(a) else 0.0
 
 
 @njit(cache=True)
@@ -163,7 +166,8 @@ def approach_target(px, py, cx, cy, a, b, theta_f):
 @njit(cache=True)
 def within_spray_of_front(k, j, p, F, tp):
     """|d| of vehicle k to fire j's known front within spray range."""
-    _, _, d, _ = approach_target(p[k, 0], p[k, 1], F.centre[j, 0], F.centre[j, 1], F.a[j],
+    centre = F.centre
+    _, _, d, _ = approach_target(p[k, 0], p[k, 1], centre[j, 0], centre[j, 1], F.a[j],
                                  F.b[j], F.theta[j])
     return abs(d) <= tp.spray_range_m
 
@@ -172,16 +176,16 @@ def within_spray_of_front(k, j, p, F, tp):
 def approach(k, j, obs, F, V, tp, p_ref):
     """Vehicle k approaching fire j flies to the nearest front point; on arrival (within spray
     range and seeing the fire) it becomes a quencher at that angle, last in joining order."""
-    p = obs.p
-    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], F.centre[j, 0], F.centre[j, 1], F.a[j],
+    p, centre, nq = obs.p, F.centre, F.nq
+    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], centre[j, 0], centre[j, 1], F.a[j],
                                     F.b[j], F.theta[j])
     p_ref[k, 0] = tx
     p_ref[k, 1] = ty
     if abs(d) <= tp.spray_range_m and obs.P[k, j] > tp.gamma:
         V.role[k] = QUENCH
         V.theta[k] = tk
-        F.quen[j, F.nq[j]] = k
-        F.nq[j] += 1
+        F.quen[j, nq[j]] = k
+        nq[j] += 1
         return True
     return False
 
@@ -189,10 +193,11 @@ def approach(k, j, obs, F, V, tp, p_ref):
 @njit(cache=True)
 def begin_tick(V, obs, p_ref, v_ff, spray):
     """Liveness from the link; the empty commands (hold position, no feed-forward, no spray)."""
-    for k in range(obs.p.shape[0]):
-        V.alive[k] = obs.alive[k]
-        p_ref[k, 0] = obs.p[k, 0]
-        p_ref[k, 1] = obs.p[k, 1]
+    alive, seen_alive, p = V.alive, obs.alive, obs.p
+    for k in range(p.shape[0]):
+        alive[k] = seen_alive[k]
+        p_ref[k, 0] = p[k, 0]
+        p_ref[k, 1] = p[k, 1]
         v_ff[k, 0] = 0.0
         v_ff[k, 1] = 0.0
         spray[k] = False
@@ -201,14 +206,15 @@ def begin_tick(V, obs, p_ref, v_ff, spray):
 @njit(cache=True)
 def drop_lost(j, F, alive):
     """Remove lost vehicles from fire j's quenchers, keeping the joining order; True if any."""
+    quen, nq = F.quen, F.nq
     c = 0
-    for m in range(F.nq[j]):
-        k = F.quen[j, m]
+    for m in range(nq[j]):
+        k = quen[j, m]
         if alive[k]:
-            F.quen[j, c] = k
+            quen[j, c] = k
             c += 1
-    lost = c < F.nq[j]
-    F.nq[j] = c
+    lost = c < nq[j]
+    nq[j] = c
     return lost
 
 
@@ -216,7 +222,8 @@ def drop_lost(j, F, alive):
 def command_front(k, j, F, th, th_dot, p_ref, v_ff, spray):
     """Fly vehicle k to fire j's front waypoint at angle th with its feed-forward, spraying
     (eq 21)."""
-    px, py, vx, vy = front_point(F.centre[j, 0], F.centre[j, 1], F.a[j], F.b[j], th, th_dot,
+    centre = F.centre
+    px, py, vx, vy = front_point(centre[j, 0], centre[j, 1], F.a[j], F.b[j], th, th_dot,
                                  F.theta[j])
     p_ref[k, 0] = px
     p_ref[k, 1] = py

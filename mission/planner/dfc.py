@@ -94,9 +94,10 @@ def formation(j, F, V, tp, th, p_ref, v_ff, spray):
     """One DFC step of fire j's quenchers along its front (eq 21's waypoints), with rule 2's
     sprayers when the rules are on; ``th``: scratch of n angles."""
     n = F.nq[j]
+    quen, theta = F.quen, V.theta
     omega = nominal_angular_velocity(tp.quench_speed_mps, F.a[j], F.b[j])
     for m in range(n):
-        th[m] = V.theta[F.quen[j, m]] % TWO_PI
+        th[m] = theta[quen[j, m]] % TWO_PI
     gaps = successor_gaps(th, n)
     k_on = n
     if tp.dfc_rules:                                    # rule 2: overlapped footprints
@@ -105,8 +106,8 @@ def formation(j, F, V, tp, th, p_ref, v_ff, spray):
         k_on, F.remainder[j] = sprayers_on(F.remainder[j], n_eff)
         F.buffer[j] += buffer_fraction(n, area, tp.dfc_footprint_m2) * tp.dt
     for m in range(n):
-        k = F.quen[j, m]
+        k = quen[j, m]
         th_dot = omega + tp.dfc_gain * (gaps[m] - TWO_PI / n)
-        V.theta[k] = (V.theta[k] + th_dot * tp.dt) % TWO_PI
-        command_front(k, j, F, V.theta[k], th_dot, p_ref, v_ff, spray)
+        theta[k] = (theta[k] + th_dot * tp.dt) % TWO_PI
+        command_front(k, j, F, theta[k], th_dot, p_ref, v_ff, spray)
         spray[k] = m < k_on

@@ -21,7 +21,7 @@ from mission.planner.common import APPROACH, fire_area, heading_of, reached, to_
 from mission.planner.search import LEADER, max_information_member  # noqa: E402
 from mission.planner.swarm import live_members  # noqa: E402
 
-__all__ = ["merge_condition", "repelled", "join", "begin_repulsion", "leg_over",
+__all__ = ["merge_condition", "repelled", "fires_remaining", "may_merge", "join", "begin_repulsion", "leg_over",
            "end_repulsion_legs", "global_recruitment"]
 
 
@@ -38,6 +38,17 @@ def repelled(P, gamma0):
 
 
 @njit(cache=True)
+def fires_remaining(F):
+    """F_r of eq 22: the fires not declared out."""
+    out = F.out
+    n = 0
+    for j in range(out.shape[0]):
+        if not out[j]:
+            n += 1
+    return n
+
+
+@njit(cache=True)
 def may_merge(j, F, f_r, tp):
     """Eq 22 for fire j with the planner's knowledge of it."""
     return merge_condition(fire_area(j, F), f_r, F.nfs[j], tp.delta_a_m2, tp.delta_f,
@@ -47,14 +58,16 @@ def may_merge(j, F, f_r, tp):
 @njit(cache=True)
 def join(i, j, t, S, V, F):
     """Swarm i takes up fire j (detected at t if nobody had it yet): its members approach."""
-    if F.nfs[j] == 0 and np.isnan(F.detected_at[j]):
-        F.detected_at[j] = t
-    F.fsw[j, F.nfs[j]] = i
-    F.nfs[j] += 1
+    nfs, detected_at = F.nfs, F.detected_at
+    if nfs[j] == 0 and np.isnan(detected_at[j]):
+        detected_at[j] = t
+    F.fsw[j, nfs[j]] = i
+    nfs[j] += 1
     S.fire[i] = j
-    for k in range(S.bounds[i], S.bounds[i + 1]):
-        V.role[k] = APPROACH
-        V.fire_of[k] = j
+    role, fire_of, bounds = V.role, V.fire_of, S.bounds
+    for k in range(bounds[i], bounds[i + 1]):
+        role[k] = APPROACH
+        fire_of[k] = j
     S.repel_phi[i] = np.nan
 
 
@@ -91,15 +104,16 @@ def leg_over(S, i, live, nl, p, wp, alive, tp):
 @njit(cache=True)
 def end_repulsion_legs(S, V, obs, live, tp):
     """A repulsion ends where its leg does; a leg flown to its waypoint is counted."""
-    for i in range(S.fire.shape[0]):
-        if np.isnan(S.repel_phi[i]) or S.fire[i] >= 0:
+    repel_phi, fire, alive = S.repel_phi, S.fire, V.alive
+    for i in range(fire.shape[0]):
+        if np.isnan(repel_phi[i]) or fire[i] >= 0:
             continue
-        nl = live_members(S, V.alive, i, live)
+        nl = live_members(S, alive, i, live)
         if nl == 0:
             continue
-        over, at = leg_over(S, i, live, nl, obs.p, V.wp, V.alive, tp)
+        over, at = leg_over(S, i, live, nl, obs.p, V.wp, alive, tp)
         if over:
-            S.repel_phi[i] = np.nan
+            repel_phi[i] = np.nan
             if at:
                 S.repel_n[i, 1] += 1.0
 
@@ -110,12 +124,13 @@ def global_recruitment(S, V, F, f_r, tp, live):
     largest fire under mitigation that eq 22 admits."""
     if f_r >= tp.delta_f:
         return
-    for i in range(S.fire.shape[0]):
-        if S.fire[i] >= 0 or live_members(S, V.alive, i, live) == 0:
+    fire, alive, nfs, out = S.fire, V.alive, F.nfs, F.out
+    for i in range(fire.shape[0]):
+        if fire[i] >= 0 or live_members(S, alive, i, live) == 0:
             continue
         best = -1
-        for j in range(F.a.shape[0]):
-            if F.nfs[j] > 0 and not F.out[j] and may_merge(j, F, f_r, tp):
+        for j in range(nfs.shape[0]):
+            if nfs[j] > 0 and not out[j] and may_merge(j, F, f_r, tp):
                 if best < 0 or fire_area(j, F) > fire_area(best, F):
                     best = j
         if best >= 0:

@@ -22,7 +22,7 @@ from mission.planner import common as c  # noqa: E402
 from mission.planner import resources as res  # noqa: E402
 from mission.planner.common import APPROACH, SEARCH  # noqa: E402
 from mission.planner.merging import (begin_repulsion, end_repulsion_legs,  # noqa: E402
-                                     global_recruitment, join, may_merge)
+                                     fires_remaining, global_recruitment, join, may_merge)
 from mission.planner.mitigation import (angular_step, nominal_angular_velocity,  # noqa: E402
                                         to_and_fro)
 from mission.planner.params import PlannerParams, tick_params  # noqa: E402
@@ -39,19 +39,21 @@ __all__ = ["mscidc_tick", "MSCIDCPlanner"]
 @njit(cache=True)
 def _drop_lost_vehicles(V, F):
     """A lost vehicle leaves its sector: the front is re-divided among the quenchers left."""
+    alive = V.alive
     for j in range(F.a.shape[0]):
-        if c.drop_lost(j, F, V.alive):
+        if c.drop_lost(j, F, alive):
             assign_sectors(j, F, V)
 
 
 @njit(cache=True)
 def _swarms_see(j, S, V, F, obs, tp, live):
     """Some live member of the swarms on fire j sees it (P > gamma)."""
+    P, fsw, alive = obs.P, F.fsw, V.alive
     sees = False
     for s in range(F.nfs[j]):
-        nl = live_members(S, V.alive, F.fsw[j, s], live)
+        nl = live_members(S, alive, fsw[j, s], live)
         for m in range(nl):
-            if obs.P[live[m], j] > tp.gamma:
+            if P[live[m], j] > tp.gamma:
                 sees = True
     return sees
 
@@ -62,11 +64,12 @@ def _front_reached_unseen(j, S, V, F, obs, tp, live):
     within spray range of the known front that sees nothing finds it out."""
     if not np.isfinite(F.a[j]):
         return False
+    fsw, alive, role = F.fsw, V.alive, V.role
     for s in range(F.nfs[j]):
-        nl = live_members(S, V.alive, F.fsw[j, s], live)
+        nl = live_members(S, alive, fsw[j, s], live)
         for m in range(nl):
             k = live[m]
-            if V.role[k] == APPROACH and c.within_spray_of_front(k, j, obs.p, F, tp):
+            if role[k] == APPROACH and c.within_spray_of_front(k, j, obs.p, F, tp):
                 return True
     return False
 
@@ -75,13 +78,14 @@ def _front_reached_unseen(j, S, V, F, obs, tp, live):
 def _fire_out(j, S, V, F):
     """Fire j is out: its swarms search again, from new waypoints."""
     F.out[j] = True
+    fsw, bounds, role, fire_of = F.fsw, S.bounds, V.role, V.fire_of
     for s in range(F.nfs[j]):
-        i = F.fsw[j, s]
+        i = fsw[j, s]
         S.fire[i] = -1
         S.replan[i] = True
-        for k in range(S.bounds[i], S.bounds[i + 1]):
-            V.role[k] = SEARCH
-            V.fire_of[k] = -1
+        for k in range(bounds[i], bounds[i + 1]):
+            role[k] = SEARCH
+            fire_of[k] = -1
     F.nfs[j] = 0
     F.nq[j] = 0
 
@@ -89,12 +93,13 @@ def _fire_out(j, S, V, F):
 @njit(cache=True)
 def _update_fire_knowledge(S, V, F, obs, tp, policy_on, live):
     """Fire knowledge through the swarms on each fire; nobody on the front sees it: out."""
-    for j in range(F.a.shape[0]):
-        if F.out[j] or F.nfs[j] == 0:
+    out, nfs, nq = F.out, F.nfs, F.nq
+    for j in range(out.shape[0]):
+        if out[j] or nfs[j] == 0:
             continue
         if _swarms_see(j, S, V, F, obs, tp, live):
             c.fire_update(j, F, obs)
-        elif F.nq[j] > 0 or (policy_on and _front_reached_unseen(j, S, V, F, obs, tp, live)):
+        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, S, V, F, obs, tp, live)):
             _fire_out(j, S, V, F)
 
 
@@ -102,14 +107,15 @@ def _update_fire_knowledge(S, V, F, obs, tp, policy_on, live):
 @njit(cache=True)
 def _encounter_candidates(S, V, F, obs, tp):
     """Searching swarms whose live members sense a burning fire (P > gamma0)."""
-    cand = np.zeros(S.fire.shape[0], dtype=np.bool_)
-    for i in range(S.fire.shape[0]):
-        if S.fire[i] >= 0:
+    fire, bounds, alive, out, P = S.fire, S.bounds, V.alive, F.out, obs.P
+    cand = np.zeros(fire.shape[0], dtype=np.bool_)
+    for i in range(fire.shape[0]):
+        if fire[i] >= 0:
             continue
-        for k in range(S.bounds[i], S.bounds[i + 1]):
-            if V.alive[k]:
-                for j in range(F.a.shape[0]):
-                    if not F.out[j] and obs.P[k, j] > tp.gamma0:
+        for k in range(bounds[i], bounds[i + 1]):
+            if alive[k]:
+                for j in range(out.shape[0]):
+                    if not out[j] and P[k, j] > tp.gamma0:
                         cand[i] = True
     return cand
 
@@ -119,13 +125,14 @@ def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
     """Swarm i meets the fires it senses, in fire order: it takes up a fire nobody mitigates when
     a member detects it (P > gamma); it joins one another swarm mitigates when eq 22 holds, else
     it is repelled (once per leg)."""
-    for j in range(F.a.shape[0]):
-        if F.out[j]:
+    out, nfs, P = F.out, F.nfs, obs.P
+    for j in range(out.shape[0]):
+        if out[j]:
             continue
-        pmax = obs.P[live[0], j]
+        pmax = P[live[0], j]
         for m in range(1, nl):
-            pmax = max(pmax, obs.P[live[m], j])
-        if F.nfs[j] == 0:
+            pmax = max(pmax, P[live[m], j])
+        if nfs[j] == 0:
             if pmax > tp.gamma:                                    # a member detects fire j
                 c.fire_update(j, F, obs)
                 join(i, j, obs.t, S, V, F)
@@ -141,10 +148,11 @@ def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
 @njit(cache=True)
 def _encounters(S, V, F, obs, f_r, rng, tp, live):
     cand = _encounter_candidates(S, V, F, obs, tp)
-    for i in range(S.fire.shape[0]):
+    alive = V.alive
+    for i in range(cand.shape[0]):
         if not cand[i]:
             continue
-        nl = live_members(S, V.alive, i, live)
+        nl = live_members(S, alive, i, live)
         if nl > 0:
             _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp)
 
@@ -155,67 +163,70 @@ def _replan_leader(i, live, nl, due, S, V, obs, rng, tp):
     """"leader": the swarm replans (k*'s leg) when its leader reaches the destination (or is
     lost); in between every member that reaches its own waypoint replans around it."""
     tol = tp.waypoint_tolerance_m
+    p, wp = obs.p, V.wp
     lead = S.leader[i]
     swarm_due = S.replan[i] or lead < 0
     if not swarm_due:
-        swarm_due = not V.alive[lead] or c.reached(obs.p, V.wp, lead, tol)
+        swarm_due = not V.alive[lead] or c.reached(p, wp, lead, tol)
     if swarm_due:
-        ks = swarm_waypoints(S, i, live, nl, obs, V.wp, rng, tp)
+        ks = swarm_waypoints(S, i, live, nl, obs, wp, rng, tp)
         S.leader[i] = live[ks]
-        S.dest[i, 0] = V.wp[live[ks], 0]
-        S.dest[i, 1] = V.wp[live[ks], 1]
+        S.dest[i, 0] = wp[live[ks], 0]
+        S.dest[i, 1] = wp[live[ks], 1]
         return
     nd = 0
     for m in range(nl):
-        if c.reached(obs.p, V.wp, live[m], tol):
+        if c.reached(p, wp, live[m], tol):
             due[nd] = live[m]
             nd += 1
     if nd > 0:
-        free_member_waypoints(S, i, live, nl, due, nd, obs, V.wp, rng, tp)
+        free_member_waypoints(S, i, live, nl, due[:nd], obs, wp, rng, tp)
 
 
 @njit(cache=True)
 def _replan_members(i, live, nl, due, S, V, obs, rng, tp):
     """"per_member": every member replans on reaching its own waypoint (all of them after a
     swarm-wide event)."""
+    p, wp, replan = obs.p, V.wp, S.replan[i]
     nd = 0
     for m in range(nl):
         k = live[m]
-        if S.replan[i]:
-            V.wp[k, 0] = np.nan
-            V.wp[k, 1] = np.nan
+        if replan:
+            wp[k, 0] = np.nan
+            wp[k, 1] = np.nan
             due[nd] = k
             nd += 1
-        elif c.reached(obs.p, V.wp, k, tp.waypoint_tolerance_m):
+        elif c.reached(p, wp, k, tp.waypoint_tolerance_m):
             due[nd] = k
             nd += 1
     if nd > 0:
-        member_waypoints(S, i, live, nl, due, nd, obs, V.wp, rng, tp)
+        member_waypoints(S, i, live, nl, due[:nd], obs, wp, rng, tp)
 
 
 @njit(cache=True)
 def _search(S, V, obs, rng, tp, live, p_ref):
     """Every searching swarm with a live member replans where a waypoint is reached (or missing),
     then flies eq 4; a tick on a repulsion leg is counted."""
-    due = np.empty(obs.p.shape[0], dtype=np.int64)
-    for i in range(S.fire.shape[0]):
-        if S.fire[i] >= 0:
+    p, wp, alive, fire, repel_phi = obs.p, V.wp, V.alive, S.fire, S.repel_phi
+    due = np.empty(p.shape[0], dtype=np.int64)
+    for i in range(fire.shape[0]):
+        if fire[i] >= 0:
             continue
-        nl = live_members(S, V.alive, i, live)
+        nl = live_members(S, alive, i, live)
         if nl == 0:
             continue
         need = S.replan[i]
         for m in range(nl):
-            if c.reached(obs.p, V.wp, live[m], tp.waypoint_tolerance_m):
+            if c.reached(p, wp, live[m], tp.waypoint_tolerance_m):
                 need = True
         if tp.member_waypoints == LEADER:
             _replan_leader(i, live, nl, due, S, V, obs, rng, tp)
         elif tp.member_waypoints == PER_MEMBER:
             _replan_members(i, live, nl, due, S, V, obs, rng, tp)
         elif need:                                    # "swarm": everyone when anyone arrives
-            swarm_waypoints(S, i, live, nl, obs, V.wp, rng, tp)
-        swarm_commands(S, i, V.alive, obs.p, V.wp, tp.swarm_radius_m, p_ref)
-        if not np.isnan(S.repel_phi[i]):
+            swarm_waypoints(S, i, live, nl, obs, wp, rng, tp)
+        swarm_commands(S, i, alive, p, wp, tp.swarm_radius_m, p_ref)
+        if not np.isnan(repel_phi[i]):
             S.repel_n[i, 2] += tp.dt
 
 
@@ -223,13 +234,14 @@ def _search(S, V, obs, rng, tp, live, p_ref):
 @njit(cache=True)
 def _arrivals(j, S, V, F, obs, tp, live, p_ref):
     """The approachers of fire j's swarms fly to its front; arrivals re-divide it (eq 18)."""
+    fsw, alive, role, mu = F.fsw, V.alive, V.role, V.mu
     arrived = False
     for s in range(F.nfs[j]):
-        nl = live_members(S, V.alive, F.fsw[j, s], live)
+        nl = live_members(S, alive, fsw[j, s], live)
         for m in range(nl):
             k = live[m]
-            if V.role[k] == APPROACH and c.approach(k, j, obs, F, V, tp, p_ref):
-                V.mu[k] = 1.0
+            if role[k] == APPROACH and c.approach(k, j, obs, F, V, tp, p_ref):
+                mu[k] = 1.0
                 arrived = True
     if arrived:
         assign_sectors(j, F, V)
@@ -239,24 +251,25 @@ def _arrivals(j, S, V, F, obs, tp, live, p_ref):
 def _quench(j, V, F, tp, p_ref, v_ff, spray):
     """Fire j's quenchers sweep their sectors to and fro (eqs 19-20) on eq 21's waypoints."""
     n = F.nq[j]
+    quen, sector, mu, theta, theta_r = F.quen, V.sector, V.mu, V.theta, V.theta_r
     omega = nominal_angular_velocity(tp.quench_speed_mps, F.a[j], F.b[j])
     for m in range(n):
-        k = F.quen[j, m]
-        lo, hi = sector_bounds(V.sector[k], n)
-        V.mu[k] = to_and_fro(V.theta_r[k], V.mu[k], lo, hi, tp.delta_theta)     # eq 20
-        th, V.theta_r[k], th_dot = angular_step(V.theta[k], V.theta_r[k], V.mu[k], omega,
-                                                tp.k_m, tp.dt)                  # eq 19
-        V.theta[k] = th
-        c.command_front(k, j, F, th, th_dot, p_ref, v_ff, spray)                # eq 21
+        k = quen[j, m]
+        lo, hi = sector_bounds(sector[k], n)
+        mu[k] = to_and_fro(theta_r[k], mu[k], lo, hi, tp.delta_theta)           # eq 20
+        theta[k], theta_r[k], th_dot = angular_step(theta[k], theta_r[k], mu[k], omega,
+                                                    tp.k_m, tp.dt)              # eq 19
+        c.command_front(k, j, F, theta[k], th_dot, p_ref, v_ff, spray)          # eq 21
 
 
 @njit(cache=True)
 def _mitigate(S, V, F, obs, tp, live, p_ref, v_ff, spray):
-    for j in range(F.a.shape[0]):
-        if F.nfs[j] == 0 or not np.isfinite(F.a[j]):
+    nfs, a, nq = F.nfs, F.a, F.nq
+    for j in range(a.shape[0]):
+        if nfs[j] == 0 or not np.isfinite(a[j]):
             continue
         _arrivals(j, S, V, F, obs, tp, live, p_ref)
-        if F.nq[j] > 0:
+        if nq[j] > 0:
             _quench(j, V, F, tp, p_ref, v_ff, spray)
 
 
@@ -266,32 +279,34 @@ def _resource_events(pol, pp, S, V, F, obs, back):
     """The policy's departures and returns: a UAV back rejoins its swarm's task (it approaches
     the swarm's fire while that burns, else searches from a new waypoint)."""
     nb = res.policy_events(pol, pp, obs, V.alive, back)
+    role, fire_of, wp = V.role, V.fire_of, V.wp
     for m in range(nb):
         k = back[m]
         j = S.fire[S.of[k]]
         if j >= 0 and not F.out[j]:
-            V.role[k] = APPROACH
-            V.fire_of[k] = j
+            role[k] = APPROACH
+            fire_of[k] = j
         else:
-            V.role[k] = SEARCH
-            V.fire_of[k] = -1
-        V.wp[k, 0] = np.nan
-        V.wp[k, 1] = np.nan
+            role[k] = SEARCH
+            fire_of[k] = -1
+        wp[k, 0] = np.nan
+        wp[k, 1] = np.nan
 
 
 @njit(cache=True)
 def _committed_present(j, pol, obs, S, V, F):
     """(members committed to fire j: present, away refilling or swapping included; members on
     its front) of the swarms on fire j."""
+    fsw, bounds, errand, seen_alive, alive = F.fsw, S.bounds, pol.errand, obs.alive, V.alive
     committed = 0
     on_front = 0
     for s in range(F.nfs[j]):
-        i = F.fsw[j, s]
-        for k in range(S.bounds[i], S.bounds[i + 1]):
-            e = pol.errand[k]
-            if obs.alive[k] and (e == res.ON_DUTY or e == res.WATER or e == res.BATTERY):
+        i = fsw[j, s]
+        for k in range(bounds[i], bounds[i + 1]):
+            e = errand[k]
+            if seen_alive[k] and (e == res.ON_DUTY or e == res.WATER or e == res.BATTERY):
                 committed += 1
-            if V.alive[k]:
+            if alive[k]:
                 on_front += 1
     return committed, on_front
 
@@ -299,12 +314,13 @@ def _committed_present(j, pol, obs, S, V, F):
 @njit(cache=True)
 def _nearest_searching_swarm(x, y, S, V, obs, live):
     """The searching swarm with a live member whose centre (eq 3) is nearest (x, y), or -1."""
+    fire, alive, p = S.fire, V.alive, obs.p
     best = -1
     d_best = np.inf
-    for i in range(S.fire.shape[0]):
-        if S.fire[i] >= 0 or live_members(S, V.alive, i, live) == 0:
+    for i in range(fire.shape[0]):
+        if fire[i] >= 0 or live_members(S, alive, i, live) == 0:
             continue
-        cx, cy = swarm_centre(S, i, V.alive, obs.p)
+        cx, cy = swarm_centre(S, i, alive, p)
         d = math.hypot(cx - x, cy - y)
         if best < 0 or d < d_best:
             best = i
@@ -316,13 +332,14 @@ def _nearest_searching_swarm(x, y, S, V, obs, live):
 def _call_in(pol, pp, S, V, F, obs, tp, live):
     """A fire whose members on the front fell below call_in_below_frac of those committed calls
     in the nearest searching swarm (one per fire per period) while N_qs < delta_s."""
-    for j in range(F.a.shape[0]):
-        if F.out[j] or F.nfs[j] == 0 or not np.isfinite(F.a[j]) or F.nfs[j] >= tp.delta_s:
+    out, nfs, a, centre = F.out, F.nfs, F.a, F.centre
+    for j in range(a.shape[0]):
+        if out[j] or nfs[j] == 0 or not np.isfinite(a[j]) or nfs[j] >= tp.delta_s:
             continue
         committed, on_front = _committed_present(j, pol, obs, S, V, F)
         if committed == 0 or on_front >= pp.call_in_frac * committed:
             continue
-        i = _nearest_searching_swarm(F.centre[j, 0], F.centre[j, 1], S, V, obs, live)
+        i = _nearest_searching_swarm(centre[j, 0], centre[j, 1], S, V, obs, live)
         if i >= 0:
             join(i, j, obs.t, S, V, F)
 
@@ -340,9 +357,7 @@ def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
     _drop_lost_vehicles(V, F)
     _update_fire_knowledge(S, V, F, obs, tp, pp.on, live)
     end_repulsion_legs(S, V, obs, live, tp)
-    f_r = 0
-    for j in range(F.out.shape[0]):
-        f_r += 0 if F.out[j] else 1                       # F_r of eq 22
+    f_r = fires_remaining(F)                                      # F_r of eq 22
     _encounters(S, V, F, obs, f_r, rng, tp, live)
     global_recruitment(S, V, F, f_r, tp, live)
     if pp.on:

@@ -19,7 +19,6 @@ hook                   meaning                                    read by (defau
                                                                    export metrics) (None, None)
 ``compiled_loop``      name of a compiled mission loop in          ``run_mission(engine=
                        ``mission.link.engine`` (built-ins only)    "compiled")`` (per-tick loop)
-``readable`` (class)   the readable twin's factory (built-ins)     ``engine="readable"`` (itself)
 =====================  =========================================  ================================
 
 The generator ``rng`` is the mission's planner stream (``vehicle_sim.scenario.seeding``): a planner draws

@@ -110,7 +110,7 @@ def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
     """Eqs 14-17 for the whole swarm (every heading drawn, then every leg), kept within FILL r_s
     of k*'s waypoint; returns the index of k* in ``live``."""
     ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
-    k_star = live[ks]
+    kx, ky = obs.p[live[ks], 0], obs.p[live[ks], 1]
     psi = np.empty(nl)
     for m in range(nl):
         psi[m] = search_angle(rng, phi, phi0)                          # eq 15
@@ -121,8 +121,7 @@ def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
     x = np.empty(nl)
     y = np.empty(nl)
     for m in range(nl):                                                # eq 17
-        x[m], y[m] = search_waypoint(obs.p[k_star, 0], obs.p[k_star, 1], step, legs[m], psi[m],
-                                     tp.width_m, tp.height_m)
+        x[m], y[m] = search_waypoint(kx, ky, step, legs[m], psi[m], tp.width_m, tp.height_m)
     cx, cy = x[ks], y[ks]
     for m in range(nl):                                                # local attraction
         ax, ay = attract(x[m], y[m], cx, cy, FILL * tp.swarm_radius_m)
@@ -133,16 +132,14 @@ def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
 
 
 @njit(cache=True)
-def member_waypoints(S, i, live, nl, due, nd, obs, wp, rng, tp):
-    """Eq 17 for the members due, each kept in the swarm's projected boundary."""
+def member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
+    """Eq 17 for the members ``due``, each kept in the swarm's projected boundary."""
     ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
-    k_star = live[ks]
-    for d in range(nd):
-        k = due[d]
+    kx, ky = obs.p[live[ks], 0], obs.p[live[ks], 1]
+    for k in due:
         psi = search_angle(rng, phi, phi0)                             # eq 15
         l, step = leg(explore, rng, tp)
-        x, y = search_waypoint(obs.p[k_star, 0], obs.p[k_star, 1], step, l, psi, tp.width_m,
-                               tp.height_m)
+        x, y = search_waypoint(kx, ky, step, l, psi, tp.width_m, tp.height_m)
         x, y = keep_in_projected_boundary(k, x, y, live, nl, wp, tp.swarm_radius_m)
         wp[k, 0] = reflect(x, tp.width_m)
         wp[k, 1] = reflect(y, tp.height_m)
@@ -150,18 +147,16 @@ def member_waypoints(S, i, live, nl, due, nd, obs, wp, rng, tp):
 
 
 @njit(cache=True)
-def free_member_waypoints(S, i, live, nl, due, nd, obs, wp, rng, tp):
-    """Eqs 14-17 for the members due, from the current k*, kept within FILL r_s of the swarm's
-    destination."""
+def free_member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
+    """Eqs 14-17 for the members ``due``, from the current k*, kept within FILL r_s of the
+    swarm's destination."""
     ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
-    k_star = live[ks]
+    kx, ky = obs.p[live[ks], 0], obs.p[live[ks], 1]
     cx, cy = S.dest[i, 0], S.dest[i, 1]
-    for d in range(nd):
-        k = due[d]
+    for k in due:
         psi = search_angle(rng, phi, phi0)                             # eq 15
         l, step = leg(explore, rng, tp)
-        x, y = search_waypoint(obs.p[k_star, 0], obs.p[k_star, 1], step, l, psi, tp.width_m,
-                               tp.height_m)
+        x, y = search_waypoint(kx, ky, step, l, psi, tp.width_m, tp.height_m)
         ax, ay = attract(x, y, cx, cy, FILL * tp.swarm_radius_m)
         wp[k, 0] = reflect(ax, tp.width_m)
         wp[k, 1] = reflect(ay, tp.height_m)

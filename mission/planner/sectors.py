@@ -81,14 +81,16 @@ def assign_sectors(j, F, V):
     n = F.nq[j]
     if n == 0:
         return
+    quen, theta = F.quen, V.theta
     keys = np.empty(n)
     for m in range(n):
-        keys[m] = V.theta[F.quen[j, m]] % TWO_PI
+        keys[m] = theta[quen[j, m]] % TWO_PI
     order = np.argsort(keys, kind="mergesort")
+    sector, theta_r = V.sector, V.theta_r
     for m in range(n):
-        k = F.quen[j, order[m]]
-        V.sector[k] = m
+        k = quen[j, order[m]]
+        sector[k] = m
         lo, hi = sector_bounds(m, n)
-        th = V.theta[k] % TWO_PI
-        V.theta[k] = th
-        V.theta_r[k] = min(max(th, lo), hi)
+        th = theta[k] % TWO_PI
+        theta[k] = th
+        theta_r[k] = min(max(th, lo), hi)

@@ -52,8 +52,9 @@ def reflect(x, size):
 @njit(cache=True)
 def live_members(S, alive, i, out):
     """Swarm i's live members into ``out``, in member order; returns how many."""
+    bounds = S.bounds
     c = 0
-    for k in range(S.bounds[i], S.bounds[i + 1]):
+    for k in range(bounds[i], bounds[i + 1]):
         if alive[k]:
             out[c] = k
             c += 1
@@ -63,10 +64,11 @@ def live_members(S, alive, i, out):
 @njit(cache=True)
 def swarm_centre(S, i, alive, p):
     """Eq 3: C_si, the mean of the live members' positions ((0, 0) for a swarm without one)."""
+    bounds = S.bounds
     cnt = 0.0
     sx = 0.0
     sy = 0.0
-    for k in range(S.bounds[i], S.bounds[i + 1]):
+    for k in range(bounds[i], bounds[i + 1]):
         if alive[k]:
             cnt += 1.0
             sx += p[k, 0]
@@ -79,7 +81,8 @@ def swarm_commands(S, i, alive, p, wp, r_s, p_ref):
     """Eq 4 as a command: a member at r_s or more from the centre flies back to it, every
     other member to its waypoint."""
     cx, cy = swarm_centre(S, i, alive, p)
-    for k in range(S.bounds[i], S.bounds[i + 1]):
+    bounds = S.bounds
+    for k in range(bounds[i], bounds[i + 1]):
         if alive[k]:
             ox = p[k, 0] - cx
             oy = p[k, 1] - cy
