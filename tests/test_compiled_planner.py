@@ -1,25 +1,34 @@
-"""The compiled planners and the compiled mission loop against the readable versions.
+"""The built-in planners (mission/planner/: one implementation, compiled) and the compiled mission
+loop (mission/link/engine.py).
 
-The readable planners (mission/planner/mscidc.py, baselines.py) are the specification; the
-compiled ticks (mission/planner/compiled.py) and the compiled loop (mission/link/engine.py) must give
-the same commands and the same missions bit for bit, including when vehicles are lost.
+The readable twins they were once tested against are gone; the nets are the archived runs re-flown
+bit for bit (tests/test_readings.py, tests/test_compiled_resources.py, tests/test_archive.py), the
+properties and hand-checked cases of each equation (tests/test_planner.py), and here: the
+compiled loop against the per-tick loop (the planner object every link flies), lost vehicles,
+and the same planners run as plain Python (NUMBA_DISABLE_JIT=1).
 """
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mission.planner.baselines import DFCPlanner
 from mission.planner.factory import METHODS
-from mission.planner.baselines import DFCPlanner as FastDFCPlanner
-from mission.planner.mscidc import MSCIDCPlanner as FastMSCIDCPlanner
+from mission.planner.mscidc import MSCIDCPlanner
+from mission.planner.params import PlannerParams, tick_params
 from mission.link.runner import MissionSetup, run_mission
 from vehicle_sim.world import _kernels
 from vehicle_sim.world.ellipse import signed_distance_to_front
 from vehicle_sim.seam import Observation, wire_commands, wire_observation
 from vehicle_sim.world.core import World
 
+ROOT = Path(__file__).resolve().parents[1]
 SPLITS = {"MSCIDC": [2, 2, 2]}
 
 # The second reading's flags (mission/scenarios/paper.toml); small.toml has the first reading's.
@@ -29,108 +38,65 @@ READINGS = ["second", "first"]
 # the second reading with per-member waypoints in place of "leader" (MSCIDC only: the baselines do
 # not read the flag)
 PER_MEMBER = {**SECOND_READING, "swarm": {"member_waypoints": "per_member"}}
+# the second reading's baselines: DFC's two rules (a footprint that binds on the small fires) and
+# OMS's imager levels
+BASELINE_READINGS = {"rules": {"dfc_rules": "oms", "dfc_footprint_m2": 1000.0},
+                     "imager": {"oms_variant": "imager"}}
 
 
 def _reading(scn, reading):
     if reading == "per_member":
         return scn.with_overrides(PER_MEMBER)
+    if reading in BASELINE_READINGS:
+        return scn.with_overrides({"baselines": BASELINE_READINGS[reading]})
     return scn.with_overrides(SECOND_READING) if reading == "second" else scn
 
 
-def _fly_both(scn, method, seed, ticks, kill_at=None, kill=()):
-    """Fly the readable and the compiled planner side by side on the same (numba) world; yield
-    both planners' commands and roles tick by tick."""
-    setup = MissionSetup.build(scn, method, SPLITS.get(method), seed)
-    runs = []
-    for compiled_planner in (False, True):
-        planner, p0, rng = setup.start(compiled=compiled_planner)
-        world = World(scn, setup.physics, p0.shape[0])
-        runs.append([planner, world, wire_observation(world.reset(p0, rng))])
-    for tick in range(ticks):
-        out = []
-        for run in runs:
-            planner, world, obs = run
-            if kill_at is not None and tick == kill_at:
-                world.alive[list(kill)] = False
-            if kill_at is not None and tick >= kill_at:
-                alive = obs.alive.copy()
-                alive[list(kill)] = False
-                obs = Observation(**{**obs.__dict__, "alive": alive})
-            cmd = wire_commands(planner.step(obs))
-            out.append((cmd, np.array(planner.role)))
-            if not world.all_out:
-                run[2] = wire_observation(world.step(cmd))
-        yield out
-        if all(r[1].all_out for r in runs):
-            return
-
-
 @pytest.mark.parametrize("method,reading", [(m, r) for r in READINGS for m in METHODS]
-                         + [("MSCIDC", "per_member")])
-def test_compiled_planner_gives_the_readable_planners_commands_bit_for_bit(small, method, reading):
-    n = 0
-    roles = set()
-    for (c1, r1), (c2, r2) in _fly_both(_reading(small, reading), method, seed=3, ticks=4000):
-        assert np.array_equal(c1.p_ref, c2.p_ref, equal_nan=True), f"tick {n}: p_ref"
-        assert np.array_equal(c1.v_ff, c2.v_ff), f"tick {n}: v_ff"
-        assert np.array_equal(c1.spray, c2.spray), f"tick {n}: spray"
-        assert np.array_equal(r1, r2), f"tick {n}: roles"
-        roles.update(r2.tolist())
-        n += 1
-    assert n > 100 and {0, 1, 2} <= roles          # it searched, approached and quenched
-
-
-# the second reading's baselines: DFC's two rules (a footprint that binds on the small fires) and
-# OMS's imager levels
-BASELINE_READINGS = {"rules": {"dfc_rules": "oms", "dfc_footprint_m2": 1000.0},
-            "imager": {"oms_variant": "imager"},
-            "both": {"dfc_rules": "oms", "dfc_footprint_m2": 1000.0, "oms_variant": "imager"}}
-
-
-@pytest.mark.parametrize("reading", sorted(BASELINE_READINGS))
-@pytest.mark.parametrize("method", ["Levy-DFC", "OMS-DFC", "Normal-DFC"])
-def test_compiled_dfc_equals_readable_under_the_second_reading(small, method, reading):
-    scn = small.with_overrides({"baselines": BASELINE_READINGS[reading]})
-    n = 0
-    roles = set()
-    for (c1, r1), (c2, r2) in _fly_both(scn, method, seed=3, ticks=4000):
-        assert np.array_equal(c1.p_ref, c2.p_ref, equal_nan=True), f"tick {n}: p_ref"
-        assert np.array_equal(c1.v_ff, c2.v_ff), f"tick {n}: v_ff"
-        assert np.array_equal(c1.spray, c2.spray), f"tick {n}: spray"
-        assert np.array_equal(r1, r2), f"tick {n}: roles"
-        roles.update(r2.tolist())
-        n += 1
-    assert n > 100 and {0, 1, 2} <= roles      # small.toml's paper quench ends missions sooner
-    kw = dict(record=True, record_every_s=7.0)
-    a = run_mission(scn, method, None, seed=1, engine="compiled", **kw)
-    b = run_mission(scn, method, None, seed=1, engine="readable", **kw)
-    assert a.completed
-    assert json.dumps(a.to_dict()) == json.dumps(b.to_dict())     # dfc_buffer_s too
-
-
-@pytest.mark.parametrize("method,reading", [(m, r) for r in READINGS for m in ("MSCIDC", "OMS-DFC")]
-                         + [("MSCIDC", "per_member")])
-def test_compiled_planner_equals_readable_when_vehicles_are_lost(small, method, reading):
-    """Vehicles 0 and 3 stop answering at tick 150: both planners re-plan identically."""
-    roles_seen = set()
-    for (c1, r1), (c2, r2) in _fly_both(_reading(small, reading), method, seed=4, ticks=3000,
-                                        kill_at=150, kill=(0, 3)):
-        assert np.array_equal(c1.p_ref, c2.p_ref, equal_nan=True)
-        assert np.array_equal(c1.v_ff, c2.v_ff) and np.array_equal(c1.spray, c2.spray)
-        assert np.array_equal(r1, r2)
-        roles_seen.update(r2.tolist())
-    assert {0, 2} <= roles_seen         # it searched and it quenched
-
-
-@pytest.mark.parametrize("method,reading", [(m, r) for r in READINGS for m in METHODS]
-                         + [("MSCIDC", "per_member")])
+                         + [("MSCIDC", "per_member"), ("OMS-DFC", "rules"),
+                            ("OMS-DFC", "imager"), ("Levy-DFC", "rules")])
 def test_compiled_mission_loop_equals_the_per_tick_loop(small, method, reading):
+    """engine.fly (world and planner in one compiled loop) = the planner object's step on the
+    world, tick by tick: what every link flies."""
     kw = dict(record=True, record_every_s=7.0)
     scn = _reading(small, reading)
     a = run_mission(scn, method, SPLITS.get(method), seed=6, engine="compiled", **kw)
     b = run_mission(scn, method, SPLITS.get(method), seed=6, engine="python", **kw)
     assert a.completed
     assert json.dumps(a.to_dict()) == json.dumps(b.to_dict())
+
+
+@pytest.mark.parametrize("method,reading", [("MSCIDC", "second"), ("MSCIDC", "first"),
+                                            ("MSCIDC", "per_member"), ("OMS-DFC", "second")])
+def test_lost_vehicles_leave_the_front_to_the_quenchers_left(small, method, reading):
+    """Vehicles 0 and 3 stop answering at tick 150: from then on they are nobody's quenchers,
+    the front's quenchers hold sectors 0..N-1 (MSCIDC: eq 18 re-divided), and the others still
+    find and quench the fires."""
+    scn = _reading(small, reading)
+    setup = MissionSetup.build(scn, method, SPLITS.get(method), 4)
+    planner, p0, rng = setup.start()
+    world = World(scn, setup.physics, p0.shape[0])
+    obs = wire_observation(world.reset(p0, rng))
+    lost, roles = [0, 3], set()
+    for tick in range(3000):
+        if tick >= 150:
+            world.alive[lost] = False
+            alive = obs.alive.copy()
+            alive[lost] = False
+            obs = Observation(**{**obs.__dict__, "alive": alive})
+        cmd = wire_commands(planner.step(obs))
+        F, V = planner.F, planner.V
+        for j in range(F.a.size):
+            q = F.quen[j, :F.nq[j]]
+            if tick >= 150:
+                assert not set(q.tolist()) & set(lost)
+            if method == "MSCIDC" and q.size:
+                assert sorted(V.sector[q].tolist()) == list(range(q.size))
+        roles.update(np.delete(np.asarray(planner.role), lost).tolist())
+        if world.all_out:
+            break
+        obs = wire_observation(world.step(cmd))
+    assert {0, 2} <= roles          # the others searched and quenched
 
 
 def test_compiled_loop_honours_the_time_cap(small):
@@ -143,13 +109,57 @@ def test_unknown_engine_is_refused(small):
         run_mission(small, "MSCIDC", [2, 2, 2], engine="turbo")
 
 
-def test_fast_planners_report_phases_like_the_readable_ones(small):
+def test_planners_report_phases(small):
     setup = MissionSetup.build(small, "MSCIDC", [2, 2, 2], 1)
     planner, _, _ = setup.start()
-    assert isinstance(planner, FastMSCIDCPlanner)
-    assert planner.phase_counts() == (3, 0)
+    assert isinstance(planner, MSCIDCPlanner)
+    assert planner.phase_counts() == (3, 0) and planner.swarm_of.tolist() == [0, 0, 1, 1, 2, 2]
     with pytest.raises(ValueError, match="walk"):
-        FastDFCPlanner(setup.planner_params, "Spiral", 4, np.random.default_rng(0))
+        DFCPlanner(setup.planner_params, "Spiral", 4, np.random.default_rng(0))
+
+
+def test_tick_params_name_every_reading(small):
+    from vehicle_sim.scenario import load_scenario
+    second = tick_params(PlannerParams.from_scenario(load_scenario()))
+    first = tick_params(PlannerParams.from_scenario(small))
+    assert second.repulsion and second.brownian_abs and second.member_waypoints == 2
+    assert not first.brownian_abs and first.member_waypoints == 0
+    off = tick_params(PlannerParams.from_scenario(small.with_overrides(
+        {"merging": {"repulsion": "off"}, "baselines": {"dfc_rules": "oms",
+                                                        "oms_variant": "imager"}})))
+    assert not off.repulsion and off.dfc_rules and off.oms_imager
+    prm = PlannerParams.from_scenario(small)
+    assert first.gamma == prm.gamma and first.dt == prm.dt and first.delta_s == prm.delta_s
+    assert set(type(first)._fields) - {"brownian_abs", "oms_imager"} <= set(vars(prm))
+
+
+# the same planners as plain Python: numba's Generator is NumPy's, libm is libm, so the missions
+# come out the same (Python's math.hypot is not libm's: any difference shows here)
+_PLAIN = """
+import json, sys
+from vehicle_sim.scenario import load_scenario
+from mission.link.runner import run_mission
+scn = load_scenario(sys.argv[1])
+out = {m: run_mission(scn, m, None, 2, time_cap_s=60.0).to_dict() for m in sys.argv[2].split(",")}
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.parametrize("scenario", ["small.toml", "resources_small.toml"])
+def test_the_planners_run_as_plain_python(scenario):
+    """A short mission of each method under NUMBA_DISABLE_JIT=1 (a subprocess: the flag is
+    read at import) equals the compiled one."""
+    path = str(ROOT / "tests" / "data" / scenario)
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1", "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-c", _PLAIN, path, ",".join(METHODS)], env=env,
+                          capture_output=True, text=True, timeout=240, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    plain = json.loads(proc.stdout)
+    from vehicle_sim.scenario import load_scenario
+    scn = load_scenario(path)
+    for m in METHODS:
+        assert plain[m] == json.loads(json.dumps(run_mission(scn, m, None, 2,
+                                                             time_cap_s=60.0).to_dict())), m
 
 
 @settings(max_examples=200, deadline=None)
@@ -164,12 +174,16 @@ def test_compiled_front_distance_equals_numpy_twin(dx, dy, a, ratio):
 
 
 def test_kernel_cache_is_keyed_by_every_compiled_source(tmp_path, monkeypatch):
-    """An edit of a kernel another compiled module inlines must not be served from a stale cache."""
+    """An edit of a kernel another compiled module inlines must not be served from a stale cache
+    (every planner module: the mission loop inlines them all)."""
     from vehicle_sim.world import _jit_cache
-    for rel in _jit_cache._SOURCES:
+    for rel in ("vehicle_sim/world/_kernels.py", "mission/planner/search.py",
+                "mission/link/engine.py"):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text("x = 1\n")
     monkeypatch.setattr(_jit_cache, "_ROOT", tmp_path)
     before = _jit_cache._digest()
-    (tmp_path / "vehicle_sim/world/_kernels.py").write_text("x = 2\n")
+    (tmp_path / "mission/planner/search.py").write_text("x = 2\n")
+    assert _jit_cache._digest() != before
+    (tmp_path / "mission/planner/new_module.py").write_text("y = 1\n")      # a module added
     assert _jit_cache._digest() != before

@@ -54,12 +54,3 @@ BUILTINS = {"MSCIDC": "mission.planner.builtin:MSCIDC",
             "Normal-DFC": "mission.planner.builtin:Normal_DFC",
             "Uniform-DFC": "mission.planner.builtin:Uniform_DFC"}
 
-
-# TEMPORARY (the oracle while the compiled planners are restructured): the readable twins
-from mission.planner._readable.baselines import IndependentDFCPlanner  # noqa: E402
-from mission.planner._readable.mscidc import MSCIDCPlanner as _ReadableMSCIDC  # noqa: E402
-
-MSCIDC.readable = _ReadableMSCIDC
-for _cls in (OMS_DFC, Levy_DFC, Normal_DFC, Uniform_DFC):
-    _cls.readable = classmethod(lambda cls, params, swarm_sizes, rng:
-                                IndependentDFCPlanner(params, cls.walk, sum(swarm_sizes), rng))
