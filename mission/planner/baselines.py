@@ -43,7 +43,7 @@ UNIFORM, NORMAL, LEVY, OMS = 0, 1, 2, 3
 
 
 # -- search --------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _oms_leg(k, obs, V, psi, rng, tp):
     """OMS's three levels at vehicle k's waypoint: (L_s, l, heading)."""
     if tp.oms_imager:                                   # on the imager's reading P = max_j P_j
@@ -65,7 +65,7 @@ def _oms_leg(k, obs, V, psi, rng, tp):
     return tp.brownian_step_m, l, psi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def baseline_waypoint(k, walk, obs, V, rng, tp):
     """Vehicle k's next waypoint: eq 17's form from its own position with its walk's leg."""
     psi = rng.uniform(0.0, TWO_PI)
@@ -81,7 +81,7 @@ def baseline_waypoint(k, walk, obs, V, rng, tp):
                                              tp.width_m, tp.height_m)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _search(walk, obs, V, rng, tp, p_ref):
     """Every searching UAV flies to its waypoint, a new one when it is reached (or missing)."""
     p, role, alive, wp = obs.p, V.role, V.alive, V.wp
@@ -96,7 +96,7 @@ def _search(walk, obs, V, rng, tp, p_ref):
 
 
 # -- fires -----------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def committed(j, V):
     """UAVs approaching or quenching fire j."""
     fire_of, alive = V.fire_of, V.alive
@@ -107,7 +107,7 @@ def committed(j, V):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _front_reached_unseen(j, obs, V, F, tp):
     """Every quencher may have been away when the fire went out: an approacher within spray
     range of the known front that sees nothing finds it out."""
@@ -121,7 +121,7 @@ def _front_reached_unseen(j, obs, V, F, tp):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fire_out(j, V, F):
     F.out[j] = True
     F.nq[j] = 0
@@ -134,7 +134,7 @@ def _fire_out(j, V, F):
             wp[k, 1] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update_fires(obs, V, F, tp, policy_on):
     """A fire's profile from the UAVs on it that see it; nobody on its front sees it: out."""
     out, nq, fire_of, alive, P = F.out, F.nq, V.fire_of, V.alive, obs.P
@@ -156,7 +156,7 @@ def _update_fires(obs, V, F, tp, policy_on):
             _fire_out(j, V, F)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _detections(obs, V, F, tp):
     """A searching UAV that sees a burning fire takes it up (rule 1 permitting)."""
     role, fire_of, alive, P, out, detected_at = V.role, V.fire_of, V.alive, obs.P, F.out, \
@@ -177,7 +177,7 @@ def _detections(obs, V, F, tp):
                 break
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mitigate(obs, V, F, tp, p_ref, v_ff, spray):
     """Approachers fly to the front and join its formation; the formation flies DFC."""
     role, fire_of, alive, out, a, nq = V.role, V.fire_of, V.alive, F.out, F.a, F.nq
@@ -193,7 +193,7 @@ def _mitigate(obs, V, F, tp, p_ref, v_ff, spray):
 
 
 # -- the resource policy's hooks -------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _resource_events(pol, pp, obs, V, F, tp):
     """The policy's departures and returns: a UAV back returns to the fire it left while that
     burns and rule 1 has room for it, else resumes its own search."""

@@ -13,7 +13,11 @@ Every planner function is compiled (numba ``@njit``) and runs as plain Python un
               remainder, buffer (DFC rule 2)
     Seen      the seam's Observation as the tick reads it (``seen``)
 
-Both planners use the same record types, so a shared piece is compiled once.
+Both planners use the same record types, so a shared piece is compiled once.  Every piece is
+``@njit(inline="always")``: numba inlines it into the tick that calls it, so no call passes the
+records' hundreds of scalars (as separate calls they made the paper path's MSCIDC ~25 % slower);
+only the ticks (``mscidc_tick``, ``dfc_tick``) and the policy's ``policy_update`` /
+``policy_command`` are functions of their own.  Called from Python, a piece compiles on its own.
 """
 from __future__ import annotations
 
@@ -119,7 +123,7 @@ def commands(n: int) -> Commands:
     return Commands(p_ref=np.empty((n, 2)), v_ff=np.empty((n, 2)), spray=np.empty(n, dtype=bool))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def heading_of(vx, vy, fallback):
     """Direction of a velocity vector, or ``fallback`` when the vehicle is (nearly) still."""
     if vx * vx + vy * vy < 1.0:
@@ -127,7 +131,7 @@ def heading_of(vx, vy, fallback):
     return math.atan2(vy, vx)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fire_update(j, F, obs):
     """Take fire j's reported profile (and orientation), if one is reported."""
     fa = obs.fire_a
@@ -140,14 +144,14 @@ def fire_update(j, F, obs):
         F.theta[j] = obs.fire_theta[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fire_area(j, F):
     """A_f of the known profile (0 for a fire not seen yet)."""
     a = F.a[j]
     return math.pi * a * F.b[j] if np.isfinite(a) else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def approach_target(px, py, cx, cy, a, b, theta_f):
     """The nearest front point of a known profile: (target x, target y, signed distance,
     parametric angle); on a fire of orientation theta_f the query in the fire's frame and the
@@ -163,7 +167,7 @@ def approach_target(px, py, cx, cy, a, b, theta_f):
     return cx + (c * fu - s * fw), cy + (s * fu + c * fw), d, t
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def within_spray_of_front(k, j, p, F, tp):
     """|d| of vehicle k to fire j's known front within spray range."""
     centre = F.centre
@@ -172,7 +176,7 @@ def within_spray_of_front(k, j, p, F, tp):
     return abs(d) <= tp.spray_range_m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def approach(k, j, obs, F, V, tp, p_ref):
     """Vehicle k approaching fire j flies to the nearest front point; on arrival (within spray
     range and seeing the fire) it becomes a quencher at that angle, last in joining order."""
@@ -190,7 +194,7 @@ def approach(k, j, obs, F, V, tp, p_ref):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def begin_tick(V, obs, p_ref, v_ff, spray):
     """Liveness from the link; the empty commands (hold position, no feed-forward, no spray)."""
     alive, seen_alive, p = V.alive, obs.alive, obs.p
@@ -203,7 +207,7 @@ def begin_tick(V, obs, p_ref, v_ff, spray):
         spray[k] = False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def drop_lost(j, F, alive):
     """Remove lost vehicles from fire j's quenchers, keeping the joining order; True if any."""
     quen, nq = F.quen, F.nq
@@ -218,7 +222,7 @@ def drop_lost(j, F, alive):
     return lost
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def command_front(k, j, F, th, th_dot, p_ref, v_ff, spray):
     """Fly vehicle k to fire j's front waypoint at angle th with its feed-forward, spraying
     (eq 21)."""
@@ -232,7 +236,7 @@ def command_front(k, j, F, th, th_dot, p_ref, v_ff, spray):
     spray[k] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def to_waypoint(p, wp, k):
     """Vehicle k's distance to its waypoint (NaN without one)."""
     gx = p[k, 0] - wp[k, 0]
@@ -240,7 +244,7 @@ def to_waypoint(p, wp, k):
     return math.sqrt(gx * gx + gy * gy)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reached(p, wp, k, tol):
     """Vehicle k is within ``tol`` of its waypoint, or has none (NaN)."""
     return not (to_waypoint(p, wp, k) >= tol)

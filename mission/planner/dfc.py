@@ -42,7 +42,7 @@ __all__ = ["successor_gaps", "may_join", "effective_sprayers", "buffer_fraction"
            "formation"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def successor_gaps(th, n):
     """Delta_i for th[:n] (angles in [0, 2 pi)): the angle from each UAV to the next one ahead
     (counter-clockwise), 2 pi for N = 1; equal angles in joining order (a stable sort)."""
@@ -57,21 +57,21 @@ def successor_gaps(th, n):
     return gaps
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def may_join(n_committed, area_m2, footprint_m2):
     """Rule 1: one more UAV keeps the cumulative footprint within the fire, (N+1) A_fp <= A_f;
     a fire nobody is committed to is always taken up."""
     return n_committed == 0 or (n_committed + 1) * footprint_m2 <= area_m2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def effective_sprayers(n, area_m2, footprint_m2):
     """Rule 2: footprints' worth of water that meets burning fuel, min(N, max(1, A_f / A_fp)).
     One UAV always quenches at r_q (eq 13 with N = 1): overlap is between UAVs' footprints."""
     return min(float(n), max(1.0, area_m2 / footprint_m2))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def buffer_fraction(n, area_m2, footprint_m2):
     """Rule 2: share of the formation's quench lost to re-quenching the overlap,
     1 - n_eff / N: (N A_fp - A_f) / (N A_fp) when A_fp <= A_f < N A_fp, 0 when A_f >= N A_fp."""
@@ -80,7 +80,7 @@ def buffer_fraction(n, area_m2, footprint_m2):
     return 1.0 - effective_sprayers(n, area_m2, footprint_m2) / n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sprayers_on(remainder, n_eff):
     """How many sprayers meet burning fuel this tick, and the remainder carried to the next: the
     running sum of n_eff, so the count averages n_eff exactly (deterministic, no random draw)."""
@@ -89,7 +89,7 @@ def sprayers_on(remainder, n_eff):
     return k, total - k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def formation(j, F, V, tp, th, p_ref, v_ff, spray):
     """One DFC step of fire j's quenchers along its front (eq 21's waypoints), with rule 2's
     sprayers when the rules are on; ``th``: scratch of n angles."""

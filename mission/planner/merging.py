@@ -25,19 +25,19 @@ __all__ = ["merge_condition", "repelled", "fires_remaining", "may_merge", "join"
            "end_repulsion_legs", "global_recruitment"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def merge_condition(area_m2, fires_remaining, n_swarms_on_fire, delta_a, delta_f, delta_s):
     """Eq 22: (A_f > delta_A or F_r < delta_f) and N_qs < delta_s."""
     return (area_m2 > delta_a or fires_remaining < delta_f) and n_swarms_on_fire < delta_s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def repelled(P, gamma0):
     """The band in which a swarm is repelled by a fire another swarm mitigates: gamma0 < P."""
     return gamma0 < P
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fires_remaining(F):
     """F_r of eq 22: the fires not declared out."""
     out = F.out
@@ -48,14 +48,14 @@ def fires_remaining(F):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def may_merge(j, F, f_r, tp):
     """Eq 22 for fire j with the planner's knowledge of it."""
     return merge_condition(fire_area(j, F), f_r, F.nfs[j], tp.delta_a_m2, tp.delta_f,
                            tp.delta_s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def join(i, j, t, S, V, F):
     """Swarm i takes up fire j (detected at t if nobody had it yet): its members approach."""
     nfs, detected_at = F.nfs, F.detected_at
@@ -71,7 +71,7 @@ def join(i, j, t, S, V, F):
     S.repel_phi[i] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def begin_repulsion(S, i, live, nl, obs, rng):
     """Swarm i turns away: the repulsion leg's heading is k*'s heading (eq 14's k*) plus pi,
     taken once and held until the leg's waypoint is reached."""
@@ -82,7 +82,7 @@ def begin_repulsion(S, i, live, nl, obs, rng):
     S.repel_n[i, 0] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leg_over(S, i, live, nl, p, wp, alive, tp):
     """(swarm i's leg is over, by reaching its waypoint): any member reached its waypoint (or has
     none); with "leader" waypoints the leader reached the swarm's destination (or is lost)."""
@@ -101,7 +101,7 @@ def leg_over(S, i, live, nl, p, wp, alive, tp):
     return reached(p, wp, lead, tol), to_waypoint(p, wp, lead) < tol
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def end_repulsion_legs(S, V, obs, live, tp):
     """A repulsion ends where its leg does; a leg flown to its waypoint is counted."""
     repel_phi, fire, alive = S.repel_phi, S.fire, V.alive
@@ -118,7 +118,7 @@ def end_repulsion_legs(S, V, obs, live, tp):
                 S.repel_n[i, 1] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def global_recruitment(S, V, F, f_r, tp, live):
     """Late in the mission (F_r < delta_f) every searching swarm with a live member joins the
     largest fire under mitigation that eq 22 admits."""

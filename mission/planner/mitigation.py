@@ -28,14 +28,14 @@ __all__ = ["nominal_angular_velocity", "angular_step", "to_and_fro", "front_poin
            "front_waypoint"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nominal_angular_velocity(speed_mps, a, b):
     """omega giving a mean ground speed ``speed_mps`` along the front (r_eff = sqrt((a^2+b^2)/2))."""
     r_eff = math.sqrt(0.5 * (a * a + b * b))
     return speed_mps / max(r_eff, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def angular_step(theta, theta_r, mu, omega, k_m, dt):
     """Exact solution of eq 19 over dt with mu and omega held.
 
@@ -51,7 +51,7 @@ def angular_step(theta, theta_r, mu, omega, k_m, dt):
     return theta_r_new + e_new, theta_r_new, theta_dot
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def to_and_fro(theta_r, mu, lo, hi, delta_theta):
     """Eq 20: reverse at the sector edges [lo, hi]; otherwise keep mu."""
     if theta_r - lo < delta_theta and mu < 0:
@@ -61,7 +61,7 @@ def to_and_fro(theta_r, mu, lo, hi, delta_theta):
     return mu
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def front_point(cx, cy, a, b, th, th_dot, theta_f):
     """Eq 21 and its time derivative (the velocity feed-forward p_r_dot of eq 6) for one angle:
     (px, py, vx, vy), the offset rotated by the fire's orientation theta_f (0: the paper's

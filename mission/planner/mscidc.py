@@ -36,7 +36,7 @@ __all__ = ["mscidc_tick", "MSCIDCPlanner"]
 
 
 # -- fires: knowledge, out -------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _drop_lost_vehicles(V, F):
     """A lost vehicle leaves its sector: the front is re-divided among the quenchers left."""
     alive = V.alive
@@ -45,7 +45,7 @@ def _drop_lost_vehicles(V, F):
             assign_sectors(j, F, V)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _swarms_see(j, S, V, F, obs, tp, live):
     """Some live member of the swarms on fire j sees it (P > gamma)."""
     P, fsw, alive = obs.P, F.fsw, V.alive
@@ -58,7 +58,7 @@ def _swarms_see(j, S, V, F, obs, tp, live):
     return sees
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _front_reached_unseen(j, S, V, F, obs, tp, live):
     """Every quencher may have been away when the fire went out: an approacher of its swarms
     within spray range of the known front that sees nothing finds it out."""
@@ -74,7 +74,7 @@ def _front_reached_unseen(j, S, V, F, obs, tp, live):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fire_out(j, S, V, F):
     """Fire j is out: its swarms search again, from new waypoints."""
     F.out[j] = True
@@ -90,7 +90,7 @@ def _fire_out(j, S, V, F):
     F.nq[j] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update_fire_knowledge(S, V, F, obs, tp, policy_on, live):
     """Fire knowledge through the swarms on each fire; nobody on the front sees it: out."""
     out, nfs, nq = F.out, F.nfs, F.nq
@@ -104,7 +104,7 @@ def _update_fire_knowledge(S, V, F, obs, tp, policy_on, live):
 
 
 # -- encounters: detection, merging, repulsion ------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _encounter_candidates(S, V, F, obs, tp):
     """Searching swarms whose live members sense a burning fire (P > gamma0)."""
     fire, bounds, alive, out, P = S.fire, S.bounds, V.alive, F.out, obs.P
@@ -120,7 +120,7 @@ def _encounter_candidates(S, V, F, obs, tp):
     return cand
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
     """Swarm i meets the fires it senses, in fire order: it takes up a fire nobody mitigates when
     a member detects it (P > gamma); it joins one another swarm mitigates when eq 22 holds, else
@@ -145,7 +145,7 @@ def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
                 begin_repulsion(S, i, live, nl, obs, rng)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _encounters(S, V, F, obs, f_r, rng, tp, live):
     cand = _encounter_candidates(S, V, F, obs, tp)
     alive = V.alive
@@ -158,7 +158,7 @@ def _encounters(S, V, F, obs, f_r, rng, tp, live):
 
 
 # -- search (eqs 3-4, 14-17) -------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _replan_leader(i, live, nl, due, S, V, obs, rng, tp):
     """"leader": the swarm replans (k*'s leg) when its leader reaches the destination (or is
     lost); in between every member that reaches its own waypoint replans around it."""
@@ -183,7 +183,7 @@ def _replan_leader(i, live, nl, due, S, V, obs, rng, tp):
         free_member_waypoints(S, i, live, nl, due[:nd], obs, wp, rng, tp)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _replan_members(i, live, nl, due, S, V, obs, rng, tp):
     """"per_member": every member replans on reaching its own waypoint (all of them after a
     swarm-wide event)."""
@@ -203,7 +203,7 @@ def _replan_members(i, live, nl, due, S, V, obs, rng, tp):
         member_waypoints(S, i, live, nl, due[:nd], obs, wp, rng, tp)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _search(S, V, obs, rng, tp, live, p_ref):
     """Every searching swarm with a live member replans where a waypoint is reached (or missing),
     then flies eq 4; a tick on a repulsion leg is counted."""
@@ -231,7 +231,7 @@ def _search(S, V, obs, rng, tp, live, p_ref):
 
 
 # -- divide-and-conquer mitigation (eqs 18-21) -------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _arrivals(j, S, V, F, obs, tp, live, p_ref):
     """The approachers of fire j's swarms fly to its front; arrivals re-divide it (eq 18)."""
     fsw, alive, role, mu = F.fsw, V.alive, V.role, V.mu
@@ -247,7 +247,7 @@ def _arrivals(j, S, V, F, obs, tp, live, p_ref):
         assign_sectors(j, F, V)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _quench(j, V, F, tp, p_ref, v_ff, spray):
     """Fire j's quenchers sweep their sectors to and fro (eqs 19-20) on eq 21's waypoints."""
     n = F.nq[j]
@@ -262,7 +262,7 @@ def _quench(j, V, F, tp, p_ref, v_ff, spray):
         c.command_front(k, j, F, theta[k], th_dot, p_ref, v_ff, spray)          # eq 21
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mitigate(S, V, F, obs, tp, live, p_ref, v_ff, spray):
     nfs, a, nq = F.nfs, F.a, F.nq
     for j in range(a.shape[0]):
@@ -274,7 +274,7 @@ def _mitigate(S, V, F, obs, tp, live, p_ref, v_ff, spray):
 
 
 # -- the resource policy's hooks ---------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _resource_events(pol, pp, S, V, F, obs, back):
     """The policy's departures and returns: a UAV back rejoins its swarm's task (it approaches
     the swarm's fire while that burns, else searches from a new waypoint)."""
@@ -293,7 +293,7 @@ def _resource_events(pol, pp, S, V, F, obs, back):
         wp[k, 1] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _committed_present(j, pol, obs, S, V, F):
     """(members committed to fire j: present, away refilling or swapping included; members on
     its front) of the swarms on fire j."""
@@ -311,7 +311,7 @@ def _committed_present(j, pol, obs, S, V, F):
     return committed, on_front
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nearest_searching_swarm(x, y, S, V, obs, live):
     """The searching swarm with a live member whose centre (eq 3) is nearest (x, y), or -1."""
     fire, alive, p = S.fire, V.alive, obs.p
@@ -328,7 +328,7 @@ def _nearest_searching_swarm(x, y, S, V, obs, live):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _call_in(pol, pp, S, V, F, obs, tp, live):
     """A fire whose members on the front fell below call_in_below_frac of those committed calls
     in the nearest searching swarm (one per fire per period) while N_qs < delta_s."""

@@ -142,7 +142,7 @@ def policy_state(n: int) -> PolicyState:
                        np.full(n, np.nan))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nearest_site(x, y, sites):
     """resources.nearest_site for one position: (index, distance); the first of equal ones."""
     best = -1
@@ -155,20 +155,20 @@ def nearest_site(x, y, sites):
     return best, d_best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def energy_to(distance_m, water_kg, pp):
     """E_go = P(V0, m_airframe + m_water) d / V0 (resources.energy_to)."""
     P = power_w(pp.V0, pp.mass0 + water_kg, pp.disc, pp.drag, pp.eta, pp.avionics, pp.rho)
     return P * distance_m / pp.V0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def battery_need(distance_m, water_kg, pp):
     """f_failsafe + f_reserve + E_go(d, m_water) / E_cap (ResourcePolicy._battery_need)."""
     return pp.failsafe_frac + pp.reserve_frac + energy_to(distance_m, water_kg, pp) / pp.cap_j
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _send(k, pol, sites, site, errand):
     pol.errand[k] = errand
     pol.target[k, 0] = sites[site, 0]
@@ -176,7 +176,7 @@ def _send(k, pol, sites, site, errand):
     pol.docked_seen[k] = False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _errands_in_progress(k, pol, pp, taken, water, docked):
     """Phases 1-2: the autopilot or the world has the UAV; an errand docked for, then free."""
     if taken:
@@ -196,7 +196,7 @@ def _errands_in_progress(k, pol, pp, taken, water, docked):
         pol.docked_seen[k] = False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _departures(k, pol, pp, px, py, taken, water, frac, docked):
     """Phases 3-5: battery first, then a tank that cannot feed one more period of spray, then a
     water errand that would leave too little charge to reach a base with the tank full."""
@@ -245,7 +245,7 @@ def policy_update(pol, pp, t, p, alive, water, frac, docked, back):
     return nb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def policy_events(pol, pp, obs, alive, back):
     """``policy_update`` on the planner's observation (``common.Seen``), then the planner's
     ``alive`` masked by the policy; returns how many UAVs are back (their indices in ``back``)."""
@@ -255,7 +255,7 @@ def policy_events(pol, pp, obs, alive, back):
     return nb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def on_duty_only(pol, alive):
     """The planners' ``alive`` masked by the policy: a UAV away does not answer."""
     for k in range(alive.shape[0]):

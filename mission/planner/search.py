@@ -36,7 +36,7 @@ SWARM, PER_MEMBER, LEADER = 0, 1, 2
 _LOG_MAX = 709.782712893384          # exp above this overflows: numba gives inf, Python raises
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def max_information_member(live, nl, dTdt):
     """Eq 14: the index (into ``live``) of k* = argmax_k dT_k/dt, the first of equal ones."""
     ks = 0
@@ -46,7 +46,7 @@ def max_information_member(live, nl, dTdt):
     return ks
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def max_temperature(live, nl, T):
     """T_s: the swarm's maximum excess temperature."""
     T_s = T[live[0]]
@@ -56,7 +56,7 @@ def max_temperature(live, nl, T):
     return T_s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cone_half_angle(T_s, k_phi, k_e):
     """Eq 16: phi0 = K_phi / (1 + exp(-K_e T_s)).
 
@@ -70,20 +70,20 @@ def cone_half_angle(T_s, k_phi, k_e):
     return k_phi / (1.0 + (math.exp(x) if x <= _LOG_MAX else math.inf))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def search_angle(rng, phi, phi0):
     """Eq 15: Psi ~ U(phi - phi0, phi + phi0)."""
     return rng.uniform(phi - phi0, phi + phi0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def search_waypoint(px, py, step_m, l, psi, width, height):
     """Eq 17 from k*'s position (px, py), folded into the area."""
     r = step_m * l
     return reflect(px + r * math.cos(psi), width), reflect(py + r * math.sin(psi), height)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def search_heading(S, i, live, nl, obs, rng, tp):
     """Swarm i's search decision: (index of k* in ``live``, phi, phi0, explore)."""
     T_s = max_temperature(live, nl, obs.T)
@@ -97,7 +97,7 @@ def search_heading(S, i, live, nl, obs, rng, tp):
     return ks, phi, phi0, T_s < tp.xi_k or repel
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leg(explore, rng, tp):
     """One leg: (l, L_s), Levy while exploring, Brownian while exploiting."""
     if explore:
@@ -105,7 +105,7 @@ def leg(explore, rng, tp):
     return brownian_leg(rng, tp.brownian_abs), tp.brownian_step_m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
     """Eqs 14-17 for the whole swarm (every heading drawn, then every leg), kept within FILL r_s
     of k*'s waypoint; returns the index of k* in ``live``."""
@@ -131,7 +131,7 @@ def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
     return ks
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
     """Eq 17 for the members ``due``, each kept in the swarm's projected boundary."""
     ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
@@ -146,7 +146,7 @@ def member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
     S.replan[i] = False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def free_member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
     """Eqs 14-17 for the members ``due``, from the current k*, kept within FILL r_s of the
     swarm's destination."""

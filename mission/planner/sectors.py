@@ -67,13 +67,13 @@ def sector_bounds_parametric(n: int) -> np.ndarray:
     return TWO_PI * np.arange(n + 1) / n             # sector_bounds for every m at once
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sector_bounds(m, n):
     """Sector m of n in parametric angle: [2 pi m / n, 2 pi (m + 1) / n]."""
     return TWO_PI * m / n, TWO_PI * (m + 1) / n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def assign_sectors(j, F, V):
     """Fire j's quenchers take the equal-area sectors in the cyclic order of their angles (a
     stable sort, the joining order among equal angles); each starts with its reference angle

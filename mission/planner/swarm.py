@@ -42,14 +42,14 @@ def swarms(sizes: list[int]) -> Swarms:
                   np.full(n_s, -1, dtype=np.int64), np.zeros((n_s, 3)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reflect(x, size):
     """Fold a coordinate back into [0, size] by mirror reflection at the boundary."""
     x = x % (2.0 * size)
     return 2.0 * size - x if x > size else x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def live_members(S, alive, i, out):
     """Swarm i's live members into ``out``, in member order; returns how many."""
     bounds = S.bounds
@@ -61,7 +61,7 @@ def live_members(S, alive, i, out):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def swarm_centre(S, i, alive, p):
     """Eq 3: C_si, the mean of the live members' positions ((0, 0) for a swarm without one)."""
     bounds = S.bounds
@@ -76,7 +76,7 @@ def swarm_centre(S, i, alive, p):
     return sx / max(cnt, 1.0), sy / max(cnt, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def swarm_commands(S, i, alive, p, wp, r_s, p_ref):
     """Eq 4 as a command: a member at r_s or more from the centre flies back to it, every
     other member to its waypoint."""
@@ -94,7 +94,7 @@ def swarm_commands(S, i, alive, p, wp, r_s, p_ref):
                 p_ref[k, 1] = wp[k, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def attract(x, y, cx, cy, lim):
     """Local attraction: a waypoint farther than ``lim`` from its anchor (cx, cy) is pulled back
     along the same direction to ``lim`` (Sec. III-A: Y^{k*} "is used to drive the swarm")."""
@@ -105,7 +105,7 @@ def attract(x, y, cx, cy, lim):
     return cx + ox * scale, cy + oy * scale
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def keep_in_projected_boundary(k, x, y, live, nl, wp, r_s):
     """Local attraction on member k's new waypoint (x, y) when members replan on their own.
 

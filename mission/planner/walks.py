@@ -19,7 +19,7 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 __all__ = ["levy_leg", "brownian_leg", "uniform_leg", "normal_leg", "levy_mean"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def levy_leg(rng, mu, l_max):
     """A truncated Pareto leg, pdf proportional to l^-mu on [1, l_max]."""
     u = rng.random()
@@ -29,19 +29,19 @@ def levy_leg(rng, mu, l_max):
     return (1.0 - u * (1.0 - l_max ** k)) ** (1.0 / k)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def brownian_leg(rng, absolute):
     """Eq 17's l ~ N(0, 1); |N(0, 1)| (half-normal) when ``absolute``.  One draw either way."""
     leg = rng.standard_normal()
     return abs(leg) if absolute else leg
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def uniform_leg(rng):
     return rng.random()
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_leg(rng):
     return abs(rng.standard_normal())
 
