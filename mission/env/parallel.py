@@ -165,7 +165,7 @@ class FireEnv(ParallelEnv):
 
     def _resource_policy(self, cmd: Commands) -> None:
         """The policy's departures and returns on this observation, then its commands over the
-        agents' for the UAVs on an errand (``compiled_resources``, what the planners do)."""
+        agents' for the UAVs on an errand (``mission.planner.resources``, what the planners do)."""
         obs = obs_tuple(self.seam)
         back = np.empty(self.world.n, dtype=np.int64)
         cr.policy_update(self._pol, self._pp, obs[0], obs[1], obs[9], obs[11], obs[12],
