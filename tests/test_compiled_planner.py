@@ -145,7 +145,8 @@ print(json.dumps(out))
 """
 
 
-@pytest.mark.parametrize("scenario", ["small.toml", "resources_small.toml"])
+@pytest.mark.parametrize("scenario", ["small.toml",
+                                      pytest.param("resources_small.toml", marks=pytest.mark.slow)])
 def test_the_planners_run_as_plain_python(scenario):
     """A short mission of each method under NUMBA_DISABLE_JIT=1 (a subprocess: the flag is
     read at import) equals the compiled one."""

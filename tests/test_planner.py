@@ -23,14 +23,14 @@ def _swarm(p):
 def test_swarm_centre_and_boundary_eqs_3_4():
     p = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 30.0]])
     S, alive = _swarm(p)
-    assert swarm.swarm_centre(S, 0, alive, p) == pytest.approx((5.0, 10.0))
+    assert swarm.swarm_centre(S.bounds, 0, alive, p) == pytest.approx((5.0, 10.0))
     wp = np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]])
     p_ref = np.zeros((3, 2))
-    swarm.swarm_commands(S, 0, alive, p, wp, 15.0, p_ref)
+    swarm.swarm_commands(S.bounds, 0, alive, p, wp, 15.0, p_ref)
     # the third is 20 m from the centre (eq 4 broken): it flies back to the centre
     assert p_ref.tolist() == [[1.0, 1.0], [2.0, 2.0], [5.0, 10.0]]
     alive[2] = False                     # a lost member leaves the centre
-    assert swarm.swarm_centre(S, 0, alive, p) == pytest.approx((5.0, 0.0))
+    assert swarm.swarm_centre(S.bounds, 0, alive, p) == pytest.approx((5.0, 0.0))
 
 
 @given(st.lists(st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)), min_size=1, max_size=8),

@@ -104,11 +104,11 @@ def leg_over(S, i, live, nl, p, wp, alive, tp):
 @njit(cache=True, inline="always")
 def end_repulsion_legs(S, V, obs, live, tp):
     """A repulsion ends where its leg does; a leg flown to its waypoint is counted."""
-    repel_phi, fire, alive = S.repel_phi, S.fire, V.alive
+    repel_phi, fire, alive, bounds = S.repel_phi, S.fire, V.alive, S.bounds
     for i in range(fire.shape[0]):
         if np.isnan(repel_phi[i]) or fire[i] >= 0:
             continue
-        nl = live_members(S, alive, i, live)
+        nl = live_members(bounds, alive, i, live)
         if nl == 0:
             continue
         over, at = leg_over(S, i, live, nl, obs.p, V.wp, alive, tp)
@@ -124,9 +124,9 @@ def global_recruitment(S, V, F, f_r, tp, live):
     largest fire under mitigation that eq 22 admits."""
     if f_r >= tp.delta_f:
         return
-    fire, alive, nfs, out = S.fire, V.alive, F.nfs, F.out
+    fire, alive, nfs, out, bounds = S.fire, V.alive, F.nfs, F.out, S.bounds
     for i in range(fire.shape[0]):
-        if fire[i] >= 0 or live_members(S, alive, i, live) == 0:
+        if fire[i] >= 0 or live_members(bounds, alive, i, live) == 0:
             continue
         best = -1
         for j in range(nfs.shape[0]):

@@ -48,10 +48,10 @@ def _drop_lost_vehicles(V, F):
 @njit(cache=True, inline="always")
 def _swarms_see(j, S, V, F, obs, tp, live):
     """Some live member of the swarms on fire j sees it (P > gamma)."""
-    P, fsw, alive = obs.P, F.fsw, V.alive
+    P, fsw, alive, bounds = obs.P, F.fsw, V.alive, S.bounds
     sees = False
     for s in range(F.nfs[j]):
-        nl = live_members(S, alive, fsw[j, s], live)
+        nl = live_members(bounds, alive, fsw[j, s], live)
         for m in range(nl):
             if P[live[m], j] > tp.gamma:
                 sees = True
@@ -64,9 +64,9 @@ def _front_reached_unseen(j, S, V, F, obs, tp, live):
     within spray range of the known front that sees nothing finds it out."""
     if not np.isfinite(F.a[j]):
         return False
-    fsw, alive, role = F.fsw, V.alive, V.role
+    fsw, alive, role, bounds = F.fsw, V.alive, V.role, S.bounds
     for s in range(F.nfs[j]):
-        nl = live_members(S, alive, fsw[j, s], live)
+        nl = live_members(bounds, alive, fsw[j, s], live)
         for m in range(nl):
             k = live[m]
             if role[k] == APPROACH and c.within_spray_of_front(k, j, obs.p, F, tp):
@@ -148,11 +148,11 @@ def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
 @njit(cache=True, inline="always")
 def _encounters(S, V, F, obs, f_r, rng, tp, live):
     cand = _encounter_candidates(S, V, F, obs, tp)
-    alive = V.alive
+    alive, bounds = V.alive, S.bounds
     for i in range(cand.shape[0]):
         if not cand[i]:
             continue
-        nl = live_members(S, alive, i, live)
+        nl = live_members(bounds, alive, i, live)
         if nl > 0:
             _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp)
 
@@ -207,12 +207,12 @@ def _replan_members(i, live, nl, due, S, V, obs, rng, tp):
 def _search(S, V, obs, rng, tp, live, p_ref):
     """Every searching swarm with a live member replans where a waypoint is reached (or missing),
     then flies eq 4; a tick on a repulsion leg is counted."""
-    p, wp, alive, fire, repel_phi = obs.p, V.wp, V.alive, S.fire, S.repel_phi
+    p, wp, alive, fire, repel_phi, bounds = obs.p, V.wp, V.alive, S.fire, S.repel_phi, S.bounds
     due = np.empty(p.shape[0], dtype=np.int64)
     for i in range(fire.shape[0]):
         if fire[i] >= 0:
             continue
-        nl = live_members(S, alive, i, live)
+        nl = live_members(bounds, alive, i, live)
         if nl == 0:
             continue
         need = S.replan[i]
@@ -225,7 +225,7 @@ def _search(S, V, obs, rng, tp, live, p_ref):
             _replan_members(i, live, nl, due, S, V, obs, rng, tp)
         elif need:                                    # "swarm": everyone when anyone arrives
             swarm_waypoints(S, i, live, nl, obs, wp, rng, tp)
-        swarm_commands(S, i, alive, p, wp, tp.swarm_radius_m, p_ref)
+        swarm_commands(bounds, i, alive, p, wp, tp.swarm_radius_m, p_ref)
         if not np.isnan(repel_phi[i]):
             S.repel_n[i, 2] += tp.dt
 
@@ -234,10 +234,10 @@ def _search(S, V, obs, rng, tp, live, p_ref):
 @njit(cache=True, inline="always")
 def _arrivals(j, S, V, F, obs, tp, live, p_ref):
     """The approachers of fire j's swarms fly to its front; arrivals re-divide it (eq 18)."""
-    fsw, alive, role, mu = F.fsw, V.alive, V.role, V.mu
+    fsw, alive, role, mu, bounds = F.fsw, V.alive, V.role, V.mu, S.bounds
     arrived = False
     for s in range(F.nfs[j]):
-        nl = live_members(S, alive, fsw[j, s], live)
+        nl = live_members(bounds, alive, fsw[j, s], live)
         for m in range(nl):
             k = live[m]
             if role[k] == APPROACH and c.approach(k, j, obs, F, V, tp, p_ref):
@@ -314,13 +314,13 @@ def _committed_present(j, pol, obs, S, V, F):
 @njit(cache=True, inline="always")
 def _nearest_searching_swarm(x, y, S, V, obs, live):
     """The searching swarm with a live member whose centre (eq 3) is nearest (x, y), or -1."""
-    fire, alive, p = S.fire, V.alive, obs.p
+    fire, alive, p, bounds = S.fire, V.alive, obs.p, S.bounds
     best = -1
     d_best = np.inf
     for i in range(fire.shape[0]):
-        if fire[i] >= 0 or live_members(S, alive, i, live) == 0:
+        if fire[i] >= 0 or live_members(bounds, alive, i, live) == 0:
             continue
-        cx, cy = swarm_centre(S, i, alive, p)
+        cx, cy = swarm_centre(bounds, i, alive, p)
         d = math.hypot(cx - x, cy - y)
         if best < 0 or d < d_best:
             best = i

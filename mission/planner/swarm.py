@@ -50,9 +50,9 @@ def reflect(x, size):
 
 
 @njit(cache=True, inline="always")
-def live_members(S, alive, i, out):
-    """Swarm i's live members into ``out``, in member order; returns how many."""
-    bounds = S.bounds
+def live_members(bounds, alive, i, out):
+    """Swarm i's live members into ``out``, in member order; returns how many (``bounds``:
+    Swarms.bounds, bound once by the caller: a record field read per call costs a refcount)."""
     c = 0
     for k in range(bounds[i], bounds[i + 1]):
         if alive[k]:
@@ -62,9 +62,8 @@ def live_members(S, alive, i, out):
 
 
 @njit(cache=True, inline="always")
-def swarm_centre(S, i, alive, p):
+def swarm_centre(bounds, i, alive, p):
     """Eq 3: C_si, the mean of the live members' positions ((0, 0) for a swarm without one)."""
-    bounds = S.bounds
     cnt = 0.0
     sx = 0.0
     sy = 0.0
@@ -77,11 +76,10 @@ def swarm_centre(S, i, alive, p):
 
 
 @njit(cache=True, inline="always")
-def swarm_commands(S, i, alive, p, wp, r_s, p_ref):
+def swarm_commands(bounds, i, alive, p, wp, r_s, p_ref):
     """Eq 4 as a command: a member at r_s or more from the centre flies back to it, every
     other member to its waypoint."""
-    cx, cy = swarm_centre(S, i, alive, p)
-    bounds = S.bounds
+    cx, cy = swarm_centre(bounds, i, alive, p)
     for k in range(bounds[i], bounds[i + 1]):
         if alive[k]:
             ox = p[k, 0] - cx
