@@ -139,6 +139,8 @@ _PLAIN = """
 import json, sys
 from vehicle_sim.scenario import load_scenario
 from mission.link.runner import run_mission
+from mission.link.engine import fly
+assert not hasattr(fly, "py_func")          # plain Python, not a numba dispatcher
 scn = load_scenario(sys.argv[1])
 out = {m: run_mission(scn, m, None, 2, time_cap_s=60.0).to_dict() for m in sys.argv[2].split(",")}
 print(json.dumps(out))
