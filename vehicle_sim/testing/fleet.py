@@ -30,7 +30,9 @@ from vehicle_sim.sitl.flavour import autopilots_for
 from vehicle_sim.testing.common import (
     DEFAULT_WORLD, Connection, LeakError, VehicleState, WaitTimeout, mode_name,
 )
-from vehicle_sim.testing.driver import ClockError, Driver
+from vehicle_sim.testing.driver import (
+    DECODED, DECODED_INPROCESS, ClockError, Driver, split_frames,
+)
 from vehicle_sim.testing.ports import free_udp_block
 from vehicle_sim.testing.tlog import TlogWriter
 
@@ -113,7 +115,9 @@ class Fleet:
         for attempt in range(20):
             self.base_port = free_udp_block(self.n)
             ports = [port_of(i, self.base_port) for i in range(self.n)]
-            self.driver = Driver(ports, self.dialect, self.tlogs or None)
+            self.driver = Driver(ports, self.dialect, self.tlogs or None,
+                                 reader_thread=not self.lockstep,
+                                 decoded=DECODED_INPROCESS if self.process == "inprocess" else DECODED)
             try:
                 if self.process == "inprocess":
                     self._start_inprocess(kw)
@@ -169,9 +173,7 @@ class Fleet:
 
         def recording(v, data, addr):
             datagram(v, data, addr)
-            p = self._uplink_parsers[v.instance]
-            tlogs[v.instance].write_frames([m.get_msgbuf() for m in (p.parse_buffer(data) or [])
-                                            if m.get_type() != "BAD_DATA"])
+            tlogs[v.instance].write_frames(split_frames(data, self._uplink_parsers[v.instance])[0])
         self._uplink_parsers = []
         for _ in range(self.n):
             p = self.dialect.MAVLink(None)
@@ -231,6 +233,7 @@ class Fleet:
     def sim_time_s(self) -> float:
         if self.sim is not None:
             return self.sim.t
+        self.driver.pump()
         return max(self.driver.time_boot_ms) / 1000.0
 
     def _live(self) -> list[int]:
@@ -313,6 +316,7 @@ class Fleet:
                             bool(v.spray_on), not v.failed)
 
     def _state_telemetry(self, i: int) -> VehicleState:
+        self.driver.pump()
         last = self.driver.last[i]
         hb, lp = last.get("HEARTBEAT"), last.get("LOCAL_POSITION_NED")
         ap = self.autopilots[i]
@@ -357,6 +361,31 @@ class Fleet:
                              "at start: fail_at={instance: sim_s})")
         self.sim.fail(instance)
         self._dead.add(instance)
+
+    def reboot(self, instance: int, sim_timeout_s: float = 30.0, want_result: int | None = 0):
+        """Reboot vehicle ``instance`` as a ground station does (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN,
+        param1 1, from a link of its own, system 254) and wait until it is back
+        (``Gcs.reboot``); the COMMAND_ACK.  Armed, PX4 answers DENIED and ArduPilot FAILED
+        (``want_result=None`` to take a refusal without an assertion).  sitl.reboot says what a
+        reboot keeps."""
+        from vehicle_sim.testing.gcs import Gcs
+        g = Gcs(self, instance, sysid=254, component=190)
+        try:
+            return g.reboot(sim_timeout_s, want_result)
+        finally:
+            self._owned_sockets.append(g.sock)
+            g.close()
+
+    def gps_loss(self, instance: int, on: bool = True) -> None:
+        """Vehicle ``instance``'s GPS loses its fix now (``on``), or has it back (``on=False``):
+        its GPS_RAW_INT says no fix, its estimator dead-reckons and gives the position up, and
+        its autopilot reacts as its own does (sitl.gps: ArduCopter's EKF failsafe, LAND; PX4's
+        position-loss fallback, Descend).  ``state(i)`` stays the truth; the telemetry degrades."""
+        if self.sim is None:
+            raise ValueError("gps_loss() needs process='inprocess'")
+        from vehicle_sim.sitl import gps
+        v = next(u for u in self.sim.vehicles if u.instance == instance)
+        gps.set_lost(self.sim, v, bool(on))
 
     def set_battery(self, instance: int, frac: float) -> None:
         """Set vehicle ``instance``'s state of charge (0..1) now: below the scenario's
@@ -408,7 +437,8 @@ class Fleet:
         self._stop_vehicles()
         if self.driver is not None:
             self._owned_sockets.append(self.driver.sock)
-            self._owned_threads.append(self.driver._thread)
+            if self.driver._thread is not None:
+                self._owned_threads.append(self.driver._thread)
             self.driver.close()
         for t in self.tlogs:
             t.close()

@@ -20,8 +20,10 @@ __all__ = ["CACHE_DIR"]
 _ROOT = Path(__file__).resolve().parents[2]
 # every module a compiled function may inline, as glob patterns (a new module is covered without
 # a list to keep); ellipse.py: _kernels compiles its FLAT_RATIO, NORMAL_MIN, S_MAX and
-# BISECTIONS in as constants
-_SOURCES = ("vehicle_sim/world/*.py", "mission/planner/*.py", "mission/link/engine.py")
+# BISECTIONS in as constants; objective.py: the batched env (mission/env/batch.py) inlines its
+# reward
+_SOURCES = ("vehicle_sim/world/*.py", "mission/planner/*.py", "mission/link/engine.py",
+            "mission/env/objective.py", "mission/env/batch.py")
 
 
 def _digest() -> str:
