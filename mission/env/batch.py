@@ -4,7 +4,7 @@ Each sub-env is a ``FireEnv`` (its reset, seeding, world and resource policy are
 what is batched is the step.  ``batch_step`` loops (``prange``, numba's threads) over the B
 sub-envs' world records and, for each, runs what ``FireEnv.step`` runs, in the same order:
 
-    the resource policy's errands over the actions   (mission.planner.compiled_resources)
+    the resource policy's errands over the actions   (mission.planner.resources)
     one world tick                                    (mission.link.engine.world_tick: the
                                                        compiled loop's own, never a second world)
     the detections and the Sec. II-F objective        (mission.env.objective, its one compiled

@@ -21,8 +21,8 @@ from pettingzoo import ParallelEnv
 from mission.env import spaces as S
 from mission.env.objective import ObjectiveWeights, detect_fires, objective
 from mission.link import engine
-from mission.planner import compiled_resources as cr
-from mission.planner.fast import obs_tuple
+from mission.planner import resources as cr
+from mission.planner.common import seen as obs_tuple
 from mission.link.runner import MissionResult, MissionSetup, _result, observation_of
 from vehicle_sim.scenario import Scenario, load_scenario
 from vehicle_sim.seam import Commands, Observation, wire_observation
@@ -165,7 +165,7 @@ class FireEnv(ParallelEnv):
 
     def _resource_policy(self, cmd: Commands) -> None:
         """The policy's departures and returns on this observation, then its commands over the
-        agents' for the UAVs on an errand (``compiled_resources``, what the planners do)."""
+        agents' for the UAVs on an errand (``mission.planner.resources``, what the planners do)."""
         obs = obs_tuple(self.seam)
         back = np.empty(self.world.n, dtype=np.int64)
         cr.policy_update(self._pol, self._pp, obs[0], obs[1], obs[9], obs[11], obs[12],
