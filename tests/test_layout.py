@@ -129,15 +129,6 @@ def test_the_layers_exist():
 
 # -- short functions (docs/architecture.md; issue 18 item 5) --------------------------------------
 MAX_FUNCTION_LINES = 80          # lines from `def` to the last line of the body, decorators aside
-# Functions the world and planner engineers are shrinking this session (issue 18 items 1 and 5);
-# the coordinator removes this allow-list once their branches are merged.  Nothing else may be
-# added here: a long function anywhere else fails the test.
-LONG_FUNCTIONS_BEING_SPLIT = {
-    ("mission/planner/compiled.py", "mscidc_tick"),
-    ("mission/planner/compiled.py", "dfc_tick"),
-    ("vehicle_sim/world/_kernels.py", "advance"),
-    ("vehicle_sim/world/core.py", "_resources_after_step"),
-}
 
 
 def _long_in(path: Path) -> list[tuple[str, int]]:
@@ -150,12 +141,11 @@ def _long_in(path: Path) -> list[tuple[str, int]]:
 
 def test_no_function_over_80_lines():
     """Every function of vehicle_sim/ and mission/ (the generated MAVLink dialect aside:
-    pymavlink's generator writes it) is 80 lines or less, but the allow-list's."""
+    pymavlink's generator writes it) is 80 lines or less: no exception."""
     long = {(path.relative_to(ROOT).as_posix(), fn): lines
             for name, path in sorted(MODULES.items()) if name.startswith(("vehicle_sim", "mission"))
             for fn, lines in _long_in(path)}
-    # (an allow-listed function already split is no failure: the branches merge in any order)
-    assert not {k: v for k, v in long.items() if k not in LONG_FUNCTIONS_BEING_SPLIT}, long
+    assert not long, long
 
 
 def test_the_function_length_check_sees_a_long_function(tmp_path):
