@@ -290,7 +290,9 @@ def _recipe(tmp_path, autopilot, seed=1, companion=True):
     return mission, res, (json.loads(summary.read_text()) if companion else None)
 
 
-@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+# ArduPilot over TCP in the slow slice (CI runs it): the default suite flies the recipe on PX4,
+# and tests/test_hil_companion_gcs.py fuses the companion's reports on both flavours in-process
+@pytest.mark.parametrize("autopilot", ["px4", pytest.param("ardupilot", marks=pytest.mark.slow)])
 def test_recipe_the_companion_makes_a_mission_detect_and_put_out_the_fire(tmp_path, autopilot):
     mission, res, counts = _recipe(tmp_path, autopilot)
     link = res["link"]
@@ -303,6 +305,7 @@ def test_recipe_the_companion_makes_a_mission_detect_and_put_out_the_fire(tmp_pa
     assert counts["forwarded_up"] > 0 and counts["forwarded_down"] > 0
 
 
+@pytest.mark.slow            # ~20 s of three real-time processes: CI's slow slice
 def test_recipe_without_the_companion_flies_on_standard_messages(tmp_path):
     """The same vehicles without the companion: the mission layer finds no fire sensing
     (REQUEST_MESSAGE THERMAL_READING refused), flies on standard messages and never detects,

@@ -99,7 +99,10 @@ def test_parallel_api(scn, kw):
 
 def test_parallel_seed(scn):
     """PettingZoo's determinism check: same seed, same seeded action samples, same episode."""
-    parallel_seed_test(lambda: FireEnv(scn, share="swarm"), num_cycles=100)
+    # 25 cycles, not 100: the check's cost is PettingZoo's element-wise allclose over every
+    # agent's dict (100 cycles: 17 s, 3 of them ours); tests/test_batch_env.py checks whole
+    # missions bit for bit against FireEnv, and test_planner_through_env_* against run_mission
+    parallel_seed_test(lambda: FireEnv(scn, share="swarm"), num_cycles=25)
 
 
 def test_state_is_the_flat_fleet_observation(scn):

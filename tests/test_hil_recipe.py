@@ -38,7 +38,8 @@ def _stop(proc):
             proc.wait(5)
 
 
-@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+# ArduPilot in the slow slice (CI runs it): ~30 s of four real-time processes
+@pytest.mark.parametrize("autopilot", ["px4", pytest.param("ardupilot", marks=pytest.mark.slow)])
 def test_hil_recipe_on_our_simulator(tmp_path, autopilot):
     base, gport = free_udp_block(N), free_udp_block(1)
     summary, out = tmp_path / "gcs.json", tmp_path / "mission.json"

@@ -65,7 +65,8 @@ def test_real_time_on_ardupilot_asks_for_streams_and_flies_guided(tmp_path):
     assert link["lost_vehicles"] == {} and link["offboard_resumes"] == {}
 
 
-@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+# ArduPilot in the slow slice (CI runs it: ~27 s of real-time processes); PX4 stays here
+@pytest.mark.parametrize("autopilot", ["px4", pytest.param("ardupilot", marks=pytest.mark.slow)])
 def test_without_our_dialect_the_mission_searches_and_never_detects(tmp_path, autopilot):
     """The standard fallback: positions from LOCAL_POSITION_NED, no temperature (no companion
     sensor on the link), no fire reports: the planner searches and no fire is detected, though
