@@ -168,7 +168,9 @@ def test_the_planners_run_as_plain_python(scenario):
 @settings(max_examples=200, deadline=None)
 @given(dx=st.floats(-3000, 3000), dy=st.floats(-3000, 3000), a=st.floats(5.0, 2000.0),
        ratio=st.floats(0.34, 1.0))
-def test_compiled_front_distance_equals_numpy_twin(dx, dy, a, ratio):
+def test_front_distance_over_arrays_is_the_scalar_kernel(dx, dy, a, ratio):
+    """``ellipse.signed_distance_to_front`` (arrays, what the GCS and figures call) is the
+    planner's scalar ``signed_distance`` element by element: one implementation, two calls."""
     b = a * ratio
     d_np, t_np = signed_distance_to_front(np.array([dx]), np.array([dy]), a, b)
     d_nb, t_nb = _kernels.signed_distance(dx, dy, a, b)
