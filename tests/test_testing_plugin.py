@@ -30,6 +30,14 @@ def _plugin_args() -> list[str]:
     return [] if any(ep.name == "swarmfire" for ep in eps) else ["-p", "vehicle_sim.testing.plugin"]
 
 
+@pytest.fixture(autouse=True)
+def _share_the_numba_cache(monkeypatch):
+    """pytester gives a run its own HOME, so a subprocess run would compile the world's kernels
+    again in an empty ~/.cache (tens of CPU s: a cold first tick); point it at this process's."""
+    from vehicle_sim.world import _jit_cache
+    monkeypatch.setenv("SWARMFIRE_NUMBA_CACHE", str(_jit_cache.CACHE_DIR.parent))
+
+
 def test_the_entry_point_is_declared():
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert data["project"]["entry-points"]["pytest11"] == {"swarmfire": "vehicle_sim.testing.plugin"}

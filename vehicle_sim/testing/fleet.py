@@ -42,6 +42,8 @@ __all__ = ["Fleet", "Connection", "VehicleState", "WaitTimeout", "LeakError", "C
 CLOCKS = ("lockstep", "realtime")
 PROCESSES = ("inprocess", "subprocess")
 START_WALL_S = 30.0          # bound on a fleet's start (a first numba load is ~2 s of it)
+TICK_WALL_S = 60.0           # wall bound on one lockstep tick (every live vehicle answers)
+FIRST_TICK_WALL_S = 600.0    # the first: it may wait for a cold numba compile of the world
 
 
 @functools.lru_cache(maxsize=16)
@@ -251,7 +253,10 @@ class Fleet:
             live = self._live()
             if not live:
                 raise ClockError("step(): every vehicle of the fleet is dead")
-            self.driver.tick(self._tick, live)
+            # the first tick may compile the world's step (numba: tens of CPU seconds on a cold
+            # cache, e.g. a first run or a test HOME without ~/.cache); later ticks take ms
+            self.driver.tick(self._tick, live, wall_s=FIRST_TICK_WALL_S if self._tick == 0
+                             else TICK_WALL_S)
             self._tick += 1
         return self.sim_time_s
 
