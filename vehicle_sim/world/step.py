@@ -247,17 +247,18 @@ def growth_at(W, wp, t):
 # record (W.a) inside a loop costs a reference count per read, more than the arithmetic.
 
 @njit(cache=True, inline="always")
-def move(W, p_ref, v_ff, wp, decay, gain, sprayed):
-    """Eqs 5-7 for every vehicle over one physics step.  With resources: a vehicle swapping or
-    down does not move; one the failsafe took flies home (RTL) or holds (land), no feed-forward,
-    spray off; the others fly the planner's setpoints and spray when free with water in the tank
-    (``sprayed``)."""
+def move(W, p_ref, v_ff, wp, decay, gain, sprayed, rs):
+    """Eqs 5-7 for every vehicle over one physics step.  With resources (``rs``, the
+    ResourceState; None on the paper's world, whose compile then drops the branch): a vehicle
+    swapping or down does not move; one the failsafe took flies home (RTL) or holds (land), no
+    feed-forward, spray off; the others fly the planner's setpoints and spray when free with
+    water in the tank (``sprayed``)."""
     p, v, alive, spraying = W.p, W.v, W.alive, W.spraying
-    docked, water, fs_action, home, hold = (W.RS.docked, W.RS.water, W.RS.fs_action, W.RS.home,
-                                            W.RS.hold)
+    if rs is not None:
+        docked, water, fs_action, home, hold = rs.docked, rs.water, rs.fs_action, rs.home, rs.hold
     for i in range(p.shape[0]):
         prx, pry, vfx, vfy = p_ref[i, 0], p_ref[i, 1], v_ff[i, 0], v_ff[i, 1]
-        if wp.resources:
+        if rs is not None:
             st = docked[i]
             sprayed[i] = spraying[i] and alive[i] and st == FREE and water[i] > 0.0
             if alive[i] and (st == SWAPPING or st == DOWN):
@@ -330,28 +331,33 @@ def fires_step(W, sprayed, k, wp, growth, scratch):
 
 
 @njit(cache=True)
-def advance(W, k, p_ref, v_ff, wp):
+def advance(W, k, p_ref, v_ff, wp, rs):
     """``substeps`` physics steps with the commands held (zero-order hold); returns the new step
-    count.  Per step: the vehicles move, the fires step, the resource rules (with resources)."""
+    count.  Per step: the vehicles move, the fires step, the resource rules (``rs``: W.RS with
+    resources, None without; numba prunes ``rs is not None`` branches on a None argument, so the
+    paper's world is this same source compiled without them)."""
     n = W.p.shape[0]
     decay, gain = zoh_gains(wp.lam, wp.dt)
     growth = growth_at(W, wp, k * wp.dt)
     scratch = (np.empty(n, dtype=np.int64), np.empty(n), np.empty(n))
     spraying = W.spraying
-    sprayed = np.empty(n, dtype=np.bool_) if wp.resources else spraying
-    m = n if wp.resources else 0           # the rules' scratch arrays
-    st = np.empty(m, dtype=np.int8)
-    speed = np.empty(m)
-    done = np.empty(m, dtype=np.bool_)
+    if rs is not None:
+        sprayed = np.empty(n, dtype=np.bool_)
+        st = np.empty(n, dtype=np.int8)    # the rules' scratch arrays
+        speed = np.empty(n)
+        done = np.empty(n, dtype=np.bool_)
+    else:
+        sprayed = spraying
     for _ in range(wp.substeps):
-        move(W, p_ref, v_ff, wp, decay, gain, sprayed)
+        move(W, p_ref, v_ff, wp, decay, gain, sprayed, rs)
         k += 1
         fires_step(W, sprayed, k, wp, growth, scratch)
-        if wp.resources:
-            after_step(W.p, W.v, spraying, sprayed, W.alive, W.RS, wp.res, wp.dt, W.sources,
+        if rs is not None:
+            after_step(W.p, W.v, spraying, sprayed, W.alive, rs, wp.res, wp.dt, W.sources,
                        W.bases, st, speed, done)
-    if wp.resources:
-        spraying[:] = sprayed              # who sprayed in the last physics step
+    if rs is not None:
+        for i in range(n):                 # who sprayed in the last physics step (a loop: an
+            spraying[i] = sprayed[i]       # array assignment compiles a shape check, seconds)
     return k
 
 
@@ -457,7 +463,10 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
             p_ref[i, 1] = f32(p_ref[i, 1])
             v_ff[i, 0] = f32(v_ff[i, 0])
             v_ff[i, 1] = f32(v_ff[i, 1])
-    k = advance(W, k, p_ref, v_ff, wp)
+    if wp.resources:
+        k = advance(W, k, p_ref, v_ff, wp, W.RS)
+    else:
+        k = advance(W, k, p_ref, v_ff, wp, None)
     if not wp.resources:
         for i in range(spraying.shape[0]):
             water_used[i] += (1.0 if spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
