@@ -92,7 +92,7 @@ def spray_coverage(angles, count, perimeter_m, swath_m):
     return total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def quench_rate(j, nearest_j, nearest_t, angles, a, b, r_q, swath):
     """Eqs 11-12 with the spray's coverage: the area per second the sprayers whose nearest front
     is fire j's (``nearest_j``, at parametric angles ``nearest_t``) remove from it."""
@@ -149,7 +149,7 @@ def grow_rotated(a, b, theta, da, db, phi):
     return mid - rad, mid + rad, (theta + best_off) % TWO_PI
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def grow_and_quench(j, q, t_end, dt, growth, spread_under_spray, moving, centres, a, b, theta,
                     burning, peak, out_time):
     """Fire j over one step ``dt``: spread, then remove ``q dt`` of area (eqs 12-13), scaling

@@ -244,16 +244,19 @@ def growth_at(W, wp, t):
 
 
 # Each function takes its record's arrays into locals before its loops: reading a field of a
-# record (W.a) inside a loop costs a reference count per read, more than the arithmetic.
+# record (W.a) inside a loop costs a reference count per read, more than the arithmetic.  The
+# per-physics-step pieces (``move``, ``fires_step``) take the arrays they read, bound once per
+# ``advance``, not the WorldState: passing a record, even to an inlined function, increfs and
+# decrefs every one of its ~35 arrays per call (atomic operations: 42 % of the paper path's CPU
+# time, measured with perf; docs/performance.md).
 
-@njit(cache=True, inline="always")
-def move(W, p_ref, v_ff, wp, decay, gain, sprayed, rs):
+@njit(cache=True)
+def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
     """Eqs 5-7 for every vehicle over one physics step.  With resources (``rs``, the
     ResourceState; None on the paper's world, whose compile then drops the branch): a vehicle
     swapping or down does not move; one the failsafe took flies home (RTL) or holds (land), no
     feed-forward, spray off; the others fly the planner's setpoints and spray when free with
     water in the tank (``sprayed``)."""
-    p, v, alive, spraying = W.p, W.v, W.alive, W.spraying
     if rs is not None:
         docked, water, fs_action, home, hold = rs.docked, rs.water, rs.fs_action, rs.home, rs.hold
     for i in range(p.shape[0]):
@@ -278,11 +281,11 @@ def move(W, p_ref, v_ff, wp, decay, gain, sprayed, rs):
                                                               gain)
 
 
-@njit(cache=True, inline="always")
-def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
+@njit(cache=True)
+def nearest_fronts(p, alive, fires, sprayed, spray_range, nearest_j, nearest_t):
     """Which front each sprayer is on (the nearest within ``spray_range``; -1: none) and the
     parametric angle of its nearest point there; True if any sprayer is on a front."""
-    p, alive, centres, a, b, theta, burning = W.p, W.alive, W.centres, W.a, W.b, W.theta, W.burning
+    centres, a, b, theta, burning = fires[0], fires[1], fires[2], fires[3], fires[4]
     found = False
     for i in range(p.shape[0]):
         nearest_j[i] = -1
@@ -312,14 +315,14 @@ def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
     return found
 
 
-@njit(cache=True, inline="always")
-def fires_step(W, sprayed, k, wp, growth, scratch):
-    """One physics step of every burning fire: the quench of the sprayers on its front (eqs
-    9-13), its spread (eq 2 or the wind-driven ellipse), ending at step k."""
+@njit(cache=True)
+def fires_step(p, alive, fires, sprayed, k, wp, growth, scratch):
+    """One physics step of every burning fire (``fires``: the WorldState's fire arrays, centres
+    to out_time): the quench of the sprayers on its front (eqs 9-13), its spread (eq 2 or the
+    wind-driven ellipse), ending at step k."""
     nearest_j, nearest_t, angles = scratch
-    centres, a, b, theta, burning, peak, out_time = (W.centres, W.a, W.b, W.theta, W.burning,
-                                                      W.peak, W.out_time)
-    any_spray = nearest_fronts(W, sprayed, wp.spray_range, nearest_j, nearest_t)
+    centres, a, b, theta, burning, peak, out_time = fires
+    any_spray = nearest_fronts(p, alive, fires, sprayed, wp.spray_range, nearest_j, nearest_t)
     for j in range(centres.shape[0]):
         if not burning[j]:
             continue
@@ -340,21 +343,23 @@ def advance(W, k, p_ref, v_ff, wp, rs):
     decay, gain = zoh_gains(wp.lam, wp.dt)
     growth = growth_at(W, wp, k * wp.dt)
     scratch = (np.empty(n, dtype=np.int64), np.empty(n), np.empty(n))
-    spraying = W.spraying
+    p, v, alive, spraying = W.p, W.v, W.alive, W.spraying
+    fires = (W.centres, W.a, W.b, W.theta, W.burning, W.peak, W.out_time)
     if rs is not None:
         sprayed = np.empty(n, dtype=np.bool_)
+        sources, bases = W.sources, W.bases
         st = np.empty(n, dtype=np.int8)    # the rules' scratch arrays
         speed = np.empty(n)
         done = np.empty(n, dtype=np.bool_)
     else:
         sprayed = spraying
     for _ in range(wp.substeps):
-        move(W, p_ref, v_ff, wp, decay, gain, sprayed, rs)
+        move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs)
         k += 1
-        fires_step(W, sprayed, k, wp, growth, scratch)
+        fires_step(p, alive, fires, sprayed, k, wp, growth, scratch)
         if rs is not None:
-            after_step(W.p, W.v, spraying, sprayed, W.alive, rs, wp.res, wp.dt, W.sources,
-                       W.bases, st, speed, done)
+            after_step(p, v, spraying, sprayed, alive, rs, wp.res, wp.dt, sources, bases, st,
+                       speed, done)
     if rs is not None:
         for i in range(n):                 # who sprayed in the last physics step (a loop: an
             spraying[i] = sprayed[i]       # array assignment compiles a shape check, seconds)
