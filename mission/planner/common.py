@@ -36,7 +36,7 @@ from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E
 __all__ = ["SEARCH", "APPROACH", "QUENCH", "TWO_PI", "Vehicles", "Fires", "Seen", "vehicles",
            "fires", "seen", "commands", "heading_of", "fire_update", "fire_area",
            "approach_target", "within_spray_of_front", "approach", "begin_tick", "drop_lost",
-           "command_front", "to_waypoint", "reached"]
+           "command_front", "profile", "to_waypoint", "reached"]
 
 SEARCH, APPROACH, QUENCH = 0, 1, 2
 TWO_PI = 2.0 * math.pi
@@ -223,12 +223,20 @@ def drop_lost(j, F, alive):
 
 
 @njit(cache=True, inline="always")
-def command_front(k, j, F, th, th_dot, p_ref, v_ff, spray):
-    """Fly vehicle k to fire j's front waypoint at angle th with its feed-forward, spraying
-    (eq 21)."""
+def profile(j, F):
+    """Fire j's known profile as floats (cx, cy, a, b, theta_f), read once per fire: the
+    per-quencher ``command_front`` then touches no record (each record field read or record
+    passed costs atomic reference counts; docs/performance.md, session 7)."""
     centre = F.centre
-    px, py, vx, vy = front_point(centre[j, 0], centre[j, 1], F.a[j], F.b[j], th, th_dot,
-                                 F.theta[j])
+    return centre[j, 0], centre[j, 1], F.a[j], F.b[j], F.theta[j]
+
+
+@njit(cache=True, inline="always")
+def command_front(k, prof, th, th_dot, p_ref, v_ff, spray):
+    """Fly vehicle k to the front (``prof``: its fire's ``profile``) waypoint at angle th with
+    its feed-forward, spraying (eq 21)."""
+    cx, cy, a, b, theta_f = prof
+    px, py, vx, vy = front_point(cx, cy, a, b, th, th_dot, theta_f)
     p_ref[k, 0] = px
     p_ref[k, 1] = py
     v_ff[k, 0] = vx

@@ -35,7 +35,7 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-from mission.planner.common import TWO_PI, command_front, fire_area  # noqa: E402
+from mission.planner.common import TWO_PI, command_front, fire_area, profile  # noqa: E402
 from mission.planner.mitigation import nominal_angular_velocity  # noqa: E402
 
 __all__ = ["successor_gaps", "may_join", "effective_sprayers", "buffer_fraction", "sprayers_on",
@@ -105,9 +105,10 @@ def formation(j, F, V, tp, th, p_ref, v_ff, spray):
         n_eff = effective_sprayers(n, area, tp.dfc_footprint_m2)
         k_on, F.remainder[j] = sprayers_on(F.remainder[j], n_eff)
         F.buffer[j] += buffer_fraction(n, area, tp.dfc_footprint_m2) * tp.dt
+    prof = profile(j, F)
     for m in range(n):
         k = quen[j, m]
         th_dot = omega + tp.dfc_gain * (gaps[m] - TWO_PI / n)
         theta[k] = (theta[k] + th_dot * tp.dt) % TWO_PI
-        command_front(k, j, F, theta[k], th_dot, p_ref, v_ff, spray)
+        command_front(k, prof, theta[k], th_dot, p_ref, v_ff, spray)
         spray[k] = m < k_on

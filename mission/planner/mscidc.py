@@ -253,13 +253,14 @@ def _quench(j, V, F, tp, p_ref, v_ff, spray):
     n = F.nq[j]
     quen, sector, mu, theta, theta_r = F.quen, V.sector, V.mu, V.theta, V.theta_r
     omega = nominal_angular_velocity(tp.quench_speed_mps, F.a[j], F.b[j])
+    prof = c.profile(j, F)
     for m in range(n):
         k = quen[j, m]
         lo, hi = sector_bounds(sector[k], n)
         mu[k] = to_and_fro(theta_r[k], mu[k], lo, hi, tp.delta_theta)           # eq 20
         theta[k], theta_r[k], th_dot = angular_step(theta[k], theta_r[k], mu[k], omega,
                                                     tp.k_m, tp.dt)              # eq 19
-        c.command_front(k, j, F, theta[k], th_dot, p_ref, v_ff, spray)          # eq 21
+        c.command_front(k, prof, theta[k], th_dot, p_ref, v_ff, spray)          # eq 21
 
 
 @njit(cache=True, inline="always")
