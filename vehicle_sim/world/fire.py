@@ -149,7 +149,7 @@ def grow_rotated(a, b, theta, da, db, phi):
     return mid - rad, mid + rad, (theta + best_off) % TWO_PI
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def grow_and_quench(j, q, t_end, dt, growth, spread_under_spray, moving, centres, a, b, theta,
                     burning, peak, out_time):
     """Fire j over one step ``dt``: spread, then remove ``q dt`` of area (eqs 12-13), scaling

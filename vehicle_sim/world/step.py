@@ -249,8 +249,12 @@ def growth_at(W, wp, t):
 # ``advance``, not the WorldState: passing a record, even to an inlined function, increfs and
 # decrefs every one of its ~35 arrays per call (atomic operations: 42 % of the paper path's CPU
 # time, measured with perf; docs/performance.md).
+# Those that allocate nothing and call nothing that does (``move``, ``nearest_fronts``,
+# ``fire.grow_and_quench``) are compiled without numba's reference counting (``_nrt=False``):
+# a compiled function keeps an incref/decref per array argument per call
+# wherever a nested call lies between them, which pruning does not remove.
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
     """Eqs 5-7 for every vehicle over one physics step.  With resources (``rs``, the
     ResourceState; None on the paper's world, whose compile then drops the branch): a vehicle
@@ -281,7 +285,7 @@ def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
                                                               gain)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def nearest_fronts(p, alive, fires, sprayed, spray_range, nearest_j, nearest_t):
     """Which front each sprayer is on (the nearest within ``spray_range``; -1: none) and the
     parametric angle of its nearest point there; True if any sprayer is on a front."""
