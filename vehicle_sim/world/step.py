@@ -244,20 +244,28 @@ def growth_at(W, wp, t):
 
 
 # Each function takes its record's arrays into locals before its loops: reading a field of a
-# record (W.a) inside a loop costs a reference count per read, more than the arithmetic.
+# record (W.a) inside a loop costs a reference count per read, more than the arithmetic.  The
+# per-physics-step pieces (``move``, ``fires_step``) take the arrays they read, bound once per
+# ``advance``, not the WorldState: passing a record, even to an inlined function, increfs and
+# decrefs every one of its ~35 arrays per call (atomic operations: 42 % of the paper path's CPU
+# time, measured with perf; docs/performance.md).
+# Those that allocate nothing and call nothing that does (``move``, ``nearest_fronts``,
+# ``fire.grow_and_quench``) are compiled without numba's reference counting (``_nrt=False``):
+# a compiled function keeps an incref/decref per array argument per call
+# wherever a nested call lies between them, which pruning does not remove.
 
-@njit(cache=True, inline="always")
-def move(W, p_ref, v_ff, wp, decay, gain, sprayed):
-    """Eqs 5-7 for every vehicle over one physics step.  With resources: a vehicle swapping or
-    down does not move; one the failsafe took flies home (RTL) or holds (land), no feed-forward,
-    spray off; the others fly the planner's setpoints and spray when free with water in the tank
-    (``sprayed``)."""
-    p, v, alive, spraying = W.p, W.v, W.alive, W.spraying
-    docked, water, fs_action, home, hold = (W.RS.docked, W.RS.water, W.RS.fs_action, W.RS.home,
-                                            W.RS.hold)
+@njit(cache=True, _nrt=False)
+def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
+    """Eqs 5-7 for every vehicle over one physics step.  With resources (``rs``, the
+    ResourceState; None on the paper's world, whose compile then drops the branch): a vehicle
+    swapping or down does not move; one the failsafe took flies home (RTL) or holds (land), no
+    feed-forward, spray off; the others fly the planner's setpoints and spray when free with
+    water in the tank (``sprayed``)."""
+    if rs is not None:
+        docked, water, fs_action, home, hold = rs.docked, rs.water, rs.fs_action, rs.home, rs.hold
     for i in range(p.shape[0]):
         prx, pry, vfx, vfy = p_ref[i, 0], p_ref[i, 1], v_ff[i, 0], v_ff[i, 1]
-        if wp.resources:
+        if rs is not None:
             st = docked[i]
             sprayed[i] = spraying[i] and alive[i] and st == FREE and water[i] > 0.0
             if alive[i] and (st == SWAPPING or st == DOWN):
@@ -277,11 +285,11 @@ def move(W, p_ref, v_ff, wp, decay, gain, sprayed):
                                                               gain)
 
 
-@njit(cache=True, inline="always")
-def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
+@njit(cache=True, _nrt=False)
+def nearest_fronts(p, alive, fires, sprayed, spray_range, nearest_j, nearest_t):
     """Which front each sprayer is on (the nearest within ``spray_range``; -1: none) and the
     parametric angle of its nearest point there; True if any sprayer is on a front."""
-    p, alive, centres, a, b, theta, burning = W.p, W.alive, W.centres, W.a, W.b, W.theta, W.burning
+    centres, a, b, theta, burning = fires[0], fires[1], fires[2], fires[3], fires[4]
     found = False
     for i in range(p.shape[0]):
         nearest_j[i] = -1
@@ -311,14 +319,14 @@ def nearest_fronts(W, sprayed, spray_range, nearest_j, nearest_t):
     return found
 
 
-@njit(cache=True, inline="always")
-def fires_step(W, sprayed, k, wp, growth, scratch):
-    """One physics step of every burning fire: the quench of the sprayers on its front (eqs
-    9-13), its spread (eq 2 or the wind-driven ellipse), ending at step k."""
+@njit(cache=True)
+def fires_step(p, alive, fires, sprayed, k, wp, growth, scratch):
+    """One physics step of every burning fire (``fires``: the WorldState's fire arrays, centres
+    to out_time): the quench of the sprayers on its front (eqs 9-13), its spread (eq 2 or the
+    wind-driven ellipse), ending at step k."""
     nearest_j, nearest_t, angles = scratch
-    centres, a, b, theta, burning, peak, out_time = (W.centres, W.a, W.b, W.theta, W.burning,
-                                                      W.peak, W.out_time)
-    any_spray = nearest_fronts(W, sprayed, wp.spray_range, nearest_j, nearest_t)
+    centres, a, b, theta, burning, peak, out_time = fires
+    any_spray = nearest_fronts(p, alive, fires, sprayed, wp.spray_range, nearest_j, nearest_t)
     for j in range(centres.shape[0]):
         if not burning[j]:
             continue
@@ -330,28 +338,35 @@ def fires_step(W, sprayed, k, wp, growth, scratch):
 
 
 @njit(cache=True)
-def advance(W, k, p_ref, v_ff, wp):
+def advance(W, k, p_ref, v_ff, wp, rs):
     """``substeps`` physics steps with the commands held (zero-order hold); returns the new step
-    count.  Per step: the vehicles move, the fires step, the resource rules (with resources)."""
+    count.  Per step: the vehicles move, the fires step, the resource rules (``rs``: W.RS with
+    resources, None without; numba prunes ``rs is not None`` branches on a None argument, so the
+    paper's world is this same source compiled without them)."""
     n = W.p.shape[0]
     decay, gain = zoh_gains(wp.lam, wp.dt)
     growth = growth_at(W, wp, k * wp.dt)
     scratch = (np.empty(n, dtype=np.int64), np.empty(n), np.empty(n))
-    spraying = W.spraying
-    sprayed = np.empty(n, dtype=np.bool_) if wp.resources else spraying
-    m = n if wp.resources else 0           # the rules' scratch arrays
-    st = np.empty(m, dtype=np.int8)
-    speed = np.empty(m)
-    done = np.empty(m, dtype=np.bool_)
+    p, v, alive, spraying = W.p, W.v, W.alive, W.spraying
+    fires = (W.centres, W.a, W.b, W.theta, W.burning, W.peak, W.out_time)
+    if rs is not None:
+        sprayed = np.empty(n, dtype=np.bool_)
+        sources, bases = W.sources, W.bases
+        st = np.empty(n, dtype=np.int8)    # the rules' scratch arrays
+        speed = np.empty(n)
+        done = np.empty(n, dtype=np.bool_)
+    else:
+        sprayed = spraying
     for _ in range(wp.substeps):
-        move(W, p_ref, v_ff, wp, decay, gain, sprayed)
+        move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs)
         k += 1
-        fires_step(W, sprayed, k, wp, growth, scratch)
-        if wp.resources:
-            after_step(W.p, W.v, spraying, sprayed, W.alive, W.RS, wp.res, wp.dt, W.sources,
-                       W.bases, st, speed, done)
-    if wp.resources:
-        spraying[:] = sprayed              # who sprayed in the last physics step
+        fires_step(p, alive, fires, sprayed, k, wp, growth, scratch)
+        if rs is not None:
+            after_step(p, v, spraying, sprayed, alive, rs, wp.res, wp.dt, sources, bases, st,
+                       speed, done)
+    if rs is not None:
+        for i in range(n):                 # who sprayed in the last physics step (a loop: an
+            spraying[i] = sprayed[i]       # array assignment compiles a shape check, seconds)
     return k
 
 
@@ -457,7 +472,10 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
             p_ref[i, 1] = f32(p_ref[i, 1])
             v_ff[i, 0] = f32(v_ff[i, 0])
             v_ff[i, 1] = f32(v_ff[i, 1])
-    k = advance(W, k, p_ref, v_ff, wp)
+    if wp.resources:
+        k = advance(W, k, p_ref, v_ff, wp, W.RS)
+    else:
+        k = advance(W, k, p_ref, v_ff, wp, None)
     if not wp.resources:
         for i in range(spraying.shape[0]):
             water_used[i] += (1.0 if spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
