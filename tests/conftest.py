@@ -32,3 +32,18 @@ def paper():
 def small():
     from vehicle_sim.scenario import load_scenario
     return load_scenario(DATA / "small.toml")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _numba_kernels_compiled():
+    """Compile (or load from numba's cache) the world's step and the built-in planners once per
+    test process, before any test starts a wall clock.  The real-time tests start `swarmfire sim`,
+    `sense` and `mission` processes that load the same cache; on a cold cache (a first run, CI)
+    each would otherwise compile for tens of CPU seconds inside its test's wall-time limit (the
+    companion recipe once ran out of its 60 s so).  Warm, this costs about a second."""
+    from mission.link.runner import run_mission
+    from vehicle_sim.scenario import load_scenario
+    for scn in (load_scenario(), load_scenario(DATA / "resources_small.toml")):
+        for method in ("MSCIDC", "OMS-DFC"):
+            for engine in ("compiled", "python"):    # the compiled loop; planner.step + World.step
+                run_mission(scn, method, None, 1, time_cap_s=3.0, engine=engine)
