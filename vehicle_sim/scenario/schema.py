@@ -119,27 +119,30 @@ class Section:
         return value
 
     def int_list(self, key: str, *, lo: int = 1) -> list[int]:
-        value = self._get(key)
-        if not isinstance(value, list) or not value or not all(
-            isinstance(v, int) and not isinstance(v, bool) and v >= lo for v in value
-        ):
-            raise ScenarioError(
-                f"{self._where(key)}: expected a non-empty list of integers >= {lo}, got {value!r}")
-        return list(value)
+        return _ints(self._get(key), lo, self._where(key))
 
     def int_lists(self, key: str, *, lo: int = 1) -> list[list[int]]:
         value = self._get(key)
         if not isinstance(value, list) or not value:
             raise ScenarioError(f"{self._where(key)}: expected a list of lists of integers, got {value!r}")
-        out = []
-        for i, row in enumerate(value):
-            if not isinstance(row, list) or not row or not all(
-                isinstance(v, int) and not isinstance(v, bool) and v >= lo for v in row
-            ):
-                raise ScenarioError(
-                    f"{self._where(key)}[{i}]: expected a non-empty list of integers >= {lo}, got {row!r}")
-            out.append(list(row))
-        return out
+        return [_ints(row, lo, f"{self._where(key)}[{i}]") for i, row in enumerate(value)]
+
+
+def _ints(value: Any, lo: int, where: str) -> list[int]:
+    """A non-empty list of integers >= lo (booleans refused), or a ScenarioError at ``where``."""
+    if not isinstance(value, list) or not value or not all(
+        isinstance(v, int) and not isinstance(v, bool) and v >= lo for v in value
+    ):
+        raise ScenarioError(f"{where}: expected a non-empty list of integers >= {lo}, got {value!r}")
+    return list(value)
+
+
+def _optional_table(data: dict[str, Any], name: str, source: str) -> dict[str, Any] | None:
+    """The ``[name]`` table, None when absent; a ScenarioError when it is not a table."""
+    table = data.get(name)
+    if table is not None and not isinstance(table, dict):
+        raise ScenarioError(f"{source}: [{name}]: expected a TOML table")
+    return table
 
 
 @dataclass(frozen=True)
@@ -227,11 +230,9 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
 
 def parse_wind(data: dict[str, Any], source: str) -> "Wind | None":
     """The ``[wind]`` table of a scenario, or None when absent."""
-    tbl = data.get("wind")
+    tbl = _optional_table(data, "wind", source)
     if tbl is None:
         return None
-    if not isinstance(tbl, dict):
-        raise ScenarioError(f"{source}: [wind]: expected a TOML table")
     sec = Section(tbl, "wind", source)
     if "schedule" not in tbl:
         return Wind(np.zeros(1), np.array([sec.float("speed_mps", lo=0.0)]),
@@ -276,11 +277,9 @@ def _inside(sec, key_x: str, key_y: str, width: float, height: float) -> tuple[f
 
 def parse_water(data: dict[str, Any], source: str, width: float, height: float) -> WaterSpec | None:
     """``[water]`` (None when absent: unlimited water, the paper's model)."""
-    table = data.get("water")
+    table = _optional_table(data, "water", source)
     if table is None:
         return None
-    if not isinstance(table, dict):
-        raise ScenarioError(f"{source}: [water]: expected a TOML table")
     sec = Section(table, "water", source)
     cap = sec.float("tank_capacity_kg", lo=0.0, lo_open=True)
     hold = sec.float("hold_speed_mps", lo=0.0, lo_open=True)
@@ -306,11 +305,9 @@ def parse_water(data: dict[str, Any], source: str, width: float, height: float) 
 def parse_battery(data: dict[str, Any], source: str, width: float,
                   height: float) -> BatterySpec | None:
     """``[battery]`` (None when absent: no battery, the paper's model)."""
-    table = data.get("battery")
+    table = _optional_table(data, "battery", source)
     if table is None:
         return None
-    if not isinstance(table, dict):
-        raise ScenarioError(f"{source}: [battery]: expected a TOML table")
     s = Section(table, "battery", source)
     low = s.float("low_frac", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
     crit = s.float("critical_frac", lo=0.0, hi=low, lo_open=True)
