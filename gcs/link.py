@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 from vehicle_sim.protocol import GCS_SYSID
 from vehicle_sim.protocol.intake import LINK_ID_GCS, Intake, Signing
+from vehicle_sim.protocol.loop import close_registered
 
 __all__ = ["UdpLink", "Received", "parse_hostport"]
 
@@ -201,9 +202,5 @@ class UdpLink:
         return {a: s.bad for a, s in self.sources.items() if s.bad}
 
     def close(self) -> None:
-        try:
-            self._sel.unregister(self.sock)
-        except (KeyError, ValueError):
-            pass
+        close_registered(self._sel, self.sock)
         self._sel.close()
-        self.sock.close()

@@ -48,6 +48,7 @@ from vehicle_sim.protocol import (
     MISSION_SYSID, SPRAY_ACTUATOR_INDEX, geodetic_to_ned, load_dialect, ned_to_scenario, port_of, sysid_of,
 )
 from vehicle_sim.protocol.intake import Intake
+from vehicle_sim.protocol.loop import LoopThread
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.sitl import sensing
 from vehicle_sim.sitl.server import fire_out_text
@@ -125,7 +126,9 @@ class CompanionVehicle:
             (self.mav if side == "mission" else self.ap_mav).send(msg)
 
 
-class Companion:
+class Companion(LoopThread):
+    THREAD_NAME = "swarmfire-sense"
+
     def __init__(self, scenario: Scenario, masters: list[str], *, seed: int = 1,
                  base_port: int, bind: str = "127.0.0.1", sysids: list[int] | None = None,
                  sensor_rate_hz: float = 1.0, stream_rate_hz: float = 10.0, dialect=None,
@@ -195,31 +198,13 @@ class Companion:
     def fires_out(self) -> set[int]:
         return self._out_announced
 
-    # -- the loop ----------------------------------------------------------------------------
-    def start(self) -> "Companion":
-        self._stop.clear()
-        self._thread = threading.Thread(target=self.run, name="swarmfire-sense", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=5.0)
-        self._thread = None
-
+    # -- the loop (start / stop / with: LoopThread) ---------------------------------------------
     def close(self) -> None:
         self.stop()
         for cv in self.vehicles:
             cv.port.close()
             cv.ap.close()
         self.vehicles = []
-
-    def __enter__(self) -> "Companion":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     def run(self, duration_wall_s: float | None = None) -> None:
         wall0 = time.monotonic()

@@ -36,6 +36,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from vehicle_sim.protocol.loop import LoopThread, close_registered
+
 __all__ = ["FaultSpec", "FaultProxy", "LinkStats"]
 
 UP_MISSION, DOWN_MISSION, UP_GCS, DOWN_GCS = 0, 1, 2, 3
@@ -96,12 +98,14 @@ class _Vehicle:
     by_direction: tuple | None = None           # set_fault: one spec per direction (or None)
 
 
-class FaultProxy:
+class FaultProxy(LoopThread):
     """The proxy for vehicles 0..n-1.  ``front_base``: where the mission layer sends (its
     ``--base-port``); ``vehicle_base``: the simulator's ``--base-port``; ``gcs``: optional
     ``(listen_port, (gcs_host, gcs_port))``: the simulator's ``--gcs-out`` points at
     ``listen_port`` and the GCS listens at the second address.  ``specs`` maps an instance to its
     own ``FaultSpec`` (the rest get ``default``)."""
+
+    THREAD_NAME = "swarmfire-faults"
 
     def __init__(self, n: int, vehicle_base: int, front_base: int | None,
                  gcs: tuple[int, tuple[str, int]] | None = None, *,
@@ -250,33 +254,11 @@ class FaultProxy:
                 self._read(key.data, key.fileobj, time.monotonic())
             self._release(time.monotonic())
 
-    def start(self) -> "FaultProxy":
-        self._stop.clear()
-        self._thread = threading.Thread(target=self.run, name="swarmfire-faults", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=5.0)
-        self._thread = None
-
     def close(self) -> None:
         self.stop()
         for key in list(self._sel.get_map().values()):
-            try:
-                self._sel.unregister(key.fileobj)
-            except (KeyError, ValueError):
-                pass
-            key.fileobj.close()
+            close_registered(self._sel, key.fileobj)
         self._sel.close()
-
-    def __enter__(self) -> "FaultProxy":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     # -- report ----------------------------------------------------------------------------
     def stats(self) -> dict:

@@ -210,7 +210,6 @@ def _voltages(volt_v: float) -> list:
 
 
 def _flight_battery(sim, v):
-    bs = sim.world.battery_spec
     pk = pack(sim, v)
     px4 = v.autopilot == "px4"
     remaining = int(round(pk["frac"] * 100)) if px4 else int(pk["frac"] * 100)   # roundf / trunc

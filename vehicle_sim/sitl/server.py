@@ -58,6 +58,7 @@ from vehicle_sim.protocol import (
     AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING,
     load_dialect, mavsdk_url, port_of, pymavlink_url, sent_together, sysid_of,
 )
+from vehicle_sim.protocol.loop import LoopThread, close_registered
 from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
@@ -135,7 +136,9 @@ def _without_dialect_sensing(handler):
     return handle
 
 
-class Sim:
+class Sim(LoopThread):
+    THREAD_NAME = "swarmfire-sim"
+
     def __init__(self, scenario: Scenario, n_vehicles: int = 1, *, seed: int = 1,
                  speedup: float = 1.0, lockstep: bool = False, bind: str = "127.0.0.1",
                  base_port: int = DEFAULT_BASE_PORT, gcs_out: tuple[str, int] | None = None,
@@ -263,18 +266,10 @@ class Sim:
             for t in list(v.tcp_peers.values()):
                 self.tcp_closed(t)
         for ls in self.tcp_listeners:
-            try:
-                self._sel.unregister(ls.sock)
-            except (KeyError, ValueError):
-                pass
-            ls.sock.close()
+            close_registered(self._sel, ls.sock)
         self.tcp_listeners = []
         for v in self.vehicles:
-            try:
-                self._sel.unregister(v.sock)
-            except (KeyError, ValueError):
-                pass
-            v.sock.close()
+            close_registered(self._sel, v.sock)
         self.vehicles = []
         self._sel.close()                   # its epoll descriptor too (idempotent)
 
@@ -401,26 +396,7 @@ class Sim:
         v.alt_target_m = rel
         return modes.MAV_RESULT_ACCEPTED
 
-    # -- the loop ----------------------------------------------------------------------------
-    def start(self) -> "Sim":
-        """Run the loop in a background thread (tests, embedding)."""
-        self._stop.clear()
-        self._thread = threading.Thread(target=self.run, name="swarmfire-sim", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=5.0)
-        self._thread = None
-
-    def __enter__(self) -> "Sim":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
+    # -- the loop (start / stop / with: LoopThread) ---------------------------------------------
     def run(self, duration_wall_s: float | None = None) -> None:
         wall0 = time.monotonic()
         step_wall = self.physics.physics_dt_s / self.speedup
@@ -488,11 +464,7 @@ class Sim:
         if v.tcp_peers.pop(peer.key, None) is None:
             return
         v.peers.pop(peer.key, None)
-        try:
-            self._sel.unregister(peer.conn)
-        except (KeyError, ValueError):
-            pass
-        peer.conn.close()
+        close_registered(self._sel, peer.conn)
 
     def _every_wall_second(self) -> None:
         """Signing timestamps kept at the wall clock; refusals reported (STATUSTEXT, rate-limited);

@@ -31,6 +31,7 @@ import threading
 import time
 
 from vehicle_sim.protocol import MSG_LOCKSTEP_READY, sysid_of
+from vehicle_sim.protocol.loop import close_registered
 
 __all__ = ["Driver", "HARNESS_SYSID", "ClockError", "split_frames"]
 
@@ -233,13 +234,5 @@ class Driver:
                 self._thread.join(5.0)
         else:
             self.pump()                         # the last frames, into the .tlog
-        try:
-            self._sel.unregister(self.sock)
-        except (KeyError, ValueError):
-            pass
+        close_registered(self._sel, self.sock)
         self._sel.close()
-        self.sock.close()
-
-    @property
-    def alive_threads(self) -> list[threading.Thread]:
-        return [self._thread] if self._thread is not None and self._thread.is_alive() else []

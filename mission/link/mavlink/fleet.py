@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from mission.link.mavlink.autopilot import PX4, Conventions, conventions_of
 from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sent_together, sysid_of
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
+from vehicle_sim.protocol.loop import close_registered
 
 __all__ = ["MISSION_SYSID", "MISSION_COMPID", "FireSeen", "VehicleLink", "Fleet"]
 
@@ -200,11 +201,7 @@ class Fleet:
 
     def close(self) -> None:
         for link in self.links:
-            try:
-                self._sel.unregister(link.sock)
-            except (KeyError, ValueError):
-                pass
-            link.sock.close()
+            close_registered(self._sel, link.sock)
         self.links = []
 
     # -- sending ---------------------------------------------------------------------------
