@@ -49,26 +49,24 @@ SETPOINT_HZ = 5.0
 
 
 # -- /proc helpers (Linux) ---------------------------------------------------------------------
-def proc_rss_mib(pid: int) -> float | None:
+def _proc_kib_field(path: str, field: str) -> float | None:
+    """The ``field: N kB`` line of a /proc file, in MiB (None when absent or unreadable)."""
     try:
-        with open(f"/proc/{pid}/status") as fh:
+        with open(path) as fh:
             for line in fh:
-                if line.startswith("VmRSS:"):
+                if line.startswith(field):
                     return int(line.split()[1]) / 1024.0
     except OSError:
-        return None
+        pass
     return None
+
+
+def proc_rss_mib(pid: int) -> float | None:
+    return _proc_kib_field(f"/proc/{pid}/status", "VmRSS:")
 
 
 def proc_pss_mib(pid: int) -> float | None:
-    try:
-        with open(f"/proc/{pid}/smaps_rollup") as fh:
-            for line in fh:
-                if line.startswith("Pss:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        return None
-    return None
+    return _proc_kib_field(f"/proc/{pid}/smaps_rollup", "Pss:")
 
 
 def proc_cpu_s(pid: int) -> float | None:
