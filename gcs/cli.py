@@ -9,20 +9,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
-import sys
 import threading
 import time
 from pathlib import Path
 
 from vehicle_sim.protocol import DEFAULT_BASE_PORT, MAX_VEHICLES
-from vehicle_sim.cli.args import count, host_port, non_negative_int, port, positive
+from vehicle_sim.cli.args import (add_signing_options, catch_stop_signals, count, fail, host_port,
+                                  non_negative_int, port, positive, signing_key_of)
 
 __all__ = ["add_parser", "main"]
-
-
-_addr = host_port
-_positive = positive
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -33,7 +28,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "metrics; write a .tlog and a JSON summary. Start the simulator with "
                     "--gcs-out pointing at --listen, or give --vehicles to connect to each "
                     "vehicle port. See docs/gcs.md.")
-    p.add_argument("--listen", type=_addr, default=("127.0.0.1", 14550), metavar="HOST:PORT",
+    p.add_argument("--listen", type=host_port, default=("127.0.0.1", 14550), metavar="HOST:PORT",
                    help="UDP address to receive telemetry on (default 127.0.0.1:14550; port 0 "
                         "picks a free one)")
     p.add_argument("--vehicles", type=non_negative_int, default=0, metavar="N",
@@ -49,17 +44,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="write the JSON summary here at the end")
     p.add_argument("--tlog", type=Path, default=None, metavar="FILE",
                    help="write every received frame to this .tlog")
-    p.add_argument("--duration", type=_positive, default=None, metavar="SECONDS",
+    p.add_argument("--duration", type=positive, default=None, metavar="SECONDS",
                    help="stop after this many wall seconds (default: until interrupted)")
     p.add_argument("--until-complete", action="store_true",
                    help="stop once every fire is out (the mission completed)")
-    p.add_argument("--every", type=_positive, default=2.0, metavar="SECONDS",
+    p.add_argument("--every", type=positive, default=2.0, metavar="SECONDS",
                    help="print the table every SECONDS (default 2)")
     p.add_argument("--rows", type=count, default=20, help="vehicle rows in the table (default 20)")
     p.add_argument("--quiet", action="store_true", help="print no periodic table")
-    from vehicle_sim.cli.args import add_signing_options
     add_signing_options(p)                      # MAVLink 2 signing (docs/reliability.md)
-    p.add_argument("--web", type=_addr, default=None, metavar="HOST:PORT",
+    p.add_argument("--web", type=host_port, default=None, metavar="HOST:PORT",
                    help="also serve the live web view on this TCP address, e.g. 127.0.0.1:8080 "
                         "(port 0 picks a free one; see gcs/web.py)")
     p.set_defaults(func=main)
@@ -70,33 +64,26 @@ def main(args, stop: threading.Event | None = None) -> int:
     from gcs.station import GroundStation
 
     if not 0 <= args.vehicles <= MAX_VEHICLES:
-        print(f"swarmfire gcs: --vehicles must be in 0..{MAX_VEHICLES}", file=sys.stderr)
-        return 2
+        return fail("gcs", f"--vehicles must be in 0..{MAX_VEHICLES}")
     if args.vehicles and not 0 < args.base_port <= 65536 - args.vehicles:
-        print("swarmfire gcs: --base-port leaves no room for every vehicle's port", file=sys.stderr)
-        return 2
-    from vehicle_sim.cli.args import signing_key_of
+        return fail("gcs", "--base-port leaves no room for every vehicle's port")
     try:
         key = signing_key_of(args)
     except ValueError as exc:
-        print(f"swarmfire gcs: {exc}", file=sys.stderr)
-        return 2
+        return fail("gcs", exc)
     scenario = None
     if args.scenario is not None:
         from vehicle_sim.scenario import ScenarioError, load_scenario
         try:
             scenario = load_scenario(args.scenario)
         except ScenarioError as exc:
-            print(f"swarmfire gcs: {exc}", file=sys.stderr)
-            return 2
+            return fail("gcs", exc)
     targets = [(args.host, args.base_port + i) for i in range(args.vehicles)]
     try:
         gs = GroundStation(args.listen, targets, scenario=scenario, tlog_path=args.tlog)
         gs.link.enable_signing(key)
     except OSError as exc:
-        print(f"swarmfire gcs: cannot listen on {args.listen[0]}:{args.listen[1]}: {exc}",
-              file=sys.stderr)
-        return 1
+        return fail("gcs", f"cannot listen on {args.listen[0]}:{args.listen[1]}: {exc}", 1)
 
     web = None
     if getattr(args, "web", None) is not None:
@@ -105,18 +92,10 @@ def main(args, stop: threading.Event | None = None) -> int:
             web = WebView(gs, args.web).start()
         except OSError as exc:
             gs.close()
-            print(f"swarmfire gcs: cannot serve the web view on {args.web[0]}:{args.web[1]}: {exc}",
-                  file=sys.stderr)
-            return 1
+            return fail("gcs", f"cannot serve the web view on {args.web[0]}:{args.web[1]}: {exc}", 1)
 
     stop = stop if stop is not None else threading.Event()
-    old = {}
-
-    def _on_signal(signum, frame):
-        stop.set()
-    if threading.current_thread() is threading.main_thread():
-        for s in (signal.SIGINT, signal.SIGTERM):
-            old[s] = signal.signal(s, _on_signal)
+    restore = catch_stop_signals(stop.set)
 
     host, port = gs.address
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
@@ -144,8 +123,7 @@ def main(args, stop: threading.Event | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore()
         if web is not None:
             web.close()
         gs.close()

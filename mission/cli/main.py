@@ -27,6 +27,7 @@ from pathlib import Path
 
 from mission.cli.args import (METHOD_HELP, count, non_negative, parse_method, parse_methods,
                               parse_swarms, positive, seed)
+from vehicle_sim.cli.args import fail
 
 __all__ = ["main", "build_parser"]
 
@@ -125,8 +126,7 @@ def _add_experiment(sub) -> None:
 def _cmd_experiment(args) -> int:
     from mission.lab.experiment import format_tables, run_experiment
     if args.runs < 1:
-        print("swarmfire experiment: --runs must be at least 1", file=sys.stderr)
-        return 2
+        return fail("experiment", "--runs must be at least 1")
     summary = run_experiment(args.out, runs=args.runs, seed=args.seed, scenario_path=args.scenario,
                              workers=args.workers, progress=not args.quiet,
                              scheduler=args.scheduler, methods=args.methods)
@@ -163,8 +163,7 @@ def _cmd_sweep(args) -> int:
         rows = run_sweep(args.set, methods, args.runs, args.seed, args.out, args.scenario, args.workers,
                          progress=not args.quiet)
     except ValueError as exc:
-        print(f"swarmfire sweep: {exc}", file=sys.stderr)
-        return 2
+        return fail("sweep", exc)
     print(format_sweep(rows))
     return 0
 
@@ -225,8 +224,7 @@ def _cmd_calibrate(args) -> int:
                               sensitivity=args.sensitivity, scenario_out=args.scenario_out,
                               bounds=bounds, progress=not args.quiet)
     except (CalibrationError, ScenarioError) as exc:
-        print(f"swarmfire calibrate: {exc}", file=sys.stderr)
-        return 2
+        return fail("calibrate", exc)
     print(format_report(rep))
     print(f"report: {args.out}/report.md   fitted scenario: {rep['scenario_out']}")
     return 0
@@ -281,8 +279,7 @@ def _cmd_ablation(args) -> int:
         rows = run_ablation(variants, methods, args.runs, args.seed, args.out, args.base,
                             args.workers, progress=not args.quiet)
     except ValueError as exc:
-        print(f"swarmfire ablation: {exc}", file=sys.stderr)
-        return 2
+        return fail("ablation", exc)
     print(format_ablation(rows, markdown=args.markdown))
     print(f"\nper-mission results: {args.out}/ablation.csv")
     return 0
@@ -337,8 +334,7 @@ def _cmd_report(args) -> int:
         path = write_report(args.runs_dir, args.out, scenario_path=args.scenario,
                             draw=not args.no_draw, mc_runs=args.mc_runs, claims=args.claims)
     except FileNotFoundError as exc:
-        print(f"swarmfire report: {exc}", file=sys.stderr)
-        return 2
+        return fail("report", exc)
     print(path)
     return 0
 
@@ -363,15 +359,13 @@ def _cmd_claims(args) -> int:
     from mission.lab.claims import run_claims
     scenarios = args.scenario or [None] * len(args.runs_csv)
     if len(scenarios) != len(args.runs_csv):
-        print("swarmfire claims: give one --scenario per --runs-csv (or none)", file=sys.stderr)
-        return 2
+        return fail("claims", "give one --scenario per --runs-csv (or none)")
     out = Path(args.out) if args.out else Path(args.runs_csv[0]).parent / "claims.md"
     try:
         readings = run_claims(list(zip(args.runs_csv, scenarios)), out, out.with_suffix(".json"),
                               progress=lambda msg: print(msg, file=sys.stderr))
     except (OSError, ValueError) as exc:        # a missing file, runs of another scenario
-        print(f"swarmfire claims: {exc}", file=sys.stderr)
-        return 2
+        return fail("claims", exc)
     for r in readings:
         print(f"{r['name']}: " + ", ".join(f"{k} {sum(c['verdict'] == k for c in r['claims'])}"
                                            for k in ("holds", "partly", "fails")))
@@ -428,8 +422,7 @@ def _cmd_export(args) -> int:
     from mission.lab.export import export_mission
     from vehicle_sim.scenario import load_scenario
     if not args.every > 0:
-        print("swarmfire export: --every must be positive", file=sys.stderr)
-        return 2
+        return fail("export", "--every must be positive")
     for path in export_mission(load_scenario(args.scenario), args.method, args.seed, args.out,
                                swarm_sizes=args.swarms, every_s=args.every,
                                time_cap_s=args.time_cap):
@@ -455,8 +448,7 @@ def _cmd_bench(args) -> int:
     try:
         run_benchmarks(args.names, args.scenario, args.quick, args.json, args.plot_dir)
     except ValueError as exc:
-        print(f"swarmfire bench: {exc}", file=sys.stderr)
-        return 2
+        return fail("bench", exc)
     return 0
 
 

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
 from pathlib import Path
+
+from vehicle_sim.cli.args import fail
 
 __all__ = ["add_parser", "main", "scaffold", "names_of"]
 
@@ -210,8 +211,7 @@ def main(args) -> int:
     try:
         root = scaffold(args.name, args.dir)
     except ValueError as exc:
-        print(f"swarmfire new-planner: {exc}", file=sys.stderr)
-        return 2
+        return fail("new-planner", exc)
     n = names_of(args.name)
     print(f"{root}: {n['module']}.planner:{n['cls']}, entry point {args.name!r}\n"
           f"  test it:     cd {root} && PYTHONPATH=. python -m pytest\n"

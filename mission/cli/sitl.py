@@ -313,32 +313,24 @@ class _Plan:
 def main(args) -> int:
     from mission.cli.mission import start_positions
     from mission.link.runner import MissionSetup
-    from vehicle_sim.cli.args import fleet_autopilots, signing_key_of
+    from vehicle_sim.cli.args import catch_stop_signals, fail, fleet_autopilots, signing_key_of
     from vehicle_sim.scenario import load_scenario
     try:
         key = signing_key_of(args)
     except ValueError as exc:
-        print(f"swarmfire sitl: {exc}", file=sys.stderr)
-        return 2
+        return fail("sitl", exc)
     setup = MissionSetup.build(load_scenario(args.scenario), args.method, args.swarms, args.seed)
     try:
         autopilots = fleet_autopilots(args.autopilot, None, sum(setup.swarm_sizes))
     except ValueError as exc:
-        print(f"swarmfire sitl: {exc}", file=sys.stderr)
-        return 2
+        return fail("sitl", exc)
     tmp = tempfile.TemporaryDirectory(prefix="swarmfire-sitl-")
     plan = _Plan(args, setup, autopilots, key, tmp)
     if not args.no_gcs and not plan.have_gcs:
         print("swarmfire sitl: the gcs package is not installed; flying without a ground station")
     plan.p0_file.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
     children: list[_Child] = []
-    old = {}
-
-    def _on_signal(signum, frame):
-        raise KeyboardInterrupt
-    if threading.current_thread() is threading.main_thread():
-        for s in (signal.SIGINT, signal.SIGTERM):
-            old[s] = signal.signal(s, _on_signal)
+    restore = catch_stop_signals(_interrupt)
     rc = 1
     try:
         rc = _fly(plan, children)
@@ -351,8 +343,7 @@ def main(args) -> int:
                    plan.mission_grace if c.name == "mission" else STOP_GRACE_S)
         if plan.proxy is not None:
             plan.proxy.close()
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore()
         tmp.cleanup()
     if plan.have_gcs and args.summary and args.summary.exists():
         m = json.loads(args.summary.read_text(encoding="utf-8")).get("metrics", {})
@@ -360,6 +351,10 @@ def main(args) -> int:
               f"detection {m.get('detection_time_s')} s, mission {m.get('mission_time_s')} s, "
               f"FER {m.get('fer')}", flush=True)
     return rc
+
+
+def _interrupt() -> None:
+    raise KeyboardInterrupt
 
 
 def _announce(plan: _Plan) -> None:

@@ -3,10 +3,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
+import sys
+import threading
 
 __all__ = ["host_port", "positive", "non_negative", "seed", "port", "count", "non_negative_int",
            "probability", "bounded_count", "failure", "instances", "add_signing_options",
-           "signing_key_of", "SEED_MAX", "parse_start_positions", "fleet_autopilots"]
+           "signing_key_of", "SEED_MAX", "parse_start_positions", "fleet_autopilots",
+           "catch_stop_signals", "fail"]
 
 # The largest seed accepted: numpy.random.SeedSequence takes any non-negative integer, but the
 # seed also travels to the child processes of ``swarmfire sitl`` and into result files, and
@@ -193,3 +197,23 @@ def fleet_autopilots(option: str | None, per_vehicle: list | None, n: int) -> li
         if a is not None and i < n:
             names[i] = autopilots_for(a, 1)[0]
     return names
+
+
+def catch_stop_signals(handler):
+    """SIGINT and SIGTERM call ``handler()`` from now on (set from the main thread only: Python
+    sets signal handlers nowhere else); returns the function that puts the old handlers back."""
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            old[s] = signal.signal(s, lambda signum, frame: handler())
+
+    def restore() -> None:
+        for s, h in old.items():
+            signal.signal(s, h)
+    return restore
+
+
+def fail(command: str, problem, status: int = 2) -> int:
+    """Say ``swarmfire COMMAND: PROBLEM`` on stderr; the exit status (2: bad arguments)."""
+    print(f"swarmfire {command}: {problem}", file=sys.stderr)
+    return status

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-from vehicle_sim.cli.args import count, host_port, port, positive, seed
+from vehicle_sim.cli.args import catch_stop_signals, count, fail, host_port, port, positive, seed
 from vehicle_sim.protocol import MAX_VEHICLES
 
 __all__ = ["add_parser", "main", "masters_of"]
@@ -91,19 +90,16 @@ def main(args) -> int:
         if args.base_port + len(masters) - 1 > 65535:
             raise ValueError("--base-port leaves no room for every vehicle's port")
     except ValueError as exc:
-        print(f"swarmfire sense: {exc}", file=sys.stderr)
-        return 2
+        return fail("sense", exc)
     scenario = load_scenario(args.scenario)
     try:
         comp = Companion(scenario, masters, seed=args.seed, base_port=args.base_port,
                          bind=args.bind, sensor_rate_hz=args.sensor_rate,
                          stream_rate_hz=args.stream_rate, gcs_out=args.gcs_out)
     except OSError as exc:
-        print(f"swarmfire sense: cannot open the ports: {exc}", file=sys.stderr)
-        return 1
+        return fail("sense", f"cannot open the ports: {exc}", 1)
     except ValueError as exc:
-        print(f"swarmfire sense: {exc}", file=sys.stderr)
-        return 2
+        return fail("sense", exc)
     print(f"swarmfire sense: scenario {scenario.name!r}, {len(masters)} vehicle(s), seed "
           f"{args.seed}; the world starts when every vehicle has reported its position", flush=True)
     for e in comp.endpoints():
@@ -112,12 +108,7 @@ def main(args) -> int:
     if args.gcs_out:
         print(f"  the companion's messages also to udp {args.gcs_out[0]}:{args.gcs_out[1]} (ground station)")
     print("Ctrl-C to stop.", flush=True)
-    import signal
-    import threading
-    old = {}
-    if threading.current_thread() is threading.main_thread():
-        old[signal.SIGTERM] = signal.signal(signal.SIGTERM, lambda s, f: comp._stop.set())
-        old[signal.SIGINT] = signal.signal(signal.SIGINT, lambda s, f: comp._stop.set())
+    restore = catch_stop_signals(comp._stop.set)
     why = "duration reached"
     try:
         comp.run(duration_wall_s=args.duration)
@@ -127,8 +118,7 @@ def main(args) -> int:
         why = "interrupted"
     finally:
         stop = comp.safe_stop()          # sprayers off (confirmed) and Hold, before the ports close
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore()
         counts = comp.counts()
         counts["safe_stop"] = stop
         comp.close()

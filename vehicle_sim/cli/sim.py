@@ -11,18 +11,11 @@ from pathlib import Path
 
 from vehicle_sim.protocol import DEFAULT_BASE_PORT, MAX_VEHICLES
 from vehicle_sim.cli.args import (
-    add_signing_options, bounded_count, count, failure, fleet_autopilots, host_port,
-    parse_start_positions, port, positive, seed, signing_key_of,
+    add_signing_options, bounded_count, catch_stop_signals, count, fail, failure,
+    fleet_autopilots, host_port, parse_start_positions, port, positive, seed, signing_key_of,
 )
 
 __all__ = ["add_parser", "main"]
-
-
-_addr = host_port
-_positive = positive
-
-
-_failure = failure
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -35,7 +28,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--vehicles", type=count, default=1, metavar="N",
                    help=f"number of vehicles, 1..{MAX_VEHICLES} (default 1)")
     clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--speedup", type=_positive, default=1.0, metavar="K",
+    clock.add_argument("--speedup", type=positive, default=1.0, metavar="K",
                        help="run the clock K times faster than real time (default 1)")
     clock.add_argument("--lockstep", action="store_true",
                        help="step one planner period only when every vehicle got LOCKSTEP_TICK")
@@ -47,7 +40,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--bind", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--base-port", type=port, default=DEFAULT_BASE_PORT,
                    help=f"UDP port of vehicle 0; vehicle i uses BASE + i (default {DEFAULT_BASE_PORT})")
-    p.add_argument("--gcs-out", type=_addr, default=None, metavar="HOST:PORT",
+    p.add_argument("--gcs-out", type=host_port, default=None, metavar="HOST:PORT",
                    help="also stream every vehicle's telemetry to this address "
                         "(a ground station listening to all vehicles, e.g. 127.0.0.1:14550)")
     p.add_argument("--start-positions", type=Path, default=None, metavar="JSON",
@@ -59,7 +52,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="lockstep only: hold the world (fires, horizontal state, sensors, clock "
                         "at 0) until MAV_CMD_MISSION_START; earlier ticks only run the autopilot "
                         "(arming, takeoff, climb). Mission t = 0 is then the in-process reset state")
-    p.add_argument("--fail", type=_failure, action="append", default=[], metavar="I@T",
+    p.add_argument("--fail", type=failure, action="append", default=[], metavar="I@T",
                    help="fault injection: vehicle instance I stops answering at sim time T s "
                         "(repeatable)")
     p.add_argument("--tick-copies", type=bounded_count(10), default=1, metavar="K",
@@ -73,7 +66,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "FIRE_OUT, fire STATUSTEXTs) and refuse their stream requests, as a real "
                         "autopilot would: the vehicles for `swarmfire sense` (docs/hil.md)")
     add_signing_options(p)
-    p.add_argument("--duration", type=_positive, default=None, metavar="S",
+    p.add_argument("--duration", type=positive, default=None, metavar="S",
                    help="stop after S wall seconds (default: run until interrupted)")
     p.set_defaults(func=main)
     return p
@@ -83,25 +76,20 @@ def main(args) -> int:
     from vehicle_sim.scenario import load_scenario
 
     if not 1 <= args.vehicles <= MAX_VEHICLES:
-        print(f"swarmfire sim: --vehicles must be in 1..{MAX_VEHICLES}", file=sys.stderr)
-        return 2
+        return fail("sim", f"--vehicles must be in 1..{MAX_VEHICLES}")
     if not 0 < args.base_port <= 65536 - args.vehicles:
-        print("swarmfire sim: --base-port leaves no room for every vehicle's port", file=sys.stderr)
-        return 2
+        return fail("sim", "--base-port leaves no room for every vehicle's port")
     try:
         key = signing_key_of(args)
     except ValueError as exc:
-        print(f"swarmfire sim: {exc}", file=sys.stderr)
-        return 2
+        return fail("sim", exc)
     scenario = load_scenario(args.scenario)
     try:
         sim, autopilots = _make_sim(args, scenario, key)
     except OSError as exc:
-        print(f"swarmfire sim: cannot open the vehicles' UDP ports: {exc}", file=sys.stderr)
-        return 1
+        return fail("sim", f"cannot open the vehicles' UDP ports: {exc}", 1)
     except ValueError as exc:
-        print(f"swarmfire sim: {exc}", file=sys.stderr)
-        return 2
+        return fail("sim", exc)
     _banner(args, scenario, sim, autopilots, key)
     _serve(args, sim)
     return 0
@@ -156,12 +144,7 @@ def _banner(args, scenario, sim, autopilots, key) -> None:
 
 def _serve(args, sim) -> None:
     """Run until ``--duration``, SIGINT or SIGTERM; then close and say why and how it went."""
-    import signal
-    import threading
-    old = {}
-    if threading.current_thread() is threading.main_thread():
-        old[signal.SIGTERM] = signal.signal(signal.SIGTERM, lambda s, f: sim._stop.set())
-        old[signal.SIGINT] = signal.signal(signal.SIGINT, lambda s, f: sim._stop.set())
+    restore = catch_stop_signals(sim._stop.set)
     why = "duration reached"
     try:
         sim.run(duration_wall_s=args.duration)
@@ -170,8 +153,7 @@ def _serve(args, sim) -> None:
     except KeyboardInterrupt:
         why = "interrupted"
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore()
         bad = sum(v.rx_bad for v in sim.vehicles)
         kinds = sim.bad_counts()
         sim.close()
