@@ -35,16 +35,9 @@ def breached(sim, v) -> str | None:
 
 
 def check(sim, v) -> None:
-    if not (v.armed and v.in_air):
-        v.fence_breached = False
+    why = breached(sim, v) if v.armed and v.in_air else None
+    if not v.new_breach(why):
         return
-    why = breached(sim, v)
-    if why is None:
-        v.fence_breached = False
-        return
-    if v.fence_breached:
-        return                          # reported and acted on once per breach
-    v.fence_breached = True
     action = int(v.params["GF_ACTION"])
     if action == GF_NONE:
         return

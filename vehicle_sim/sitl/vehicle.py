@@ -410,3 +410,10 @@ class Vehicle:
     @property
     def in_air(self) -> bool:
         return self.landed_state != LANDED_ON_GROUND
+
+    def new_breach(self, why: str | None) -> bool:
+        """Whether ``why`` (the fence breached, or None) starts a breach: each is reported and
+        acted on once (PX4's geofence and ArduCopter's fence alike)."""
+        new = why is not None and not self.fence_breached
+        self.fence_breached = why is not None
+        return new

@@ -75,16 +75,9 @@ def _gcs(sim, v) -> None:
 
 
 def _fence(sim, v) -> None:
-    if not fence_enabled(v) or not v.armed:
-        v.fence_breached = False
+    why = fence_breach(sim, v) if fence_enabled(v) and v.armed else None
+    if not v.new_breach(why):
         return
-    why = fence_breach(sim, v)
-    if why is None:
-        v.fence_breached = False
-        return
-    if v.fence_breached:
-        return
-    v.fence_breached = True
     v.statustext(2, f"Fence Breached: {why}")
     action = int(v.params["FENCE_ACTION"])
     if action != 0:

@@ -123,16 +123,8 @@ def handle_local_ned(sim, v, m) -> None:
             p = sim.position(v)
             x, y, alt = x + float(p[0]), y + float(p[1]), alt + v.alt_m
         p_ref = np.array([x, y])
-    v_ne = np.zeros(2)
-    if kind != "pos":
-        v_ne = _velocity(m, body, v.yaw_rad)
-        if v_ne is None:
-            _stop(sim, v)
-            return
-    yaw = None
-    if use_yaw and math.isfinite(m.yaw):
-        yaw = float(m.yaw) + (v.yaw_rad if body else 0.0)
-    _set(sim, v, p_ref, v_ne, alt, yaw)
+    yaw = float(m.yaw) + (v.yaw_rad if body else 0.0) if use_yaw and math.isfinite(m.yaw) else None
+    _set_with_velocity(sim, v, m, kind, body, p_ref, alt, yaw)
 
 
 def _global_to_scenario(sim, lat_deg: float, lon_deg: float, alt_m: float, frame: int):
@@ -158,13 +150,17 @@ def handle_global_int(sim, v, m) -> None:
             return
         x, y, alt = _global_to_scenario(sim, lat, lon, float(m.alt), m.coordinate_frame)
         p_ref = np.array([x, y])
-    v_ne = np.zeros(2)
-    if kind != "pos":
-        v_ne = _velocity(m, False, v.yaw_rad)
-        if v_ne is None:
-            _stop(sim, v)
-            return
-    _set(sim, v, p_ref, v_ne, alt, float(m.yaw) if use_yaw and math.isfinite(m.yaw) else None)
+    yaw = float(m.yaw) if use_yaw and math.isfinite(m.yaw) else None
+    _set_with_velocity(sim, v, m, kind, False, p_ref, alt, yaw)
+
+
+def _set_with_velocity(sim, v, m, kind: str, body: bool, p_ref, alt, yaw) -> None:
+    """The setpoint with its velocity (zero for a position-only one); a bad velocity: stop."""
+    v_ne = np.zeros(2) if kind == "pos" else _velocity(m, body, v.yaw_rad)
+    if v_ne is None:
+        _stop(sim, v)
+    else:
+        _set(sim, v, p_ref, v_ne, alt, yaw)
 
 
 def _goto(sim, v, lat: float, lon: float, alt: float, frame: int) -> bool:
