@@ -232,6 +232,16 @@ def _fmt(x: float, nd: int = 2) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
 
 
+def _pct(ci: tuple) -> str:
+    """A percentage with its confidence interval: ``12.3 % [10.1, 14.5]``."""
+    return f"{_fmt(ci[0], 1)} % [{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]"
+
+
+def _about_pct(what: str, ci: tuple, centre: float) -> Part:
+    """The paper's "about CENTRE %": within ABOUT_POINTS percentage points of it."""
+    return within(what, ci, centre - ABOUT_POINTS, centre + ABOUT_POINTS, "%")
+
+
 # Table II
 def _trend(rd: Reading, rng, key: str) -> tuple[list[Part], str]:
     name, unit = _METRIC[key]
@@ -313,8 +323,7 @@ def claim_t80(rd: Reading, rng) -> Claim:
                  f"mean time of the 4th of 5 detections over mean mission time, MSCIDC "
                  f"{rd.t3} re-flown ({len(done)} completed missions)",
                  [below("4th detection / mission time", ci, 15.0, "%")],
-                 f"{_fmt(t80, 1)} of {_fmt(mis, 1)} min = {_fmt(ci[0], 1)} % "
-                 f"[{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]")
+                 f"{_fmt(t80, 1)} of {_fmt(mis, 1)} min = {_pct(ci)}")
 
 
 def claim_search_share(rd: Reading, rng) -> Claim:
@@ -326,9 +335,8 @@ def claim_search_share(rd: Reading, rng) -> Claim:
                  "Sec. V, Fig 10", "swarm-seconds searching (S_s) over all swarm-seconds "
                  f"(S_s + S_q) to each mission's end, sampled every 1 s, MSCIDC {rd.t3} re-flown "
                  f"({len(fl)} missions)",
-                 [within("share of swarm-time searching", ci, 50 - ABOUT_POINTS,
-                         50 + ABOUT_POINTS, "%")],
-                 f"{_fmt(ci[0], 1)} % [{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]")
+                 [_about_pct("share of swarm-time searching", ci, 50)],
+                 _pct(ci))
 
 
 def claim_detection_share(rd: Reading, rng) -> Claim:
@@ -340,8 +348,7 @@ def claim_detection_share(rd: Reading, rng) -> Claim:
                  f"mean detection time over mean mission time, MSCIDC {rd.t3} (runs.csv)",
                  [below("detection / mission time", ci, 35.0, "%")],
                  f"{_fmt(det.mean() if det.size else math.nan, 1)} of "
-                 f"{_fmt(mis.mean() if mis.size else math.nan, 1)} min = {_fmt(ci[0], 1)} % "
-                 f"[{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]")
+                 f"{_fmt(mis.mean() if mis.size else math.nan, 1)} min = {_pct(ci)}")
 
 
 def claim_search_kept(rd: Reading, rng) -> Claim:
@@ -439,8 +446,8 @@ def claim_reduction_fer(rd: Reading, rng) -> Claim:
                  "1 - mean FER (MSCIDC) / mean FER (OMS-DFC), paired runs (runs.csv); the FER is "
                  "the area burnt after the start over the initial area, the same fires for both "
                  "(the paper's Table III gives 63.8 %)",
-                 [within("reduction of the mean FER", ci, 65 - ABOUT_POINTS, 65 + ABOUT_POINTS, "%")],
-                 f"{_fmt(ci[0], 1)} % [{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]")
+                 [_about_pct("reduction of the mean FER", ci, 65)],
+                 _pct(ci))
 
 
 def claim_reduction_mission(rd: Reading, rng) -> Claim:
@@ -450,9 +457,8 @@ def claim_reduction_mission(rd: Reading, rng) -> Claim:
                  "60% reduction in total mission time.", "Abstract, Sec. I, Sec. V",
                  "1 - mean mission time (MSCIDC) / mean (OMS-DFC), paired runs (runs.csv; the "
                  "paper's Table III gives 60.3 %)",
-                 [within("reduction of the mean mission time", ci, 60 - ABOUT_POINTS,
-                         60 + ABOUT_POINTS, "%")],
-                 f"{_fmt(ci[0], 1)} % [{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]")
+                 [_about_pct("reduction of the mean mission time", ci, 60)],
+                 _pct(ci))
 
 
 def claim_reduction_detection(rd: Reading, rng) -> Claim:
@@ -463,7 +469,7 @@ def claim_reduction_detection(rd: Reading, rng) -> Claim:
                  "1 - mean detection time (MSCIDC) / mean (OMS-DFC), paired runs (runs.csv; the "
                  "paper's Table III gives 54.2 %)",
                  [above("reduction of the mean detection time", ci, 55.0, "%")],
-                 f"{_fmt(ci[0], 1)} % [{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]")
+                 _pct(ci))
 
 
 def _iqr(x: np.ndarray) -> np.ndarray:
