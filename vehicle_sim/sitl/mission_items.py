@@ -10,7 +10,7 @@ resolves an item's position to the scenario frame (east, north) and an altitude 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -56,9 +56,6 @@ class Item:
     @property
     def lat_lon_deg(self) -> tuple[float, float]:
         return self.x / 1e7, self.y / 1e7
-
-    def renumbered(self, seq: int) -> "Item":
-        return replace(self, seq=seq)
 
 
 def is_nav(command: int) -> bool:

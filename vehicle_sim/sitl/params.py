@@ -16,7 +16,6 @@ from vehicle_sim.protocol import param_float_to_int, param_int_to_float
 __all__ = ["Params", "HANDLERS", "INT8", "INT16", "INT32", "REAL32"]
 
 INT8, INT16, REAL32, INT32 = 2, 4, 9, 6    # MAV_PARAM_TYPE
-INTEGER_TYPES = (1, 2, 3, 4, 5, 6, 7, 8)
 
 
 class Params:

@@ -362,7 +362,6 @@ class Sim(LoopThread):
     # -- actions the capability modules ask for -----------------------------------------------
     def arm(self, v: Vehicle) -> None:
         v.armed = True
-        v.arm_time_s = self.t
         v.landed_since_s = None
         v.home_xy = self.position(v).copy()     # PX4 sets home on arming
         self.world.set_home(v.instance, v.home_xy)  # where the battery failsafe's RTL returns

@@ -251,7 +251,6 @@ class Vehicle:
     setpoint: Setpoint | None = None
     vel_ref_xy: np.ndarray | None = None    # integrated reference for velocity-only setpoints
     spray_on: bool = False
-    arm_time_s: float = 0.0
     flight_time_s: float = 0.0
     landed_since_s: float | None = None
     rtl_phase: int = 0
