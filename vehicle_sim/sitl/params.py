@@ -18,6 +18,23 @@ __all__ = ["Params", "HANDLERS", "INT8", "INT16", "INT32", "REAL32"]
 INT8, INT16, REAL32, INT32 = 2, 4, 9, 6    # MAV_PARAM_TYPE
 
 
+def world_rows(p: PhysicsParams) -> list:
+    """The shared world's area, sensing (eq 8) and spray rows, the same in every flavour: read-only
+    mirrors but for the tank and the endurance."""
+    return [
+        ("SIM_AREA_W_M", p.width_m, REAL32, False),
+        ("SIM_AREA_H_M", p.height_m, REAL32, False),
+        ("SENS_SIGMA_M", p.sigma_m, REAL32, False),              # sigma of eq 8
+        ("SENS_GAMMA", p.gamma, REAL32, False),
+        ("SENS_R_SEN_M", p.sensing_radius_m, REAL32, False),
+        ("SPR_FLOW_KGS", p.quench_rate_m2ps * p.critical_flow_rate, REAL32, False),
+        ("SPR_RANGE_M", p.spray_range_m, REAL32, False),
+        ("SPR_SWATH_M", p.spray_swath_m, REAL32, False),
+        ("SPR_TANK_KG", 0.0, REAL32, True),      # 0: unlimited water
+        ("BAT_ENDUR_S", p.time_cap_s, REAL32, True),
+    ]
+
+
 class Params:
     """Ordered parameter table of one vehicle: name -> (value, MAV_PARAM_TYPE, writable).
 
@@ -55,16 +72,7 @@ class Params:
             ("SIM_LAMBDA", p.lam, REAL32, False),                    # lambda of eq 5
             ("SIM_TAU_M", p.tau_m, REAL32, False),                   # tau of eq 6
             ("SIM_SPEEDUP", speedup, REAL32, False),
-            ("SIM_AREA_W_M", p.width_m, REAL32, False),
-            ("SIM_AREA_H_M", p.height_m, REAL32, False),
-            ("SENS_SIGMA_M", p.sigma_m, REAL32, False),              # sigma of eq 8
-            ("SENS_GAMMA", p.gamma, REAL32, False),
-            ("SENS_R_SEN_M", p.sensing_radius_m, REAL32, False),
-            ("SPR_FLOW_KGS", p.quench_rate_m2ps * p.critical_flow_rate, REAL32, False),
-            ("SPR_RANGE_M", p.spray_range_m, REAL32, False),
-            ("SPR_SWATH_M", p.spray_swath_m, REAL32, False),
-            ("SPR_TANK_KG", 0.0, REAL32, True),      # 0: unlimited water
-            ("BAT_ENDUR_S", p.time_cap_s, REAL32, True),
+            *world_rows(p),
             # geofence (src/modules/navigator/geofence_params.c): the area is the fence
             ("GF_ACTION", 1, INT32, True),           # 1 = warning (PX4's default)
             ("GF_MAX_HOR_DIST", 0.0, REAL32, True),  # m from home, 0 = off

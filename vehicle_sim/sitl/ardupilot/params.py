@@ -11,7 +11,7 @@ COM_DISARM_LAND); ``ALIASES`` maps them onto ArduCopter's parameter and unit.
 """
 from __future__ import annotations
 
-from vehicle_sim.sitl.params import INT8, INT16, INT32, REAL32, Params
+from vehicle_sim.sitl.params import INT8, INT16, INT32, REAL32, Params, world_rows
 from vehicle_sim.sitl.vehicle import LANDED_LANDING
 
 __all__ = ["ardupilot_params"]
@@ -48,16 +48,7 @@ def _rows(physics, sysid: int, speedup: float) -> list:
         # the shared world's model (read-only mirrors, as the PX4 flavour's)
         ("SIM_LAMBDA", p.lam, REAL32, False),
         ("SIM_TAU_M", p.tau_m, REAL32, False),
-        ("SIM_AREA_W_M", p.width_m, REAL32, False),
-        ("SIM_AREA_H_M", p.height_m, REAL32, False),
-        ("SENS_SIGMA_M", p.sigma_m, REAL32, False),
-        ("SENS_GAMMA", p.gamma, REAL32, False),
-        ("SENS_R_SEN_M", p.sensing_radius_m, REAL32, False),
-        ("SPR_FLOW_KGS", p.quench_rate_m2ps * p.critical_flow_rate, REAL32, False),
-        ("SPR_RANGE_M", p.spray_range_m, REAL32, False),
-        ("SPR_SWATH_M", p.spray_swath_m, REAL32, False),
-        ("SPR_TANK_KG", 0.0, REAL32, True),
-        ("BAT_ENDUR_S", p.time_cap_s, REAL32, True),
+        *world_rows(p),
     ]
 
 
