@@ -26,6 +26,7 @@ measured in the same run, because these machines are noisy.
 """
 from __future__ import annotations
 
+import importlib
 import inspect
 import json
 import os
@@ -42,53 +43,28 @@ def _growth(scn, quick, plot_dir=None):
     return bench_growth(scn, quick, plot_dir)
 
 
-def _env(scn, quick):
-    from mission.bench.env import bench_env
-    return bench_env(scn, quick)
-
-
-def _sitl_realtime(scn, quick):
-    from mission.bench.sitl import bench_sitl_realtime
-    return bench_sitl_realtime(scn, quick)
-
-
-def _sitl_lockstep(scn, quick):
-    from mission.bench.lockstep import bench_sitl_lockstep
-    path = getattr(scn, "path", None)          # the children load the scenario by file name
-    return bench_sitl_lockstep(scn, quick, path if path and os.path.isfile(path) else None)
-
-
-def _sitl_flavours(scn, quick):
-    from mission.bench.lockstep import bench_sitl_flavours
-    path = getattr(scn, "path", None)
-    return bench_sitl_flavours(scn, quick, path if path and os.path.isfile(path) else None)
-
-
-def _sitl_clients(scn, quick):
-    from mission.bench.clients import bench_sitl_clients
-    return bench_sitl_clients(scn, quick)
-
-
-def _realistic(scn, quick):
-    from mission.bench.realistic import bench_realistic
-    return bench_realistic(scn, quick)
-
-
-def _harness(scn, quick):
-    from mission.bench.harness import bench_harness
-    return bench_harness(scn, quick)
-
-
-def _plugin(scn, quick):
-    from mission.bench.plugin import bench_plugin
-    return bench_plugin(scn, quick)
+def _later(module: str, name: str, scenario_file: bool = False):
+    """``mission.bench.MODULE.NAME``, imported when it runs (some need an extra: the rl one, a
+    MAVLink client); ``scenario_file``: it also gets the scenario's file, as its child
+    processes load the scenario by name (None for one not read from a file)."""
+    def bench(scn, quick):
+        run = getattr(importlib.import_module(f"mission.bench.{module}"), name)
+        if not scenario_file:
+            return run(scn, quick)
+        path = getattr(scn, "path", None)
+        return run(scn, quick, path if path and os.path.isfile(path) else None)
+    return bench
 
 
 BENCHMARKS = {"engine": bench_engine, "scaling": bench_scaling, "montecarlo": bench_montecarlo,
-              "memory": bench_memory, "growth": _growth, "sitl-lockstep": _sitl_lockstep,
-              "sitl-realtime": _sitl_realtime, "sitl-flavours": _sitl_flavours,
-              "sitl-clients": _sitl_clients, "plugin": _plugin, "realistic": _realistic,
-              "env": _env, "harness": _harness}
+              "memory": bench_memory, "growth": _growth,
+              "sitl-lockstep": _later("lockstep", "bench_sitl_lockstep", scenario_file=True),
+              "sitl-realtime": _later("sitl", "bench_sitl_realtime"),
+              "sitl-flavours": _later("lockstep", "bench_sitl_flavours", scenario_file=True),
+              "sitl-clients": _later("clients", "bench_sitl_clients"),
+              "plugin": _later("plugin", "bench_plugin"),
+              "realistic": _later("realistic", "bench_realistic"),
+              "env": _later("env", "bench_env"), "harness": _later("harness", "bench_harness")}
 
 
 def run_benchmarks(names: list[str], scenario_path: str | None = None, quick: bool = False,
