@@ -32,8 +32,6 @@ from vehicle_sim.cli.args import fail
 __all__ = ["main", "build_parser"]
 
 
-
-
 def _add_run(sub) -> None:
     p = sub.add_parser("run", help="fly one mission in-process and print its metrics",
                        description="Fly one mission in-process (no sockets) and print detection "
@@ -125,8 +123,6 @@ def _add_experiment(sub) -> None:
 
 def _cmd_experiment(args) -> int:
     from mission.lab.experiment import format_tables, run_experiment
-    if args.runs < 1:
-        return fail("experiment", "--runs must be at least 1")
     summary = run_experiment(args.out, runs=args.runs, seed=args.seed, scenario_path=args.scenario,
                              workers=args.workers, progress=not args.quiet,
                              scheduler=args.scheduler, methods=args.methods)
@@ -421,8 +417,6 @@ def _add_export(sub) -> None:
 def _cmd_export(args) -> int:
     from mission.lab.export import export_mission
     from vehicle_sim.scenario import load_scenario
-    if not args.every > 0:
-        return fail("export", "--every must be positive")
     for path in export_mission(load_scenario(args.scenario), args.method, args.seed, args.out,
                                swarm_sizes=args.swarms, every_s=args.every,
                                time_cap_s=args.time_cap):
