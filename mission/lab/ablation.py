@@ -11,17 +11,13 @@ any other (e.g. the DFC rules of another branch) without code:
 """
 from __future__ import annotations
 
-import csv
 import math
-import os
-import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mission.lab.experiment import mission_seed
+from mission.lab.experiment import fly_all, mission_seed, write_csv
 from mission.link.runner import REPULSION_KEYS, run_mission
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -128,17 +124,8 @@ def run_ablation(variants: dict[str, Overrides], methods: list[str], runs: int, 
     n = fleet.int("n_uavs", lo=1)
     jobs = [(str(base.path), name, ov, m, t3 if m == "MSCIDC" else [n], r, mission_seed(seed, r))
             for name, ov in variants.items() for m in methods for r in range(runs)]
-    from tqdm import tqdm
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as ex:
-        rows = list(tqdm(ex.map(_one, jobs, chunksize=4), total=len(jobs), unit="mission",
-                         desc="ablation", disable=not (progress and sys.stderr.isatty()),
-                         dynamic_ncols=True))
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / "ablation.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    rows = fly_all(_one, jobs, "ablation", workers, progress, chunksize=4)
+    write_csv(Path(out) / "ablation.csv", rows)
     return rows
 
 

@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.lab.experiment import PAPER_TABLE2, PAPER_TABLE3, mission_seed
+from mission.lab.experiment import PAPER_TABLE2, PAPER_TABLE3, mission_seed, progress_bar
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario, ScenarioError, load_scenario
 
@@ -431,12 +431,6 @@ def _parse_row(r: dict) -> dict:
             "fer": float(r["fer"])}
 
 
-def _bar(total: int, desc: str, progress: bool):
-    from tqdm import tqdm
-    return tqdm(total=total, unit="mission", desc=desc, dynamic_ncols=True,
-                disable=not (progress and sys.stderr.isatty()))
-
-
 # One-at-a-time: every candidate at its two bounds, and constants the walks never read (to show
 # they do not move the nine numbers at all).  Values for the latter: twice the paper scenario's.
 NOT_SEEN_BY_WALKS = ("sensors.temperature_decay_length_m", "search.xi_k")
@@ -453,7 +447,7 @@ def _sensitivity(flyer, out, path, scn, runs, seed, cap, progress) -> dict:
         if key in scn.data.get(table, {}):
             v = 2 * float(scn.data[table][key])
             points.append((f"{name}={v:g}", {name: v}))
-    bar = _bar(len(points) * runs * len(WALK_METHODS), "sensitivity", progress)
+    bar = progress_bar(len(points) * runs * len(WALK_METHODS), "sensitivity", progress)
     res = {}
     for tag, values in points:
         rows = _cached(flyer, out / "sensitivity.csv", tag, _jobs(path, values, WALK_METHODS, swarms,
@@ -470,7 +464,7 @@ def _predictions(flyer, out, path, scn, fits, runs, seed, cap, table2, progress)
     splits = fleet.int_lists("table2_swarms") if table2 else []
     per_fit = []
     n = len(_jobs(path, {}, PREDICTED_METHODS, swarms, runs, seed, cap, splits))
-    bar = _bar(n * len(fits), "predictions", progress)
+    bar = progress_bar(n * len(fits), "predictions", progress)
     for f in fits:
         rows = _cached(flyer, out / "predictions.csv", f"trial {f['number']}",
                        _jobs(path, f["params"], PREDICTED_METHODS, swarms, runs, seed, cap, splits), bar)
@@ -495,7 +489,7 @@ def _remeasure(flyer, out, path, scn, best, runs, seed, cap, table2, progress) -
     splits = fleet.int_lists("table2_swarms") if table2 else []
     jobs = _jobs(path, best["params"], WALK_METHODS + PREDICTED_METHODS, swarms, runs, seed, cap,
                  splits)
-    bar = _bar(len(jobs), "re-measure", progress)
+    bar = progress_bar(len(jobs), "re-measure", progress)
     rows = _cached(flyer, out / "remeasure.csv", f"trial {best['number']}", jobs, bar)
     bar.close()
     cell = cells(rows, cap)

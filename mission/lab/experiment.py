@@ -34,7 +34,8 @@ from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario, load_scenario
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "Job", "plan_jobs", "run_experiment", "summarise",
-           "format_tables", "fleet_titles", "shows_paper", "mission_seed", "CSV_FIELDS"]
+           "format_tables", "fleet_titles", "shows_paper", "mission_seed", "CSV_FIELDS",
+           "progress_bar", "fly_all", "write_csv"]
 
 # The paper's values: (mean detection time [min], mean mission time [min], mean FER)
 PAPER_TABLE2 = {"3": (41.82, 107.01, 1.029), "5": (31.03, 81.19, 0.642),
@@ -189,7 +190,7 @@ def run_experiment(out_dir: str | Path, runs: int = 100, seed: int = 1,
     todo = [j for j in jobs if j.key not in done]
     new_file = not csv_path.exists() or csv_path.stat().st_size == 0
     workers = workers or os.cpu_count() or 1
-    bar = _progress(len(jobs), len(jobs) - len(todo), progress)
+    bar = progress_bar(len(jobs), "missions", progress, initial=len(jobs) - len(todo))
     with csv_path.open("a", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
         if new_file:
@@ -261,10 +262,34 @@ def _execute_dask(jobs: list[Job], scenario_path: str, scheduler: str):
             client.cancel([f for f in futures if not f.done()])
 
 
-def _progress(total: int, initial: int, enabled: bool):
+def progress_bar(total: int, desc: str, enabled: bool, initial: int = 0):
+    """A tqdm bar of missions on stderr, shown only when ``enabled`` and stderr is a terminal."""
     from tqdm import tqdm
-    return tqdm(total=total, initial=initial, unit="mission", desc="missions",
+    return tqdm(total=total, initial=initial, unit="mission", desc=desc,
                 disable=not (enabled and sys.stderr.isatty()), dynamic_ncols=True)
+
+
+def fly_all(one, jobs: list, desc: str, workers: int | None, progress: bool,
+            chunksize: int = 1) -> list[dict]:
+    """``one(job)`` for every job on a pool of ``workers`` processes (default: all cores), the
+    rows in job order (the sweep's and the ablation's missions)."""
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as ex:
+        bar = progress_bar(len(jobs), desc, progress)
+        rows = []
+        for row in ex.map(one, jobs, chunksize=chunksize):
+            rows.append(row)
+            bar.update(1)
+        bar.close()
+    return rows
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """``rows`` (one dict a row, the first one's keys as the header) to a new CSV file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
 
 
 def _stats(values: list[float]) -> dict:

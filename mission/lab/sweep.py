@@ -5,14 +5,11 @@ every value, so no value is chosen for one method and not the others.
 """
 from __future__ import annotations
 
-import csv
-import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from mission.lab.experiment import mission_seed
+from mission.lab.experiment import fly_all, mission_seed, write_csv
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -67,17 +64,8 @@ def run_sweep(setting: str, methods: list[str], runs: int, seed: int, out: str |
     t3 = scn.section("fleet").int_list("table3_swarms")
     jobs = [(str(scn.path), table, key, v, m, t3, r, mission_seed(seed, r))
             for v in values for m in methods for r in range(runs)]
-    from tqdm import tqdm
-    import sys
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as ex:
-        rows = list(tqdm(ex.map(_one, jobs), total=len(jobs), unit="mission", desc="sweep",
-                         disable=not (progress and sys.stderr.isatty()), dynamic_ncols=True))
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / f"sweep_{table}.{key}.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    rows = fly_all(_one, jobs, "sweep", workers, progress)
+    write_csv(Path(out) / f"sweep_{table}.{key}.csv", rows)
     return rows
 
 
