@@ -52,18 +52,14 @@ def bench_scaling(scn, quick: bool) -> list[Figure]:
     from mission.planner.factory import initial_positions, make_planner
     from mission.planner.params import PlannerParams
     from vehicle_sim.scenario.models import PhysicsParams
-    from vehicle_sim.scenario import parse_scenario
+    from mission.bench.growth import scaled_scenario
     from vehicle_sim.seam import wire_commands, wire_observation
     from vehicle_sim.world.core import World
     out = []
     base_cost = None
     for n in (15, 150, 1500):
         k = np.sqrt(n / 15)
-        data = {t: (dict(v) if isinstance(v, dict) else v) for t, v in scn.data.items()}
-        data["area"]["width_m"] = scn.width_m * k
-        data["area"]["height_m"] = scn.height_m * k
-        data["fires"] = [dict(f, x_m=f["x_m"] * k, y_m=f["y_m"] * k) for f in scn.data["fires"]]
-        big = parse_scenario(data, f"{scn.path} scaled x{k:.2f}")
+        big = scaled_scenario(scn, k, f"scaled x{k:.2f}")
         phys = PhysicsParams.from_scenario(big)
         pp = PlannerParams.from_scenario(big, phys)
         swarms = [3, 2, 2, 2, 2, 2, 2] * (n // 15)

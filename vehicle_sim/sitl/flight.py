@@ -131,10 +131,7 @@ def vertical_step(sim, v, dt: float, lam: float) -> None:
     v.flight_time_s += dt
     # landed state
     if v.alt_m <= 0.05 and v.alt_target_m <= 0.05:
-        if v.landed_state != LANDED_ON_GROUND:
-            v.landed_state = LANDED_ON_GROUND
-            v.landed_since_s = sim.t
-            v.statustext(6, "Landing detected")
+        touched_down(sim, v)
     elif v.mode == MODE_MISSION:
         v.landed_state = auto.landed_state(v)
     elif v.mode in (MODE_LAND,) or (v.mode == MODE_RTL and v.rtl_phase == 2):
@@ -151,3 +148,11 @@ def vertical_step(sim, v, dt: float, lam: float) -> None:
         delay = v.params["COM_DISARM_LAND"]
         if delay >= 0 and sim.t - v.landed_since_s >= delay:
             sim.disarm(v, "landed")
+
+
+def touched_down(sim, v) -> None:
+    """On the ground from now (once: the time kept for the auto-disarm, "Landing detected")."""
+    if v.landed_state != LANDED_ON_GROUND:
+        v.landed_state = LANDED_ON_GROUND
+        v.landed_since_s = sim.t
+        v.statustext(6, "Landing detected")

@@ -27,8 +27,9 @@ import math
 
 from vehicle_sim.world import resources as res
 from vehicle_sim.world.power import power_w
+from vehicle_sim.sitl.flight import touched_down
 from vehicle_sim.sitl.params import INT8, INT16, INT32, REAL32
-from vehicle_sim.sitl.vehicle import LANDED_LANDING, LANDED_ON_GROUND, MODE_OFFBOARD
+from vehicle_sim.sitl.vehicle import LANDED_LANDING, MODE_OFFBOARD
 
 __all__ = ["enabled", "px4_rows", "ardupilot_rows", "px4_failsafe", "ardupilot_failsafe",
            "battery_status", "sys_status_battery", "before_step", "after_step", "pack",
@@ -366,9 +367,6 @@ def _down(sim, v, empty: bool) -> None:
     v.alt_m = v.alt_target_m = 0.0
     v.vz_mps = 0.0
     v.spray_on = False
-    if v.landed_state != LANDED_ON_GROUND:
-        v.landed_state = LANDED_ON_GROUND
-        v.landed_since_s = sim.t
-        v.statustext(6, "Landing detected")
+    touched_down(sim, v)
     if empty and v.armed:
         sim.disarm(v, "battery empty")

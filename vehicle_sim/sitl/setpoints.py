@@ -100,13 +100,18 @@ def handle_set_position_target_local_ned(sim, v, m) -> None:
     ve = m.vy if use_vy else 0.0
     if body:
         vn, ve = c * vn - s * ve, s * vn + c * ve
-    v_ff = np.array([ve, vn])
+    store(sim, v, p_ref, np.array([ve, vn]), alt, m.yaw if use_yaw else None)
+
+
+def store(sim, v, p_ref, v_ff, alt_m, yaw_rad) -> None:
+    """Keep a setpoint (scenario frame) for the flight model; a velocity-only one flies from a
+    position reference integrated from where the vehicle is when it starts."""
     if p_ref is None and v.vel_ref_xy is None:
-        v.vel_ref_xy = p_now.copy()
+        v.vel_ref_xy = sim.position(v).copy()
     elif p_ref is not None:
         v.vel_ref_xy = None
-    v.setpoint = Setpoint(p_ref=p_ref, v_ff=v_ff, alt_m=alt,
-                          yaw_rad=m.yaw if use_yaw else None, t_s=sim.t, wall_s=time.monotonic())
+    v.setpoint = Setpoint(p_ref=p_ref, v_ff=v_ff, alt_m=alt_m, yaw_rad=yaw_rad, t_s=sim.t,
+                          wall_s=time.monotonic())
 
 
 def check_failsafe(sim, v) -> None:

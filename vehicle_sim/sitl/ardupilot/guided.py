@@ -26,13 +26,13 @@ altitude.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from vehicle_sim.protocol import CopterMode, geodetic_to_ned, ned_to_scenario
+from vehicle_sim.sitl import setpoints
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED
-from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_OFFBOARD, MODE_TAKEOFF, Setpoint
+from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_OFFBOARD, MODE_TAKEOFF
 
 __all__ = ["HANDLERS", "check_timeout", "reposition"]
 
@@ -62,13 +62,7 @@ def _set(sim, v, p_ref, v_ne, alt, yaw) -> None:
     as a new target replaces guided's TakeOff submode."""
     if v.mode == MODE_TAKEOFF:
         v.mode = MODE_OFFBOARD
-    p_now = sim.position(v)
-    if p_ref is None and v.vel_ref_xy is None:
-        v.vel_ref_xy = p_now.copy()
-    elif p_ref is not None:
-        v.vel_ref_xy = None
-    v.setpoint = Setpoint(p_ref=p_ref, v_ff=v_ne, alt_m=None if alt is None else max(alt, 0.0),
-                          yaw_rad=yaw, t_s=sim.t, wall_s=time.monotonic())
+    setpoints.store(sim, v, p_ref, v_ne, None if alt is None else max(alt, 0.0), yaw)
     v.guided_sp_s = sim.t
 
 
