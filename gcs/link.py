@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 from vehicle_sim.protocol import GCS_SYSID
 from vehicle_sim.protocol.intake import LINK_ID_GCS, Intake, Signing
-from vehicle_sim.protocol.loop import close_registered
+from vehicle_sim.protocol.loop import close_registered, datagrams
 
 __all__ = ["UdpLink", "Received", "parse_hostport"]
 
@@ -168,14 +168,7 @@ class UdpLink:
             return out
         now_m = time.monotonic()
         t_unix = time.time()
-        recv = self.sock.recvfrom
-        for _ in range(self.max_datagrams):
-            try:
-                data, addr = recv(65536)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:                  # e.g. ICMP port unreachable surfaced on Linux
-                continue
+        for data, addr in datagrams(self.sock, self.max_datagrams, skip_errors=True):
             self.datagrams += 1
             if self.targets:
                 self._heard[addr] = now_m

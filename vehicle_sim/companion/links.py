@@ -26,6 +26,7 @@ import socket
 import time
 
 from vehicle_sim.protocol import BATCH_BYTES
+from vehicle_sim.protocol.loop import datagrams
 from vehicle_sim.protocol.stream import chunks, split_frames
 
 __all__ = ["AutopilotLink", "MissionPort", "parse_url", "split_frames", "PEER_TIMEOUT_WALL_S"]
@@ -126,13 +127,7 @@ class AutopilotLink:
             # whole frames in datagrams of at most BATCH_BYTES (the receivers' intake drops a
             # datagram past MAX_DATAGRAM_BYTES)
             return chunks(split_frames(self._stream), BATCH_BYTES)
-        for _ in range(512):
-            try:
-                data, addr = self.sock.recvfrom(65536)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:                   # ICMP port unreachable: nobody there yet
-                break
+        for data, addr in datagrams(self.sock, 512):     # (an error: nobody there yet)
             if self.kind == "udpin":
                 self.peer = addr
             elif addr != self.peer:
@@ -184,17 +179,8 @@ class MissionPort:
 
     def recv(self) -> list[tuple[bytes, tuple[str, int], bool]]:
         """(datagram, sender, sender is new) for every datagram queued."""
-        out = []
         now = time.monotonic()
-        for _ in range(512):
-            try:
-                data, addr = self.sock.recvfrom(65536)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                break
-            out.append((data, addr, self._heard(addr, now)))
-        return out
+        return [(data, addr, self._heard(addr, now)) for data, addr in datagrams(self.sock, 512)]
 
     def _heard(self, addr, now: float) -> bool:
         new = addr not in self.peers

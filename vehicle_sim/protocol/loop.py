@@ -1,11 +1,27 @@
 """What every UDP endpoint's loop shares (the simulator, the companion, the fault proxy, the
 test driver, the ground station's and mission layer's links): the loop in a background thread,
-and closing a socket a selector watches."""
+reading what is queued on a socket, and closing a socket a selector watches."""
 from __future__ import annotations
 
 import threading
 
-__all__ = ["LoopThread", "close_registered"]
+__all__ = ["LoopThread", "close_registered", "datagrams"]
+
+
+def datagrams(sock, limit: int, skip_errors: bool = False):
+    """(data, sender) of each datagram queued on the non-blocking UDP ``sock``, at most ``limit``
+    of them: until none is left or the first error (an ICMP port unreachable that Linux surfaces
+    on the next read), which ``skip_errors`` passes over instead."""
+    for _ in range(limit):
+        try:
+            got = sock.recvfrom(65536)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            if skip_errors:
+                continue
+            return
+        yield got
 
 
 def close_registered(sel, sock) -> None:

@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from vehicle_sim.protocol.loop import LoopThread, close_registered
+from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams
 
 __all__ = ["FaultSpec", "FaultProxy", "LinkStats"]
 
@@ -215,13 +215,8 @@ class FaultProxy(LoopThread):
 
     def _read(self, tag, sock, now: float) -> None:
         kind, v = tag
-        for _ in range(MAX_DATAGRAMS_PER_WAKE):
-            try:
-                data, addr = sock.recvfrom(65536)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:              # ICMP port unreachable from a peer that went away
-                continue
+        # (an ICMP port unreachable from a peer that went away: passed over)
+        for data, addr in datagrams(sock, MAX_DATAGRAMS_PER_WAKE, skip_errors=True):
             # Each datagram's delay counts from its own arrival, not from the wake-up: on a busy
             # machine a batch takes long to read, and a late datagram would be released early.
             now = time.monotonic()

@@ -58,7 +58,7 @@ from vehicle_sim.protocol import (
     AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING,
     load_dialect, mavsdk_url, port_of, pymavlink_url, sent_together, sysid_of,
 )
-from vehicle_sim.protocol.loop import LoopThread, close_registered
+from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams
 from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
@@ -499,13 +499,7 @@ class Sim(LoopThread):
         telemetry.send_message(self, v, "FIRE_OUT")
 
     def _drain(self, v: Vehicle) -> None:
-        for _ in range(MAX_DATAGRAMS_PER_WAKE):
-            try:
-                data, addr = v.sock.recvfrom(65536)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
+        for data, addr in datagrams(v.sock, MAX_DATAGRAMS_PER_WAKE):
             self._datagram(v, data, addr)
 
     def _datagram(self, v: Vehicle, data: bytes, addr) -> None:

@@ -32,6 +32,7 @@ import time
 from vehicle_sim.protocol import (
     CopterMode, Px4Mode, ned_to_geodetic, px4_custom_mode, px4_mode_name, sysid_of,
 )
+from vehicle_sim.protocol.loop import datagrams
 from vehicle_sim.testing.common import WaitTimeout, mode_name
 
 __all__ = ["Gcs", "ACCEPTED", "TEMPORARILY_REJECTED", "DENIED", "UNSUPPORTED", "FAILED"]
@@ -150,13 +151,7 @@ class Gcs:
         return self.instance in self.fleet._live()
 
     def _read(self) -> None:
-        for _ in range(100_000):
-            try:
-                data = self.sock.recv(65536)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
+        for data, _ in datagrams(self.sock, 100_000):
             msgs = [m for m in (self.parser.parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
             ready = [m.tick for m in msgs if m.get_type() == "LOCKSTEP_READY"]
             if ready and self.fleet.lockstep:

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from mission.link.mavlink.autopilot import PX4, Conventions, conventions_of
 from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sent_together, sysid_of
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
-from vehicle_sim.protocol.loop import close_registered
+from vehicle_sim.protocol.loop import close_registered, datagrams
 
 __all__ = ["MISSION_SYSID", "MISSION_COMPID", "FireSeen", "VehicleLink", "Fleet"]
 
@@ -229,13 +229,7 @@ class Fleet:
         n = 0
         for key, _ in self._sel.select(timeout):
             link = key.data
-            for _ in range(MAX_DATAGRAMS_PER_WAKE):
-                try:
-                    data = link.sock.recv(65536)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:
-                    break
+            for data, _ in datagrams(link.sock, MAX_DATAGRAMS_PER_WAKE):
                 n += 1
                 self._datagram(link, data)
         return n
