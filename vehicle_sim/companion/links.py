@@ -26,7 +26,7 @@ import socket
 import time
 
 from vehicle_sim.protocol import BATCH_BYTES
-from vehicle_sim.protocol.loop import datagrams
+from vehicle_sim.protocol.loop import datagrams, udp_socket
 from vehicle_sim.protocol.stream import chunks, split_frames
 
 __all__ = ["AutopilotLink", "MissionPort", "parse_url", "split_frames", "PEER_TIMEOUT_WALL_S"]
@@ -64,22 +64,13 @@ class AutopilotLink:
         self._next_try = 0.0
         self.connected = False
         if self.kind == "udpout":
-            self.sock = self._udp()
-            self.sock.bind(("0.0.0.0" if self.host not in ("127.0.0.1", "localhost") else
-                            "127.0.0.1", 0))
+            self.sock = udp_socket(("0.0.0.0" if self.host not in ("127.0.0.1", "localhost") else
+                                    "127.0.0.1", 0))
             self.peer = (socket.gethostbyname(self.host), self.port)
         elif self.kind == "udpin":
-            self.sock = self._udp()
-            self.sock.bind((self.host, self.port))
+            self.sock = udp_socket((self.host, self.port))
         else:
             self._connect_tcp()
-
-    @staticmethod
-    def _udp() -> socket.socket:
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.setblocking(False)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        return s
 
     def _connect_tcp(self) -> None:
         now = time.monotonic()
@@ -167,10 +158,7 @@ class MissionPort:
     last ``PEER_TIMEOUT_WALL_S`` (at most ``MAX_PEERS``), as the simulator does."""
 
     def __init__(self, bind: str, port: int):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setblocking(False)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        self.sock.bind((bind, port))
+        self.sock = udp_socket((bind, port))
         self.port = port
         self.peers: dict[tuple[str, int], float] = {}     # address -> wall time last heard
 

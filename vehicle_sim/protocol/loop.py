@@ -1,11 +1,27 @@
 """What every UDP endpoint's loop shares (the simulator, the companion, the fault proxy, the
 test driver, the ground station's and mission layer's links): the loop in a background thread,
-reading what is queued on a socket, and closing a socket a selector watches."""
+opening a UDP socket, reading what is queued on it, and closing a socket a selector watches."""
 from __future__ import annotations
 
+import socket
 import threading
 
-__all__ = ["LoopThread", "close_registered", "datagrams"]
+__all__ = ["LoopThread", "close_registered", "datagrams", "udp_socket"]
+
+
+def udp_socket(address: tuple[str, int] | None = None, rcvbuf: int = 1 << 20) -> socket.socket:
+    """A non-blocking UDP socket with a ``rcvbuf``-byte receive buffer (room for a burst of
+    telemetry), bound to ``address`` when given; closed again if the bind fails."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.setblocking(False)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+        if address is not None:
+            s.bind(address)
+    except OSError:
+        s.close()
+        raise
+    return s
 
 
 def datagrams(sock, limit: int, skip_errors: bool = False):

@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams
+from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams, udp_socket
 
 __all__ = ["FaultSpec", "FaultProxy", "LinkStats"]
 
@@ -152,14 +152,7 @@ class FaultProxy(LoopThread):
         self.gcs_listen = None if self.gcs_in is None else self.gcs_in.getsockname()
 
     def _udp(self, host: str, port: int, tag) -> socket.socket:
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            s.setblocking(False)
-            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-            s.bind((host, port))
-        except OSError:
-            s.close()
-            raise
+        s = udp_socket((host, port))
         self._sel.register(s, selectors.EVENT_READ, tag)
         return s
 

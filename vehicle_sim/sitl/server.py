@@ -47,7 +47,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import selectors
-import socket
 import threading
 import time
 
@@ -58,7 +57,7 @@ from vehicle_sim.protocol import (
     AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING,
     load_dialect, mavsdk_url, port_of, pymavlink_url, sent_together, sysid_of,
 )
-from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams
+from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams, udp_socket
 from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
@@ -229,10 +228,7 @@ class Sim(LoopThread):
     def _open(self, p0: np.ndarray, airborne: bool) -> None:
         try:
             for i in range(self.n):
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                sock.setblocking(False)
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-                sock.bind((self.bind, port_of(i, self.base_port)))
+                sock = udp_socket((self.bind, port_of(i, self.base_port)))
                 v = Vehicle(i, sysid_of(i), sock, port_of(i, self.base_port), self.dialect,
                             gcs_out=self.gcs_out,
                             signing=None if self.signing_key is None else

@@ -26,12 +26,11 @@ under test is not kept away by it (system id ``HARNESS_SYSID``, not ArduPilot's 
 from __future__ import annotations
 
 import selectors
-import socket
 import threading
 import time
 
 from vehicle_sim.protocol import MSG_LOCKSTEP_READY, sysid_of
-from vehicle_sim.protocol.loop import close_registered
+from vehicle_sim.protocol.loop import close_registered, udp_socket
 
 __all__ = ["Driver", "HARNESS_SYSID", "ClockError", "split_frames"]
 
@@ -79,10 +78,7 @@ class Driver:
         self.host = host
         self.addrs = [(host, p) for p in vehicle_ports]
         self._by_port = {p: i for i, p in enumerate(vehicle_ports)}
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
-        self.sock.bind((host, 0))
-        self.sock.setblocking(False)
+        self.sock = udp_socket((host, 0), rcvbuf=1 << 22)
         self.port = self.sock.getsockname()[1]
         self.mav = dialect.MAVLink(None, srcSystem=HARNESS_SYSID, srcComponent=HARNESS_COMPONENT)
         self.parsers = []

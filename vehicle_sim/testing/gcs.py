@@ -25,14 +25,13 @@ import collections
 import math
 import re
 import select
-import socket
 import threading
 import time
 
 from vehicle_sim.protocol import (
     CopterMode, Px4Mode, ned_to_geodetic, px4_custom_mode, px4_mode_name, sysid_of,
 )
-from vehicle_sim.protocol.loop import datagrams
+from vehicle_sim.protocol.loop import datagrams, udp_socket
 from vehicle_sim.testing.common import WaitTimeout, mode_name
 
 __all__ = ["Gcs", "ACCEPTED", "TEMPORARILY_REJECTED", "DENIED", "UNSUPPORTED", "FAILED"]
@@ -59,10 +58,7 @@ class Gcs:
         self.autopilot = fleet.autopilots[instance]
         self.port = fleet.connection(instance).port
         self.answer_wall_s = float(answer_wall_s)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.setblocking(False)
+        self.sock = udp_socket(("127.0.0.1", 0), rcvbuf=1 << 21)
         self._wlock = threading.Lock()
         self.mav = fleet.dialect.MAVLink(self, srcSystem=sysid, srcComponent=component)
         self.parser = fleet.dialect.MAVLink(None)

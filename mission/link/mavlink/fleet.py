@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from mission.link.mavlink.autopilot import PX4, Conventions, conventions_of
 from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sent_together, sysid_of
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
-from vehicle_sim.protocol.loop import close_registered, datagrams
+from vehicle_sim.protocol.loop import close_registered, datagrams, udp_socket
 
 __all__ = ["MISSION_SYSID", "MISSION_COMPID", "FireSeen", "VehicleLink", "Fleet"]
 
@@ -176,10 +176,7 @@ class Fleet:
         addr = socket.gethostbyname(host)
         try:
             for i in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                s.setblocking(False)
-                s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-                s.bind(("127.0.0.1", 0) if addr.startswith("127.") else ("0.0.0.0", 0))
+                s = udp_socket(("127.0.0.1", 0) if addr.startswith("127.") else ("0.0.0.0", 0))
                 link = VehicleLink(i, sysid_of(i), port_of(i, base_port), s, host=addr)
                 link.mav = dialect.MAVLink(link, srcSystem=MISSION_SYSID, srcComponent=MISSION_COMPID)
                 if self.signing is not None:
