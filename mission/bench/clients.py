@@ -91,29 +91,18 @@ def mavproxy_executable() -> str | None:
 
 def mavproxy_flow(sim, workdir: str) -> dict:
     """MAVProxy, headless through its stdin, flying an ArduCopter-flavoured vehicle 0."""
-    from vehicle_sim.protocol import CopterMode, pymavlink_url
-    exe = mavproxy_executable()
-    if exe is None:
-        raise FlowError("mavproxy.py not installed (make setup installs it: pip install --no-deps MAVProxy)")
+    from vehicle_sim.protocol import CopterMode
     v = sim.vehicles[0]
     clock = _Clock(sim)
-    lines: list[str] = []
+    lines: list = []                    # (wall time, text)
     w0, s0 = time.monotonic(), sim.t
-    p = subprocess.Popen([sys.executable, exe, f"--master={pymavlink_url(0, sim.base_port)}"],
-                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True, bufsize=1, cwd=workdir)
-
-    def pump():
-        for line in p.stdout:
-            lines.append(line.rstrip())
-    t = threading.Thread(target=pump, daemon=True)
-    t.start()
+    p = _mavproxy(sim, workdir, lines)
 
     def type_(cmd):
         p.stdin.write(cmd + "\n")
         p.stdin.flush()
     try:
-        clock.until("connect", lambda: any("online system" in l for l in lines))
+        clock.until("connect", lambda: any("online system" in l for _, l in lines))
         clock.phases["connect"] = {"wall_s": round(time.monotonic() - w0, 3),
                                    "sim_s": round(sim.t - s0, 3)}
         clock.until("mode guided", lambda: v.ap_mode == CopterMode.GUIDED, lambda: type_("mode guided"))
@@ -125,7 +114,8 @@ def mavproxy_flow(sim, workdir: str) -> dict:
                     lambda: type_(f"guided {lat:.7f} {lon:.7f} {TAKEOFF_ALT_M:g}"))
         clock.until("rtl", lambda: v.ap_mode == CopterMode.RTL, lambda: type_("rtl"))
     except FlowError as exc:
-        raise FlowError(f"MAVProxy: {exc}; its output:\n" + "\n".join(lines[-40:])) from None
+        raise FlowError(f"MAVProxy: {exc}; its output:\n"
+                        + "\n".join(line for _, line in lines[-40:])) from None
     finally:
         _stop_mavproxy(p)
     return clock.phases
