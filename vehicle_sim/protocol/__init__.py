@@ -46,7 +46,7 @@ __all__ = [
     "DIALECT_XML", "load_dialect",
     "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY", "MSG_FIRE_OUT",
     "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID", "MISSION_SYSID", "BATCH_BYTES",
-    "add_to_batch", "sent_together",
+    "add_to_batch", "batched", "sent_together",
     "sysid_of", "instance_of", "port_of", "pymavlink_url", "mavsdk_url",
     "Px4Mode", "px4_custom_mode", "px4_mode_name",
     "AUTOPILOTS", "MAV_AUTOPILOT_PX4", "MAV_AUTOPILOT_ARDUPILOTMEGA", "CopterMode", "copter_mode_name",
@@ -89,6 +89,25 @@ def add_to_batch(batch: bytearray, frame: bytes, send) -> None:
         send(bytes(batch))
         batch.clear()
     batch += frame
+
+
+@contextlib.contextmanager
+def batched(link, nested: bool):
+    """Inside the block, the frames ``link`` sends go out packed in as few datagrams as fit
+    (whole frames, up to BATCH_BYTES each, in order), as PX4 packs its UDP packets; ``nested``
+    (a batch of the link's already open): the outer one sends them.  ``link`` has
+    ``start_batch``, ``flush`` and ``end_batch``."""
+    if nested:
+        yield
+        return
+    link.start_batch()
+    try:
+        yield
+    finally:
+        try:
+            link.flush()
+        finally:
+            link.end_batch()
 
 
 @contextlib.contextmanager

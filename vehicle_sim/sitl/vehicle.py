@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vehicle_sim.protocol import Px4Mode, add_to_batch, px4_custom_mode
+from vehicle_sim.protocol import Px4Mode, add_to_batch, batched, px4_custom_mode
 
 __all__ = ["Vehicle", "Setpoint", "Peer", "statustext_chunks", "mavlink1_copy", "MAX_PEERS", "PEER_TIMEOUT_WALL_S", "MODE_HOLD", "MODE_OFFBOARD", "MODE_TAKEOFF", "MODE_LAND",
            "MODE_RTL", "MODE_MISSION", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
@@ -162,26 +162,6 @@ class _Link:
                 v.tx_dropped += 1
             except OSError:
                 v.tx_dropped += 1
-
-
-class _Batch:
-    def __init__(self, link: _Link):
-        self.link = link
-
-    def __enter__(self):
-        if self.link.buf is None:
-            self.link.start_batch()
-            self.outer = True
-        else:                                   # nested: the outer batch sends
-            self.outer = False
-        return self
-
-    def __exit__(self, *exc) -> None:
-        if self.outer:
-            try:
-                self.link.flush()
-            finally:
-                self.link.end_batch()
 
 
 class _GcsBatch:
@@ -382,10 +362,11 @@ class Vehicle:
             return self._is_v1(self.reply_to)
         return any(p.mavlink1 for p in self.peers.values())
 
-    def batch(self) -> _Batch:
+    def batch(self):
         """``with v.batch(): ...``: the frames sent inside go out packed in as few datagrams as
         fit (one per destination, up to ``BATCH_BYTES`` each), in order."""
-        return _Batch(self.mav.file)
+        link = self.mav.file
+        return batched(link, nested=link.buf is not None)
 
     def statustext(self, severity: int, text: str, *, key: str | None = None,
                    min_interval_s: float = 0.0) -> None:

@@ -36,7 +36,8 @@ import time
 from dataclasses import dataclass, field
 
 from mission.link.mavlink.autopilot import PX4, Conventions, conventions_of
-from vehicle_sim.protocol import MISSION_SYSID, add_to_batch, port_of, sent_together, sysid_of
+from vehicle_sim.protocol import (MISSION_SYSID, add_to_batch, batched, port_of, sent_together,
+                                  sysid_of)
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
 from vehicle_sim.protocol.loop import close_registered, datagrams, udp_socket
 
@@ -124,6 +125,12 @@ class VehicleLink:
             self._sendto(bytes(self.batch_buf))
             self.batch_buf.clear()
 
+    def start_batch(self) -> None:
+        self.batch_buf = bytearray()
+
+    def end_batch(self) -> None:
+        self.batch_buf = None
+
     def _sendto(self, buf: bytes) -> None:
         if self.held is not None:
             self.held.append((self.send_now, (buf,)))
@@ -136,27 +143,6 @@ class VehicleLink:
             self.tx += 1
         except OSError:
             pass
-
-
-class _Batch:
-    """``with fleet.batch(link):`` the frames sent inside go out packed in as few datagrams as
-    fit (whole frames, up to ``BATCH_BYTES`` each, in order), as PX4 packs its UDP packets."""
-
-    def __init__(self, link: VehicleLink):
-        self.link = link
-
-    def __enter__(self):
-        self.outer = self.link.batch_buf is None
-        if self.outer:
-            self.link.batch_buf = bytearray()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        if self.outer:
-            try:
-                self.link.flush()
-            finally:
-                self.link.batch_buf = None
 
 
 class Fleet:
@@ -203,8 +189,9 @@ class Fleet:
 
     # -- sending ---------------------------------------------------------------------------
     @staticmethod
-    def batch(link: VehicleLink) -> _Batch:
-        return _Batch(link)
+    def batch(link: VehicleLink):
+        """``with fleet.batch(link):`` the frames sent inside go out packed (``protocol.batched``)."""
+        return batched(link, nested=link.batch_buf is not None)
 
     def together(self):
         """Every datagram sent inside goes out at the end, back to back, in order
