@@ -413,9 +413,7 @@ class Fleet:
                 self.sim._stop.set()            # the loop stops at its next wake-up: now
                 if self.driver is not None and self.sim.vehicles:
                     self.driver.wake(("127.0.0.1", self.sim.vehicles[0].port))
-            self.sim.close()
-            # Sim.close leaves its selector (an epoll fd) open: one fd per fleet otherwise
-            self.sim._sel.close()
+            self.sim.close()                    # its sockets and its selector (an epoll fd)
         if self.proc is not None:
             if self.proc.poll() is None:
                 self.proc.send_signal(signal.SIGTERM)
