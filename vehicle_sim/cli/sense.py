@@ -111,11 +111,7 @@ def main(args) -> int:
     restore = catch_stop_signals(comp._stop.set)
     why = "duration reached"
     try:
-        comp.run(duration_wall_s=args.duration)
-        if comp._stop.is_set():
-            why = "signal"
-    except KeyboardInterrupt:
-        why = "interrupted"
+        why = comp.serve(args.duration)
     finally:
         stop = comp.safe_stop()          # sprayers off (confirmed) and Hold, before the ports close
         restore()

@@ -147,11 +147,7 @@ def _serve(args, sim) -> None:
     restore = catch_stop_signals(sim._stop.set)
     why = "duration reached"
     try:
-        sim.run(duration_wall_s=args.duration)
-        if sim._stop.is_set():
-            why = "signal"
-    except KeyboardInterrupt:
-        why = "interrupted"
+        why = sim.serve(args.duration)
     finally:
         restore()
         bad = sum(v.rx_bad for v in sim.vehicles)

@@ -68,6 +68,15 @@ class LoopThread:
             self._thread.join(timeout=5.0)
         self._thread = None
 
+    def serve(self, duration_wall_s: float | None = None) -> str:
+        """``run`` in this thread until ``duration_wall_s``, the stop event (a signal handler
+        sets it) or Ctrl-C; why it ended, in words (``swarmfire sim`` and ``sense`` print it)."""
+        try:
+            self.run(duration_wall_s=duration_wall_s)
+        except KeyboardInterrupt:
+            return "interrupted"
+        return "signal" if self._stop.is_set() else "duration reached"
+
     def __enter__(self):
         return self.start()
 
