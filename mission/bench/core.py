@@ -14,9 +14,7 @@ from mission.bench.figure import Figure
 __all__ = ["bench_engine", "bench_scaling", "bench_montecarlo", "bench_memory"]
 
 
-
-
-def _mission_rate(scn, method, swarms, seeds, engine, cap):
+def mission_rate(scn, method, swarms, seeds, engine, cap):
     """Simulated seconds per wall second over whole missions (or up to ``cap`` s each), after a
     short warm-up so compilation and cache loading stay outside the clock."""
     from mission.link.runner import run_mission
@@ -39,8 +37,8 @@ def bench_engine(scn, quick: bool) -> list[Figure]:
     out = []
     for method, swarms in (("MSCIDC", scn.section("fleet").int_list("table3_swarms")),
                            ("OMS-DFC", None)):
-        fast = _mission_rate(scn, method, swarms, seeds, "compiled", None)
-        ref = _mission_rate(scn, method, swarms, seeds[:1], "python", 600.0)
+        fast = mission_rate(scn, method, swarms, seeds, "compiled", None)
+        ref = mission_rate(scn, method, swarms, seeds[:1], "python", 600.0)
         out.append(Figure(f"engine {method}", fast, "sim-s/s", ref, "per-tick loop",
                           f"whole missions, seeds {seeds}; dt {sim.float('physics_dt_s')} s, "
                           f"planner {sim.float('planner_dt_s')} s; target 20,000"))

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from mission.bench.core import mission_rate
 from mission.bench.figure import Figure
 
 __all__ = ["bench_plugin", "EXAMPLE"]
@@ -20,15 +21,8 @@ HORIZON_S = 3600.0        # every mission flown to this sim time or to its end, 
 
 def _rate(scn, method, seeds, engine="compiled") -> tuple[float, float]:
     """(sim s per wall s, wall us per planner tick) over ``seeds``, after a warm-up mission."""
-    from mission.link.runner import run_mission
-    run_mission(scn, method, None, seeds[0], time_cap_s=5.0, engine=engine)
-    sim = wall = 0.0
-    for seed in seeds:
-        t0 = time.perf_counter()
-        sim += run_mission(scn, method, None, seed, time_cap_s=HORIZON_S, engine=engine).sim_time_s
-        wall += time.perf_counter() - t0
-    dt = scn.section("simulation").float("planner_dt_s")
-    return sim / wall, 1e6 * wall / (sim / dt)
+    rate = mission_rate(scn, method, None, seeds, engine, HORIZON_S)
+    return rate, 1e6 * scn.section("simulation").float("planner_dt_s") / rate
 
 
 def _check_cost_us(n: int, repeat: int = 20000) -> float:
