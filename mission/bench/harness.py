@@ -24,6 +24,8 @@ import textwrap
 import time
 from pathlib import Path
 
+from mission.bench.lockstep import children_cpu_s
+
 __all__ = ["bench_harness", "startup_s", "suite_s", "SUITE_TEST"]
 
 
@@ -127,14 +129,6 @@ def _pytest_cmd(workdir: Path, test: Path) -> list[str]:
             "--rootdir", str(workdir), "-c", os.devnull, str(test)]
 
 
-def _children_cpu_s() -> float:
-    """User + system CPU seconds of every finished child process (and theirs): the suite's CPU
-    cost, which on a shared machine says more than its wall time."""
-    import resource
-    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return ru.ru_utime + ru.ru_stime
-
-
 def suite_s(workdir: Path, n_tests: int, workers: int) -> tuple[float, dict, str]:
     """Run the suite with pytest (``workers`` > 1: pytest-xdist); wall s, results, summary."""
     out = workdir / f"out-{workers}"
@@ -145,11 +139,11 @@ def suite_s(workdir: Path, n_tests: int, workers: int) -> tuple[float, dict, str
     cmd = _pytest_cmd(workdir, test)
     if workers > 1:
         cmd += ["-n", str(workers)]
-    t0, cpu0 = time.monotonic(), _children_cpu_s()
+    t0, cpu0 = time.monotonic(), children_cpu_s()
     r = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=1800)
     wall = time.monotonic() - t0
     summary = (r.stdout.strip().splitlines() or [""])[-1] + \
-        f", {_children_cpu_s() - cpu0:.1f} CPU s"
+        f", {children_cpu_s() - cpu0:.1f} CPU s"
     if r.returncode != 0:
         raise RuntimeError(f"the suite failed ({summary}):\n{r.stdout[-3000:]}\n{r.stderr[-2000:]}")
     results = {p.name: json.loads(p.read_text()) for p in sorted(out.glob("*.json"))}

@@ -29,7 +29,9 @@ __all__ = ["lockstep_run", "bench_sitl_lockstep", "bench_sitl_flavours"]
 TARGET_SIM_S_PER_WALL_S = 100.0
 
 
-def _children_cpu_s() -> float:
+def children_cpu_s() -> float:
+    """User + system CPU seconds of every finished child process (and theirs): a run's CPU
+    cost, which on a shared machine says more than its wall time."""
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     return ru.ru_utime + ru.ru_stime
 
@@ -49,9 +51,9 @@ def lockstep_run(seed: int = 1, time_cap_s: float | None = 600.0, gcs: bool = Tr
         if scenario_path is not None:
             argv += ["--scenario", str(scenario_path)]
         argv += ["--summary", str(summ)] if gcs else ["--no-gcs"]
-        cpu0, wall0 = _children_cpu_s(), time.monotonic()
+        cpu0, wall0 = children_cpu_s(), time.monotonic()
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=wall_timeout_s + 120)
-        wall, cpu = time.monotonic() - wall0, _children_cpu_s() - cpu0
+        wall, cpu = time.monotonic() - wall0, children_cpu_s() - cpu0
         if proc.returncode not in (0, 3) or not out.exists():    # 3: ended at the time cap
             raise RuntimeError(f"swarmfire sitl failed (rc {proc.returncode}):\n"
                                f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
