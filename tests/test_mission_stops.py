@@ -316,10 +316,6 @@ def test_companion_stop_turns_every_sprayer_off_and_holds(autopilot):
     assert modes == [hold, hold], modes
 
 
-# KNOWN DEFECT (session 7, found in the last minutes, not yet fixed): after the session's merges
-# `swarmfire mission` sometimes ends by the signal's default action (exit -15 / no mission.json)
-# instead of its safe stop; open in the closing note. Not strict: it passes on a warm cache.
-@pytest.mark.xfail(strict=False, reason="known defect: mission ends by the signal's default action")
 @pytest.mark.slow            # ~40 s: three interpreters and the set-up
 def test_sitl_interrupted_stops_the_mission_first_sprayers_off(tmp_path):
     """SIGINT to ``swarmfire sitl`` (the orchestrator alone, as a terminal's Ctrl-C now reaches
@@ -352,3 +348,26 @@ def test_sitl_interrupted_stops_the_mission_first_sprayers_off(tmp_path):
     assert res["link"]["end"] == "interrupted", res["link"]["end"]
     assert res["link"]["safe_stop"]["confirmed"] == [0, 1], res["link"]["safe_stop"]
     assert proc.returncode == 130, text
+
+
+def test_signals_stop_safely_every_signal_after_the_first_is_only_noted(capsys):
+    """``swarmfire mission``'s signal handling (safe_stop.signals_stop_safely), from the set-up to
+    the written result: the first SIGTERM interrupts (KeyboardInterrupt: the loop ends, its result
+    kept); a later one, or one during a shielded block (a safe stop, the result's writing), is
+    only noted; afterwards the handlers of before are back.  Own process, no timing: Python runs
+    the handler at the next bytecode after ``os.kill`` returns."""
+    from mission.link.mavlink.safe_stop import shielded, signals_stop_safely
+    before = signal.getsignal(signal.SIGTERM)
+    with signals_stop_safely():
+        with shielded():                     # e.g. the result being written: not interrupted
+            os.kill(os.getpid(), signal.SIGTERM)
+            noted = "still here"
+        assert noted == "still here"
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):            # bounded: the handler runs at the next bytecode
+                pass
+        os.kill(os.getpid(), signal.SIGINT)  # a second stop request: noted, the stop goes on
+        os.kill(os.getpid(), signal.SIGTERM)
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert capsys.readouterr().err.count("stopping: sprayers off and Hold first") == 3

@@ -317,10 +317,6 @@ def test_restart_mission_layer_and_gcs_mid_mission(tmp_path):
 
 
 # -- clean shutdown on signals ------------------------------------------------------------------
-# KNOWN DEFECT (session 7, found in the last minutes, not yet fixed): after the session's merges
-# `swarmfire mission` sometimes ends by the signal's default action (exit -15 / no mission.json)
-# instead of its safe stop; open in the closing note. Not strict: it passes on a warm cache.
-@pytest.mark.xfail(strict=False, reason="known defect: mission ends by SIGTERM's default action")
 @pytest.mark.slow
 def test_every_process_stops_cleanly_on_sigterm_and_sigint(tmp_path):
     base, gport = free_udp_block(6), free_udp_block(1)
@@ -336,13 +332,17 @@ def test_every_process_stops_cleanly_on_sigterm_and_sigint(tmp_path):
                           "--quiet"])
         procs.append(gcs)
         assert gcs.wait_line("listening on", 30)
+        # the mission can end only by the signal (or the bounded wall timeout, which fails the
+        # test by its end reason): it lingers after the fires are out, and a loaded machine that
+        # stalls the simulator for seconds does not lose it its vehicles
         mission = _Proc(PY + ["mission", "--scenario", str(SMALL), "--seed", "1", "--lockstep",
                               "--base-port", str(base), "--out", str(tmp_path / "m.json"),
+                              "--linger", "1000000", "--lost-after-ticks", "60",
                               "--wall-timeout", "100"])
         procs.append(mission)
         assert mission.wait_line("mission start at sim t", 60), "".join(mission.lines)
         time.sleep(1.0)
-        assert mission.stop(signal.SIGTERM) == 130
+        assert mission.stop(signal.SIGTERM, timeout=60) == 130, "".join(mission.lines)
         res = json.loads((tmp_path / "m.json").read_text())          # the partial result kept
         assert res["link"]["end"] == "interrupted" and res["link"]["planner_ticks"] > 0
         assert gcs.stop(signal.SIGTERM) == 0

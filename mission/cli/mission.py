@@ -106,6 +106,13 @@ class _Refused(Exception):
 
 
 def main(args) -> int:
+    from mission.link.mavlink.safe_stop import signals_stop_safely
+    with signals_stop_safely():         # before the set-up: no signal meets the default action
+        return _main(args)
+
+
+def _main(args) -> int:
+    from mission.link.mavlink.safe_stop import shielded
     from mission.link.runner import MissionSetup
     from vehicle_sim.cli.args import signing_key_of
     from vehicle_sim.scenario import load_scenario
@@ -129,8 +136,9 @@ def main(args) -> int:
     res = _fly(setup, cfg)
     if isinstance(res, int):
         return res
-    _report(args, res)
-    return _exit_status(res)
+    with shielded():                    # the mission is over: its result is written whatever comes
+        _report(args, res)
+        return _exit_status(res)
 
 
 def _link_config(args, setup, key):
@@ -164,17 +172,8 @@ def _link_config(args, setup, key):
 
 def _fly(setup, cfg):
     """The mission's result dict, or the exit status when there is none (a link error or an
-    interrupt during set-up).  SIGINT / SIGTERM are handled once: a safe stop in progress
-    finishes (``safe_stop.on_signal``)."""
-    import signal
-    import threading
-
+    interrupt during set-up).  SIGINT / SIGTERM: ``safe_stop.signals_stop_safely`` (``main``)."""
     from mission.link.mavlink import LinkError, fly
-    from mission.link.mavlink.safe_stop import on_signal
-    old = {}
-    if threading.current_thread() is threading.main_thread():
-        for s in (signal.SIGINT, signal.SIGTERM):
-            old[s] = signal.signal(s, on_signal)
     try:
         return fly(setup, cfg)
     except (LinkError, OSError) as exc:
@@ -184,9 +183,6 @@ def _fly(setup, cfg):
         print("swarmfire mission: interrupted during set-up (sprayers off and Hold sent to every "
               "vehicle that answered); sockets closed", file=sys.stderr, flush=True)
         return 130
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def _report(args, res: dict) -> None:

@@ -35,8 +35,12 @@ __all__ = ["add_parser", "main"]
 STARTUP_TIMEOUT_S = 60.0
 GCS_FINISH_S = 10.0
 STOP_GRACE_S = 5.0
-# the mission's safe stop (sprayers off, then Hold): two commands of up to RETRIES x 0.5 s each
+# the mission's safe stop (sprayers off, then Hold): two commands of up to RETRIES x 0.5 s each,
+# then its result written.  Its own bounded retries decide when it ends; the margin is for a
+# loaded machine, where killing the mission before its pumps are confirmed off (and its result
+# written) is the one outcome to avoid: a stop that goes well ends long before the grace.
 COMMAND_TRY_S = 0.5
+MISSION_STOP_MARGIN_S = 30.0
 TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
 PY = [sys.executable, "-m", "mission.cli"]
 
@@ -220,7 +224,7 @@ class _Plan:
                 argv += ["--signing-key", key.hex()]
         retries = int(self.mission_argv[self.mission_argv.index("--command-retries") + 1]) \
             if "--command-retries" in self.mission_argv else 3
-        self.mission_grace = STOP_GRACE_S + 2 * retries * COMMAND_TRY_S
+        self.mission_grace = MISSION_STOP_MARGIN_S + 2 * retries * COMMAND_TRY_S
 
     def _fault_proxy(self):
         """(proxy or None, the simulator's base port, where the simulator sends the GCS stream):

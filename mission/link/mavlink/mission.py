@@ -66,7 +66,7 @@ from mission.link.mavlink.planning import PlannerWorker
 from mission.link.mavlink.polling import LinkLoop
 from mission.link.mavlink.progress import Progress, log
 from mission.link.mavlink.result import Reporting
-from mission.link.mavlink.safe_stop import safe_stop
+from mission.link.mavlink.safe_stop import safe_stop, shielded
 from mission.link.mavlink.startup import StartUp
 from mission.link.mavlink.streams import Streams
 from mission.link.runner import MissionSetup
@@ -158,8 +158,6 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
             self._stop_safely(f"set-up ended: {type(exc).__name__}: {exc}")
             raise
         cap = self.physics.time_cap_s if cfg.time_cap_s is None else float(cfg.time_cap_s)
-        log(cfg, f"mission start at sim t = {t_start:g} s, method {self.setup.method}, "
-                  f"{'lockstep' if cfg.lockstep else 'real time'}")
         wall_mission0 = time.monotonic()
         self._resume = True
         self._mission_on = True
@@ -168,23 +166,26 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
         except BaseException as exc:       # a bug, an OS error: sprayers off and Hold first
             self._stop_safely(f"fatal error: {type(exc).__name__}: {exc}")
             raise
-        wall_mission = time.monotonic() - wall_mission0
-        stop = self._stop_safely(end_reason)
-        res = self._result(t_end if t_end is not None else self.t)
-        d = res.to_dict()
-        d["link"] = self._link_report(end_reason, t_start, wall0, wall_mission)
-        d["link"]["safe_stop"] = stop
+        with shielded():            # the mission is over: no signal now loses its result
+            wall_mission = time.monotonic() - wall_mission0
+            stop = self._stop_safely(end_reason)
+            res = self._result(t_end if t_end is not None else self.t)
+            d = res.to_dict()
+            d["link"] = self._link_report(end_reason, t_start, wall0, wall_mission)
+            d["link"]["safe_stop"] = stop
         return d
 
     def _fly(self, t_start: float, cap: float) -> tuple[float | None, str]:
         """The planner loop until the end (every fire out or the cap, then ``linger_s``), a link
         or planner error, or SIGINT/SIGTERM (KeyboardInterrupt): (end time, why)."""
         cfg = self.cfg
-        obs = self.observe()
         end_reason, t_end = "time cap", None
-        next_plan = obs.t
         progress = Progress(cfg, t_start, cap, self.n_f)
-        try:
+        try:                        # from its first line on, an interrupt keeps the result
+            log(cfg, f"mission start at sim t = {t_start:g} s, method {self.setup.method}, "
+                     f"{'lockstep' if cfg.lockstep else 'real time'}")
+            obs = self.observe()
+            next_plan = obs.t
             while True:
                 if cfg.lockstep or obs.t >= next_plan - 1e-9:
                     self.t = obs.t

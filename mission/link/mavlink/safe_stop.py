@@ -25,14 +25,16 @@ vehicle, which were confirmed, and the wall time it took.
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
 import sys
 import threading
 import time
 
 import numpy as np
 
-__all__ = ["safe_stop", "on_signal", "MAV_CMD_DO_SET_ACTUATOR", "MAV_RESULT_ACCEPTED"]
+__all__ = ["safe_stop", "on_signal", "shielded", "signals_stop_safely", "MAV_CMD_DO_SET_ACTUATOR", "MAV_RESULT_ACCEPTED"]
 
 MAV_CMD_DO_SET_ACTUATOR = 187
 MAV_RESULT_ACCEPTED = 0
@@ -41,18 +43,50 @@ NAN = math.nan
 SPRAYER_OFF = (0.0, NAN, NAN, NAN, NAN, NAN, 0.0)     # actuator 1 of set 0 to 0, the rest unchanged
 
 
-_stopping = threading.Event()          # set while a safe stop runs in this process
+# The signal state of ``swarmfire mission`` (main thread only: Python runs signal handlers there).
+# ``interrupted``: a SIGINT/SIGTERM has asked for the stop; ``shield``: > 0 while a safe stop, or
+# the result's assembly and writing after the mission ended, must run to its end.
+_signal_state = {"interrupted": False, "shield": 0}
 
 
 def on_signal(signum, frame) -> None:
-    """SIGINT / SIGTERM handler of ``swarmfire mission``: KeyboardInterrupt (the mission loop
-    ends, keeping its result, and stops safely), except while a safe stop runs: that must finish
-    (the pumps), so a second Ctrl-C is only noted (SIGKILL still ends the process)."""
-    if _stopping.is_set():
-        print("swarmfire mission: stopping: sprayers off and Hold first (a few seconds)",
-              file=sys.stderr, flush=True)
+    """SIGINT / SIGTERM handler of ``swarmfire mission``: the first one raises KeyboardInterrupt
+    (the mission loop ends, keeping its result, and stops safely).  Every later one, and one that
+    comes while a safe stop or the writing of the result runs, is only noted: the pumps must be
+    switched off and the result written (SIGKILL still ends the process)."""
+    if _signal_state["interrupted"] or _signal_state["shield"]:
+        print("swarmfire mission: stopping: sprayers off and Hold first, then the result "
+              "(a few seconds)", file=sys.stderr, flush=True)
         return
+    _signal_state["interrupted"] = True
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def shielded():
+    """A block no signal interrupts (the safe stop; the result once the mission has ended)."""
+    _signal_state["shield"] += 1
+    try:
+        yield
+    finally:
+        _signal_state["shield"] -= 1
+
+
+@contextlib.contextmanager
+def signals_stop_safely():
+    """SIGINT and SIGTERM stop the mission safely (``on_signal``) for the whole life of the
+    command, from before its set-up to after its result is written: installed first, restored
+    last, so no signal ever meets the default action (death, no result) while anything runs."""
+    old = {}
+    _signal_state.update(interrupted=False, shield=0)
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            old[s] = signal.signal(s, on_signal)
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _log(cfg, text: str) -> None:
@@ -90,11 +124,8 @@ def sprayers_off(m, links) -> dict[int, int | None]:
 
 def safe_stop(m, why: str) -> dict:
     """Steps 1-3 on every vehicle of mission ``m`` still answering; the report."""
-    _stopping.set()
-    try:
+    with shielded():
         return _stop(m, why)
-    finally:
-        _stopping.clear()
 
 
 def _stop(m, why: str) -> dict:
