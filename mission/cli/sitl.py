@@ -338,7 +338,16 @@ def main(args) -> int:
     children: list[_Child] = []
     old = {}
 
+    asked = []
+
     def _on_signal(signum, frame):
+        # the first stops; a later one must not cut the children's stop short (the mission
+        # child, in a session of its own, would fly on with its pumps): it is only noted
+        if asked:
+            print("swarmfire sitl: stopping: the mission first (sprayers off, Hold), then the "
+                  "GCS and the simulator", file=sys.stderr, flush=True)
+            return
+        asked.append(signum)
         raise KeyboardInterrupt
     if threading.current_thread() is threading.main_thread():
         for s in (signal.SIGINT, signal.SIGTERM):
