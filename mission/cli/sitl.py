@@ -35,8 +35,12 @@ __all__ = ["add_parser", "main"]
 STARTUP_TIMEOUT_S = 60.0
 GCS_FINISH_S = 10.0
 STOP_GRACE_S = 5.0
-# the mission's safe stop (sprayers off, then Hold): two commands of up to RETRIES x 0.5 s each
+# the mission's safe stop (sprayers off, then Hold): two commands of up to RETRIES x 0.5 s each,
+# then its result written.  Its own bounded retries decide when it ends; the margin is for a
+# loaded machine, where killing the mission before its pumps are confirmed off (and its result
+# written) is the one outcome to avoid: a stop that goes well ends long before the grace.
 COMMAND_TRY_S = 0.5
+MISSION_STOP_MARGIN_S = 30.0
 TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
 PY = [sys.executable, "-m", "mission.cli"]
 
@@ -220,7 +224,7 @@ class _Plan:
                 argv += ["--signing-key", key.hex()]
         retries = int(self.mission_argv[self.mission_argv.index("--command-retries") + 1]) \
             if "--command-retries" in self.mission_argv else 3
-        self.mission_grace = STOP_GRACE_S + 2 * retries * COMMAND_TRY_S
+        self.mission_grace = MISSION_STOP_MARGIN_S + 2 * retries * COMMAND_TRY_S
 
     def _fault_proxy(self):
         """(proxy or None, the simulator's base port, where the simulator sends the GCS stream):
@@ -330,7 +334,18 @@ def main(args) -> int:
         print("swarmfire sitl: the gcs package is not installed; flying without a ground station")
     plan.p0_file.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
     children: list[_Child] = []
-    restore = catch_stop_signals(_interrupt)
+    asked = []
+
+    def interrupt() -> None:
+        # the first stops; a later one must not cut the children's stop short (the mission
+        # child, in a session of its own, would fly on with its pumps): it is only noted
+        if asked:
+            print("swarmfire sitl: stopping: the mission first (sprayers off, Hold), then the "
+                  "GCS and the simulator", file=sys.stderr, flush=True)
+            return
+        asked.append(True)
+        raise KeyboardInterrupt
+    restore = catch_stop_signals(interrupt)
     rc = 1
     try:
         rc = _fly(plan, children)
@@ -351,10 +366,6 @@ def main(args) -> int:
               f"detection {m.get('detection_time_s')} s, mission {m.get('mission_time_s')} s, "
               f"FER {m.get('fer')}", flush=True)
     return rc
-
-
-def _interrupt() -> None:
-    raise KeyboardInterrupt
 
 
 def _announce(plan: _Plan) -> None:
