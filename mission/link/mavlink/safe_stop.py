@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import contextlib
 import math
-import signal
 import sys
-import threading
 import time
 
 import numpy as np
 
-__all__ = ["safe_stop", "on_signal", "shielded", "signals_stop_safely", "MAV_CMD_DO_SET_ACTUATOR", "MAV_RESULT_ACCEPTED"]
+__all__ = ["safe_stop", "on_stop_signal", "shielded", "signals_stop_safely",
+           "MAV_CMD_DO_SET_ACTUATOR", "MAV_RESULT_ACCEPTED"]
 
 MAV_CMD_DO_SET_ACTUATOR = 187
 MAV_RESULT_ACCEPTED = 0
@@ -49,7 +48,7 @@ SPRAYER_OFF = (0.0, NAN, NAN, NAN, NAN, NAN, 0.0)     # actuator 1 of set 0 to 0
 _signal_state = {"interrupted": False, "shield": 0}
 
 
-def on_signal(signum, frame) -> None:
+def on_stop_signal() -> None:
     """SIGINT / SIGTERM handler of ``swarmfire mission``: the first one raises KeyboardInterrupt
     (the mission loop ends, keeping its result, and stops safely).  Every later one, and one that
     comes while a safe stop or the writing of the result runs, is only noted: the pumps must be
@@ -74,19 +73,16 @@ def shielded():
 
 @contextlib.contextmanager
 def signals_stop_safely():
-    """SIGINT and SIGTERM stop the mission safely (``on_signal``) for the whole life of the
+    """SIGINT and SIGTERM stop the mission safely (``on_stop_signal``) for the whole life of the
     command, from before its set-up to after its result is written: installed first, restored
     last, so no signal ever meets the default action (death, no result) while anything runs."""
-    old = {}
+    from vehicle_sim.cli.args import catch_stop_signals
     _signal_state.update(interrupted=False, shield=0)
-    if threading.current_thread() is threading.main_thread():
-        for s in (signal.SIGINT, signal.SIGTERM):
-            old[s] = signal.signal(s, on_signal)
+    restore = catch_stop_signals(on_stop_signal)
     try:
         yield
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore()
 
 
 def _log(cfg, text: str) -> None:
