@@ -39,6 +39,33 @@ def _wait_received(px, n, timeout_s=5.0):
         time.sleep(0.001)
 
 
+def test_settle_returns_once_the_proxy_has_forwarded_what_was_sent_before_it():
+    """FaultProxy.settle (the lockstep driver calls it before each tick): after it returns, a
+    datagram sent before it is already queued at the vehicle (a non-blocking read finds it), on
+    both directions, with no sleep anywhere: the proxy thread's scheduling decides nothing."""
+    vbase, fbase = free_udp_block(1), free_udp_block(1)
+    vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    vehicle.bind(("127.0.0.1", vbase))
+    vehicle.setblocking(False)
+    client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    client.bind(("127.0.0.1", 0))
+    client.setblocking(False)
+    try:
+        with FaultProxy(1, vbase, fbase) as px:
+            for i in range(20):
+                client.sendto(i.to_bytes(4, "big"), ("127.0.0.1", fbase))
+                assert px.settle(wall_s=30.0)
+                data, back = vehicle.recvfrom(64)            # no BlockingIOError: it is there
+                assert int.from_bytes(data, "big") == i
+                vehicle.sendto(data, back)                   # and the reply, the other way
+                assert px.settle(wall_s=30.0)
+                assert int.from_bytes(client.recv(64), "big") == i
+            assert px.stats()["mission->vehicle"]["delivered"] == 20
+    finally:
+        vehicle.close()
+        client.close()
+
+
 def _through_proxy(spec, seed, n=2000):
     """n datagrams through the proxy's mission link (vehicle 0): arrival order and times."""
     vbase, fbase = free_udp_block(1), free_udp_block(1)

@@ -131,6 +131,11 @@ class FaultProxy(LoopThread):
         self.gcs_in: socket.socket | None = None
         self.gcs_dest = None
         self._by_vehicle_port: dict[int, _Vehicle] = {}
+        self._settles: list[threading.Event] = []     # settle() calls waiting for a round
+        # settle()'s doorbell: a datagram on it wakes the loop out of its select at once
+        self._bell_rx, self._bell_tx = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self._bell_rx.setblocking(False)
+        self._sel.register(self._bell_rx, selectors.EVENT_READ, ("bell", None))
         try:
             for i in range(self.n):
                 rngs = [np.random.default_rng(s) for s in streams[i].spawn(len(DIRECTIONS))]
@@ -206,8 +211,44 @@ class FaultProxy(LoopThread):
                 continue
             self._send(v, direction, sock, data, dest)
 
+    def settle(self, wall_s: float = 5.0) -> bool:
+        """Return once the proxy thread has read every datagram that had reached its sockets
+        before this call, and sent on those it does not hold back (a clean link's at once; a
+        delay fault's when due, in wall time, as ever).  A lockstep driver calls it before each
+        tick, so what a client sent before the tick meets the tick in the vehicle, and the
+        proxy's thread scheduling (a loaded machine) never decides a lockstep test.  False only
+        if the thread did not answer within ``wall_s`` (it is stopped, or the machine stalls)."""
+        if self._thread is None:
+            return True
+        done = threading.Event()
+        self._settles.append(done)
+        try:
+            self._bell_tx.send(b"s")
+        except OSError:
+            return False
+        return done.wait(wall_s)
+
+    def _answer_settles(self) -> None:
+        """The bell rang: every datagram queued before each waiting settle() began is on a
+        socket now; one more non-blocking read of them all answers those calls."""
+        for _ in range(MAX_DATAGRAMS_PER_WAKE):
+            try:
+                self._bell_rx.recv(16)
+            except (BlockingIOError, InterruptedError):
+                break
+        waiting, self._settles[:] = list(self._settles), []
+        for key, _ in self._sel.select(0):
+            if key.data[0] != "bell":
+                self._read(key.data, key.fileobj, time.monotonic())
+        self._release(time.monotonic())
+        for done in waiting:
+            done.set()
+
     def _read(self, tag, sock, now: float) -> None:
         kind, v = tag
+        if kind == "bell":
+            self._answer_settles()
+            return
         # (an ICMP port unreachable from a peer that went away: passed over)
         for data, addr in datagrams(sock, MAX_DATAGRAMS_PER_WAKE, skip_errors=True):
             # Each datagram's delay counts from its own arrival, not from the wake-up: on a busy
@@ -247,6 +288,7 @@ class FaultProxy(LoopThread):
         for key in list(self._sel.get_map().values()):
             close_registered(self._sel, key.fileobj)
         self._sel.close()
+        self._bell_tx.close()
 
     # -- report ----------------------------------------------------------------------------
     def stats(self) -> dict:

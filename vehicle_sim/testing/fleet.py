@@ -253,6 +253,10 @@ class Fleet:
             live = self._live()
             if not live:
                 raise ClockError("step(): every vehicle of the fleet is dead")
+            if self.proxy is not None:
+                # what a client sent before this tick reaches the vehicles before it, whatever
+                # the proxy thread's scheduling (link faults are draws per datagram, not timing)
+                self.proxy.settle()
             # the first tick may compile the world's step (numba: tens of CPU seconds on a cold
             # cache, e.g. a first run or a test HOME without ~/.cache); later ticks take ms
             self.driver.tick(self._tick, live, wall_s=FIRST_TICK_WALL_S if self._tick == 0
