@@ -18,7 +18,8 @@ from mission.planner import mscidc
 from vehicle_sim.scenario import load_scenario
 
 count = [0]
-_search_events = mscidc.MSCIDCPlanner._search_events
+# the readable planner of 6e4708e (removed since: today's MSCIDC is the compiled one)
+_search_events = getattr(getattr(mscidc, "MSCIDCPlanner", None), "_search_events", None)
 
 
 def _counted(self, i, obs):
@@ -29,6 +30,10 @@ def _counted(self, i, obs):
 
 
 def main(n: int) -> None:
+    if _search_events is None:
+        sys.exit("repulsion_triggers_before.py counts the triggers of the planner of before issue "
+                 "22: run it with a checkout of 6e4708e first on PYTHONPATH (module docstring); "
+                 "this tree's planner has no MSCIDCPlanner._search_events nor engine='readable'")
     mscidc.MSCIDCPlanner._search_events = _counted
     scn = load_scenario()
     for split in scn.section("fleet").int_lists("table2_swarms"):

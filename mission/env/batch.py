@@ -7,8 +7,9 @@ sub-envs' world records and, for each, runs what ``FireEnv.step`` runs, in the s
     the resource policy's errands over the actions   (mission.planner.resources)
     one world tick                                    (mission.link.engine.world_tick: the
                                                        compiled loop's own, never a second world)
-    the detections and the Sec. II-F objective        (mission.env.objective, its one compiled
-                                                       implementation), the reward J_k - J_k+1
+    the detections and the Sec. II-F objective        (mission.link.engine.detect_fires and
+                                                       mission.env.objective, their one compiled
+                                                       implementations), the reward J_k - J_k+1
     terminated (every fire out) and truncated (the time cap)
 
 Every sub-env draws its sensor noise from its own numpy Generator (the mission's sense stream),
@@ -46,7 +47,7 @@ from numba.typed import List
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
 from mission.env import spaces as S  # noqa: E402
-from mission.env.objective import detect_fires, objective_value  # noqa: E402
+from mission.env.objective import objective_value  # noqa: E402
 from mission.env import parallel  # noqa: E402
 from mission.env.parallel import FireEnv  # noqa: E402
 from mission.link import engine  # noqa: E402
@@ -102,7 +103,7 @@ def batch_step(records, ks, wp, pp, p_ref, v_ff, spray, active, detect, J, w, ca
             cr.policy_command(pol, p_ref[b], v_ff[b], spray[b])
         k = engine.world_tick(W, k, p_ref[b], v_ff[b], spray[b], rng, wp, o)
         t = k * wp.dt
-        detect_fires(t, o[_P], wp.gamma, detect[b])
+        engine.detect_fires(t, o[_P], wp.gamma, detect[b])
         J_new = objective_value(w[0], w[1], w[2], t, W.peak, detect[b], W.out_time)
         ks[b], reward[b], J[b] = k, J[b] - J_new, J_new
         done[b] = not W.burning.any()

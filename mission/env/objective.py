@@ -12,7 +12,8 @@ end of the mission is maximising the return.
   biodiversity": burnt forest stays burnt when the fire shrinks, so the objective never rewards a
   fire for being put out after it spread, only for having spread less.
 * a fire is detected (counted in ``n_df``) from the first tick some UAV has P > gamma (eq 8), the
-  rule of ``mission.link.runner.run_mission``.
+  rule of ``mission.link.runner.run_mission`` (``mission.link.engine.detect_fires``, the one
+  implementation: the environments call it beside ``objective_value``).
 * ``Q_t^j(t)`` is the quench time so far: "the time taken to quench the fire completely after the
   detection of fire", i.e. min(t, extinction) - detection for a detected fire, 0 otherwise.
 * the constraint Q_t^j < Q_tmax is the scenario's time cap (the episode's truncation).
@@ -31,7 +32,7 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 
 from vehicle_sim.scenario import Scenario  # noqa: E402
 
-__all__ = ["ObjectiveWeights", "quench_times", "objective", "objective_value", "detect_fires"]
+__all__ = ["ObjectiveWeights", "quench_times", "objective", "objective_value"]
 
 
 @dataclass(frozen=True)
@@ -80,15 +81,3 @@ def objective_value(w1, w2, w3, t, burnt_m2, detect, out_time):
             end = t if math.isnan(out_time[j]) else min(out_time[j], t)
             q += end - detect[j]
     return w1 * a_seen + w2 * a_unseen + w3 * q
-
-
-@njit(cache=True)
-def detect_fires(t, P, gamma, detect):
-    """The runner's detection rule (mission.link.runner.run_mission): fire j is detected at the
-    first tick some vehicle has P > gamma; ``detect`` (NaN where not yet) is updated in place."""
-    for j in range(P.shape[1]):
-        if math.isnan(detect[j]):
-            for k in range(P.shape[0]):
-                if P[k, j] > gamma:
-                    detect[j] = t
-                    break

@@ -19,7 +19,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from mission.env import spaces as S
-from mission.env.objective import ObjectiveWeights, detect_fires, objective
+from mission.env.objective import ObjectiveWeights, objective
 from mission.link import engine
 from mission.planner import resources as cr
 from mission.planner.common import seen as obs_tuple
@@ -178,8 +178,8 @@ class FireEnv(ParallelEnv):
 
     def _detect(self, obs: Observation) -> None:
         """runner.run_mission's rule: detected at the first tick some UAV has P > gamma."""
-        detect_fires(float(obs.t), np.ascontiguousarray(obs.P, dtype=float), self.physics.gamma,
-                     self.detect)
+        engine.detect_fires(float(obs.t), np.ascontiguousarray(obs.P, dtype=float),
+                            self.physics.gamma, self.detect)
 
     def _objective(self) -> float:
         f = self.world.fires

@@ -32,7 +32,7 @@ from mission.planner.mscidc import mscidc_tick  # noqa: E402
 from vehicle_sim.world.step import OBS_FIELDS, WorldParams, WorldState, world_tick  # noqa: E402
 
 __all__ = ["RECORD", "DONE", "OBS_FIELDS", "MSCIDC_LOOP", "WorldParams", "WorldState", "fly",
-           "world_params", "world_state", "obs_arrays", "world_tick"]
+           "detect_fires", "world_params", "world_state", "obs_arrays", "world_tick"]
 
 RECORD, DONE = 1, 2
 MSCIDC_LOOP = -1            # fly's ``walk`` for MSCIDC (the baselines' walks are 0..3)
@@ -54,9 +54,13 @@ def obs_arrays(obs) -> tuple:
 
 
 # -- the loops --------------------------------------------------------------------------------------
-@njit(cache=True)
-def _detections(t, P, detect, gamma):
-    """runner.run_mission: a fire's detection time is the first tick some vehicle has P > gamma."""
+# ``detect_fires`` and ``_stop`` allocate nothing: compiled without reference counts, as the
+# world's step (vehicle_sim.world.step: a compiled function increfs every array it is passed).
+@njit(cache=True, _nrt=False)
+def detect_fires(t, P, gamma, detect):
+    """The mission's detection rule (runner.run_mission, the environment's reward): fire j is
+    detected at the first tick t some vehicle has P > gamma (eq 8's threshold); ``detect``
+    (NaN where not yet) is updated in place."""
     for j in range(P.shape[1]):
         if math.isnan(detect[j]):
             for k in range(P.shape[0]):
@@ -65,9 +69,9 @@ def _detections(t, P, detect, gamma):
                     break
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _stop(t, P, detect, burning, wp, t_record, cap):
-    _detections(t, P, detect, wp.gamma)
+    detect_fires(t, P, wp.gamma, detect)
     if t >= t_record - 1e-9:
         return RECORD
     if not burning.any() or t >= cap - 1e-9:

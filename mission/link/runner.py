@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from mission.link import engine
+from mission.link.engine import detect_fires
 from mission.planner.factory import build_planner, initial_positions
 from mission.planner.params import PlannerParams
 from mission.planner.protocol import phase_counts_of, roles_of
@@ -177,8 +178,7 @@ def run_mission(scenario: Scenario, method: str, swarm_sizes: list[int] | None =
     gamma = physics.gamma
     next_rec = 0.0
     while True:
-        seen = (obs.P > gamma).any(axis=0) & np.isnan(detect)
-        detect[seen] = obs.t
+        detect_fires(obs.t, np.ascontiguousarray(obs.P, dtype=float), gamma, detect)
         if timeline is not None and obs.t >= next_rec - 1e-9:
             timeline.add(obs, world, planner, detect)
             next_rec += record_every_s

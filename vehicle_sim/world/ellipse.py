@@ -22,7 +22,7 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 
 __all__ = ["nearest_on_ellipse", "signed_distance_to_front", "perimeter", "to_fire_frame",
            "from_fire_frame", "front_point", "nearest_point", "signed_distance",
-           "front_distance", "front_distances"]
+           "front_distance", "front_distances", "front_distances_into"]
 
 TWO_PI = 2.0 * math.pi
 SQRT_HALF = math.sqrt(0.5)
@@ -215,9 +215,18 @@ def front_distance(dx, dy, a, b):
 @njit(cache=True)
 def front_distances(p, centres, a, b, theta, burning):
     """(n, n_f) signed distances of the points p to each burning front (inf for fires out)."""
-    out = np.full((p.shape[0], centres.shape[0]), np.inf)
+    out = np.empty((p.shape[0], centres.shape[0]))
+    front_distances_into(p, centres, a, b, theta, burning, out)
+    return out
+
+
+@njit(cache=True, _nrt=False)
+def front_distances_into(p, centres, a, b, theta, burning, out):
+    """``front_distances`` into ``out`` (n, n_f): the world's sensing writes its scratch array."""
     for j in range(centres.shape[0]):
         if not burning[j]:
+            for k in range(p.shape[0]):
+                out[k, j] = np.inf
             continue
         c = math.cos(theta[j])          # to_fire_frame's rotation, once per fire
         s = math.sin(theta[j])
@@ -227,7 +236,6 @@ def front_distances(p, centres, a, b, theta, burning):
             if theta[j] != 0.0:
                 u, w = c * u + s * w, -s * u + c * w
             out[k, j] = front_distance(u, w, a[j], b[j])
-    return out
 
 
 @njit(cache=True)

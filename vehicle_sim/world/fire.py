@@ -71,10 +71,11 @@ def quench_time(area_m2, n_uavs, r_q):
 
 
 # -- one physics step of a fire (compiled; step.advance calls these) ---------------------------
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def spray_coverage(angles, count, perimeter_m, swath_m):
     """Length of fire front covered by the union of the swaths of the ``count`` sprayers whose
-    nearest front points have the parametric angles ``angles[:count]``.
+    nearest front points have the parametric angles ``angles[:count]`` (reduced to [0, 2 pi) and
+    sorted in place: the step's scratch array, so one physics step allocates nothing).
 
     Each sprayer covers an arc of ``swath_m`` centred on its nearest front point (parametric angle
     mapped linearly to arc length).  Overlapping swaths waste water: the quench rate of a fire is
@@ -84,18 +85,33 @@ def spray_coverage(angles, count, perimeter_m, swath_m):
         return 0.0
     if count == 1:
         return min(swath_m, perimeter_m)
-    s = np.sort(angles[:count] % TWO_PI) * (perimeter_m / TWO_PI)
+    _sort_angles(angles, count)
+    scale = perimeter_m / TWO_PI
     total = 0.0
     for i in range(count):
-        nxt = s[i + 1] if i + 1 < count else s[0] + perimeter_m
-        total += min(nxt - s[i], swath_m)
+        nxt = angles[i + 1] * scale if i + 1 < count else angles[0] * scale + perimeter_m
+        total += min(nxt - angles[i] * scale, swath_m)
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
+def _sort_angles(angles, count):
+    """angles[:count] mod 2 pi in ascending order, in place (insertion sort: a handful of
+    sprayers per front; the same sorted values as np.sort, so the same coverage bit for bit)."""
+    for i in range(count):
+        x = angles[i] % TWO_PI
+        k = i
+        while k > 0 and angles[k - 1] > x:
+            angles[k] = angles[k - 1]
+            k -= 1
+        angles[k] = x
+
+
+@njit(cache=True, _nrt=False)
 def quench_rate(j, nearest_j, nearest_t, angles, a, b, r_q, swath):
     """Eqs 11-12 with the spray's coverage: the area per second the sprayers whose nearest front
-    is fire j's (``nearest_j``, at parametric angles ``nearest_t``) remove from it."""
+    is fire j's (``nearest_j``, at parametric angles ``nearest_t``) remove from it (``angles``:
+    (n,) scratch)."""
     c = 0
     for i in range(nearest_j.shape[0]):
         if nearest_j[i] == j:

@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
-from vehicle_sim.world.ellipse import front_distances, signed_distance, to_fire_frame
+from vehicle_sim.world.ellipse import front_distances_into, signed_distance, to_fire_frame
 from vehicle_sim.world.fire import grow_and_quench, quench_rate
 from vehicle_sim.world.kinematics import first_order_step, reference_velocity, zoh_gains
 from vehicle_sim.world.resources import DOWN, FAILSAFE, FREE, SWAPPING, ACTION_RTL
@@ -35,7 +35,7 @@ from vehicle_sim.world.sensors import detection_probability, excess_temperature
 from vehicle_sim.world.supply import after_step
 
 __all__ = ["WorldParams", "WorldState", "ResourceParams", "ResourceState", "Sources", "Bases",
-           "Growth", "OBS_FIELDS", "world_params", "init_state", "world_step", "world_tick",
+           "Growth", "Scratch", "OBS_FIELDS", "world_params", "init_state", "world_step", "world_tick",
            "advance", "sense", "f32"]
 
 # the observation arrays the step writes (the seam's Observation fields after t)
@@ -135,6 +135,21 @@ class Growth(NamedTuple):
     phi: np.ndarray             # downwind angle
 
 
+class Scratch(NamedTuple):
+    """The step's work arrays, each written before it is read within one call (allocated once
+    with the state, so the step allocates nothing and compiles without reference counts)."""
+    nearest_j: np.ndarray       # (n,) the front each sprayer is on (-1: none)
+    nearest_t: np.ndarray       # (n,) the parametric angle of its nearest point there
+    angles: np.ndarray          # (n,) one fire's sprayers' angles (fire.quench_rate)
+    sprayed: np.ndarray         # (n,) who sprays this physics step (with resources)
+    st: np.ndarray              # (n,) int8: the resource rules' docked state at the step's start
+    speed: np.ndarray           # (n,) |v|
+    done: np.ndarray            # (n,) the vehicle's rules have ended this step
+    T_new: np.ndarray           # (n,) noiseless temperature of this reading
+    dTdt: np.ndarray            # (n,) its noiseless change per second
+    d: np.ndarray               # (n, n_f) signed front distances
+
+
 class WorldState(NamedTuple):
     p: np.ndarray               # (n, 2) vehicles
     v: np.ndarray
@@ -153,6 +168,7 @@ class WorldState(NamedTuple):
     sources: Sources
     bases: Bases
     wind: Growth
+    scratch: Scratch
 
 
 # -- init ----------------------------------------------------------------------------------------
@@ -207,6 +223,13 @@ def _sites(scenario, dt: float) -> tuple[Sources, Bases]:
     return src, Bases(xy, r, np.round(t / dt).astype(np.int64))
 
 
+def scratch(n: int, n_fires: int) -> Scratch:
+    """The step's work arrays for n vehicles and n_fires fires."""
+    return Scratch(np.empty(n, dtype=np.int64), np.empty(n), np.empty(n),
+                   np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.int8), np.empty(n),
+                   np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), np.empty((n, n_fires)))
+
+
 def init_state(scenario, physics, fires, positions: np.ndarray, rp: ResourceParams) -> WorldState:
     """A world at t = 0: the vehicles at ``positions`` at rest, the fires of ``fires``
     (fire.make_fire_field; its arrays are the state's), nothing sprayed."""
@@ -218,7 +241,7 @@ def init_state(scenario, physics, fires, positions: np.ndarray, rp: ResourcePara
                       water_used, fires.centres, fires.a, fires.b, fires.theta, fires.burning,
                       fires.peak_area, fires.out_time, np.zeros(n),
                       resource_state(n, p, rp, water_used), sources, bases,
-                      Growth(*fires.growth_table()))
+                      Growth(*fires.growth_table()), scratch(n, fires.centres.shape[0]))
 
 
 # -- step ----------------------------------------------------------------------------------------
@@ -243,16 +266,13 @@ def growth_at(W, wp, t):
     return g.a_rate[i], g.b_rate[i], g.c_rate[i], phi, math.cos(phi), math.sin(phi)
 
 
-# Each function takes its record's arrays into locals before its loops: reading a field of a
-# record (W.a) inside a loop costs a reference count per read, more than the arithmetic.  The
-# per-physics-step pieces (``move``, ``fires_step``) take the arrays they read, bound once per
-# ``advance``, not the WorldState: passing a record, even to an inlined function, increfs and
-# decrefs every one of its ~35 arrays per call (atomic operations: 42 % of the paper path's CPU
-# time, measured with perf; docs/performance.md).
-# Those that allocate nothing and call nothing that does (``move``, ``nearest_fronts``,
-# ``fire.grow_and_quench``) are compiled without numba's reference counting (``_nrt=False``):
-# a compiled function keeps an incref/decref per array argument per call
-# wherever a nested call lies between them, which pruning does not remove.
+# Reference counts.  numba increfs every array of a record when a compiled function binds it
+# (each argument at entry, each record passed to an inlined piece) and decrefs it after; the pairs
+# it cannot prune are atomic operations, and on this step they were a third of the paper path's
+# CPU time (perf, docs/performance.md).  So the whole step, from ``world_tick`` down, allocates
+# nothing (its work arrays are the state's ``Scratch``) and is compiled without numba's
+# reference counting (``_nrt=False``): records pass at no cost, and its callees are compiled in
+# the same mode.  Each function still takes its record's arrays into locals before its loops.
 
 @njit(cache=True, _nrt=False)
 def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
@@ -319,7 +339,7 @@ def nearest_fronts(p, alive, fires, sprayed, spray_range, nearest_j, nearest_t):
     return found
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def fires_step(p, alive, fires, sprayed, k, wp, growth, scratch):
     """One physics step of every burning fire (``fires``: the WorldState's fire arrays, centres
     to out_time): the quench of the sprayers on its front (eqs 9-13), its spread (eq 2 or the
@@ -337,7 +357,7 @@ def fires_step(p, alive, fires, sprayed, k, wp, growth, scratch):
                         centres, a, b, theta, burning, peak, out_time)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def advance(W, k, p_ref, v_ff, wp, rs):
     """``substeps`` physics steps with the commands held (zero-order hold); returns the new step
     count.  Per step: the vehicles move, the fires step, the resource rules (``rs``: W.RS with
@@ -346,49 +366,49 @@ def advance(W, k, p_ref, v_ff, wp, rs):
     n = W.p.shape[0]
     decay, gain = zoh_gains(wp.lam, wp.dt)
     growth = growth_at(W, wp, k * wp.dt)
-    scratch = (np.empty(n, dtype=np.int64), np.empty(n), np.empty(n))
+    X = W.scratch
+    scratch = (X.nearest_j, X.nearest_t, X.angles)
     p, v, alive, spraying = W.p, W.v, W.alive, W.spraying
     fires = (W.centres, W.a, W.b, W.theta, W.burning, W.peak, W.out_time)
-    if rs is not None:
-        sprayed = np.empty(n, dtype=np.bool_)
-        sources, bases = W.sources, W.bases
-        st = np.empty(n, dtype=np.int8)    # the rules' scratch arrays
-        speed = np.empty(n)
-        done = np.empty(n, dtype=np.bool_)
-    else:
-        sprayed = spraying
+    sprayed = X.sprayed if rs is not None else spraying
     for _ in range(wp.substeps):
         move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs)
         k += 1
         fires_step(p, alive, fires, sprayed, k, wp, growth, scratch)
         if rs is not None:
-            after_step(p, v, spraying, sprayed, alive, rs, wp.res, wp.dt, sources, bases, st,
-                       speed, done)
+            after_step(p, v, spraying, sprayed, alive, rs, wp.res, wp.dt, W.sources, W.bases,
+                       X.st, X.speed, X.done)
     if rs is not None:
-        for i in range(n):                 # who sprayed in the last physics step (a loop: an
-            spraying[i] = sprayed[i]       # array assignment compiles a shape check, seconds)
+        for i in range(n):                 # who sprayed in the last physics step
+            spraying[i] = sprayed[i]
     return k
 
 
 @njit(cache=True, inline="always")
-def _temperature(W, wp, T_out):
-    """The noiseless excess temperature at each vehicle (summed over the fires) and the (n, n_f)
-    signed front distances it came from."""
-    d = front_distances(W.p, W.centres, W.a, W.b, W.theta, W.burning)
+def _temperature(W, wp, first):
+    """The noiseless excess temperature at each vehicle (summed over the fires, into
+    ``T_clean``) and its change per second since the last reading (0 at the ``first``), from the
+    (n, n_f) signed front distances (``W.scratch.d``)."""
+    X, T_clean = W.scratch, W.T_clean
+    d, T_new, dTdt = X.d, X.T_new, X.dTdt
+    front_distances_into(W.p, W.centres, W.a, W.b, W.theta, W.burning, d)
     for k in range(d.shape[0]):
         s = 0.0
         for j in range(d.shape[1]):
             s += excess_temperature(d[k, j], wp.dT_front, wp.ell)
-        T_out[k] = s
-    return d
+        T_new[k] = s
+    for k in range(d.shape[0]):
+        dTdt[k] = 0.0 if first else (T_new[k] - T_clean[k]) / wp.planner_dt
+        T_clean[k] = T_new[k]
 
 
 @njit(cache=True, inline="always")
-def _readings(d, W, rng, wp, dTdt_clean, wire, obs):
+def _readings(W, rng, wp, wire, obs):
     """Sensor noise (every T draw, then every dT/dt draw), eq 8 and the profiles of the fires
     some vehicle sees (NaN for the others)."""
     T, dTdt, P, fc, fa, fb, theta_o = obs[2], obs[3], obs[4], obs[5], obs[6], obs[7], obs[9]
     T_clean, alive, centres, a, b, theta = W.T_clean, W.alive, W.centres, W.a, W.b, W.theta
+    d, dTdt_clean = W.scratch.d, W.scratch.dTdt
     n, nf = d.shape
     for k in range(n):
         T[k] = T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else T_clean[k]
@@ -430,36 +450,34 @@ def _own_state(W, wp, wire, obs):
         docked_o[k] = docked[k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _wire_readings(obs):
+    """The readings as MAVLink's float32 fields carry them (seam.wire_observation)."""
+    T, dTdt, fc, fa, fb, theta_o = obs[2], obs[3], obs[5], obs[6], obs[7], obs[9]
+    for k in range(T.shape[0]):
+        T[k] = f32(T[k])
+        dTdt[k] = f32(dTdt[k])
+    for j in range(fa.shape[0]):
+        fc[j, 0] = f32(fc[j, 0])
+        fc[j, 1] = f32(fc[j, 1])
+        fa[j] = f32(fa[j])
+        fb[j] = f32(fb[j])
+        theta_o[j] = f32(theta_o[j])
+
+
+@njit(cache=True, _nrt=False)
 def sense(W, rng, wp, first, wire, obs):
     """The sensors after a planner period into the observation arrays (``OBS_FIELDS``):
     temperature (dT/dt: its change since the last reading, 0 at the ``first``), eq 8, the fires
     seen, the vehicles' own state."""
-    T_clean = W.T_clean
-    n = T_clean.shape[0]
-    T_new = np.empty(n)
-    d = _temperature(W, wp, T_new)
-    dTdt_clean = np.zeros(n)
-    for k in range(n):
-        if not first:
-            dTdt_clean[k] = (T_new[k] - T_clean[k]) / wp.planner_dt
-        T_clean[k] = T_new[k]
-    _readings(d, W, rng, wp, dTdt_clean, wire, obs)
+    _temperature(W, wp, first)
+    _readings(W, rng, wp, wire, obs)
     if wire:
-        T, dTdt, fc, fa, fb, theta_o = obs[2], obs[3], obs[5], obs[6], obs[7], obs[9]
-        for k in range(n):
-            T[k] = f32(T[k])
-            dTdt[k] = f32(dTdt[k])
-        for j in range(d.shape[1]):
-            fc[j, 0] = f32(fc[j, 0])
-            fc[j, 1] = f32(fc[j, 1])
-            fa[j] = f32(fa[j])
-            fb[j] = f32(fb[j])
-            theta_o[j] = f32(theta_o[j])
+        _wire_readings(obs)
     _own_state(W, wp, wire, obs)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
     """One planner period: the commands (``spray`` of the vehicles alive; rounded to float32 in
     place with ``wire``) held over ``advance``, the water used without [water], then ``sense``.
@@ -483,7 +501,7 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def world_tick(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays):
     """``wire_observation(World.step(wire_commands(cmd)))`` in one call, into the observation
     arrays; returns the new step count (the compiled mission loop's and the env's world tick)."""
