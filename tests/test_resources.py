@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from mission.link.runner import run_mission
 from vehicle_sim.world import resources as res
 from vehicle_sim.scenario.models import PhysicsParams
-from vehicle_sim.world.power import G, hover_power_w, power_w
+from vehicle_sim.world.power import G, hover_power_w, power_w, powers_into
 from vehicle_sim.scenario import ScenarioError, load_scenario, parse_scenario
 from vehicle_sim.seam import Commands, wire_battery_frac, wire_observation, wire_water_kg
 from vehicle_sim.world.core import World
@@ -95,6 +95,20 @@ def test_power_model_induced_velocity_solves_momentum_theory(V, m):
     # Glauert: T = 2 rho A v_i sqrt(u^2 + (w + v_i)^2)
     assert 2 * rho * A * vi * np.hypot(u, w + vi) == pytest.approx(T, rel=1e-9)
     assert P >= T * vi / eta * (1 - 1e-12)          # the parasitic term is never negative
+
+
+@settings(max_examples=100, deadline=None)
+@given(V=st.lists(st.floats(0.0, 30.0), min_size=1, max_size=40),
+       m=st.floats(1.0, 80.0), CdA=st.floats(0.0, 1.0))
+def test_the_world_s_vectorised_power_is_power_w_bit_for_bit(V, m, CdA):
+    """``powers_into`` (the battery drain's loop, vectorised) gives each vehicle the bits of
+    the scalar ``power_w``: the same correctly rounded operations, in lanes."""
+    speeds = np.array(V)
+    masses = m + np.arange(speeds.shape[0]) * 0.37
+    out = np.empty(speeds.shape[0])
+    powers_into(speeds, masses, 1.5, CdA, 0.7, 50.0, 1.225, out)
+    one = np.array([power_w(v, w, 1.5, CdA, 0.7, 50.0, 1.225) for v, w in zip(speeds, masses)])
+    assert out.tobytes() == one.tobytes()
 
 
 def test_power_model_hover_is_momentum_theory_and_grows_with_mass():

@@ -30,17 +30,16 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-__all__ = ["G", "NEWTON_STEPS", "power_w", "hover_power_w", "endurance_s"]
+__all__ = ["G", "NEWTON_STEPS", "power_w", "powers_into", "hover_power_w", "endurance_s"]
 
 G = 9.80665           # m/s^2, standard gravity
 NEWTON_STEPS = 6
 
 
-@njit(cache=True)
-def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
-    """Electrical power [W] at horizontal speed ``V`` with ``m`` kg on board (scalars; the
-    world's battery drain, the SITL's BATTERY_STATUS current and the resource policy's energy
-    estimates all call this one function)."""
+@njit(cache=True, inline="always")
+def _power(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
+    """The model (module docstring) at speed V with m kg on board: ``power_w``'s body, inlined
+    into its two entry points."""
     W = m * G
     D = 0.5 * rho * drag_area_m2 * V * V
     T = math.sqrt(W * W + D * D)
@@ -57,6 +56,24 @@ def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
         df = g + vi * s / g
         vi = vi - f / df
     return T * (w + vi) / efficiency + avionics_w
+
+
+@njit(cache=True)
+def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
+    """Electrical power [W] at horizontal speed ``V`` with ``m`` kg on board (scalars; the
+    SITL's BATTERY_STATUS current and the resource policy's energy estimates call this, the
+    world's battery drain ``powers_into``: the same operations)."""
+    return _power(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho)
+
+
+# error_model="numpy": no zero-division branches (T, g and the efficiency are > 0), so LLVM
+# vectorises the loop (AVX: 4-8 vehicles per instruction, the Newton steps' sqrt and divisions
+# correctly rounded as in the scalar code: the same bits, tests/test_resources.py).
+@njit(cache=True, _nrt=False, error_model="numpy")
+def powers_into(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho, out):
+    """``power_w`` of every vehicle, speeds ``V`` and masses ``m`` (n,), into ``out`` (n,)."""
+    for i in range(V.shape[0]):
+        out[i] = _power(V[i], m[i], disc_area_m2, drag_area_m2, efficiency, avionics_w, rho)
 
 
 def hover_power_w(mass_kg, disc_area_m2: float, efficiency: float, avionics_w: float,

@@ -145,6 +145,8 @@ class Scratch(NamedTuple):
     st: np.ndarray              # (n,) int8: the resource rules' docked state at the step's start
     speed: np.ndarray           # (n,) |v|
     done: np.ndarray            # (n,) the vehicle's rules have ended this step
+    mass: np.ndarray            # (n,) kg on board (the power model's)
+    power: np.ndarray           # (n,) W drawn
     T_new: np.ndarray           # (n,) noiseless temperature of this reading
     dTdt: np.ndarray            # (n,) its noiseless change per second
     d: np.ndarray               # (n, n_f) signed front distances
@@ -227,7 +229,8 @@ def scratch(n: int, n_fires: int) -> Scratch:
     """The step's work arrays for n vehicles and n_fires fires."""
     return Scratch(np.empty(n, dtype=np.int64), np.empty(n), np.empty(n),
                    np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.int8), np.empty(n),
-                   np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), np.empty((n, n_fires)))
+                   np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                   np.empty((n, n_fires)))
 
 
 def init_state(scenario, physics, fires, positions: np.ndarray, rp: ResourceParams) -> WorldState:
@@ -376,8 +379,7 @@ def advance(W, k, p_ref, v_ff, wp, rs):
         k += 1
         fires_step(p, alive, fires, sprayed, k, wp, growth, scratch)
         if rs is not None:
-            after_step(p, v, spraying, sprayed, alive, rs, wp.res, wp.dt, W.sources, W.bases,
-                       X.st, X.speed, X.done)
+            after_step(p, v, spraying, sprayed, alive, rs, wp.res, wp.dt, W.sources, W.bases, X)
     if rs is not None:
         for i in range(n):                 # who sprayed in the last physics step
             spraying[i] = sprayed[i]

@@ -6,7 +6,7 @@ Compiled rules over the named records of ``step`` (``ResourceState`` per vehicle
 the vehicles have moved and the fires have stepped (``after_step``):
 
 1. ``drain``: spraying takes W_r dt from the tank; the battery loses P(|v|, airframe + water) dt
-   (``power.power_w``) while the motors run (not swapping, not down); empty: DOWN;
+   (``power.powers_into``, the model of ``power.power_w`` over every vehicle) while the motors run (not swapping, not down); empty: DOWN;
 2. ``docked_steps``: a refill goes on (or ends: the vehicle sprays, moves or leaves the source, or
    the tank is full), a swap counts down (then a full battery, FREE), a failsafe landing counts
    down (then DOWN), an RTL home starts its landing;
@@ -25,7 +25,7 @@ import math
 from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
-from vehicle_sim.world.power import power_w
+from vehicle_sim.world.power import powers_into
 from vehicle_sim.world.resources import (ACTION_LAND, ACTION_NONE, ACTION_RTL, DOWN, FAILSAFE,
                                          FREE, REFILLING, SWAPPING)
 
@@ -33,16 +33,16 @@ __all__ = ["after_step", "inside"]
 
 
 @njit(cache=True, inline="always")
-def after_step(p, v, spray, sprayed, alive, RS, rp, dt, sources, bases, st, speed, done):
+def after_step(p, v, spray, sprayed, alive, RS, rp, dt, sources, bases, X):
     """Every rule for every vehicle alive, in order (module docstring).  ``spray``: the
-    commanded sprayers, ``sprayed``: who sprayed this step; ``st``, ``speed``, ``done``: (n,)
-    scratch arrays."""
-    docked = RS.docked
+    commanded sprayers, ``sprayed``: who sprayed this step; ``X``: the step's ``Scratch``
+    (``st``, ``speed``, ``done``, ``mass``, ``power``: (n,) work arrays)."""
+    docked, st, speed, done = RS.docked, X.st, X.speed, X.done
     for i in range(p.shape[0]):
         st[i] = docked[i]
         speed[i] = math.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
         done[i] = not alive[i]
-    drain(sprayed, st, speed, done, RS, rp, dt)
+    drain(sprayed, st, speed, done, RS, rp, dt, X.mass, X.power)
     docked_steps(spray, st, speed, done, p, RS, rp, dt, sources)
     if rp.has_battery:
         failsafe_levels(done, p, RS, rp)
@@ -50,23 +50,29 @@ def after_step(p, v, spray, sprayed, alive, RS, rp, dt, sources, bases, st, spee
 
 
 @njit(cache=True, inline="always")
-def drain(sprayed, st, speed, done, RS, rp, dt):
+def drain(sprayed, st, speed, done, RS, rp, dt, mass, power):
     """The tank loses W_r dt while spraying; the battery P(|v|, airframe + water) dt while the
-    motors run (not swapping, not down); an empty battery: DOWN."""
+    motors run (not swapping, not down); an empty battery: DOWN.  Each vehicle's rows only, so
+    the tanks first, then every vehicle's power at once (``powers_into``, vectorised), then the
+    batteries."""
     water, battery, water_used, motors_on, docked = (RS.water, RS.battery, RS.water_used,
                                                      RS.motors_on, RS.docked)
-    for i in range(st.shape[0]):
-        if done[i]:
-            continue
-        if sprayed[i] and rp.has_water:
-            water[i] -= rp.water_rate * dt
-            water_used[i] += rp.water_rate * dt
-            if water[i] < 0.0:
-                water[i] = 0.0
-        if rp.has_battery and st[i] != SWAPPING and st[i] != DOWN and motors_on[i]:
-            m = rp.airframe_kg + (water[i] if rp.has_water else 0.0)
-            battery[i] -= power_w(speed[i], m, rp.disc_m2, rp.drag_m2, rp.efficiency,
-                                  rp.avionics_w, rp.rho) * dt
+    n = st.shape[0]
+    if rp.has_water:
+        for i in range(n):
+            if sprayed[i] and not done[i]:
+                water[i] -= rp.water_rate * dt
+                water_used[i] += rp.water_rate * dt
+                if water[i] < 0.0:
+                    water[i] = 0.0
+    if not rp.has_battery:
+        return
+    for i in range(n):
+        mass[i] = rp.airframe_kg + (water[i] if rp.has_water else 0.0)
+    powers_into(speed, mass, rp.disc_m2, rp.drag_m2, rp.efficiency, rp.avionics_w, rp.rho, power)
+    for i in range(n):
+        if not done[i] and st[i] != SWAPPING and st[i] != DOWN and motors_on[i]:
+            battery[i] -= power[i] * dt
             if battery[i] <= 0.0:
                 battery[i] = 0.0
                 docked[i] = DOWN
