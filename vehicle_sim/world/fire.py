@@ -112,7 +112,7 @@ def quench_rate(j, nearest_j, nearest_t, angles, a, b, r_q, swath):
     """Eqs 11-12 with the spray's coverage: the area per second the sprayers whose nearest front
     is fire j's (``nearest_j``, at parametric angles ``nearest_t``) remove from it (``angles``:
     (n,) scratch)."""
-    c = 0
+    c = np.int64(0)     # not the literal 0: numba would first compile spray_coverage for it
     for i in range(nearest_j.shape[0]):
         if nearest_j[i] == j:
             angles[c] = nearest_t[i]

@@ -276,8 +276,10 @@ def growth_at(W, wp, t):
 # nothing (its work arrays are the state's ``Scratch``) and is compiled without numba's
 # reference counting (``_nrt=False``): records pass at no cost, and its callees are compiled in
 # the same mode.  Each function still takes its record's arrays into locals before its loops.
+# The pieces only the step calls have no Python wrappers (``no_cpython_wrapper``: numba builds
+# none for them, 2 s of the world's cold compile; under NUMBA_DISABLE_JIT they are plain Python).
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
     """Eqs 5-7 for every vehicle over one physics step.  With resources (``rs``, the
     ResourceState; None on the paper's world, whose compile then drops the branch): a vehicle
@@ -308,7 +310,7 @@ def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
                                                               gain)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def nearest_fronts(p, alive, fires, sprayed, spray_range, nearest_j, nearest_t):
     """Which front each sprayer is on (the nearest within ``spray_range``; -1: none) and the
     parametric angle of its nearest point there; True if any sprayer is on a front."""
@@ -342,7 +344,7 @@ def nearest_fronts(p, alive, fires, sprayed, spray_range, nearest_j, nearest_t):
     return found
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def fires_step(p, alive, fires, sprayed, k, wp, growth, scratch):
     """One physics step of every burning fire (``fires``: the WorldState's fire arrays, centres
     to out_time): the quench of the sprayers on its front (eqs 9-13), its spread (eq 2 or the
@@ -360,7 +362,7 @@ def fires_step(p, alive, fires, sprayed, k, wp, growth, scratch):
                         centres, a, b, theta, burning, peak, out_time)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def advance(W, k, p_ref, v_ff, wp, rs):
     """``substeps`` physics steps with the commands held (zero-order hold); returns the new step
     count.  Per step: the vehicles move, the fires step, the resource rules (``rs``: W.RS with
@@ -467,6 +469,11 @@ def _wire_readings(obs):
         theta_o[j] = f32(theta_o[j])
 
 
+# Flags.  numba compiles a function once per literal argument a compiled caller passes (True,
+# False) besides once for a run-time bool (what a Python caller passes: World.reset and
+# World.step call ``sense`` and ``world_step`` too), so the compiled callers pass ``first`` and
+# ``wire`` as run-time bools (``bool(True)``): one compile of each instead of two (16 s, cold).
+
 @njit(cache=True, _nrt=False)
 def sense(W, rng, wp, first, wire, obs):
     """The sensors after a planner period into the observation arrays (``OBS_FIELDS``):
@@ -499,7 +506,7 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
     if not wp.resources:
         for i in range(spraying.shape[0]):
             water_used[i] += (1.0 if spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
-    sense(W, rng, wp, False, wire, obs)
+    sense(W, rng, wp, bool(False), wire, obs)      # run-time bools (_flag's note)
     return k
 
 
@@ -507,4 +514,4 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
 def world_tick(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays):
     """``wire_observation(World.step(wire_commands(cmd)))`` in one call, into the observation
     arrays; returns the new step count (the compiled mission loop's and the env's world tick)."""
-    return world_step(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays, True)
+    return world_step(W, k_step, p_ref, v_ff, spray, rng, wp, obs_arrays, bool(True))
