@@ -1,4 +1,12 @@
-"""Realistic-scenario speed of one checkout (compiled loop only), sim-s per CPU s, seeds 1-8 to 1800 s."""
+"""Realistic-scenario speed of one checkout, for a same-run ratio against another (issue 18).
+
+Run alternately from each checkout (as docs/data/paper_path_speed.py), e.g.
+    (cd OTHER && PYTHONPATH=$PWD python /path/to/docs/data/realistic_speed.py base)
+    (cd THIS && PYTHONPATH=$PWD python docs/data/realistic_speed.py branch)
+It prints simulated seconds per CPU second of mission/scenarios/realistic.toml on the compiled
+loop, MSCIDC and OMS-DFC, seeds 1-8 each to 1800 s or its end, after a 5 s warm-up mission
+(``swarmfire bench realistic`` flies seeds 1-4 and adds the per-tick loop).
+"""
 import sys, time
 from vehicle_sim.scenario import load_scenario
 from mission.link.runner import run_mission
