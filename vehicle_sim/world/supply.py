@@ -6,7 +6,8 @@ Compiled rules over the named records of ``step`` (``ResourceState`` per vehicle
 the vehicles have moved and the fires have stepped (``after_step``):
 
 1. ``drain``: spraying takes W_r dt from the tank; the battery loses P(|v|, airframe + water) dt
-   (``power.powers_into``, the model of ``power.power_w`` over every vehicle) while the motors run (not swapping, not down); empty: DOWN;
+   (``power.powers_into``, the model of ``power.power_w`` over every vehicle) while the motors
+   run (not swapping, not down); empty: DOWN;
 2. ``docked_steps``: a refill goes on (or ends: the vehicle sprays, moves or leaves the source, or
    the tank is full), a swap counts down (then a full battery, FREE), a failsafe landing counts
    down (then DOWN), an RTL home starts its landing;
