@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.planner import dfc, merging, mitigation, search, sectors, swarm, walks
-from mission.planner.common import fires, vehicles
+from mission.planner.common import fires, profile, vehicles
 from mission.planner.params import PlannerParams, tick_params
 from vehicle_sim.scenario import load_scenario
 
@@ -208,7 +208,7 @@ def test_sectors_eq18_partition_the_front_in_the_cyclic_order(angles):
     V.theta[:] = angles
     F.quen[0, :n] = np.arange(n)
     F.nq[0] = n
-    sectors.assign_sectors(0, F, V)
+    sectors.assign_sectors(0, F.quen, F.nq, V.theta, V.theta_r, V.sector)
     assert sorted(V.sector.tolist()) == list(range(n))
     order = np.argsort(np.asarray(angles), kind="stable")
     assert V.sector[order].tolist() == list(range(n))
@@ -230,7 +230,8 @@ def test_dfc_converges_to_equal_spacing():
         quench_speed_mps=3.0, dfc_gain=0.5, dt=1.0, dfc_rules=False)
     p_ref, v_ff, spray = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, dtype=bool)
     for _ in range(200):
-        dfc.formation(0, F, V, tp, np.empty(n), p_ref, v_ff, spray)
+        dfc.formation(0, F.quen, F.nq, V.theta, profile(0, (F.centre, F.a, F.b, F.theta)),
+                      F.remainder, F.buffer, tp, np.empty(n), p_ref, v_ff, spray)
     gaps = dfc.successor_gaps(np.sort(V.theta % TWO_PI), n)
     assert np.allclose(gaps, math.pi / 2, atol=1e-3) and spray.all()
 

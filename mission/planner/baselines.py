@@ -42,31 +42,35 @@ WALK_CODES = {"Uniform": 0, "Normal": 1, "Levy": 2, "OMS": 3}
 UNIFORM, NORMAL, LEVY, OMS = 0, 1, 2, 3
 
 
+# Every piece below takes the arrays it reads, not the records (a record passed to a piece costs
+# one atomic reference count per array in it at every call; docs/performance.md, session 8); the
+# tick reads the records' fields once.  The resource policy's hook keeps the records: it runs only
+# with [resource_policy], inside its branch.
+
 # -- search --------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _oms_leg(k, obs, V, psi, rng, tp):
+def _oms_leg(k, v, T, dTdt, P, p_last, psi, rng, tp):
     """OMS's three levels at vehicle k's waypoint: (L_s, l, heading)."""
     if tp.oms_imager:                                   # on the imager's reading P = max_j P_j
-        P = obs.P
         p_k = 0.0
         for j in range(P.shape[1]):
             if j == 0 or P[k, j] > p_k:
                 p_k = P[k, j]
-        info, rising = not (p_k <= tp.gamma0), p_k > V.p_last[k]
-        V.p_last[k] = p_k
+        info, rising = not (p_k <= tp.gamma0), p_k > p_last[k]
+        p_last[k] = p_k
     else:                                               # on the temperature detector
-        info, rising = not (obs.T[k] < tp.xi_k), obs.dTdt[k] > 0.0
+        info, rising = not (T[k] < tp.xi_k), dTdt[k] > 0.0
     if not info:
         return tp.levy_step_m, levy_leg(rng, tp.levy_mu, tp.levy_max_leg), psi
     l = brownian_leg(rng, tp.brownian_abs)
     if rising:                                          # directionally driven
-        phi = c.heading_of(obs.v[k, 0], obs.v[k, 1], psi)
+        phi = c.heading_of(v[k, 0], v[k, 1], psi)
         psi = rng.uniform(phi - tp.oms_cone_rad, phi + tp.oms_cone_rad)
     return tp.brownian_step_m, l, psi
 
 
 @njit(cache=True, inline="always")
-def baseline_waypoint(k, walk, obs, V, rng, tp):
+def baseline_waypoint(k, walk, p, v, T, dTdt, P, wp, p_last, rng, tp):
     """Vehicle k's next waypoint: eq 17's form from its own position with its walk's leg."""
     psi = rng.uniform(0.0, TWO_PI)
     if walk == UNIFORM:
@@ -76,30 +80,28 @@ def baseline_waypoint(k, walk, obs, V, rng, tp):
     elif walk == LEVY:
         step, l = tp.levy_step_m, levy_leg(rng, tp.levy_mu, tp.levy_max_leg)
     else:
-        step, l, psi = _oms_leg(k, obs, V, psi, rng, tp)
-    V.wp[k, 0], V.wp[k, 1] = search_waypoint(obs.p[k, 0], obs.p[k, 1], step, l, psi,
-                                             tp.width_m, tp.height_m)
+        step, l, psi = _oms_leg(k, v, T, dTdt, P, p_last, psi, rng, tp)
+    wp[k, 0], wp[k, 1] = search_waypoint(p[k, 0], p[k, 1], step, l, psi, tp.width_m,
+                                         tp.height_m)
 
 
 @njit(cache=True, inline="always")
-def _search(walk, obs, V, rng, tp, p_ref):
+def _search(walk, role, alive, wp, p_last, p, v, T, dTdt, P, rng, tp, p_ref):
     """Every searching UAV flies to its waypoint, a new one when it is reached (or missing)."""
-    p, role, alive, wp = obs.p, V.role, V.alive, V.wp
     for k in range(p.shape[0]):
         if role[k] != SEARCH or not alive[k]:
             continue
         d = math.hypot(p[k, 0] - wp[k, 0], p[k, 1] - wp[k, 1])
         if d < tp.waypoint_tolerance_m or np.isnan(d):
-            baseline_waypoint(k, walk, obs, V, rng, tp)
+            baseline_waypoint(k, walk, p, v, T, dTdt, P, wp, p_last, rng, tp)
         p_ref[k, 0] = wp[k, 0]
         p_ref[k, 1] = wp[k, 1]
 
 
 # -- fires -----------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def committed(j, V):
+def committed(j, fire_of, alive):
     """UAVs approaching or quenching fire j."""
-    fire_of, alive = V.fire_of, V.alive
     n = 0
     for k in range(fire_of.shape[0]):
         if fire_of[k] == j and alive[k]:
@@ -108,24 +110,23 @@ def committed(j, V):
 
 
 @njit(cache=True, inline="always")
-def _front_reached_unseen(j, obs, V, F, tp):
+def _front_reached_unseen(j, known, fire_of, alive, role, p, tp):
     """Every quencher may have been away when the fire went out: an approacher within spray
     range of the known front that sees nothing finds it out."""
-    if not np.isfinite(F.a[j]):
+    prof = c.profile(j, known)
+    if not np.isfinite(prof[2]):
         return False
-    fire_of, alive, role = V.fire_of, V.alive, V.role
     for k in range(fire_of.shape[0]):
         if fire_of[k] == j and alive[k] and role[k] == APPROACH and \
-                c.within_spray_of_front(k, j, obs.p, F, tp):
+                c.within_spray_of_front(p[k, 0], p[k, 1], prof, tp.spray_range_m):
             return True
     return False
 
 
 @njit(cache=True, inline="always")
-def _fire_out(j, V, F):
-    F.out[j] = True
-    F.nq[j] = 0
-    fire_of, alive, role, wp = V.fire_of, V.alive, V.role, V.wp
+def _fire_out(j, out, nq, fire_of, alive, role, wp):
+    out[j] = True
+    nq[j] = 0
     for k in range(fire_of.shape[0]):
         if fire_of[k] == j and alive[k]:
             role[k] = SEARCH
@@ -135,9 +136,8 @@ def _fire_out(j, V, F):
 
 
 @njit(cache=True, inline="always")
-def _update_fires(obs, V, F, tp, policy_on):
+def _update_fires(out, nq, known, fire_of, alive, role, wp, p, P, shown, tp, policy_on):
     """A fire's profile from the UAVs on it that see it; nobody on its front sees it: out."""
-    out, nq, fire_of, alive, P = F.out, F.nq, V.fire_of, V.alive, obs.P
     for j in range(out.shape[0]):
         if out[j]:
             continue
@@ -151,26 +151,26 @@ def _update_fires(obs, V, F, tp, policy_on):
         if not on:
             continue
         if sees:
-            c.fire_update(j, F, obs)
-        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, obs, V, F, tp)):
-            _fire_out(j, V, F)
+            c.fire_update(j, known, shown)
+        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, known, fire_of, alive, role,
+                                                                p, tp)):
+            _fire_out(j, out, nq, fire_of, alive, role, wp)
 
 
 @njit(cache=True, inline="always")
-def _detections(obs, V, F, tp):
+def _detections(t, out, detected_at, known, role, fire_of, alive, P, shown, tp):
     """A searching UAV that sees a burning fire takes it up (rule 1 permitting)."""
-    role, fire_of, alive, P, out, detected_at = V.role, V.fire_of, V.alive, obs.P, F.out, \
-        F.detected_at
+    a, b = known[1], known[2]
     for k in range(role.shape[0]):
         if role[k] != SEARCH or not alive[k]:
             continue
         for j in range(out.shape[0]):
             if P[k, j] > tp.gamma and not out[j]:
-                c.fire_update(j, F, obs)
+                c.fire_update(j, known, shown)
                 if np.isnan(detected_at[j]):
-                    detected_at[j] = obs.t
-                if tp.dfc_rules and not may_join(committed(j, V), c.fire_area(j, F),
-                                                 tp.dfc_footprint_m2):
+                    detected_at[j] = t
+                if tp.dfc_rules and not may_join(committed(j, fire_of, alive),
+                                                 c.fire_area(a[j], b[j]), tp.dfc_footprint_m2):
                     continue                            # rule 1: keep searching
                 role[k] = APPROACH
                 fire_of[k] = j
@@ -178,21 +178,25 @@ def _detections(obs, V, F, tp):
 
 
 @njit(cache=True, inline="always")
-def _mitigate(obs, V, F, tp, p_ref, v_ff, spray):
+def _mitigate(out, quen, nq, known, remainder, buffer, role, fire_of, alive, theta, p, P, tp,
+              p_ref, v_ff, spray):
     """Approachers fly to the front and join its formation; the formation flies DFC."""
-    role, fire_of, alive, out, a, nq = V.role, V.fire_of, V.alive, F.out, F.a, F.nq
+    a = known[1]
     th = np.empty(role.shape[0])
     for j in range(a.shape[0]):
         if out[j] or not np.isfinite(a[j]):
             continue
+        prof = c.profile(j, known)
         for k in range(role.shape[0]):
             if role[k] == APPROACH and fire_of[k] == j and alive[k]:
-                c.approach(k, j, obs, F, V, tp, p_ref)
+                at, tk = c.approach(k, j, p, P, prof, tp, p_ref)
+                if at:
+                    c.become_quencher(k, j, tk, role, theta, quen, nq)
         if nq[j] > 0:
-            formation(j, F, V, tp, th, p_ref, v_ff, spray)
+            formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, p_ref, v_ff, spray)
 
 
-# -- the resource policy's hooks -------------------------------------------------------------------
+# -- the resource policy's hooks (records: they run only in the policy's branch) ------------------
 @njit(cache=True, inline="always")
 def _resource_events(pol, pp, obs, V, F, tp):
     """The policy's departures and returns: a UAV back returns to the fire it left while that
@@ -204,8 +208,8 @@ def _resource_events(pol, pp, obs, V, F, tp):
         k = back[m]
         j = fire_of[k]
         room = j >= 0 and not F.out[j] and (
-            not tp.dfc_rules or may_join(committed(j, V) - int(alive[k]), c.fire_area(j, F),
-                                         tp.dfc_footprint_m2))
+            not tp.dfc_rules or may_join(committed(j, fire_of, alive) - int(alive[k]),
+                                         c.fire_area(F.a[j], F.b[j]), tp.dfc_footprint_m2))
         if room:
             role[k] = APPROACH
         else:
@@ -220,17 +224,22 @@ def _resource_events(pol, pp, obs, V, F, tp):
 def dfc_tick(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray):
     """One planner period of a DFC baseline, writing the commands into p_ref, v_ff, spray;
     ``pol``, ``pp``: the resource policy's state and parameters (``pp.on`` false without
-    [resource_policy])."""
-    c.begin_tick(V, obs, p_ref, v_ff, spray)
+    [resource_policy]).  The records' fields are read here, once, and handed to the steps."""
+    role, fire_of, wp, theta, _, _, _, alive, p_last = V
+    out, nq, quen = F.out, F.nq, F.quen
+    p, P = obs.p, obs.P
+    known = (F.centre, F.a, F.b, F.theta)                   # the fires' profiles as known ...
+    shown = (obs.fire_centre, obs.fire_a, obs.fire_b, obs.fire_theta)   # ... and as reported
+    c.begin_tick(alive, obs.alive, p, p_ref, v_ff, spray)
     if pp.on:
         _resource_events(pol, pp, obs, V, F, tp)
-    alive = V.alive
-    for j in range(F.a.shape[0]):
-        c.drop_lost(j, F, alive)
-    _update_fires(obs, V, F, tp, pp.on)
-    _detections(obs, V, F, tp)
-    _search(walk, obs, V, rng, tp, p_ref)
-    _mitigate(obs, V, F, tp, p_ref, v_ff, spray)
+    for j in range(nq.shape[0]):
+        c.drop_lost(j, quen, nq, alive)
+    _update_fires(out, nq, known, fire_of, alive, role, wp, p, P, shown, tp, pp.on)
+    _detections(obs.t, out, F.detected_at, known, role, fire_of, alive, P, shown, tp)
+    _search(walk, role, alive, wp, p_last, p, obs.v, obs.T, obs.dTdt, P, rng, tp, p_ref)
+    _mitigate(out, quen, nq, known, F.remainder, F.buffer, role, fire_of, alive, theta, p, P, tp,
+              p_ref, v_ff, spray)
     if pp.on:
         res.policy_command(pol, p_ref, v_ff, spray)
 

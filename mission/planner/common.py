@@ -35,7 +35,7 @@ from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E
 
 __all__ = ["SEARCH", "APPROACH", "QUENCH", "TWO_PI", "Vehicles", "Fires", "Seen", "vehicles",
            "fires", "seen", "commands", "heading_of", "fire_update", "fire_area",
-           "approach_target", "within_spray_of_front", "approach", "begin_tick", "drop_lost",
+           "approach_target", "within_spray_of_front", "approach", "become_quencher", "begin_tick", "drop_lost",
            "command_front", "profile", "to_waypoint", "reached"]
 
 SEARCH, APPROACH, QUENCH = 0, 1, 2
@@ -132,23 +132,24 @@ def heading_of(vx, vy, fallback):
 
 
 @njit(cache=True, inline="always")
-def fire_update(j, F, obs):
-    """Take fire j's reported profile (and orientation), if one is reported."""
-    fa = obs.fire_a
-    if np.isfinite(fa[j]):
-        centre, seen_centre = F.centre, obs.fire_centre
+def fire_update(j, known, shown):
+    """Take fire j's reported profile (and orientation), if one is reported: ``known`` the
+    Fires' (centre, a, b, theta), ``shown`` the Seen's (fire_centre, fire_a, fire_b,
+    fire_theta)."""
+    centre, a, b, theta = known
+    seen_centre, seen_a, seen_b, seen_theta = shown
+    if np.isfinite(seen_a[j]):
         centre[j, 0] = seen_centre[j, 0]
         centre[j, 1] = seen_centre[j, 1]
-        F.a[j] = fa[j]
-        F.b[j] = obs.fire_b[j]
-        F.theta[j] = obs.fire_theta[j]
+        a[j] = seen_a[j]
+        b[j] = seen_b[j]
+        theta[j] = seen_theta[j]
 
 
 @njit(cache=True, inline="always")
-def fire_area(j, F):
-    """A_f of the known profile (0 for a fire not seen yet)."""
-    a = F.a[j]
-    return math.pi * a * F.b[j] if np.isfinite(a) else 0.0
+def fire_area(a, b):
+    """A_f of a known profile of semi-axes a, b (0 for a fire not seen yet, a NaN)."""
+    return math.pi * a * b if np.isfinite(a) else 0.0
 
 
 @njit(cache=True, inline="always")
@@ -168,36 +169,38 @@ def approach_target(px, py, cx, cy, a, b, theta_f):
 
 
 @njit(cache=True, inline="always")
-def within_spray_of_front(k, j, p, F, tp):
-    """|d| of vehicle k to fire j's known front within spray range."""
-    centre = F.centre
-    _, _, d, _ = approach_target(p[k, 0], p[k, 1], centre[j, 0], centre[j, 1], F.a[j],
-                                 F.b[j], F.theta[j])
-    return abs(d) <= tp.spray_range_m
+def within_spray_of_front(px, py, prof, spray_range_m):
+    """|d| of a vehicle at (px, py) to a known front (``prof``: its fire's ``profile``) within
+    spray range."""
+    cx, cy, a, b, theta_f = prof
+    _, _, d, _ = approach_target(px, py, cx, cy, a, b, theta_f)
+    return abs(d) <= spray_range_m
 
 
 @njit(cache=True, inline="always")
-def approach(k, j, obs, F, V, tp, p_ref):
-    """Vehicle k approaching fire j flies to the nearest front point; on arrival (within spray
-    range and seeing the fire) it becomes a quencher at that angle, last in joining order."""
-    p, centre, nq = obs.p, F.centre, F.nq
-    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], centre[j, 0], centre[j, 1], F.a[j],
-                                    F.b[j], F.theta[j])
+def approach(k, j, p, P, prof, tp, p_ref):
+    """Vehicle k approaching fire j (``prof``: its ``profile``) flies to the nearest front point;
+    returns (arrived: within spray range and seeing the fire, the parametric angle there)."""
+    cx, cy, a, b, theta_f = prof
+    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], cx, cy, a, b, theta_f)
     p_ref[k, 0] = tx
     p_ref[k, 1] = ty
-    if abs(d) <= tp.spray_range_m and obs.P[k, j] > tp.gamma:
-        V.role[k] = QUENCH
-        V.theta[k] = tk
-        F.quen[j, nq[j]] = k
-        nq[j] += 1
-        return True
-    return False
+    return abs(d) <= tp.spray_range_m and P[k, j] > tp.gamma, tk
 
 
 @njit(cache=True, inline="always")
-def begin_tick(V, obs, p_ref, v_ff, spray):
-    """Liveness from the link; the empty commands (hold position, no feed-forward, no spray)."""
-    alive, seen_alive, p = V.alive, obs.alive, obs.p
+def become_quencher(k, j, tk, role, theta, quen, nq):
+    """Vehicle k arrived on fire j's front at angle tk: a quencher, last in joining order."""
+    role[k] = QUENCH
+    theta[k] = tk
+    quen[j, nq[j]] = k
+    nq[j] += 1
+
+
+@njit(cache=True, inline="always")
+def begin_tick(alive, seen_alive, p, p_ref, v_ff, spray):
+    """Liveness from the link (Vehicles.alive from Seen.alive); the empty commands (hold
+    position, no feed-forward, no spray)."""
     for k in range(p.shape[0]):
         alive[k] = seen_alive[k]
         p_ref[k, 0] = p[k, 0]
@@ -208,9 +211,8 @@ def begin_tick(V, obs, p_ref, v_ff, spray):
 
 
 @njit(cache=True, inline="always")
-def drop_lost(j, F, alive):
+def drop_lost(j, quen, nq, alive):
     """Remove lost vehicles from fire j's quenchers, keeping the joining order; True if any."""
-    quen, nq = F.quen, F.nq
     c = 0
     for m in range(nq[j]):
         k = quen[j, m]
@@ -223,12 +225,11 @@ def drop_lost(j, F, alive):
 
 
 @njit(cache=True, inline="always")
-def profile(j, F):
-    """Fire j's known profile as floats (cx, cy, a, b, theta_f), read once per fire: the
-    per-quencher ``command_front`` then touches no record (each record field read or record
-    passed costs atomic reference counts; docs/performance.md, session 7)."""
-    centre = F.centre
-    return centre[j, 0], centre[j, 1], F.a[j], F.b[j], F.theta[j]
+def profile(j, known):
+    """Fire j's known profile (``known``: the Fires' (centre, a, b, theta)) as floats
+    (cx, cy, a, b, theta_f), read once per fire: the per-vehicle pieces then take no array."""
+    centre, a, b, theta = known
+    return centre[j, 0], centre[j, 1], a[j], b[j], theta[j]
 
 
 @njit(cache=True, inline="always")

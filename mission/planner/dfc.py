@@ -35,7 +35,7 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-from mission.planner.common import TWO_PI, command_front, fire_area, profile  # noqa: E402
+from mission.planner.common import TWO_PI, command_front, fire_area  # noqa: E402
 from mission.planner.mitigation import nominal_angular_velocity  # noqa: E402
 
 __all__ = ["successor_gaps", "may_join", "effective_sprayers", "buffer_fraction", "sprayers_on",
@@ -90,22 +90,21 @@ def sprayers_on(remainder, n_eff):
 
 
 @njit(cache=True, inline="always")
-def formation(j, F, V, tp, th, p_ref, v_ff, spray):
-    """One DFC step of fire j's quenchers along its front (eq 21's waypoints), with rule 2's
-    sprayers when the rules are on; ``th``: scratch of n angles."""
-    n = F.nq[j]
-    quen, theta = F.quen, V.theta
-    omega = nominal_angular_velocity(tp.quench_speed_mps, F.a[j], F.b[j])
+def formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, p_ref, v_ff, spray):
+    """One DFC step of fire j's quenchers (Fires.quen, nq; their angles Vehicles.theta) along
+    its front (``prof``: its ``common.profile``, eq 21's waypoints), with rule 2's sprayers
+    when the rules are on (Fires.remainder, buffer); ``th``: scratch of n angles."""
+    n = nq[j]
+    omega = nominal_angular_velocity(tp.quench_speed_mps, prof[2], prof[3])
     for m in range(n):
         th[m] = theta[quen[j, m]] % TWO_PI
     gaps = successor_gaps(th, n)
     k_on = n
     if tp.dfc_rules:                                    # rule 2: overlapped footprints
-        area = fire_area(j, F)
+        area = fire_area(prof[2], prof[3])
         n_eff = effective_sprayers(n, area, tp.dfc_footprint_m2)
-        k_on, F.remainder[j] = sprayers_on(F.remainder[j], n_eff)
-        F.buffer[j] += buffer_fraction(n, area, tp.dfc_footprint_m2) * tp.dt
-    prof = profile(j, F)
+        k_on, remainder[j] = sprayers_on(remainder[j], n_eff)
+        buffer[j] += buffer_fraction(n, area, tp.dfc_footprint_m2) * tp.dt
     for m in range(n):
         k = quen[j, m]
         th_dot = omega + tp.dfc_gain * (gaps[m] - TWO_PI / n)

@@ -22,7 +22,7 @@ from mission.planner.search import LEADER, max_information_member  # noqa: E402
 from mission.planner.swarm import live_members  # noqa: E402
 
 __all__ = ["merge_condition", "repelled", "fires_remaining", "may_merge", "join", "begin_repulsion", "leg_over",
-           "end_repulsion_legs", "global_recruitment"]
+           "end_repulsion_legs", "largest_mergeable_fire", "global_recruitment"]
 
 
 @njit(cache=True, inline="always")
@@ -38,9 +38,8 @@ def repelled(P, gamma0):
 
 
 @njit(cache=True, inline="always")
-def fires_remaining(F):
-    """F_r of eq 22: the fires not declared out."""
-    out = F.out
+def fires_remaining(out):
+    """F_r of eq 22: the fires not declared out (Fires.out)."""
     n = 0
     for j in range(out.shape[0]):
         if not out[j]:
@@ -49,43 +48,43 @@ def fires_remaining(F):
 
 
 @njit(cache=True, inline="always")
-def may_merge(j, F, f_r, tp):
-    """Eq 22 for fire j with the planner's knowledge of it."""
-    return merge_condition(fire_area(j, F), f_r, F.nfs[j], tp.delta_a_m2, tp.delta_f,
+def may_merge(j, a, b, nfs, f_r, tp):
+    """Eq 22 for fire j with the planner's knowledge of it (Fires.a, b, nfs)."""
+    return merge_condition(fire_area(a[j], b[j]), f_r, nfs[j], tp.delta_a_m2, tp.delta_f,
                            tp.delta_s)
 
 
 @njit(cache=True, inline="always")
-def join(i, j, t, S, V, F):
-    """Swarm i takes up fire j (detected at t if nobody had it yet): its members approach."""
-    nfs, detected_at = F.nfs, F.detected_at
+def join(i, j, t, nfs, fsw, detected_at, fire, repel_phi, bounds, role, fire_of):
+    """Swarm i takes up fire j (detected at t if nobody had it yet): its members approach.
+    Fires.nfs, fsw, detected_at; Swarms.fire, repel_phi, bounds; Vehicles.role, fire_of."""
     if nfs[j] == 0 and np.isnan(detected_at[j]):
         detected_at[j] = t
-    F.fsw[j, nfs[j]] = i
+    fsw[j, nfs[j]] = i
     nfs[j] += 1
-    S.fire[i] = j
-    role, fire_of, bounds = V.role, V.fire_of, S.bounds
+    fire[i] = j
     for k in range(bounds[i], bounds[i + 1]):
         role[k] = APPROACH
         fire_of[k] = j
-    S.repel_phi[i] = np.nan
+    repel_phi[i] = np.nan
 
 
 @njit(cache=True, inline="always")
-def begin_repulsion(S, i, live, nl, obs, rng):
+def begin_repulsion(i, live, nl, v, dTdt, rng, repel_phi, replan, repel_n):
     """Swarm i turns away: the repulsion leg's heading is k*'s heading (eq 14's k*) plus pi,
     taken once and held until the leg's waypoint is reached."""
-    k_star = live[max_information_member(live, nl, obs.dTdt)]
-    phi = heading_of(obs.v[k_star, 0], obs.v[k_star, 1], rng.uniform(-math.pi, math.pi))
-    S.repel_phi[i] = phi + math.pi
-    S.replan[i] = True
-    S.repel_n[i, 0] += 1.0
+    k_star = live[max_information_member(live, nl, dTdt)]
+    phi = heading_of(v[k_star, 0], v[k_star, 1], rng.uniform(-math.pi, math.pi))
+    repel_phi[i] = phi + math.pi
+    replan[i] = True
+    repel_n[i, 0] += 1.0
 
 
 @njit(cache=True, inline="always")
-def leg_over(S, i, live, nl, p, wp, alive, tp):
-    """(swarm i's leg is over, by reaching its waypoint): any member reached its waypoint (or has
-    none); with "leader" waypoints the leader reached the swarm's destination (or is lost)."""
+def leg_over(lead, live, nl, p, wp, alive, tp):
+    """(a swarm's leg is over, by reaching its waypoint): any live member reached its waypoint
+    (or has none); with "leader" waypoints the leader ``lead`` (Swarms.leader) reached the
+    swarm's destination (or is lost)."""
     tol = tp.waypoint_tolerance_m
     if tp.member_waypoints != LEADER:
         over = False
@@ -95,43 +94,50 @@ def leg_over(S, i, live, nl, p, wp, alive, tp):
             over = over or not (d >= tol)
             at = at or d < tol
         return over, at
-    lead = S.leader[i]
     if lead < 0 or not alive[lead]:
         return True, False
     return reached(p, wp, lead, tol), to_waypoint(p, wp, lead) < tol
 
 
 @njit(cache=True, inline="always")
-def end_repulsion_legs(S, V, obs, live, tp):
+def end_repulsion_legs(repel_phi, fire, bounds, leader, repel_n, alive, p, wp, live, tp):
     """A repulsion ends where its leg does; a leg flown to its waypoint is counted."""
-    repel_phi, fire, alive, bounds = S.repel_phi, S.fire, V.alive, S.bounds
     for i in range(fire.shape[0]):
         if np.isnan(repel_phi[i]) or fire[i] >= 0:
             continue
         nl = live_members(bounds, alive, i, live)
         if nl == 0:
             continue
-        over, at = leg_over(S, i, live, nl, obs.p, V.wp, alive, tp)
+        over, at = leg_over(leader[i], live, nl, p, wp, alive, tp)
         if over:
             repel_phi[i] = np.nan
             if at:
-                S.repel_n[i, 1] += 1.0
+                repel_n[i, 1] += 1.0
 
 
 @njit(cache=True, inline="always")
-def global_recruitment(S, V, F, f_r, tp, live):
+def largest_mergeable_fire(a, b, nfs, out, f_r, tp):
+    """The largest fire under mitigation that eq 22 admits, or -1."""
+    best = -1
+    for j in range(nfs.shape[0]):
+        if nfs[j] > 0 and not out[j] and may_merge(j, a, b, nfs, f_r, tp):
+            if best < 0 or fire_area(a[j], b[j]) > fire_area(a[best], b[best]):
+                best = j
+    return best
+
+
+@njit(cache=True, inline="always")
+def global_recruitment(fire, bounds, repel_phi, alive, role, fire_of,      # Swarms, Vehicles
+                       out, nfs, fsw, detected_at, known,                   # Fires
+                       f_r, tp, live):
     """Late in the mission (F_r < delta_f) every searching swarm with a live member joins the
     largest fire under mitigation that eq 22 admits."""
     if f_r >= tp.delta_f:
         return
-    fire, alive, nfs, out, bounds = S.fire, V.alive, F.nfs, F.out, S.bounds
+    a, b = known[1], known[2]
     for i in range(fire.shape[0]):
         if fire[i] >= 0 or live_members(bounds, alive, i, live) == 0:
             continue
-        best = -1
-        for j in range(nfs.shape[0]):
-            if nfs[j] > 0 and not out[j] and may_merge(j, F, f_r, tp):
-                if best < 0 or fire_area(j, F) > fire_area(best, F):
-                    best = j
+        best = largest_mergeable_fire(a, b, nfs, out, f_r, tp)
         if best >= 0:
-            join(i, best, np.nan, S, V, F)
+            join(i, best, np.nan, nfs, fsw, detected_at, fire, repel_phi, bounds, role, fire_of)

@@ -35,79 +35,85 @@ from vehicle_sim.seam import Commands, Observation  # noqa: E402
 __all__ = ["mscidc_tick", "MSCIDCPlanner"]
 
 
+# Every piece below takes the arrays it reads, not the records: a record passed to a piece costs
+# one atomic reference count per array in it at every call, per fire, swarm or member
+# (docs/performance.md, session 8); the tick reads the records' fields once.  The resource policy's
+# hooks keep the records: they run only with [resource_policy], inside its branch.
+
 # -- fires: knowledge, out -------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _drop_lost_vehicles(V, F):
+def _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector):
     """A lost vehicle leaves its sector: the front is re-divided among the quenchers left."""
-    alive = V.alive
-    for j in range(F.a.shape[0]):
-        if c.drop_lost(j, F, alive):
-            assign_sectors(j, F, V)
+    for j in range(nq.shape[0]):
+        if c.drop_lost(j, quen, nq, alive):
+            assign_sectors(j, quen, nq, theta, theta_r, sector)
 
 
 @njit(cache=True, inline="always")
-def _swarms_see(j, S, V, F, obs, tp, live):
+def _swarms_see(j, fsw, nfs, bounds, alive, P, gamma, live):
     """Some live member of the swarms on fire j sees it (P > gamma)."""
-    P, fsw, alive, bounds = obs.P, F.fsw, V.alive, S.bounds
     sees = False
-    for s in range(F.nfs[j]):
+    for s in range(nfs[j]):
         nl = live_members(bounds, alive, fsw[j, s], live)
         for m in range(nl):
-            if P[live[m], j] > tp.gamma:
+            if P[live[m], j] > gamma:
                 sees = True
     return sees
 
 
 @njit(cache=True, inline="always")
-def _front_reached_unseen(j, S, V, F, obs, tp, live):
+def _front_reached_unseen(j, fsw, nfs, known, bounds, alive, role, p, tp, live):
     """Every quencher may have been away when the fire went out: an approacher of its swarms
     within spray range of the known front that sees nothing finds it out."""
-    if not np.isfinite(F.a[j]):
+    prof = c.profile(j, known)
+    if not np.isfinite(prof[2]):
         return False
-    fsw, alive, role, bounds = F.fsw, V.alive, V.role, S.bounds
-    for s in range(F.nfs[j]):
+    for s in range(nfs[j]):
         nl = live_members(bounds, alive, fsw[j, s], live)
         for m in range(nl):
             k = live[m]
-            if role[k] == APPROACH and c.within_spray_of_front(k, j, obs.p, F, tp):
+            if role[k] == APPROACH and c.within_spray_of_front(p[k, 0], p[k, 1], prof,
+                                                               tp.spray_range_m):
                 return True
     return False
 
 
 @njit(cache=True, inline="always")
-def _fire_out(j, S, V, F):
+def _fire_out(j, out, nfs, nq, fsw, fire, replan, bounds, role, fire_of):
     """Fire j is out: its swarms search again, from new waypoints."""
-    F.out[j] = True
-    fsw, bounds, role, fire_of = F.fsw, S.bounds, V.role, V.fire_of
-    for s in range(F.nfs[j]):
+    out[j] = True
+    for s in range(nfs[j]):
         i = fsw[j, s]
-        S.fire[i] = -1
-        S.replan[i] = True
+        fire[i] = -1
+        replan[i] = True
         for k in range(bounds[i], bounds[i + 1]):
             role[k] = SEARCH
             fire_of[k] = -1
-    F.nfs[j] = 0
-    F.nq[j] = 0
+    nfs[j] = 0
+    nq[j] = 0
 
 
 @njit(cache=True, inline="always")
-def _update_fire_knowledge(S, V, F, obs, tp, policy_on, live):
+def _update_fire_knowledge(out, nfs, nq, fsw, known,            # Fires
+                           fire, replan, bounds,                 # Swarms
+                           alive, role, fire_of,                 # Vehicles
+                           p, P, shown,                          # Seen
+                           tp, policy_on, live):
     """Fire knowledge through the swarms on each fire; nobody on the front sees it: out."""
-    out, nfs, nq = F.out, F.nfs, F.nq
     for j in range(out.shape[0]):
         if out[j] or nfs[j] == 0:
             continue
-        if _swarms_see(j, S, V, F, obs, tp, live):
-            c.fire_update(j, F, obs)
-        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, S, V, F, obs, tp, live)):
-            _fire_out(j, S, V, F)
+        if _swarms_see(j, fsw, nfs, bounds, alive, P, tp.gamma, live):
+            c.fire_update(j, known, shown)
+        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, fsw, nfs, known, bounds,
+                                                                alive, role, p, tp, live)):
+            _fire_out(j, out, nfs, nq, fsw, fire, replan, bounds, role, fire_of)
 
 
 # -- encounters: detection, merging, repulsion ------------------------------------------------------
 @njit(cache=True, inline="always")
-def _encounter_candidates(S, V, F, obs, tp):
+def _encounter_candidates(fire, bounds, alive, out, P, gamma0):
     """Searching swarms whose live members sense a burning fire (P > gamma0)."""
-    fire, bounds, alive, out, P = S.fire, S.bounds, V.alive, F.out, obs.P
     cand = np.zeros(fire.shape[0], dtype=np.bool_)
     for i in range(fire.shape[0]):
         if fire[i] >= 0:
@@ -115,17 +121,18 @@ def _encounter_candidates(S, V, F, obs, tp):
         for k in range(bounds[i], bounds[i + 1]):
             if alive[k]:
                 for j in range(out.shape[0]):
-                    if not out[j] and P[k, j] > tp.gamma0:
+                    if not out[j] and P[k, j] > gamma0:
                         cand[i] = True
     return cand
 
 
 @njit(cache=True, inline="always")
-def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
-    """Swarm i meets the fires it senses, in fire order: it takes up a fire nobody mitigates when
-    a member detects it (P > gamma); it joins one another swarm mitigates when eq 22 holds, else
-    it is repelled (once per leg)."""
-    out, nfs, P = F.out, F.nfs, obs.P
+def _encounter(live, nl, repelling, out, nfs, a, b, P, f_r, tp):
+    """A searching swarm (live members ``live[:nl]``, on a repulsion leg if ``repelling``) meets
+    the fires it senses, in fire order: it takes up a fire nobody mitigates when a member
+    detects it (P > gamma); it joins one another swarm mitigates when eq 22 holds, else it is
+    repelled (once per leg).  Returns (fire to join or -1, nobody mitigates it, repelled first)."""
+    repel = False
     for j in range(out.shape[0]):
         if out[j]:
             continue
@@ -134,45 +141,54 @@ def _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp):
             pmax = max(pmax, P[live[m], j])
         if nfs[j] == 0:
             if pmax > tp.gamma:                                    # a member detects fire j
-                c.fire_update(j, F, obs)
-                join(i, j, obs.t, S, V, F)
-                return
+                return j, True, repel
         elif pmax > tp.gamma0:                                     # another swarm mitigates it
-            if may_merge(j, F, f_r, tp):                           # eq 22
-                join(i, j, obs.t, S, V, F)
-                return
-            if tp.repulsion and np.isnan(S.repel_phi[i]):
-                begin_repulsion(S, i, live, nl, obs, rng)
+            if may_merge(j, a, b, nfs, f_r, tp):                   # eq 22
+                return j, False, repel
+            if tp.repulsion and not (repelling or repel):
+                repel = True
+    return -1, False, repel
 
 
 @njit(cache=True, inline="always")
-def _encounters(S, V, F, obs, f_r, rng, tp, live):
-    cand = _encounter_candidates(S, V, F, obs, tp)
-    alive, bounds = V.alive, S.bounds
+def _encounters(t, fire, bounds, replan, repel_phi, repel_n,                 # Swarms
+                out, nfs, fsw, detected_at, known,                            # Fires
+                alive, role, fire_of,                                         # Vehicles
+                v, dTdt, P, shown,                                            # Seen
+                f_r, rng, tp, live):
+    cand = _encounter_candidates(fire, bounds, alive, out, P, tp.gamma0)
     for i in range(cand.shape[0]):
         if not cand[i]:
             continue
         nl = live_members(bounds, alive, i, live)
-        if nl > 0:
-            _encounter(i, live, nl, S, V, F, obs, f_r, rng, tp)
+        if nl == 0:
+            continue
+        j, new, repel = _encounter(live, nl, not np.isnan(repel_phi[i]), out, nfs, known[1],
+                                   known[2], P, f_r, tp)
+        if repel:
+            begin_repulsion(i, live, nl, v, dTdt, rng, repel_phi, replan, repel_n)
+        if j >= 0:
+            if new:
+                c.fire_update(j, known, shown)
+            join(i, j, t, nfs, fsw, detected_at, fire, repel_phi, bounds, role, fire_of)
 
 
 # -- search (eqs 3-4, 14-17) -------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _replan_leader(i, live, nl, due, S, V, obs, rng, tp):
+def _replan_leader(i, live, nl, due, replan, repel_phi, dest, leader, alive, wp, p, v, T, dTdt,
+                   rng, tp):
     """"leader": the swarm replans (k*'s leg) when its leader reaches the destination (or is
     lost); in between every member that reaches its own waypoint replans around it."""
     tol = tp.waypoint_tolerance_m
-    p, wp = obs.p, V.wp
-    lead = S.leader[i]
-    swarm_due = S.replan[i] or lead < 0
+    lead = leader[i]
+    swarm_due = replan[i] or lead < 0
     if not swarm_due:
-        swarm_due = not V.alive[lead] or c.reached(p, wp, lead, tol)
+        swarm_due = not alive[lead] or c.reached(p, wp, lead, tol)
     if swarm_due:
-        ks = swarm_waypoints(S, i, live, nl, obs, wp, rng, tp)
-        S.leader[i] = live[ks]
-        S.dest[i, 0] = wp[live[ks], 0]
-        S.dest[i, 1] = wp[live[ks], 1]
+        ks = swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp)
+        leader[i] = live[ks]
+        dest[i, 0] = wp[live[ks], 0]
+        dest[i, 1] = wp[live[ks], 1]
         return
     nd = 0
     for m in range(nl):
@@ -180,18 +196,19 @@ def _replan_leader(i, live, nl, due, S, V, obs, rng, tp):
             due[nd] = live[m]
             nd += 1
     if nd > 0:
-        free_member_waypoints(S, i, live, nl, due[:nd], obs, wp, rng, tp)
+        free_member_waypoints(live, nl, due[:nd], repel_phi[i], dest[i, 0], dest[i, 1], p, v,
+                              T, dTdt, wp, rng, tp)
 
 
 @njit(cache=True, inline="always")
-def _replan_members(i, live, nl, due, S, V, obs, rng, tp):
+def _replan_members(i, live, nl, due, replan, repel_phi, wp, p, v, T, dTdt, rng, tp):
     """"per_member": every member replans on reaching its own waypoint (all of them after a
     swarm-wide event)."""
-    p, wp, replan = obs.p, V.wp, S.replan[i]
+    swarm_due = replan[i]
     nd = 0
     for m in range(nl):
         k = live[m]
-        if replan:
+        if swarm_due:
             wp[k, 0] = np.nan
             wp[k, 1] = np.nan
             due[nd] = k
@@ -200,14 +217,16 @@ def _replan_members(i, live, nl, due, S, V, obs, rng, tp):
             due[nd] = k
             nd += 1
     if nd > 0:
-        member_waypoints(S, i, live, nl, due[:nd], obs, wp, rng, tp)
+        member_waypoints(i, live, nl, due[:nd], repel_phi, replan, p, v, T, dTdt, wp, rng, tp)
 
 
 @njit(cache=True, inline="always")
-def _search(S, V, obs, rng, tp, live, p_ref):
+def _search(fire, bounds, replan, repel_phi, dest, leader, repel_n,          # Swarms
+            alive, wp,                                                        # Vehicles
+            p, v, T, dTdt,                                                    # Seen
+            rng, tp, live, p_ref):
     """Every searching swarm with a live member replans where a waypoint is reached (or missing),
     then flies eq 4; a tick on a repulsion leg is counted."""
-    p, wp, alive, fire, repel_phi, bounds = obs.p, V.wp, V.alive, S.fire, S.repel_phi, S.bounds
     due = np.empty(p.shape[0], dtype=np.int64)
     for i in range(fire.shape[0]):
         if fire[i] >= 0:
@@ -215,45 +234,48 @@ def _search(S, V, obs, rng, tp, live, p_ref):
         nl = live_members(bounds, alive, i, live)
         if nl == 0:
             continue
-        need = S.replan[i]
+        need = replan[i]
         for m in range(nl):
             if c.reached(p, wp, live[m], tp.waypoint_tolerance_m):
                 need = True
         if tp.member_waypoints == LEADER:
-            _replan_leader(i, live, nl, due, S, V, obs, rng, tp)
+            _replan_leader(i, live, nl, due, replan, repel_phi, dest, leader, alive, wp, p, v,
+                           T, dTdt, rng, tp)
         elif tp.member_waypoints == PER_MEMBER:
-            _replan_members(i, live, nl, due, S, V, obs, rng, tp)
+            _replan_members(i, live, nl, due, replan, repel_phi, wp, p, v, T, dTdt, rng, tp)
         elif need:                                    # "swarm": everyone when anyone arrives
-            swarm_waypoints(S, i, live, nl, obs, wp, rng, tp)
+            swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp)
         swarm_commands(bounds, i, alive, p, wp, tp.swarm_radius_m, p_ref)
         if not np.isnan(repel_phi[i]):
-            S.repel_n[i, 2] += tp.dt
+            repel_n[i, 2] += tp.dt
 
 
 # -- divide-and-conquer mitigation (eqs 18-21) -------------------------------------------------------
 @njit(cache=True, inline="always")
-def _arrivals(j, S, V, F, obs, tp, live, p_ref):
-    """The approachers of fire j's swarms fly to its front; arrivals re-divide it (eq 18)."""
-    fsw, alive, role, mu, bounds = F.fsw, V.alive, V.role, V.mu, S.bounds
+def _arrivals(j, fsw, nfs, quen, nq, prof, bounds, alive, role, theta, theta_r, sector, mu, p, P,
+              tp, live, p_ref):
+    """The approachers of fire j's swarms fly to its front (``prof``: its profile); arrivals
+    re-divide it (eq 18)."""
     arrived = False
-    for s in range(F.nfs[j]):
+    for s in range(nfs[j]):
         nl = live_members(bounds, alive, fsw[j, s], live)
         for m in range(nl):
             k = live[m]
-            if role[k] == APPROACH and c.approach(k, j, obs, F, V, tp, p_ref):
-                mu[k] = 1.0
-                arrived = True
+            if role[k] == APPROACH:
+                at, tk = c.approach(k, j, p, P, prof, tp, p_ref)
+                if at:
+                    c.become_quencher(k, j, tk, role, theta, quen, nq)
+                    mu[k] = 1.0
+                    arrived = True
     if arrived:
-        assign_sectors(j, F, V)
+        assign_sectors(j, quen, nq, theta, theta_r, sector)
 
 
 @njit(cache=True, inline="always")
-def _quench(j, V, F, tp, p_ref, v_ff, spray):
+def _quench(j, quen, nq, prof, sector, mu, theta, theta_r, tp, p_ref, v_ff, spray):
     """Fire j's quenchers sweep their sectors to and fro (eqs 19-20) on eq 21's waypoints."""
-    n = F.nq[j]
-    quen, sector, mu, theta, theta_r = F.quen, V.sector, V.mu, V.theta, V.theta_r
-    omega = nominal_angular_velocity(tp.quench_speed_mps, F.a[j], F.b[j])
-    prof = c.profile(j, F)
+    n = nq[j]
+    omega = nominal_angular_velocity(tp.quench_speed_mps, prof[2], prof[3])
     for m in range(n):
         k = quen[j, m]
         lo, hi = sector_bounds(sector[k], n)
@@ -264,17 +286,21 @@ def _quench(j, V, F, tp, p_ref, v_ff, spray):
 
 
 @njit(cache=True, inline="always")
-def _mitigate(S, V, F, obs, tp, live, p_ref, v_ff, spray):
-    nfs, a, nq = F.nfs, F.a, F.nq
+def _mitigate(nfs, fsw, quen, nq, known,                                    # Fires
+              bounds, alive, role, theta, theta_r, sector, mu,              # Swarms, Vehicles
+              p, P, tp, live, p_ref, v_ff, spray):
+    a = known[1]
     for j in range(a.shape[0]):
         if nfs[j] == 0 or not np.isfinite(a[j]):
             continue
-        _arrivals(j, S, V, F, obs, tp, live, p_ref)
+        prof = c.profile(j, known)
+        _arrivals(j, fsw, nfs, quen, nq, prof, bounds, alive, role, theta, theta_r, sector, mu,
+                  p, P, tp, live, p_ref)
         if nq[j] > 0:
-            _quench(j, V, F, tp, p_ref, v_ff, spray)
+            _quench(j, quen, nq, prof, sector, mu, theta, theta_r, tp, p_ref, v_ff, spray)
 
 
-# -- the resource policy's hooks ---------------------------------------------------------------------
+# -- the resource policy's hooks (records: they run only in the policy's branch) --------------------
 @njit(cache=True, inline="always")
 def _resource_events(pol, pp, S, V, F, obs, back):
     """The policy's departures and returns: a UAV back rejoins its swarm's task (it approaches
@@ -342,7 +368,8 @@ def _call_in(pol, pp, S, V, F, obs, tp, live):
             continue
         i = _nearest_searching_swarm(centre[j, 0], centre[j, 1], S, V, obs, live)
         if i >= 0:
-            join(i, j, obs.t, S, V, F)
+            join(i, j, obs.t, F.nfs, F.fsw, F.detected_at, S.fire, S.repel_phi, S.bounds,
+                 V.role, V.fire_of)
 
 
 # -- Algorithm 1, one planner period -------------------------------------------------------------------
@@ -350,21 +377,33 @@ def _call_in(pol, pp, S, V, F, obs, tp, live):
 def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
     """One planner period of MSCIDC, writing the commands into p_ref, v_ff, spray; ``pol``,
     ``pp``: the resource policy's state and parameters (``pp.on`` false without
-    [resource_policy])."""
-    live = np.empty(obs.p.shape[0], dtype=np.int64)
-    c.begin_tick(V, obs, p_ref, v_ff, spray)
+    [resource_policy]).  The records' fields are read here, once, and handed to the steps."""
+    role, fire_of, wp, theta, theta_r, mu, sector, alive, _ = V
+    bounds, _, fire, replan, repel_phi, dest, leader, repel_n = S
+    out, nfs, nq, fsw, quen, detected_at = F.out, F.nfs, F.nq, F.fsw, F.quen, F.detected_at
+    p, v, T, dTdt, P = obs.p, obs.v, obs.T, obs.dTdt, obs.P
+    known = (F.centre, F.a, F.b, F.theta)                   # the fires' profiles as known ...
+    shown = (obs.fire_centre, obs.fire_a, obs.fire_b, obs.fire_theta)   # ... and as reported
+    live = np.empty(p.shape[0], dtype=np.int64)
+    c.begin_tick(alive, obs.alive, p, p_ref, v_ff, spray)
     if pp.on:
         _resource_events(pol, pp, S, V, F, obs, live)
-    _drop_lost_vehicles(V, F)
-    _update_fire_knowledge(S, V, F, obs, tp, pp.on, live)
-    end_repulsion_legs(S, V, obs, live, tp)
-    f_r = fires_remaining(F)                                      # F_r of eq 22
-    _encounters(S, V, F, obs, f_r, rng, tp, live)
-    global_recruitment(S, V, F, f_r, tp, live)
+    _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector)
+    _update_fire_knowledge(out, nfs, nq, fsw, known, fire, replan, bounds, alive, role, fire_of,
+                           p, P, shown, tp, pp.on, live)
+    end_repulsion_legs(repel_phi, fire, bounds, leader, repel_n, alive, p, wp, live, tp)
+    f_r = fires_remaining(out)                                    # F_r of eq 22
+    _encounters(obs.t, fire, bounds, replan, repel_phi, repel_n, out, nfs, fsw, detected_at,
+                known, alive, role, fire_of, v, dTdt, P, shown, f_r, rng, tp, live)
+    if f_r < tp.delta_f:
+        global_recruitment(fire, bounds, repel_phi, alive, role, fire_of, out, nfs, fsw,
+                           detected_at, known, f_r, tp, live)
     if pp.on:
         _call_in(pol, pp, S, V, F, obs, tp, live)
-    _search(S, V, obs, rng, tp, live, p_ref)
-    _mitigate(S, V, F, obs, tp, live, p_ref, v_ff, spray)
+    _search(fire, bounds, replan, repel_phi, dest, leader, repel_n, alive, wp, p, v, T, dTdt,
+            rng, tp, live, p_ref)
+    _mitigate(nfs, fsw, quen, nq, known, bounds, alive, role, theta, theta_r, sector, mu, p, P,
+              tp, live, p_ref, v_ff, spray)
     if pp.on:
         res.policy_command(pol, p_ref, v_ff, spray)
 

@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, fields
+from typing import Callable, NamedTuple
 
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario, ScenarioError
@@ -144,52 +144,44 @@ def _resource_policy(scn: Scenario, physics: PhysicsParams):
     return policy_params_from_scenario(scn, physics, power_w, failsafe_frac)
 
 
-class TickParams(NamedTuple):
-    """PlannerParams as the compiled ticks read them: the same names, the named readings as
-    flags and codes (numba takes a NamedTuple of scalars as one typed record)."""
-    width_m: float
-    height_m: float
-    dt: float
-    gamma: float
-    gamma0: float
-    xi_k: float
-    k_phi: float
-    k_e: float
-    levy_mu: float
-    levy_max_leg: float
-    levy_step_m: float
-    brownian_step_m: float
-    brownian_abs: bool          # brownian_leg == "abs"
-    waypoint_tolerance_m: float
-    swarm_radius_m: float
-    member_waypoints: int       # MEMBER_WAYPOINTS as search.SWARM, PER_MEMBER, LEADER
-    k_m: float
-    delta_theta: float
-    quench_speed_mps: float
-    spray_range_m: float
-    delta_a_m2: float
-    delta_f: int
-    delta_s: int
-    repulsion: bool             # repulsion == "on"
-    dfc_gain: float
-    oms_cone_rad: float
-    dfc_rules: bool             # dfc_rules == "oms"
-    dfc_footprint_m2: float
-    oms_imager: bool            # oms_variant == "imager"
-
-
 # [swarm] member_waypoints as TickParams.member_waypoints (search.SWARM, PER_MEMBER, LEADER)
 MEMBER_WAYPOINT_CODES = {"swarm": 0, "per_member": 1, "leader": 2}
 
+# How PlannerParams reaches the compiled ticks (``TickParams``, derived below from the one list of
+# fields, the dataclass's): every number as it is, under its own name; each named reading as a
+# flag or code, (its name in the tick, its type, the conversion); the fields no tick reads left out.
+# A new number is written once, in PlannerParams.
+_TICK_READINGS = {
+    "brownian_leg": ("brownian_abs", bool, lambda v: v == "abs"),
+    "member_waypoints": ("member_waypoints", int, MEMBER_WAYPOINT_CODES.__getitem__),
+    "repulsion": ("repulsion", bool, lambda v: v == "on"),
+    "dfc_rules": ("dfc_rules", bool, lambda v: v == "oms"),
+    "oms_variant": ("oms_imager", bool, lambda v: v == "imager"),
+}
+_NOT_IN_TICK = ("n_fires", "sigma_m", "resources")
+_NUMBERS = {"float": float, "int": int}
+
+
+def _tick_fields() -> list[tuple[str, str, type, Callable]]:
+    """(PlannerParams field, TickParams field, type, conversion), in PlannerParams's order."""
+    out = []
+    for f in fields(PlannerParams):
+        if f.name in _NOT_IN_TICK:
+            continue
+        if f.name in _TICK_READINGS:
+            out.append((f.name, *_TICK_READINGS[f.name]))
+        else:
+            typ = _NUMBERS[f.type]                 # a number (annotations are strings here)
+            out.append((f.name, f.name, typ, typ))
+    return out
+
+
+_TICK_FIELDS = _tick_fields()
+# PlannerParams as the compiled ticks read them: the numbers under the same names, the named
+# readings as flags and codes (numba takes a NamedTuple of scalars as one typed record, which
+# costs no reference count to pass)
+TickParams = NamedTuple("TickParams", [(name, typ) for _, name, typ, _ in _TICK_FIELDS])
+
 
 def tick_params(prm: PlannerParams) -> TickParams:
-    f = float
-    return TickParams(
-        f(prm.width_m), f(prm.height_m), f(prm.dt), f(prm.gamma), f(prm.gamma0), f(prm.xi_k),
-        f(prm.k_phi), f(prm.k_e), f(prm.levy_mu), f(prm.levy_max_leg), f(prm.levy_step_m),
-        f(prm.brownian_step_m), prm.brownian_leg == "abs", f(prm.waypoint_tolerance_m),
-        f(prm.swarm_radius_m), MEMBER_WAYPOINT_CODES[prm.member_waypoints], f(prm.k_m),
-        f(prm.delta_theta), f(prm.quench_speed_mps), f(prm.spray_range_m), f(prm.delta_a_m2),
-        int(prm.delta_f), int(prm.delta_s), prm.repulsion == "on", f(prm.dfc_gain),
-        f(prm.oms_cone_rad), prm.dfc_rules == "oms", f(prm.dfc_footprint_m2),
-        prm.oms_variant == "imager")
+    return TickParams(*(conv(getattr(prm, src)) for src, _, _, conv in _TICK_FIELDS))

@@ -84,15 +84,17 @@ def search_waypoint(px, py, step_m, l, psi, width, height):
 
 
 @njit(cache=True, inline="always")
-def search_heading(S, i, live, nl, obs, rng, tp):
-    """Swarm i's search decision: (index of k* in ``live``, phi, phi0, explore)."""
-    T_s = max_temperature(live, nl, obs.T)
-    ks = max_information_member(live, nl, obs.dTdt)                    # eq 14
+def search_heading(live, nl, phi_repel, v, T, dTdt, rng, tp):
+    """A swarm's search decision from its live members' sensing (Seen.v, T, dTdt):
+    (index of k* in ``live``, phi, phi0, explore); ``phi_repel`` its repulsion leg's heading
+    (Swarms.repel_phi, NaN for none)."""
+    T_s = max_temperature(live, nl, T)
+    ks = max_information_member(live, nl, dTdt)                        # eq 14
     k_star = live[ks]
-    phi = heading_of(obs.v[k_star, 0], obs.v[k_star, 1], rng.uniform(-math.pi, math.pi))
-    repel = not np.isnan(S.repel_phi[i])
+    phi = heading_of(v[k_star, 0], v[k_star, 1], rng.uniform(-math.pi, math.pi))
+    repel = not np.isnan(phi_repel)
     if repel:
-        phi = S.repel_phi[i]
+        phi = phi_repel
     phi0 = cone_half_angle(max(T_s, 0.0), tp.k_phi, tp.k_e)            # eq 16
     return ks, phi, phi0, T_s < tp.xi_k or repel
 
@@ -106,11 +108,11 @@ def leg(explore, rng, tp):
 
 
 @njit(cache=True, inline="always")
-def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
-    """Eqs 14-17 for the whole swarm (every heading drawn, then every leg), kept within FILL r_s
-    of k*'s waypoint; returns the index of k* in ``live``."""
-    ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
-    kx, ky = obs.p[live[ks], 0], obs.p[live[ks], 1]
+def swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp):
+    """Eqs 14-17 for the whole swarm i (every heading drawn, then every leg), kept within
+    FILL r_s of k*'s waypoint; returns the index of k* in ``live``."""
+    ks, phi, phi0, explore = search_heading(live, nl, repel_phi[i], v, T, dTdt, rng, tp)
+    kx, ky = p[live[ks], 0], p[live[ks], 1]
     psi = np.empty(nl)
     for m in range(nl):
         psi[m] = search_angle(rng, phi, phi0)                          # eq 15
@@ -127,15 +129,15 @@ def swarm_waypoints(S, i, live, nl, obs, wp, rng, tp):
         ax, ay = attract(x[m], y[m], cx, cy, FILL * tp.swarm_radius_m)
         wp[live[m], 0] = reflect(ax, tp.width_m)
         wp[live[m], 1] = reflect(ay, tp.height_m)
-    S.replan[i] = False
+    replan[i] = False
     return ks
 
 
 @njit(cache=True, inline="always")
-def member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
-    """Eq 17 for the members ``due``, each kept in the swarm's projected boundary."""
-    ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
-    kx, ky = obs.p[live[ks], 0], obs.p[live[ks], 1]
+def member_waypoints(i, live, nl, due, repel_phi, replan, p, v, T, dTdt, wp, rng, tp):
+    """Eq 17 for swarm i's members ``due``, each kept in the swarm's projected boundary."""
+    ks, phi, phi0, explore = search_heading(live, nl, repel_phi[i], v, T, dTdt, rng, tp)
+    kx, ky = p[live[ks], 0], p[live[ks], 1]
     for k in due:
         psi = search_angle(rng, phi, phi0)                             # eq 15
         l, step = leg(explore, rng, tp)
@@ -143,16 +145,15 @@ def member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
         x, y = keep_in_projected_boundary(k, x, y, live, nl, wp, tp.swarm_radius_m)
         wp[k, 0] = reflect(x, tp.width_m)
         wp[k, 1] = reflect(y, tp.height_m)
-    S.replan[i] = False
+    replan[i] = False
 
 
 @njit(cache=True, inline="always")
-def free_member_waypoints(S, i, live, nl, due, obs, wp, rng, tp):
+def free_member_waypoints(live, nl, due, phi_repel, cx, cy, p, v, T, dTdt, wp, rng, tp):
     """Eqs 14-17 for the members ``due``, from the current k*, kept within FILL r_s of the
-    swarm's destination."""
-    ks, phi, phi0, explore = search_heading(S, i, live, nl, obs, rng, tp)
-    kx, ky = obs.p[live[ks], 0], obs.p[live[ks], 1]
-    cx, cy = S.dest[i, 0], S.dest[i, 1]
+    swarm's destination (cx, cy) (Swarms.dest)."""
+    ks, phi, phi0, explore = search_heading(live, nl, phi_repel, v, T, dTdt, rng, tp)
+    kx, ky = p[live[ks], 0], p[live[ks], 1]
     for k in due:
         psi = search_angle(rng, phi, phi0)                             # eq 15
         l, step = leg(explore, rng, tp)

@@ -74,19 +74,17 @@ def sector_bounds(m, n):
 
 
 @njit(cache=True, inline="always")
-def assign_sectors(j, F, V):
-    """Fire j's quenchers take the equal-area sectors in the cyclic order of their angles (a
-    stable sort, the joining order among equal angles); each starts with its reference angle
-    eq 19's theta_r clipped into its sector."""
-    n = F.nq[j]
+def assign_sectors(j, quen, nq, theta, theta_r, sector):
+    """Fire j's quenchers (Fires.quen, nq) take the equal-area sectors in the cyclic order of
+    their angles (Vehicles.theta; a stable sort, the joining order among equal angles); each
+    starts with its reference angle eq 19's theta_r clipped into its sector."""
+    n = nq[j]
     if n == 0:
         return
-    quen, theta = F.quen, V.theta
     keys = np.empty(n)
     for m in range(n):
         keys[m] = theta[quen[j, m]] % TWO_PI
     order = np.argsort(keys, kind="mergesort")
-    sector, theta_r = V.sector, V.theta_r
     for m in range(n):
         k = quen[j, order[m]]
         sector[k] = m
