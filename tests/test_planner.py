@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.planner import dfc, merging, mitigation, search, sectors, swarm, walks
-from mission.planner.common import fires, profile, vehicles
+from mission.planner.common import fires, profile, stable_order, vehicles
 from mission.planner.params import PlannerParams, tick_params
 from vehicle_sim.scenario import load_scenario
 
@@ -208,7 +208,8 @@ def test_sectors_eq18_partition_the_front_in_the_cyclic_order(angles):
     V.theta[:] = angles
     F.quen[0, :n] = np.arange(n)
     F.nq[0] = n
-    sectors.assign_sectors(0, F.quen, F.nq, V.theta, V.theta_r, V.sector)
+    sectors.assign_sectors(0, F.quen, F.nq, V.theta, V.theta_r, V.sector, np.empty(n),
+                           np.empty(n, dtype=np.int64))
     assert sorted(V.sector.tolist()) == list(range(n))
     order = np.argsort(np.asarray(angles), kind="stable")
     assert V.sector[order].tolist() == list(range(n))
@@ -231,12 +232,31 @@ def test_dfc_converges_to_equal_spacing():
     p_ref, v_ff, spray = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, dtype=bool)
     for _ in range(200):
         dfc.formation(0, F.quen, F.nq, V.theta, profile(0, (F.centre, F.a, F.b, F.theta)),
-                      F.remainder, F.buffer, tp, np.empty(n), p_ref, v_ff, spray)
-    gaps = dfc.successor_gaps(np.sort(V.theta % TWO_PI), n)
+                      F.remainder, F.buffer, tp, np.empty(n), np.empty(n),
+                      np.empty(n, dtype=np.int64), p_ref, v_ff, spray)
+    gaps = _gaps(np.sort(V.theta % TWO_PI), n)
     assert np.allclose(gaps, math.pi / 2, atol=1e-3) and spray.all()
 
 
 def test_successor_gaps_hand_checked():
     th = np.array([0.5, 0.0, 3.0])
-    assert dfc.successor_gaps(th, 3) == pytest.approx([2.5, 0.5, TWO_PI - 3.0])
-    assert dfc.successor_gaps(np.array([1.0]), 1).tolist() == [TWO_PI]
+    assert _gaps(th, 3) == pytest.approx([2.5, 0.5, TWO_PI - 3.0])
+    assert _gaps(np.array([1.0]), 1).tolist() == [TWO_PI]
+
+
+def _gaps(th, n):
+    gaps = np.empty(n)
+    dfc.successor_gaps(th, n, gaps, np.empty(n, dtype=np.int64))
+    return gaps
+
+
+@settings(max_examples=300, deadline=None)
+@given(keys=st.lists(st.one_of(st.sampled_from([0.0, -0.0, 1.0, 2.5, math.nan, math.inf]),
+                               st.floats(-10.0, 10.0)), min_size=1, max_size=16))
+def test_stable_order_is_numpys_stable_argsort(keys):
+    """The allocation-free sort the ticks use (sectors, DFC gaps) orders as NumPy's stable
+    argsort: ties in index order, NaN last."""
+    k = np.array(keys)
+    order = np.full(len(k), -1, dtype=np.int64)
+    stable_order(k, len(k), order)
+    assert order.tolist() == np.argsort(k, kind="stable").tolist()

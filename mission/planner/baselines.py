@@ -178,11 +178,11 @@ def _detections(t, out, detected_at, known, role, fire_of, alive, P, shown, tp):
 
 
 @njit(cache=True, inline="always")
-def _mitigate(out, quen, nq, known, remainder, buffer, role, fire_of, alive, theta, p, P, tp,
+def _mitigate(out, quen, nq, known, remainder, buffer, role, fire_of, alive, theta, p, P, tp, W,
               p_ref, v_ff, spray):
     """Approachers fly to the front and join its formation; the formation flies DFC."""
     a = known[1]
-    th = np.empty(role.shape[0])
+    th, gaps, order = W.real[0], W.real[1], W.index[0]
     for j in range(a.shape[0]):
         if out[j] or not np.isfinite(a[j]):
             continue
@@ -193,16 +193,16 @@ def _mitigate(out, quen, nq, known, remainder, buffer, role, fire_of, alive, the
                 if at:
                     c.become_quencher(k, j, tk, role, theta, quen, nq)
         if nq[j] > 0:
-            formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, p_ref, v_ff, spray)
+            formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, gaps, order, p_ref,
+                      v_ff, spray)
 
 
 # -- the resource policy's hooks (records: they run only in the policy's branch) ------------------
 @njit(cache=True, inline="always")
-def _resource_events(pol, pp, obs, V, F, tp):
+def _resource_events(pol, pp, obs, V, F, tp, back):
     """The policy's departures and returns: a UAV back returns to the fire it left while that
     burns and rule 1 has room for it, else resumes its own search."""
     alive, role, fire_of, wp = V.alive, V.role, V.fire_of, V.wp
-    back = np.empty(alive.shape[0], dtype=np.int64)
     nb = res.policy_events(pol, pp, obs, alive, back)
     for m in range(nb):
         k = back[m]
@@ -224,7 +224,15 @@ def _resource_events(pol, pp, obs, V, F, tp):
 def dfc_tick(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray):
     """One planner period of a DFC baseline, writing the commands into p_ref, v_ff, spray;
     ``pol``, ``pp``: the resource policy's state and parameters (``pp.on`` false without
-    [resource_policy]).  The records' fields are read here, once, and handed to the steps."""
+    [resource_policy]).  This shell allocates the period's work arrays; the period runs without
+    reference counts."""
+    _period(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray, c.work(obs.p.shape[0]))
+
+
+@njit(cache=True, _nrt=False)
+def _period(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray, W):
+    """The baseline's steps in order, compiled without reference counting as MSCIDC's
+    (``mscidc._period``): nothing here allocates, ``W`` holds the work arrays."""
     role, fire_of, wp, theta, _, _, _, alive, p_last = V
     out, nq, quen = F.out, F.nq, F.quen
     p, P = obs.p, obs.P
@@ -232,14 +240,14 @@ def dfc_tick(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray):
     shown = (obs.fire_centre, obs.fire_a, obs.fire_b, obs.fire_theta)   # ... and as reported
     c.begin_tick(alive, obs.alive, p, p_ref, v_ff, spray)
     if pp.on:
-        _resource_events(pol, pp, obs, V, F, tp)
+        _resource_events(pol, pp, obs, V, F, tp, W.index[1])
     for j in range(nq.shape[0]):
         c.drop_lost(j, quen, nq, alive)
     _update_fires(out, nq, known, fire_of, alive, role, wp, p, P, shown, tp, pp.on)
     _detections(obs.t, out, F.detected_at, known, role, fire_of, alive, P, shown, tp)
     _search(walk, role, alive, wp, p_last, p, obs.v, obs.T, obs.dTdt, P, rng, tp, p_ref)
     _mitigate(out, quen, nq, known, F.remainder, F.buffer, role, fire_of, alive, theta, p, P, tp,
-              p_ref, v_ff, spray)
+              W, p_ref, v_ff, spray)
     if pp.on:
         res.policy_command(pol, p_ref, v_ff, spray)
 

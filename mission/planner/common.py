@@ -14,10 +14,14 @@ Every planner function is compiled (numba ``@njit``) and runs as plain Python un
     Seen      the seam's Observation as the tick reads it (``seen``)
 
 Both planners use the same record types, so a shared piece is compiled once.  Every piece is
-``@njit(inline="always")``: numba inlines it into the tick that calls it, so no call passes the
-records' hundreds of scalars (as separate calls they made the paper path's MSCIDC ~25 % slower);
-only the ticks (``mscidc_tick``, ``dfc_tick``) and the policy's ``policy_update`` /
-``policy_command`` are functions of their own.  Called from Python, a piece compiles on its own.
+``@njit(inline="always")`` and takes the arrays it reads, not the records; the ticks
+(``mscidc_tick``, ``dfc_tick``) are a shell that allocates the period's work arrays (``Work``)
+and a period compiled ``_nrt=False`` that reads the records' fields once and runs the pieces.
+Why: numba counts a reference (an atomic increment and decrement) for every array a variable
+copy holds, and an inlined call copies its arguments, so a record of 12 arrays handed to a piece
+per fire or per swarm cost 24 atomic operations each time (most of the planner's time,
+docs/performance.md, session 8); without reference counting (nothing in the period allocates)
+the pieces cost what their arithmetic does.  Called from Python, a piece compiles on its own.
 """
 from __future__ import annotations
 
@@ -34,7 +38,7 @@ from vehicle_sim.seam import Commands, Observation  # noqa: E402
 from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E402
 
 __all__ = ["SEARCH", "APPROACH", "QUENCH", "TWO_PI", "Vehicles", "Fires", "Seen", "vehicles",
-           "fires", "seen", "commands", "heading_of", "fire_update", "fire_area",
+           "fires", "seen", "commands", "Work", "work", "stable_order", "heading_of", "fire_update", "fire_area",
            "approach_target", "within_spray_of_front", "approach", "become_quencher", "begin_tick", "drop_lost",
            "command_front", "profile", "to_waypoint", "reached"]
 
@@ -116,6 +120,37 @@ def seen(obs: Observation) -> Seen:
                 f(obs.T, dtype=float), f(obs.dTdt, dtype=float), f(obs.P, dtype=float),
                 f(obs.fire_centre, dtype=float), f(obs.fire_a, dtype=float),
                 f(obs.fire_b, dtype=float), f(obs.alive, dtype=bool), theta, water, frac, docked)
+
+
+class Work(NamedTuple):
+    """The tick's work arrays, allocated once per tick by its shell so that the period itself
+    allocates nothing and runs without reference counts (``@njit(_nrt=False)``)."""
+    index: np.ndarray       # (3, n) int64: live members, members due, a sort's order
+    real: np.ndarray        # (6, n) float64: sort keys, then a swarm's waypoint draws (4 rows)
+
+
+@njit(cache=True, inline="always")
+def work(n):
+    return Work(np.empty((3, n), dtype=np.int64), np.empty((6, n)))
+
+
+@njit(cache=True, inline="always")
+def stable_order(keys, n, order):
+    """``order[:n]`` = np.argsort(keys[:n], kind="stable") (NaN last, equal keys in index
+    order), by insertion: it allocates nothing, and a stable sort's order is unique."""
+    for m in range(n):
+        order[m] = m
+        q = m
+        while q > 0 and _before(keys[m], keys[order[q - 1]]):
+            order[q] = order[q - 1]
+            q -= 1
+        order[q] = m
+
+
+@njit(cache=True, inline="always")
+def _before(x, y):
+    """x sorts strictly before y in NumPy's order (NaN after every number)."""
+    return x < y or (y != y and x == x)
 
 
 def commands(n: int) -> Commands:

@@ -30,12 +30,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-from mission.planner.common import TWO_PI, command_front, fire_area  # noqa: E402
+from mission.planner.common import TWO_PI, command_front, fire_area, stable_order  # noqa: E402
 from mission.planner.mitigation import nominal_angular_velocity  # noqa: E402
 
 __all__ = ["successor_gaps", "may_join", "effective_sprayers", "buffer_fraction", "sprayers_on",
@@ -43,14 +42,14 @@ __all__ = ["successor_gaps", "may_join", "effective_sprayers", "buffer_fraction"
 
 
 @njit(cache=True, inline="always")
-def successor_gaps(th, n):
-    """Delta_i for th[:n] (angles in [0, 2 pi)): the angle from each UAV to the next one ahead
-    (counter-clockwise), 2 pi for N = 1; equal angles in joining order (a stable sort)."""
-    gaps = np.empty(n)
+def successor_gaps(th, n, gaps, order):
+    """Delta_i for th[:n] (angles in [0, 2 pi)) into ``gaps``: the angle from each UAV to the
+    next one ahead (counter-clockwise), 2 pi for N = 1; equal angles in joining order (a stable
+    sort; ``order``: a work array of n ints)."""
     if n == 1:
         gaps[0] = TWO_PI
         return gaps
-    order = np.argsort(th[:n], kind="mergesort")
+    stable_order(th, n, order)
     for m in range(n):
         nxt = th[order[m + 1]] if m + 1 < n else th[order[0]] + TWO_PI
         gaps[order[m]] = nxt - th[order[m]]
@@ -90,15 +89,17 @@ def sprayers_on(remainder, n_eff):
 
 
 @njit(cache=True, inline="always")
-def formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, p_ref, v_ff, spray):
+def formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, gaps, order, p_ref, v_ff,
+              spray):
     """One DFC step of fire j's quenchers (Fires.quen, nq; their angles Vehicles.theta) along
     its front (``prof``: its ``common.profile``, eq 21's waypoints), with rule 2's sprayers
-    when the rules are on (Fires.remainder, buffer); ``th``: scratch of n angles."""
+    when the rules are on (Fires.remainder, buffer); ``th``, ``gaps``, ``order``: work arrays
+    of n floats, floats and ints."""
     n = nq[j]
     omega = nominal_angular_velocity(tp.quench_speed_mps, prof[2], prof[3])
     for m in range(n):
         th[m] = theta[quen[j, m]] % TWO_PI
-    gaps = successor_gaps(th, n)
+    successor_gaps(th, n, gaps, order)
     k_on = n
     if tp.dfc_rules:                                    # rule 2: overlapped footprints
         area = fire_area(prof[2], prof[3])

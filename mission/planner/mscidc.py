@@ -42,11 +42,11 @@ __all__ = ["mscidc_tick", "MSCIDCPlanner"]
 
 # -- fires: knowledge, out -------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector):
+def _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector, keys, order):
     """A lost vehicle leaves its sector: the front is re-divided among the quenchers left."""
     for j in range(nq.shape[0]):
         if c.drop_lost(j, quen, nq, alive):
-            assign_sectors(j, quen, nq, theta, theta_r, sector)
+            assign_sectors(j, quen, nq, theta, theta_r, sector, keys, order)
 
 
 @njit(cache=True, inline="always")
@@ -112,18 +112,16 @@ def _update_fire_knowledge(out, nfs, nq, fsw, known,            # Fires
 
 # -- encounters: detection, merging, repulsion ------------------------------------------------------
 @njit(cache=True, inline="always")
-def _encounter_candidates(fire, bounds, alive, out, P, gamma0):
-    """Searching swarms whose live members sense a burning fire (P > gamma0)."""
-    cand = np.zeros(fire.shape[0], dtype=np.bool_)
-    for i in range(fire.shape[0]):
-        if fire[i] >= 0:
-            continue
-        for k in range(bounds[i], bounds[i + 1]):
-            if alive[k]:
-                for j in range(out.shape[0]):
-                    if not out[j] and P[k, j] > gamma0:
-                        cand[i] = True
-    return cand
+def _senses_a_fire(i, fire, bounds, alive, out, P, gamma0):
+    """Swarm i searches and a live member senses a burning fire (P > gamma0)."""
+    if fire[i] >= 0:
+        return False
+    for k in range(bounds[i], bounds[i + 1]):
+        if alive[k]:
+            for j in range(out.shape[0]):
+                if not out[j] and P[k, j] > gamma0:
+                    return True
+    return False
 
 
 @njit(cache=True, inline="always")
@@ -156,9 +154,11 @@ def _encounters(t, fire, bounds, replan, repel_phi, repel_n,                 # S
                 alive, role, fire_of,                                         # Vehicles
                 v, dTdt, P, shown,                                            # Seen
                 f_r, rng, tp, live):
-    cand = _encounter_candidates(fire, bounds, alive, out, P, tp.gamma0)
-    for i in range(cand.shape[0]):
-        if not cand[i]:
+    """Each searching swarm that senses a burning fire meets it (``_encounter``), in swarm
+    order (an encounter changes only the swarm's own phase, so each swarm's sensing is the same
+    whether it is read before or during the loop)."""
+    for i in range(fire.shape[0]):
+        if not _senses_a_fire(i, fire, bounds, alive, out, P, tp.gamma0):
             continue
         nl = live_members(bounds, alive, i, live)
         if nl == 0:
@@ -176,7 +176,7 @@ def _encounters(t, fire, bounds, replan, repel_phi, repel_n,                 # S
 # -- search (eqs 3-4, 14-17) -------------------------------------------------------------------------
 @njit(cache=True, inline="always")
 def _replan_leader(i, live, nl, due, replan, repel_phi, dest, leader, alive, wp, p, v, T, dTdt,
-                   rng, tp):
+                   rng, tp, draws):
     """"leader": the swarm replans (k*'s leg) when its leader reaches the destination (or is
     lost); in between every member that reaches its own waypoint replans around it."""
     tol = tp.waypoint_tolerance_m
@@ -185,7 +185,7 @@ def _replan_leader(i, live, nl, due, replan, repel_phi, dest, leader, alive, wp,
     if not swarm_due:
         swarm_due = not alive[lead] or c.reached(p, wp, lead, tol)
     if swarm_due:
-        ks = swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp)
+        ks = swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws)
         leader[i] = live[ks]
         dest[i, 0] = wp[live[ks], 0]
         dest[i, 1] = wp[live[ks], 1]
@@ -224,10 +224,9 @@ def _replan_members(i, live, nl, due, replan, repel_phi, wp, p, v, T, dTdt, rng,
 def _search(fire, bounds, replan, repel_phi, dest, leader, repel_n,          # Swarms
             alive, wp,                                                        # Vehicles
             p, v, T, dTdt,                                                    # Seen
-            rng, tp, live, p_ref):
+            rng, tp, live, due, draws, p_ref):
     """Every searching swarm with a live member replans where a waypoint is reached (or missing),
     then flies eq 4; a tick on a repulsion leg is counted."""
-    due = np.empty(p.shape[0], dtype=np.int64)
     for i in range(fire.shape[0]):
         if fire[i] >= 0:
             continue
@@ -240,11 +239,11 @@ def _search(fire, bounds, replan, repel_phi, dest, leader, repel_n,          # S
                 need = True
         if tp.member_waypoints == LEADER:
             _replan_leader(i, live, nl, due, replan, repel_phi, dest, leader, alive, wp, p, v,
-                           T, dTdt, rng, tp)
+                           T, dTdt, rng, tp, draws)
         elif tp.member_waypoints == PER_MEMBER:
             _replan_members(i, live, nl, due, replan, repel_phi, wp, p, v, T, dTdt, rng, tp)
         elif need:                                    # "swarm": everyone when anyone arrives
-            swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp)
+            swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws)
         swarm_commands(bounds, i, alive, p, wp, tp.swarm_radius_m, p_ref)
         if not np.isnan(repel_phi[i]):
             repel_n[i, 2] += tp.dt
@@ -253,7 +252,7 @@ def _search(fire, bounds, replan, repel_phi, dest, leader, repel_n,          # S
 # -- divide-and-conquer mitigation (eqs 18-21) -------------------------------------------------------
 @njit(cache=True, inline="always")
 def _arrivals(j, fsw, nfs, quen, nq, prof, bounds, alive, role, theta, theta_r, sector, mu, p, P,
-              tp, live, p_ref):
+              tp, live, keys, order, p_ref):
     """The approachers of fire j's swarms fly to its front (``prof``: its profile); arrivals
     re-divide it (eq 18)."""
     arrived = False
@@ -268,7 +267,7 @@ def _arrivals(j, fsw, nfs, quen, nq, prof, bounds, alive, role, theta, theta_r, 
                     mu[k] = 1.0
                     arrived = True
     if arrived:
-        assign_sectors(j, quen, nq, theta, theta_r, sector)
+        assign_sectors(j, quen, nq, theta, theta_r, sector, keys, order)
 
 
 @njit(cache=True, inline="always")
@@ -288,14 +287,14 @@ def _quench(j, quen, nq, prof, sector, mu, theta, theta_r, tp, p_ref, v_ff, spra
 @njit(cache=True, inline="always")
 def _mitigate(nfs, fsw, quen, nq, known,                                    # Fires
               bounds, alive, role, theta, theta_r, sector, mu,              # Swarms, Vehicles
-              p, P, tp, live, p_ref, v_ff, spray):
+              p, P, tp, live, keys, order, p_ref, v_ff, spray):
     a = known[1]
     for j in range(a.shape[0]):
         if nfs[j] == 0 or not np.isfinite(a[j]):
             continue
         prof = c.profile(j, known)
         _arrivals(j, fsw, nfs, quen, nq, prof, bounds, alive, role, theta, theta_r, sector, mu,
-                  p, P, tp, live, p_ref)
+                  p, P, tp, live, keys, order, p_ref)
         if nq[j] > 0:
             _quench(j, quen, nq, prof, sector, mu, theta, theta_r, tp, p_ref, v_ff, spray)
 
@@ -377,18 +376,29 @@ def _call_in(pol, pp, S, V, F, obs, tp, live):
 def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
     """One planner period of MSCIDC, writing the commands into p_ref, v_ff, spray; ``pol``,
     ``pp``: the resource policy's state and parameters (``pp.on`` false without
-    [resource_policy]).  The records' fields are read here, once, and handed to the steps."""
+    [resource_policy]).  This shell allocates the period's work arrays; the period runs without
+    reference counts."""
+    _period(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray, c.work(obs.p.shape[0]))
+
+
+@njit(cache=True, _nrt=False)
+def _period(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray, W):
+    """Algorithm 1's steps in order.  Compiled without reference counting (``_nrt=False``: it
+    and every piece it inlines allocate nothing, ``W`` holds their work arrays), so reading a
+    record's field or handing an array to a piece costs no atomic operation; the records' fields
+    are still read here, once, and each piece takes the arrays it reads (docs/performance.md)."""
     role, fire_of, wp, theta, theta_r, mu, sector, alive, _ = V
     bounds, _, fire, replan, repel_phi, dest, leader, repel_n = S
     out, nfs, nq, fsw, quen, detected_at = F.out, F.nfs, F.nq, F.fsw, F.quen, F.detected_at
     p, v, T, dTdt, P = obs.p, obs.v, obs.T, obs.dTdt, obs.P
     known = (F.centre, F.a, F.b, F.theta)                   # the fires' profiles as known ...
     shown = (obs.fire_centre, obs.fire_a, obs.fire_b, obs.fire_theta)   # ... and as reported
-    live = np.empty(p.shape[0], dtype=np.int64)
+    live, due, order = W.index[0], W.index[1], W.index[2]
+    keys, draws = W.real[0], W.real[1:5]
     c.begin_tick(alive, obs.alive, p, p_ref, v_ff, spray)
     if pp.on:
         _resource_events(pol, pp, S, V, F, obs, live)
-    _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector)
+    _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector, keys, order)
     _update_fire_knowledge(out, nfs, nq, fsw, known, fire, replan, bounds, alive, role, fire_of,
                            p, P, shown, tp, pp.on, live)
     end_repulsion_legs(repel_phi, fire, bounds, leader, repel_n, alive, p, wp, live, tp)
@@ -401,9 +411,9 @@ def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
     if pp.on:
         _call_in(pol, pp, S, V, F, obs, tp, live)
     _search(fire, bounds, replan, repel_phi, dest, leader, repel_n, alive, wp, p, v, T, dTdt,
-            rng, tp, live, p_ref)
+            rng, tp, live, due, draws, p_ref)
     _mitigate(nfs, fsw, quen, nq, known, bounds, alive, role, theta, theta_r, sector, mu, p, P,
-              tp, live, p_ref, v_ff, spray)
+              tp, live, keys, order, p_ref, v_ff, spray)
     if pp.on:
         res.policy_command(pol, p_ref, v_ff, spray)
 

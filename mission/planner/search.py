@@ -108,20 +108,18 @@ def leg(explore, rng, tp):
 
 
 @njit(cache=True, inline="always")
-def swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp):
+def swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws):
     """Eqs 14-17 for the whole swarm i (every heading drawn, then every leg), kept within
-    FILL r_s of k*'s waypoint; returns the index of k* in ``live``."""
+    FILL r_s of k*'s waypoint; returns the index of k* in ``live``.  ``draws``: a work array
+    of 4 rows of n floats."""
     ks, phi, phi0, explore = search_heading(live, nl, repel_phi[i], v, T, dTdt, rng, tp)
     kx, ky = p[live[ks], 0], p[live[ks], 1]
-    psi = np.empty(nl)
+    psi, legs, x, y = draws[0], draws[1], draws[2], draws[3]
     for m in range(nl):
         psi[m] = search_angle(rng, phi, phi0)                          # eq 15
     step = tp.levy_step_m if explore else tp.brownian_step_m
-    legs = np.empty(nl)
     for m in range(nl):
         legs[m] = leg(explore, rng, tp)[0]
-    x = np.empty(nl)
-    y = np.empty(nl)
     for m in range(nl):                                                # eq 17
         x[m], y[m] = search_waypoint(kx, ky, step, legs[m], psi[m], tp.width_m, tp.height_m)
     cx, cy = x[ks], y[ks]

@@ -21,6 +21,8 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
+from mission.planner.common import stable_order  # noqa: E402
+
 __all__ = ["polar_to_parametric", "parametric_to_polar", "sector_angles", "sector_area",
            "sector_bounds_parametric", "sector_bounds", "assign_sectors"]
 
@@ -74,17 +76,17 @@ def sector_bounds(m, n):
 
 
 @njit(cache=True, inline="always")
-def assign_sectors(j, quen, nq, theta, theta_r, sector):
+def assign_sectors(j, quen, nq, theta, theta_r, sector, keys, order):
     """Fire j's quenchers (Fires.quen, nq) take the equal-area sectors in the cyclic order of
     their angles (Vehicles.theta; a stable sort, the joining order among equal angles); each
-    starts with its reference angle eq 19's theta_r clipped into its sector."""
+    starts with its reference angle eq 19's theta_r clipped into its sector.  ``keys``,
+    ``order``: work arrays of n floats and ints."""
     n = nq[j]
     if n == 0:
         return
-    keys = np.empty(n)
     for m in range(n):
         keys[m] = theta[quen[j, m]] % TWO_PI
-    order = np.argsort(keys, kind="mergesort")
+    stable_order(keys, n, order)
     for m in range(n):
         k = quen[j, order[m]]
         sector[k] = m
