@@ -220,20 +220,13 @@ def _resource_events(pol, pp, obs, V, F, tp, back):
 
 
 # -- one tick --------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def dfc_tick(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray):
     """One planner period of a DFC baseline, writing the commands into p_ref, v_ff, spray;
     ``pol``, ``pp``: the resource policy's state and parameters (``pp.on`` false without
-    [resource_policy]).  This shell allocates the period's work arrays; the period runs without
-    reference counts."""
-    _period(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray, c.work(obs.p.shape[0]))
-
-
-@njit(cache=True, _nrt=False)
-def _period(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray, W):
-    """The baseline's steps in order, compiled without reference counting as MSCIDC's
-    (``mscidc._period``): nothing here allocates, ``W`` holds the work arrays."""
-    role, fire_of, wp, theta, _, _, _, alive, p_last = V
+    [resource_policy]).  Compiled without reference counting as ``mscidc_tick``: nothing here
+    allocates, ``V.work`` holds the work arrays."""
+    role, fire_of, wp, theta, _, _, _, alive, p_last, W = V
     out, nq, quen = F.out, F.nq, F.quen
     p, P = obs.p, obs.P
     known = (F.centre, F.a, F.b, F.theta)                   # the fires' profiles as known ...

@@ -5,7 +5,8 @@ Every planner function is compiled (numba ``@njit``) and runs as plain Python un
 ``NUMBA_DISABLE_JIT=1``.  Its state lives in named records of arrays mutated in place (brax's
 ``init``/``step`` split: a constructor builds the record once, the tick steps it):
 
-    Vehicles  role, fire_of, wp (n, 2), theta, theta_r, mu, sector, alive, p_last
+    Vehicles  role, fire_of, wp (n, 2), theta, theta_r, mu, sector, alive, p_last, and the
+              tick's work arrays (``Work``)
     Swarms    bounds (S + 1: swarm i is members bounds[i]..bounds[i+1]-1), of, fire, replan,
               repel_phi, dest (S, 2), leader, repel_n (S, 3)
     Fires     centre (n_f, 2), a, b, theta, detected_at, out, quen (n_f, n) + nq (the quenchers in
@@ -15,13 +16,13 @@ Every planner function is compiled (numba ``@njit``) and runs as plain Python un
 
 Both planners use the same record types, so a shared piece is compiled once.  Every piece is
 ``@njit(inline="always")`` and takes the arrays it reads, not the records; the ticks
-(``mscidc_tick``, ``dfc_tick``) are a shell that allocates the period's work arrays (``Work``)
-and a period compiled ``_nrt=False`` that reads the records' fields once and runs the pieces.
+(``mscidc_tick``, ``dfc_tick``) are compiled ``_nrt=False``: they read the records' fields once
+and run the pieces, which allocate nothing (their work arrays are ``Vehicles.work``).
 Why: numba counts a reference (an atomic increment and decrement) for every array a variable
 copy holds, and an inlined call copies its arguments, so a record of 12 arrays handed to a piece
 per fire or per swarm cost 24 atomic operations each time (most of the planner's time,
-docs/performance.md, session 8); without reference counting (nothing in the period allocates)
-the pieces cost what their arithmetic does.  Called from Python, a piece compiles on its own.
+docs/performance.md, session 8); without reference counting (nothing in a tick allocates) the
+pieces cost what their arithmetic does.  Called from Python, a piece compiles on its own.
 """
 from __future__ import annotations
 
@@ -38,12 +39,19 @@ from vehicle_sim.seam import Commands, Observation  # noqa: E402
 from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E402
 
 __all__ = ["SEARCH", "APPROACH", "QUENCH", "TWO_PI", "Vehicles", "Fires", "Seen", "vehicles",
-           "fires", "seen", "commands", "Work", "work", "stable_order", "heading_of", "fire_update", "fire_area",
+           "fires", "seen", "commands", "Work", "stable_order", "heading_of", "fire_update", "fire_area",
            "approach_target", "within_spray_of_front", "approach", "become_quencher", "begin_tick", "drop_lost",
            "command_front", "profile", "to_waypoint", "reached"]
 
 SEARCH, APPROACH, QUENCH = 0, 1, 2
 TWO_PI = 2.0 * math.pi
+
+
+class Work(NamedTuple):
+    """The tick's work arrays, allocated with the planner's records (``Vehicles.work``) so that a
+    tick allocates nothing and runs without reference counts (``@njit(_nrt=False)``)."""
+    index: np.ndarray       # (3, n) int64: live members, members due, a sort's order
+    real: np.ndarray        # (6, n) float64: sort keys, then a swarm's waypoint draws (4 rows)
 
 
 class Vehicles(NamedTuple):
@@ -56,6 +64,7 @@ class Vehicles(NamedTuple):
     sector: np.ndarray      # eq 18's sector index (MSCIDC)
     alive: np.ndarray       # answering (and on duty) this tick
     p_last: np.ndarray      # OMS on the imager: the reading at the last waypoint
+    work: "Work"            # the tick's work arrays (no state: written before read each tick)
 
 
 class Fires(NamedTuple):
@@ -95,7 +104,8 @@ class Seen(NamedTuple):
 def vehicles(n: int) -> Vehicles:
     return Vehicles(np.full(n, SEARCH, dtype=np.int64), np.full(n, -1, dtype=np.int64),
                     np.full((n, 2), np.nan), np.zeros(n), np.zeros(n), np.ones(n),
-                    np.full(n, -1, dtype=np.int64), np.ones(n, dtype=np.bool_), np.zeros(n))
+                    np.full(n, -1, dtype=np.int64), np.ones(n, dtype=np.bool_), np.zeros(n),
+                    Work(np.zeros((3, n), dtype=np.int64), np.zeros((6, n))))
 
 
 def fires(n_f: int, n: int, n_s: int) -> Fires:
@@ -120,18 +130,6 @@ def seen(obs: Observation) -> Seen:
                 f(obs.T, dtype=float), f(obs.dTdt, dtype=float), f(obs.P, dtype=float),
                 f(obs.fire_centre, dtype=float), f(obs.fire_a, dtype=float),
                 f(obs.fire_b, dtype=float), f(obs.alive, dtype=bool), theta, water, frac, docked)
-
-
-class Work(NamedTuple):
-    """The tick's work arrays, allocated once per tick by its shell so that the period itself
-    allocates nothing and runs without reference counts (``@njit(_nrt=False)``)."""
-    index: np.ndarray       # (3, n) int64: live members, members due, a sort's order
-    real: np.ndarray        # (6, n) float64: sort keys, then a swarm's waypoint draws (4 rows)
-
-
-@njit(cache=True, inline="always")
-def work(n):
-    return Work(np.empty((3, n), dtype=np.int64), np.empty((6, n)))
 
 
 @njit(cache=True, inline="always")

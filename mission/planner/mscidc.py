@@ -372,22 +372,16 @@ def _call_in(pol, pp, S, V, F, obs, tp, live):
 
 
 # -- Algorithm 1, one planner period -------------------------------------------------------------------
-@njit(cache=True)
-def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
-    """One planner period of MSCIDC, writing the commands into p_ref, v_ff, spray; ``pol``,
-    ``pp``: the resource policy's state and parameters (``pp.on`` false without
-    [resource_policy]).  This shell allocates the period's work arrays; the period runs without
-    reference counts."""
-    _period(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray, c.work(obs.p.shape[0]))
-
-
 @njit(cache=True, _nrt=False)
-def _period(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray, W):
-    """Algorithm 1's steps in order.  Compiled without reference counting (``_nrt=False``: it
-    and every piece it inlines allocate nothing, ``W`` holds their work arrays), so reading a
-    record's field or handing an array to a piece costs no atomic operation; the records' fields
-    are still read here, once, and each piece takes the arrays it reads (docs/performance.md)."""
-    role, fire_of, wp, theta, theta_r, mu, sector, alive, _ = V
+def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
+    """One planner period of MSCIDC, Algorithm 1's steps in order, writing the commands into
+    p_ref, v_ff, spray; ``pol``, ``pp``: the resource policy's state and parameters (``pp.on``
+    false without [resource_policy]).  Compiled without reference counting (``_nrt=False``: it
+    and every piece it inlines allocate nothing, ``V.work`` holds their work arrays), so reading
+    a record's field or handing an array to a piece costs no atomic operation; the records'
+    fields are still read here, once, and each piece takes the arrays it reads
+    (docs/performance.md, session 8)."""
+    role, fire_of, wp, theta, theta_r, mu, sector, alive, _, W = V
     bounds, _, fire, replan, repel_phi, dest, leader, repel_n = S
     out, nfs, nq, fsw, quen, detected_at = F.out, F.nfs, F.nq, F.fsw, F.quen, F.detected_at
     p, v, T, dTdt, P = obs.p, obs.v, obs.T, obs.dTdt, obs.P
