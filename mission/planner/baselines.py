@@ -198,7 +198,7 @@ def _mitigate(out, quen, nq, known, remainder, buffer, role, fire_of, alive, the
 
 
 # -- the resource policy's hooks (records: they run only in the policy's branch) ------------------
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _resource_events(pol, pp, obs, V, F, tp, back):
     """The policy's departures and returns: a UAV back returns to the fire it left while that
     burns and rule 1 has room for it, else resumes its own search."""

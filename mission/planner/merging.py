@@ -99,7 +99,7 @@ def leg_over(lead, live, nl, p, wp, alive, tp):
     return reached(p, wp, lead, tol), to_waypoint(p, wp, lead) < tol
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def end_repulsion_legs(repel_phi, fire, bounds, leader, repel_n, alive, p, wp, live, tp):
     """A repulsion ends where its leg does; a leg flown to its waypoint is counted."""
     for i in range(fire.shape[0]):
@@ -126,7 +126,7 @@ def largest_mergeable_fire(a, b, nfs, out, f_r, tp):
     return best
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def global_recruitment(fire, bounds, repel_phi, alive, role, fire_of,      # Swarms, Vehicles
                        out, nfs, fsw, detected_at, known,                   # Fires
                        f_r, tp, live):

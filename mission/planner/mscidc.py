@@ -41,7 +41,7 @@ __all__ = ["mscidc_tick", "MSCIDCPlanner"]
 # hooks keep the records: they run only with [resource_policy], inside its branch.
 
 # -- fires: knowledge, out -------------------------------------------------------------------------
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector, keys, order):
     """A lost vehicle leaves its sector: the front is re-divided among the quenchers left."""
     for j in range(nq.shape[0]):
@@ -300,7 +300,7 @@ def _mitigate(nfs, fsw, quen, nq, known,                                    # Fi
 
 
 # -- the resource policy's hooks (records: they run only in the policy's branch) --------------------
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _resource_events(pol, pp, S, V, F, obs, back):
     """The policy's departures and returns: a UAV back rejoins its swarm's task (it approaches
     the swarm's fire while that burns, else searches from a new waypoint)."""
@@ -354,7 +354,7 @@ def _nearest_searching_swarm(x, y, S, V, obs, live):
     return best
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _call_in(pol, pp, S, V, F, obs, tp, live):
     """A fire whose members on the front fell below call_in_below_frac of those committed calls
     in the nearest searching swarm (one per fire per period) while N_qs < delta_s."""
