@@ -42,10 +42,9 @@ WALK_CODES = {"Uniform": 0, "Normal": 1, "Levy": 2, "OMS": 3}
 UNIFORM, NORMAL, LEVY, OMS = 0, 1, 2, 3
 
 
-# Every piece below takes the arrays it reads, not the records (a record passed to a piece costs
-# one atomic reference count per array in it at every call; docs/performance.md, session 8); the
-# tick reads the records' fields once.  The resource policy's hook keeps the records: it runs only
-# with [resource_policy], inside its branch.
+# Every piece below takes the arrays it reads, not the records, and the tick reads the records'
+# fields once, as MSCIDC's (mscidc.py; docs/performance.md, session 8).  The resource policy's
+# hook keeps the records: it runs only with [resource_policy], inside its branch.
 
 # -- search --------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")

@@ -35,10 +35,12 @@ from vehicle_sim.seam import Commands, Observation  # noqa: E402
 __all__ = ["mscidc_tick", "MSCIDCPlanner"]
 
 
-# Every piece below takes the arrays it reads, not the records: a record passed to a piece costs
-# one atomic reference count per array in it at every call, per fire, swarm or member
-# (docs/performance.md, session 8); the tick reads the records' fields once.  The resource policy's
-# hooks keep the records: they run only with [resource_policy], inside its branch.
+# Every piece below takes the arrays it reads, not the records, and the tick reads the records'
+# fields once: with reference counting a record handed to a piece cost one atomic increment and
+# decrement per array in it at every call, per fire, swarm or member (docs/performance.md,
+# session 8); the tick is compiled without it (_nrt=False), and fewer values per call also type
+# and compile faster.  The resource policy's hooks keep the records: they run only with
+# [resource_policy], inside its branch.
 
 # -- fires: knowledge, out -------------------------------------------------------------------------
 @njit(cache=True, _nrt=False)
