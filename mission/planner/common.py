@@ -5,7 +5,8 @@ Every planner function is compiled (numba ``@njit``) and runs as plain Python un
 ``NUMBA_DISABLE_JIT=1``.  Its state lives in named records of arrays mutated in place (brax's
 ``init``/``step`` split: a constructor builds the record once, the tick steps it):
 
-    Vehicles  role, fire_of, wp (n, 2), theta, theta_r, mu, sector, alive, p_last
+    Vehicles  role, fire_of, wp (n, 2), theta, theta_r, mu, sector, alive, p_last, and the
+              tick's work arrays (``Work``)
     Swarms    bounds (S + 1: swarm i is members bounds[i]..bounds[i+1]-1), of, fire, replan,
               repel_phi, dest (S, 2), leader, repel_n (S, 3)
     Fires     centre (n_f, 2), a, b, theta, detected_at, out, quen (n_f, n) + nq (the quenchers in
@@ -14,10 +15,14 @@ Every planner function is compiled (numba ``@njit``) and runs as plain Python un
     Seen      the seam's Observation as the tick reads it (``seen``)
 
 Both planners use the same record types, so a shared piece is compiled once.  Every piece is
-``@njit(inline="always")``: numba inlines it into the tick that calls it, so no call passes the
-records' hundreds of scalars (as separate calls they made the paper path's MSCIDC ~25 % slower);
-only the ticks (``mscidc_tick``, ``dfc_tick``) and the policy's ``policy_update`` /
-``policy_command`` are functions of their own.  Called from Python, a piece compiles on its own.
+``@njit(inline="always")`` and takes the arrays it reads, not the records; the ticks
+(``mscidc_tick``, ``dfc_tick``) are compiled ``_nrt=False``: they read the records' fields once
+and run the pieces, which allocate nothing (their work arrays are ``Vehicles.work``).
+Why: numba counts a reference (an atomic increment and decrement) for every array a variable
+copy holds, and an inlined call copies its arguments, so a record of 12 arrays handed to a piece
+per fire or per swarm cost 24 atomic operations each time (most of the planner's time,
+docs/performance.md, session 8); without reference counting (nothing in a tick allocates) the
+pieces cost what their arithmetic does.  Called from Python, a piece compiles on its own.
 """
 from __future__ import annotations
 
@@ -34,12 +39,19 @@ from vehicle_sim.seam import Commands, Observation  # noqa: E402
 from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E402
 
 __all__ = ["SEARCH", "APPROACH", "QUENCH", "TWO_PI", "Vehicles", "Fires", "Seen", "vehicles",
-           "fires", "seen", "commands", "heading_of", "fire_update", "fire_area",
-           "approach_target", "within_spray_of_front", "approach", "begin_tick", "drop_lost",
+           "fires", "seen", "commands", "Work", "stable_order", "heading_of", "fire_update", "fire_area",
+           "approach_target", "within_spray_of_front", "approach", "become_quencher", "begin_tick", "drop_lost",
            "command_front", "profile", "to_waypoint", "reached"]
 
 SEARCH, APPROACH, QUENCH = 0, 1, 2
 TWO_PI = 2.0 * math.pi
+
+
+class Work(NamedTuple):
+    """The tick's work arrays, allocated with the planner's records (``Vehicles.work``) so that a
+    tick allocates nothing and runs without reference counts (``@njit(_nrt=False)``)."""
+    index: np.ndarray       # (3, n) int64: live members, members due, a sort's order
+    real: np.ndarray        # (6, n) float64: sort keys, then a swarm's waypoint draws (4 rows)
 
 
 class Vehicles(NamedTuple):
@@ -52,6 +64,7 @@ class Vehicles(NamedTuple):
     sector: np.ndarray      # eq 18's sector index (MSCIDC)
     alive: np.ndarray       # answering (and on duty) this tick
     p_last: np.ndarray      # OMS on the imager: the reading at the last waypoint
+    work: "Work"            # the tick's work arrays (no state: written before read each tick)
 
 
 class Fires(NamedTuple):
@@ -91,7 +104,8 @@ class Seen(NamedTuple):
 def vehicles(n: int) -> Vehicles:
     return Vehicles(np.full(n, SEARCH, dtype=np.int64), np.full(n, -1, dtype=np.int64),
                     np.full((n, 2), np.nan), np.zeros(n), np.zeros(n), np.ones(n),
-                    np.full(n, -1, dtype=np.int64), np.ones(n, dtype=np.bool_), np.zeros(n))
+                    np.full(n, -1, dtype=np.int64), np.ones(n, dtype=np.bool_), np.zeros(n),
+                    Work(np.zeros((3, n), dtype=np.int64), np.zeros((6, n))))
 
 
 def fires(n_f: int, n: int, n_s: int) -> Fires:
@@ -118,6 +132,25 @@ def seen(obs: Observation) -> Seen:
                 f(obs.fire_b, dtype=float), f(obs.alive, dtype=bool), theta, water, frac, docked)
 
 
+@njit(cache=True, inline="always")
+def stable_order(keys, n, order):
+    """``order[:n]`` = np.argsort(keys[:n], kind="stable") (NaN last, equal keys in index
+    order), by insertion: it allocates nothing, and a stable sort's order is unique."""
+    for m in range(n):
+        order[m] = m
+        q = m
+        while q > 0 and _before(keys[m], keys[order[q - 1]]):
+            order[q] = order[q - 1]
+            q -= 1
+        order[q] = m
+
+
+@njit(cache=True, inline="always")
+def _before(x, y):
+    """x sorts strictly before y in NumPy's order (NaN after every number)."""
+    return x < y or (y != y and x == x)
+
+
 def commands(n: int) -> Commands:
     """The arrays a tick writes its commands into."""
     return Commands(p_ref=np.empty((n, 2)), v_ff=np.empty((n, 2)), spray=np.empty(n, dtype=bool))
@@ -132,23 +165,24 @@ def heading_of(vx, vy, fallback):
 
 
 @njit(cache=True, inline="always")
-def fire_update(j, F, obs):
-    """Take fire j's reported profile (and orientation), if one is reported."""
-    fa = obs.fire_a
-    if np.isfinite(fa[j]):
-        centre, seen_centre = F.centre, obs.fire_centre
+def fire_update(j, known, shown):
+    """Take fire j's reported profile (and orientation), if one is reported: ``known`` the
+    Fires' (centre, a, b, theta), ``shown`` the Seen's (fire_centre, fire_a, fire_b,
+    fire_theta)."""
+    centre, a, b, theta = known
+    seen_centre, seen_a, seen_b, seen_theta = shown
+    if np.isfinite(seen_a[j]):
         centre[j, 0] = seen_centre[j, 0]
         centre[j, 1] = seen_centre[j, 1]
-        F.a[j] = fa[j]
-        F.b[j] = obs.fire_b[j]
-        F.theta[j] = obs.fire_theta[j]
+        a[j] = seen_a[j]
+        b[j] = seen_b[j]
+        theta[j] = seen_theta[j]
 
 
 @njit(cache=True, inline="always")
-def fire_area(j, F):
-    """A_f of the known profile (0 for a fire not seen yet)."""
-    a = F.a[j]
-    return math.pi * a * F.b[j] if np.isfinite(a) else 0.0
+def fire_area(a, b):
+    """A_f of a known profile of semi-axes a, b (0 for a fire not seen yet, a NaN)."""
+    return math.pi * a * b if np.isfinite(a) else 0.0
 
 
 @njit(cache=True, inline="always")
@@ -168,36 +202,38 @@ def approach_target(px, py, cx, cy, a, b, theta_f):
 
 
 @njit(cache=True, inline="always")
-def within_spray_of_front(k, j, p, F, tp):
-    """|d| of vehicle k to fire j's known front within spray range."""
-    centre = F.centre
-    _, _, d, _ = approach_target(p[k, 0], p[k, 1], centre[j, 0], centre[j, 1], F.a[j],
-                                 F.b[j], F.theta[j])
-    return abs(d) <= tp.spray_range_m
+def within_spray_of_front(px, py, prof, spray_range_m):
+    """|d| of a vehicle at (px, py) to a known front (``prof``: its fire's ``profile``) within
+    spray range."""
+    cx, cy, a, b, theta_f = prof
+    _, _, d, _ = approach_target(px, py, cx, cy, a, b, theta_f)
+    return abs(d) <= spray_range_m
 
 
 @njit(cache=True, inline="always")
-def approach(k, j, obs, F, V, tp, p_ref):
-    """Vehicle k approaching fire j flies to the nearest front point; on arrival (within spray
-    range and seeing the fire) it becomes a quencher at that angle, last in joining order."""
-    p, centre, nq = obs.p, F.centre, F.nq
-    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], centre[j, 0], centre[j, 1], F.a[j],
-                                    F.b[j], F.theta[j])
+def approach(k, j, p, P, prof, tp, p_ref):
+    """Vehicle k approaching fire j (``prof``: its ``profile``) flies to the nearest front point;
+    returns (arrived: within spray range and seeing the fire, the parametric angle there)."""
+    cx, cy, a, b, theta_f = prof
+    tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], cx, cy, a, b, theta_f)
     p_ref[k, 0] = tx
     p_ref[k, 1] = ty
-    if abs(d) <= tp.spray_range_m and obs.P[k, j] > tp.gamma:
-        V.role[k] = QUENCH
-        V.theta[k] = tk
-        F.quen[j, nq[j]] = k
-        nq[j] += 1
-        return True
-    return False
+    return abs(d) <= tp.spray_range_m and P[k, j] > tp.gamma, tk
 
 
 @njit(cache=True, inline="always")
-def begin_tick(V, obs, p_ref, v_ff, spray):
-    """Liveness from the link; the empty commands (hold position, no feed-forward, no spray)."""
-    alive, seen_alive, p = V.alive, obs.alive, obs.p
+def become_quencher(k, j, tk, role, theta, quen, nq):
+    """Vehicle k arrived on fire j's front at angle tk: a quencher, last in joining order."""
+    role[k] = QUENCH
+    theta[k] = tk
+    quen[j, nq[j]] = k
+    nq[j] += 1
+
+
+@njit(cache=True, inline="always")
+def begin_tick(alive, seen_alive, p, p_ref, v_ff, spray):
+    """Liveness from the link (Vehicles.alive from Seen.alive); the empty commands (hold
+    position, no feed-forward, no spray)."""
     for k in range(p.shape[0]):
         alive[k] = seen_alive[k]
         p_ref[k, 0] = p[k, 0]
@@ -208,9 +244,8 @@ def begin_tick(V, obs, p_ref, v_ff, spray):
 
 
 @njit(cache=True, inline="always")
-def drop_lost(j, F, alive):
+def drop_lost(j, quen, nq, alive):
     """Remove lost vehicles from fire j's quenchers, keeping the joining order; True if any."""
-    quen, nq = F.quen, F.nq
     c = 0
     for m in range(nq[j]):
         k = quen[j, m]
@@ -223,12 +258,11 @@ def drop_lost(j, F, alive):
 
 
 @njit(cache=True, inline="always")
-def profile(j, F):
-    """Fire j's known profile as floats (cx, cy, a, b, theta_f), read once per fire: the
-    per-quencher ``command_front`` then touches no record (each record field read or record
-    passed costs atomic reference counts; docs/performance.md, session 7)."""
-    centre = F.centre
-    return centre[j, 0], centre[j, 1], F.a[j], F.b[j], F.theta[j]
+def profile(j, known):
+    """Fire j's known profile (``known``: the Fires' (centre, a, b, theta)) as floats
+    (cx, cy, a, b, theta_f), read once per fire: the per-vehicle pieces then take no array."""
+    centre, a, b, theta = known
+    return centre[j, 0], centre[j, 1], a[j], b[j], theta[j]
 
 
 @njit(cache=True, inline="always")
