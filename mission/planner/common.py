@@ -14,8 +14,13 @@ Every planner function is compiled (numba ``@njit``) and runs as plain Python un
               remainder, buffer (DFC rule 2)
     Seen      the seam's Observation as the tick reads it (``seen``)
 
-Both planners use the same record types, so a shared piece is compiled once.  Every piece is
-``@njit(inline="always")`` and takes the arrays it reads, not the records; the ticks
+Both planners use the same record types, so a shared piece is compiled once.  Every piece
+takes the arrays it reads, not the records, and is ``@njit(inline="always")`` where it runs per
+swarm, fire or member every tick; the steps of Algorithm 1 and the waypoint draws of a replan
+(``search.swarm_waypoints`` and its kin) are ordinary ``_nrt=False`` calls instead, since numba
+copies an inlined function's IR into every call site (MSCIDC's tick then compiled in 35 s, its
+search step alone 20 s; as calls 22 s and 6 s, the paper path's rate the same: docs/performance.md,
+session 8, the coordinator); the ticks
 (``mscidc_tick``, ``dfc_tick``) are compiled ``_nrt=False``: they read the records' fields once
 and run the pieces, which allocate nothing (their work arrays are ``Vehicles.work``).
 Why: numba counts a reference (an atomic increment and decrement) for every array a variable

@@ -95,7 +95,7 @@ def _fire_out(j, out, nfs, nq, fsw, fire, replan, bounds, role, fire_of):
     nq[j] = 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _update_fire_knowledge(out, nfs, nq, fsw, known,            # Fires
                            fire, replan, bounds,                 # Swarms
                            alive, role, fire_of,                 # Vehicles
@@ -150,7 +150,7 @@ def _encounter(live, nl, repelling, out, nfs, a, b, P, f_r, tp):
     return -1, False, repel
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _encounters(t, fire, bounds, replan, repel_phi, repel_n,                 # Swarms
                 out, nfs, fsw, detected_at, known,                            # Fires
                 alive, role, fire_of,                                         # Vehicles
@@ -222,7 +222,7 @@ def _replan_members(i, live, nl, due, replan, repel_phi, wp, p, v, T, dTdt, rng,
         member_waypoints(i, live, nl, due[:nd], repel_phi, replan, p, v, T, dTdt, wp, rng, tp)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _search(fire, bounds, replan, repel_phi, dest, leader, repel_n,          # Swarms
             alive, wp,                                                        # Vehicles
             p, v, T, dTdt,                                                    # Seen
@@ -286,7 +286,7 @@ def _quench(j, quen, nq, prof, sector, mu, theta, theta_r, tp, p_ref, v_ff, spra
         c.command_front(k, prof, theta[k], th_dot, p_ref, v_ff, spray)          # eq 21
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _mitigate(nfs, fsw, quen, nq, known,                                    # Fires
               bounds, alive, role, theta, theta_r, sector, mu,              # Swarms, Vehicles
               p, P, tp, live, keys, order, p_ref, v_ff, spray):

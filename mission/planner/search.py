@@ -99,7 +99,7 @@ def search_heading(live, nl, phi_repel, v, T, dTdt, rng, tp):
     return ks, phi, phi0, T_s < tp.xi_k or repel
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def leg(explore, rng, tp):
     """One leg: (l, L_s), Levy while exploring, Brownian while exploiting."""
     if explore:
@@ -107,7 +107,7 @@ def leg(explore, rng, tp):
     return brownian_leg(rng, tp.brownian_abs), tp.brownian_step_m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws):
     """Eqs 14-17 for the whole swarm i (every heading drawn, then every leg), kept within
     FILL r_s of k*'s waypoint; returns the index of k* in ``live``.  ``draws``: a work array
@@ -131,7 +131,7 @@ def swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, 
     return ks
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def member_waypoints(i, live, nl, due, repel_phi, replan, p, v, T, dTdt, wp, rng, tp):
     """Eq 17 for swarm i's members ``due``, each kept in the swarm's projected boundary."""
     ks, phi, phi0, explore = search_heading(live, nl, repel_phi[i], v, T, dTdt, rng, tp)
@@ -146,7 +146,7 @@ def member_waypoints(i, live, nl, due, repel_phi, replan, p, v, T, dTdt, wp, rng
     replan[i] = False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def free_member_waypoints(live, nl, due, phi_repel, cx, cy, p, v, T, dTdt, wp, rng, tp):
     """Eqs 14-17 for the members ``due``, from the current k*, kept within FILL r_s of the
     swarm's destination (cx, cy) (Swarms.dest)."""
