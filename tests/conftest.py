@@ -34,16 +34,35 @@ def small():
     return load_scenario(DATA / "small.toml")
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _numba_kernels_compiled():
+def _warm_up_order(worker: str | None) -> list[tuple[Path | None, str, str]]:
+    """The missions that compile the world's step and the built-in planners, in this worker's
+    order: odd workers take them backwards, so two workers compile different kernels at once
+    (tests/shared_compile.py makes the other one load them)."""
+    runs = [(scn, method, engine)
+            for scn in (None, DATA / "resources_small.toml")
+            for method in ("MSCIDC", "OMS-DFC")
+            for engine in ("compiled", "python")]   # the compiled loop; planner.step + World.step
+    index = int(worker[2:]) if worker and worker[2:].isdigit() else 0
+    return runs[::-1] if index % 2 else runs
+
+
+def pytest_sessionstart(session):
     """Compile (or load from numba's cache) the world's step and the built-in planners once per
     test process, before any test starts a wall clock.  The real-time tests start `swarmfire sim`,
     `sense` and `mission` processes that load the same cache; on a cold cache (a first run, CI)
     each would otherwise compile for tens of CPU seconds inside its test's wall-time limit (the
-    companion recipe once ran out of its 60 s so).  Warm, this costs about a second."""
+    companion recipe once ran out of its 60 s so).  Warm, this costs about a second.
+
+    A session hook, not a fixture: a fixture's set-up counts in its test's --timeout (300 s), and
+    a cold compile at a fifth of a core (a loaded machine) once ran past it and errored every
+    test of both workers.  The xdist controller runs no test, so it compiles nothing."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    config = session.config
+    if worker is None and (getattr(config.option, "numprocesses", None) or config.option.collectonly):
+        return
+    import shared_compile
+    shared_compile.install()
     from mission.link.runner import run_mission
     from vehicle_sim.scenario import load_scenario
-    for scn in (load_scenario(), load_scenario(DATA / "resources_small.toml")):
-        for method in ("MSCIDC", "OMS-DFC"):
-            for engine in ("compiled", "python"):    # the compiled loop; planner.step + World.step
-                run_mission(scn, method, None, 1, time_cap_s=3.0, engine=engine)
+    for path, method, engine in _warm_up_order(worker):
+        run_mission(load_scenario(path), method, None, 1, time_cap_s=3.0, engine=engine)
