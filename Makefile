@@ -5,8 +5,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 RUNS ?= 100
-# test workers (pytest-xdist): this machine has 2 cores; JOBS=0 runs in one process
+# test workers (pytest-xdist): this machine has 2 cores; JOBS=0 runs in one process.  worksteal:
+# a worker that runs out of tests takes half of another's queue (xdist's default, load, left one
+# worker idle for the last 43 s of a 515 s run while the other still had its queue)
 JOBS ?= 2
+XDIST := -n $(JOBS) --dist worksteal
 # Bytecode for the test runs: an environment with PYTHONDONTWRITEBYTECODE=1 (this machine's) makes
 # every test worker and every vehicle process compile every module again and pytest rewrite its
 # asserts again (measured: a one-test run 4.8-5.7 CPU s against 2.9 with bytecode kept); the test
@@ -32,11 +35,11 @@ reproduce: $(STAMP)
 
 ## The default test suite (slow and soak tests excluded, see pyproject.toml).
 test: $(STAMP)
-	$(TEST_ENV) $(BIN)/python -m pytest -q -n $(JOBS)
+	$(TEST_ENV) $(BIN)/python -m pytest -q $(XDIST)
 
 ## A bounded slice of the slow tests (CI runs it too).
 test-slow: $(STAMP)
-	$(TEST_ENV) $(BIN)/python -m pytest -q -n $(JOBS) -m slow
+	$(TEST_ENV) $(BIN)/python -m pytest -q $(XDIST) -m slow
 
 ## The headless browser of tests/test_web_gcs.py: Debian's chromium (installed only when missing,
 ## and only as root) and the playwright client library (pip extra web-test; no browser download).

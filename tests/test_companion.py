@@ -290,9 +290,12 @@ def _recipe(tmp_path, autopilot, seed=1, companion=True):
     return mission, res, (json.loads(summary.read_text()) if companion else None)
 
 
-# ArduPilot over TCP in the slow slice (CI runs it): the default suite flies the recipe on PX4,
-# and tests/test_hil_companion_gcs.py fuses the companion's reports on both flavours in-process
-@pytest.mark.parametrize("autopilot", ["px4", pytest.param("ardupilot", marks=pytest.mark.slow)])
+# Both flavours in the slow slice (CI runs it: ~30 s of three real-time processes each): the
+# default suite flies the same recipe in one process, PX4's sim without fire sensing, the
+# companion and the mission layer, until the fire is detected and out
+# (tests/test_hil_companion_gcs.py::test_recipe_in_process_gcs_fuses_the_companion)
+@pytest.mark.slow
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_recipe_the_companion_makes_a_mission_detect_and_put_out_the_fire(tmp_path, autopilot):
     mission, res, counts = _recipe(tmp_path, autopilot)
     link = res["link"]

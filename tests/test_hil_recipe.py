@@ -38,8 +38,12 @@ def _stop(proc):
             proc.wait(5)
 
 
-# ArduPilot in the slow slice (CI runs it): ~30 s of four real-time processes
-@pytest.mark.parametrize("autopilot", ["px4", pytest.param("ardupilot", marks=pytest.mark.slow)])
+# Both flavours in the slow slice (CI runs it): ~20-40 s of three real-time processes each.  The
+# default suite runs the same three programs as processes, the ground station agreeing with the
+# mission (tests/test_mission_sitl.py::test_full_stack_three_processes_gcs_agrees), and the
+# mission layer in real time on a simulator process (tests/test_mission_flavours.py)
+@pytest.mark.slow
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_hil_recipe_on_our_simulator(tmp_path, autopilot):
     base, gport = free_udp_block(N), free_udp_block(1)
     summary, out = tmp_path / "gcs.json", tmp_path / "mission.json"
