@@ -91,7 +91,10 @@ def _assert_parity(res, ref):
         assert f["burnt_area_m2"] == g.burnt_area_m2
 
 
-@pytest.mark.parametrize("method,seed", [("MSCIDC", 1), ("MSCIDC", 3), ("Levy-DFC", 2)])
+# seed 1 of MSCIDC in the slow slice: the default suite flies the same ground start on seed 3
+# here, and MSCIDC seed 1 over MAVLink on ArduPilot, on the second reading and with a lost vehicle
+@pytest.mark.parametrize("method,seed", [pytest.param("MSCIDC", 1, marks=pytest.mark.slow),
+                                         ("MSCIDC", 3), ("Levy-DFC", 2)])
 def test_lockstep_parity_with_the_in_process_run(tmp_path, method, seed):
     """Ground start, arm, takeoff, offboard, MISSION_START: same metrics as run_mission."""
     ref = run_mission(load_scenario(SMALL), method, None, seed)

@@ -105,15 +105,25 @@ def test_a_broken_plugin_is_refused_naming_it_and_the_problem(small, cls, words)
     assert words in str(exc.value)
 
 
-def test_cli_refuses_a_bad_method_and_a_broken_plugin_with_clear_errors():
-    env_cwd = dict(cwd=ROOT, capture_output=True, text=True, timeout=120)
-    run = subprocess.run([sys.executable, "-m", "mission.cli", "run", "--method", "NoSuch"], **env_cwd)
-    assert run.returncode == 2 and "unknown method 'NoSuch'" in run.stderr
-    run = subprocess.run([sys.executable, "-m", "mission.cli", "run", "--scenario", str(SMALL),
-                          "--method", "tests.plugin_planners:NaNSetpoint", "--time-cap", "30"], **env_cwd)
-    assert run.returncode == 4, run.stderr
-    assert "planner 'tests.plugin_planners:NaNSetpoint': step at t = 5 s returned p_ref[1]" in run.stderr
-    assert "Traceback" not in run.stderr
+def _cli(argv, capsys) -> tuple[int, str]:
+    """``swarmfire ARGV`` in this process (its exit code and stderr): the command's own code path
+    without an interpreter's start and imports (~3 CPU s a process)."""
+    from mission.cli import main
+    try:
+        code = main(argv)
+    except SystemExit as exc:                     # argparse's errors
+        code = exc.code
+    return code, capsys.readouterr().err
+
+
+def test_cli_refuses_a_bad_method_and_a_broken_plugin_with_clear_errors(capsys):
+    code, err = _cli(["run", "--method", "NoSuch"], capsys)
+    assert code == 2 and "unknown method 'NoSuch'" in err
+    # main() returns, it does not raise: no traceback reaches the user
+    code, err = _cli(["run", "--scenario", str(SMALL), "--method", "tests.plugin_planners:NaNSetpoint",
+                      "--time-cap", "30"], capsys)
+    assert code == 4, err
+    assert "planner 'tests.plugin_planners:NaNSetpoint': step at t = 5 s returned p_ref[1]" in err
 
 
 # -- the plug-in path flies the paper's methods exactly ---------------------------------------
@@ -226,7 +236,7 @@ def test_experiment_adds_a_plugin_row_and_keeps_going_past_its_failures(tmp_path
     assert s2["table3"]["MSCIDC"] == s1["table3"]["MSCIDC"]
 
 
-def test_experiment_methods_option_on_the_command_line(tmp_path):
+def test_experiment_methods_option_on_the_command_line(tmp_path, capsys):
     out = tmp_path / "exp"
     cmd = [sys.executable, "-m", "mission.cli", "experiment", "--runs", "1", "--scenario", str(SMALL),
            "--out", str(out), "--workers", "1", "--quiet", "--methods", f"MSCIDC,{LAWNMOWER}"]
@@ -235,9 +245,8 @@ def test_experiment_methods_option_on_the_command_line(tmp_path):
     assert f"{LAWNMOWER} | " in run.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["table3"][LAWNMOWER]["completed"] == 1
-    bad = subprocess.run(cmd[:-1] + ["paper,NoSuch"], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120)
-    assert bad.returncode == 2 and "unknown method 'NoSuch'" in bad.stderr
+    code, err = _cli(cmd[3:-1] + ["paper,NoSuch"], capsys)
+    assert code == 2 and "unknown method 'NoSuch'" in err
 
 
 def test_sweep_export_and_animate_take_a_plugin(tmp_path, capsys):

@@ -45,7 +45,10 @@ def shuttle_ref():
     return ref
 
 
-@pytest.mark.parametrize("autopilot", ["px4", "ardupilot,px4,px4,ardupilot"])
+# PX4 alone in the slow slice: the default suite's mixed fleet flies the same mission with two
+# PX4 vehicles beside two ArduPilot ones
+@pytest.mark.parametrize("autopilot", [pytest.param("px4", marks=pytest.mark.slow),
+                                       "ardupilot,px4,px4,ardupilot"])
 def test_lockstep_resource_mission_equals_in_process(tmp_path, shuttle_ref, autopilot):
     out = _fly_sitl(tmp_path, SHUTTLE, 1, "--wait-mission-start", "--autopilot", autopilot,
                     scenario=RSC, time_cap_s=CAP_S)
