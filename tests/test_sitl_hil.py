@@ -18,6 +18,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 SPEEDUP = 4.0
+GUIDED_SPEEDUP = 8.0
 GUIDED, LOITER, RTL, LAND, STABILIZE = (CopterMode.GUIDED, CopterMode.LOITER, CopterMode.RTL,
                                         CopterMode.LAND, CopterMode.STABILIZE)
 
@@ -53,8 +54,18 @@ def sim():
 
 
 @pytest.fixture
-def conn(sim):
-    c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{sim.base_port}", source_system=255,
+def guided_sim():
+    """x8 for the stock-pymavlink GUIDED flight: it streams no setpoints (GUIDED holds a position
+    target, ArduPilot has no timeout for it), so a busy host's wall-time gaps cannot starve it,
+    unlike the offboard streams PX4 needs (x4 below, x8 in test_sitl_vehicle.py)."""
+    s = start_sim(small_scenario(), 1, speedup=GUIDED_SPEEDUP, autopilot="ardupilot")
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def conn(guided_sim):
+    c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{guided_sim.base_port}", source_system=255,
                                    source_component=190)
     c.mav.heartbeat_send(6, 8, 0, 0, 0)          # a GCS talks first; the vehicle answers it
     c.wait_heartbeat(timeout=5)
@@ -62,7 +73,7 @@ def conn(sim):
     c.close()
 
 
-def test_pymavlink_flies_arducopter_guided_and_rtl(sim, conn):
+def test_pymavlink_flies_arducopter_guided_and_rtl(conn):
     c = conn
     hb = c.messages["HEARTBEAT"]
     assert (hb.type, hb.autopilot, hb.custom_mode) == (2, 3, STABILIZE)
@@ -100,7 +111,7 @@ def test_pymavlink_flies_arducopter_guided_and_rtl(sim, conn):
                sim_s=200, wall_s=60, what="home, landed")
     c.mav.param_set_send(1, 1, b"DISARM_DELAY", 1.0, 2)
     wait_match(c, "HEARTBEAT", lambda m: not m.base_mode & 128, sim_s=20, what="auto-disarm")
-    print(f"\nardupilot pymavlink x{SPEEDUP:g}: armed {t_arm:.2f} s, 20 m {t_up:.2f} s, "
+    print(f"\nardupilot pymavlink x{GUIDED_SPEEDUP:g}: armed {t_arm:.2f} s, 20 m {t_up:.2f} s, "
           f"target {t_goto:.2f} s wall")
 
 
