@@ -34,16 +34,43 @@ def small():
     return load_scenario(DATA / "small.toml")
 
 
-def _warm_up_order(worker: str | None) -> list[tuple[Path | None, str, str]]:
-    """The missions that compile the world's step and the built-in planners, in this worker's
-    order: odd workers take them backwards, so two workers compile different kernels at once
-    (tests/shared_compile.py makes the other one load them)."""
-    runs = [(scn, method, engine)
-            for scn in (None, DATA / "resources_small.toml")
+def _mission(path: Path | None, method: str, engine: str):
+    def run():
+        from mission.link.runner import run_mission
+        from vehicle_sim.scenario import load_scenario
+        run_mission(load_scenario(path), method, None, 1, time_cap_s=3.0, engine=engine)
+    return run
+
+
+def _batch_env_step():
+    """The batched env's kernel (mission/env/batch.py, ~9 CPU s cold): compiled by the second
+    worker while the first is still on MSCIDC's tick, which the second would otherwise wait for."""
+    try:
+        from mission.env import BatchFireEnv
+    except ImportError:                  # the env extra is not installed: its tests skip too
+        return
+    import numpy as np
+    from vehicle_sim.scenario import load_scenario
+    env = BatchFireEnv(2, load_scenario(), time_cap_s=3.0)
+    fleet, _ = env.reset(seed=[1, 2])
+    env.step({"p_ref": fleet["p"].copy(), "v_ff": np.zeros_like(fleet["p"]),
+              "spray": np.zeros(fleet["p"].shape[:2], dtype=int)})
+    env.close()
+
+
+def _warm_up_order(worker: str | None) -> list:
+    """What compiles the world's step and the built-in planners (and the batched env), in this
+    worker's order: odd workers take the missions backwards, so two workers compile different
+    kernels at once (tests/shared_compile.py makes the other one load them)."""
+    runs = [_mission(path, method, engine)
+            for path in (None, DATA / "resources_small.toml")
             for method in ("MSCIDC", "OMS-DFC")
             for engine in ("compiled", "python")]   # the compiled loop; planner.step + World.step
     index = int(worker[2:]) if worker and worker[2:].isdigit() else 0
-    return runs[::-1] if index % 2 else runs
+    if index % 2:
+        runs = runs[::-1]
+        return runs[:2] + [_batch_env_step] + runs[2:]
+    return runs + [_batch_env_step]
 
 
 def pytest_sessionstart(session):
@@ -62,7 +89,5 @@ def pytest_sessionstart(session):
         return
     import shared_compile
     shared_compile.install()
-    from mission.link.runner import run_mission
-    from vehicle_sim.scenario import load_scenario
-    for path, method, engine in _warm_up_order(worker):
-        run_mission(load_scenario(path), method, None, 1, time_cap_s=3.0, engine=engine)
+    for warm_up in _warm_up_order(worker):
+        warm_up()
