@@ -34,16 +34,60 @@ def small():
     return load_scenario(DATA / "small.toml")
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _numba_kernels_compiled():
+def _mission(path: Path | None, method: str, engine: str):
+    def run():
+        from mission.link.runner import run_mission
+        from vehicle_sim.scenario import load_scenario
+        run_mission(load_scenario(path), method, None, 1, time_cap_s=3.0, engine=engine)
+    return run
+
+
+def _batch_env_step():
+    """The batched env's kernel (mission/env/batch.py, ~9 CPU s cold): compiled by the second
+    worker while the first is still on MSCIDC's tick, which the second would otherwise wait for."""
+    try:
+        from mission.env import BatchFireEnv
+    except ImportError:                  # the env extra is not installed: its tests skip too
+        return
+    import numpy as np
+    from vehicle_sim.scenario import load_scenario
+    env = BatchFireEnv(2, load_scenario(), time_cap_s=3.0)
+    fleet, _ = env.reset(seed=[1, 2])
+    env.step({"p_ref": fleet["p"].copy(), "v_ff": np.zeros_like(fleet["p"]),
+              "spray": np.zeros(fleet["p"].shape[:2], dtype=int)})
+    env.close()
+
+
+def _warm_up_order(worker: str | None) -> list:
+    """What compiles the world's step and the built-in planners (and the batched env), in this
+    worker's order: odd workers take the missions backwards, so two workers compile different
+    kernels at once (tests/shared_compile.py makes the other one load them)."""
+    runs = [_mission(path, method, engine)
+            for path in (None, DATA / "resources_small.toml")
+            for method in ("MSCIDC", "OMS-DFC")
+            for engine in ("compiled", "python")]   # the compiled loop; planner.step + World.step
+    index = int(worker[2:]) if worker and worker[2:].isdigit() else 0
+    if index % 2:
+        runs = runs[::-1]
+        return runs[:2] + [_batch_env_step] + runs[2:]
+    return runs + [_batch_env_step]
+
+
+def pytest_sessionstart(session):
     """Compile (or load from numba's cache) the world's step and the built-in planners once per
     test process, before any test starts a wall clock.  The real-time tests start `swarmfire sim`,
     `sense` and `mission` processes that load the same cache; on a cold cache (a first run, CI)
     each would otherwise compile for tens of CPU seconds inside its test's wall-time limit (the
-    companion recipe once ran out of its 60 s so).  Warm, this costs about a second."""
-    from mission.link.runner import run_mission
-    from vehicle_sim.scenario import load_scenario
-    for scn in (load_scenario(), load_scenario(DATA / "resources_small.toml")):
-        for method in ("MSCIDC", "OMS-DFC"):
-            for engine in ("compiled", "python"):    # the compiled loop; planner.step + World.step
-                run_mission(scn, method, None, 1, time_cap_s=3.0, engine=engine)
+    companion recipe once ran out of its 60 s so).  Warm, this costs about a second.
+
+    A session hook, not a fixture: a fixture's set-up counts in its test's --timeout (300 s), and
+    a cold compile at a fifth of a core (a loaded machine) once ran past it and errored every
+    test of both workers.  The xdist controller runs no test, so it compiles nothing."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    config = session.config
+    if worker is None and (getattr(config.option, "numprocesses", None) or config.option.collectonly):
+        return
+    import shared_compile
+    shared_compile.install()
+    for warm_up in _warm_up_order(worker):
+        warm_up()
