@@ -106,8 +106,10 @@ def test_a_repelled_swarm_flies_one_leg_away_from_the_fire(paper_scn, seed, dist
     side = np.array([-to_fire[1], to_fire[0]])
     p[3:] = centre1 + np.outer([-1.0, 0.0, 1.0], side) * 100.0 * spread
     obs = _observe(0.0, p, np.zeros_like(p), phys, n_f)
-    join(0, 0, 0.0, pl.S, pl.V, pl.F)
-    fire_update(0, pl.F, seen(obs))
+    S, V, F = pl.S, pl.V, pl.F
+    join(0, 0, 0.0, F.nfs, F.fsw, F.detected_at, S.fire, S.repel_phi, S.bounds, V.role, V.fire_of)
+    o = seen(obs)
+    fire_update(0, (F.centre, F.a, F.b, F.theta), (o.fire_centre, o.fire_a, o.fire_b, o.fire_theta))
     T_s = float(obs.T[3:].max())
     phi0 = cone_half_angle(T_s, prm.k_phi, prm.k_e)
     limit = np.pi / 2 - phi0 - 0.05                  # every cone angle > 90 deg from the fire
