@@ -14,7 +14,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from mission.link.runner import MissionSetup, run_mission
@@ -84,6 +84,7 @@ def paper_scn():
 
 
 @settings(max_examples=12, derandomize=True)
+@example(seed=449, dist=373.0, bearing=0.0, approach=1.0, spread=0.0)   # 5.0 m turn-around
 @given(seed=st.integers(0, 2**31 - 1), dist=st.floats(120.0, 540.0),
        bearing=st.floats(-np.pi, np.pi), approach=st.floats(-1.0, 1.0),
        spread=st.floats(0.0, 1.0))
@@ -94,7 +95,7 @@ def test_a_repelled_swarm_flies_one_leg_away_from_the_fire(paper_scn, seed, dist
     within which every search angle of the repulsion cone (eq 15, phi0 of eq 16 at the swarm's
     T_s) points away from the fire: then the repulsion begins once, its heading and destination
     do not change until the leader reaches that destination, the leader's distance to the fire
-    does not fall over the leg (but for its turn-around, a few metres), and no member's falls
+    does not fall over the leg (but for its turn-around: at most its speed toward the fire / lambda, eq 5), and no member's falls
     by more than the local attraction's 0.9 r_s below the leader's at the start."""
     phys, prm, pl = _setup(paper_scn, seed)
     n_f = prm.n_fires
@@ -124,6 +125,11 @@ def test_a_repelled_swarm_flies_one_leg_away_from_the_fire(paper_scn, seed, dist
     assert pl.S.repel_n[1, 0] == 1 and np.isfinite(pl.S.repel_phi[1])     # the repulsion begins
     phi, dest, lead = pl.S.repel_phi[1], pl.S.dest[1].copy(), pl.S.leader[1]
     d0 = float(np.hypot(*(p[lead] - C)))
+    # the turn-around: under eq 5 (first-order velocity, pole lambda) a velocity v_r0 toward the
+    # fire decays with the reference pointing away, so it carries the leader at most v_r0 / lambda
+    # nearer (10 m at cruise head-on); 1 m more for the path's curvature around the centre
+    toward = (C - p[lead]) / d0
+    turn_m = max(float(v[lead] @ toward), 0.0) / phys.lam + 1.0
     lowest_leader, lowest_member = d0, d0
     for tick in range(1, 2000):
         p, v = _fly(phys, cmd, p, v)
@@ -137,10 +143,11 @@ def test_a_repelled_swarm_flies_one_leg_away_from_the_fire(paper_scn, seed, dist
         lowest_member = min(lowest_member, float(r.min()))
     else:
         pytest.fail("the repulsion leg did not end in 2000 s")
-    # the leg ended at its waypoint: counted as flown, the leader there, no second repulsion
-    assert pl.S.repel_n[1, 0] == 1 and pl.S.repel_n[1, 1] == 1
+    # the leg ended at its waypoint: counted as flown, the leader there; a second repulsion can
+    # only have begun at that end (a short leg whose end is still in the band: the rule allows it)
+    assert pl.S.repel_n[1, 1] == 1 and pl.S.repel_n[1, 0] in (1, 2)
     assert np.hypot(*(p[lead] - dest)) < prm.waypoint_tolerance_m
-    assert lowest_leader >= d0 - 5.0
+    assert lowest_leader >= d0 - turn_m
     assert lowest_member >= d0 - 0.9 * prm.swarm_radius_m
 
 
