@@ -15,7 +15,6 @@ from mission.env.objective import ObjectiveWeights, objective, quench_times  # n
 from mission.link.runner import run_mission  # noqa: E402
 from vehicle_sim.scenario import ScenarioError, load_scenario  # noqa: E402
 
-from conftest import DATA  # noqa: E402
 
 MAX_STEPS = 21_600                 # the paper scenario's time cap in planner periods
 

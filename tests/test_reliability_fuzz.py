@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
 
 from fuzzing import DIALECT, TRIED, datagrams, soak_examples
 from sitl_helpers import ACCEPTED, Gcs, small_scenario, start_sim
@@ -29,7 +29,6 @@ SRC = ("127.0.0.1", 40999)
 # -- the three inputs, each through its own datagram path ---------------------------------------
 @pytest.fixture(scope="module")
 def vehicle_input():
-    from vehicle_sim.sitl import Sim
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     sink.setblocking(False)

@@ -3,7 +3,6 @@ target systems, and commands/setpoints a vehicle must refuse while it keeps its 
 from __future__ import annotations
 
 import math
-import socket
 import time
 
 import pytest

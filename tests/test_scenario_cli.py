@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from mission.cli import main
-from mission.lab.experiment import plan_jobs, run_experiment, summarise, format_tables, read_runs
+from mission.lab.experiment import plan_jobs, run_experiment, format_tables, read_runs
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
 from conftest import DATA

@@ -3,10 +3,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Callable, NamedTuple
+from typing import TYPE_CHECKING, Callable, NamedTuple
 
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import Scenario, ScenarioError
+
+if TYPE_CHECKING:             # the annotation only: resources imports this module
+    from mission.planner.resources import ResourcePolicyParams
 
 __all__ = ["PlannerParams", "TickParams", "tick_params", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS", "DFC_RULES", "OMS_VARIANTS",
            "REPULSION"]
