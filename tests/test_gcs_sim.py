@@ -170,29 +170,28 @@ def _free_port() -> int:
 
 @pytest.mark.slow
 def test_250_vehicles_swarmfire_sim_and_gcs_subprocesses(tmp_path):
-    """The two commands as a user runs them: every vehicle in the GCS summary."""
+    """The two commands as a user runs them: every vehicle in the GCS summary.  The simulator is
+    up (its "Ctrl-C to stop." line) before the ground station's 12 wall seconds begin: once the
+    GCS started first and a loaded machine took its whole window to start 250 vehicles (the
+    summary's fleet was empty)."""
+    from sitl_helpers import wait_line
+    from vehicle_sim.testing.ports import free_udp_block
     n = 250
     gcs_port = _free_port()
     env = dict(os.environ, MAVLINK20="1")
     summary = tmp_path / "summary.json"
-    gcs = subprocess.Popen([sys.executable, "-m", "mission.cli", "gcs", "--listen",
-                            f"127.0.0.1:{gcs_port}", "--summary", str(summary), "--quiet",
-                            "--duration", "12"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True, env=env)
-    sim = None
+    sim = gcs = None
     try:
-        assert "listening" in gcs.stdout.readline()
-        for _ in range(20):
-            base = int(np.random.default_rng().integers(20000, 59000))
-            sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim", "--vehicles",
-                                    str(n), "--base-port", str(base), "--airborne", "--gcs-out",
-                                    f"127.0.0.1:{gcs_port}", "--duration", "15"],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                   env=env)
-            time.sleep(1.0)
-            if sim.poll() is None:
-                break
-        out, err = gcs.communicate(timeout=60)
+        sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim", "--vehicles", str(n),
+                                "--base-port", str(free_udp_block(n)), "--airborne", "--gcs-out",
+                                f"127.0.0.1:{gcs_port}", "--duration", "180"],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        wait_line(sim, "Ctrl-C to stop.", 120)
+        gcs = subprocess.Popen([sys.executable, "-m", "mission.cli", "gcs", "--listen",
+                                f"127.0.0.1:{gcs_port}", "--summary", str(summary), "--quiet",
+                                "--duration", "12"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=env)
+        out, err = gcs.communicate(timeout=90)
         assert gcs.returncode == 0, err
         s = json.loads(summary.read_text())
         assert [r["sysid"] for r in s["fleet"]] == list(range(1, n + 1))
