@@ -131,7 +131,8 @@ class FaultProxy(LoopThread):
         self.gcs_in: socket.socket | None = None
         self.gcs_dest = None
         self._by_vehicle_port: dict[int, _Vehicle] = {}
-        self._settles: list[threading.Event] = []     # settle() calls waiting for a round
+        self._settles: dict[int, threading.Event] = {}   # settle() calls waiting, by token
+        self._settle_tokens = itertools.count()
         # settle()'s doorbell: a datagram on it wakes the loop out of its select at once
         self._bell_rx, self._bell_tx = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
         self._bell_rx.setblocking(False)
@@ -220,29 +221,34 @@ class FaultProxy(LoopThread):
         if the thread did not answer within ``wall_s`` (it is stopped, or the machine stalls)."""
         if self._thread is None:
             return True
-        done = threading.Event()
-        self._settles.append(done)
+        token, done = next(self._settle_tokens), threading.Event()
+        self._settles[token] = done
         try:
-            self._bell_tx.send(b"s")
+            self._bell_tx.send(token.to_bytes(8, "little"))
+            return done.wait(wall_s)
         except OSError:
             return False
-        return done.wait(wall_s)
+        finally:
+            self._settles.pop(token, None)
 
     def _answer_settles(self) -> None:
-        """The bell rang: every datagram queued before each waiting settle() began is on a
-        socket now; one more non-blocking read of them all answers those calls."""
+        """The bell rang: each token read was sent after its caller's datagrams had reached the
+        proxy's sockets, so one more non-blocking read of them all answers those calls (by
+        token: a call that rings while this runs is answered by the next ring, never lost)."""
+        tokens = []
         for _ in range(MAX_DATAGRAMS_PER_WAKE):
             try:
-                self._bell_rx.recv(16)
+                tokens.append(int.from_bytes(self._bell_rx.recv(16), "little"))
             except (BlockingIOError, InterruptedError):
                 break
-        waiting, self._settles[:] = list(self._settles), []
         for key, _ in self._sel.select(0):
             if key.data[0] != "bell":
                 self._read(key.data, key.fileobj, time.monotonic())
         self._release(time.monotonic())
-        for done in waiting:
-            done.set()
+        for token in tokens:
+            done = self._settles.get(token)
+            if done is not None:
+                done.set()
 
     def _read(self, tag, sock, now: float) -> None:
         kind, v = tag
