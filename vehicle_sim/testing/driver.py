@@ -1,27 +1,20 @@
 """The harness's own link to a fleet: the lockstep clock, the recorder, and the telemetry truth
 of a vehicle in another process.
 
-One UDP socket, bound on 127.0.0.1, is the simulator's ``--gcs-out`` (``Sim(gcs_out=...)``):
-every frame every vehicle sends reaches it once, whoever it was for (streams, answers to the
-code under test, STATUSTEXTs, the lockstep tick observation).  It is read, per vehicle (told
-apart by source port), to
+One UDP socket on 127.0.0.1 is the simulator's ``--gcs-out`` (``Sim(gcs_out=...)``): every frame
+every vehicle sends reaches it once, whoever it was for.  Per vehicle (told apart by source port)
+it writes the frames to the .tlog, keeps the last message of each type (``last``: the state of a
+vehicle in another process) and notes the tick of each LOCKSTEP_READY, which ``tick`` waits for.
 
-* writes the frames to that vehicle's .tlog (``tlog.TlogWriter``) when recording;
-* keeps the last message of each type and every STATUSTEXT (``last``, ``texts``): the state of
-  a vehicle run as a separate process, where the simulator's objects cannot be read;
-* notes the tick of each LOCKSTEP_READY, which ``step`` waits for.
+In real time a thread reads it without pause (the vehicles stream on their own clock).  In
+lockstep the caller's thread reads it when it needs to (``tick``, ``pump``, ``close``): between
+two ticks the vehicles send only answers and a once-a-wall-second repeat, which the socket's 4 MB
+buffer holds, and a tick then costs one thread hand-over less, which on a loaded machine is most
+of a tick's wall time.
 
-Who reads it: in real time a thread, without pause (the vehicles stream on their own clock).
-In lockstep the caller's thread, when it needs to (``tick`` until every LOCKSTEP_READY is in,
-``pump`` before a subprocess fleet's state is read, ``close``): between two ticks the vehicles
-send only answers and a once-a-wall-second repeat, which the socket's 4 MB buffer holds, and a
-tick then costs one thread hand-over less (the simulator's thread -> the test's, rather than
-simulator -> reader -> test), which on a loaded machine is most of a tick's wall time.
-
-``step`` sends LOCKSTEP_TICK from the same socket, so the vehicles answer the clock where they
-stream anyway (a peer that is also ``--gcs-out`` gets every frame once, ``Vehicle.destinations``).
-The harness never sends a HEARTBEAT: it is no ground station, and the GCS failsafe of the code
-under test is not kept away by it (system id ``HARNESS_SYSID``, not ArduPilot's SYSID_MYGCS 255).
+``tick`` sends LOCKSTEP_TICK from the same socket (a peer that is also ``--gcs-out`` gets every
+frame once, ``Vehicle.destinations``).  The harness never sends a HEARTBEAT: it is no ground
+station, and keeps no GCS failsafe away (system ``HARNESS_SYSID``, not SYSID_MYGCS 255).
 """
 from __future__ import annotations
 
@@ -30,20 +23,27 @@ import threading
 import time
 
 from vehicle_sim.protocol import MSG_LOCKSTEP_READY, sysid_of
-from vehicle_sim.protocol.loop import close_registered, udp_socket
+from vehicle_sim.protocol.loop import close_registered, datagrams, udp_socket
 
-__all__ = ["Driver", "HARNESS_SYSID", "ClockError", "split_frames"]
+__all__ = ["Driver", "HARNESS_SYSID", "ClockError", "split_frames", "robust_parser"]
 
 # What the driver decodes (the rest is only split into frames for the .tlog): the clock and what
 # a subprocess fleet's ``state`` reads.  Decoding every frame in Python tripled a test's time.
-DECODED = frozenset((0, 30, 32, 33, 147, 253, MSG_LOCKSTEP_READY))   # HEARTBEAT, ATTITUDE,
-#  LOCAL_POSITION_NED, GLOBAL_POSITION_INT, BATTERY_STATUS, STATUSTEXT, LOCKSTEP_READY
-# In process the state is read from the simulator's objects: the clock and the texts suffice.
-DECODED_INPROCESS = frozenset((253, MSG_LOCKSTEP_READY))
+DECODED = frozenset((0, 30, 32, 33, 147, MSG_LOCKSTEP_READY))   # HEARTBEAT, ATTITUDE,
+#  LOCAL_POSITION_NED, GLOBAL_POSITION_INT, BATTERY_STATUS, LOCKSTEP_READY
+# In process the state is read from the simulator's objects: the clock suffices.
+DECODED_INPROCESS = frozenset((MSG_LOCKSTEP_READY,))
 MAVLINK2_STX, MAVLINK2_HEADER, SIGNATURE_LEN = 0xFD, 10, 13
-
+HOST = "127.0.0.1"
 HARNESS_SYSID = 253          # clear of the vehicles (1..250), the mission layer (251), a GCS (255)
 HARNESS_COMPONENT = 240      # MAV_COMP_ID_UDP_BRIDGE: a link, not a ground station
+
+
+def robust_parser(dialect):
+    """A pymavlink parser of ``dialect`` that skips bad bytes instead of raising."""
+    parser = dialect.MAVLink(None)
+    parser.robust_parsing = True
+    return parser
 
 
 def split_frames(data: bytes, parser, decoded=frozenset()) -> tuple[list, list]:
@@ -72,24 +72,18 @@ class ClockError(RuntimeError):
 
 
 class Driver:
-    def __init__(self, vehicle_ports: list[int], dialect, tlogs=None, host: str = "127.0.0.1",
-                 reader_thread: bool = True, decoded=DECODED):
+    def __init__(self, vehicle_ports: list[int], dialect, tlogs=None, reader_thread: bool = True,
+                 decoded=DECODED):
         self.n = len(vehicle_ports)
-        self.host = host
-        self.addrs = [(host, p) for p in vehicle_ports]
+        self.addrs = [(HOST, p) for p in vehicle_ports]
         self._by_port = {p: i for i, p in enumerate(vehicle_ports)}
-        self.sock = udp_socket((host, 0), rcvbuf=1 << 22)
+        self.sock = udp_socket((HOST, 0), rcvbuf=1 << 22)
         self.port = self.sock.getsockname()[1]
         self.mav = dialect.MAVLink(None, srcSystem=HARNESS_SYSID, srcComponent=HARNESS_COMPONENT)
-        self.parsers = []
-        for _ in range(self.n):
-            p = dialect.MAVLink(None)
-            p.robust_parsing = True
-            self.parsers.append(p)
+        self.parsers = [robust_parser(dialect) for _ in range(self.n)]
         self.decoded = frozenset(decoded)
-        self.tlogs = list(tlogs) if tlogs is not None else [None] * self.n
+        self.tlogs = tlogs or [None] * self.n
         self.last: list[dict] = [{} for _ in range(self.n)]
-        self.texts: list[list[str]] = [[] for _ in range(self.n)]
         self.batteries: list[dict] = [{} for _ in range(self.n)]   # BATTERY_STATUS by id
         self.time_boot_ms = [0] * self.n
         self.ready_tick = [-1] * self.n
@@ -118,19 +112,11 @@ class Driver:
         if wait_s > 0 and not self._sel.select(wait_s):
             return True
         with self._io:
-            for _ in range(4096):
-                try:
-                    data, addr = self.sock.recvfrom(65536)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:
-                    if self._stop.is_set() or self.sock.fileno() == -1:
-                        return False
-                    continue
+            for data, addr in datagrams(self.sock, 4096, skip_errors=True):
                 i = self._by_port.get(addr[1])
                 if i is not None:
                     self._datagram(i, data)
-        return True
+        return self.sock.fileno() != -1
 
     def _wait(self, left_s: float) -> None:
         """Until something new was read (or ``left_s``): the reader thread's notification, or
@@ -150,17 +136,12 @@ class Driver:
             return
         if self.tlogs[i] is not None:
             self.tlogs[i].write_frames(frames)
-        last, texts = self.last[i], self.texts[i]
         ready = None
         for m in msgs:
             name = m.get_type()
-            last[name] = m
-            tb = getattr(m, "time_boot_ms", None)
-            if tb is not None and tb > self.time_boot_ms[i]:
-                self.time_boot_ms[i] = tb
-            if name == "STATUSTEXT":
-                texts.append(m.text)
-            elif name == "LOCKSTEP_READY":
+            self.last[i][name] = m
+            self.time_boot_ms[i] = max(self.time_boot_ms[i], getattr(m, "time_boot_ms", 0))
+            if name == "LOCKSTEP_READY":
                 ready = m.tick
             elif name == "BATTERY_STATUS":
                 self.batteries[i][m.id] = m
@@ -191,27 +172,24 @@ class Driver:
 
     def tick(self, tick: int, instances, wall_s: float = 60.0) -> None:
         """LOCKSTEP_TICK ``tick`` to each vehicle of ``instances``; wait until each has said
-        LOCKSTEP_READY ``tick + 1`` (it flew the period and sent its observation)."""
-        for i in instances:
-            msg = self.mav.lockstep_tick_encode(sysid_of(i), 1, tick)
-            self.sock.sendto(msg.pack(self.mav), self.addrs[i])
+        LOCKSTEP_READY ``tick + 1`` (it flew the period and sent its observation).  A tick is
+        resent once a wall second to a vehicle still late (a lost datagram: a fault, or a full
+        buffer)."""
         deadline = time.monotonic() + wall_s
-        resent = time.monotonic() + 1.0
+        late, resend = list(instances), 0.0
         with self.cond:
-            while True:
-                late = [i for i in instances if self.ready_tick[i] < tick + 1]
-                if not late:
-                    return
+            while late:
                 now = time.monotonic()
                 if now > deadline:
                     raise ClockError(f"lockstep tick {tick}: no LOCKSTEP_READY {tick + 1} from "
                                      f"vehicles {late} within {wall_s:g} s wall")
-                if now > resent:                # a lost datagram (a fault, or a full buffer)
-                    resent = now + 1.0
+                if now >= resend:
+                    resend = now + 1.0
                     for i in late:
                         msg = self.mav.lockstep_tick_encode(sysid_of(i), 1, tick)
                         self.sock.sendto(msg.pack(self.mav), self.addrs[i])
                 self._wait(min(0.2, deadline - now))
+                late = [i for i in late if self.ready_tick[i] < tick + 1]
 
     def wake(self, addr) -> None:
         """A datagram to ``addr`` (a loop waiting in ``select`` returns at once): a frame
@@ -225,7 +203,7 @@ class Driver:
     def close(self) -> None:
         self._stop.set()
         if self._thread is not None:
-            self.wake((self.host, self.port))   # our own reader: it stops without its timeout
+            self.wake((HOST, self.port))        # our own reader: it stops without its timeout
             if self._thread.is_alive() and self._thread is not threading.current_thread():
                 self._thread.join(5.0)
         else:

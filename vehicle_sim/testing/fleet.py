@@ -1,17 +1,13 @@
 """``Fleet``: N simulated vehicles for one test, their clock, their truth, their faults.
 
-A fleet is started in this process (``process="inprocess"``: a ``vehicle_sim.sitl.Sim`` on a
-background thread) or as a child process (``process="subprocess"``: ``python -m
-vehicle_sim.cli.sim``), on ports from the project's allocator (``testing.ports``), with the
-harness's ``Driver`` as the simulator's ``--gcs-out``.  Its clock is
-
-* ``"lockstep"``: the world moves only when the test says so, one planner period
-  (``[simulation] planner_dt_s``) per ``step()``; between steps the vehicles still answer every
-  command, parameter and mode request at once, with the world frozen.  Same test, same result.
-* ``"realtime"``: the simulator's own clock at ``speedup`` x real time.
-
-``close()`` stops every thread, socket and process the fleet started and then checks it
-(``leaks()``): a leak raises ``LeakError``.
+A fleet runs in this process (``process="inprocess"``: a ``vehicle_sim.sitl.Sim`` on a background
+thread) or in a child process (``"subprocess"``: ``python -m vehicle_sim.cli.sim``), on ports
+from ``testing.ports``, with the harness's ``Driver`` as the simulator's ``--gcs-out``.  Its
+clock is ``"lockstep"`` (the world moves one planner period, ``[simulation] planner_dt_s``, per
+``step()``; between steps the vehicles still answer at once, with the world frozen: same test,
+same result) or ``"realtime"`` (the simulator's own clock at ``speedup`` x real time).
+``close()`` stops every thread, socket and process the fleet started and checks it (``leaks()``:
+``LeakError``).  docs/testing.md is the guide.
 """
 from __future__ import annotations
 
@@ -31,7 +27,7 @@ from vehicle_sim.testing.common import (
     DEFAULT_WORLD, Connection, LeakError, VehicleState, WaitTimeout, mode_name,
 )
 from vehicle_sim.testing.driver import (
-    DECODED, DECODED_INPROCESS, ClockError, Driver, split_frames,
+    DECODED, DECODED_INPROCESS, ClockError, Driver, robust_parser, split_frames,
 )
 from vehicle_sim.testing.ports import free_udp_block
 from vehicle_sim.testing.tlog import TlogWriter
@@ -44,6 +40,7 @@ PROCESSES = ("inprocess", "subprocess")
 START_WALL_S = 30.0          # bound on a fleet's start (a first numba load is ~2 s of it)
 TICK_WALL_S = 60.0           # wall bound on one lockstep tick (every live vehicle answers)
 FIRST_TICK_WALL_S = 600.0    # the first: it may wait for a cold numba compile of the world
+PORT_TRIES = 20              # blocks tried when another process takes a port of one first
 
 
 @functools.lru_cache(maxsize=16)
@@ -52,6 +49,18 @@ def _load_scenario(path: str, mtime_ns):
     fleet per test; the simulator only reads its scenario)."""
     from vehicle_sim.scenario import load_scenario
     return load_scenario(path)
+
+
+def _scenario(scenario):
+    from vehicle_sim.scenario import Scenario
+    if isinstance(scenario, Scenario):
+        return scenario
+    path = Path(DEFAULT_WORLD if scenario is None else scenario).resolve()
+    try:
+        stamp = path.stat().st_mtime_ns
+    except OSError:
+        stamp = None                    # load_scenario names the problem
+    return _load_scenario(str(path), stamp)
 
 
 class Fleet:
@@ -71,152 +80,133 @@ class Fleet:
         self.lockstep = clock == "lockstep"
         self.seed = int(seed)
         self.dialect = load_dialect()
-        self.scenario = self._scenario(scenario)
-        area = self.scenario.section("area")
-        self.home = (area.float("home_lat_deg"), area.float("home_lon_deg"), area.float("home_alt_m"))
-        sim_sec = self.scenario.section("simulation")
-        self.tick_s = sim_sec.float("planner_dt_s") if self.lockstep else sim_sec.float("physics_dt_s")
+        self.scenario = _scenario(scenario)
+        area, sim_sec = self.scenario.section("area"), self.scenario.section("simulation")
+        self.home = (area.float("home_lat_deg"), area.float("home_lon_deg"),
+                     area.float("home_alt_m"))
+        self.tick_s = sim_sec.float("planner_dt_s" if self.lockstep else "physics_dt_s")
         self.record_dir = None if record_dir is None else Path(record_dir)
         self.sim = None
         self.proc: subprocess.Popen | None = None
         self.proxy = None
         self.driver: Driver | None = None
         self.tlogs: list[TlogWriter] = []
+        self.log_path: Path | None = None       # a subprocess fleet's stdout and stderr
         self._gcs: list = []
         self._tick = 0
         self._tick_hooks: list = []
         self._dead: set[int] = set()
         self._owned_sockets: list = []
         self._owned_threads: list = []
-        self._log_path: Path | None = None
         self._closed = False
-        kw = dict(fires=fires, start_positions=start_positions, airborne=airborne,
-                  fail_at=fail_at or {})
+        options = dict(fire_sensing=fires, start_positions=start_positions, airborne=airborne,
+                       fail_at=fail_at or {})
         try:
-            self._start(link_faults, kw)
+            self._start(link_faults, options)
         except BaseException:
             self.close(check=False)
             raise
 
     # -- start -----------------------------------------------------------------------------
-    @staticmethod
-    def _scenario(scenario):
-        from vehicle_sim.scenario import Scenario
-        if isinstance(scenario, Scenario):
-            return scenario
-        path = Path(DEFAULT_WORLD if scenario is None else scenario).resolve()
-        try:
-            stamp = path.stat().st_mtime_ns
-        except OSError:
-            stamp = None                    # load_scenario names the problem
-        return _load_scenario(str(path), stamp)
-
-    def _start(self, link_faults: bool, kw: dict) -> None:
+    def _start(self, link_faults: bool, options: dict) -> None:
         if self.record_dir is not None:
             self.tlogs = [TlogWriter(self.record_dir / f"vehicle{i}.tlog") for i in range(self.n)]
-        for attempt in range(20):
+        inprocess = self.process == "inprocess"
+        for attempt in range(PORT_TRIES):
             self.base_port = free_udp_block(self.n)
-            ports = [port_of(i, self.base_port) for i in range(self.n)]
-            self.driver = Driver(ports, self.dialect, self.tlogs or None,
-                                 reader_thread=not self.lockstep,
-                                 decoded=DECODED_INPROCESS if self.process == "inprocess" else DECODED)
+            self.driver = Driver([port_of(i, self.base_port) for i in range(self.n)], self.dialect,
+                                 self.tlogs, reader_thread=not self.lockstep,
+                                 decoded=DECODED_INPROCESS if inprocess else DECODED)
             try:
-                if self.process == "inprocess":
-                    self._start_inprocess(kw)
+                if inprocess:
+                    self._start_inprocess(options)
                 else:
-                    self._start_subprocess(kw)
+                    self._start_subprocess(options)
                 self.driver.wait_heard(range(self.n), START_WALL_S, gone=lambda: (
                     self.proc is not None and self.proc.poll() is not None))
                 break
             except (OSError, ClockError) as exc:
                 # a port of the block was taken between the probe and the bind (another
                 # worker): a new block.  A subprocess says so in its log and exits.
-                if attempt == 19 or not (isinstance(exc, OSError) or self._port_clash()):
+                clash = isinstance(exc, OSError) or self._port_clash()
+                if attempt == PORT_TRIES - 1 or not clash:
                     raise
                 self._stop_vehicles()
                 self.driver.close()
         self.front_base = self.base_port
         if link_faults:
             from vehicle_sim.sitl.faults import FaultProxy
-            for attempt in range(20):       # the same race as above, for the proxy's block
+            for attempt in range(PORT_TRIES):   # the same race, for the proxy's block
                 self.front_base = free_udp_block(self.n)
                 try:
                     self.proxy = FaultProxy(self.n, self.base_port, self.front_base,
                                             seed=self.seed, time_scale=self.speedup).start()
                     break
                 except OSError:
-                    if attempt == 19:
+                    if attempt == PORT_TRIES - 1:
                         raise
 
     def _port_clash(self) -> bool:
-        if self.proc is None or self.proc.poll() is None or self._log_path is None:
+        if self.proc is None or self.proc.poll() is None or self.log_path is None:
             return False
         try:
-            return "cannot open the vehicles' UDP ports" in self._log_path.read_text()
+            return "cannot open the vehicles' UDP ports" in self.log_path.read_text()
         except OSError:
             return False
 
-    def _start_inprocess(self, kw: dict) -> None:
+    def _start_inprocess(self, options: dict) -> None:
         from vehicle_sim.sitl import Sim
         self.sim = Sim(self.scenario, self.n, seed=self.seed, speedup=self.speedup,
                        lockstep=self.lockstep, base_port=self.base_port,
                        gcs_out=("127.0.0.1", self.driver.port), autopilot=self.autopilots,
-                       fire_sensing=kw["fires"], start_positions=kw["start_positions"],
-                       airborne=kw["airborne"], fail_at=kw["fail_at"], dialect=self.dialect)
+                       dialect=self.dialect, **options)
         if self.tlogs:
-            self._record_uplink()
+            # what each vehicle receives goes to its .tlog too: the frames as the vehicle
+            # parsed them, after the fault proxy
+            datagram, tlogs = self.sim._datagram, self.tlogs
+            parsers = [robust_parser(self.dialect) for _ in range(self.n)]
+
+            def recording(v, data, addr):
+                datagram(v, data, addr)
+                tlogs[v.instance].write_frames(split_frames(data, parsers[v.instance])[0])
+            self.sim._datagram = recording
         self.sim.start()
         self.driver.wake(("127.0.0.1", self.sim.vehicles[0].port))   # its first beat: now
 
-    def _record_uplink(self) -> None:
-        """What each vehicle receives goes to its .tlog too (in process only: the frames as the
-        vehicle parsed them, after the fault proxy)."""
-        sim, tlogs, datagram = self.sim, self.tlogs, self.sim._datagram
-
-        def recording(v, data, addr):
-            datagram(v, data, addr)
-            tlogs[v.instance].write_frames(split_frames(data, self._uplink_parsers[v.instance])[0])
-        self._uplink_parsers = []
-        for _ in range(self.n):
-            p = self.dialect.MAVLink(None)
-            p.robust_parsing = True
-            self._uplink_parsers.append(p)
-        sim._datagram = recording
-
-    def _start_subprocess(self, kw: dict) -> None:
-        if kw["start_positions"] is not None or kw["airborne"]:
+    def _start_subprocess(self, options: dict) -> None:
+        if options["start_positions"] is not None or options["airborne"]:
             raise ValueError("start_positions and airborne are in-process options of the testing "
                              "API (swarmfire sim has --start-positions JSON and --airborne)")
         path = getattr(self.scenario, "path", None)
         if not path or not Path(path).is_file():
             raise ValueError("a subprocess fleet needs a scenario file (got a Scenario built in "
                              "memory)")
-        cmd = ["--scenario", str(path), "--vehicles", str(self.n), "--autopilot", ",".join(self.autopilots),
-               "--seed", str(self.seed), "--base-port", str(self.base_port),
-               "--gcs-out", f"127.0.0.1:{self.driver.port}"]
+        cmd = ["--scenario", str(path), "--vehicles", str(self.n),
+               "--autopilot", ",".join(self.autopilots), "--seed", str(self.seed),
+               "--base-port", str(self.base_port), "--gcs-out", f"127.0.0.1:{self.driver.port}"]
         cmd += ["--lockstep"] if self.lockstep else ["--speedup", repr(self.speedup)]
-        if not kw["fires"]:
+        if not options["fire_sensing"]:
             cmd.append("--no-fire-sensing")
-        for i, t in kw["fail_at"].items():
+        for i, t in options["fail_at"].items():
             cmd += ["--fail", f"{int(i)}@{float(t)!r}"]
         log_dir = self.record_dir or Path(tempfile.gettempdir())
         log_dir.mkdir(parents=True, exist_ok=True)
-        self._log_path = log_dir / f"swarmfire-sim-{os.getpid()}-{self.base_port}.log"
+        self.log_path = log_dir / f"swarmfire-sim-{os.getpid()}-{self.base_port}.log"
         from vehicle_sim.testing import forkserver
         if forkserver.enabled():            # forked from a warm parent (testing.forkserver)
-            self.proc = forkserver.server().spawn(cmd, str(self._log_path))
+            self.proc = forkserver.server().spawn(cmd, str(self.log_path))
             return
-        with open(self._log_path, "wb") as log:
+        with open(self.log_path, "wb") as log:
             self.proc = subprocess.Popen([sys.executable, "-m", "vehicle_sim.cli.sim", *cmd],
                                          stdin=subprocess.DEVNULL, stdout=log,
                                          stderr=subprocess.STDOUT)
 
     # -- what a client needs -----------------------------------------------------------------
     def connection(self, instance: int = 0) -> Connection:
-        port = port_of(instance, self.front_base)
         url = pymavlink_url(instance, self.front_base)
-        return Connection(instance, sysid_of(instance), port, self.autopilots[instance], url,
-                          mavsdk_url(instance, self.front_base), url, url)
+        return Connection(instance, sysid_of(instance), port_of(instance, self.front_base),
+                          self.autopilots[instance], url, mavsdk_url(instance, self.front_base),
+                          url, url)
 
     @property
     def connections(self) -> list[Connection]:
@@ -226,9 +216,8 @@ class Fleet:
         """A ground-station link to vehicle ``instance`` with autotest-style helpers
         (``testing.gcs.Gcs``), closed with the fleet."""
         from vehicle_sim.testing.gcs import Gcs
-        g = Gcs(self, instance, **kw)
-        self._gcs.append(g)
-        return g
+        self._gcs.append(Gcs(self, instance, **kw))
+        return self._gcs[-1]
 
     # -- the clock -------------------------------------------------------------------------
     @property
@@ -259,8 +248,8 @@ class Fleet:
                 self.proxy.settle()
             # the first tick may compile the world's step (numba: tens of CPU seconds on a cold
             # cache, e.g. a first run or a test HOME without ~/.cache); later ticks take ms
-            self.driver.tick(self._tick, live, wall_s=FIRST_TICK_WALL_S if self._tick == 0
-                             else TICK_WALL_S)
+            self.driver.tick(self._tick, live,
+                             wall_s=FIRST_TICK_WALL_S if self._tick == 0 else TICK_WALL_S)
             self._tick += 1
         return self.sim_time_s
 
@@ -274,19 +263,20 @@ class Fleet:
                   poll=None):
         """Step (lockstep) or wait (real time) until ``predicate()`` is truthy; return it.
         Fails after ``sim_timeout_s`` simulated seconds with ``what``, the last ``value()`` (or
-        the predicate's last result) and the sim time.  ``poll()`` runs before each check."""
+        the predicate's last result) and the sim time.  ``poll()`` runs before each check.
+        The wall-clock backstop is generous, only against a hang."""
         t0 = self.sim_time_s
-        wall_end = time.monotonic() + self._wall_bound(sim_timeout_s)
-        last = None
-        for _ in range(10_000_000):
+        per_sim_s = 0.2 / self.tick_s if self.lockstep else 3.0 / self.speedup
+        wall_end = time.monotonic() + 30.0 + per_sim_s * sim_timeout_s
+        while True:
             if poll is not None:
                 poll()
             r = predicate()
             if r:
                 return r
-            last = value() if value is not None else r
             now_t = self.sim_time_s
             if now_t - t0 > sim_timeout_s or time.monotonic() > wall_end:
+                last = value() if value is not None else r
                 raise WaitTimeout(
                     f"timed out after {now_t - t0:.1f} s of sim time (limit {sim_timeout_s:g} s) "
                     f"waiting for {what or getattr(predicate, '__name__', 'predicate')}; "
@@ -295,13 +285,6 @@ class Fleet:
                 self.step(1)
             else:
                 time.sleep(0.005)
-        raise WaitTimeout(f"waiting for {what}: loop bound reached")
-
-    def _wall_bound(self, sim_s: float) -> float:
-        """The wall-clock backstop of a wait in sim time: generous, only against a hang."""
-        if self.lockstep:
-            return 30.0 + 0.2 * sim_s / self.tick_s
-        return 30.0 + 3.0 * sim_s / self.speedup
 
     def on_tick(self, hook) -> None:
         """Call ``hook()`` before each lockstep tick (a GCS link's heartbeats)."""
@@ -309,40 +292,42 @@ class Fleet:
 
     # -- the truth -------------------------------------------------------------------------
     def state(self, instance: int = 0) -> VehicleState:
-        if self.sim is not None:
-            return self._state_inprocess(instance)
-        return self._state_telemetry(instance)
-
-    def _state_inprocess(self, i: int) -> VehicleState:
-        sim = self.sim
-        v = next(u for u in sim.vehicles if u.instance == i)
+        if self.sim is None:
+            return self._state_telemetry(instance)
+        sim, v = self.sim, self._vehicle(instance)
         p, vel = sim.position(v), sim.velocity(v)
         custom = v.ap_mode if v.autopilot == "ardupilot" else v.mode
-        return VehicleState(i, v.autopilot, sim.t, float(p[1]), float(p[0]), float(v.alt_m),
-                            float(vel[1]), float(vel[0]), float(v.vz_mps),
+        return VehicleState(instance, v.autopilot, sim.t, float(p[1]), float(p[0]),
+                            float(v.alt_m), float(vel[1]), float(vel[0]), float(v.vz_mps),
                             mode_name(v.autopilot, custom), int(custom), bool(v.armed),
                             float(sim.battery_fraction(v)), float(sim.water_left_fraction(v)),
                             bool(v.spray_on), not v.failed)
 
     def _state_telemetry(self, i: int) -> VehicleState:
         self.driver.pump()
-        last = self.driver.last[i]
-        hb, lp = last.get("HEARTBEAT"), last.get("LOCAL_POSITION_NED")
+        hb, lp = self.driver.last[i].get("HEARTBEAT"), self.driver.last[i].get("LOCAL_POSITION_NED")
         ap = self.autopilots[i]
         custom = hb.custom_mode if hb is not None else 0
         packs = self.driver.batteries[i]      # BATTERY_STATUS by id: 0 battery, 1 water tank
         b, w = packs.get(0), packs.get(1)
         batt = b.battery_remaining / 100.0 if b is not None and b.battery_remaining >= 0 else math.nan
         water = w.battery_remaining / 100.0 if w is not None and w.battery_remaining >= 0 else None
-        return VehicleState(i, ap, self.driver.time_boot_ms[i] / 1000.0,
-                            lp.x if lp else math.nan, lp.y if lp else math.nan,
-                            -lp.z if lp else math.nan, lp.vx if lp else math.nan,
-                            lp.vy if lp else math.nan, -lp.vz if lp else math.nan,
+        pos_vel = (lp.x, lp.y, -lp.z, lp.vx, lp.vy, -lp.vz) if lp else (math.nan,) * 6
+        return VehicleState(i, ap, self.driver.time_boot_ms[i] / 1000.0, *pos_vel,
                             mode_name(ap, custom), int(custom),
                             bool(hb is not None and hb.base_mode & 128), batt, water, None,
                             i not in self._dead)
 
     # -- faults ----------------------------------------------------------------------------
+    def _vehicle(self, instance: int):
+        return next(v for v in self.sim.vehicles if v.instance == instance)
+
+    def _inprocess(self, what: str, hint: str = ""):
+        """The simulator, which ``what`` needs (an in-process fleet)."""
+        if self.sim is None:
+            raise ValueError(f"{what} needs process='inprocess'{hint}")
+        return self.sim
+
     def link_fault(self, instance: int, direction: str = "both", **spec) -> None:
         """Faults on vehicle ``instance``'s link from now on (``FaultSpec`` fields: loss,
         delay_ms, jitter_ms, duplicate, reorder, reorder_ms); ``direction``: "up" (client to
@@ -365,10 +350,8 @@ class Fleet:
 
     def kill(self, instance: int) -> None:
         """Vehicle ``instance`` stops for good, as if it fell out of the sky (``Sim.fail``)."""
-        if self.sim is None:
-            raise ValueError("kill() needs process='inprocess' (a subprocess fleet schedules it "
-                             "at start: fail_at={instance: sim_s})")
-        self.sim.fail(instance)
+        self._inprocess("kill()", " (a subprocess fleet schedules it at start: "
+                        "fail_at={instance: sim_s})").fail(instance)
         self._dead.add(instance)
 
     def reboot(self, instance: int, sim_timeout_s: float = 30.0, want_result: int | None = 0):
@@ -387,21 +370,17 @@ class Fleet:
 
     def gps_loss(self, instance: int, on: bool = True) -> None:
         """Vehicle ``instance``'s GPS loses its fix now (``on``), or has it back (``on=False``):
-        its GPS_RAW_INT says no fix, its estimator dead-reckons and gives the position up, and
-        its autopilot reacts as its own does (sitl.gps: ArduCopter's EKF failsafe, LAND; PX4's
-        position-loss fallback, Descend).  ``state(i)`` stays the truth; the telemetry degrades."""
-        if self.sim is None:
-            raise ValueError("gps_loss() needs process='inprocess'")
+        its telemetry degrades and its autopilot reacts as its own does (sitl.gps: ArduCopter's
+        EKF failsafe, LAND; PX4's position-loss fallback, Descend).  ``state(i)`` stays the
+        truth."""
+        sim = self._inprocess("gps_loss()")
         from vehicle_sim.sitl import gps
-        v = next(u for u in self.sim.vehicles if u.instance == instance)
-        gps.set_lost(self.sim, v, bool(on))
+        gps.set_lost(sim, self._vehicle(instance), bool(on))
 
     def set_battery(self, instance: int, frac: float) -> None:
         """Set vehicle ``instance``'s state of charge (0..1) now: below the scenario's
         ``[battery] low_frac`` / ``critical_frac`` the world's failsafe fires on the next step."""
-        if self.sim is None:
-            raise ValueError("set_battery() needs process='inprocess'")
-        w = self.sim.world
+        w = self._inprocess("set_battery()").world
         if w.battery_spec is None:
             raise ValueError("set_battery(): the scenario has no [battery] table")
         if not 0.0 <= frac <= 1.0:
@@ -409,23 +388,26 @@ class Fleet:
         w.battery_j[instance] = float(frac) * w.battery_spec.capacity_j
 
     # -- teardown --------------------------------------------------------------------------
+    def _own(self, sockets, *threads) -> None:
+        """What ``leaks()`` checks once it is closed."""
+        self._owned_sockets += sockets
+        self._owned_threads += [t for t in threads if t is not None]
+
     def _stop_vehicles(self) -> None:
         if self.sim is not None:
-            self._owned_sockets += [v.sock for v in self.sim.vehicles]
+            self._own([v.sock for v in self.sim.vehicles], self.sim._thread)
             if self.sim._thread is not None:
-                self._owned_threads.append(self.sim._thread)
                 self.sim._stop.set()            # the loop stops at its next wake-up: now
                 if self.driver is not None and self.sim.vehicles:
                     self.driver.wake(("127.0.0.1", self.sim.vehicles[0].port))
             self.sim.close()                    # its sockets and its selector (an epoll fd)
-        if self.proc is not None:
-            if self.proc.poll() is None:
-                self.proc.send_signal(signal.SIGTERM)
-                try:
-                    self.proc.wait(10.0)
-                except subprocess.TimeoutExpired:
-                    self.proc.kill()
-                    self.proc.wait(5.0)
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(10.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5.0)
 
     def close(self, check: bool = True) -> None:
         """Stop everything; with ``check``, raise ``LeakError`` if anything is left."""
@@ -433,19 +415,14 @@ class Fleet:
             return
         self._closed = True
         for g in self._gcs:
-            self._owned_sockets.append(g.sock)
-            self._owned_threads += g.threads
+            self._own([g.sock], *g.threads)
             g.close()
         if self.proxy is not None:
-            self._owned_sockets += [k.fileobj for k in self.proxy._sel.get_map().values()]
-            if self.proxy._thread is not None:
-                self._owned_threads.append(self.proxy._thread)
+            self._own([k.fileobj for k in self.proxy._sel.get_map().values()], self.proxy._thread)
             self.proxy.close()
         self._stop_vehicles()
         if self.driver is not None:
-            self._owned_sockets.append(self.driver.sock)
-            if self.driver._thread is not None:
-                self._owned_threads.append(self.driver._thread)
+            self._own([self.driver.sock], self.driver._thread)
             self.driver.close()
         for t in self.tlogs:
             t.close()
@@ -465,11 +442,6 @@ class Fleet:
     @property
     def tlog_paths(self) -> list[Path]:
         return [t.path for t in self.tlogs]
-
-    @property
-    def log_path(self) -> Path | None:
-        """A subprocess fleet's stdout and stderr."""
-        return self._log_path
 
     def __enter__(self) -> "Fleet":
         return self

@@ -1,21 +1,18 @@
 """A warm parent for subprocess fleets: vehicles in a child process in tens of milliseconds.
 
-A cold ``python -m vehicle_sim.cli.sim`` spends seconds before its first HEARTBEAT: the
-interpreter, numpy, numba, and the world's compiled kernels loaded from numba's cache.  The fork
-server pays that once: it is ``python -m vehicle_sim.testing.forkserver``, started on the first
-subprocess fleet of a test process; it imports the simulator, flies one throwaway tick of the
-default world (every kernel loaded), says ``ready``, and then, per request on its stdin (one JSON
-line: the ``swarmfire sim`` arguments and a log file), forks a child that runs exactly
-``vehicle_sim.cli.sim.standalone(argv)`` with its output to the log, and answers the child's pid.
-The server has no thread (fork-safe) and reaps its children; when its stdin closes (the test
-process ends or ``close()``), it stops every child still running and exits.
-
-``SWARMFIRE_TESTING_FORKSERVER=0`` turns it off: every subprocess fleet is then a fresh
-``python -m vehicle_sim.cli.sim`` (``fleet.Fleet``).
+A cold ``python -m vehicle_sim.cli.sim`` spends seconds before its first HEARTBEAT (the
+interpreter, numpy, numba, the world's kernels from numba's cache).  The fork server, ``python -m
+vehicle_sim.testing.forkserver``, started on a test process's first subprocess fleet, pays that
+once: it flies one throwaway tick of the default world, says ``ready``, then per request on its
+stdin (one JSON line: the ``swarmfire sim`` arguments and a log file) forks a child that runs
+``vehicle_sim.cli.sim.standalone(argv)`` with its output to the log, and answers its pid.  It has
+no thread (fork-safe) and reaps its children; when its stdin closes it stops every child still
+running and exits.  ``SWARMFIRE_TESTING_FORKSERVER=0`` turns it off (a fresh interpreter each).
 """
 from __future__ import annotations
 
 import atexit
+import contextlib
 import json
 import os
 import signal
@@ -67,10 +64,8 @@ class Child:
         return self.returncode
 
     def send_signal(self, sig) -> None:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.kill(self.pid, sig)
-        except ProcessLookupError:
-            pass
 
     def kill(self) -> None:
         self.send_signal(signal.SIGKILL)
@@ -85,7 +80,7 @@ class Child:
 
 
 class ForkServer:
-    def __init__(self, ready_wall_s: float = 120.0):
+    def __init__(self):
         t0 = time.monotonic()
         self.proc = subprocess.Popen([sys.executable, "-m", "vehicle_sim.testing.forkserver"],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
@@ -114,20 +109,16 @@ class ForkServer:
 
     def close(self) -> None:
         if self.proc.poll() is None:
-            try:
+            with contextlib.suppress(OSError):
                 self.proc.stdin.close()
-            except OSError:
-                pass
             try:
                 self.proc.wait(15.0)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(5.0)
         for f in (self.proc.stdin, self.proc.stdout):
-            try:
+            with contextlib.suppress(OSError):
                 f.close()
-            except OSError:
-                pass
 
 
 # -- the server process ----------------------------------------------------------------------
@@ -185,26 +176,21 @@ def _reap(children: set[int]) -> None:
 def serve() -> None:
     _warm()
     children: set[int] = set()
-    out = sys.stdout
     print("ready", flush=True)
     for line in sys.stdin:
         _reap(children)
         req = json.loads(line)
         if "exited" in req:
-            out.write(json.dumps({"exited": int(req["exited"]) not in children}) + "\n")
-            out.flush()
+            print(json.dumps({"exited": int(req["exited"]) not in children}), flush=True)
             continue
         pid = os.fork()
         if pid == 0:
             _child(req["argv"], req["log"])
         children.add(pid)
-        out.write(json.dumps({"pid": pid}) + "\n")
-        out.flush()
+        print(json.dumps({"pid": pid}), flush=True)
     for pid in children:                # stdin closed: the test process is done
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.kill(pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
     end = time.monotonic() + 10.0
     while children and time.monotonic() < end:
         _reap(children)

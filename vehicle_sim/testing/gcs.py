@@ -1,23 +1,17 @@
 """``Gcs``: a ground station's link to one vehicle of a ``Fleet``, with helpers named and shaped
 as ArduPilot's autotest names them (Tools/autotest/vehicle_test_suite.py: wait_heartbeat,
-wait_mode, wait_altitude, wait_distance_to_location, wait_statustext, set_parameter,
-get_parameter, run_cmd, change_mode, arm_vehicle ...).
+wait_mode, wait_statustext, set_parameter, run_cmd, change_mode, arm_vehicle ...).
 
-Every wait is bounded in **simulated** seconds (``sim_timeout_s``), through ``Fleet.run_until``:
-in lockstep it steps the fleet while it waits, in real time it polls.  A wait that runs out
-raises ``WaitTimeout`` naming what it awaited, the last value it saw and the sim time.  An
-answer to a request (COMMAND_ACK, PARAM_VALUE) is awaited without stepping: a vehicle answers
-at once, with the world frozen (``answer_wall_s`` bounds it in wall time, resent ``attempts``
-times as MAVSDK and QGroundControl resend).
-
-Lockstep determinism: the vehicle repeats its tick observation once a wall second while it waits
-for the next tick; this link drops such repeats (a datagram whose LOCKSTEP_READY tick it has
-already seen), and after each step it reads until that tick's observation has arrived (without a
-fault proxy, where nothing is lost), so a wait sees the same frames at the same ticks every run.
+Every wait is bounded in **simulated** seconds (``sim_timeout_s``, ``Fleet.run_until``: in
+lockstep it steps the fleet, in real time it polls) and raises ``WaitTimeout``.  An answer
+(COMMAND_ACK, PARAM_VALUE) is awaited without stepping, in wall time (``answer_wall_s``, resent
+``attempts`` times as MAVSDK and QGroundControl resend).  In lockstep the link drops the
+vehicle's once-a-wall-second repeats of a tick observation and reads each step's observation
+before a wait looks, so a wait sees the same frames at the same ticks every run.
 
 The link is system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER), and sends a GCS HEARTBEAT
-once a simulated second (``heartbeat_hz``) until ``heartbeats(False)``: that is how a test
-makes the "GCS heartbeat lost" fault (ArduCopter's FS_GCS_* failsafe).
+once a simulated second (``heartbeat_hz``) until ``heartbeats(False)``: the "GCS heartbeat lost"
+fault (ArduCopter's FS_GCS_* failsafe).  docs/testing.md has the table of helpers.
 """
 from __future__ import annotations
 
@@ -33,6 +27,7 @@ from vehicle_sim.protocol import (
 )
 from vehicle_sim.protocol.loop import datagrams, udp_socket
 from vehicle_sim.testing.common import WaitTimeout, mode_name
+from vehicle_sim.testing.driver import robust_parser
 
 __all__ = ["Gcs", "ACCEPTED", "TEMPORARILY_REJECTED", "DENIED", "UNSUPPORTED", "FAILED"]
 
@@ -43,10 +38,10 @@ MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, MAV_CMD_REQUEST_MESSAGE, MSG_SYSTEM_TIME = 24
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 1, 128
 FORCE_MAGIC = 21196                 # param2 of a forced arm/disarm (MAVLink spec)
 
-# PX4 mode names (px4_mode_name) -> (main, sub)
+# mode names (px4_mode_name, copter_mode_name) -> DO_SET_MODE's param2, param3
 PX4_MODES = {px4_mode_name(px4_custom_mode(m, s)): (m, s) for m in range(1, 8)
              for s in ((0,) if m != Px4Mode.MAIN_AUTO else range(1, 7))}
-COPTER_MODES = {k: v for k, v in vars(CopterMode).items() if k.isupper()}
+COPTER_MODES = {k: (v, 0) for k, v in vars(CopterMode).items() if k.isupper()}
 
 
 class Gcs:
@@ -61,8 +56,7 @@ class Gcs:
         self.sock = udp_socket(("127.0.0.1", 0), rcvbuf=1 << 21)
         self._wlock = threading.Lock()
         self.mav = fleet.dialect.MAVLink(self, srcSystem=sysid, srcComponent=component)
-        self.parser = fleet.dialect.MAVLink(None)
-        self.parser.robust_parsing = True
+        self.parser = robust_parser(fleet.dialect)
         self.queue: collections.deque = collections.deque()   # frames no wait has looked at
         self.last: dict = {}                # last frame of each type
         self.texts: list[str] = []          # every STATUSTEXT, in order
@@ -122,14 +116,13 @@ class Gcs:
     def poll(self) -> None:
         """Read every datagram waiting; in lockstep, until this tick's observation is in, when
         the vehicle sent one (the harness's link saw it) and this link had the last tick's (a
-        vehicle rebooting sends none, and after its boot none to a link it does not know yet:
-        no wall time is then spent waiting).  The vehicle sends the harness's copy of a datagram
-        last (``Vehicle.destinations``), so the wait is a safeguard: on the loopback this
-        link's copy is in by the time the harness has its own."""
+        rebooting vehicle sends none, nor, after its boot, to a link it does not know yet).  The
+        vehicle sends the harness's copy last (``Vehicle.destinations``): the wait is a
+        safeguard."""
         self._read()
         tick = self.fleet._tick
-        if self.fleet.lockstep and self.fleet.proxy is None and self._alive() and \
-                self._obs_tick >= tick - 1 and \
+        if self.fleet.lockstep and self.fleet.proxy is None and \
+                self.instance in self.fleet._live() and self._obs_tick >= tick - 1 and \
                 self.fleet.driver.observed_tick[self.instance] >= tick:
             deadline = time.monotonic() + 2.0
             while self._obs_tick < self.fleet._tick and time.monotonic() < deadline:
@@ -142,9 +135,6 @@ class Gcs:
             select.select([self.sock], [], [], max(0.0, wall_s))
         except (OSError, ValueError):       # closed meanwhile
             pass
-
-    def _alive(self) -> bool:
-        return self.instance in self.fleet._live()
 
     def _read(self) -> None:
         for data, _ in datagrams(self.sock, 100_000):
@@ -274,33 +264,32 @@ class Gcs:
 
     def set_parameter(self, name: str, value: float, attempts: int = 3) -> float:
         """PARAM_SET, confirmed by the PARAM_VALUE echo (the value the vehicle now has)."""
-        self.drain()
-        pv = self._answer(
-            lambda k: self.send(self.mav.param_set_encode(self.target, 1, name.encode(), float(value), 9)),
-            "PARAM_VALUE", lambda m: m.param_id == name, f"PARAM_VALUE {name}", attempts)
-        if not math.isclose(pv.param_value, float(value), rel_tol=1e-6, abs_tol=1e-6):
-            raise AssertionError(f"set_parameter {name}={value}: the vehicle has {pv.param_value}")
-        return pv.param_value
+        got = self._param(self.mav.param_set_encode(self.target, 1, name.encode(), float(value), 9),
+                          name, attempts)
+        if not math.isclose(got, float(value), rel_tol=1e-6, abs_tol=1e-6):
+            raise AssertionError(f"set_parameter {name}={value}: the vehicle has {got}")
+        return got
 
     def get_parameter(self, name: str, attempts: int = 3) -> float:
+        return self._param(self.mav.param_request_read_encode(self.target, 1, name.encode(), -1),
+                           name, attempts)
+
+    def _param(self, request, name: str, attempts: int) -> float:
+        """``request`` sent until the PARAM_VALUE of ``name`` comes back; its value."""
         self.drain()
-        return self._answer(
-            lambda k: self.send(self.mav.param_request_read_encode(self.target, 1, name.encode(), -1)),
-            "PARAM_VALUE", lambda m: m.param_id == name, f"PARAM_VALUE {name}",
-            attempts).param_value
+        return self._answer(lambda k: self.send(request), "PARAM_VALUE",
+                            lambda m: m.param_id == name, f"PARAM_VALUE {name}",
+                            attempts).param_value
 
     # -- actions ---------------------------------------------------------------------------
     def change_mode(self, name: str, sim_timeout_s: float = 10.0):
         """DO_SET_MODE by the firmware's mode name, then wait for the HEARTBEAT showing it."""
-        if self.autopilot == "ardupilot":
-            if name not in COPTER_MODES:
-                raise ValueError(f"unknown ArduCopter mode {name!r} (one of {sorted(COPTER_MODES)})")
-            p2, p3 = COPTER_MODES[name], 0
-        else:
-            if name not in PX4_MODES:
-                raise ValueError(f"unknown PX4 mode {name!r} (one of {sorted(PX4_MODES)})")
-            p2, p3 = PX4_MODES[name]
-        self.run_cmd(MAV_CMD_DO_SET_MODE, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, p2, p3)
+        copter = self.autopilot == "ardupilot"
+        modes = COPTER_MODES if copter else PX4_MODES
+        if name not in modes:
+            raise ValueError(f"unknown {'ArduCopter' if copter else 'PX4'} mode {name!r} "
+                             f"(one of {sorted(modes)})")
+        self.run_cmd(MAV_CMD_DO_SET_MODE, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, *modes[name])
         return self.wait_mode(name, sim_timeout_s)
 
     def arm(self, force: bool = False, sim_timeout_s: float = 10.0):
@@ -350,10 +339,9 @@ class Gcs:
     def reboot(self, sim_timeout_s: float = 30.0, want_result: int | None = ACCEPTED):
         """autotest's reboot_sitl: MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN param1 1, its COMMAND_ACK
         (``want_result`` asserted; a refusal returns at once), then wait until the vehicle is
-        back: a frame whose ``time_boot_ms`` is behind the clock the vehicle had before by more
-        than a second, i.e. it restarted (SYSTEM_TIME asked for with REQUEST_MESSAGE, before and
-        after each HEARTBEAT, since an ArduCopter streams nothing until asked).  Returns the
-        ACK."""
+        back: a frame whose ``time_boot_ms`` is over a second behind the clock it had before
+        (SYSTEM_TIME asked for with REQUEST_MESSAGE, before and after each HEARTBEAT: an
+        ArduCopter streams nothing until asked).  Returns the ACK."""
         self.drain()
         before = self._answer(self._ask_time, "SYSTEM_TIME", lambda m: True, "SYSTEM_TIME",
                               3).time_boot_ms

@@ -1,33 +1,18 @@
-"""The swarmfire pytest plugin: simulated vehicles as fixtures (docs/testing.md).
+"""The swarmfire pytest plugin: simulated vehicles as fixtures (docs/testing.md has the table).
 
-Registered under the ``pytest11`` entry point ``swarmfire`` (pyproject.toml), so an environment
-with swarmfire installed has it in every pytest run; ``-p vehicle_sim.testing.plugin`` loads it
-where the package is not installed.  It imports nothing heavy until a test asks for a fleet.
-
-Fixtures
-    ``swarmfire_fleet``          a started ``Fleet``, closed (and checked for leaks) at teardown;
-                                 its keyword arguments from the ``swarmfire`` marker.
-    ``swarmfire_fleet_factory``  ``make(**kwargs)`` -> a started ``Fleet``; every fleet made is
-                                 closed at teardown.
-Marker
-    ``@pytest.mark.swarmfire(vehicles=3, autopilot="px4,ardupilot,px4", clock="lockstep",
-    process="subprocess", link_faults=True, fires=False, scenario="my.toml", ...)``: the
-    ``Fleet`` arguments of the test's ``swarmfire_fleet``.
-Options
-    ``--swarmfire-process inprocess|subprocess``  where the vehicles run when the marker does not
-                                 say (default in process; subprocess: the fork server starts with
-                                 the session);
-    ``--swarmfire-keep-tlogs``   keep the .tlog files of passing tests too.
-
-Record: every fleet writes one .tlog per vehicle under the test's ``tmp_path`` (swarmfire/...);
-a failing test keeps them and its report names them (section "swarmfire tlogs"); a passing
-test's are deleted unless ``--swarmfire-keep-tlogs``.  Teardown fails the test if a thread,
-socket or process of a fleet is left (``LeakError``).
+Registered under the ``pytest11`` entry point ``swarmfire`` (pyproject.toml); ``-p
+vehicle_sim.testing.plugin`` loads it where the package is not installed.  It imports nothing
+heavy until a test asks for a fleet.  Fixtures ``swarmfire_fleet`` (its ``Fleet`` arguments from
+the ``swarmfire`` marker) and ``swarmfire_fleet_factory``; options ``--swarmfire-process`` and
+``--swarmfire-keep-tlogs``.  Every fleet writes one .tlog per vehicle under the test's
+``tmp_path``: a failing test keeps them and its report names them (section "swarmfire tlogs"), a
+passing test's are deleted.  Teardown fails the test if a fleet left a thread, socket or process.
 """
 from __future__ import annotations
 
 import os
 import shutil
+import sys
 import threading
 
 import pytest
@@ -55,9 +40,12 @@ def pytest_configure(config) -> None:
                    "seed, ...; docs/testing.md)")
 
 
-def _start_forkserver() -> None:
-    """The fork server's seconds of warm-up (testing.forkserver) on a thread of their own,
-    beside the collection or the first tests, rather than in the first subprocess fleet."""
+def _start_forkserver(config) -> None:
+    """The fork server's seconds of warm-up (testing.forkserver) on a thread of their own, beside
+    the collection or the first tests, rather than in the first subprocess fleet; once."""
+    if config.stash.get(_FORKSERVER_ASKED, False):
+        return
+    config.stash[_FORKSERVER_ASKED] = True
     from vehicle_sim.testing import forkserver
     if forkserver.enabled():
         threading.Thread(target=forkserver.server, name="fork server start", daemon=True).start()
@@ -66,28 +54,18 @@ def _start_forkserver() -> None:
 def pytest_sessionstart(session) -> None:
     """Subprocess fleets asked for on the command line: start the fork server now."""
     if session.config.getoption("--swarmfire-process") == "subprocess":
-        _start_forkserver()
+        _start_forkserver(session.config)
 
 
 def pytest_itemcollected(item) -> None:
-    """The first collected test whose ``swarmfire`` marker asks for a subprocess fleet: start
-    the fork server now, while the rest is collected, not when that test's fixture first needs
-    it (nothing is started for a session without one: the plugin loads in every pytest run of
-    an environment with swarmfire)."""
-    stash = item.config.stash
-    if stash.get(_FORKSERVER_ASKED, False):
-        return
-    if item.config.getoption("--swarmfire-process") == "subprocess":
-        stash[_FORKSERVER_ASKED] = True                 # started at the session's start
-        return
+    """The first collected test whose ``swarmfire`` marker asks for a subprocess fleet: start the
+    fork server now, while the rest is collected (a session without one starts nothing)."""
     marker = item.get_closest_marker(MARKER)
     if marker is not None and marker.kwargs.get("process") == "subprocess":
-        stash[_FORKSERVER_ASKED] = True
-        _start_forkserver()
+        _start_forkserver(item.config)
 
 
 def pytest_unconfigure(config) -> None:
-    import sys
     fs = sys.modules.get("vehicle_sim.testing.forkserver")
     if fs is not None:              # started by a subprocess fleet of this session
         fs.shutdown()
@@ -95,8 +73,7 @@ def pytest_unconfigure(config) -> None:
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
-    outcome = yield
-    rep = outcome.get_result()
+    rep = (yield).get_result()
     setattr(item, f"_swarmfire_rep_{rep.when}", rep)
     fleets = getattr(item, "_swarmfire_fleets", None)
     if rep.failed and fleets:
@@ -110,60 +87,39 @@ def pytest_runtest_makereport(item, call):
         rep.sections.append(("swarmfire tlogs", "\n".join(lines)))
 
 
-class _Factory:
-    """Makes the fleets of one test, records where they log, closes them all."""
-
-    def __init__(self, request, tmp_path_factory):
-        self.request = request
-        self.item = request.node
-        self.base = tmp_path_factory.mktemp("swarmfire", numbered=True)
-        self.fleets: list = []
-        self.threads_before = set(threading.enumerate())
-        self.item._swarmfire_fleets = self.fleets
-
-    def defaults(self) -> dict:
-        marker = self.item.get_closest_marker(MARKER)
-        kw = dict(marker.kwargs) if marker is not None else {}
-        if "process" not in kw:
-            opt = self.request.config.getoption("--swarmfire-process")
-            if opt is not None:
-                kw["process"] = opt
-        return kw
-
-    def make(self, **kwargs):
-        from vehicle_sim.testing.fleet import Fleet
-        kw = self.defaults() | kwargs
-        kw.setdefault("record_dir", self.base / f"fleet{len(self.fleets)}")
-        fleet = Fleet(**kw)
-        self.fleets.append(fleet)
-        return fleet
-
-    def close(self) -> None:
-        from vehicle_sim.testing.common import LeakError
-        leaks = []
-        for f in self.fleets:
-            f.close(check=False)
-            leaks += f.leaks()
-        left = [t for t in threading.enumerate() if t not in self.threads_before
-                and t.name.startswith("swarmfire") and t.is_alive()]
-        leaks += [f"thread {t.name}" for t in left]
-        rep = getattr(self.item, "_swarmfire_rep_call", None)
-        failed = rep is None or rep.failed
-        if not failed and not self.request.config.getoption("--swarmfire-keep-tlogs"):
-            shutil.rmtree(self.base, ignore_errors=True)
-        if leaks:
-            raise LeakError("swarmfire fleet teardown left " + "; ".join(leaks))
-
-
 @pytest.fixture
 def swarmfire_fleet_factory(request, tmp_path_factory):
     """``make(**Fleet kwargs)``: start a fleet (the ``swarmfire`` marker's arguments are the
     defaults); all are closed and checked at teardown."""
-    factory = _Factory(request, tmp_path_factory)
+    from vehicle_sim.testing.common import LeakError
+    item, config = request.node, request.config
+    base = tmp_path_factory.mktemp("swarmfire", numbered=True)
+    threads_before = set(threading.enumerate())
+    marker = item.get_closest_marker(MARKER)
+    defaults = dict(marker.kwargs) if marker is not None else {}
+    if config.getoption("--swarmfire-process") is not None:
+        defaults.setdefault("process", config.getoption("--swarmfire-process"))
+    fleets = item._swarmfire_fleets = []
+
+    def make(**kwargs):
+        from vehicle_sim.testing.fleet import Fleet
+        kw = {"record_dir": base / f"fleet{len(fleets)}"} | defaults | kwargs
+        fleets.append(Fleet(**kw))
+        return fleets[-1]
     try:
-        yield factory.make
+        yield make
     finally:
-        factory.close()
+        leaks = []
+        for f in fleets:
+            f.close(check=False)
+            leaks += f.leaks()
+        leaks += [f"thread {t.name}" for t in threading.enumerate() if t not in threads_before
+                  and t.name.startswith("swarmfire") and t.is_alive()]
+        rep = getattr(item, "_swarmfire_rep_call", None)
+        if rep is not None and not rep.failed and not config.getoption("--swarmfire-keep-tlogs"):
+            shutil.rmtree(base, ignore_errors=True)
+        if leaks:
+            raise LeakError("swarmfire fleet teardown left " + "; ".join(leaks))
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """Free UDP ports on the loopback interface, for the SITL stack, its benchmarks and its tests."""
 from __future__ import annotations
 
+import contextlib
 import random
 import socket
 
@@ -27,22 +28,16 @@ def free_udp_block(n: int, tries: int = 100, lo: int = 20000, hi: int = 60000) -
     a ground station fail to start in CI."""
     e_lo, e_hi = ephemeral_range()
     spans = [(a, b) for a, b in ((lo, min(hi, e_lo)), (max(lo, e_hi + 1), hi)) if b - a > n]
-    if not spans:
-        spans = [(lo, hi)]
-    weights = [b - a - n for a, b in spans]
+    spans = spans or [(lo, hi)]
     for _ in range(tries):
-        a, b = random.choices(spans, weights)[0]
+        a, b = random.choices(spans, [b - a - n for a, b in spans])[0]
         base = random.randrange(a, b - n)
-        socks = []
-        try:
-            for i in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + i))
+        with contextlib.ExitStack() as socks:
+            try:
+                for i in range(n):
+                    s = socks.enter_context(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
+                    s.bind(("127.0.0.1", base + i))
+            except OSError:
+                continue
             return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
     raise RuntimeError(f"no free block of {n} UDP ports")

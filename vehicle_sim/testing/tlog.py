@@ -2,9 +2,8 @@
 
 The format MAVProxy and QGroundControl write and pymavlink's ``mavlogdump.py`` reads: every
 MAVLink frame preceded by its receive time, a big-endian unsigned 64-bit count of microseconds
-since the Unix epoch (pymavlink ``mavutil.mavmmaplog`` / ``mavlogfile``).  A datagram carrying
-several frames (the simulator batches a step's frames into one) is written as one record per
-frame, so every reader sees ordinary frames.
+since the Unix epoch (pymavlink ``mavutil.mavlogfile``).  A datagram carrying several frames (the
+simulator batches a step's frames into one) is written as one record per frame.
 """
 from __future__ import annotations
 
@@ -25,24 +24,14 @@ class TlogWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "wb")
         self._lock = threading.Lock()
-        self.frames = 0
 
     def write_frames(self, frames, t_unix_s: float | None = None) -> None:
         """``frames``: raw MAVLink frames (bytes of one message each, ``msg.get_msgbuf()``)."""
         stamp = struct.pack(">Q", int((time.time() if t_unix_s is None else t_unix_s) * 1e6))
         with self._lock:
-            if self._f.closed:
-                return
-            for fr in frames:
-                self._f.write(stamp)
-                self._f.write(fr)
-                self.frames += 1
+            if not self._f.closed:
+                self._f.write(b"".join(stamp + fr for fr in frames))
 
     def close(self) -> None:
         with self._lock:
-            if not self._f.closed:
-                self._f.close()
-
-    @property
-    def closed(self) -> bool:
-        return self._f.closed
+            self._f.close()
