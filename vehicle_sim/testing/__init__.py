@@ -2,10 +2,8 @@
 people's MAVLink code (ground stations, companion apps, MAVSDK / pymavlink / DroneKit / MAVProxy
 scripts, swarm planners).  docs/testing.md is the guide; this is the stable, public surface:
 
-``Fleet``          N vehicles of either flavour, in this process or a child process, on free
-                   ports: their connection strings, clock, truth, faults; ``close`` (checked).
-``Gcs``            ``fleet.gcs(i)``: a ground station with ArduPilot-autotest helpers, every
-                   wait bounded in simulated time.
+``Fleet`` (N vehicles of either flavour, in this process or a child process: their connection
+strings, clock, truth, faults), ``Gcs`` (``fleet.gcs(i)``: ArduPilot-autotest helpers),
 ``VehicleState``, ``Connection``, ``WaitTimeout``, ``LeakError``, ``ClockError``, ``FaultSpec``,
 ``FaultProxy`` (the link fault proxy), ``free_udp_block`` (the project's port allocator),
 ``DEFAULT_WORLD`` (the default scenario file), ``TlogWriter``.

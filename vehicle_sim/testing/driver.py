@@ -1,20 +1,15 @@
 """The harness's own link to a fleet: the lockstep clock, the recorder, and the telemetry truth
 of a vehicle in another process.
 
-One UDP socket on 127.0.0.1 is the simulator's ``--gcs-out`` (``Sim(gcs_out=...)``): every frame
-every vehicle sends reaches it once, whoever it was for.  Per vehicle (told apart by source port)
-it writes the frames to the .tlog, keeps the last message of each type (``last``: the state of a
-vehicle in another process) and notes the tick of each LOCKSTEP_READY, which ``tick`` waits for.
+One UDP socket on 127.0.0.1 is the simulator's ``--gcs-out`` and sends LOCKSTEP_TICK (see
+"How the clock works" in docs/testing.md): every frame every vehicle sends reaches it once.  Per
+vehicle (told apart by source port) it writes the frames to the .tlog, keeps the last message of
+each type (``last``: the state of a vehicle in another process) and notes each LOCKSTEP_READY.
 
 In real time a thread reads it without pause (the vehicles stream on their own clock).  In
-lockstep the caller's thread reads it when it needs to (``tick``, ``pump``, ``close``): between
-two ticks the vehicles send only answers and a once-a-wall-second repeat, which the socket's 4 MB
-buffer holds, and a tick then costs one thread hand-over less, which on a loaded machine is most
-of a tick's wall time.
-
-``tick`` sends LOCKSTEP_TICK from the same socket (a peer that is also ``--gcs-out`` gets every
-frame once, ``Vehicle.destinations``).  The harness never sends a HEARTBEAT: it is no ground
-station, and keeps no GCS failsafe away (system ``HARNESS_SYSID``, not SYSID_MYGCS 255).
+lockstep the caller's thread reads it when it needs to: between two ticks the vehicles send only
+answers and a once-a-wall-second repeat, which the 4 MB buffer holds, and a tick then costs one
+thread hand-over less, which on a loaded machine is most of a tick's wall time.
 """
 from __future__ import annotations
 

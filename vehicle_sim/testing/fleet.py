@@ -56,11 +56,8 @@ def _scenario(scenario):
     if isinstance(scenario, Scenario):
         return scenario
     path = Path(DEFAULT_WORLD if scenario is None else scenario).resolve()
-    try:
-        stamp = path.stat().st_mtime_ns
-    except OSError:
-        stamp = None                    # load_scenario names the problem
-    return _load_scenario(str(path), stamp)
+    # (a missing file: load_scenario names the problem)
+    return _load_scenario(str(path), path.stat().st_mtime_ns if path.is_file() else None)
 
 
 class Fleet:
@@ -86,9 +83,8 @@ class Fleet:
                      area.float("home_alt_m"))
         self.tick_s = sim_sec.float("planner_dt_s" if self.lockstep else "physics_dt_s")
         self.record_dir = None if record_dir is None else Path(record_dir)
-        self.sim = None
+        self.sim = self.proxy = None
         self.proc: subprocess.Popen | None = None
-        self.proxy = None
         self.driver: Driver | None = None
         self.tlogs: list[TlogWriter] = []
         self.log_path: Path | None = None       # a subprocess fleet's stdout and stderr
@@ -147,7 +143,7 @@ class Fleet:
                         raise
 
     def _port_clash(self) -> bool:
-        if self.proc is None or self.proc.poll() is None or self.log_path is None:
+        if self.proc is None or self.proc.poll() is None:     # (a subprocess has a log_path)
             return False
         try:
             return "cannot open the vehicles' UDP ports" in self.log_path.read_text()

@@ -134,8 +134,7 @@ def _warm() -> None:
     try:
         sim._lockstep_tick()
     finally:
-        sim.close()
-        sim._sel.close()
+        sim.close()                     # its sockets and its selector
 
 
 def _child(argv: list[str], log: str) -> None:

@@ -2,16 +2,12 @@
 as ArduPilot's autotest names them (Tools/autotest/vehicle_test_suite.py: wait_heartbeat,
 wait_mode, wait_statustext, set_parameter, run_cmd, change_mode, arm_vehicle ...).
 
-Every wait is bounded in **simulated** seconds (``sim_timeout_s``, ``Fleet.run_until``: in
-lockstep it steps the fleet, in real time it polls) and raises ``WaitTimeout``.  An answer
-(COMMAND_ACK, PARAM_VALUE) is awaited without stepping, in wall time (``answer_wall_s``, resent
-``attempts`` times as MAVSDK and QGroundControl resend).  In lockstep the link drops the
-vehicle's once-a-wall-second repeats of a tick observation and reads each step's observation
-before a wait looks, so a wait sees the same frames at the same ticks every run.
-
-The link is system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER), and sends a GCS HEARTBEAT
-once a simulated second (``heartbeat_hz``) until ``heartbeats(False)``: the "GCS heartbeat lost"
-fault (ArduCopter's FS_GCS_* failsafe).  docs/testing.md has the table of helpers.
+Every wait is bounded in **simulated** seconds (``Fleet.run_until``); an answer (COMMAND_ACK,
+PARAM_VALUE) is awaited without stepping, in wall time, resent as MAVSDK and QGroundControl
+resend.  In lockstep the link drops the vehicle's once-a-wall-second repeats of a tick
+observation and reads each step's observation before a wait looks, so a wait sees the same frames
+at the same ticks every run.  System 255, component 190 (MAV_COMP_ID_MISSIONPLANNER); a GCS
+HEARTBEAT once a simulated second until ``heartbeats(False)``.  docs/testing.md has the helpers.
 """
 from __future__ import annotations
 
@@ -234,6 +230,9 @@ class Gcs:
 
     # -- answers (no sim time passes) --------------------------------------------------------
     def _answer(self, send, types: str, condition, what: str, attempts: int):
+        """``send(attempt)`` until the frame of ``types`` for which ``condition`` holds comes back
+        (frames received before are forgotten), in wall time; that frame."""
+        self.drain()
         for attempt in range(attempts):
             send(attempt)
             deadline = time.monotonic() + self.answer_wall_s
@@ -250,7 +249,6 @@ class Gcs:
     def run_cmd(self, command: int, p1=0.0, p2=0.0, p3=0.0, p4=0.0, p5=0.0, p6=0.0, p7=0.0,
                 want_result: int | None = ACCEPTED, attempts: int = 3):
         """COMMAND_LONG; its COMMAND_ACK (result asserted unless ``want_result`` is None)."""
-        self.drain()
         ack = self._answer(
             lambda k: self.send(self.mav.command_long_encode(self.target, 1, command, k, p1, p2,
                                                              p3, p4, p5, p6, p7)),
@@ -276,7 +274,6 @@ class Gcs:
 
     def _param(self, request, name: str, attempts: int) -> float:
         """``request`` sent until the PARAM_VALUE of ``name`` comes back; its value."""
-        self.drain()
         return self._answer(lambda k: self.send(request), "PARAM_VALUE",
                             lambda m: m.param_id == name, f"PARAM_VALUE {name}",
                             attempts).param_value
@@ -342,7 +339,6 @@ class Gcs:
         back: a frame whose ``time_boot_ms`` is over a second behind the clock it had before
         (SYSTEM_TIME asked for with REQUEST_MESSAGE, before and after each HEARTBEAT: an
         ArduCopter streams nothing until asked).  Returns the ACK."""
-        self.drain()
         before = self._answer(self._ask_time, "SYSTEM_TIME", lambda m: True, "SYSTEM_TIME",
                               3).time_boot_ms
         ack = self.run_cmd(MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, want_result=want_result)
