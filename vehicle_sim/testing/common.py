@@ -34,10 +34,8 @@ class Connection:
 
 @dataclass(frozen=True)
 class VehicleState:
-    """A vehicle's true state at ``sim_time_s``: the simulator's own objects in process; in a
-    subprocess fleet its telemetry as the harness received it (the true state rounded to the
-    messages' float32 / integer fields: they carry no sensor noise), ``water_frac`` from
-    BATTERY_STATUS id 1, ``spraying`` None."""
+    """A vehicle's true state at ``sim_time_s``; in a subprocess fleet its telemetry, rounded to
+    the messages' fields (docs/testing.md; ``water_frac`` from BATTERY_STATUS id 1)."""
     instance: int
     autopilot: str
     sim_time_s: float

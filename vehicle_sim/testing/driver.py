@@ -76,7 +76,7 @@ class Driver:
         self.port = self.sock.getsockname()[1]
         self.mav = dialect.MAVLink(None, srcSystem=HARNESS_SYSID, srcComponent=HARNESS_COMPONENT)
         self.parsers = [robust_parser(dialect) for _ in range(self.n)]
-        self.decoded = frozenset(decoded)
+        self.decoded = decoded
         self.tlogs = tlogs or [None] * self.n
         self.last: list[dict] = [{} for _ in range(self.n)]
         self.batteries: list[dict] = [{} for _ in range(self.n)]   # BATTERY_STATUS by id
@@ -199,8 +199,7 @@ class Driver:
         self._stop.set()
         if self._thread is not None:
             self.wake((HOST, self.port))        # our own reader: it stops without its timeout
-            if self._thread.is_alive() and self._thread is not threading.current_thread():
-                self._thread.join(5.0)
+            self._thread.join(5.0)
         else:
             self.pump()                         # the last frames, into the .tlog
         close_registered(self._sel, self.sock)

@@ -394,8 +394,7 @@ class Fleet:
             self._own([v.sock for v in self.sim.vehicles], self.sim._thread)
             if self.sim._thread is not None:
                 self.sim._stop.set()            # the loop stops at its next wake-up: now
-                if self.driver is not None and self.sim.vehicles:
-                    self.driver.wake(("127.0.0.1", self.sim.vehicles[0].port))
+                self.driver.wake(("127.0.0.1", self.sim.vehicles[0].port))
             self.sim.close()                    # its sockets and its selector (an epoll fd)
         if self.proc is not None and self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)

@@ -249,11 +249,9 @@ class Gcs:
     def run_cmd(self, command: int, p1=0.0, p2=0.0, p3=0.0, p4=0.0, p5=0.0, p6=0.0, p7=0.0,
                 want_result: int | None = ACCEPTED, attempts: int = 3):
         """COMMAND_LONG; its COMMAND_ACK (result asserted unless ``want_result`` is None)."""
-        ack = self._answer(
-            lambda k: self.send(self.mav.command_long_encode(self.target, 1, command, k, p1, p2,
-                                                             p3, p4, p5, p6, p7)),
-            "COMMAND_ACK", lambda m: m.command == command, f"COMMAND_ACK of command {command}",
-            attempts)
+        ack = self._answer(lambda k: self.send(self.mav.command_long_encode(
+            self.target, 1, command, k, p1, p2, p3, p4, p5, p6, p7)), "COMMAND_ACK",
+            lambda m: m.command == command, f"COMMAND_ACK of command {command}", attempts)
         if want_result is not None and ack.result != want_result:
             raise AssertionError(f"command {command}: result {ack.result}, wanted {want_result}"
                                  f" (sim time {self.fleet.sim_time_s:.1f} s; last STATUSTEXT "
