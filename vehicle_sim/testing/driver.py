@@ -13,6 +13,7 @@ thread hand-over less, which on a loaded machine is most of a tick's wall time.
 """
 from __future__ import annotations
 
+import contextlib
 import selectors
 import threading
 import time
@@ -54,10 +55,8 @@ def split_frames(data: bytes, parser, decoded=frozenset()) -> tuple[list, list]:
         frame = data[k:k + size]
         frames.append(frame)
         if data[k + 7] | data[k + 8] << 8 | data[k + 9] << 16 in decoded:
-            try:
+            with contextlib.suppress(Exception):    # a bad CRC or length: not a frame after all
                 msgs.append(parser.decode(bytearray(frame)))
-            except Exception:               # a bad CRC or length: not a frame after all
-                pass
         k += size
     return frames, msgs
 
@@ -189,11 +188,9 @@ class Driver:
     def wake(self, addr) -> None:
         """A datagram to ``addr`` (a loop waiting in ``select`` returns at once): a frame
         addressed to the harness itself, which a vehicle ignores (``rx_ignored``)."""
-        try:
-            msg = self.mav.lockstep_tick_encode(HARNESS_SYSID, HARNESS_COMPONENT, 0)
+        msg = self.mav.lockstep_tick_encode(HARNESS_SYSID, HARNESS_COMPONENT, 0)
+        with contextlib.suppress(OSError):
             self.sock.sendto(msg.pack(self.mav), addr)
-        except OSError:
-            pass
 
     def close(self) -> None:
         self._stop.set()

@@ -11,6 +11,7 @@ same result) or ``"realtime"`` (the simulator's own clock at ``speedup`` x real 
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
@@ -145,10 +146,9 @@ class Fleet:
     def _port_clash(self) -> bool:
         if self.proc is None or self.proc.poll() is None:     # (a subprocess has a log_path)
             return False
-        try:
+        with contextlib.suppress(OSError):
             return "cannot open the vehicles' UDP ports" in self.log_path.read_text()
-        except OSError:
-            return False
+        return False
 
     def _start_inprocess(self, options: dict) -> None:
         from vehicle_sim.sitl import Sim
@@ -351,11 +351,9 @@ class Fleet:
         self._dead.add(instance)
 
     def reboot(self, instance: int, sim_timeout_s: float = 30.0, want_result: int | None = 0):
-        """Reboot vehicle ``instance`` as a ground station does (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN,
-        param1 1, from a link of its own, system 254) and wait until it is back
-        (``Gcs.reboot``); the COMMAND_ACK.  Armed, PX4 answers DENIED and ArduPilot FAILED
-        (``want_result=None`` to take a refusal without an assertion).  sitl.reboot says what a
-        reboot keeps."""
+        """Reboot vehicle ``instance`` as a ground station does (``Gcs.reboot``, from a link of its
+        own, system 254); the COMMAND_ACK once it is back.  Armed, PX4 answers DENIED and
+        ArduPilot FAILED (``want_result=None``: no assertion).  docs/testing.md, "Reboot"."""
         from vehicle_sim.testing.gcs import Gcs
         g = Gcs(self, instance, sysid=254, component=190)
         try:
@@ -365,10 +363,8 @@ class Fleet:
             g.close()
 
     def gps_loss(self, instance: int, on: bool = True) -> None:
-        """Vehicle ``instance``'s GPS loses its fix now (``on``), or has it back (``on=False``):
-        its telemetry degrades and its autopilot reacts as its own does (sitl.gps: ArduCopter's
-        EKF failsafe, LAND; PX4's position-loss fallback, Descend).  ``state(i)`` stays the
-        truth."""
+        """Vehicle ``instance``'s GPS loses its fix now (``on``), or has it back (``on=False``);
+        ``state(i)`` stays the truth (sitl.gps; docs/testing.md, "GPS loss")."""
         sim = self._inprocess("gps_loss()")
         from vehicle_sim.sitl import gps
         gps.set_lost(sim, self._vehicle(instance), bool(on))

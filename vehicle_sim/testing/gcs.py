@@ -12,6 +12,7 @@ HEARTBEAT once a simulated second until ``heartbeats(False)``.  docs/testing.md 
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import re
 import select
@@ -73,10 +74,8 @@ class Gcs:
 
     # -- the link --------------------------------------------------------------------------
     def write(self, buf: bytes) -> None:            # file-like for the pymavlink encoder
-        try:
+        with contextlib.suppress(OSError):
             self.sock.sendto(buf, ("127.0.0.1", self.port))
-        except OSError:
-            pass
 
     def send(self, msg) -> None:
         with self._wlock:
@@ -127,10 +126,8 @@ class Gcs:
 
     def _readable(self, wall_s: float) -> None:
         """Sleep until a datagram is waiting, at most ``wall_s`` (one wake-up, not a poll)."""
-        try:
+        with contextlib.suppress(OSError, ValueError):      # closed meanwhile
             select.select([self.sock], [], [], max(0.0, wall_s))
-        except (OSError, ValueError):       # closed meanwhile
-            pass
 
     def _read(self) -> None:
         for data, _ in datagrams(self.sock, 100_000):
