@@ -33,8 +33,7 @@ from vehicle_sim.testing.driver import (
 from vehicle_sim.testing.ports import free_udp_block
 from vehicle_sim.testing.tlog import TlogWriter
 
-__all__ = ["Fleet", "Connection", "VehicleState", "WaitTimeout", "LeakError", "ClockError",
-           "DEFAULT_WORLD", "CLOCKS", "PROCESSES"]
+__all__ = ["Fleet", "CLOCKS", "PROCESSES"]
 
 CLOCKS = ("lockstep", "realtime")
 PROCESSES = ("inprocess", "subprocess")
