@@ -8,8 +8,8 @@ strings, clock, truth, faults), ``Gcs`` (``fleet.gcs(i)``: ArduPilot-autotest he
 ``FaultProxy`` (the link fault proxy), ``free_udp_block`` (the project's port allocator),
 ``DEFAULT_WORLD`` (the default scenario file), ``TlogWriter``.
 
-The pytest plugin is ``vehicle_sim.testing.plugin`` (entry point ``pytest11: swarmfire``).  Names
-are loaded on first use, so that importing the plugin costs nothing until a test asks for a fleet.
+Names are loaded on first use, so that importing the pytest plugin (``testing.plugin``) costs
+nothing until a test asks for a fleet.
 """
 from __future__ import annotations
 

@@ -1,13 +1,9 @@
 """``Fleet``: N simulated vehicles for one test, their clock, their truth, their faults.
 
-A fleet runs in this process (``process="inprocess"``: a ``vehicle_sim.sitl.Sim`` on a background
-thread) or in a child process (``"subprocess"``: ``python -m vehicle_sim.cli.sim``), on ports
-from ``testing.ports``, with the harness's ``Driver`` as the simulator's ``--gcs-out``.  Its
-clock is ``"lockstep"`` (the world moves one planner period, ``[simulation] planner_dt_s``, per
-``step()``; between steps the vehicles still answer at once, with the world frozen: same test,
-same result) or ``"realtime"`` (the simulator's own clock at ``speedup`` x real time).
-``close()`` stops every thread, socket and process the fleet started and checks it (``leaks()``:
-``LeakError``).  docs/testing.md is the guide.
+A ``vehicle_sim.sitl.Sim`` on a thread of this process or ``python -m vehicle_sim.cli.sim`` in a
+child process, on ports from ``testing.ports``, with the harness's ``Driver`` as its
+``--gcs-out``; its clock ``"lockstep"`` (one planner period per ``step()``) or ``"realtime"``.
+docs/testing.md is the guide.
 """
 from __future__ import annotations
 

@@ -2,11 +2,8 @@
 
 Registered under the ``pytest11`` entry point ``swarmfire`` (pyproject.toml); ``-p
 vehicle_sim.testing.plugin`` loads it where the package is not installed.  It imports nothing
-heavy until a test asks for a fleet.  Fixtures ``swarmfire_fleet`` (its ``Fleet`` arguments from
-the ``swarmfire`` marker) and ``swarmfire_fleet_factory``; options ``--swarmfire-process`` and
-``--swarmfire-keep-tlogs``.  Every fleet writes one .tlog per vehicle under the test's
-``tmp_path``: a failing test keeps them and its report names them (section "swarmfire tlogs"), a
-passing test's are deleted.  Teardown fails the test if a fleet left a thread, socket or process.
+heavy until a test asks for a fleet.  Each fleet's .tlog files (one per vehicle, under the test's
+``tmp_path``) are kept and named in the report of a failing test, deleted for a passing one.
 """
 from __future__ import annotations
 
