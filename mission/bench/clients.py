@@ -26,11 +26,17 @@ only this benchmark reports the times.  Every wait is bounded in wall time.
 """
 from __future__ import annotations
 
+import contextlib
+import json
 import os
+import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+
+from mission.bench.figure import Figure
 
 __all__ = ["mavproxy_flow", "mavproxy_params_flow", "dronekit_flow", "mavsdk_flow", "stock_script_flow",
            "STOCK_SCRIPTS", "bench_mavproxy_params", "bench_sitl_clients", "FlowError",
@@ -45,23 +51,36 @@ class FlowError(AssertionError):
     pass
 
 
+def _wait(cond, what: str, wall_s: float = PHASE_WALL_S, every_s: float = 0.01) -> None:
+    deadline = time.monotonic() + wall_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise FlowError(f"{what}: not done within {wall_s:g} s wall")
+        time.sleep(every_s)
+
+
 class _Clock:
     """Phase times in wall and sim seconds, from a command to the condition on the vehicle."""
 
     def __init__(self, sim):
         self.sim = sim
         self.phases: dict[str, dict] = {}
+        self.mark()
 
-    def until(self, phase: str, cond, act=None, wall_s: float = PHASE_WALL_S, every_s: float = 0.01):
-        w0, s0 = time.monotonic(), self.sim.t
+    def mark(self) -> None:
+        """Where the next ``done`` measures from (now)."""
+        self.w0, self.s0 = time.monotonic(), self.sim.t
+
+    def done(self, phase: str) -> None:
+        self.phases[phase] = {"wall_s": round(time.monotonic() - self.w0, 3),
+                              "sim_s": round(self.sim.t - self.s0, 3)}
+
+    def until(self, phase: str, cond, act=None) -> None:
+        self.mark()
         if act is not None:
             act()
-        while not cond():
-            if time.monotonic() - w0 > wall_s:
-                raise FlowError(f"{phase}: not done within {wall_s:g} s wall")
-            time.sleep(every_s)
-        self.phases[phase] = {"wall_s": round(time.monotonic() - w0, 3),
-                              "sim_s": round(self.sim.t - s0, 3)}
+        _wait(cond, phase)
+        self.done(phase)
 
 
 def _target(sim, v):
@@ -94,36 +113,26 @@ def mavproxy_flow(sim, workdir: str) -> dict:
     from vehicle_sim.protocol import CopterMode
     v = sim.vehicles[0]
     clock = _Clock(sim)
-    lines: list = []                    # (wall time, text)
-    w0, s0 = time.monotonic(), sim.t
-    p = _mavproxy(sim, workdir, lines)
-
-    def type_(cmd):
-        p.stdin.write(cmd + "\n")
-        p.stdin.flush()
-    try:
-        clock.until("connect", lambda: any("online system" in l for _, l in lines))
-        clock.phases["connect"] = {"wall_s": round(time.monotonic() - w0, 3),
-                                   "sim_s": round(sim.t - s0, 3)}
-        clock.until("mode guided", lambda: v.ap_mode == CopterMode.GUIDED, lambda: type_("mode guided"))
-        clock.until("arm", lambda: v.armed, lambda: type_("arm throttle"))
+    with _mavproxy(sim, workdir) as (p, lines):
+        _wait(lambda: any("online system" in line for _, line in lines), "connect")
+        clock.done("connect")
+        clock.until("mode guided", lambda: v.ap_mode == CopterMode.GUIDED,
+                    lambda: _type(p, "mode guided"))
+        clock.until("arm", lambda: v.armed, lambda: _type(p, "arm throttle"))
         clock.until("takeoff", lambda: v.alt_m >= TAKEOFF_ALT_M - 1.0,
-                    lambda: type_(f"takeoff {TAKEOFF_ALT_M:g}"))
+                    lambda: _type(p, f"takeoff {TAKEOFF_ALT_M:g}"))
         xy, (lat, lon) = _target(sim, v)
         clock.until("goto", lambda: _near(sim, v, xy),
-                    lambda: type_(f"guided {lat:.7f} {lon:.7f} {TAKEOFF_ALT_M:g}"))
-        clock.until("rtl", lambda: v.ap_mode == CopterMode.RTL, lambda: type_("rtl"))
-    except FlowError as exc:
-        raise FlowError(f"MAVProxy: {exc}; its output:\n"
-                        + "\n".join(line for _, line in lines[-40:])) from None
-    finally:
-        _stop_mavproxy(p)
+                    lambda: _type(p, f"guided {lat:.7f} {lon:.7f} {TAKEOFF_ALT_M:g}"))
+        clock.until("rtl", lambda: v.ap_mode == CopterMode.RTL, lambda: _type(p, "rtl"))
     return clock.phases
 
 
-def _mavproxy(sim, workdir: str, lines: list, extra: tuple = ()):
-    """MAVProxy on vehicle 0 (``extra``: more of its options), its output lines (wall time,
-    text) pumped into ``lines``."""
+@contextlib.contextmanager
+def _mavproxy(sim, workdir: str, extra: tuple = ()):
+    """MAVProxy on vehicle 0 (``extra``: more of its options) and its output lines (wall time,
+    text); a FlowError inside gets its last output.  Stopped by the end of its stdin (its input
+    loop stops it; ``exit`` does only with requireexit set)."""
     from vehicle_sim.protocol import pymavlink_url
     exe = mavproxy_executable()
     if exe is None:
@@ -131,25 +140,30 @@ def _mavproxy(sim, workdir: str, lines: list, extra: tuple = ()):
     p = subprocess.Popen([sys.executable, exe, f"--master={pymavlink_url(0, sim.base_port)}", *extra],
                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                          text=True, bufsize=1, cwd=workdir)
+    lines: list = []
 
     def pump():
         for line in p.stdout:
             lines.append((time.monotonic(), line.rstrip()))
     threading.Thread(target=pump, daemon=True).start()
-    return p
+    try:
+        yield p, lines
+    except FlowError as exc:
+        raise FlowError(f"MAVProxy: {exc}; its output:\n"
+                        + "\n".join(line for _, line in lines[-40:])) from None
+    finally:
+        with contextlib.suppress(BrokenPipeError, OSError):
+            p.stdin.close()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
 
 
-def _stop_mavproxy(p) -> None:
-    """End of its stdin: MAVProxy's input loop stops it (``exit`` does only with requireexit set)."""
-    try:
-        p.stdin.close()
-    except (BrokenPipeError, OSError):
-        pass
-    try:
-        p.wait(5)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.wait(5)
+def _type(p, command: str) -> None:
+    p.stdin.write(command + "\n")
+    p.stdin.flush()
 
 
 def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float = 2000.0, *,
@@ -169,43 +183,36 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
     v = sim.vehicles[0]
     table = sim.handlers[v.autopilot]
     ftp_times: list[float] = []
-    inner = table["FILE_TRANSFER_PROTOCOL"]
+    rx_times: list[float] = []
+    inner, inner_beat = table["FILE_TRANSFER_PROTOCOL"], table["HEARTBEAT"]
 
     def counted(s, veh, m):
         ftp_times.append(time.monotonic())
         if answer_ftp:
             inner(s, veh, m)
-    table["FILE_TRANSFER_PROTOCOL"] = counted
-    rx_times: list[float] = []
-    inner_beat = table["HEARTBEAT"]
 
     def heard(s, veh, m):                    # the first frame MAVProxy sends is its HEARTBEAT
-        if not rx_times:
-            rx_times.append(time.monotonic())
+        rx_times.append(time.monotonic())
         inner_beat(s, veh, m)
-    table["HEARTBEAT"] = heard
-    lines: list = []
+    table["FILE_TRANSFER_PROTOCOL"], table["HEARTBEAT"] = counted, heard
     w0 = time.monotonic()
-    p = _mavproxy(sim, workdir, lines, mavproxy_options)
-
-    def seen(text):
-        return next((t for t, line in list(lines) if text in line), None)
     try:
-        # "online system N" (target system found from the first HEARTBEAT), or with
-        # --target-system given only "Detected vehicle N:1 on link 0"
-        _wait_for(lambda: seen("online system") or seen("Detected vehicle"), "MAVProxy online", lines)
-        _wait_for(lambda: seen("parameters (ftp)") or seen("Received "), "parameters loaded", lines)
-        online = min(t for t in (seen("online system"), seen("Detected vehicle")) if t is not None)
-        loaded = seen("parameters (ftp)") or seen("Received ")
-        t_set = time.monotonic()
-        p.stdin.write(f"param set {param} {value:g}\n")
-        p.stdin.flush()
-        _wait_for(lambda: v.params[param] == value, f"{param} set", lines)
-        done = time.monotonic()
+        with _mavproxy(sim, workdir, mavproxy_options) as (p, lines):
+            def seen(text):
+                return next((t for t, line in list(lines) if text in line), None)
+            # "online system N" (target system found from the first HEARTBEAT), or with
+            # --target-system given only "Detected vehicle N:1 on link 0"
+            _wait(lambda: seen("online system") or seen("Detected vehicle"), "online", every_s=0.005)
+            _wait(lambda: seen("parameters (ftp)") or seen("Received "), "parameters loaded",
+                  every_s=0.005)
+            online = min(t for t in (seen("online system"), seen("Detected vehicle")) if t is not None)
+            loaded = seen("parameters (ftp)") or seen("Received ")
+            t_set = time.monotonic()
+            _type(p, f"param set {param} {value:g}")
+            _wait(lambda: v.params[param] == value, f"{param} set", every_s=0.005)
+            done = time.monotonic()
     finally:
-        table["FILE_TRANSFER_PROTOCOL"] = inner
-        table["HEARTBEAT"] = inner_beat
-        _stop_mavproxy(p)
+        table["FILE_TRANSFER_PROTOCOL"], table["HEARTBEAT"] = inner, inner_beat
     first = ftp_times[0] if ftp_times and answer_ftp else None
     return {"connect": round(online - w0, 3), "params": round(loaded - online, 3),
             "first_packet": round(rx_times[0] - w0, 3) if rx_times else None,
@@ -215,42 +222,26 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
             "param_set": round(done - t_set, 3), "output": [line for _, line in lines]}
 
 
-def _wait_for(cond, what: str, lines: list, wall_s: float = PHASE_WALL_S) -> None:
-    deadline = time.monotonic() + wall_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise FlowError(f"MAVProxy: {what} not within {wall_s:g} s wall; its output:\n"
-                            + "\n".join(line for _, line in lines[-40:]))
-        time.sleep(0.005)
-
-
 def dronekit_flow(sim) -> dict:
     """DroneKit (``dronekit2``) flying an ArduCopter-flavoured vehicle 0."""
     import dronekit
     from vehicle_sim.protocol import CopterMode, pymavlink_url
     v = sim.vehicles[0]
     clock = _Clock(sim)
-    w0, s0 = time.monotonic(), sim.t
     vehicle = dronekit.connect(pymavlink_url(0, sim.base_port), wait_ready=True, heartbeat_timeout=15,
                                timeout=30)
-    clock.phases["connect"] = {"wall_s": round(time.monotonic() - w0, 3), "sim_s": round(sim.t - s0, 3)}
+    clock.done("connect")
     try:
-        def guided():
-            vehicle.mode = dronekit.VehicleMode("GUIDED")
-        clock.until("mode guided", lambda: v.ap_mode == CopterMode.GUIDED, guided)
-
-        def arm():
-            vehicle.armed = True
-        clock.until("arm", lambda: v.armed, arm)
+        clock.until("mode guided", lambda: v.ap_mode == CopterMode.GUIDED,
+                    lambda: setattr(vehicle, "mode", dronekit.VehicleMode("GUIDED")))
+        clock.until("arm", lambda: v.armed, lambda: setattr(vehicle, "armed", True))
         clock.until("takeoff", lambda: v.alt_m >= TAKEOFF_ALT_M - 1.0,
                     lambda: vehicle.simple_takeoff(TAKEOFF_ALT_M))
         xy, (lat, lon) = _target(sim, v)
         clock.until("goto", lambda: _near(sim, v, xy), lambda: vehicle.simple_goto(
             dronekit.LocationGlobalRelative(lat, lon, TAKEOFF_ALT_M)))
-
-        def rtl():
-            vehicle.mode = dronekit.VehicleMode("RTL")
-        clock.until("rtl", lambda: v.ap_mode == CopterMode.RTL, rtl)
+        clock.until("rtl", lambda: v.ap_mode == CopterMode.RTL,
+                    lambda: setattr(vehicle, "mode", dronekit.VehicleMode("RTL")))
         # what DroneKit itself saw of the flight
         clock.phases["client_view"] = {"mode": vehicle.mode.name, "armed": bool(vehicle.armed)}
     finally:
@@ -271,8 +262,6 @@ def stock_script_flow(sim, client: str, *, mavlink20: bool = False) -> dict:
     process, at import (and this process has it set: vehicle_sim.protocol), so only a process of
     its own shows what a script without it does.  Each phase ends when the script prints it
     (the script's own view of its vehicle); ``client_view`` is its last JSON line."""
-    import json
-
     from vehicle_sim.protocol import pymavlink_url
     script = os.path.join(os.path.dirname(__file__), "..", "..", "examples", STOCK_SCRIPTS[client])
     env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}
@@ -280,10 +269,7 @@ def stock_script_flow(sim, client: str, *, mavlink20: bool = False) -> dict:
         env["MAVLINK20"] = "1"
     args = [sys.executable, os.path.abspath(script), pymavlink_url(0, sim.base_port),
             f"{TAKEOFF_ALT_M:g}", f"{TARGET_NE_M[0]:g}", f"{TARGET_NE_M[1]:g}"]
-    phases: dict = {}
-    lines: list[str] = []
-    w0 = mark_w = time.monotonic()
-    s0 = mark_s = sim.t
+    clock, lines = _Clock(sim), []
     p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                          bufsize=1, env=env)
     killer = threading.Timer(6 * PHASE_WALL_S, p.kill)     # the bound on the whole flight
@@ -292,21 +278,18 @@ def stock_script_flow(sim, client: str, *, mavlink20: bool = False) -> dict:
         for line in p.stdout:
             line = line.rstrip()
             lines.append(line)
-            phase = _STOCK_PHASES.get(line)
-            if phase is not None:
-                now_w, now_s = time.monotonic(), sim.t
-                start_w, start_s = (w0, s0) if phase == "connect" else (mark_w, mark_s)
-                phases[phase] = {"wall_s": round(now_w - start_w, 3),
-                                 "sim_s": round(now_s - start_s, 3)}
-                mark_w, mark_s = now_w, now_s
+            if line in _STOCK_PHASES:       # each phase from the one before (connect: the start)
+                clock.done(_STOCK_PHASES[line])
+                clock.mark()
             elif line.startswith("{"):
-                phases["client_view"] = json.loads(line)
+                clock.phases["client_view"] = json.loads(line)
         p.wait(10)
     finally:
         killer.cancel()
         if p.poll() is None:
             p.kill()
             p.wait(5)
+    phases = clock.phases
     if p.returncode != 0 or "client_view" not in phases:
         raise FlowError(f"stock {client} script (MAVLINK20 {'set' if mavlink20 else 'unset'}) "
                         f"exited {p.returncode}; its output:\n" + "\n".join(lines[-40:]))
@@ -321,32 +304,30 @@ def mavsdk_flow(sim) -> dict:
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
-    from vehicle_sim.protocol import Px4Mode, px4_custom_mode
+    from vehicle_sim.protocol import Px4Mode, px4_custom_mode, scenario_to_ned
     v = sim.vehicles[0]
     clock = _Clock(sim)
     rtl_mode = px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_RTL)
 
-    async def until(phase, cond, act=None, wall_s=PHASE_WALL_S):
-        w0, s0 = time.monotonic(), sim.t
-        if act is not None:
-            await act()
+    async def until(phase, cond, act):
+        clock.mark()
+        await act()
+        deadline = time.monotonic() + PHASE_WALL_S
         while not cond():
-            if time.monotonic() - w0 > wall_s:
-                raise FlowError(f"MAVSDK {phase}: not done within {wall_s:g} s wall")
+            if time.monotonic() > deadline:
+                raise FlowError(f"MAVSDK {phase}: not done within {PHASE_WALL_S:g} s wall")
             await asyncio.sleep(0.01)
-        clock.phases[phase] = {"wall_s": round(time.monotonic() - w0, 3),
-                               "sim_s": round(sim.t - s0, 3)}
+        clock.done(phase)
 
     async def fly():
-        w0, s0 = time.monotonic(), sim.t
+        clock.mark()
         cfg = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
         async with mavsdk.Mavsdk(cfg) as m:
             await m.add_any_connection(f"udpout://127.0.0.1:{sim.base_port}")
             system = await m.first_autopilot(timeout_s=10.0)
             if system is None:
                 raise FlowError("MAVSDK: no autopilot discovered")
-            clock.phases["connect"] = {"wall_s": round(time.monotonic() - w0, 3),
-                                       "sim_s": round(sim.t - s0, 3)}
+            clock.done("connect")
             tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
             deadline = time.monotonic() + PHASE_WALL_S
             while not await tel.health_all_ok():
@@ -360,9 +341,7 @@ def mavsdk_flow(sim) -> dict:
                 await act.takeoff()
             await until("takeoff", lambda: v.alt_m >= TAKEOFF_ALT_M - 1.0, takeoff)
             xy, _ = _target(sim, v)
-            n0 = float(sim.position(v)[1])
-            e0 = float(sim.position(v)[0])
-            from vehicle_sim.protocol import scenario_to_ned
+            e0, n0 = (float(c) for c in sim.position(v))
             n_t, e_t, _ = scenario_to_ned(xy[0], xy[1])
 
             async def goto():
@@ -378,25 +357,30 @@ def mavsdk_flow(sim) -> dict:
     return clock.phases
 
 
+@contextlib.contextmanager
+def _vehicle(flavour: str, speedup: float = 1.0):
+    """One vehicle of the paper's scenario on an in-process Sim, and a scratch directory."""
+    from mission.link.ports import free_udp_block
+    from vehicle_sim.scenario import load_scenario
+    from vehicle_sim.sitl import Sim
+    sim = Sim(load_scenario(), 1, speedup=speedup, autopilot=flavour,
+              base_port=free_udp_block(1)).start()
+    try:
+        with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
+            yield sim, tmp
+    finally:
+        sim.close()
+
+
 def bench_sitl_clients(scn=None, quick: bool = False) -> list:
     """Each stock client's phase times on its flavour, at speed-up 1 (real time: what a user
     sees) and 5 (quick: 5 only)."""
-    import tempfile
-
-    from mission.bench.figure import Figure
-    from vehicle_sim.scenario import load_scenario
-    from vehicle_sim.sitl import Sim
-    base = load_scenario()
     figs = []
     for speedup in ((5.0,) if quick else (1.0, 5.0)):
         for name, flavour in (("MAVProxy", "ardupilot"), ("DroneKit", "ardupilot"), ("MAVSDK", "px4")):
-            sim = _start(base, speedup, flavour, Sim)
-            try:
-                with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
-                    ph = (mavproxy_flow(sim, tmp) if name == "MAVProxy" else
-                          dronekit_flow(sim) if name == "DroneKit" else mavsdk_flow(sim))
-            finally:
-                sim.close()
+            with _vehicle(flavour, speedup) as (sim, tmp):
+                ph = (mavproxy_flow(sim, tmp) if name == "MAVProxy" else
+                      dronekit_flow(sim) if name == "DroneKit" else mavsdk_flow(sim))
             total = sum(ph[k]["wall_s"] for k in ("arm", "takeoff", "goto"))
             sim_total = sum(ph[k]["sim_s"] for k in ("arm", "takeoff", "goto"))
             figs.append(Figure(
@@ -412,18 +396,9 @@ def bench_mavproxy_params(runs: int = 3) -> list:
     """MAVProxy's connect to parameters loaded on ArduCopter at speed-up 1, ``runs`` times as
     started by default and ``runs`` times with ``--target-system 1``, alternately: the median of
     each part (docs/performance.md, docs/sitl.md "MAVProxy's parameters")."""
-    import tempfile
-
-    from vehicle_sim.scenario import load_scenario
-    from vehicle_sim.sitl import Sim
-
     def flow(**kw):
-        sim = _start(load_scenario(), 1.0, "ardupilot", Sim)
-        try:
-            with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
-                return mavproxy_params_flow(sim, tmp, **kw)
-        finally:
-            sim.close()
+        with _vehicle("ardupilot") as (sim, tmp):
+            return mavproxy_params_flow(sim, tmp, **kw)
     plain, target = [], []
     for _ in range(runs):
         plain.append(flow())
@@ -434,10 +409,6 @@ def bench_mavproxy_params(runs: int = 3) -> list:
 
 
 def _mavproxy_figure(name: str, results: list, base: float, runs: int):
-    import statistics
-
-    from mission.bench.figure import Figure
-
     def med(k):
         return statistics.median(r[k] for r in results)
     breach = sum(any("fence breach" in line for line in r["output"]) for r in results)
@@ -447,15 +418,3 @@ def _mavproxy_figure(name: str, results: list, base: float, runs: int):
                   f"start->online {med('connect'):.3f} s, start->its first HEARTBEAT at the vehicle "
                   f"{med('first_packet'):.3f} s, start->loaded {med('start_to_loaded'):.3f} s; "
                   f"param set {med('param_set'):.3f} s; 'fence breach' in {breach} of {runs}")
-
-
-def _start(scenario, speedup, flavour, Sim):
-    import random
-    last = None
-    for _ in range(40):
-        try:
-            return Sim(scenario, 1, speedup=speedup, autopilot=flavour,
-                       base_port=random.randrange(20000, 60000)).start()
-        except OSError as exc:
-            last = exc
-    raise RuntimeError(f"no free UDP port found: {last}")

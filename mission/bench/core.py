@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import os
 import resource
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -14,17 +16,23 @@ from mission.bench.figure import Figure
 __all__ = ["bench_engine", "bench_scaling", "bench_montecarlo", "bench_memory"]
 
 
-def mission_rate(scn, method, swarms, seeds, engine, cap):
-    """Simulated seconds per wall second over whole missions (or up to ``cap`` s each), after a
-    short warm-up so compilation and cache loading stay outside the clock."""
+def timed_missions(scn, method, swarms, seeds, engine, cap) -> tuple[float, float, float]:
+    """(simulated, wall, CPU seconds) of whole missions (or up to ``cap`` s each), after a short
+    warm-up so compilation and cache loading stay outside the clock."""
     from mission.link.runner import run_mission
     run_mission(scn, method, swarms, seeds[0], time_cap_s=5.0, engine=engine)
-    sim = wall = 0.0
+    sim = wall = cpu = 0.0
     for seed in seeds:
-        t0 = time.perf_counter()
-        res = run_mission(scn, method, swarms, seed, time_cap_s=cap, engine=engine)
+        t0, c0 = time.perf_counter(), time.process_time()
+        sim += run_mission(scn, method, swarms, seed, time_cap_s=cap, engine=engine).sim_time_s
         wall += time.perf_counter() - t0
-        sim += res.sim_time_s
+        cpu += time.process_time() - c0
+    return sim, wall, cpu
+
+
+def mission_rate(scn, method, swarms, seeds, engine, cap) -> float:
+    """Simulated seconds per wall second (``timed_missions``)."""
+    sim, wall, _ = timed_missions(scn, method, swarms, seeds, engine, cap)
     return sim / wall
 
 
@@ -90,19 +98,21 @@ def bench_scaling(scn, quick: bool) -> list[Figure]:
 
 
 def bench_montecarlo(scn, quick: bool) -> list[Figure]:
-    import tempfile
+    """Wall time of N missions on all cores against one core, and identical results."""
     from mission.lab.experiment import read_runs, run_experiment
     runs = 2 if quick else 10
+
+    def experiment(out: Path, workers: int) -> tuple[float, list]:
+        t0 = time.perf_counter()
+        run_experiment(out, runs=runs, seed=7, scenario_path=scn.path, workers=workers,
+                       progress=False)
+        wall = time.perf_counter() - t0
+        return wall, sorted(read_runs(out / "runs.csv"),
+                            key=lambda r: (r["table"], r["method"], r["swarm_sizes"], r["run"]))
     with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        run_experiment(f"{d}/one", runs=runs, seed=7, scenario_path=scn.path, workers=1, progress=False)
-        one = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        run_experiment(f"{d}/all", runs=runs, seed=7, scenario_path=scn.path, workers=os.cpu_count(), progress=False)
-        many = time.perf_counter() - t0
-        key = lambda r: (r["table"], r["method"], r["swarm_sizes"], r["run"])
-        same = sorted(read_runs(__import__("pathlib").Path(f"{d}/one/runs.csv")), key=key) == \
-            sorted(read_runs(__import__("pathlib").Path(f"{d}/all/runs.csv")), key=key)
+        one, rows_one = experiment(Path(d) / "one", 1)
+        many, rows_all = experiment(Path(d) / "all", os.cpu_count())
+    same = rows_one == rows_all
     n = runs * 8
     return [Figure(f"monte-carlo {n} missions", many, "s wall", one, "1 worker",
                    f"{os.cpu_count()} workers; identical results: {same}; 800 missions extrapolate to "
@@ -110,6 +120,7 @@ def bench_montecarlo(scn, quick: bool) -> list[Figure]:
 
 
 def bench_memory(scn, quick: bool) -> list[Figure]:
+    """Peak resident memory growth per mission over a sequence of missions."""
     from mission.link.runner import run_mission
     swarms = scn.section("fleet").int_list("table3_swarms")
     rss = []

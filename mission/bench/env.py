@@ -1,16 +1,10 @@
-"""The RL environment's speed (``swarmfire bench env``): env steps per second beside the compiled
-engine's planner ticks per second, measured in alternation in the same run, and the batched env
-(``mission.env.batch``, B = 1, 8, 64) in agent-steps per second (sub-envs x agents x steps) beside
-the engine's agent-ticks (ticks x agents).
-
-One env step is one planner period (``planner_dt_s``), the same unit as one engine tick, so the
-ratio is what an RL loop pays for stepping the world through Python and per-agent dictionaries
-instead of inside the compiled mission loop (docs/performance.md).  Actions of the sampled-action
-figures are drawn before the clock starts (a pool of batches from a seeded Generator, replayed in
-turn), so the figures are the environment's cost alone.  This machine's speed moves by
-2x within seconds when it is shared, so every figure is measured in short slices that alternate
-round by round with the engine's, and the median of the per-round ratios is reported beside the
-median rates.
+"""The RL environment's speed (``swarmfire bench env``; docs/performance.md, "RL environment"):
+env steps per second beside the compiled engine's planner ticks per second (one env step is one
+planner period, as one tick), and the batched env (``mission.env.batch``, B = 1, 8, 64) in
+agent-steps per second beside the engine's agent-ticks.  Sampled actions are drawn before the
+clock starts (a seeded pool replayed in turn), so the figures are the environment's cost alone;
+each is the median of short slices alternated round by round with the engine's (this machine's
+speed moves by 2x within seconds when shared), with the median per-round ratio.
 """
 from __future__ import annotations
 
@@ -46,26 +40,21 @@ def _steps(env, n: int, act) -> float:
 
 
 class _Replay:
-    """Actions sampled beforehand, replayed in turn (the policy costs nothing)."""
+    """Actions sampled beforehand, replayed in turn (the policy costs nothing): 64 of the env's
+    seeded action space (``flat``: one space, else one per agent)."""
 
-    def __init__(self, env, n: int = 64):
-        for a in env.possible_agents:
-            env.action_space(a).seed(1)
-        self.acts = [{a: env.action_space(a).sample() for a in env.possible_agents}
-                     for _ in range(n)]
+    def __init__(self, env, flat: bool = False):
+        spaces = [env.action_space] if flat else [env.action_space(a) for a in env.possible_agents]
+        for space in spaces:
+            space.seed(1)
+        self.acts = [env.action_space.sample() if flat else
+                     {a: env.action_space(a).sample() for a in env.possible_agents}
+                     for _ in range(64)]
         self.k = 0
 
     def __call__(self, obs):
         self.k += 1
         return self.acts[self.k % len(self.acts)]
-
-
-def _flat_steps(env, n: int, acts) -> float:
-    env.reset(seed=1)
-    t0 = time.perf_counter()
-    for k in range(n):
-        env.step(acts[k % len(acts)])
-    return n / (time.perf_counter() - t0)
 
 
 class _BatchSlice:
@@ -115,14 +104,13 @@ def bench_env(scn, quick: bool) -> list[Figure]:
     plain, swarm = FireEnv(scn), FireEnv(scn, share="swarm")
     flat = CentralisedFireEnv(scenario=scn, flatten=True)
     policy, replay, replay_swarm = PlannerPolicy(plain), _Replay(plain), _Replay(swarm)
-    flat.action_space.seed(1)
-    flat_acts = [flat.action_space.sample() for _ in range(64)]
+    replay_flat = _Replay(flat, flat=True)
     n_agents = len(plain.possible_agents)
     slices = {
         "env steps, MSCIDC policy": lambda: _steps(plain, n, policy),
         "env steps, sampled actions": lambda: _steps(plain, n, replay),
         "env steps, share=swarm": lambda: _steps(swarm, n, replay_swarm),
-        "gymnasium flat wrapper steps": lambda: _flat_steps(flat, n, flat_acts),
+        "gymnasium flat wrapper steps": lambda: _steps(flat, n, replay_flat),
         "per-tick runner (python engine)": lambda: _engine(scn, 1, float(n), "python"),
         "single env, sampled (agent-steps)": lambda: n_agents * _steps(plain, n, replay),
         **_batch_slices(scn, n),

@@ -1,16 +1,12 @@
-"""The testing API as a user's test suite meets it: ``swarmfire bench harness``.
+"""The testing API as a user's test suite meets it: ``swarmfire bench harness``
+(docs/performance.md, "The testing API").
 
-* start-up: ``Fleet(...)`` called -> the first HEARTBEAT at the test's ground-station link
-  (``fleet.gcs(0).wait_heartbeat()``), in process with 1 vehicle (issue 21: < 0.5 s) and as a
-  separate process with 10 (< 2 s); the first in-process fleet of a process also loads the
-  world's compiled kernels (numba's on-disk cache), the first subprocess fleet starts the fork
-  server (vehicle_sim.testing.forkserver): both reported beside the figure;
-* a suite: 100 tests, each flying arm-takeoff-goto-land with all 3 vehicles of a lockstep fleet
-  (PX4, ArduCopter, PX4) together (each step commanded to the three, then one wait), run by pytest through the plugin, as ``pytest`` and under pytest-xdist
-  with 4 workers (< 60 s); every test writes the final sim time and positions, and the two runs'
-  files must be identical (determinism, whatever the worker).
-
-Every figure is a wall time measured here; docs/performance.md records them.
+* start-up: ``Fleet(...)`` -> the first HEARTBEAT at the test's ground-station link, in process
+  with 1 vehicle (issue 21: < 0.5 s) and as a subprocess with 10 (< 2 s), each beside the
+  process's first such fleet (it loads the compiled kernels / starts the fork server);
+* a suite: 100 tests flying arm-takeoff-goto-land with the 3 vehicles of a lockstep fleet (PX4,
+  ArduCopter, PX4) together, under pytest and pytest-xdist -n 4 (< 60 s); the two runs'
+  final sim times and positions must be identical (determinism, whatever the worker).
 """
 from __future__ import annotations
 
@@ -24,6 +20,7 @@ import textwrap
 import time
 from pathlib import Path
 
+from mission.bench.figure import Figure
 from mission.bench.lockstep import children_cpu_s
 
 __all__ = ["bench_harness", "startup_s", "suite_s", "SUITE_TEST"]
@@ -110,37 +107,34 @@ def first_subprocess_in_session(workdir: Path, before: int) -> dict:
     in-process tests: that fixture's start -> first HEARTBEAT (``start_s``), and the fork
     server's own warm-up (``server_s``), which the plugin starts when it collects a test
     marked for subprocess vehicles, on a thread beside the collection and the tests."""
-    test = workdir / f"test_first_subprocess_{before}.py"
-    test.write_text(textwrap.dedent(FIRST_SUBPROCESS_TEST))
     out = workdir / f"first-{before}.json"
-    env = dict(os.environ, SWARMFIRE_BENCH_OUT=str(out), SWARMFIRE_BENCH_BEFORE=str(before))
-    r = subprocess.run(_pytest_cmd(workdir, test), cwd=workdir, env=env, capture_output=True,
-                       text=True, timeout=600)
+    r = _pytest(workdir, f"test_first_subprocess_{before}.py", FIRST_SUBPROCESS_TEST, 600,
+                SWARMFIRE_BENCH_OUT=str(out), SWARMFIRE_BENCH_BEFORE=str(before))
     if r.returncode != 0:
         raise RuntimeError(f"the first-subprocess session failed:\n{r.stdout[-3000:]}")
     return json.loads(out.read_text())
 
 
-def _pytest_cmd(workdir: Path, test: Path) -> list[str]:
+def _pytest(workdir: Path, name: str, test: str, timeout: float, *options: str, **env: str):
+    """pytest (with our plugin) on ``test`` written to WORKDIR/NAME, with ``env`` set."""
     from importlib import metadata
+    (workdir / name).write_text(textwrap.dedent(test))
     eps = metadata.entry_points(group="pytest11")
     plugin = [] if any(ep.name == "swarmfire" for ep in eps) else ["-p", "vehicle_sim.testing.plugin"]
-    return [sys.executable, "-m", "pytest", "-q", *plugin, "-p", "no:cacheprovider",
-            "--rootdir", str(workdir), "-c", os.devnull, str(test)]
+    return subprocess.run([sys.executable, "-m", "pytest", "-q", *plugin, "-p", "no:cacheprovider",
+                           "--rootdir", str(workdir), "-c", os.devnull, name, *options],
+                          cwd=workdir, env=dict(os.environ, **env), capture_output=True, text=True,
+                          timeout=timeout)
 
 
 def suite_s(workdir: Path, n_tests: int, workers: int) -> tuple[float, dict, str]:
     """Run the suite with pytest (``workers`` > 1: pytest-xdist); wall s, results, summary."""
     out = workdir / f"out-{workers}"
     out.mkdir(parents=True, exist_ok=True)
-    test = workdir / "test_suite.py"
-    test.write_text(textwrap.dedent(SUITE_TEST))
-    env = dict(os.environ, SWARMFIRE_BENCH_OUT=str(out), SWARMFIRE_BENCH_TESTS=str(n_tests))
-    cmd = _pytest_cmd(workdir, test)
-    if workers > 1:
-        cmd += ["-n", str(workers)]
     t0, cpu0 = time.monotonic(), children_cpu_s()
-    r = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=1800)
+    r = _pytest(workdir, "test_suite.py", SUITE_TEST, 1800,
+                *(["-n", str(workers)] if workers > 1 else []),
+                SWARMFIRE_BENCH_OUT=str(out), SWARMFIRE_BENCH_TESTS=str(n_tests))
     wall = time.monotonic() - t0
     summary = (r.stdout.strip().splitlines() or [""])[-1] + \
         f", {children_cpu_s() - cpu0:.1f} CPU s"
@@ -151,7 +145,6 @@ def suite_s(workdir: Path, n_tests: int, workers: int) -> tuple[float, dict, str
 
 
 def bench_harness(scn=None, quick: bool = False) -> list:
-    from mission.bench.figure import Figure
     figs = []
     cold = startup_s(1, "inprocess")
     warm = [startup_s(1, "inprocess") for _ in range(3 if quick else 10)]

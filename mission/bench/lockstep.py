@@ -22,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from mission.bench.figure import Figure
 from mission.bench.sitl import load_avg
 
 __all__ = ["lockstep_run", "bench_sitl_lockstep", "bench_sitl_flavours"]
@@ -80,7 +81,6 @@ def _cpu_per_sim_ms(run: dict, short_run: dict, cap: float, short: float) -> flo
 
 
 def bench_sitl_lockstep(scn=None, quick: bool = False, scenario_path: str | None = None) -> list:
-    from mission.bench.figure import Figure
     reps, cap = (1, 300.0) if quick else (3, 600.0)
     print(f"  sitl-lockstep: {reps} x (with GCS, without) alternated, {cap:.0f} sim s each "
           f"(load average {load_avg()})", flush=True)
@@ -122,7 +122,6 @@ def bench_sitl_flavours(scn=None, quick: bool = False, scenario_path: str | None
     """The paper's 15-vehicle mission in lockstep on each autopilot flavour, alternated in one
     run (``swarmfire bench sitl-flavours``): ArduPilot's sim s per wall s beside PX4's, with the
     GCS, and whether the results are identical (they must be: lockstep is exact on both)."""
-    from mission.bench.figure import Figure
     reps, cap = (1, 300.0) if quick else (3, 600.0)
     print(f"  sitl-flavours: {reps} x (px4, ardupilot) alternated, {cap:.0f} sim s each "
           f"(load average {load_avg()})", flush=True)

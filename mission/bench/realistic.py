@@ -10,10 +10,10 @@ shared: CPU time is what one core delivers).
 """
 from __future__ import annotations
 
-import time
 from importlib import resources
 from pathlib import Path
 
+from mission.bench.core import timed_missions
 from mission.bench.figure import Figure
 
 __all__ = ["bench_realistic", "realistic_scenario_path", "HORIZON_S"]
@@ -27,14 +27,7 @@ def realistic_scenario_path() -> Path:
 
 def _rate(scn, method, seeds, engine) -> tuple[float, float, float]:
     """(sim s per wall s, sim s per CPU s, sim s flown) over ``seeds``, after a short warm-up."""
-    from mission.link.runner import run_mission
-    run_mission(scn, method, None, seeds[0], time_cap_s=5.0, engine=engine)
-    sim = wall = cpu = 0.0
-    for seed in seeds:
-        t0, c0 = time.perf_counter(), time.process_time()
-        sim += run_mission(scn, method, None, seed, time_cap_s=HORIZON_S, engine=engine).sim_time_s
-        wall += time.perf_counter() - t0
-        cpu += time.process_time() - c0
+    sim, wall, cpu = timed_missions(scn, method, None, seeds, engine, HORIZON_S)
     return sim / wall, sim / cpu, sim
 
 

@@ -1,37 +1,23 @@
 """SITL in real time and memory (targets 5 and 6): ``swarmfire bench sitl-realtime [--quick]``.
 
-Three processes, as in a real deployment on one machine:
-
-* **vehicle_sim**: one ``Sim`` of N airborne vehicles in real time (speed-up 1), streaming to the
-  mission layer (its peer) and to the GCS (``gcs_out``) at the default rates (10 Hz
-  LOCAL_POSITION_NED, 1 Hz HEARTBEAT, ... about 30 messages per vehicle per second).  Each
-  physics step's wall start and duration are recorded; the server counts ``late_steps`` (a step
-  starting one whole period or more after its due time) and ``overruns`` (backlog dropped).
-* **mission-layer load driver**: the mission layer's own link code (``mission.link.mavlink.fleet.Fleet``:
-  one socket, encoder and parser per vehicle) and its setpoint sender
-  (``MavlinkMission._setpoint``, SET_POSITION_TARGET_LOCAL_NED type_mask 0x0DC0), 1 Hz HEARTBEAT,
-  OFFBOARD entered as the mission layer does it, then **5 Hz setpoints to every vehicle** (a
-  burst of N every 0.2 s, as ``MavlinkMission._resend`` sends them; 1,250/s for 250) that fly
-  each vehicle round a 40 m circle.  It reads every vehicle's telemetry like the real layer.
-* **GCS** (this process): ``gcs.station.GroundStation`` listening; every second it samples
-  its socket's receive queue and drop count (``/proc/net/udp``) and the lag of every
-  LOCAL_POSITION_NED (reception wall time minus the message's sim time, relative to the
-  smallest seen): a backlog shows as a queue or lag that grows.
-
-Phases, in one run: **baseline** (GCS only, no mission layer), then **load** (mission layer
-connected and streaming setpoints).  Memory (target 6): RSS of a vehicle_sim process holding 1, 50
-and 250 vehicles (slope = memory per vehicle), RSS of every process sampled once a second through
-the load phase (slope ~0 = no growth; the full run's load phase lasts 10 minutes), and the
-Monte-Carlo's memory per concurrent mission (PSS of the experiment's worker processes with 1 and 2
-workers).  The GCS's messages/s ceiling is re-measured with ``gcs.bench.bench_throughput``.
+Three processes, as deployed on one machine (docs/performance.md, "Target 5"): one
+``vehicle_sim`` ``Sim`` of N airborne vehicles in real time, each physics step's wall start and
+CPU recorded; a load driver built from the mission layer's own link code (``Fleet``,
+``MavlinkMission._setpoint``) that enters OFFBOARD and sends **5 Hz setpoints to every vehicle**
+on 40 m circles; and the GCS (this process), sampling once a second its socket's queue and drops
+(``/proc/net/udp``), every LOCAL_POSITION_NED's lag and every process's RSS and CPU.  Phases:
+**baseline** (no mission layer), then **load**.  Memory: a Sim's RSS at 1, 50 and 250 vehicles,
+and the Monte-Carlo's PSS per concurrent mission; the GCS ceiling from ``gcs.bench``.
 
     python -m mission.bench.sitl [--quick] [--load-s S] [--json FILE]
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing as mp
 import os
+import queue
 import socket
 import statistics
 import threading
@@ -40,6 +26,7 @@ import time
 import numpy as np
 
 from mission.bench import host_stalls
+from mission.bench.figure import Figure
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -53,12 +40,9 @@ def _proc_kib_field(path: str, field: str) -> float | None:
     """The ``field: N kB`` line of a /proc file, in MiB (None when absent or unreadable)."""
     try:
         with open(path) as fh:
-            for line in fh:
-                if line.startswith(field):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return None
+            return next(int(line.split()[1]) / 1024.0 for line in fh if line.startswith(field))
+    except (OSError, StopIteration):
+        return None
 
 
 def proc_rss_mib(pid: int) -> float | None:
@@ -69,37 +53,31 @@ def proc_pss_mib(pid: int) -> float | None:
     return _proc_kib_field(f"/proc/{pid}/smaps_rollup", "Pss:")
 
 
-def proc_cpu_s(pid: int) -> float | None:
+def _stat(pid) -> list[str]:
+    """The fields of /proc/PID/stat after the command name ([] when the process is gone)."""
     try:
         with open(f"/proc/{pid}/stat") as fh:
-            f = fh.read().rsplit(")", 1)[1].split()
-        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return None
+            return fh.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return []
 
 
-def udp_queues(ports) -> dict[int, tuple[int, int]]:
-    """Local UDP port -> (bytes in the receive queue, datagrams dropped) from /proc/net/udp."""
-    ports = set(ports)
-    out: dict[int, tuple[int, int]] = {}
-    try:
-        with open("/proc/net/udp") as fh:
-            next(fh)
-            for line in fh:
-                f = line.split()
-                port = int(f[1].rsplit(":", 1)[1], 16)
-                if port in ports:
-                    out[port] = (int(f[4].split(":")[1], 16), int(f[12]))
-    except (OSError, IndexError, ValueError):
-        pass
-    return out
+def proc_cpu_s(pid: int) -> float | None:
+    f = _stat(pid)
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK") if f else None
+
+
+def udp_queue(port: int) -> tuple[int, int]:
+    """(bytes in the receive queue, datagrams dropped) of a local UDP port, from /proc/net/udp."""
+    with open("/proc/net/udp") as fh:
+        for f in (line.split() for line in list(fh)[1:]):
+            if int(f[1].rsplit(":", 1)[1], 16) == port:
+                return int(f[4].split(":")[1], 16), int(f[12])
+    return 0, 0
 
 
 def load_avg() -> str:
-    try:
-        return " ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:
-        return "?"
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def _free_block(n: int) -> int:
@@ -115,6 +93,7 @@ def _slope_per_min(ts, ys) -> float:
 
 
 def _pct(xs, q):
+    """The q-th percentile of xs (q = 100: its maximum), NaN when there is none."""
     return float(np.percentile(xs, q)) if len(xs) else float("nan")
 
 
@@ -130,30 +109,24 @@ def _warm_up(scn) -> None:
 
 
 # -- vehicle_sim process -------------------------------------------------------------------------
-def _sim_child(n: int, base_port: int, gcs, conn, profile: str | None = None,
-               stagger: bool | None = None) -> None:
+def _sim_child(n: int, base_port: int, gcs, conn, profile: str | None = None) -> None:
     from vehicle_sim.scenario import load_scenario
-    from vehicle_sim.sitl import Sim, server
-    if stagger is not None:                 # A/B: the streams of all vehicles in phase (False)
-        server.STAGGER_STREAMS = stagger
-    nice = int(os.environ.get("SWARMFIRE_BENCH_SIM_NICE", "0") or 0)
+    from vehicle_sim.sitl import Sim
+    nice = int(os.environ.get("SWARMFIRE_BENCH_SIM_NICE") or 0)
     if nice:                                # attribution runs: the sim ahead of other jobs
-        try:
+        with contextlib.suppress(OSError):
             os.nice(nice)
-        except OSError:
-            pass
     rss_imports = proc_rss_mib(os.getpid())
     scn = load_scenario()
     _warm_up(scn)
     sim = Sim(scn, n, base_port=base_port, gcs_out=gcs, airborne=True)
     starts, durs, cpus = [], [], []         # each step's wall start, wall and CPU duration
-    step = sim._physics_step
-    prof = [None, False]                    # profiler, wanted (started in the sim's own thread)
+    step, profiling, prof = sim._physics_step, threading.Event(), []
 
     def timed_step():
-        if prof[1] and prof[0] is None:
+        if profiling.is_set() and not prof:     # the profiler runs in the sim's own thread
             from pyinstrument import Profiler
-            prof[0] = Profiler(interval=0.001)
+            prof.append(Profiler(interval=0.001))
             prof[0].start()
         t0, c0 = time.monotonic(), time.thread_time()
         step()
@@ -171,17 +144,14 @@ def _sim_child(n: int, base_port: int, gcs, conn, profile: str | None = None,
     conn.send({"pid": os.getpid(), "rss_imports_mib": rss_imports, "epoch": sim.unix_epoch_s})
 
     def control():
-        while True:
-            cmd = conn.recv()
-            if cmd == "stop":
-                sim._stop.set()
-                return
+        while (cmd := conn.recv()) != "stop":
             if cmd == "profile-start" and profile:
-                prof[1] = True
+                profiling.set()
+        sim._stop.set()
     conn.recv()                             # "go"
     threading.Thread(target=control, name="control", daemon=True).start()
     sim.run()                               # in this (main) thread, until "stop"
-    if prof[0] is not None:
+    if prof:
         prof[0].stop()
         with open(profile, "w") as fh:
             fh.write(prof[0].output_text(unicode=False, color=False))
@@ -206,14 +176,12 @@ def _driver_child(n: int, base_port: int, seconds: float, q, go) -> None:
     go.wait(120)
     drv = _Driver(fleet, n)
     t0 = time.monotonic()
-    while any(l.ned is None for l in fleet) and time.monotonic() - t0 < 30:
+    while any(link.ned is None for link in fleet) and time.monotonic() - t0 < 30:
         drv.pump(0.02)
     t_conn = time.monotonic() - t0
-    drv.circle_round_each_vehicle()
-    t_start = time.monotonic()
+    drv.circles()
     drv.enter_offboard()
-    offboard0 = sum(1 for l in fleet if l.custom_mode == drv.MODE_OFFBOARD)
-    t_off = time.monotonic() - t_start
+    offboard0, t_off = drv.offboard(), time.monotonic() - t0 - t_conn
     drv.stats["burst_s"], drv.stats["burst_late_s"] = [], []
     q.put(("done", {**drv.load(seconds, q, offboard0), "offboard_at_start": offboard0,
                     "connect_s": t_conn, "offboard_s": t_off}))
@@ -231,36 +199,33 @@ class _Driver:
         from vehicle_sim.scenario.models import PhysicsParams
         phys = PhysicsParams.from_scenario(load_scenario())
         self.shim = SimpleNamespace(alt_m=float(phys.altitude_m))   # all _setpoint reads
-        self.setpoint = MavlinkMission._setpoint
-        self.MODE_OFFBOARD = MODE_OFFBOARD
-        self.fleet, self.n = fleet, n
-        self.beat = -1e9
+        self.setpoint, self.MODE_OFFBOARD = MavlinkMission._setpoint, MODE_OFFBOARD
+        self.fleet, self.n, self.beat = fleet, n, -1e9
         self.stats = {"bursts": 0, "sent": 0, "burst_s": [], "burst_late_s": []}
         self.iv = 1.0 / SETPOINT_HZ
 
+    def offboard(self) -> int:
+        return sum(1 for link in self.fleet if link.custom_mode == self.MODE_OFFBOARD)
+
     def pump(self, timeout: float) -> None:
         self.fleet.poll(timeout)
-        now = time.monotonic()
-        if now - self.beat >= 1.0:
-            self.beat = now
+        if time.monotonic() - self.beat >= 1.0:
+            self.beat = time.monotonic()
             for link in self.fleet:
                 self.fleet.heartbeat(link)
 
-    def circle_round_each_vehicle(self) -> None:
-        """A 40 m circle round a point 50 m north-east of where each vehicle is (inside the area)."""
+    def circles(self) -> None:
+        """A 40 m circle round a point 50 m north-east of where each vehicle is (inside the
+        area), flown at 0.1 rad/s."""
         self.centre = np.array([[l.ned[1] + 50.0, l.ned[0] + 50.0] if l.ned else [100.0, 100.0]
                                 for l in self.fleet])
         self.phase = np.linspace(0, 2 * np.pi, self.n, endpoint=False)
-        self.omega, self.radius = 0.1, 40.0
-
-    def targets(self, t):
-        a = self.omega * t + self.phase
-        p = self.centre + self.radius * np.stack([-np.cos(a), -np.sin(a)], axis=1)
-        v = self.radius * self.omega * np.stack([np.sin(a), -np.cos(a)], axis=1)
-        return p, v
 
     def burst(self, t_rel: float) -> None:
-        p, v = self.targets(t_rel)
+        omega, radius = 0.1, 40.0
+        a = omega * t_rel + self.phase
+        p = self.centre + radius * np.stack([-np.cos(a), -np.sin(a)], axis=1)
+        v = radius * omega * np.stack([np.sin(a), -np.cos(a)], axis=1)
         b0 = time.monotonic()
         for link in self.fleet:
             self.setpoint(self.shim, link, p[link.instance], v[link.instance])
@@ -273,44 +238,31 @@ class _Driver:
         says so (at most 30 s)."""
         from mission.link.mavlink.mission import MAV_CMD_DO_SET_MODE
         from vehicle_sim.protocol import Px4Mode
-        fleet = self.fleet
-        t_start = time.monotonic()
-        next_sp = t_start
-        t_mode = t_start + 0.4
+        t_start = next_sp = time.monotonic()
         asked = 0.0
-        while time.monotonic() - t_start < 30:
+        while time.monotonic() - t_start < 30 and self.offboard() < self.n:
             now = time.monotonic()
             if now >= next_sp:
                 self.burst(0.0)
                 next_sp += self.iv
-            if now >= t_mode and now - asked > 0.5:
+            if now >= t_start + 0.4 and now - asked > 0.5:
                 asked = now
-                for link in fleet:
+                for link in self.fleet:
                     if link.custom_mode != self.MODE_OFFBOARD:
-                        fleet.command(link, MAV_CMD_DO_SET_MODE, 1 | 128, Px4Mode.MAIN_OFFBOARD, 0)
-            if all(l.custom_mode == self.MODE_OFFBOARD for l in fleet):
-                break
+                        self.fleet.command(link, MAV_CMD_DO_SET_MODE, 1 | 128,
+                                           Px4Mode.MAIN_OFFBOARD, 0)
             self.pump(max(0.0, min(0.02, next_sp - time.monotonic())))
 
     def load(self, seconds: float, q, offboard0: int) -> dict:
         """``seconds`` of setpoint bursts on the circles; what it cost and what came back."""
         fleet, stats = self.fleet, self.stats
-        cpu0 = proc_cpu_s(os.getpid())
-        rx0 = sum(l.rx for l in fleet)
-        failsafe_texts = [0]
-
-        def on_text(link, text):
-            if text.startswith("Failsafe"):
-                failsafe_texts[0] += 1
-        fleet.on_text = on_text
-        t_load = time.monotonic()
+        cpu0, rx0 = proc_cpu_s(os.getpid()), sum(link.rx for link in fleet)
+        failsafe_texts = []
+        fleet.on_text = lambda link, text: failsafe_texts.append(text.startswith("Failsafe"))
+        t_load = next_sp = time.monotonic()
         q.put(("streaming", t_load, offboard0))
-        next_sp = t_load
         sent0, bursts0 = stats["sent"], stats["bursts"]
-        while True:
-            now = time.monotonic()
-            if now - t_load >= seconds:
-                break
+        while (now := time.monotonic()) - t_load < seconds:
             if now >= next_sp:
                 stats["burst_late_s"].append(now - next_sp)
                 self.burst(now - t_load)
@@ -320,21 +272,23 @@ class _Driver:
             self.pump(max(0.0, min(0.05, next_sp - time.monotonic())))
         el = time.monotonic() - t_load
         return {
-            "seconds": el, "setpoints_sent": stats["sent"] - sent0, "bursts": stats["bursts"] - bursts0,
-            "setpoints_per_s": (stats["sent"] - sent0) / el,
-            "burst_ms_p50": 1e3 * _pct(stats["burst_s"], 50), "burst_ms_max": 1e3 * max(stats["burst_s"], default=0),
+            "seconds": el, "setpoints_sent": stats["sent"] - sent0,
+            "bursts": stats["bursts"] - bursts0, "setpoints_per_s": (stats["sent"] - sent0) / el,
+            "burst_ms_p50": 1e3 * _pct(stats["burst_s"], 50),
+            "burst_ms_max": 1e3 * max(stats["burst_s"], default=0),
             "burst_late_ms_p99": 1e3 * _pct(stats["burst_late_s"], 99),
             "burst_late_ms_max": 1e3 * max(stats["burst_late_s"], default=0),
-            "rx_per_s": (sum(l.rx for l in fleet) - rx0) / el,
+            "rx_per_s": (sum(link.rx for link in fleet) - rx0) / el,
             "cpu_frac": (proc_cpu_s(os.getpid()) - cpu0) / el,
-            "setpoints_sent_total": stats["sent"], "failsafes_in_load": failsafe_texts[0],
-            "offboard_at_end": sum(1 for l in fleet if l.custom_mode == self.MODE_OFFBOARD),
-            "rx_bad": sum(l.rx_bad for l in fleet)}
+            "setpoints_sent_total": stats["sent"], "failsafes_in_load": sum(failsafe_texts),
+            "offboard_at_end": self.offboard(), "rx_bad": sum(link.rx_bad for link in fleet)}
 
 
 # -- the run ---------------------------------------------------------------------------------
-class _LagGcs:
-    """A GroundStation whose ``handle`` also records each LOCAL_POSITION_NED's lag."""
+class _Sampler:
+    """A GroundStation whose ``handle`` also records each LOCAL_POSITION_NED's lag, and one
+    sample a second of the real-time run: the GCS's message rate, its socket's queue and drops,
+    the lag of the positions it got, every process's RSS and CPU, the load average."""
 
     def __init__(self):
         from gcs.station import GroundStation
@@ -349,36 +303,25 @@ class _LagGcs:
                 self.lags.append(t_unix - msg.time_boot_ms / 1000.0)
         self.gs.handle = handle
 
-
-class _Sampler:
-    """One sample a second of the real-time run: the GCS's message rate, its socket's queue and
-    drops, the lag of the positions it got, every process's RSS and CPU, the load average."""
-
-    def __init__(self, lg: _LagGcs, pids: dict):
-        self.lg, self.pids = lg, pids
-        self.gport = lg.gs.address[1]
-        self.m_last, self.lag_mark = lg.gs.messages, len(lg.lags)
+    def start(self, pids: dict) -> None:
+        self.pids, self.lags = pids, []
+        self.m_last, self.t_last = self.gs.messages, time.monotonic()
         self.cpu_last = {p: proc_cpu_s(p) for p in pids.values()}
-        self.t_last = time.monotonic()
 
     def sample(self, now: float, phase: str) -> dict:
-        lg, gport, pids = self.lg, self.gport, self.pids
-        q = udp_queues([gport])
-        cpu = {p: proc_cpu_s(p) for p in pids.values()}
-        dt = now - self.t_last
-        lags = lg.lags[self.lag_mark:]
-        x = {"t": now, "phase": phase, "msgs_per_s": (lg.gs.messages - self.m_last) / dt,
-             "rxq_bytes": q.get(gport, (0, 0))[0], "drops": q.get(gport, (0, 0))[1],
+        rxq, drops = udp_queue(self.gs.address[1])
+        cpu = {p: proc_cpu_s(p) for p in self.pids.values()}
+        dt, lags, last = now - self.t_last, self.lags, self.cpu_last
+        x = {"t": now, "phase": phase, "msgs_per_s": (self.gs.messages - self.m_last) / dt,
+             "rxq_bytes": rxq, "drops": drops,
              "lag_med": statistics.median(lags) if lags else None,
              "lag_min": min(lags) if lags else None,
              "lag_max": max(lags) if lags else None,
-             "rss": {k: proc_rss_mib(p) for k, p in pids.items()},
-             "cpu": {k: None if cpu[p] is None or self.cpu_last[p] is None
-                     else (cpu[p] - self.cpu_last[p]) / dt for k, p in pids.items()},
+             "rss": {k: proc_rss_mib(p) for k, p in self.pids.items()},
+             "cpu": {k: None if cpu[p] is None or last[p] is None else (cpu[p] - last[p]) / dt
+                     for k, p in self.pids.items()},
              "load": load_avg()}
-        self.m_last, self.cpu_last, self.t_last = lg.gs.messages, cpu, now
-        lg.lags = lg.lags[len(lg.lags):]
-        self.lag_mark = 0
+        self.m_last, self.cpu_last, self.t_last, self.lags = self.gs.messages, cpu, now, []
         return x
 
 
@@ -392,97 +335,76 @@ def _correct_lags(samples: list, res: dict) -> None:
     for x in samples:
         k = int(np.searchsorted(starts, x["t"], side="right")) if len(starts) else 0
         x["sim_deficit_s"] = (x["t"] - starts[0]) - step * k if k else 0.0
-        for key in ("lag_med", "lag_max", "lag_min"):
-            if x[key] is not None:
-                x[key] -= x["sim_deficit_s"]
-    offset = min((x["lag_min"] for x in samples if x["lag_min"] is not None), default=0.0)
+    offset = min((x["lag_min"] - x["sim_deficit_s"] for x in samples if x["lag_min"] is not None),
+                 default=0.0)
     for x in samples:
         for key in ("lag_med", "lag_max", "lag_min"):
             if x[key] is not None:
-                x[key] -= offset
-
-
-def _started(sim_conn, dq) -> tuple[int, int]:
-    """(simulator pid, driver pid) once both children said they are ready (120 s each)."""
-    hello = sim_conn.recv() if sim_conn.poll(120) else None
-    if hello is None:
-        raise RuntimeError("vehicle_sim process did not start")
-    kind, dpid = dq.get(timeout=120)
-    return hello["pid"], dpid
+                x[key] -= x["sim_deficit_s"] + offset
 
 
 def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
-                 profile_sim: str | None = None, stagger: bool | None = None, log=print) -> dict:
+                 profile_sim: str | None = None, log=print) -> dict:
     """One run: baseline (GCS only) then load (mission layer with 5 Hz setpoints); per-second
     samples of the GCS backlog and every process's RSS and CPU."""
     ctx = mp.get_context("spawn")
-    lg = _LagGcs()
-    gs = lg.gs
-    gport = gs.address[1]
-    base = _free_block(n)
-    sim_conn, child_conn = ctx.Pipe()
-    simp = ctx.Process(target=_sim_child, args=(n, base, gs.address, child_conn, profile_sim, stagger),
-                       daemon=True)
-    dq, go = ctx.Queue(), ctx.Event()
-    drvp = ctx.Process(target=_driver_child, args=(n, base, load_s, dq, go), daemon=True)
-    stall_stop, (stall_conn, stall_child) = ctx.Event(), ctx.Pipe()
-    stallp = ctx.Process(target=host_stalls.probe, args=(stall_stop, stall_child), daemon=True)
-    simp.start()
-    drvp.start()
-    stallp.start()
+    sampler = _Sampler()
+    gs, base = sampler.gs, _free_block(n)
+    (sim_conn, sim_child), (stall_conn, stall_child) = ctx.Pipe(), ctx.Pipe()
+    dq, go, stall_stop = ctx.Queue(), ctx.Event(), ctx.Event()
+    procs = [ctx.Process(target=_sim_child, args=(n, base, gs.address, sim_child, profile_sim)),
+             ctx.Process(target=_driver_child, args=(n, base, load_s, dq, go)),
+             ctx.Process(target=host_stalls.probe, args=(stall_stop, stall_child))]
+    for p in procs:
+        p.daemon = True
+        p.start()
     try:
-        (sim_pid, dpid), me = _started(sim_conn, dq), os.getpid()
+        if not sim_conn.poll(120):
+            raise RuntimeError("vehicle_sim process did not start")
+        sim_pid, driver_pid = sim_conn.recv()["pid"], dq.get(timeout=120)[1]
         sim_conn.send("go")
         t0 = time.monotonic()
         while len(gs.fleet) < n and time.monotonic() - t0 < 30:
             gs.poll(0.02)
         t_all = time.monotonic() - t0
-        samples = []
-        phase = "baseline"
+        sampler.start({"sim": sim_pid, "driver": driver_pid, "gcs": os.getpid()})
+        samples, phase, drv, t_load, t_done = [], "baseline", None, None, None
         t_phase = time.monotonic()
-        t_load = t_done = None
-        drv = None
-        offboard0 = None
-        next_sample = time.monotonic() + 1.0
-        sampler = _Sampler(lg, {"sim": sim_pid, "driver": dpid, "gcs": me})
-        deadline = time.monotonic() + baseline_s + load_s + 90
+        next_sample, deadline = t_phase + 1.0, t_phase + baseline_s + load_s + 90
         while time.monotonic() < deadline:
             gs.poll(0.02)
             now = time.monotonic()
             if phase == "baseline" and now - t_phase >= baseline_s:
                 phase = "connecting"
                 go.set()
-            if phase in ("connecting", "load"):
-                try:
-                    msg = dq.get_nowait()
-                except Exception:
-                    msg = None
-                if msg is not None and msg[0] == "streaming":
-                    phase, t_load, offboard0 = "load", msg[1], msg[2]
-                    log(f"  load phase: {offboard0}/{n} vehicles in OFFBOARD, 5 Hz setpoints "
-                        f"for {load_s:g} s (load average {load_avg()})")
-                    if profile_sim:
-                        sim_conn.send("profile-start")
-                elif msg is not None and msg[0] == "done":
-                    drv, t_done = msg[1], now
-                    break
+            try:
+                msg = dq.get_nowait() if phase != "baseline" else None
+            except queue.Empty:
+                msg = None
+            if msg and msg[0] == "streaming":
+                phase, t_load = "load", msg[1]
+                log(f"  load phase: {msg[2]}/{n} vehicles in OFFBOARD, 5 Hz setpoints "
+                    f"for {load_s:g} s (load average {load_avg()})")
+                if profile_sim:
+                    sim_conn.send("profile-start")
+            elif msg and msg[0] == "done":
+                drv, t_done = msg[1], now
+                break
             if now >= next_sample:
                 next_sample += 1.0
                 samples.append(sampler.sample(now, phase))
-        # a last second of GCS reading after the driver stops, then stop the sim
         sim_conn.send("stop")
         res = sim_conn.recv() if sim_conn.poll(30) else {}
         stall_stop.set()
         stalls = stall_conn.recv() if stall_conn.poll(10) else {}
-        lost = sum(v.lost for v in gs.fleet)
         _correct_lags(samples, res)
         return {"n": n, "all_rows_s": t_all, "samples": samples, "sim": res, "driver": drv,
-                "t_load": t_load, "t_done": t_done, "gcs_lost_by_seq": lost, "gcs_bad": gs.link.bad,
-                "host_stalls": stalls,
-                "gcs_drops": udp_queues([gport]).get(gport, (0, 0))[1]}
+                "t_load": t_load, "t_done": t_done, "gcs_lost_by_seq": sum(v.lost for v in gs.fleet),
+                "gcs_bad": gs.link.bad, "host_stalls": stalls,
+                "gcs_drops": udp_queue(gs.address[1])[1]}
     finally:
         stall_stop.set()
-        for p in (drvp, simp, stallp):
+        for p in procs:
             p.join(10)
             if p.is_alive():
                 p.terminate()
@@ -494,35 +416,28 @@ def _phase_stats(run: dict, phase: str, t_from: float | None, t_to: float | None
     if phase == "load" and len(s) > 2:
         s = s[1:]                           # the first second holds the connection's burst
     sim = run["sim"]
-    starts = np.asarray(sim.get("starts", []))
-    durs = np.asarray(sim.get("durs", []))
-    step = sim.get("step_wall_s", 0.1)
-    # each step's start against the real-time schedule (one step every period from the first;
-    # valid while no backlog was dropped, i.e. overruns == 0), 0 = the least late step
+    starts, step = np.asarray(sim.get("starts", [])), sim.get("step_wall_s", 0.1)
+    # each step's start against the real-time schedule as the server keeps it (one step per
+    # period from the first; more than MAX_CATCHUP periods behind, it starts afresh)
     sched = np.zeros(len(starts))
     due = starts[0] if len(starts) else 0.0
-    for k in range(1, len(starts)):         # the server's schedule: one step per period; more
-        due += step                         # than MAX_CATCHUP periods behind, it starts afresh
+    for k in range(1, len(starts)):
+        due += step
         sched[k] = starts[k] - due
         if sched[k] > 20 * step:
             due, sched[k] = starts[k], 0.0
-    sel = np.ones(len(starts), bool)
-    if t_from is not None:
-        sel &= starts >= t_from
-    if t_to is not None:
-        sel &= starts < t_to
-    cpus = np.asarray(sim.get("cpus", []))
-    st, du, sl, cu = starts[sel], durs[sel], sched[sel], cpus[sel]
-    gaps = np.diff(st) if len(st) > 1 else np.array([])
+    lo, hi = -np.inf if t_from is None else t_from, np.inf if t_to is None else t_to
+    sel = (starts >= lo) & (starts < hi)
+    st, sl = starts[sel], sched[sel]
     lag = [x["lag_med"] for x in s if x["lag_med"] is not None]
+    out = {"seconds": len(s), "steps": int(len(st))}
+    for name, key in (("step_ms", "durs"), ("step_cpu_ms", "cpus")):
+        xs = np.asarray(sim.get(key, []))[sel]
+        for tag, q in (("p50", 50), ("p99", 99), ("max", 100)):
+            out[f"{name}_{tag}"] = 1e3 * _pct(xs, q)
     return {
-        "seconds": len(s), "steps": int(len(st)),
-        "step_ms_p50": 1e3 * _pct(du, 50), "step_ms_p99": 1e3 * _pct(du, 99),
-        "step_ms_max": 1e3 * float(du.max()) if len(du) else float("nan"),
-        "step_cpu_ms_p50": 1e3 * _pct(cu, 50), "step_cpu_ms_p99": 1e3 * _pct(cu, 99),
-        "step_cpu_ms_max": 1e3 * float(cu.max()) if len(cu) else float("nan"),
-        "gap_ms_max": 1e3 * float(gaps.max()) if len(gaps) else float("nan"),
-        "late_ms_p99": 1e3 * _pct(sl, 99), "late_ms_max": 1e3 * float(sl.max()) if len(sl) else float("nan"),
+        **out, "gap_ms_max": 1e3 * _pct(np.diff(st), 100),
+        "late_ms_p99": 1e3 * _pct(sl, 99), "late_ms_max": 1e3 * _pct(sl, 100),
         "late_steps": int(np.sum(sl >= step)),
         "late_starts": [float(t) for t in st[sl >= step]],
         "gcs_msgs_per_s": statistics.mean(x["msgs_per_s"] for x in s) if s else float("nan"),
@@ -571,14 +486,10 @@ def sim_memory(ns=(1, 50, 250), seconds: float = 3.0) -> dict:
             procs[n] = (p, a)
         t0 = time.monotonic()
         while len(out) < len(ns) and time.monotonic() - t0 < 120:
-            for n, (p, a) in procs.items():
-                if n not in out and a.poll(0):
-                    out[n] = a.recv()
-            for _ in range(10000):          # drain the streams (the sink stands for a GCS)
-                try:
+            out.update((n, a.recv()) for n, (p, a) in procs.items() if n not in out and a.poll(0))
+            with contextlib.suppress(BlockingIOError):   # drain the streams (a GCS's stand-in)
+                for _ in range(10000):
                     sink.recv(65536)
-                except BlockingIOError:
-                    break
             time.sleep(0.005)
     finally:
         for p, a in procs.values():
@@ -593,17 +504,9 @@ def sim_memory(ns=(1, 50, 250), seconds: float = 3.0) -> dict:
 
 # -- memory per concurrent Monte-Carlo mission -----------------------------------------------------
 def _children(pid: int) -> list[int]:
-    out = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                with open(f"/proc/{d}/stat") as fh:
-                    f = fh.read().rsplit(")", 1)[1].split()
-                if int(f[1]) == pid:
-                    out.append(int(d))
-            except (OSError, IndexError, ValueError):
-                pass
-    return out
+    """The processes whose parent is ``pid`` (the second field after the name in their stat)."""
+    kids = [d for d in os.listdir("/proc") if d.isdigit()]
+    return [int(d) for d in kids if _stat(d)[1:2] == [str(pid)]]
 
 
 def mc_memory(workers_list=(1, 2), runs: int = 1, scenario_path: str | None = None) -> dict:
@@ -615,15 +518,12 @@ def mc_memory(workers_list=(1, 2), runs: int = 1, scenario_path: str | None = No
         stop = threading.Event()
 
         def sample():
-            me = os.getpid()
             while not stop.wait(0.2):
-                kids = _children(me)
-                pss = [proc_pss_mib(k) or 0.0 for k in kids]
+                kids = _children(os.getpid())
                 rss = [proc_rss_mib(k) or 0.0 for k in kids]
-                busy = [k for k, r in zip(kids, rss) if r > 0]
-                peak["pss_sum"] = max(peak["pss_sum"], sum(pss))
+                peak["pss_sum"] = max(peak["pss_sum"], sum(proc_pss_mib(k) or 0.0 for k in kids))
                 peak["rss_max"] = max(peak["rss_max"], max(rss, default=0.0))
-                peak["workers_seen"] = max(peak["workers_seen"], len(busy))
+                peak["workers_seen"] = max(peak["workers_seen"], sum(r > 0 for r in rss))
         th = threading.Thread(target=sample, daemon=True)
         th.start()
         t0 = time.monotonic()
@@ -687,7 +587,6 @@ def _load_figures(run: dict, n: int, b: dict, l: dict) -> tuple[list, dict]:
     """The load phase against the baseline: setpoints handled, late steps, host stalls, step
     CPU, process CPU, the GCS stream and its lag, the sim clock, RSS growth; and the stall
     summary."""
-    from mission.bench.figure import Figure
     figs = []
     sim = run["sim"]
     d = run["driver"] or {}
@@ -749,7 +648,6 @@ def _load_figures(run: dict, n: int, b: dict, l: dict) -> tuple[list, dict]:
 def _memory_figures(scn, quick: bool, l: dict, n: int) -> tuple[list, dict, dict, dict]:
     """Target 6 and the GCS's ceiling: memory per vehicle, the GCS's lossless rate, memory per
     concurrent Monte-Carlo mission; and their raw measurements."""
-    from mission.bench.figure import Figure
     figs = []
     mem = sim_memory((1, 50, 250), seconds=2.0 if quick else 5.0)
     figs.append(Figure("sim memory per vehicle", mem["per_vehicle_kib"], "KiB", 1024 * (mem["rss_mib"][1] or 0),

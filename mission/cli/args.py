@@ -1,16 +1,12 @@
-"""Argument types shared by the swarmfire subcommands."""
+"""Argument types and the options the swarmfire subcommands share (the numeric types live in
+vehicle_sim.cli.args: swarmfire sim and gcs use them too)."""
 from __future__ import annotations
 
 import argparse
 
-from vehicle_sim.cli.args import (bounded_count, count, failure, host_port, instances, non_negative,
-                                  non_negative_int, port, positive, probability, seed)
+from vehicle_sim.cli.args import count, positive, seed
 
-# The numeric option types live in vehicle_sim.cli.args (the lowest layer: swarmfire sim and gcs
-# use them too); re-exported here for the mission-side subcommands.
-__all__ = ["parse_swarms", "parse_method", "parse_methods", "METHOD_HELP", "seed", "positive",
-           "non_negative", "port", "count", "non_negative_int", "probability", "bounded_count",
-           "host_port", "failure", "instances"]
+__all__ = ["parse_swarms", "parse_method", "parse_methods", "METHOD_HELP", "add_options"]
 
 
 def parse_swarms(text: str) -> list[int]:
@@ -50,3 +46,23 @@ def parse_methods(text: str) -> list[str]:
     if not out:
         raise argparse.ArgumentTypeError(f"--methods: expected at least one method, got {text!r}")
     return out
+
+
+OPTIONS = {     # --NAME: its type and default wherever it is an option
+    "method": {"default": "MSCIDC", "type": parse_method, "help": METHOD_HELP},
+    "swarms": {"type": parse_swarms, "default": None, "help": "swarm sizes for MSCIDC"},
+    "seed": {"type": seed, "default": 1},
+    "scenario": {"default": None},
+    "time-cap": {"type": positive, "default": None},
+    "workers": {"type": count, "default": None},
+    "quiet": {"action": "store_true", "help": "no progress bar"},
+}
+
+
+def add_options(p, *names: str, **helps: str) -> None:
+    """``--NAME`` for each of ``names`` as ``OPTIONS`` has it; ``helps``: this subcommand's help
+    of one (``time_cap="..."``)."""
+    for name in names:
+        kw = dict(OPTIONS[name])
+        kw["help"] = helps.get(name.replace("-", "_"), kw.get("help"))
+        p.add_argument(f"--{name}", **kw)

@@ -1,21 +1,7 @@
-"""swarmfire: the command line.
-
-    swarmfire run         one mission in-process (MSCIDC or a baseline)
-    swarmfire experiment  the paper's Monte-Carlo: Tables II and III beside the paper's values
-    swarmfire sweep       a sensitivity sweep of one scenario parameter over all methods
-    swarmfire calibrate   fit the unknown world constants to Table III's random-walk rows
-    swarmfire ablation    named variants (scenario overrides) of a base scenario, same seeds
-    swarmfire figures     the paper's figures (6, 9-13) from our runs, as PNG
-    swarmfire report      one self-contained HTML report of an experiment directory
-    swarmfire claims      every measurable claim of the paper with its computed verdict
-    swarmfire animate     an animated GIF of one mission
-    swarmfire export      one mission as GeoJSON (detections, tracks) and CSV (metrics)
-    swarmfire bench       the benchmark suite
-    swarmfire sim         the simulated vehicles as MAVLink 2 endpoints over UDP (SITL)
-    swarmfire sense       our fire world sensed at real autopilots' positions (HIL companion)
-    swarmfire scenario    scenario files: ``upgrade`` one of an older schema to the current one
-
-Every subcommand takes ``--scenario FILE`` (default: the paper's scenario shipped with the package).
+"""swarmfire: the command line (``swarmfire --help`` lists the subcommands, README "What you
+get" says what each gives).  Every subcommand takes ``--scenario FILE`` (default: the paper's
+scenario shipped with the package); sim, sense, mission, gcs, sitl, new-planner and scenario
+add their parsers from their own modules.
 """
 from __future__ import annotations
 
@@ -25,30 +11,31 @@ import os
 import sys
 from pathlib import Path
 
-from mission.cli.args import (METHOD_HELP, count, non_negative, parse_method, parse_methods,
-                              parse_swarms, positive, seed)
-from vehicle_sim.cli.args import fail
+from mission.cli.args import METHOD_HELP, add_options, parse_method, parse_methods
+from vehicle_sim.cli.args import count, fail, non_negative, positive
 
 __all__ = ["main", "build_parser"]
 
 
+def _parser(sub, name: str, func, help: str, description: str):
+    p = sub.add_parser(name, help=help, description=description)
+    p.set_defaults(func=func)
+    return p
+
+
 def _add_run(sub) -> None:
-    p = sub.add_parser("run", help="fly one mission in-process and print its metrics",
-                       description="Fly one mission in-process (no sockets) and print detection "
-                                   "time, mission time, FER, burnt area and per-fire times.")
-    p.add_argument("--method", default="MSCIDC", type=parse_method, help=METHOD_HELP)
-    p.add_argument("--swarms", type=parse_swarms, default=None,
-                   help="swarm sizes for MSCIDC, e.g. 3,2,2,2,2,2,2 (default: the scenario's "
-                        "table3_swarms); baselines fly the same number of UAVs on their own")
-    p.add_argument("--seed", type=seed, default=1)
-    p.add_argument("--scenario", default=None, help="scenario TOML (default: the paper's)")
-    p.add_argument("--time-cap", type=positive, default=None, help="stop after this many simulated seconds")
+    p = _parser(sub, "run", _cmd_run, "fly one mission in-process and print its metrics",
+                "Fly one mission in-process (no sockets) and print detection time, mission time, "
+                "FER, burnt area and per-fire times.")
+    add_options(p, "method", "swarms", "seed", "scenario", "time-cap",
+                swarms="swarm sizes for MSCIDC, e.g. 3,2,2,2,2,2,2 (default: the scenario's "
+                       "table3_swarms); baselines fly the same number of UAVs on their own",
+                scenario="scenario TOML (default: the paper's)",
+                time_cap="stop after this many simulated seconds")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    p.add_argument("--engine", default="compiled",
-                   choices=("compiled", "python"),
+    p.add_argument("--engine", default="compiled", choices=("compiled", "python"),
                    help="compiled loop (default); or the per-tick loop (the planner's step, as "
                         "the other links fly it; the same world and mission either way)")
-    p.set_defaults(func=_cmd_run)
 
 
 def _cmd_run(args) -> int:
@@ -99,16 +86,14 @@ def _print_resources(res) -> None:
 
 
 def _add_experiment(sub) -> None:
-    p = sub.add_parser("experiment", help="the paper's Monte-Carlo (Tables II and III)",
-                       description="Run the Monte-Carlo of Tables II and III, print them beside "
-                                   "the paper's values, and write DIR/runs.csv and DIR/summary.json. "
-                                   "An interrupted experiment resumes where it stopped.")
+    p = _parser(sub, "experiment", _cmd_experiment, "the paper's Monte-Carlo (Tables II and III)",
+                "Run the Monte-Carlo of Tables II and III, print them beside the paper's values, "
+                "and write DIR/runs.csv and DIR/summary.json. An interrupted experiment resumes "
+                "where it stopped.")
     p.add_argument("--runs", type=count, default=100, help="missions per configuration (paper: 100)")
-    p.add_argument("--seed", type=seed, default=1)
+    add_options(p, "seed")
     p.add_argument("--out", default="results", help="output directory (default: results)")
-    p.add_argument("--scenario", default=None)
-    p.add_argument("--workers", type=count, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_options(p, "scenario", "workers", "quiet", workers="worker processes (default: all cores)")
     p.add_argument("--methods", type=parse_methods, default="paper", metavar="M1,M2,...",
                    help="the Table III methods: 'paper' (default) is the paper's five; add a "
                         "plug-in as an extra row, e.g. paper,examples.lawnmower:Lawnmower "
@@ -118,7 +103,6 @@ def _add_experiment(sub) -> None:
                    help="run the missions on this existing Dask cluster (default: the "
                         "SWARMFIRE_SCHEDULER environment variable, else local worker processes; "
                         "see docs/scale-out.md)")
-    p.set_defaults(func=_cmd_experiment)
 
 
 def _cmd_experiment(args) -> int:
@@ -135,29 +119,26 @@ def _cmd_experiment(args) -> int:
 
 
 def _add_sweep(sub) -> None:
-    p = sub.add_parser("sweep", help="sensitivity sweep of one scenario parameter over all methods",
-                       description="Fly the same seeds with one scenario parameter varied, for "
-                                   "every method named, and print the means per value.")
+    p = _parser(sub, "sweep", _cmd_sweep,
+                "sensitivity sweep of one scenario parameter over all methods",
+                "Fly the same seeds with one scenario parameter varied, for every method named, "
+                "and print the means per value.")
     p.add_argument("--set", required=True, metavar="TABLE.KEY=V1,V2,...",
                    help="e.g. quench.water_rate_kg_per_s=1.0,1.85,2.5")
     p.add_argument("--methods", default="MSCIDC,OMS-DFC", type=parse_methods,
                    help="comma-separated methods, built-in or plug-in (module:Class or a "
                         "registered name; 'paper' = the five built-ins; default MSCIDC,OMS-DFC)")
     p.add_argument("--runs", type=count, default=20)
-    p.add_argument("--seed", type=seed, default=1)
+    add_options(p, "seed")
     p.add_argument("--out", default="results/sweeps")
-    p.add_argument("--scenario", default=None)
-    p.add_argument("--workers", type=count, default=None)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_sweep)
+    add_options(p, "scenario", "workers", "quiet")
 
 
 def _cmd_sweep(args) -> int:
     from mission.lab.sweep import format_sweep, run_sweep
-    methods = args.methods
     try:
-        rows = run_sweep(args.set, methods, args.runs, args.seed, args.out, args.scenario, args.workers,
-                         progress=not args.quiet)
+        rows = run_sweep(args.set, args.methods, args.runs, args.seed, args.out, args.scenario,
+                         args.workers, progress=not args.quiet)
     except ValueError as exc:
         return fail("sweep", exc)
     print(format_sweep(rows))
@@ -166,22 +147,21 @@ def _cmd_sweep(args) -> int:
 
 def _add_calibrate(sub) -> None:
     from mission.lab.calibrate import CONSTANTS, DEFAULT_FIT
-    p = sub.add_parser("calibrate", help="fit the unknown world constants to Table III's random-walk rows",
-                       description="Fit the method-neutral world constants (by default "
-                                   f"{', '.join(DEFAULT_FIT)}) to the Uniform-, Normal- and "
-                                   "Levy-DFC rows of Table III with common random numbers and "
-                                   "optuna's seeded TPE sampler; then predict MSCIDC's and "
-                                   "OMS-DFC's rows (and Table II) from the near-best fits, "
-                                   "re-measure the best fit, and write the fitted scenario and "
-                                   "DIR/report.md + DIR/report.json.  An interrupted calibration "
-                                   "resumes with --resume.")
-    p.add_argument("--scenario", default=None, help="base scenario TOML (default: the paper's)")
+    p = _parser(sub, "calibrate", _cmd_calibrate,
+                "fit the unknown world constants to Table III's random-walk rows",
+                f"Fit the method-neutral world constants (by default {', '.join(DEFAULT_FIT)}) "
+                "to the Uniform-, Normal- and Levy-DFC rows of Table III with common random "
+                "numbers and optuna's seeded TPE sampler; then predict MSCIDC's and OMS-DFC's "
+                "rows (and Table II) from the near-best fits, re-measure the best fit, and write "
+                "the fitted scenario and DIR/report.md + DIR/report.json.  An interrupted "
+                "calibration resumes with --resume.")
+    add_options(p, "scenario", scenario="base scenario TOML (default: the paper's)")
     p.add_argument("--runs", type=count, default=30, help="missions per method per trial (default 30)")
     p.add_argument("--trials", type=count, default=24,
                    help="optimizer trials (default 24: with 30 runs, under 30 min on 2 shared cores)")
     p.add_argument("--out", default="results/calibrate", help="output directory (study, CSVs, report)")
-    p.add_argument("--seed", type=seed, default=1, help="experiment seed (mission seeds) and sampler seed")
-    p.add_argument("--workers", type=count, default=None, help="worker processes (default: all cores)")
+    add_options(p, "seed", "workers", seed="experiment seed (mission seeds) and sampler seed",
+                workers="worker processes (default: all cores)")
     p.add_argument("--resume", action="store_true", help="continue the calibration in --out")
     p.add_argument("--fit", default=",".join(DEFAULT_FIT),
                    help=f"comma-separated constants to fit, of: {', '.join(CONSTANTS)}")
@@ -193,11 +173,10 @@ def _add_calibrate(sub) -> None:
     p.add_argument("--no-table2", action="store_true", help="predict Table III's rows only")
     p.add_argument("--sensitivity", action="store_true",
                    help="also the one-at-a-time check of every candidate at its bounds")
-    p.add_argument("--time-cap", type=positive, default=None, help="simulated-seconds cap per mission")
+    add_options(p, "time-cap", time_cap="simulated-seconds cap per mission")
     p.add_argument("--scenario-out", default=None,
                    help="fitted scenario file (default: DIR/<scenario>_calibrated.toml)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(func=_cmd_calibrate)
+    add_options(p, "quiet", quiet="no progress bars")
 
 
 def _cmd_calibrate(args) -> int:
@@ -227,13 +206,12 @@ def _cmd_calibrate(args) -> int:
 
 
 def _add_ablation(sub) -> None:
-    p = sub.add_parser("ablation", help="named variants of a base scenario (each a set of "
-                                        "overrides), same seeds, for a list of methods",
-                       description="Fly each variant (base scenario + overrides) with the "
-                                   "experiment's seeds and print one table (means ± standard "
-                                   "errors over completed missions); writes OUT/ablation.csv. "
-                                   "Default variants: issue 12's departures, each alone on the "
-                                   "first reading.")
+    p = _parser(sub, "ablation", _cmd_ablation, "named variants of a base scenario (each a set "
+                "of overrides), same seeds, for a list of methods",
+                "Fly each variant (base scenario + overrides) with the experiment's seeds and "
+                "print one table (means ± standard errors over completed missions); writes "
+                "OUT/ablation.csv. Default variants: issue 12's departures, each alone on the "
+                "first reading.")
     p.add_argument("--base", default=None,
                    help="base scenario (default mission/scenarios/paper_first_reading.toml)")
     p.add_argument("--variant", action="append", default=None,
@@ -243,12 +221,11 @@ def _add_ablation(sub) -> None:
                    help="comma-separated names of the default variants to fly")
     p.add_argument("--methods", default="MSCIDC,OMS-DFC")
     p.add_argument("--runs", type=count, default=100)
-    p.add_argument("--seed", type=seed, default=1)
+    add_options(p, "seed")
     p.add_argument("--out", default="results/ablation")
-    p.add_argument("--workers", type=count, default=None)
+    add_options(p, "workers")
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_ablation)
+    add_options(p, "quiet")
 
 
 def _cmd_ablation(args) -> int:
@@ -256,10 +233,8 @@ def _cmd_ablation(args) -> int:
     from mission.planner.factory import METHODS
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in METHODS]
-    if bad or args.runs < 1:
-        print(f"swarmfire ablation: unknown method(s) {bad}; expected {', '.join(METHODS)}"
-              if bad else "swarmfire ablation: --runs must be at least 1", file=sys.stderr)
-        return 2
+    if bad:
+        return fail("ablation", f"unknown method(s) {bad}; expected {', '.join(METHODS)}")
     try:
         if args.variant:
             variants = dict(parse_variant(v) for v in args.variant)
@@ -282,18 +257,17 @@ def _cmd_ablation(args) -> int:
 
 
 def _add_figures(sub) -> None:
-    p = sub.add_parser("figures", help="draw the paper's figures (6, 9-13) from our runs",
-                       description="Draw Figs 6, 9, 10, 11, 12 (re-flying the seeds they need) and "
-                                   "Fig 13 (box plots from an experiment's runs.csv) as PNG.")
+    p = _parser(sub, "figures", _cmd_figures, "draw the paper's figures (6, 9-13) from our runs",
+                "Draw Figs 6, 9, 10, 11, 12 (re-flying the seeds they need) and Fig 13 (box plots "
+                "from an experiment's runs.csv) as PNG.")
     p.add_argument("--runs-csv", default=None, help="an experiment's runs.csv for Fig 13")
     p.add_argument("--out", default="results/figures")
-    p.add_argument("--seed", type=seed, default=1, help="experiment seed (run 0 is drawn)")
+    add_options(p, "seed", seed="experiment seed (run 0 is drawn)")
     p.add_argument("--mc-runs", type=count, default=20, help="runs for the Monte-Carlo mean curves")
     p.add_argument("--method", default="OMS-DFC", type=parse_method,
                    help="the method Fig 12 draws beside MSCIDC (default OMS-DFC, as the paper); "
                         + METHOD_HELP + ". Fig 13 has every method of --runs-csv")
-    p.add_argument("--scenario", default=None)
-    p.set_defaults(func=_cmd_figures)
+    add_options(p, "scenario")
 
 
 def _cmd_figures(args) -> int:
@@ -306,11 +280,10 @@ def _cmd_figures(args) -> int:
 
 
 def _add_report(sub) -> None:
-    p = sub.add_parser("report", help="one self-contained HTML report of an experiment",
-                       description="Write one HTML file (no external assets) for an experiment "
-                                   "directory: the scenario and its parameters, Tables II and III "
-                                   "beside the paper's, the figures (DIR/figures/*.png, drawn if "
-                                   "missing) and runs.csv for download.")
+    p = _parser(sub, "report", _cmd_report, "one self-contained HTML report of an experiment",
+                "Write one HTML file (no external assets) for an experiment directory: the "
+                "scenario and its parameters, Tables II and III beside the paper's, the figures "
+                "(DIR/figures/*.png, drawn if missing) and runs.csv for download.")
     p.add_argument("--runs-dir", required=True, help="an experiment's --out directory")
     p.add_argument("--out", default=None, help="HTML file (default: RUNS_DIR/report.html)")
     p.add_argument("--scenario", default=None,
@@ -321,7 +294,6 @@ def _add_report(sub) -> None:
     p.add_argument("--claims", action="store_true",
                    help="judge the paper's claims first (swarmfire claims; RUNS_DIR/claims.md); "
                         "without it the report shows RUNS_DIR/claims.json if there is one")
-    p.set_defaults(func=_cmd_report)
 
 
 def _cmd_report(args) -> int:
@@ -336,11 +308,11 @@ def _cmd_report(args) -> int:
 
 
 def _add_claims(sub) -> None:
-    p = sub.add_parser("claims", help="every measurable claim of the paper, with its verdict",
-                       description="Judge the paper's claims on an experiment's runs.csv (re-flying "
-                                   "MSCIDC's Table III seeds, with repulsion and merging each off, "
-                                   "for what runs.csv lacks) and write the table (docs/claims.md). "
-                                   "Repeat --runs-csv / --scenario for one column per reading.")
+    p = _parser(sub, "claims", _cmd_claims, "every measurable claim of the paper, with its verdict",
+                "Judge the paper's claims on an experiment's runs.csv (re-flying MSCIDC's Table "
+                "III seeds, with repulsion and merging each off, for what runs.csv lacks) and "
+                "write the table (docs/claims.md). Repeat --runs-csv / --scenario for one column "
+                "per reading.")
     p.add_argument("--runs-csv", action="append", required=True,
                    help="an experiment's runs.csv (repeatable)")
     p.add_argument("--scenario", action="append", default=None,
@@ -348,7 +320,6 @@ def _add_claims(sub) -> None:
                         "named in the summary.json beside runs.csv, else the paper's)")
     p.add_argument("--out", default=None, help="Markdown page (default: beside the first runs.csv, "
                                                "claims.md); its JSON goes beside it (.json)")
-    p.set_defaults(func=_cmd_claims)
 
 
 def _cmd_claims(args) -> int:
@@ -370,21 +341,17 @@ def _cmd_claims(args) -> int:
 
 
 def _add_animate(sub) -> None:
-    p = sub.add_parser("animate", help="an animated GIF of one mission",
-                       description="Fly one mission in-process and write it as an animated GIF: "
-                                   "fires, vehicles coloured by swarm and marked by role, trails.")
-    p.add_argument("--method", default="MSCIDC", type=parse_method, help=METHOD_HELP)
-    p.add_argument("--swarms", type=parse_swarms, default=None, help="swarm sizes for MSCIDC")
-    p.add_argument("--seed", type=seed, default=1)
+    p = _parser(sub, "animate", _cmd_animate, "an animated GIF of one mission",
+                "Fly one mission in-process and write it as an animated GIF: fires, vehicles "
+                "coloured by swarm and marked by role, trails.")
+    add_options(p, "method", "swarms", "seed")
     p.add_argument("--out", default="results/mission.gif", help="GIF file")
     p.add_argument("--every", type=positive, default=None, metavar="SECONDS",
                    help="simulated seconds between frames (default: the mission in about 120 frames)")
     p.add_argument("--fps", type=positive, default=10.0)
     p.add_argument("--trail", type=non_negative, default=300.0, metavar="SECONDS", help="trail length")
     p.add_argument("--dpi", type=count, default=80)
-    p.add_argument("--time-cap", type=positive, default=None)
-    p.add_argument("--scenario", default=None)
-    p.set_defaults(func=_cmd_animate)
+    add_options(p, "time-cap", "scenario")
 
 
 def _cmd_animate(args) -> int:
@@ -398,20 +365,15 @@ def _cmd_animate(args) -> int:
 
 
 def _add_export(sub) -> None:
-    p = sub.add_parser("export", help="one mission as GeoJSON (detections, tracks) and CSV",
-                       description="Fly one mission in-process and write DIR/detections.geojson, "
-                                   "DIR/tracks.geojson (WGS-84 through the scenario's home "
-                                   "position), DIR/metrics.csv (time series), DIR/mission.csv "
-                                   "and DIR/fires.csv.")
-    p.add_argument("--method", default="MSCIDC", type=parse_method, help=METHOD_HELP)
-    p.add_argument("--swarms", type=parse_swarms, default=None, help="swarm sizes for MSCIDC")
-    p.add_argument("--seed", type=seed, default=1)
+    p = _parser(sub, "export", _cmd_export, "one mission as GeoJSON (detections, tracks) and CSV",
+                "Fly one mission in-process and write DIR/detections.geojson, DIR/tracks.geojson "
+                "(WGS-84 through the scenario's home position), DIR/metrics.csv (time series), "
+                "DIR/mission.csv and DIR/fires.csv.")
+    add_options(p, "method", "swarms", "seed")
     p.add_argument("--out", default="results/export", help="output directory")
     p.add_argument("--every", type=positive, default=5.0, metavar="SECONDS",
                    help="simulated seconds between track points and metric rows (default 5)")
-    p.add_argument("--time-cap", type=positive, default=None)
-    p.add_argument("--scenario", default=None)
-    p.set_defaults(func=_cmd_export)
+    add_options(p, "time-cap", "scenario")
 
 
 def _cmd_export(args) -> int:
@@ -426,15 +388,14 @@ def _cmd_export(args) -> int:
 
 def _add_bench(sub) -> None:
     from mission.bench import BENCHMARKS
-    p = sub.add_parser("bench", help="run the benchmark suite (figures beside same-run baselines)",
-                       description="Benchmarks: " + ", ".join(BENCHMARKS) + ". Each figure is printed "
-                                   "beside a baseline measured in the same run.")
+    p = _parser(sub, "bench", _cmd_bench, "run the benchmark suite (figures beside same-run baselines)",
+                f"Benchmarks: {', '.join(BENCHMARKS)}. Each figure is printed beside a baseline "
+                "measured in the same run.")
     p.add_argument("names", nargs="*", help="benchmarks to run (default: all)")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     p.add_argument("--quick", action="store_true", help="shorter runs (noisier figures)")
-    p.add_argument("--scenario", default=None)
+    add_options(p, "scenario")
     p.add_argument("--plot-dir", default=None, help="write the benchmarks' plots here (growth)")
-    p.set_defaults(func=_cmd_bench)
 
 
 def _cmd_bench(args) -> int:

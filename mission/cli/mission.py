@@ -13,29 +13,24 @@ import json
 import sys
 from pathlib import Path
 
+from mission.cli.args import add_options
+from vehicle_sim.cli.args import (add_signing_options, bounded_count, count, fail, fleet_autopilots,
+                                  host_port, non_negative, non_negative_int, port, positive,
+                                  signing_key_of)
 from vehicle_sim.protocol import DEFAULT_BASE_PORT
-from vehicle_sim.cli.args import host_port, positive
 
 __all__ = ["add_parser", "main", "start_positions"]
 
 
-_addr = host_port
-_positive = positive
-
-
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    from mission.cli.args import (METHOD_HELP, bounded_count, count, non_negative, non_negative_int,
-                                  parse_method, parse_swarms, port, seed)
     p = subparsers.add_parser(
         "mission", help="the mission layer: fly MSCIDC or a baseline over MAVLink (SITL or PX4)",
         description="Connect to every vehicle (UDP BASE+i, sysid i+1), check health, arm, take "
                     "off, switch to OFFBOARD and fly the planner on MAVLink telemetry. "
                     "See docs/mission_layer.md.")
     p.add_argument("--scenario", type=Path, default=None, help="scenario TOML (default: the paper's)")
-    p.add_argument("--method", default="MSCIDC", type=parse_method, help=METHOD_HELP)
-    p.add_argument("--swarms", type=parse_swarms, default=None,
-                   help="swarm sizes for MSCIDC, e.g. 3,2,2 (default: the scenario's table3_swarms)")
-    p.add_argument("--seed", type=seed, default=1, help="mission seed (planner and start positions)")
+    add_options(p, "method", "swarms", "seed", seed="mission seed (planner and start positions)",
+                swarms="swarm sizes for MSCIDC, e.g. 3,2,2 (default: the scenario's table3_swarms)")
     p.add_argument("--autopilot", default="auto", metavar="auto|px4|ardupilot[,...]",
                    help="the autopilot each vehicle runs, checked against its HEARTBEAT: one name "
                         "for all or one per vehicle; 'auto' (default) flies each as its HEARTBEAT "
@@ -51,24 +46,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=f"UDP port of vehicle 0; vehicle i is BASE+i (default {DEFAULT_BASE_PORT})")
     p.add_argument("--vehicles", type=count, default=None, metavar="N",
                    help="expected fleet size (checked against the swarms; default: from them)")
-    p.add_argument("--gcs", type=_addr, default=None, metavar="HOST:PORT",
+    p.add_argument("--gcs", type=host_port, default=None, metavar="HOST:PORT",
                    help="announce every vehicle's swarm phase to this ground station "
                         "(NAMED_VALUE_INT SF_PHASE / SF_SWARM)")
-    p.add_argument("--time-cap", type=_positive, default=None, metavar="S",
+    p.add_argument("--time-cap", type=positive, default=None, metavar="S",
                    help="end the mission after S sim seconds (default: the scenario's)")
     p.add_argument("--linger", type=non_negative, default=5.0, metavar="S",
                    help="keep flying S sim seconds after the end, so a GCS sees the fires go "
                         "silent (default 5)")
-    p.add_argument("--heartbeat-timeout", type=_positive, default=3.0, metavar="S",
+    p.add_argument("--heartbeat-timeout", type=positive, default=3.0, metavar="S",
                    help="wall seconds without HEARTBEAT before a vehicle is lost (default 3)")
-    p.add_argument("--connect-timeout", type=_positive, default=15.0, metavar="S",
+    p.add_argument("--connect-timeout", type=positive, default=15.0, metavar="S",
                    help="wall seconds to wait for every vehicle's first HEARTBEAT (default 15)")
-    p.add_argument("--wall-timeout", type=_positive, default=None, metavar="S",
+    p.add_argument("--wall-timeout", type=positive, default=None, metavar="S",
                    help="give up after S wall seconds (default: no limit)")
     p.add_argument("--write-start-positions", type=Path, default=None, metavar="JSON",
                    help="write this seed's start positions (for swarmfire sim --start-positions) "
                         "and exit")
-    p.add_argument("--tick-resend", type=_positive, default=1.0, metavar="S",
+    p.add_argument("--tick-resend", type=positive, default=1.0, metavar="S",
                    help="lockstep: repeat an unanswered LOCKSTEP_TICK (and its setpoint) after S "
                         "wall seconds (default 1; lower it on a lossy link)")
     p.add_argument("--tick-copies", type=bounded_count(10), default=1, metavar="K",
@@ -77,16 +72,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--lost-after-ticks", type=non_negative_int, default=0, metavar="N",
                    help="lockstep: a vehicle that answers none of N tick attempts in a row is lost "
                         "(default: heartbeat timeout / tick resend, at least 2)")
-    p.add_argument("--setpoint-interval", type=_positive, default=0.2, metavar="S",
+    p.add_argument("--setpoint-interval", type=positive, default=0.2, metavar="S",
                    help="real time: re-send setpoints every S sim seconds (default 0.2 = 5 Hz; "
                         "0.05 = MAVSDK's 20 Hz rides out a lossy link)")
-    p.add_argument("--sensor-rate", type=_positive, default=None, metavar="HZ",
+    p.add_argument("--sensor-rate", type=positive, default=None, metavar="HZ",
                    help="real time: ask every vehicle for FIRE_REPORT and THERMAL_READING at HZ "
                         "(SET_MESSAGE_INTERVAL; default: the vehicle's 1 Hz; 5 on a lossy link)")
     p.add_argument("--command-retries", type=count, default=3, metavar="N",
                    help="tries per COMMAND_LONG, 0.5 wall s each (default 3, MAVSDK's; raise it on "
                         "a lossy link)")
-    from vehicle_sim.cli.args import add_signing_options
     add_signing_options(p)
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write the result JSON here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -114,25 +108,21 @@ def main(args) -> int:
 def _main(args) -> int:
     from mission.link.mavlink.safe_stop import shielded
     from mission.link.runner import MissionSetup
-    from vehicle_sim.cli.args import signing_key_of
     from vehicle_sim.scenario import load_scenario
     try:
         key = signing_key_of(args)
     except ValueError as exc:
-        print(f"swarmfire mission: {exc}", file=sys.stderr)
-        return 2
-    scenario = load_scenario(args.scenario)
-    setup = MissionSetup.build(scenario, args.method, args.swarms, args.seed)
-    n = sum(setup.swarm_sizes)
+        return fail("mission", exc)
+    setup = MissionSetup.build(load_scenario(args.scenario), args.method, args.swarms, args.seed)
     if args.write_start_positions is not None:
         args.write_start_positions.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
-        print(f"swarmfire mission: {n} start positions written to {args.write_start_positions}")
+        print(f"swarmfire mission: {sum(setup.swarm_sizes)} start positions written to "
+              f"{args.write_start_positions}")
         return 0
     try:
         cfg = _link_config(args, setup, key)
     except _Refused as exc:
-        print(f"swarmfire mission: {exc}", file=sys.stderr)
-        return 2
+        return fail("mission", exc)
     res = _fly(setup, cfg)
     if isinstance(res, int):
         return res
@@ -147,26 +137,21 @@ def _link_config(args, setup, key):
     n = sum(setup.swarm_sizes)
     if args.vehicles is not None and args.vehicles != n:
         raise _Refused(f"--vehicles {args.vehicles} but the swarms {setup.swarm_sizes} need {n}")
-    autopilots = None
-    if args.autopilot != "auto":
-        from vehicle_sim.cli.args import fleet_autopilots
-        try:
-            autopilots = tuple(fleet_autopilots(args.autopilot, None, n))
-        except ValueError as exc:
-            raise _Refused(str(exc)) from None
+    try:
+        autopilots = (None if args.autopilot == "auto"
+                      else tuple(fleet_autopilots(args.autopilot, None, n)))
+    except ValueError as exc:
+        raise _Refused(str(exc)) from None
     if args.sensors == "standard" and args.lockstep:
         raise _Refused("--sensors standard needs real time: lockstep is our simulator's "
                        "clock (LOCKSTEP_TICK/READY are our dialect)")
     return LinkConfig(base_port=args.base_port, host=args.host, lockstep=args.lockstep, gcs=args.gcs,
-                      heartbeat_timeout_s=args.heartbeat_timeout, connect_timeout_s=args.connect_timeout,
-                      linger_s=args.linger, time_cap_s=args.time_cap,
-                      wall_timeout_s=args.wall_timeout, verbose=not args.quiet,
-                      signing_key=key, tick_resend_s=args.tick_resend,
-                      command_retries=args.command_retries,
-                      setpoint_interval_s=args.setpoint_interval,
-                      sensor_rate_hz=args.sensor_rate,
-                      tick_copies=args.tick_copies,
-                      lost_after_ticks=args.lost_after_ticks,
+                      heartbeat_timeout_s=args.heartbeat_timeout, linger_s=args.linger,
+                      connect_timeout_s=args.connect_timeout, time_cap_s=args.time_cap,
+                      wall_timeout_s=args.wall_timeout, verbose=not args.quiet, signing_key=key,
+                      tick_resend_s=args.tick_resend, command_retries=args.command_retries,
+                      setpoint_interval_s=args.setpoint_interval, sensor_rate_hz=args.sensor_rate,
+                      tick_copies=args.tick_copies, lost_after_ticks=args.lost_after_ticks,
                       autopilots=autopilots, sensors=args.sensors)
 
 

@@ -1,18 +1,10 @@
-"""``swarmfire sitl``: the full stack for a demo or a test, as three processes.
-
-    sim      ``swarmfire sim`` with the mission's start positions (``--start-positions``), on the
-             ground; in lockstep also ``--wait-mission-start`` (mission t = 0 is the in-process
-             reset state); ``--gcs-out`` to the GCS
-    gcs      ``swarmfire gcs --listen ... --until-complete`` with ``--summary`` / ``--tlog``
-             (left out, with a note, when the gcs package is not installed)
-    mission  ``swarmfire mission`` flying the planner, announcing phases to the GCS
-
-Each is ``sys.executable -m mission.cli ...``.  Ports: a free block of UDP ports for the vehicles
-and a free port for the GCS are picked at start (or given).  Exits when the mission process ends,
-with its status (0: completed); every child is stopped on exit, SIGINT and SIGTERM, in order:
-the mission first (SIGTERM: its safe stop turns every sprayer off, confirmed, then Hold, while
-the simulator still runs), then the GCS (its summary), then the simulator.  The children run in
-sessions of their own, so a terminal's Ctrl-C does not stop the simulator under the mission.
+"""``swarmfire sitl``: the full stack for a demo or a test, as three processes (``sim``, ``gcs``,
+``mission``: each ``sys.executable -m mission.cli ...``, with the options docs/sitl.md "The full
+stack" lists), on free UDP ports picked at start (or given).  Exits when the mission process
+ends, with its status; every child is stopped on exit, SIGINT and SIGTERM, in order: the mission
+first (SIGTERM: its safe stop turns every sprayer off, confirmed, then Hold, while the simulator
+still runs), then the GCS (its summary), then the simulator.  The children run in sessions of
+their own, so a terminal's Ctrl-C does not stop the simulator under the mission.
 """
 from __future__ import annotations
 
@@ -28,7 +20,10 @@ import threading
 import time
 from pathlib import Path
 
+from mission.cli.args import add_options
 from mission.link.ports import free_udp_block
+from vehicle_sim.cli.args import (add_signing_options, failure, instances, non_negative, port,
+                                  positive, probability, seed)
 
 __all__ = ["add_parser", "main"]
 
@@ -41,22 +36,19 @@ STOP_GRACE_S = 5.0
 # written) is the one outcome to avoid: a stop that goes well ends long before the grace.
 COMMAND_TRY_S = 0.5
 MISSION_STOP_MARGIN_S = 30.0
+RETRIES, LOSSY_RETRIES = 3, 10      # --command-retries: the mission's default; on a lossy link
 TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
 PY = [sys.executable, "-m", "mission.cli"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    from mission.cli.args import (METHOD_HELP, failure, instances, non_negative, parse_method,
-                                  parse_swarms, port, positive, probability, seed)
     p = subparsers.add_parser(
         "sitl", help="start sim, GCS and mission layer together and fly one mission",
         description="Start swarmfire sim, swarmfire gcs and swarmfire mission as three processes, "
                     "print where each listens, and exit when the mission ends (status 0 when "
                     "every fire is out). See docs/sitl.md and docs/mission_layer.md.")
     p.add_argument("--scenario", type=Path, default=None, help="scenario TOML (default: the paper's)")
-    p.add_argument("--method", default="MSCIDC", type=parse_method, help=METHOD_HELP)
-    p.add_argument("--swarms", type=parse_swarms, default=None, help="swarm sizes for MSCIDC, e.g. 3,2,2")
-    p.add_argument("--seed", type=seed, default=1)
+    add_options(p, "method", "swarms", "seed", swarms="swarm sizes for MSCIDC, e.g. 3,2,2")
     clock = p.add_mutually_exclusive_group()
     clock.add_argument("--speedup", type=positive, default=None, metavar="K",
                        help="real-time clock K times faster (default: lockstep)")
@@ -101,10 +93,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="only these vehicle instances get the faults (default: every vehicle)")
     f.add_argument("--link-no-gcs", action="store_true",
                    help="faults on the mission link only (the GCS link stays clean and direct)")
-    from vehicle_sim.cli.args import add_signing_options
     add_signing_options(p)
     p.set_defaults(func=main)
     return p
+
+
+def _options(**given) -> list[str]:
+    """``--NAME VALUE`` (NAME's underscores as dashes) for each value given that is not None."""
+    argv = []
+    for name, value in given.items():
+        if value is not None:
+            argv += [f"--{name.replace('_', '-')}", str(value)]
+    return argv
 
 
 def fault_spec(args):
@@ -180,9 +180,8 @@ class _Child:
             lines = self.lines[-k:]
         code = self.proc.poll()
         state = "still running" if code is None else f"exited with code {code}"
-        return "\n".join([f"  [{self.name}] {state}; its last output:"]
-                         + [f"  [{self.name}] {l}" for l in lines] if lines
-                         else [f"  [{self.name}] {state}, no output"])
+        head = f"{state}; its last output:" if lines else f"{state}, no output"
+        return "\n".join(f"  [{self.name}] {line}" for line in [head, *lines])
 
     def stop(self, sig=signal.SIGTERM, grace: float = STOP_GRACE_S) -> None:
         if self.proc.poll() is None:
@@ -222,8 +221,7 @@ class _Plan:
         if key is not None:
             for argv in (self.sim_argv, self.gcs_argv, self.mission_argv):
                 argv += ["--signing-key", key.hex()]
-        retries = int(self.mission_argv[self.mission_argv.index("--command-retries") + 1]) \
-            if "--command-retries" in self.mission_argv else 3
+        retries = LOSSY_RETRIES if self.faulty else RETRIES
         self.mission_grace = MISSION_STOP_MARGIN_S + 2 * retries * COMMAND_TRY_S
 
     def _fault_proxy(self):
@@ -250,54 +248,35 @@ class _Plan:
                      "--autopilot", ",".join(self.autopilots)]
         argv += ["--lockstep"] + ([] if args.airborne else ["--wait-mission-start"]) \
             if self.lockstep else ["--speedup", str(args.speedup)]
-        if args.airborne:
-            argv.append("--airborne")
+        argv += ["--airborne"] if args.airborne else []
         for inst, at in args.fail:
             argv += ["--fail", f"{inst}@{at!r}"]
-        if self.have_gcs:
-            argv += ["--gcs-out", f"127.0.0.1:{self.sim_gcs_out}"]
-        if self.faulty and self.lockstep:
-            argv += ["--tick-copies", str(TICK_COPIES)]
-        return argv
+        return argv + _options(gcs_out=f"127.0.0.1:{self.sim_gcs_out}" if self.have_gcs else None,
+                               tick_copies=TICK_COPIES if self.faulty and self.lockstep else None)
 
     def _gcs_argv(self) -> list[str]:
         args = self.args
-        argv = PY + ["gcs", *self.scn, "--listen", f"127.0.0.1:{self.gport}", "--until-complete",
-                     "--quiet"]
-        if args.summary:
-            argv += ["--summary", str(args.summary)]
-        if args.tlog:
-            argv += ["--tlog", str(args.tlog)]
-        if args.gcs_web:
-            argv += ["--web", args.gcs_web]
-        return argv
+        return PY + ["gcs", *self.scn, "--listen", f"127.0.0.1:{self.gport}", "--until-complete",
+                     "--quiet"] + _options(summary=args.summary, tlog=args.tlog, web=args.gcs_web)
 
     def _mission_argv(self) -> list[str]:
         args = self.args
         argv = PY + ["mission", *self.scn, "--method", args.method, "--seed", str(args.seed),
                      "--base-port", str(self.base), "--out", str(self.mission_out),
                      "--autopilot", ",".join(self.autopilots)]
-        argv += self._lossy_link_options()
-        if not self.faulty and args.setpoint_interval is not None:
-            argv += ["--setpoint-interval", str(args.setpoint_interval)]
-        if args.swarms:
-            argv += ["--swarms", ",".join(str(s) for s in args.swarms)]
-        if self.lockstep:
-            argv.append("--lockstep")
-        if self.have_gcs:
-            argv += ["--gcs", f"127.0.0.1:{self.gport}"]
-        if args.time_cap is not None:
-            argv += ["--time-cap", str(args.time_cap)]
-        if args.wall_timeout is not None:
-            argv += ["--wall-timeout", str(args.wall_timeout)]
-        return argv
+        argv += self._lossy_link_options() + (["--lockstep"] if self.lockstep else [])
+        return argv + _options(
+            setpoint_interval=None if self.faulty else args.setpoint_interval,
+            swarms=",".join(str(s) for s in args.swarms) if args.swarms else None,
+            gcs=f"127.0.0.1:{self.gport}" if self.have_gcs else None,
+            time_cap=args.time_cap, wall_timeout=args.wall_timeout)
 
     def _lossy_link_options(self) -> list[str]:
         """The mission layer's options on a faulty link (none on a clean one)."""
         if not self.faulty:
             return []
         # a lossy link: P(no ACK in 10 tries) = (1 - (1 - loss)^2)^10
-        argv = ["--command-retries", "10", "--setpoint-interval", "0.05"]
+        argv = ["--command-retries", str(LOSSY_RETRIES), "--setpoint-interval", "0.05"]
         # and a longer liveness timeout: at 20 % loss plus jitter three 1 Hz heartbeats in a row
         # go missing too often for MAVSDK's 3 s rule to mean "this vehicle is gone"
         argv += ["--heartbeat-timeout", "10"]
