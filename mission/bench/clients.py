@@ -1,28 +1,14 @@
-"""Stock clients flying a simulated vehicle: ``swarmfire bench sitl-clients``.
+"""Stock clients flying a simulated vehicle: ``swarmfire bench sitl-clients`` (docs/sitl.md, "Time
+to arm, take off and reach a target, per client").
 
-Each flow is what a user of that client types or writes, against one vehicle of an in-process
-``vehicle_sim.sitl.Sim`` (real UDP on 127.0.0.1), and returns the wall and sim seconds of each
-phase, measured from the command to the vehicle's own state (``Sim.vehicles[0]``: armed, altitude,
-position, mode), so the figure is the client's and the vehicle's together:
-
-    connect   the client started -> it has seen the vehicle (HEARTBEAT)
-    arm       arm sent -> the vehicle armed
-    takeoff   takeoff sent -> within 1 m of the takeoff altitude
-    goto      the target sent -> within 2 m of it (horizontal)
-    rtl       RTL sent -> the vehicle in RTL
-
-* MAVProxy on ArduPilot (``mavproxy_flow``): ``mode guided``, ``arm throttle``, ``takeoff 20``,
-  ``guided LAT LON ALT``, ``rtl`` typed into its stdin once it has connected (MAVLINK-NOTES:
-  ``--daemon --cmd`` runs the commands before the first HEARTBEAT and loses them; its
-  ``--non-interactive`` does not read stdin at all).
-* DroneKit (``dronekit2``) on ArduPilot (``dronekit_flow``): ``connect``, ``mode =
-  VehicleMode("GUIDED")``, ``armed = True``, ``simple_takeoff``, ``simple_goto``, ``mode = RTL``.
-* MAVSDK (native ``mavsdk`` 4 binding) on PX4 (``mavsdk_flow``): ``action.arm``,
-  ``action.set_takeoff_altitude`` + ``takeoff``, offboard ``set_position_ned`` + ``start``,
-  ``action.return_to_launch``.
-
-The tests (tests/test_sitl_clients.py) run the same flows and assert that every phase happened;
-only this benchmark reports the times.  Every wait is bounded in wall time.
+Each flow is what a user of that client types or writes, against vehicle 0 of an in-process
+``vehicle_sim.sitl.Sim`` (real UDP on 127.0.0.1), and returns each phase's wall and sim seconds
+from the command to the vehicle's own state (``Sim.vehicles[0]``), so the figure is the client's
+and the vehicle's together: connect (-> it has seen the HEARTBEAT), arm, takeoff (within 1 m of
+the altitude), goto (within 2 m), rtl (in RTL).  MAVProxy's commands are typed into its stdin
+once it has connected (MAVLINK-NOTES: ``--daemon --cmd`` runs them before the first HEARTBEAT
+and loses them; ``--non-interactive`` does not read stdin).  tests/test_sitl_clients.py runs the
+same flows and asserts every phase happened; every wait is bounded in wall time.
 """
 from __future__ import annotations
 
@@ -202,10 +188,11 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
                 return next((t for t, line in list(lines) if text in line), None)
             # "online system N" (target system found from the first HEARTBEAT), or with
             # --target-system given only "Detected vehicle N:1 on link 0"
-            _wait(lambda: seen("online system") or seen("Detected vehicle"), "online", every_s=0.005)
+            _wait(lambda: seen("online system") or seen("Detected vehicle"), "online",
+                  every_s=0.005)
             _wait(lambda: seen("parameters (ftp)") or seen("Received "), "parameters loaded",
                   every_s=0.005)
-            online = min(t for t in (seen("online system"), seen("Detected vehicle")) if t is not None)
+            online = min(t for t in (seen("online system"), seen("Detected vehicle")) if t)
             loaded = seen("parameters (ftp)") or seen("Received ")
             t_set = time.monotonic()
             _type(p, f"param set {param} {value:g}")

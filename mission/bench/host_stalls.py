@@ -12,6 +12,7 @@ steps against it.
 from __future__ import annotations
 
 import time
+from types import SimpleNamespace
 
 __all__ = ["probe", "calibrate", "stall_summary", "main"]
 
@@ -86,15 +87,11 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if not a.seconds > 0:
         ap.error(f"--seconds must be positive, got {a.seconds}")
-
-    class _Box:
-        def send(self, x):
-            self.res = x
-    stop, box = threading.Event(), _Box()
+    stop, got = threading.Event(), []
     t0 = time.monotonic()
     threading.Timer(a.seconds, stop.set).start()
-    probe(stop, box)
-    s = stall_summary(box.res, t0, time.monotonic())
+    probe(stop, SimpleNamespace(send=got.append))          # as a pipe's end would take it
+    s = stall_summary(got[0], t0, time.monotonic())
     print(f"{s['chunks']} chunks of {s['nominal_ms']:.2f} ms over {s['minutes']} min: billed "
           f"> 10/20/50/100 ms of CPU {s['over_10ms']}/{s['over_20ms']}/{s['over_50ms']}/"
           f"{s['over_100ms']} times ({s['over_50ms_per_min']} a minute over 50 ms), max "

@@ -1,13 +1,11 @@
-"""SITL in lockstep (target 4): ``swarmfire bench sitl-lockstep [--quick]``.
+"""SITL in lockstep (target 4): ``swarmfire bench sitl-lockstep [--quick]`` (docs/performance.md,
+"Target 4").
 
-Flies the paper's scenario (15 vehicles, MSCIDC's 7 swarms) exactly as ``swarmfire sitl`` deploys
-it: three processes, the vehicle_sim endpoints in lockstep, the mission layer running the planner
-and the ground station receiving every vehicle's full telemetry.  The figure is the mission
-layer's own count of simulated seconds per wall second over the mission phase (take-off and the
-set-up tick excluded), alternated with the same-run baseline: the same mission with no ground
-station, i.e. what the full GCS telemetry costs.  Also reported: the CPU all processes used per
-simulated second, what the GCS received and lost, and (full run only) the wall time of the whole
-paper mission, against the target's 45 s for the paper's 70 minutes.
+The paper's scenario (15 vehicles, MSCIDC's 7 swarms) as ``swarmfire sitl`` deploys it, three
+processes in lockstep.  The figure is the mission layer's own sim s per wall s over the mission
+phase, alternated with the same-run baseline without the ground station (what the full GCS
+telemetry costs); also the CPU of all processes per sim s, what the GCS received and lost, and
+(full run only) the wall time of the whole paper mission against the target's 45 s.
 
     python -m mission.bench.lockstep [--quick] [--json FILE]
 """

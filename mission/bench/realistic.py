@@ -1,12 +1,9 @@
-"""Every scenario at compiled speed (issue 18): the realistic scenario (resources and wind) on the
-compiled loop beside the paper's on the same loop, same run, same seeds, and the per-tick loop
-(the planner's step from Python, as the other links fly it) for reference (docs/performance.md,
-"Resources and wind").
-
-The paper scenario is the one ``swarmfire bench --scenario`` names (default paper.toml); the
-realistic one is ``mission/scenarios/realistic.toml`` shipped with the package.  Each figure is
-sim-s per wall second; the note adds the rate per CPU second of this process (the machines are
-shared: CPU time is what one core delivers).
+"""Every scenario at compiled speed (issue 18; docs/performance.md, "Resources and wind"): the
+realistic scenario (``mission/scenarios/realistic.toml``: resources and wind) on the compiled
+loop beside the paper's (the one ``swarmfire bench --scenario`` names) on the same loop, same
+run, same seeds, and the per-tick loop (the planner's step from Python, as the other links fly
+it) for reference.  Each figure is sim-s per wall second; the note adds the rate per CPU second
+of this process (the machines are shared: CPU time is what one core delivers).
 """
 from __future__ import annotations
 

@@ -399,8 +399,8 @@ def realtime_run(n: int = 250, baseline_s: float = 8.0, load_s: float = 20.0,
         stalls = stall_conn.recv() if stall_conn.poll(10) else {}
         _correct_lags(samples, res)
         return {"n": n, "all_rows_s": t_all, "samples": samples, "sim": res, "driver": drv,
-                "t_load": t_load, "t_done": t_done, "gcs_lost_by_seq": sum(v.lost for v in gs.fleet),
-                "gcs_bad": gs.link.bad, "host_stalls": stalls,
+                "t_load": t_load, "t_done": t_done, "gcs_bad": gs.link.bad, "host_stalls": stalls,
+                "gcs_lost_by_seq": sum(v.lost for v in gs.fleet),
                 "gcs_drops": udp_queue(gs.address[1])[1]}
     finally:
         stall_stop.set()

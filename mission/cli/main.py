@@ -39,13 +39,10 @@ def _add_run(sub) -> None:
 
 
 def _cmd_run(args) -> int:
-    from mission.planner.params import PlannerParams
     from mission.link.runner import run_mission
     from vehicle_sim.scenario import load_scenario
-    scn = load_scenario(args.scenario)
-    PlannerParams.from_scenario(scn)          # validate before flying
-    res = run_mission(scn, args.method, args.swarms, args.seed, time_cap_s=args.time_cap,
-                      engine=args.engine)
+    res = run_mission(load_scenario(args.scenario), args.method, args.swarms, args.seed,
+                      time_cap_s=args.time_cap, engine=args.engine)
     if args.json:
         print(json.dumps(res.to_dict(), indent=2))
         return 0 if res.completed else 3
@@ -388,7 +385,8 @@ def _cmd_export(args) -> int:
 
 def _add_bench(sub) -> None:
     from mission.bench import BENCHMARKS
-    p = _parser(sub, "bench", _cmd_bench, "run the benchmark suite (figures beside same-run baselines)",
+    p = _parser(sub, "bench", _cmd_bench,
+                "run the benchmark suite (figures beside same-run baselines)",
                 f"Benchmarks: {', '.join(BENCHMARKS)}. Each figure is printed beside a baseline "
                 "measured in the same run.")
     p.add_argument("names", nargs="*", help="benchmarks to run (default: all)")
@@ -414,17 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "Start with 'swarmfire run' for one mission or 'swarmfire experiment --runs 10' "
                     "for a quick reproduction of the paper's tables.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    _add_run(sub)
-    _add_experiment(sub)
-    _add_sweep(sub)
-    _add_calibrate(sub)
-    _add_ablation(sub)
-    _add_figures(sub)
-    _add_report(sub)
-    _add_claims(sub)
-    _add_animate(sub)
-    _add_export(sub)
-    _add_bench(sub)
+    for add in (_add_run, _add_experiment, _add_sweep, _add_calibrate, _add_ablation, _add_figures,
+                _add_report, _add_claims, _add_animate, _add_export, _add_bench):
+        add(sub)
     for mod in ("vehicle_sim.cli.sim", "vehicle_sim.cli.sense", "mission.cli.mission", "gcs.cli", "mission.cli.sitl",
                 "mission.cli.new_planner", "mission.cli.scenario"):
         try:
@@ -500,7 +490,3 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:              # output piped into head & co.: not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

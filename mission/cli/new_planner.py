@@ -1,9 +1,7 @@
-"""``swarmfire new-planner NAME [--dir D]``: scaffold a plug-in planner package (docs/planners.md).
-
-Writes D/NAME/ with a pyproject (the entry point ``NAME`` in the group ``swarmfire.planners``),
-the planner class (a random-waypoint search with nearest-fire mitigation to start from), a test
-and a README.  The package passes its own test as generated, installed or not
-(``PYTHONPATH=D/NAME python -m pytest D/NAME``); ``pip install -e D/NAME`` registers the name.
+"""``swarmfire new-planner NAME [--dir D]``: scaffold a plug-in planner package (docs/planners.md):
+D/NAME/ with a pyproject (the entry point ``NAME`` in the group ``swarmfire.planners``), the
+planner class (a random-waypoint search with nearest-fire mitigation to start from), a test that
+passes as generated, installed or not, and a README.
 """
 from __future__ import annotations
 

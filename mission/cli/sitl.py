@@ -107,13 +107,6 @@ def _options(**given) -> list[str]:
     return argv
 
 
-def fault_spec(args):
-    from vehicle_sim.sitl.faults import FaultSpec
-    return FaultSpec(loss=args.link_loss, delay_ms=args.link_delay_ms, jitter_ms=args.link_jitter_ms,
-                     duplicate=args.link_dup, reorder=args.link_reorder,
-                     reorder_ms=args.link_reorder_ms)
-
-
 def _progress_bar(quiet: bool):
     """A tqdm bar (sim time against the cap, with ETA) fed by the mission layer's progress lines;
     None when quiet or when stdout is not a terminal (the lines are then simply not printed)."""
@@ -200,10 +193,13 @@ class _Plan:
     """What ``main`` starts: the three command lines, the fault proxy, the ports."""
 
     def __init__(self, args, setup, autopilots, key, tmp):
+        from vehicle_sim.sitl.faults import FaultSpec
         self.args, self.setup, self.autopilots, self.key = args, setup, autopilots, key
         self.n = sum(setup.swarm_sizes)
         self.lockstep = args.speedup is None
-        self.spec = fault_spec(args)
+        self.spec = FaultSpec(loss=args.link_loss, delay_ms=args.link_delay_ms,
+                              jitter_ms=args.link_jitter_ms, duplicate=args.link_dup,
+                              reorder=args.link_reorder, reorder_ms=args.link_reorder_ms)
         self.faulty = not self.spec.clean
         self.have_gcs = not args.no_gcs and importlib.util.find_spec("gcs.cli") is not None
         self.base = args.base_port if args.base_port is not None else free_udp_block(self.n)
