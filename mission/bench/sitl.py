@@ -257,8 +257,11 @@ class _Driver:
         """``seconds`` of setpoint bursts on the circles; what it cost and what came back."""
         fleet, stats = self.fleet, self.stats
         cpu0, rx0 = proc_cpu_s(os.getpid()), sum(link.rx for link in fleet)
-        failsafe_texts = []
-        fleet.on_text = lambda link, text: failsafe_texts.append(text.startswith("Failsafe"))
+        failsafes = [0]                         # a count: no list growing under the RSS probe
+
+        def on_text(link, text):
+            failsafes[0] += text.startswith("Failsafe")
+        fleet.on_text = on_text
         t_load = next_sp = time.monotonic()
         q.put(("streaming", t_load, offboard0))
         sent0, bursts0 = stats["sent"], stats["bursts"]
@@ -280,7 +283,7 @@ class _Driver:
             "burst_late_ms_max": 1e3 * max(stats["burst_late_s"], default=0),
             "rx_per_s": (sum(link.rx for link in fleet) - rx0) / el,
             "cpu_frac": (proc_cpu_s(os.getpid()) - cpu0) / el,
-            "setpoints_sent_total": stats["sent"], "failsafes_in_load": sum(failsafe_texts),
+            "setpoints_sent_total": stats["sent"], "failsafes_in_load": failsafes[0],
             "offboard_at_end": self.offboard(), "rx_bad": sum(link.rx_bad for link in fleet)}
 
 
