@@ -3,9 +3,10 @@
 
 The paper's scenario (15 vehicles, MSCIDC's 7 swarms) as ``swarmfire sitl`` deploys it, three
 processes in lockstep.  The figure is the mission layer's own sim s per wall s over the mission
-phase, alternated with the same-run baseline without the ground station (what the full GCS
-telemetry costs); also the CPU of all processes per sim s, what the GCS received and lost, and
-(full run only) the wall time of the whole paper mission against the target's 45 s.
+phase (take-off and the set-up tick excluded), alternated with the same-run baseline without the
+ground station (what the full GCS telemetry costs); also the CPU of all processes per sim s, what
+the GCS received and lost, and (full run only) the wall time of the whole paper mission against
+the target's 45 s for the paper's 70 minutes.
 
     python -m mission.bench.lockstep [--quick] [--json FILE]
 """
