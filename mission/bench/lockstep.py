@@ -1,13 +1,12 @@
-"""SITL in lockstep (target 4): ``swarmfire bench sitl-lockstep [--quick]``.
+"""SITL in lockstep (target 4): ``swarmfire bench sitl-lockstep [--quick]`` (docs/performance.md,
+"Target 4").
 
-Flies the paper's scenario (15 vehicles, MSCIDC's 7 swarms) exactly as ``swarmfire sitl`` deploys
-it: three processes, the vehicle_sim endpoints in lockstep, the mission layer running the planner
-and the ground station receiving every vehicle's full telemetry.  The figure is the mission
-layer's own count of simulated seconds per wall second over the mission phase (take-off and the
-set-up tick excluded), alternated with the same-run baseline: the same mission with no ground
-station, i.e. what the full GCS telemetry costs.  Also reported: the CPU all processes used per
-simulated second, what the GCS received and lost, and (full run only) the wall time of the whole
-paper mission, against the target's 45 s for the paper's 70 minutes.
+The paper's scenario (15 vehicles, MSCIDC's 7 swarms) as ``swarmfire sitl`` deploys it, three
+processes in lockstep.  The figure is the mission layer's own sim s per wall s over the mission
+phase (take-off and the set-up tick excluded), alternated with the same-run baseline without the
+ground station (what the full GCS telemetry costs); also the CPU of all processes per sim s, what
+the GCS received and lost, and (full run only) the wall time of the whole paper mission against
+the target's 45 s for the paper's 70 minutes.
 
     python -m mission.bench.lockstep [--quick] [--json FILE]
 """
@@ -22,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from mission.bench.figure import Figure
 from mission.bench.sitl import load_avg
 
 __all__ = ["lockstep_run", "bench_sitl_lockstep", "bench_sitl_flavours"]
@@ -80,7 +80,6 @@ def _cpu_per_sim_ms(run: dict, short_run: dict, cap: float, short: float) -> flo
 
 
 def bench_sitl_lockstep(scn=None, quick: bool = False, scenario_path: str | None = None) -> list:
-    from mission.bench.figure import Figure
     reps, cap = (1, 300.0) if quick else (3, 600.0)
     print(f"  sitl-lockstep: {reps} x (with GCS, without) alternated, {cap:.0f} sim s each "
           f"(load average {load_avg()})", flush=True)
@@ -122,7 +121,6 @@ def bench_sitl_flavours(scn=None, quick: bool = False, scenario_path: str | None
     """The paper's 15-vehicle mission in lockstep on each autopilot flavour, alternated in one
     run (``swarmfire bench sitl-flavours``): ArduPilot's sim s per wall s beside PX4's, with the
     GCS, and whether the results are identical (they must be: lockstep is exact on both)."""
-    from mission.bench.figure import Figure
     reps, cap = (1, 300.0) if quick else (3, 600.0)
     print(f"  sitl-flavours: {reps} x (px4, ardupilot) alternated, {cap:.0f} sim s each "
           f"(load average {load_avg()})", flush=True)

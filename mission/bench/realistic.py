@@ -1,19 +1,16 @@
-"""Every scenario at compiled speed (issue 18): the realistic scenario (resources and wind) on the
-compiled loop beside the paper's on the same loop, same run, same seeds, and the per-tick loop
-(the planner's step from Python, as the other links fly it) for reference (docs/performance.md,
-"Resources and wind").
-
-The paper scenario is the one ``swarmfire bench --scenario`` names (default paper.toml); the
-realistic one is ``mission/scenarios/realistic.toml`` shipped with the package.  Each figure is
-sim-s per wall second; the note adds the rate per CPU second of this process (the machines are
-shared: CPU time is what one core delivers).
+"""Every scenario at compiled speed (issue 18; docs/performance.md, "Resources and wind"): the
+realistic scenario (``mission/scenarios/realistic.toml``: resources and wind) on the compiled
+loop beside the paper's (the one ``swarmfire bench --scenario`` names) on the same loop, same
+run, same seeds, and the per-tick loop (the planner's step from Python, as the other links fly
+it) for reference.  Each figure is sim-s per wall second; the note adds the rate per CPU second
+of this process (the machines are shared: CPU time is what one core delivers).
 """
 from __future__ import annotations
 
-import time
 from importlib import resources
 from pathlib import Path
 
+from mission.bench.core import timed_missions
 from mission.bench.figure import Figure
 
 __all__ = ["bench_realistic", "realistic_scenario_path", "HORIZON_S"]
@@ -27,14 +24,7 @@ def realistic_scenario_path() -> Path:
 
 def _rate(scn, method, seeds, engine) -> tuple[float, float, float]:
     """(sim s per wall s, sim s per CPU s, sim s flown) over ``seeds``, after a short warm-up."""
-    from mission.link.runner import run_mission
-    run_mission(scn, method, None, seeds[0], time_cap_s=5.0, engine=engine)
-    sim = wall = cpu = 0.0
-    for seed in seeds:
-        t0, c0 = time.perf_counter(), time.process_time()
-        sim += run_mission(scn, method, None, seed, time_cap_s=HORIZON_S, engine=engine).sim_time_s
-        wall += time.perf_counter() - t0
-        cpu += time.process_time() - c0
+    sim, wall, cpu = timed_missions(scn, method, None, seeds, engine, HORIZON_S)
     return sim / wall, sim / cpu, sim
 
 
