@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import signal
 import sys
@@ -35,88 +36,35 @@ def host_port(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
 
 # argparse puts the option in front of these messages ("argument --seed: expected ..."), so
 # every bad value ends in a usage line naming the option, exit status 2, and no traceback.
-
-def _number(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        return float("nan")
-    return v
-
-
-def _integer(text: str, what: str) -> int:
-    try:
-        return int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+def _checked(convert, what: str, ok):
+    """An option type: ``convert(text)`` where ``ok`` of it, else "expected WHAT, got TEXT"."""
+    def parse(text: str):
+        try:
+            v = convert(text)
+        except ValueError:
+            v = None
+        if v is None or not ok(v):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return v
+    return parse
 
 
-def positive(text: str) -> float:
-    """A finite number > 0 (NaN, infinity and words refused)."""
-    v = _number(text)
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
-
-
-def non_negative(text: str) -> float:
-    """A finite number >= 0."""
-    v = _number(text)
-    if not (v >= 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
-
-
-def probability(text: str) -> float:
-    """A probability in [0, 1]."""
-    v = _number(text)
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}")
-    return v
-
-
-def seed(text: str) -> int:
-    """A mission seed: an integer in 0..2**32-1 (``numpy.random.SeedSequence`` refuses negative
-    ones with a traceback)."""
-    v = _integer(text, f"an integer seed in 0..{SEED_MAX}")
-    if not 0 <= v <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"expected an integer seed in 0..{SEED_MAX}, got {text!r}")
-    return v
-
-
-def port(text: str) -> int:
-    """A UDP port, 1..65535."""
-    v = _integer(text, "a UDP port in 1..65535")
-    if not 1 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a UDP port in 1..65535, got {text!r}")
-    return v
-
-
-def count(text: str) -> int:
-    """A count >= 1 (runs, vehicles, tries, copies ...)."""
-    v = _integer(text, "an integer >= 1")
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return v
-
-
-def non_negative_int(text: str) -> int:
-    """An integer >= 0 (0 meaning "none" or "automatic" where the option says so)."""
-    v = _integer(text, "an integer >= 0")
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return v
+_decimal = functools.partial(int, base=10)
+# finite numbers (NaN, infinity and words refused)
+positive = _checked(float, "a positive number", lambda v: 0 < v < math.inf)
+non_negative = _checked(float, "a number >= 0", lambda v: 0 <= v < math.inf)
+probability = _checked(float, "a probability in [0, 1]", lambda v: 0 <= v <= 1)
+# a mission seed (``numpy.random.SeedSequence`` refuses negative ones with a traceback)
+seed = _checked(_decimal, f"an integer seed in 0..{SEED_MAX}", lambda v: 0 <= v <= SEED_MAX)
+port = _checked(_decimal, "a UDP port in 1..65535", lambda v: 1 <= v <= 65535)
+count = _checked(_decimal, "an integer >= 1", lambda v: v >= 1)     # runs, vehicles, tries ...
+# 0 meaning "none" or "automatic" where the option says so
+non_negative_int = _checked(_decimal, "an integer >= 0", lambda v: v >= 0)
 
 
 def bounded_count(high: int):
     """An integer in 1..high (e.g. --tick-copies 1..10)."""
-    def parse(text: str) -> int:
-        v = _integer(text, f"an integer in 1..{high}")
-        if not 1 <= v <= high:
-            raise argparse.ArgumentTypeError(f"expected an integer in 1..{high}, got {text!r}")
-        return v
-    parse.__name__ = f"count_1_to_{high}"
-    return parse
+    return _checked(_decimal, f"an integer in 1..{high}", lambda v: 1 <= v <= high)
 
 
 def failure(text: str) -> tuple[int, float]:

@@ -1,35 +1,23 @@
-"""``Companion``: our fire world as the sensor source beside real autopilots (``swarmfire sense``).
+"""``Companion``: our fire world as the sensor source beside real autopilots (``swarmfire sense``;
+docs/hil.md, "The sensing companion", says what it does and why it sits on the link).
 
-For each vehicle k (system id k + 1 by default) the companion
+For each vehicle k (system id k + 1 by default) the companion connects to its autopilot
+(``links.AutopilotLink``) and opens a UDP port of its own (``--base-port`` + k) where the mission
+layer connects instead; every frame is passed through unchanged both ways, as a companion
+computer's MAVLink router passes the ground link.  Beside that it
 
-* connects to its autopilot (``links.AutopilotLink``: PX4 SITL's 14580 + k, ArduPilot SITL's
-  TCP 5760 + 10 k, a MAVProxy ``--out``, our simulator with ``--no-fire-sensing``) and opens a
-  UDP port of its own (``--base-port`` + k) where the mission layer connects instead: every
-  frame is passed through unchanged both ways, as a companion computer's MAVLink router passes
-  the ground link to the autopilot (PX4 and ArduPilot forward our dialect's messages between
-  their links only in some set-ups, docs/hil.md: routing them *through* the autopilot is not
-  relied on);
-* reads the vehicle's position from what the autopilot sends: LOCAL_POSITION_NED (x north,
-  y east: the scenario's y, x), else GLOBAL_POSITION_INT converted to the scenario frame with
-  the scenario's home (``[area] home_*``); an ArduCopter (HEARTBEAT autopilot 3), which streams
-  nothing until asked, is asked for the POSITION stream group (REQUEST_DATA_STREAM, no ACK to
-  confuse the mission layer's command waits) while no position comes;
-* runs the scenario's fire world at those positions (``fireworld.FireWorld``) and sends, as
-  component ``COMPANION_COMPID`` (191, MAV_COMP_ID_ONBOARD_COMPUTER) of the vehicle's system,
-  its own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID) once a wall second to
-  both sides, and to the mission layer's side exactly what our simulated vehicle sends:
-  THERMAL_READING and FIRE_REPORT (each at ``sensor_rate_hz``, 1 Hz as the simulator's default),
-  the ``FIRE ...`` STATUSTEXT of a detection, and for a fire put out the ``FIRE j OUT`` STATUSTEXT
-  at once and FIRE_OUT every 5 s (``vehicle_sim.sitl.sensing`` builds them all); with
-  ``gcs_out`` (``sense --gcs-out``) a copy of everything it sends the mission side goes to that
-  ground station too, as a companion's router serves a GCS endpoint (the autopilot's own
-  telemetry reaches the GCS on the autopilot's link: ``sim --gcs-out``, PX4's GCS link);
-* takes the sprayer command the mission layer sends today, COMMAND_LONG/INT
-  MAV_CMD_DO_SET_ACTUATOR (187) actuator 1 of set 0, seen on the link on its way to the
-  autopilot (target component 1 or 0), or addressed to the companion itself (component 191:
-  then it answers the COMMAND_ACK): > 0.5 on, else off, NaN unchanged.  The sprayer is the
-  companion's world's: the autopilot's own answer (ArduCopter has no DO_SET_ACTUATOR) does not
-  matter to it.  The water stays unlimited (the simulator's default SPR_TANK_KG = 0).
+* reads the vehicle's position: LOCAL_POSITION_NED (x north, y east), else GLOBAL_POSITION_INT
+  converted with the scenario's home (``[area] home_*``); an ArduCopter (HEARTBEAT autopilot 3),
+  which streams nothing until asked, is asked for the POSITION stream group (REQUEST_DATA_STREAM:
+  no ACK to confuse the mission layer's command waits) while no position comes;
+* runs the scenario's fire world there (``fireworld.FireWorld``) and sends, as component
+  ``COMPANION_COMPID`` (191) of the vehicle's system, its HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER)
+  once a wall second to both sides, and to the mission side (and ``gcs_out``) what our simulated
+  vehicle sends (``vehicle_sim.sitl.sensing``): THERMAL_READING and FIRE_REPORT at
+  ``sensor_rate_hz``, the fire STATUSTEXTs, and FIRE_OUT every 5 s once a fire is out;
+* takes the sprayer command, MAV_CMD_DO_SET_ACTUATOR actuator 1 of set 0, seen on its way to the
+  autopilot (target component 1 or 0) or addressed to component 191 (then ACKed here): > 0.5 on,
+  else off, NaN unchanged.  The autopilot's own answer does not matter; the water is unlimited.
 """
 from __future__ import annotations
 
@@ -37,73 +25,51 @@ import math
 import selectors
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
 from vehicle_sim.companion.fireworld import FireWorld, Report
-from vehicle_sim.companion.links import AutopilotLink, MissionPort
+from vehicle_sim.companion.links import COMPANION_COMPID, AutopilotLink, MissionPort
 from vehicle_sim.companion.safe_stop import safe_stop
 from vehicle_sim.protocol import (
-    MISSION_SYSID, SPRAY_ACTUATOR_INDEX, geodetic_to_ned, load_dialect, ned_to_scenario, port_of, sysid_of,
+    MAV_AUTOPILOT_ARDUPILOTMEGA, MISSION_SYSID, SPRAY_ACTUATOR_INDEX, geodetic_to_ned, load_dialect,
+    ned_to_scenario, port_of, sysid_of,
 )
 from vehicle_sim.protocol.intake import Intake
 from vehicle_sim.protocol.loop import LoopThread
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.sitl import sensing
+from vehicle_sim.sitl.commands import MAV_CMD_DO_SET_ACTUATOR
+from vehicle_sim.sitl.modes import (
+    MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_STATE_ACTIVE, MAV_TYPE_ONBOARD_CONTROLLER,
+)
+from vehicle_sim.sitl.sensing import MAV_SEVERITY_NOTICE
 from vehicle_sim.sitl.server import fire_out_text
 
 __all__ = ["Companion", "COMPANION_COMPID"]
 
-COMPANION_COMPID = 191                 # MAV_COMP_ID_ONBOARD_COMPUTER
-MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_STATE_ACTIVE = 4
-MAV_CMD_DO_SET_ACTUATOR = 187
-MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED = 0, 2
 MAV_DATA_STREAM_POSITION = 6
-MAV_SEVERITY_NOTICE = 5
 FIRE_OUT_EVERY_S = 5.0                 # as the simulator's FIRE_OUT stream
 LOCAL_FRESH_WALL_S = 2.0               # GLOBAL_POSITION_INT is used only without a recent LOCAL
 STALE_WALL_S = 3.0                     # no position this long: not alive in the world (MAVSDK's 3 s)
 STREAM_ASK_WALL_S = 2.0                # ArduCopter without positions: ask again this often
 
 
-class _Sink:
-    """File-like sink of one side's encoder.  Each side has its own encoder, hence its own
-    MAVLink sequence numbers, as an autopilot numbers each of its links: a receiver on one side
-    never sees gaps left by frames that went only to the other.  The mission side's frames also
-    go to the ground station of ``--gcs-out``, if any (the same sequence: no gaps there either)."""
-
-    def __init__(self, cv: "CompanionVehicle", side: str, gcs_out=None):
-        self.cv, self.side, self.gcs_out = cv, side, gcs_out
-
-    def write(self, buf: bytes) -> None:
-        self.cv.tx += 1
-        if self.side == "autopilot":
-            self.cv.ap.send(buf)
-            return
-        self.cv.port.send(buf)
-        if self.gcs_out is not None:
-            try:
-                self.cv.port.sock.sendto(buf, self.gcs_out)
-            except OSError:
-                pass
-
-
 @dataclass(eq=False)
 class CompanionVehicle:
     """One vehicle's companion state; ``instance``, ``mav``, ``announced`` and ``statustext``
-    are what ``vehicle_sim.sitl.sensing`` asks of a vehicle."""
+    are what ``vehicle_sim.sitl.sensing`` asks of a vehicle.  Each side has its own encoder, hence
+    its own MAVLink sequence numbers, as an autopilot numbers each of its links: a receiver on one
+    side never sees gaps left by frames that went only to the other."""
     instance: int
     sysid: int
     ap: AutopilotLink
     port: MissionPort
-    mav: object = field(default=None, repr=False)        # the mission side's (and the GCS's)
-    ap_mav: object = field(default=None, repr=False)     # the autopilot side's
-    ap_intake: object = field(default=None, repr=False)
-    gcs_intake: object = field(default=None, repr=False)
+    gcs_out: tuple | None = None              # gets the mission side's frames too (same sequence)
+    dialect: InitVar[object] = None
     autopilot: int | None = None              # HEARTBEAT.autopilot of component 1
     local_wall: float = -math.inf             # wall time of the last LOCAL_POSITION_NED
     report_wall: float = -math.inf            # wall time of the last position report
@@ -116,6 +82,23 @@ class CompanionVehicle:
     spray_commands: int = 0
     cmd_mav: object = field(default=None, repr=False)   # the safe stop's encoder (safe_stop.py)
     stop_acks: dict | None = None             # the safe stop's COMMAND_ACKs: command -> result
+
+    def __post_init__(self, dialect) -> None:
+        ids = dict(srcSystem=self.sysid, srcComponent=COMPANION_COMPID)
+        self.mav = dialect.MAVLink(SimpleNamespace(write=self._to_mission), **ids)  # (and GCS's)
+        self.ap_mav = dialect.MAVLink(SimpleNamespace(write=self._to_autopilot), **ids)
+        self.ap_intake = Intake(dialect, src_system=self.sysid, src_component=COMPANION_COMPID)
+        self.gcs_intake = Intake(dialect, src_system=self.sysid, src_component=COMPANION_COMPID)
+
+    def _to_mission(self, buf: bytes) -> None:
+        self.tx += 1
+        self.port.send(buf)
+        if self.gcs_out is not None:
+            self.port.send_to(buf, self.gcs_out)
+
+    def _to_autopilot(self, buf: bytes) -> None:
+        self.tx += 1
+        self.ap.send(buf)
 
     def statustext(self, severity: int, text: str, **_) -> None:
         self.mav.send(self.mav.statustext_encode(severity, text.encode("ascii", "replace")[:50]))
@@ -136,10 +119,9 @@ class Companion(LoopThread):
         n = len(masters)
         if n < 1:
             raise ValueError("the companion needs at least one autopilot URL")
-        if not (sensor_rate_hz > 0 and math.isfinite(sensor_rate_hz)):
-            raise ValueError(f"--sensor-rate must be a positive number, got {sensor_rate_hz}")
-        if not (stream_rate_hz > 0 and math.isfinite(stream_rate_hz)):
-            raise ValueError(f"--stream-rate must be a positive number, got {stream_rate_hz}")
+        for option, hz in (("--sensor-rate", sensor_rate_hz), ("--stream-rate", stream_rate_hz)):
+            if not (hz > 0 and math.isfinite(hz)):
+                raise ValueError(f"{option} must be a positive number, got {hz}")
         sysids = [sysid_of(i) for i in range(n)] if sysids is None else list(sysids)
         if len(sysids) != n or len(set(sysids)) != n or not all(1 <= s <= 250 for s in sysids):
             raise ValueError(f"system ids must be {n} distinct values in 1..250, got {sysids}")
@@ -153,6 +135,7 @@ class Companion(LoopThread):
         self.sensor_iv_s = 1.0 / float(sensor_rate_hz)
         self.stream_rate_hz = float(stream_rate_hz)
         self.gcs_out = gcs_out           # a ground station that gets the mission side's frames
+        self.tcp: list[CompanionVehicle] = []    # autopilots over TCP: no selector watches them
         self._out_announced: set[int] = set()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -160,16 +143,13 @@ class Companion(LoopThread):
         self.vehicles: list[CompanionVehicle] = []
         try:
             for i, (url, sid) in enumerate(zip(masters, sysids)):
-                cv = CompanionVehicle(i, sid, AutopilotLink(url), MissionPort(bind, port_of(i, base_port)))
-                cv.mav = self.dialect.MAVLink(_Sink(cv, "mission", gcs_out), srcSystem=sid,
-                                              srcComponent=COMPANION_COMPID)
-                cv.ap_mav = self.dialect.MAVLink(_Sink(cv, "autopilot"), srcSystem=sid,
-                                                 srcComponent=COMPANION_COMPID)
-                cv.ap_intake = Intake(self.dialect, src_system=sid, src_component=COMPANION_COMPID)
-                cv.gcs_intake = Intake(self.dialect, src_system=sid, src_component=COMPANION_COMPID)
+                port = MissionPort(bind, port_of(i, base_port))
+                cv = CompanionVehicle(i, sid, AutopilotLink(url), port, gcs_out, self.dialect)
                 self.vehicles.append(cv)
                 self._sel.register(cv.port.sock, selectors.EVENT_READ, (cv, "port"))
-                if cv.ap.sock is not None and cv.ap.kind != "tcp":
+                if cv.ap.kind == "tcp":
+                    self.tcp.append(cv)
+                else:
                     self._sel.register(cv.ap.sock, selectors.EVENT_READ, (cv, "ap"))
         except OSError:
             self.close()
@@ -195,9 +175,6 @@ class Companion(LoopThread):
     def tick_number() -> int:
         return 0
 
-    def fires_out(self) -> set[int]:
-        return self._out_announced
-
     # -- the loop (start / stop / with: LoopThread) ---------------------------------------------
     def close(self) -> None:
         self.stop()
@@ -209,19 +186,11 @@ class Companion(LoopThread):
     def run(self, duration_wall_s: float | None = None) -> None:
         wall0 = time.monotonic()
         next_second = wall0
-        tcp = [cv for cv in self.vehicles if cv.ap.kind == "tcp"]
         while not self._stop.is_set():
             now = time.monotonic()
             if duration_wall_s is not None and now - wall0 >= duration_wall_s:
                 break
-            for key, _ in self._sel.select(0.01 if tcp else 0.05):
-                cv, side = key.data
-                if side == "ap":
-                    self._from_autopilot(cv)
-                else:
-                    self._from_mission(cv)
-            for cv in tcp:
-                self._from_autopilot(cv)
+            self.poll(0.05)
             now = time.monotonic()
             if now >= next_second:
                 next_second = now + 1.0
@@ -245,14 +214,17 @@ class Companion(LoopThread):
         cv.send_to(cv.mav.request_data_stream_encode(cv.sysid, 1, MAV_DATA_STREAM_POSITION,
                                                      int(round(self.stream_rate_hz)), 1), "autopilot")
 
-    def poll_autopilots(self, timeout: float) -> None:
-        """Read the autopilots' side only (the safe stop: the mission layer's is not passed on)."""
-        tcp = [cv for cv in self.vehicles if cv.ap.kind == "tcp"]
-        for key, _ in self._sel.select(timeout if not tcp else min(timeout, 0.01)):
+    def poll(self, timeout: float, mission_side: bool = True) -> None:
+        """Read what came, waiting up to ``timeout`` s (0.01 with TCP autopilots, read every
+        call); ``mission_side`` False: the autopilots' side only (the safe stop: the mission
+        layer's traffic is no longer passed on)."""
+        for key, _ in self._sel.select(min(timeout, 0.01) if self.tcp else timeout):
             cv, side = key.data
             if side == "ap":
                 self._from_autopilot(cv)
-        for cv in tcp:
+            elif mission_side:
+                self._from_mission(cv)
+        for cv in self.tcp:
             self._from_autopilot(cv)
 
     def safe_stop(self) -> dict:
@@ -370,7 +342,7 @@ class Companion(LoopThread):
                 sensing.announce(self, cv)
             for name, build, iv in (("THERMAL_READING", sensing.thermal_reading, self.sensor_iv_s),
                                     ("FIRE_REPORT", sensing.fire_reports, self.sensor_iv_s),
-                                    ("FIRE_OUT", self._fire_out_for, FIRE_OUT_EVERY_S)):
+                                    ("FIRE_OUT", Companion._fire_out_msgs, FIRE_OUT_EVERY_S)):
                 due = cv.next_due.get(name, 0.0)
                 if t + 1e-9 < due:
                     continue
@@ -378,9 +350,6 @@ class Companion(LoopThread):
                     cv.mav.send(msg)
                 due += iv
                 cv.next_due[name] = due if due > t else t + iv
-
-    def _fire_out_for(self, sim, cv):
-        return self._fire_out_msgs(cv)
 
     def endpoints(self) -> list[dict]:
         return [{"instance": cv.instance, "sysid": cv.sysid, "autopilot_url": cv.ap.url,
@@ -393,3 +362,4 @@ class Companion(LoopThread):
                 "forwarded_down": sum(cv.forwarded_down for cv in self.vehicles),
                 "frames_sent": sum(cv.tx for cv in self.vehicles),
                 "spray_commands": sum(cv.spray_commands for cv in self.vehicles)}
+

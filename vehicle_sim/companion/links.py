@@ -1,11 +1,6 @@
-"""The companion's two sides of one vehicle's MAVLink link: the autopilot and the mission layer.
-
-The companion sits on the vehicle's link as a companion computer running a MAVLink router
-(mavlink-router, MAVProxy) does: the mission layer connects to the companion's UDP port, the
-companion connects to the autopilot, and every frame is passed through unchanged both ways.
-Beside the traffic it passes it reads the autopilot's position and the mission layer's sprayer
-command, and adds its own frames (HEARTBEAT, THERMAL_READING, FIRE_REPORT, ...) on the mission
-layer's side as another component of the vehicle.
+"""The companion's two sides of one vehicle's MAVLink link: the autopilot and the mission layer
+(``MissionPort``, the companion's UDP port where the mission layer connects), between which it
+passes every frame unchanged, as a companion computer's MAVLink router does.
 
 ``AutopilotLink`` speaks one of three pymavlink-style URLs (MAVLINK-NOTES, "Ports in the
 reference SITLs"):
@@ -22,6 +17,7 @@ of whole frames.
 """
 from __future__ import annotations
 
+import contextlib
 import socket
 import time
 
@@ -29,8 +25,10 @@ from vehicle_sim.protocol import BATCH_BYTES
 from vehicle_sim.protocol.loop import datagrams, udp_socket
 from vehicle_sim.protocol.stream import chunks, split_frames
 
-__all__ = ["AutopilotLink", "MissionPort", "parse_url", "split_frames", "PEER_TIMEOUT_WALL_S"]
+__all__ = ["AutopilotLink", "MissionPort", "parse_url", "split_frames", "PEER_TIMEOUT_WALL_S",
+           "COMPANION_COMPID"]
 
+COMPANION_COMPID = 191          # MAV_COMP_ID_ONBOARD_COMPUTER: the companion's own frames
 PEER_TIMEOUT_WALL_S = 30.0      # as the simulator forgets a silent ground station
 MAX_PEERS = 8
 TCP_RETRY_WALL_S = 1.0
@@ -62,7 +60,6 @@ class AutopilotLink:
         self.sock: socket.socket | None = None
         self._stream = bytearray()
         self._next_try = 0.0
-        self.connected = False
         if self.kind == "udpout":
             self.sock = udp_socket(("0.0.0.0" if self.host not in ("127.0.0.1", "localhost") else
                                     "127.0.0.1", 0))
@@ -72,10 +69,11 @@ class AutopilotLink:
         else:
             self._connect_tcp()
 
-    def _connect_tcp(self) -> None:
+    def _connect_tcp(self) -> bool:
+        """Connected (now or before); a failed try is repeated TCP_RETRY_WALL_S later."""
         now = time.monotonic()
-        if now < self._next_try:
-            return
+        if self.sock is not None or now < self._next_try:
+            return self.sock is not None
         self._next_try = now + TCP_RETRY_WALL_S
         s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         s.settimeout(0.2)
@@ -83,67 +81,54 @@ class AutopilotLink:
             s.connect((self.host, self.port))
         except OSError:
             s.close()
-            return
+            return False
         s.setblocking(False)
         s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        self.sock, self.connected = s, True
+        self.sock = s
         self._stream.clear()
-
-    def _drop_tcp(self) -> None:
-        if self.sock is not None:
-            self.sock.close()
-        self.sock, self.connected = None, False
-
-    def fileno(self) -> int:
-        return self.sock.fileno() if self.sock is not None else -1
+        return True
 
     def recv(self) -> list[bytes]:
-        out: list[bytes] = []
-        if self.kind == "tcp":
-            if self.sock is None:
-                self._connect_tcp()
-                return out
-            while True:
-                try:
-                    data = self.sock.recv(65536)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:
-                    self._drop_tcp()
-                    break
-                if not data:                 # the autopilot closed: reconnect later
-                    self._drop_tcp()
-                    break
-                self._stream += data
-            # whole frames in datagrams of at most BATCH_BYTES (the receivers' intake drops a
-            # datagram past MAX_DATAGRAM_BYTES)
-            return chunks(split_frames(self._stream), BATCH_BYTES)
-        for data, addr in datagrams(self.sock, 512):     # (an error: nobody there yet)
-            if self.kind == "udpin":
-                self.peer = addr
-            elif addr != self.peer:
-                continue                      # udpout: only the autopilot's answers
-            out.append(data)
-        return out
+        if self.kind != "tcp":
+            out = []        # udpout: only the autopilot's answers; udpin: the last sender's
+            for data, addr in datagrams(self.sock, 512):     # (an error: nobody there yet)
+                if self.kind == "udpin":
+                    self.peer = addr
+                if addr == self.peer:
+                    out.append(data)
+            return out
+        if self.sock is None:
+            self._connect_tcp()
+            return []
+        while True:
+            try:
+                data = self.sock.recv(65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                data = b""
+            if not data:                    # closed (or failed): reconnect later
+                self.close()
+                break
+            self._stream += data
+        # whole frames in datagrams of at most BATCH_BYTES (the receivers' intake drops a
+        # datagram past MAX_DATAGRAM_BYTES)
+        return chunks(split_frames(self._stream), BATCH_BYTES)
 
     def send(self, data: bytes) -> bool:
-        if self.kind == "tcp":
-            if self.sock is None:
-                self._connect_tcp()
-                if self.sock is None:
-                    return False
-            try:
-                self.sock.sendall(data)
-                return True
-            except OSError:
-                self._drop_tcp()
-                return False
-        if self.peer is None:
-            return False
         try:
-            self.sock.sendto(data, self.peer)
+            if self.kind == "tcp":
+                if not self._connect_tcp():
+                    return False
+                self.sock.sendall(data)
+            elif self.peer is None:
+                return False
+            else:
+                self.sock.sendto(data, self.peer)
             return True
         except OSError:
+            if self.kind == "tcp":
+                self.close()
             return False
 
     def close(self) -> None:
@@ -162,9 +147,6 @@ class MissionPort:
         self.port = port
         self.peers: dict[tuple[str, int], float] = {}     # address -> wall time last heard
 
-    def fileno(self) -> int:
-        return self.sock.fileno()
-
     def recv(self) -> list[tuple[bytes, tuple[str, int], bool]]:
         """(datagram, sender, sender is new) for every datagram queued."""
         now = time.monotonic()
@@ -182,10 +164,11 @@ class MissionPort:
 
     def send(self, data: bytes) -> None:
         for addr in self.peers:
-            try:
-                self.sock.sendto(data, addr)
-            except OSError:
-                pass
+            self.send_to(data, addr)
+
+    def send_to(self, data: bytes, addr) -> None:
+        with contextlib.suppress(OSError):
+            self.sock.sendto(data, addr)
 
     def close(self) -> None:
         self.sock.close()

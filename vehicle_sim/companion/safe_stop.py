@@ -1,44 +1,40 @@
 """``swarmfire sense`` stopping: every sprayer off, confirmed, then Hold, as the mission layer does
-at the end of a mission (mission/link/mavlink/safe_stop.py).
+at the end of a mission (mission/link/mavlink/safe_stop.py; docs/hil.md, "Stopping").
 
-The companion carries the mission layer's link to each autopilot, so once it stops the mission
-layer cannot reach the vehicles any more; a sprayer left on (the world's, and on PX4 the actuator
-output 1 the mission layer's DO_SET_ACTUATOR moves, docs/hil.md) would keep running.  So before
-the companion closes its ports, for every vehicle, while reading the autopilot's side only (the
-mission layer's traffic is no longer passed on, so none of its commands can race these):
+The companion carries the mission layer's link to each autopilot, so once it stops a sprayer left
+on (the world's, and on PX4 the actuator output 1) would keep running.  So before the companion
+closes its ports, for every vehicle, while reading the autopilot's side only (the mission layer's
+traffic is no longer passed on, so none of its commands can race these):
 
 1. the world's sprayer off (``FireWorld.set_spray``);
 2. COMMAND_LONG MAV_CMD_DO_SET_ACTUATOR (187) param1 = 0, params 2-6 NaN, param7 = 0 (actuator 1
-   of set 0, the command the mission layer switches it with) to the autopilot, retried every
-   ``TRY_S`` wall s, ``TRIES`` times, until its COMMAND_ACK; confirmed = ACCEPTED;
-3. DO_SET_MODE into the autopilot's hold mode (HEARTBEAT autopilot 12: PX4 AUTO.LOITER,
-   p1 = 1, p2 = 4, p3 = 3; 3: ArduCopter LOITER, p1 = 1, p2 = 5), retried the same way; a
-   vehicle whose autopilot never sent a HEARTBEAT gets no mode command.
+   of set 0) to the autopilot, sent ``TRIES`` times ``TRY_S`` wall s apart until its COMMAND_ACK;
+   confirmed = ACCEPTED;
+3. DO_SET_MODE into the autopilot's hold mode (HEARTBEAT autopilot 12: PX4 AUTO.LOITER; 3:
+   ArduCopter LOITER), retried the same way; no HEARTBEAT from the autopilot: no mode command.
 
-The commands go out as the mission layer's system (``MISSION_SYSID`` 251, component 191): the
-companion speaks for the station whose link it carries, and our simulated vehicles, like a
-router's loop protection, do not act on frames from their own system id.
+The commands go out as the mission layer's system (``MISSION_SYSID`` 251, component 191): our
+simulated vehicles, like a router's loop protection, do not act on frames from their own sysid.
 """
 from __future__ import annotations
 
 import math
 import time
+from types import SimpleNamespace
 
-from vehicle_sim.protocol import MISSION_SYSID
+from vehicle_sim.companion.links import COMPANION_COMPID
+from vehicle_sim.protocol import MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4, MISSION_SYSID
+from vehicle_sim.sitl.commands import MAV_CMD_DO_SET_ACTUATOR, MAV_CMD_DO_SET_MODE
+from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED
 
 __all__ = ["safe_stop", "TRIES", "TRY_S"]
 
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_DO_SET_ACTUATOR = 187
-MAV_RESULT_ACCEPTED = 0
-MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4 = 3, 12
 NAN = math.nan
 SPRAYER_OFF = (0.0, NAN, NAN, NAN, NAN, NAN, 0.0)
 HOLD = {MAV_AUTOPILOT_PX4: (1.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0),          # AUTO.LOITER
         MAV_AUTOPILOT_ARDUPILOTMEGA: (1.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0)}  # LOITER
 TRIES = 3
 TRY_S = 0.5
-COMPANION_COMPID = 191
 
 
 def _command(comp, cvs, command: int, params_of) -> dict[int, int | None]:
@@ -53,7 +49,7 @@ def _command(comp, cvs, command: int, params_of) -> dict[int, int | None]:
             cv.cmd_mav.command_long_send(cv.sysid, 1, command, 0, *params_of(cv))
         deadline = time.monotonic() + TRY_S
         while time.monotonic() < deadline and any(command not in cv.stop_acks for cv in todo):
-            comp.poll_autopilots(0.01)
+            comp.poll(0.01, mission_side=False)
     return {cv.instance: cv.stop_acks.get(command) for cv in cvs}
 
 
@@ -62,8 +58,8 @@ def safe_stop(comp) -> dict:
     wall0 = time.monotonic()
     for cv in comp.vehicles:
         comp.fw.set_spray(cv.instance, False)
-        cv.cmd_mav = comp.dialect.MAVLink(_ApSink(cv), srcSystem=MISSION_SYSID,
-                                          srcComponent=COMPANION_COMPID)
+        cv.cmd_mav = comp.dialect.MAVLink(SimpleNamespace(write=cv.ap.send),   # autopilot side only
+                                          srcSystem=MISSION_SYSID, srcComponent=COMPANION_COMPID)
         cv.stop_acks = {}
     cvs = list(comp.vehicles)
     off = _command(comp, cvs, MAV_CMD_DO_SET_ACTUATOR, lambda cv: SPRAYER_OFF)
@@ -73,13 +69,3 @@ def safe_stop(comp) -> dict:
             "confirmed": sorted(k for k, r in off.items() if r == MAV_RESULT_ACCEPTED),
             "hold_ack": {str(k): r for k, r in hold.items()},
             "wall_s": round(time.monotonic() - wall0, 3)}
-
-
-class _ApSink:
-    """The stop's encoder writes to the autopilot's side only."""
-
-    def __init__(self, cv):
-        self.cv = cv
-
-    def write(self, buf: bytes) -> None:
-        self.cv.ap.send(buf)

@@ -1,28 +1,10 @@
 """The wire contract of the swarmfire SITL: dialect, ids, units, port scheme, NED conversion.
 
 This is the one module of ``vehicle_sim`` that ``mission`` and ``gcs`` may import (DESIGN.md).
-Everything a client needs to talk to a simulated vehicle is here; ``docs/sitl.md`` explains it.
-
-Dialect
-    ``swarmfire.xml`` (beside this file) includes ``common.xml`` and adds THERMAL_READING (53100),
-    FIRE_REPORT (53101), LOCKSTEP_TICK (53102), LOCKSTEP_READY (53103) and FIRE_OUT (53104).  ``load_dialect()``
-    generates the Python module through pymavlink's ``mavgen`` on first use into a cache directory
-    (``vehicle_sim/protocol/_generated/``, gitignored) and returns the module object.  Nothing is
-    registered globally: pass the module to whatever needs it.
-
-Ports and ids
-    Vehicle instance ``i`` (0-based) is MAVLink system ``i + 1``, component 1 (the autopilot), and
-    listens on UDP ``base_port + i`` (default base 14580, PX4's local offboard/API port for
-    instance i), bound to 127.0.0.1.  At most 250 vehicles, so ports never overlap and system ids
-    stay clear of 255 (the usual GCS id).
-
-Frames
-    Scenario frame: metres, x east, y north, origin at the south-west corner of the area, which
-    is the home position ``[area] home_lat_deg/home_lon_deg/home_alt_m``.  Every vehicle's local
-    NED frame has that same origin: ``north = y``, ``east = x``, ``down = -altitude``.  WGS-84 is
-    reached through a local tangent plane on the WGS-84 ellipsoid at the home position (meridian
-    and prime-vertical radii of curvature there): ranges from home within 1 m over the paper's
-    10 km area.
+Everything a client needs to talk to a simulated vehicle is here; docs/sitl.md explains it
+(sections "Port scheme and ids", "Frames and home", "Dialect").  Vehicle instance ``i`` is
+system ``i + 1``, component 1, on UDP ``base_port + i``.  Scenario frame: metres, x east, y north,
+origin at the home position; every vehicle's local NED frame has that same origin.
 """
 from __future__ import annotations
 
@@ -33,6 +15,7 @@ import importlib.util
 import math
 import os
 import shutil
+import struct
 import tempfile
 import threading
 from pathlib import Path
@@ -47,12 +30,12 @@ __all__ = [
     "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY", "MSG_FIRE_OUT",
     "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID", "MISSION_SYSID", "BATCH_BYTES",
     "add_to_batch", "batched", "sent_together",
-    "sysid_of", "instance_of", "port_of", "pymavlink_url", "mavsdk_url",
+    "sysid_of", "port_of", "pymavlink_url", "mavsdk_url",
     "Px4Mode", "px4_custom_mode", "px4_mode_name",
     "AUTOPILOTS", "MAV_AUTOPILOT_PX4", "MAV_AUTOPILOT_ARDUPILOTMEGA", "CopterMode", "copter_mode_name",
     "autopilot_of_heartbeat", "ardupilotmega_message",
     "FIRE_FLAG_DETECTED", "SPRAY_ACTUATOR_INDEX", "SPRAY_SERVO_CHANNEL", "SPRAY_SERVO_PWM_ON",
-    "scenario_to_ned", "ned_to_scenario", "ned_to_geodetic", "geodetic_to_ned", "EARTH_RADIUS_M",
+    "scenario_to_ned", "ned_to_scenario", "ned_to_geodetic", "geodetic_to_ned",
     "param_float_to_int", "param_int_to_float",
 ]
 
@@ -133,10 +116,6 @@ def sysid_of(instance: int) -> int:
     return int(instance) + 1
 
 
-def instance_of(sysid: int) -> int:
-    return int(sysid) - 1
-
-
 def port_of(instance: int, base_port: int = DEFAULT_BASE_PORT) -> int:
     if not 0 <= instance < MAX_VEHICLES:
         raise ValueError(f"vehicle instance must be in 0..{MAX_VEHICLES - 1}, got {instance}")
@@ -164,9 +143,8 @@ def px4_custom_mode(main: int, sub: int = 0) -> int:
     return (int(main) << 16) | (int(sub) << 24)
 
 
-_MAIN_NAMES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
-               7: "STABILIZED"}
-_SUB_NAMES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
+_MAIN_NAMES = {v: k[5:] for k, v in vars(Px4Mode).items() if k.startswith("MAIN_")}
+_SUB_NAMES = {v: k[4:] for k, v in vars(Px4Mode).items() if k.startswith("SUB_")}
 
 
 def px4_mode_name(custom_mode: int) -> str:
@@ -217,9 +195,6 @@ def copter_mode_name(custom_mode: int) -> str:
 
 
 # -- frames ------------------------------------------------------------------------------------
-EARTH_RADIUS_M = 6378137.0   # WGS-84 equatorial radius
-
-
 def scenario_to_ned(x_east_m: float, y_north_m: float, altitude_m: float = 0.0):
     """Scenario (x east, y north, altitude up) -> local NED (north, east, down)."""
     return y_north_m, x_east_m, -altitude_m
@@ -264,12 +239,10 @@ def geodetic_to_ned(lat_deg: float, lon_deg: float, alt_m: float,
 # -- PX4 parameter encoding (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE) ---------------------
 def param_int_to_float(value: int) -> float:
     """An INT32 parameter as PX4 sends it: the int's four bytes reinterpreted as a float."""
-    import struct
     return struct.unpack("<f", struct.pack("<i", int(value)))[0]
 
 
 def param_float_to_int(value: float) -> int:
-    import struct
     return struct.unpack("<i", struct.pack("<f", float(value)))[0]
 
 
@@ -311,18 +284,14 @@ def _generate(target: Path, xml_text: bytes) -> None:
 
 
 def _compile_once(target: Path) -> None:
-    """The generated module's bytecode beside it (``__pycache__``), written once, whatever
-    ``PYTHONDONTWRITEBYTECODE`` says: the module is 1.8 MB of Python whose compile costs about a
-    second, and without the bytecode every process that loads the dialect (each vehicle process,
-    each test worker) would pay it again.  It is this cache's own artefact, as the module is;
-    ``exec_module`` below reads it (and recompiles if the source is newer)."""
+    """The generated module's bytecode beside it, written once whatever
+    ``PYTHONDONTWRITEBYTECODE`` says: 1.8 MB of Python, about a second to compile in every process
+    that loads it (docs/performance.md).  ``exec_module`` reads it (recompiling a newer source)."""
     import py_compile
     cfile = importlib.util.cache_from_source(str(target))
     if not os.path.exists(cfile):
-        try:
+        with contextlib.suppress(OSError):      # a read-only cache: compiled on every load
             py_compile.compile(str(target), cfile=cfile, doraise=True)   # (written atomically)
-        except OSError:                 # a read-only cache: compiled on every load, as before
-            pass
 
 
 def load_dialect() -> ModuleType:

@@ -33,27 +33,24 @@ it first, so one forged frame with a far-future timestamp would lock a legitimat
 from __future__ import annotations
 
 import hashlib
-import struct
 import time
 from collections import Counter
 from pathlib import Path
 
-__all__ = ["Intake", "Signing", "is_mavlink1", "load_signing_key", "signing_timestamp_now", "MAX_DATAGRAM_BYTES",
-           "BAD_KINDS", "SIGNING_EPOCH_UNIX_S", "LINK_ID_VEHICLE", "LINK_ID_MISSION", "LINK_ID_GCS"]
+__all__ = ["Intake", "Signing", "is_mavlink1", "load_signing_key", "signing_timestamp_now",
+           "MAX_DATAGRAM_BYTES", "SIGNING_EPOCH_UNIX_S", "LINK_ID_VEHICLE", "LINK_ID_MISSION",
+           "LINK_ID_GCS"]
 
 MAX_DATAGRAM_BYTES = 4096            # 14 frames of the largest MAVLink 2 size (280 bytes)
 SIGNING_EPOCH_UNIX_S = 1420070400    # 2015-01-01T00:00:00Z
 NEW_STREAM_WINDOW = 6000 * 1000      # 60 s in 10 us units (the MAVLink spec's one minute)
 LINK_ID_VEHICLE, LINK_ID_MISSION, LINK_ID_GCS = 0, 1, 2
-BAD_KINDS = ("oversize", "bad_prefix", "bad_crc", "unknown_id", "truncated", "bad_header",
-             "mavlink1", "unsigned", "bad_signature", "replay", "exception")
-_V1, _V2 = 0xFE, 0xFD
-_SIGNED = 0x01
+_V1 = bytes([0xFE])                  # the magic byte of a MAVLink 1 frame
 
 
 def is_mavlink1(msg) -> bool:
     """A decoded message that came in a MAVLink 1 frame (its magic byte)."""
-    return msg.get_msgbuf()[:1] == bytes([_V1])
+    return msg.get_msgbuf()[:1] == _V1
 
 
 def signing_timestamp_now() -> int:
@@ -121,7 +118,6 @@ class Intake:
         self.accept_mavlink1 = accept_mavlink1
         self.max_datagram_bytes = int(max_datagram_bytes)
         self.counts: Counter = Counter()
-        self.signed = signing is not None
         self._sig_fail: str | None = None
         if signing is not None:
             s = self.parser.signing
@@ -137,14 +133,10 @@ class Intake:
     def _check_signature(self, msgbuf, src_system: int, src_component: int) -> bool:
         """Signature first, then freshness; only a verified frame advances its stream."""
         s = self.parser.signing
-        h = hashlib.sha256()
-        h.update(s.secret_key)
-        h.update(msgbuf[:-6])
-        if h.digest()[:6] != bytes(msgbuf[-6:]):
+        if hashlib.sha256(s.secret_key + bytes(msgbuf[:-6])).digest()[:6] != bytes(msgbuf[-6:]):
             self._sig_fail = "bad_signature"
             return False
-        tlow, thigh = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
-        ts = tlow + (thigh << 32)
+        ts = int.from_bytes(msgbuf[-12:-6], "little")      # 48-bit timestamp
         key = (msgbuf[-13], src_system, src_component)
         last = s.stream_timestamps.get(key)
         if (last is not None and ts <= last) or (last is None and ts + NEW_STREAM_WINDOW < s.timestamp):
@@ -167,7 +159,7 @@ class Intake:
             return "bad_prefix"
         if reason == "Invalid signature":
             kind, self._sig_fail = self._sig_fail, None
-            if data[:1] == bytes([_V1]):
+            if data[:1] == _V1:
                 return "mavlink1"
             return kind or "unsigned"
         if "CRC" in reason:
@@ -200,7 +192,7 @@ class Intake:
             if name.startswith("UNKNOWN_"):      # pymavlink's MAVLink_unknown: no CRC_EXTRA known
                 self.counts["unknown_id"] += 1
                 continue
-            if not self.accept_mavlink1 and m.get_msgbuf()[:1] == bytes([_V1]):
+            if not self.accept_mavlink1 and is_mavlink1(m):
                 self.counts["mavlink1"] += 1
                 continue
             out.append(m)

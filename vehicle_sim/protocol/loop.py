@@ -3,6 +3,7 @@ test driver, the ground station's and mission layer's links): the loop in a back
 opening a UDP socket, reading what is queued on it, and closing a socket a selector watches."""
 from __future__ import annotations
 
+import contextlib
 import socket
 import threading
 
@@ -42,10 +43,8 @@ def datagrams(sock, limit: int, skip_errors: bool = False):
 
 def close_registered(sel, sock) -> None:
     """Unregister ``sock`` from the selector ``sel`` (if it is registered) and close it."""
-    try:
+    with contextlib.suppress(KeyError, ValueError):
         sel.unregister(sock)
-    except (KeyError, ValueError):
-        pass
     sock.close()
 
 
