@@ -1,15 +1,11 @@
-"""Arming, disarming and the GUIDED takeoff, ArduCopter flavour.
+"""Arming, disarming and the GUIDED takeoff, ArduCopter flavour (docs/sitl.md, rows "arming" to
+"takeoff").
 
-COMPONENT_ARM_DISARM (400; pymavlink's ``arducopter_arm``): arm ACCEPTED in a mode that allows
-arming (Mode::allows_arming: not LAND, RTL, BRAKE, AUTO ...), else FAILED with "Arm: Mode not
-armable"; with ARMING_CHECK != 0 the pre-arm checks run too ("PreArm: ..."); param2 = 2989
-forces it (ArduPilot's magic_force_arm_value).  Already armed: ACCEPTED.  Disarm: ACCEPTED on
-the ground, FAILED in the air unless param2 = 21196 (magic_force_disarm_value).  Home is set on
-arming.  An armed vehicle left on the ground disarms after DISARM_DELAY s (auto_disarm_check).
-
-NAV_TAKEOFF (22): only in GUIDED (has_user_takeoff), armed, on the ground; param7 is the altitude
-above home in metres (GCS_MAVLINK_Copter::handle_MAV_CMD_NAV_TAKEOFF); it must be above the
-current one.  Otherwise FAILED (Mode::do_user_takeoff returns false).  The vehicle climbs at
+COMPONENT_ARM_DISARM (400): arm in a mode that allows arming (Mode::allows_arming), pre-arm checks
+with ARMING_CHECK != 0, param2 = 2989 forces it (magic_force_arm_value); disarm FAILED in the air
+unless param2 = 21196 (magic_force_disarm_value).  NAV_TAKEOFF (22): only in GUIDED, armed, on the
+ground, param7 metres above home and above the current altitude
+(GCS_MAVLINK_Copter::handle_MAV_CMD_NAV_TAKEOFF, Mode::do_user_takeoff); the vehicle climbs at
 WPNAV_SPEED_UP and then holds there, still in GUIDED.
 """
 from __future__ import annotations

@@ -1,26 +1,16 @@
 """How ArduCopter flies AUTO (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Mission.cpp):
-the rules the shared executor (``vehicle_sim.sitl.auto``) asks the ArduCopter flavour.
+the rules the shared executor (``vehicle_sim.sitl.auto``) asks the ArduCopter flavour; docs/sitl.md,
+"Flying it", tells the whole of it.
 
-* AUTO needs a mission beyond home ("Mode change to AUTO failed: init failed"); armed on the
-  ground it needs the next navigation item to be a takeoff ("Auto: Missing Takeoff Cmd",
-  ``ModeAuto::init`` / ``starts_with_takeoff_cmd``).  AUTO is armable only with AUTO_OPTIONS
-  bit 0 (AllowArming; default 0: "Arm: Mode not armable").
-  On the ground the takeoff waits for ``auto_armed``, which the pilot's throttle sets on a real
+* On the ground the takeoff waits for ``auto_armed``, which the pilot's throttle sets on a real
   vehicle; with no RC here it is set by a GUIDED takeoff and by MAV_CMD_MISSION_START
-  (``GCS_MAVLINK_Copter::handle_MAV_CMD_MISSION_START``: set_mode(AUTO), set_auto_armed(true),
-  start_or_resume; param1/param2 not 0 DENIED), the two ways ArduPilot's SITL users start one.  Entering AUTO resumes at the current item
-  (MIS_RESTART 0).
+  (``GCS_MAVLINK_Copter::handle_MAV_CMD_MISSION_START``), or skipped with AUTO_OPTIONS bit 1.
 * Waypoints are reached inside WPNAV_RADIUS (3-D; the item's param2 radius is not stored by
-  Copter); param1 is the hold time.  The DO items between two navigation items run when the
-  first is done, as the next starts (``AP_Mission::advance_current_nav_cmd`` starts the first DO
-  it passes, ``advance_current_do_cmd`` the others, one per update: at once here, all of them
-  being instantaneous).  MISSION_ITEM_REACHED for every item Copter's
-  ``verify_command`` completes: navigation items and DOs like DO_CHANGE_SPEED, not the
-  DO_SET_SERVO / relay family that AP_Mission verifies itself; "Reached command #N" for a
-  waypoint (not said here).  DO_SET_SERVO on SPRAY_SERVO_CHANNEL is the sprayer.
-* NAV_RETURN_TO_LAUNCH is flown inside AUTO (climb to RTL_ALT, home, land), reached once landed.
-  After the last item the vehicle loiters where it is, still in AUTO, or disarms if landed
-  (``exit_mission``).
+  Copter).  MISSION_ITEM_REACHED for every item Copter's ``verify_command`` completes, not the
+  DO_SET_SERVO / relay family that AP_Mission verifies itself.  DO_SET_SERVO on
+  SPRAY_SERVO_CHANNEL is the sprayer.
+* NAV_RETURN_TO_LAUNCH is flown inside AUTO, reached once landed.  After the last item the
+  vehicle loiters where it is, still in AUTO, or disarms if landed (``exit_mission``).
 """
 from __future__ import annotations
 

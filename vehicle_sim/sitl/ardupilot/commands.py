@@ -25,12 +25,8 @@ def _set_mode(sim, v, c) -> int:
     return modes.set_mode_common(sim, v, int(c[1]) if math.isfinite(c[1]) else 0, int(custom))
 
 
-def _land(sim, v, c) -> int:
-    return modes.request_mode(sim, v, CopterMode.LAND)
-
-
-def _rtl(sim, v, c) -> int:
-    return modes.request_mode(sim, v, CopterMode.RTL)
+def _to_mode(ap_mode: int):
+    return lambda sim, v, c: modes.request_mode(sim, v, ap_mode)
 
 
 def _mission_start(sim, v, c) -> int:
@@ -72,8 +68,8 @@ COMMANDS = dict(shared.COMMANDS)
 COMMANDS.update({
     shared.MAV_CMD_COMPONENT_ARM_DISARM: arming.arm_disarm,
     shared.MAV_CMD_NAV_TAKEOFF: arming.takeoff,
-    shared.MAV_CMD_NAV_LAND: _land,
-    shared.MAV_CMD_NAV_RETURN_TO_LAUNCH: _rtl,
+    shared.MAV_CMD_NAV_LAND: _to_mode(CopterMode.LAND),
+    shared.MAV_CMD_NAV_RETURN_TO_LAUNCH: _to_mode(CopterMode.RTL),
     shared.MAV_CMD_DO_SET_MODE: _set_mode,
     shared.MAV_CMD_DO_REPOSITION: guided.reposition,
     shared.MAV_CMD_MISSION_START: _mission_start,
@@ -83,12 +79,9 @@ COMMANDS.update({
 })
 
 
-def handle_command_long(sim, v, msg) -> None:
-    shared._run(sim, v, shared.command_of_long(msg), COMMANDS)
+def _handler(command_of):
+    return lambda sim, v, msg: shared._run(sim, v, command_of(msg), COMMANDS)
 
 
-def handle_command_int(sim, v, msg) -> None:
-    shared._run(sim, v, shared.command_of_int(msg), COMMANDS)
-
-
-HANDLERS = {"COMMAND_LONG": handle_command_long, "COMMAND_INT": handle_command_int}
+HANDLERS = {"COMMAND_LONG": _handler(shared.command_of_long),
+            "COMMAND_INT": _handler(shared.command_of_int)}

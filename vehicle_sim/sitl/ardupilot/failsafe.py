@@ -1,16 +1,12 @@
-"""ArduCopter's GCS failsafe and fence.
+"""ArduCopter's GCS failsafe and fence (docs/sitl.md, rows "GCS failsafe" and "geofence").
 
 GCS failsafe (ArduCopter/events.cpp failsafe_gcs_check; FS_GCS_ENABLE default 0 = off): armed,
-once SYSID_MYGCS's HEARTBEAT has been seen, FS_GCS_TIMEOUT sim seconds (5) without one -> a
-landed vehicle disarms, a flying one does FS_GCS_ENABLE: 1 RTL, 2 RTL (continue in AUTO: we have
-no AUTO), 3 SmartRTL or RTL -> RTL, 4 SmartRTL or LAND -> LAND, 5 LAND, 6 DO_LAND_START or RTL
--> RTL.  STATUSTEXT "GCS Failsafe" (WARNING), then "GCS Failsafe Cleared" when the heartbeat is
-back (the mode is not restored).
-
-Fence (libraries/AC_Fence; FENCE_ENABLE default 0: off unless enabled): FENCE_TYPE bits 1 max
-altitude (FENCE_ALT_MAX), 2 circle around home (FENCE_RADIUS), 4 polygon (the area, as if
-uploaded).  On a breach, armed: landed -> disarm, flying -> FENCE_ACTION: 0 report only, 1 RTL
-(or LAND), 2 LAND, 3 SmartRTL -> RTL, 4 BRAKE, 5 SmartRTL or LAND -> LAND.
+once SYSID_MYGCS's HEARTBEAT has been seen, FS_GCS_TIMEOUT sim seconds without one -> a landed
+vehicle disarms, a flying one does FS_GCS_ENABLE's action (SmartRTL and "continue in AUTO" fall
+back to RTL or LAND).  "GCS Failsafe Cleared" when the heartbeat is back (the mode is not
+restored).  Fence (libraries/AC_Fence; FENCE_ENABLE default 0): FENCE_TYPE bits 1 max altitude,
+2 circle around home, 4 polygon (the area, as if uploaded); on a breach, armed: landed ->
+disarm, flying -> FENCE_ACTION.
 """
 from __future__ import annotations
 

@@ -1,21 +1,14 @@
 """GUIDED-mode targets, ArduCopter flavour (ArduCopter/GCS_Mavlink.cpp
-handle_message_set_position_target_local_ned / _global_int, mode_guided.cpp).
+handle_message_set_position_target_local_ned / _global_int, mode_guided.cpp; docs/sitl.md, the
+rows "setpoint modes" to "goto" of the table of behaviours per autopilot).
 
-SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT are taken only in GUIDED (silently ignored in any
-other mode) and only in the air (a landed vehicle needs NAV_TAKEOFF first).  type_mask bits mean
-*ignore*, and ArduCopter reads them as groups: position ignored if any of 0x7 is set, velocity
-if any of 0x38, acceleration if any of 0x1C0; FORCE_SET (0x200) with acceleration is refused.
-What it accepts: position + velocity (0x0DC0), velocity only (0x0DC7), position only (with
-acceleration ignored: 0x0DF8, MAVSDK's 0x09F8), acceleration only (refused here: the eq 5-7
-controller takes position + velocity feed-forward, not acceleration); yaw (0x400) honoured.
-Anything else, an unknown frame or a non-finite velocity: the vehicle stops and holds where it is
-(``mode_guided.init(true)``), with no STATUSTEXT, as ArduCopter.
-
-Frames (LOCAL_NED): 1 LOCAL_NED from the EKF origin; 7 LOCAL_OFFSET_NED, 8 BODY_NED and 9
-BODY_OFFSET_NED are offsets from the current position (ArduCopter adds the current position for
-all three), rotated by the heading in the two body frames (velocities too; yaw relative).
-GLOBAL_INT frames: GLOBAL(_INT) (alt AMSL), GLOBAL_RELATIVE_ALT(_INT) and GLOBAL_TERRAIN_ALT(_INT)
-(above home: the terrain is flat).  Targets outside the area are taken (the fence is separate).
+SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT are taken only in GUIDED and in the air.  type_mask
+bits mean *ignore*, read as groups: position if any of 0x7, velocity if any of 0x38,
+acceleration if any of 0x1C0; position + velocity, velocity only and position only (acceleration
+ignored) are flown, acceleration (not an input of the eq 5-7 controller) is not.  Anything else,
+an unknown frame or a non-finite velocity: the vehicle stops and holds where it is
+(``mode_guided.init(true)``), with no STATUSTEXT, as ArduCopter.  Frames 7, 8 and 9 are offsets
+from the current position (ArduCopter adds it for all three), 8 and 9 rotated by the heading.
 
 Position targets are held indefinitely; velocity (and the feed-forward of a position + velocity
 target) stop after GUID_TIMEOUT sim seconds without a new target (ModeGuided::get_timeout_ms).
@@ -38,6 +31,7 @@ __all__ = ["HANDLERS", "check_timeout", "reposition"]
 
 POS_IGNORE, VEL_IGNORE, ACC_IGNORE, FORCE_SET, YAW_IGNORE = 0x7, 0x38, 0x1C0, 0x200, 0x400
 LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED = 1, 7, 8, 9
+LOCAL_FRAMES = (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED)
 GLOBAL_AMSL = (0, 5)
 GLOBAL_RELATIVE = (3, 6, 10, 11)        # relative alt, terrain alt (flat terrain)
 MAX_SANE_MPS = 1000.0                   # sane_vel_or_acc_vector
@@ -82,43 +76,41 @@ def _mask(m):
     return kind, not m.type_mask & YAW_IGNORE
 
 
+def _rotate(n: float, e: float, yaw: float) -> tuple[float, float]:
+    """A body-frame (forward, right) pair as (north, east) at heading ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * n - s * e, s * n + c * e
+
+
 def _velocity(m, body: bool, yaw_now: float):
     vn, ve = float(m.vx), float(m.vy)
     if not (math.isfinite(vn) and math.isfinite(ve) and math.isfinite(m.vz)) or \
             max(abs(vn), abs(ve), abs(m.vz)) > MAX_SANE_MPS:
         return None
     if body:
-        c, s = math.cos(yaw_now), math.sin(yaw_now)
-        vn, ve = c * vn - s * ve, s * vn + c * ve
+        vn, ve = _rotate(vn, ve, yaw_now)
     return np.array([ve, vn])
 
 
-def handle_local_ned(sim, v, m) -> None:
-    if not _accepting(v):
-        return
-    frame = m.coordinate_frame
-    got = _mask(m) if frame in (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED) else None
-    if got is None:
-        _stop(sim, v)
-        return
-    kind, use_yaw = got
-    body = frame in (BODY_NED, BODY_OFFSET_NED)
-    p_ref, alt = None, None
-    if kind != "vel":
-        n, e, d = float(m.x), float(m.y), float(m.z)
-        if not all(math.isfinite(f) for f in (n, e, d)):
-            _stop(sim, v)
-            return
-        if body:
-            c, s = math.cos(v.yaw_rad), math.sin(v.yaw_rad)
-            n, e = c * n - s * e, s * n + c * e
-        x, y, alt = e, n, -d
-        if frame != LOCAL_NED:          # the three offset frames: from the current position
-            p = sim.position(v)
-            x, y, alt = x + float(p[0]), y + float(p[1]), alt + v.alt_m
-        p_ref = np.array([x, y])
-    yaw = float(m.yaw) + (v.yaw_rad if body else 0.0) if use_yaw and math.isfinite(m.yaw) else None
-    _set_with_velocity(sim, v, m, kind, body, p_ref, alt, yaw)
+def _local_position(sim, v, m, body: bool):
+    """(x, y, alt) of a LOCAL_NED target; None if not finite."""
+    n, e, d = float(m.x), float(m.y), float(m.z)
+    if not all(math.isfinite(f) for f in (n, e, d)):
+        return None
+    if body:
+        n, e = _rotate(n, e, v.yaw_rad)
+    if m.coordinate_frame == LOCAL_NED:
+        return e, n, -d
+    p = sim.position(v)                 # the three offset frames: from the current position
+    return e + float(p[0]), n + float(p[1]), -d + v.alt_m
+
+
+def _global_position(sim, v, m, body: bool):
+    """(x, y, alt) of a GLOBAL_INT target; None if out of range."""
+    lat, lon = m.lat_int / 1e7, m.lon_int / 1e7
+    if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(m.alt)):
+        return None
+    return _global_to_scenario(sim, lat, lon, float(m.alt), m.coordinate_frame)
 
 
 def _global_to_scenario(sim, lat_deg: float, lon_deg: float, alt_m: float, frame: int):
@@ -128,33 +120,30 @@ def _global_to_scenario(sim, lat_deg: float, lon_deg: float, alt_m: float, frame
     return ned_to_scenario(n, e, dn)
 
 
-def handle_global_int(sim, v, m) -> None:
+# each message's frames and position decoder
+_TARGETS = {"SET_POSITION_TARGET_LOCAL_NED": (LOCAL_FRAMES, _local_position),
+            "SET_POSITION_TARGET_GLOBAL_INT": (GLOBAL_AMSL + GLOBAL_RELATIVE, _global_position)}
+
+
+def handle_target(sim, v, m) -> None:
+    """SET_POSITION_TARGET_LOCAL_NED or _GLOBAL_INT; anything refused: stop and hold."""
     if not _accepting(v):
         return
-    got = _mask(m)
-    if got is None or m.coordinate_frame not in GLOBAL_AMSL + GLOBAL_RELATIVE:
+    frames, position = _TARGETS[m.get_type()]
+    got = _mask(m) if m.coordinate_frame in frames else None
+    if got is None:
         _stop(sim, v)
         return
     kind, use_yaw = got
-    p_ref, alt = None, None
-    if kind != "vel":
-        lat, lon = m.lat_int / 1e7, m.lon_int / 1e7
-        if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(m.alt)):
-            _stop(sim, v)
-            return
-        x, y, alt = _global_to_scenario(sim, lat, lon, float(m.alt), m.coordinate_frame)
-        p_ref = np.array([x, y])
-    yaw = float(m.yaw) if use_yaw and math.isfinite(m.yaw) else None
-    _set_with_velocity(sim, v, m, kind, False, p_ref, alt, yaw)
-
-
-def _set_with_velocity(sim, v, m, kind: str, body: bool, p_ref, alt, yaw) -> None:
-    """The setpoint with its velocity (zero for a position-only one); a bad velocity: stop."""
+    body = m.coordinate_frame in (BODY_NED, BODY_OFFSET_NED)
+    xyz = None if kind == "vel" else position(sim, v, m, body)
     v_ne = np.zeros(2) if kind == "pos" else _velocity(m, body, v.yaw_rad)
-    if v_ne is None:
+    if v_ne is None or (xyz is None and kind != "vel"):
         _stop(sim, v)
-    else:
-        _set(sim, v, p_ref, v_ne, alt, yaw)
+        return
+    yaw = float(m.yaw) + (v.yaw_rad if body else 0.0) if use_yaw and math.isfinite(m.yaw) else None
+    p_ref, alt = (None, None) if xyz is None else (np.array(xyz[:2]), xyz[2])
+    _set(sim, v, p_ref, v_ne, alt, yaw)
 
 
 def _goto(sim, v, lat: float, lon: float, alt: float, frame: int) -> bool:
@@ -195,14 +184,13 @@ def handle_mission_item(sim, v, m) -> None:
     ok = _accepting(v)
     if ok and m.current == 2:
         ok = _goto(sim, v, lat, lon, float(m.z), m.frame)
-    elif ok:
-        p = sim.position(v)
-        sp = v.setpoint
-        p_ref = sp.p_ref if sp is not None and sp.p_ref is not None else p.copy()
-        amsl = m.frame in GLOBAL_AMSL
+    elif ok:                            # current 3: the altitude only
         ok = math.isfinite(m.z)
+        sp = v.setpoint
+        p_ref = sp.p_ref if sp is not None and sp.p_ref is not None else sim.position(v)
+        amsl = sim.home[2] if m.frame in GLOBAL_AMSL else 0.0
         if ok:
-            _set(sim, v, p_ref.copy(), np.zeros(2), float(m.z) - (sim.home[2] if amsl else 0.0), None)
+            _set(sim, v, p_ref.copy(), np.zeros(2), float(m.z) - amsl, None)
     result = MAV_MISSION_ACCEPTED if ok else MAV_MISSION_ERROR
     v.send(v.mav.mission_ack_encode(m.get_srcSystem(), m.get_srcComponent(), result,
                                     int(getattr(m, "mission_type", 0) or 0)))
@@ -222,7 +210,5 @@ def check_timeout(sim, v) -> None:
         sp.v_ff = np.zeros(2)
 
 
-HANDLERS = {
-    "SET_POSITION_TARGET_LOCAL_NED": handle_local_ned,
-    "SET_POSITION_TARGET_GLOBAL_INT": handle_global_int,
-}   # MISSION_ITEM(_INT) with current 2 / 3 arrive through ``mission`` (the upload's handler)
+# MISSION_ITEM(_INT) with current 2 / 3 arrive through ``mission`` (the upload's handler)
+HANDLERS = dict.fromkeys(_TARGETS, handle_target)

@@ -1,33 +1,15 @@
 """The mission protocol as ArduCopter speaks it (libraries/GCS_MAVLink/MissionItemProtocol.cpp,
 MissionItemProtocol_Waypoints.cpp; libraries/AP_Mission/AP_Mission.cpp, read at commit
-018d33dc / 000acc46).
+018d33dc / 000acc46); docs/sitl.md, "The protocol, per autopilot", gives it message by message.
 
 Item 0 is home: MISSION_REQUEST_LIST answers MISSION_COUNT = items + 1 (1 with no mission), and
 item 0 is always read back as the home position (NAV_WAYPOINT, frame GLOBAL, AMSL), whatever was
 uploaded there ("always allow HOME to be read", ``get_item``).  The store keeps an uploaded list
-including its item 0.
-
-* upload (``handle_mission_count``): another sender while one uploads -> DENIED; MISSION_COUNT 0
-  -> ACCEPTED at once; else the mission is truncated to the count and the items are asked for
-  with the legacy MISSION_REQUEST (``queued_request_send``: ArduPilot still sends it; clients
-  answer with MISSION_ITEM_INT).  An item other than the one asked -> MISSION_ACK
-  INVALID_SEQUENCE, the upload goes on; from another sender -> DENIED; a legacy MISSION_ITEM is
-  taken with "got MISSION_ITEM; GCS should send MISSION_ITEM_INT" (once); an item
-  ``AP_Mission::mavlink_int_to_mission_cmd`` refuses ends the upload with that result
-  (UNSUPPORTED for an unknown command, UNSUPPORTED_FRAME, INVALID_PARAM5_X ...), the items
-  stored so far kept.  The last item -> "Flight plan received", ACCEPTED.  No item for 1 s: the
-  request again; 8 s: "Mission upload timeout", OPERATION_CANCELLED.
-* MISSION_WRITE_PARTIAL_LIST(start, end): items start..end asked for and replaced in place
-  (start or end past the count, or end < start: "Flight plan update rejected", ERROR).
-* download: MISSION_REQUEST_INT -> MISSION_ITEM_INT; a legacy MISSION_REQUEST -> MISSION_ITEM and
-  "got MISSION_REQUEST; use MISSION_REQUEST_INT!" (once); a seq past the end -> MISSION_COUNT and
-  ERROR; anything during an upload -> DENIED.
-* MISSION_CLEAR_ALL: ERROR during an upload or while AUTO flies the mission, else ACCEPTED.
-* MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: ``AP_Mission::set_current_cmd`` (no change past
-  the end or with no mission; 0 restarts at 1), then MISSION_CURRENT (the command: FAILED when
-  refused).
-* MISSION_ITEM(_INT) with current 2 or 3 is not an upload: GUIDED's "fly to" (``guided``;
-  ``ardupilot/__init__`` sends each kind to its handler, as GCS_MAVLINK::handle_mission_item).
+including its item 0.  An upload asks for its items with the legacy MISSION_REQUEST
+(``queued_request_send``); an item ``AP_Mission::mavlink_int_to_mission_cmd`` refuses ends it
+with that result, the items stored so far kept (ArduPilot writes in place).  MISSION_ITEM(_INT)
+with current 2 or 3 is not an upload but GUIDED's "fly to" (``guided``; ``ardupilot/__init__``
+sends each kind to its handler, as GCS_MAVLINK::handle_mission_item).
 """
 from __future__ import annotations
 
@@ -38,7 +20,7 @@ from vehicle_sim.protocol import ned_to_geodetic
 from vehicle_sim.sitl import mission_items as mi
 from vehicle_sim.sitl import missions
 from vehicle_sim.sitl.mission_items import Item, item_of
-from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore
+from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src
 
 __all__ = ["HANDLERS", "new_store", "update", "set_current", "validate", "home_item"]
 
@@ -92,14 +74,6 @@ def validate(item: Item) -> int:
     if math.isnan(item.z) or abs(item.z) >= LOCATION_ALT_MAX_M:
         return mi.INVALID_PARAM7
     return mi.ACCEPTED if item.frame in FRAMES else mi.UNSUPPORTED_FRAME
-
-
-def _src(msg) -> tuple[int, int]:
-    return msg.get_srcSystem(), msg.get_srcComponent()
-
-
-def _ack(v, to, result: int) -> None:
-    v.send(v.mav.mission_ack_encode(to[0], to[1], result, MISSION))
 
 
 def _request(v, s: MissionStore) -> None:

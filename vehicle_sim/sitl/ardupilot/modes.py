@@ -1,18 +1,13 @@
-"""HEARTBEAT and flight modes, ArduCopter flavour.
+"""HEARTBEAT and flight modes, ArduCopter flavour (docs/sitl.md, rows "HEARTBEAT" to "modes
+flown").
 
 HEARTBEAT: type 2 (quadrotor), autopilot 3 (ARDUPILOTMEGA), custom_mode = the ArduCopter mode
 number (ArduCopter/mode.h, ``Mode::Number``), base_mode as GCS_MAVLINK_Copter::base_mode() sets
-it: CUSTOM_MODE_ENABLED (1) | STABILIZE (16) | MANUAL_INPUT (64), | GUIDED (8) in AUTO, RTL,
-LOITER, GUIDED, CIRCLE, POSHOLD, BRAKE, SMART_RTL ..., | SAFETY_ARMED (128).  system_status
-STANDBY disarmed, ACTIVE armed, CRITICAL in a failsafe.  The vehicle boots in STABILIZE.
-
-Mode changes: DO_SET_MODE (param1 bit CUSTOM_MODE_ENABLED, param2 = mode number: what pymavlink's
-``set_mode('GUIDED')`` sends) and SET_MODE (answered with a COMMAND_ACK for command 11, as
-ArduPilot's GCS_MAVLINK::handle_set_mode does).  ACCEPTED or FAILED (GCS_MAVLINK::_set_mode_common;
-DENIED without the custom-mode bit), with ArduCopter's "Mode change to X failed: ..." or
-"No such mode N" STATUSTEXT.  Each mode is flown by one of the shared behaviours (``v.mode``, PX4
-numbers): GUIDED -> offboard-style target following, LOITER / BRAKE -> hold, RTL, LAND, AUTO ->
-the mission (``vehicle_sim.sitl.auto``, rules in ``ardupilot.auto``).
+it.  Mode changes: DO_SET_MODE (pymavlink's ``set_mode('GUIDED')``) and SET_MODE, both ACKed
+(GCS_MAVLINK::handle_set_mode, _set_mode_common), with ArduCopter's "Mode change to X failed:
+..." or "No such mode N" STATUSTEXT.  Each mode is flown by one of the shared behaviours
+(``v.mode``, PX4 numbers): GUIDED -> offboard-style target following, LOITER / BRAKE -> hold,
+RTL, LAND, AUTO -> the mission (``vehicle_sim.sitl.auto``, rules in ``ardupilot.auto``).
 """
 from __future__ import annotations
 

@@ -1,18 +1,11 @@
-"""Telemetry streams and AUTOPILOT_VERSION, ArduCopter flavour.
+"""Telemetry streams and AUTOPILOT_VERSION, ArduCopter flavour (docs/sitl.md, rows "streams",
+"EKF_STATUS_REPORT", "AUTOPILOT_VERSION" and "SYS_STATUS bits").
 
-ArduCopter streams nothing but its HEARTBEAT (1 Hz, on every link) until a ground station asks:
-the SRn_* stream-rate parameters of a link default to 0, and a client sets them with
-REQUEST_DATA_STREAM (per stream group: RAW_SENSORS, EXTENDED_STATUS, POSITION, EXTRA1..3, as
-GCS_MAVLINK_Copter's STREAM_* lists group messages) or per message with SET_MESSAGE_INTERVAL
-(libraries/GCS_MAVLink/GCS_Common.cpp).  MAVProxy asks for 4 Hz, ArduPilot's autotest for 10.
-SET_MESSAGE_INTERVAL 0 restores this default (off).  The handlers are the shared ``telemetry``
-ones; only the defaults differ.
-
-AUTOPILOT_VERSION: the capabilities ArduCopter reports that this vehicle has (MISSION_INT for the
-guided "fly to" items, COMMAND_INT, FTP (the parameter file, sitl.ftp), SET_POSITION_TARGET_LOCAL_NED
-/ _GLOBAL_INT, PARAM_FLOAT (parameters as floats, C-cast), MAVLINK2; not fence or rally upload,
-compass calibration, terrain, flight termination, attitude targets), firmware as ArduCopter encodes it:
-major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_OFFICIAL (255).
+ArduCopter streams nothing but its HEARTBEAT until a ground station asks (the SRn_* stream rates
+default to 0; REQUEST_DATA_STREAM per group or SET_MESSAGE_INTERVAL, GCS_Common.cpp): the
+handlers are the shared ``telemetry`` ones, only the defaults differ.  AUTOPILOT_VERSION: the
+capabilities of ``GCS_MAVLINK_Copter::capabilities()`` that this vehicle has, firmware as
+ArduCopter encodes it: major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_OFFICIAL.
 """
 from __future__ import annotations
 
@@ -46,14 +39,9 @@ def ekf_status_report(sim, v):
 
 
 # SYS_STATUS as GCS::update_sensor_status_flags and GCS_Copter::update_vehicle_sensor_status_flags
-# fill it: the sensors and controllers of a flying copter present, enabled and healthy (gyro,
-# accel, mag, baro, GPS, rate / attitude / yaw / altitude / position control, motors, AHRS,
-# battery, pre-arm), and the fence as AC_Fence::sys_status_present / _enabled / _failed say:
-# present when FENCE_TYPE has a kind (the area stands in for an uploaded polygon), enabled when
-# also FENCE_ENABLE and FENCE_ACTION is not report-only, and healthy unless present and
-# breached -- healthy also when absent, so a GCS (MAVProxy's fence module) sees no breach.
-# The pre-arm bit as GCS::update_sensor_status_flags sets it: present always, enabled when
-# ARMING_CHECK is not 0, healthy (this vehicle's checks pass) when enabled.
+# fill it: a flying copter's sensors and controllers present, enabled and healthy; the fence as
+# AC_Fence::sys_status_present / _enabled / _failed say (healthy also when absent, so a GCS sees
+# no breach); the pre-arm bit present always, enabled and healthy when ARMING_CHECK is not 0.
 _COPTER_SENSORS = (0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x400 | 0x800 | 0x1000 | 0x2000 | 0x4000
                    | 0x8000 | 0x200000 | 0x2000000)
 _GEOFENCE, _PREARM, _GPS = 0x100000, 0x10000000, 0x20
