@@ -206,9 +206,8 @@ class Companion(LoopThread):
     def _ask_streams(self, cv: CompanionVehicle, now: float) -> None:
         """ArduCopter streams nothing on a new link until asked (GCS_Common.cpp, SRx_* = 0):
         the POSITION group (LOCAL_POSITION_NED, GLOBAL_POSITION_INT) while no position comes."""
-        if cv.autopilot != MAV_AUTOPILOT_ARDUPILOTMEGA or now - cv.report_wall < STREAM_ASK_WALL_S:
-            return
-        if now - cv.asked_wall < STREAM_ASK_WALL_S:
+        if cv.autopilot != MAV_AUTOPILOT_ARDUPILOTMEGA or now - cv.report_wall < STREAM_ASK_WALL_S \
+                or now - cv.asked_wall < STREAM_ASK_WALL_S:
             return
         cv.asked_wall = now
         cv.send_to(cv.mav.request_data_stream_encode(cv.sysid, 1, MAV_DATA_STREAM_POSITION,
@@ -230,9 +229,6 @@ class Companion(LoopThread):
     def safe_stop(self) -> dict:
         """Sprayers off (the world's and the autopilots'), confirmed, then Hold (safe_stop.py)."""
         return safe_stop(self)
-
-    def _live(self, now: float) -> np.ndarray:
-        return np.array([now - cv.report_wall <= STALE_WALL_S for cv in self.vehicles])
 
     # -- the autopilot's side ------------------------------------------------------------------
     def _from_autopilot(self, cv: CompanionVehicle) -> None:
@@ -274,7 +270,7 @@ class Companion(LoopThread):
             cv.ap.send(data)                # passed on unchanged
             cv.forwarded_down += 1
             if new and self._out_announced:
-                self._announce_out(cv)
+                self._tell_out(cv, self._out_announced)
             for m in cv.gcs_intake.parse(data):
                 if m.get_type() in ("COMMAND_LONG", "COMMAND_INT") and m.command == MAV_CMD_DO_SET_ACTUATOR:
                     self._spray_command(cv, m)
@@ -293,12 +289,13 @@ class Companion(LoopThread):
                 m.command, MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED, 0, 0,
                 m.get_srcSystem(), m.get_srcComponent()))
 
-    def _announce_out(self, cv: CompanionVehicle) -> None:
-        """A new station learns which fires are already out (as the simulator tells it)."""
+    def _tell_out(self, cv: CompanionVehicle, fires) -> None:
+        """The ``FIRE j OUT`` STATUSTEXT of each of ``fires``, then their FIRE_OUT (a new station
+        learns so which fires are already out, as the simulator tells it)."""
         f = self.fw.world.fires
-        for j in sorted(self._out_announced):
+        for j in sorted(fires):
             cv.statustext(MAV_SEVERITY_NOTICE, fire_out_text(j, self._out_s(f, j), float(f.peak_area[j])))
-        for msg in self._fire_out_msgs(cv):
+        for msg in self._fire_out_msgs(cv, fires):
             cv.mav.send(msg)
 
     # -- the world -------------------------------------------------------------------------------
@@ -306,10 +303,9 @@ class Companion(LoopThread):
         fw = self.fw
         if not fw.try_start():
             return
-        live = self._live(now)
+        live = np.array([now - cv.report_wall <= STALE_WALL_S for cv in self.vehicles])
         while fw.due(live):
-            obs = fw.step(live)
-            self._after_step(obs)
+            self._after_step(fw.step(live))
 
     def _out_s(self, f, j: int) -> float:
         """A fire's out time on the autopilots' clock (the mission layer's time)."""
@@ -322,17 +318,11 @@ class Companion(LoopThread):
                 for j in sorted(self._out_announced if fires is None else fires)]
 
     def _after_step(self, obs) -> None:
-        f = self.fw.world.fires
-        for j in np.flatnonzero(~f.burning):
-            j = int(j)
-            if j in self._out_announced:
-                continue
-            self._out_announced.add(j)
-            text = fire_out_text(j, self._out_s(f, j), float(f.peak_area[j]))
-            for cv in self.vehicles:
-                cv.statustext(MAV_SEVERITY_NOTICE, text)
-                for msg in self._fire_out_msgs(cv, (j,)):
-                    cv.mav.send(msg)
+        for j in map(int, np.flatnonzero(~self.fw.world.fires.burning)):
+            if j not in self._out_announced:
+                self._out_announced.add(j)
+                for cv in self.vehicles:
+                    self._tell_out(cv, (j,))
         t = self.fw.t
         seeing = (obs.P > self.physics.gamma).any(axis=1)
         for cv in self.vehicles:

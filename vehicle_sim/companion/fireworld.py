@@ -1,32 +1,18 @@
-"""Our fire world at real vehicles' reported positions, on the autopilots' clock.
+"""Our fire world at real vehicles' reported positions, on the autopilots' clock (docs/hil.md,
+"The sensing companion": its clock, its positions, what is deterministic and what is not).
 
 The same ``World`` the simulator hosts (the scenario's fires, their spread, eq 8 sensing with
 the seed's sensor-noise stream ``mission_streams(seed)[2]``, quench by the sprayers within
-range), stepped every ``physics_dt_s`` as the simulator steps it in real time, with one
-difference: the vehicles are not integrated by eqs 5-7 from setpoints, they are where their
-autopilots say they are.
+range), stepped every ``physics_dt_s``, with one difference: the vehicles are not integrated by
+eqs 5-7 from setpoints, they are where their autopilots say they are.
 
-Clock
-    The world's time is the autopilots' own ``time_boot_ms`` (of the position messages), so it
-    runs at whatever speed the vehicles run: real time on hardware, ``--speedup`` on a SITL.
-    It starts (t = 0, the fires at their initial size) at ``t0_ms``, the time every vehicle has
-    reached once the companion has a position of each; step k covers
-    ``[t0 + (k-1) dt, t0 + k dt]`` and is taken when every live vehicle has reported a position
-    at or after the step's start.  The vehicles are assumed to share one clock, as the mission
-    layer assumes (our simulator; SITL instances of one host; real vehicles: their GPS-synced
-    clocks only if the autopilots set time_boot_ms from it, which they do not: see docs/hil.md).
-
-Positions
-    Step k places each vehicle at its latest report at or before the step's start and lets the
-    world carry it over the step at its reported velocity (``p_ref`` = the report, ``v_ff`` =
-    its velocity: eq 6's reference is then the velocity itself), so the end of the step is
-    where the vehicle will have been.  A vehicle with no report for ``stale_wall_s`` wall
-    seconds is not alive in the world (it senses and sprays nothing) until it reports again.
-
-Determinism: given the same reports (times and values) and the same sprayer commands at the
-same steps, the world is the same byte for byte (test_companion.py).  Which reports arrive by
-which step is the autopilots' and the network's business: against a real-time vehicle it is not
-reproducible.
+Clock: the autopilots' own ``time_boot_ms`` (of the position messages).  The world starts (t = 0)
+at ``t0_ms``, the time every vehicle has reached once each has reported; step k covers
+``[t0 + (k-1) dt, t0 + k dt]`` and is taken when every live vehicle has reported a position at or
+after its start.  Positions: step k places each vehicle at its latest report at or before the
+step's start and carries it over the step at its reported velocity (``p_ref`` = the report,
+``v_ff`` = its velocity: eq 6's reference is then the velocity itself).  Given the same reports
+and sprayer commands at the same steps, the world is the same byte for byte (test_companion.py).
 """
 from __future__ import annotations
 
@@ -122,11 +108,9 @@ class FireWorld:
         """One physics step at the reported positions; the new observation."""
         start_ms = self.time_boot_ms()
         w = self.world
-        p = np.empty((self.n, 2))
-        v = np.empty((self.n, 2))
-        for k in range(self.n):
-            r = self._at(k, start_ms)
-            p[k], v[k] = r.p, r.v
+        reports = [self._at(k, start_ms) for k in range(self.n)]
+        p = np.array([r.p for r in reports], dtype=float)
+        v = np.array([r.v for r in reports], dtype=float)
         w.p[:] = p
         w.v[:] = v
         w.alive[:] = live
