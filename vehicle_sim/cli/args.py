@@ -19,21 +19,6 @@ __all__ = ["host_port", "positive", "non_negative", "seed", "port", "count", "no
 SEED_MAX = 2 ** 32 - 1
 
 
-def host_port(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
-    """``HOST:PORT`` (or a bare ``PORT`` on 127.0.0.1; port 0 = any free one) -> (host, port),
-    with a clear error naming the bad value."""
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host = default_host
-    try:
-        p = int(port)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}") from None
-    if not 0 <= p < 65536:
-        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
-    return host or default_host, p
-
-
 # argparse puts the option in front of these messages ("argument --seed: expected ..."), so
 # every bad value ends in a usage line naming the option, exit status 2, and no traceback.
 def _checked(convert, what: str, ok):
@@ -67,29 +52,28 @@ def bounded_count(high: int):
     return _checked(_decimal, f"an integer in 1..{high}", lambda v: 1 <= v <= high)
 
 
-def failure(text: str) -> tuple[int, float]:
-    """``I@T``: vehicle instance I >= 0 stops answering at sim time T >= 0 s (``@T`` optional: 0)."""
+def _host_port(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    return host or "127.0.0.1", int(port)
+
+
+def _failure(text: str) -> tuple[int, float]:
     i, sep, t = text.partition("@")
-    try:
-        inst, at = int(i, 10), float(t) if sep else 0.0
-    except ValueError:
-        inst, at = -1, math.nan
-    if inst < 0 or not (at >= 0 and math.isfinite(at)):
-        raise argparse.ArgumentTypeError(f"expected INSTANCE@SIM_S (instance >= 0, time >= 0 s), "
-                                         f"got {text!r}")
-    return inst, at
+    return int(i, 10), float(t) if sep else 0.0
 
 
-def instances(text: str) -> list[int]:
-    """``I,J,...``: vehicle instances, each an integer >= 0."""
-    try:
-        out = [int(x, 10) for x in text.split(",") if x.strip()]
-    except ValueError:
-        out = []
-    if not out or any(i < 0 for i in out):
-        raise argparse.ArgumentTypeError(f"expected vehicle instances like 0,3,5 (each >= 0), "
-                                         f"got {text!r}")
-    return out
+def _instances(text: str) -> list[int]:
+    return [int(x, 10) for x in text.split(",") if x.strip()]
+
+
+# ``HOST:PORT`` (or a bare ``PORT`` on 127.0.0.1; port 0 = any free one) -> (host, port)
+host_port = _checked(_host_port, "HOST:PORT", lambda hp: 0 <= hp[1] < 65536)
+# ``I@T``: vehicle instance I >= 0 stops answering at sim time T >= 0 s (``@T`` optional: 0)
+failure = _checked(_failure, "INSTANCE@SIM_S (instance >= 0, time >= 0 s)",
+                   lambda it: it[0] >= 0 and 0 <= it[1] < math.inf)
+# ``I,J,...``: vehicle instances, each an integer >= 0
+instances = _checked(_instances, "vehicle instances like 0,3,5 (each >= 0)",
+                     lambda out: bool(out) and min(out) >= 0)
 
 
 def add_signing_options(p) -> None:
@@ -118,8 +102,7 @@ def parse_start_positions(data) -> tuple[list, list]:
     xy, ap = [], []
     for i, e in enumerate(data):
         if isinstance(e, dict):
-            unknown = set(e) - {"x_east_m", "y_north_m", "autopilot"}
-            if unknown or "x_east_m" not in e or "y_north_m" not in e:
+            if not {"x_east_m", "y_north_m"} <= set(e) <= {"x_east_m", "y_north_m", "autopilot"}:
                 raise ValueError(f"--start-positions entry {i}: expected x_east_m, y_north_m and "
                                  f"optionally autopilot, got {sorted(e)}")
             x, y, a = e["x_east_m"], e["y_north_m"], e.get("autopilot")

@@ -115,8 +115,7 @@ def main(args) -> int:
     finally:
         stop = comp.safe_stop()          # sprayers off (confirmed) and Hold, before the ports close
         restore()
-        counts = comp.counts()
-        counts["safe_stop"] = stop
+        counts = {**comp.counts(), "safe_stop": stop}
         comp.close()
         if args.summary is not None:
             args.summary.write_text(json.dumps(counts, indent=1) + "\n", encoding="utf-8")

@@ -35,7 +35,7 @@ from vehicle_sim.companion.links import COMPANION_COMPID, AutopilotLink, Mission
 from vehicle_sim.companion.safe_stop import safe_stop
 from vehicle_sim.protocol import (
     MAV_AUTOPILOT_ARDUPILOTMEGA, MISSION_SYSID, SPRAY_ACTUATOR_INDEX, geodetic_to_ned, load_dialect,
-    ned_to_scenario, port_of, sysid_of,
+    port_of, sysid_of,
 )
 from vehicle_sim.protocol.intake import Intake
 from vehicle_sim.protocol.loop import LoopThread
@@ -103,11 +103,6 @@ class CompanionVehicle:
     def statustext(self, severity: int, text: str, **_) -> None:
         self.mav.send(self.mav.statustext_encode(severity, text.encode("ascii", "replace")[:50]))
 
-    def send_to(self, msg, *sides: str) -> None:
-        """``msg`` to the given sides ("mission", "autopilot"), each through its own encoder."""
-        for side in sides:
-            (self.mav if side == "mission" else self.ap_mav).send(msg)
-
 
 class Companion(LoopThread):
     THREAD_NAME = "swarmfire-sense"
@@ -125,9 +120,9 @@ class Companion(LoopThread):
         sysids = [sysid_of(i) for i in range(n)] if sysids is None else list(sysids)
         if len(sysids) != n or len(set(sysids)) != n or not all(1 <= s <= 250 for s in sysids):
             raise ValueError(f"system ids must be {n} distinct values in 1..250, got {sysids}")
-        self.scenario = scenario
         self.dialect = dialect if dialect is not None else load_dialect()
         self.fw = FireWorld(scenario, n, seed)
+        self.world = self.fw.world       # (sensing reads sim.world, sim.obs and sim.t)
         self.physics = self.fw.physics
         area = scenario.section("area")
         self.home = (area.float("home_lat_deg", lo=-90, hi=90),
@@ -161,18 +156,13 @@ class Companion(LoopThread):
         return self.fw.obs
 
     @property
-    def world(self):
-        return self.fw.world
-
-    @property
     def t(self) -> float:
         return self.fw.t
 
     def time_boot_ms(self) -> int:
         return self.fw.time_boot_ms() & 0xFFFFFFFF
 
-    @staticmethod
-    def tick_number() -> int:
+    def tick_number(self) -> int:
         return 0
 
     # -- the loop (start / stop / with: LoopThread) ---------------------------------------------
@@ -184,8 +174,7 @@ class Companion(LoopThread):
         self.vehicles = []
 
     def run(self, duration_wall_s: float | None = None) -> None:
-        wall0 = time.monotonic()
-        next_second = wall0
+        wall0 = next_second = time.monotonic()
         while not self._stop.is_set():
             now = time.monotonic()
             if duration_wall_s is not None and now - wall0 >= duration_wall_s:
@@ -199,8 +188,10 @@ class Companion(LoopThread):
 
     def _every_wall_second(self, now: float) -> None:
         for cv in self.vehicles:
-            cv.send_to(cv.mav.heartbeat_encode(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID,
-                                               0, 0, MAV_STATE_ACTIVE), "mission", "autopilot")
+            beat = cv.mav.heartbeat_encode(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
+                                           MAV_STATE_ACTIVE)
+            cv.mav.send(beat)               # each side through its own encoder
+            cv.ap_mav.send(beat)
             self._ask_streams(cv, now)
 
     def _ask_streams(self, cv: CompanionVehicle, now: float) -> None:
@@ -210,8 +201,8 @@ class Companion(LoopThread):
                 or now - cv.asked_wall < STREAM_ASK_WALL_S:
             return
         cv.asked_wall = now
-        cv.send_to(cv.mav.request_data_stream_encode(cv.sysid, 1, MAV_DATA_STREAM_POSITION,
-                                                     int(round(self.stream_rate_hz)), 1), "autopilot")
+        cv.ap_mav.send(cv.ap_mav.request_data_stream_encode(
+            cv.sysid, 1, MAV_DATA_STREAM_POSITION, int(round(self.stream_rate_hz)), 1))
 
     def poll(self, timeout: float, mission_side: bool = True) -> None:
         """Read what came, waiting up to ``timeout`` s (0.01 with TCP autopilots, read every
@@ -245,23 +236,17 @@ class Companion(LoopThread):
                     cv.stop_acks[int(m.command)] = int(m.result)
                 elif name == "HEARTBEAT":
                     cv.autopilot = int(m.autopilot)
-                elif name == "LOCAL_POSITION_NED":
-                    x, y, _ = ned_to_scenario(m.x, m.y, m.z)
-                    vx, vy, _ = ned_to_scenario(m.vx, m.vy, m.vz)
-                    self._report(cv, int(m.time_boot_ms), (x, y), (vx, vy), now)
+                elif name == "LOCAL_POSITION_NED":     # x north, y east: the scenario's y, x
+                    self._report(cv, int(m.time_boot_ms), (m.y, m.x), (m.vy, m.vx), now)
                     cv.local_wall = now
                 elif name == "GLOBAL_POSITION_INT" and now - cv.local_wall > LOCAL_FRESH_WALL_S:
-                    h = self.home
-                    n, e, d = geodetic_to_ned(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0, *h)
-                    x, y, _ = ned_to_scenario(n, e, d)
-                    vx, vy, _ = ned_to_scenario(m.vx / 100.0, m.vy / 100.0, m.vz / 100.0)
-                    self._report(cv, int(m.time_boot_ms), (x, y), (vx, vy), now)
+                    n, e, _ = geodetic_to_ned(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0, *self.home)
+                    self._report(cv, int(m.time_boot_ms), (e, n), (m.vy / 100.0, m.vx / 100.0), now)
 
     def _report(self, cv, t_ms: int, p, v, now: float) -> None:
         if not all(math.isfinite(c) for c in (*p, *v)):
             return
-        self.fw.report(cv.instance, Report(t_ms, (float(p[0]), float(p[1])),
-                                           (float(v[0]), float(v[1]))))
+        self.fw.report(cv.instance, Report(t_ms, tuple(map(float, p)), tuple(map(float, v))))
         cv.report_wall = now
 
     # -- the mission layer's side -----------------------------------------------------------------
@@ -278,13 +263,12 @@ class Companion(LoopThread):
     def _spray_command(self, cv: CompanionVehicle, m) -> None:
         if m.target_system not in (0, cv.sysid) or m.target_component not in (0, 1, COMPANION_COMPID):
             return
-        ours = m.target_component == COMPANION_COMPID
         ok = not math.isfinite(m.param7) or int(m.param7) == 0         # actuator set 0
         value = getattr(m, f"param{SPRAY_ACTUATOR_INDEX}")
         if ok and math.isfinite(value):
             self.fw.set_spray(cv.instance, value > 0.5)
             cv.spray_commands += 1
-        if ours:
+        if m.target_component == COMPANION_COMPID:       # addressed to us: we answer it
             cv.mav.send(cv.mav.command_ack_encode(
                 m.command, MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED, 0, 0,
                 m.get_srcSystem(), m.get_srcComponent()))

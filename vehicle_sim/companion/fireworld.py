@@ -57,9 +57,8 @@ class FireWorld:
     # -- input ---------------------------------------------------------------------------
     def report(self, k: int, r: Report) -> None:
         q = self.reports[k]
-        if q and r.t_ms < q[-1].t_ms:
-            return                       # older than the latest (reordered datagram): dropped
-        q.append(r)
+        if not q or r.t_ms >= q[-1].t_ms:    # older than the latest (reordered datagram): dropped
+            q.append(r)
 
     def set_spray(self, k: int, on: bool) -> None:
         self.spray[k] = bool(on)
@@ -91,10 +90,7 @@ class FireWorld:
     def _at(self, k: int, t_ms: float) -> Report:
         """Vehicle k's latest report at or before ``t_ms`` (its oldest kept, if none is)."""
         q = self.reports[k]
-        for r in reversed(q):
-            if r.t_ms <= t_ms:
-                return r
-        return q[0]
+        return next((r for r in reversed(q) if r.t_ms <= t_ms), q[0])
 
     def due(self, live: np.ndarray) -> bool:
         """True when the next step can be taken: every live vehicle has reported at or after

@@ -65,10 +65,10 @@ MISSION_SYSID = 251
 BATCH_BYTES = 1400
 
 
-def add_to_batch(batch: bytearray, frame: bytes, send) -> None:
+def add_to_batch(batch: bytearray, frame: bytes, send, max_bytes: int = BATCH_BYTES) -> None:
     """Append a whole frame to a datagram being filled; ``send`` the batch first if the frame
-    would push it past BATCH_BYTES (frames are never split across datagrams)."""
-    if batch and len(batch) + len(frame) > BATCH_BYTES:
+    would push it past ``max_bytes`` (frames are never split across datagrams)."""
+    if batch and len(batch) + len(frame) > max_bytes:
         send(bytes(batch))
         batch.clear()
     batch += frame
@@ -253,10 +253,8 @@ _cache: dict[str, ModuleType] = {}
 
 def _cache_dirs() -> list[Path]:
     env = os.environ.get("SWARMFIRE_DIALECT_CACHE")
-    dirs = [Path(env)] if env else []
-    dirs.append(Path(__file__).with_name("_generated"))
-    dirs.append(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "swarmfire")
-    return dirs
+    user = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "swarmfire"
+    return ([Path(env)] if env else []) + [Path(__file__).with_name("_generated"), user]
 
 
 def _generate(target: Path, xml_text: bytes) -> None:
@@ -277,10 +275,8 @@ def _generate(target: Path, xml_text: bytes) -> None:
             ok = mavgen.mavgen(opts, [str(t / "swarmfire.xml")])
         if not ok:
             raise RuntimeError("mavgen failed to generate the swarmfire dialect:\n" + log.getvalue())
-        py = out.with_suffix(".py")
-        if not py.exists():
-            py = out
-        os.replace(py, target)   # atomic: parallel processes never see a half-written module
+        # (mavgen_python writes OUT.py) atomic: parallel processes never see a half-written module
+        os.replace(out.with_suffix(".py"), target)
 
 
 def _compile_once(target: Path) -> None:

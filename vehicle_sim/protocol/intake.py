@@ -63,14 +63,13 @@ def load_signing_key(hex_key: str | None = None, key_file: str | Path | None = N
     ignored).  ``None`` when neither is given.  Raises ValueError naming what is wrong."""
     if hex_key is not None and key_file is not None:
         raise ValueError("give --signing-key or --signing-key-file, not both")
+    where = "--signing-key"
     if key_file is not None:
         try:
             hex_key = Path(key_file).read_text(encoding="ascii").strip()
         except (OSError, UnicodeDecodeError) as exc:
             raise ValueError(f"cannot read the signing key file {key_file}: {exc}") from None
         where = f"signing key file {key_file}"
-    else:
-        where = "--signing-key"
     if hex_key is None:
         return None
     text = "".join(hex_key.split())
@@ -121,8 +120,7 @@ class Intake:
         self._sig_fail: str | None = None
         if signing is not None:
             s = self.parser.signing
-            s.secret_key = signing.key
-            s.timestamp = signing_timestamp_now()
+            s.secret_key, s.timestamp = signing.key, signing_timestamp_now()
             s.allow_unsigned_callback = lambda mav, msg_id: False
             self.parser.check_signature = self._check_signature   # this instance only
 
@@ -148,9 +146,7 @@ class Intake:
 
     def _reset(self) -> None:
         p = self.parser
-        p.buf = bytearray()
-        p.buf_index = 0
-        p.expected_length = self.dialect.HEADER_LEN_V1 + 2
+        p.buf, p.buf_index, p.expected_length = bytearray(), 0, self.dialect.HEADER_LEN_V1 + 2
 
     def _classify(self, m) -> str:
         reason = str(getattr(m, "reason", ""))
@@ -159,9 +155,7 @@ class Intake:
             return "bad_prefix"
         if reason == "Invalid signature":
             kind, self._sig_fail = self._sig_fail, None
-            if data[:1] == _V1:
-                return "mavlink1"
-            return kind or "unsigned"
+            return "mavlink1" if data[:1] == _V1 else kind or "unsigned"
         if "CRC" in reason:
             return "bad_crc"
         if "unknown MAVLink message ID" in reason:

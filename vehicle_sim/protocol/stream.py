@@ -7,6 +7,8 @@ Only the length fields are read: frames are passed on, never decoded or re-packe
 """
 from __future__ import annotations
 
+from vehicle_sim.protocol import add_to_batch
+
 __all__ = ["split_frames", "chunks"]
 
 _V1, _V2 = 0xFE, 0xFD
@@ -38,12 +40,9 @@ def split_frames(buf: bytearray) -> list[bytes]:
 
 def chunks(frames: list[bytes], max_bytes: int) -> list[bytes]:
     """Whole frames joined into pieces of at most ``max_bytes`` (a frame is never split)."""
-    out, cur = [], b""
+    out, cur = [], bytearray()
     for f in frames:
-        if cur and len(cur) + len(f) > max_bytes:
-            out.append(cur)
-            cur = b""
-        cur += f
+        add_to_batch(cur, f, out.append, max_bytes)
     if cur:
-        out.append(cur)
+        out.append(bytes(cur))
     return out

@@ -31,8 +31,7 @@ def boot(sim, v, airborne: bool) -> None:
     if airborne:            # the SITL shortcut: armed, hovering in LOITER at the flight altitude
         v.armed, v.alt_m = True, sim.physics.altitude_m
         v.alt_target_m, v.landed_state = v.alt_m, LANDED_IN_AIR
-        v.ap_mode = CopterMode.LOITER
-        v.auto_armed = True
+        v.ap_mode, v.auto_armed = CopterMode.LOITER, True
 
 
 def step_checks(sim, v) -> None:

@@ -23,8 +23,12 @@ __all__ = ["arm_disarm", "takeoff", "FORCE_ARM", "FORCE_DISARM"]
 FORCE_ARM, FORCE_DISARM = 2989, 21196
 
 
-def _prearm_failure(sim, v) -> str | None:
-    """What ArduCopter's pre-arm checks would say, or None (ARMING_CHECK = 0 skips them)."""
+def _arm_refusal(sim, v) -> str | None:
+    """Why ArduCopter would refuse to arm (the mode, then the pre-arm checks, which ARMING_CHECK
+    = 0 skips), or None."""
+    if v.ap_mode not in ARMABLE and not (v.ap_mode == CopterMode.AUTO and
+                                         int(v.params["AUTO_OPTIONS"]) & 1):
+        return "Arm: Mode not armable"
     if v.failsafe:                      # AP_Arming_Copter::gcs_failsafe_check (even without checks)
         return "PreArm: GCS failsafe on"
     if int(v.params["ARMING_CHECK"]) == 0:
@@ -41,15 +45,10 @@ def arm_disarm(sim, v, c) -> int:
     if c[1] >= 0.5:
         if v.armed:
             return MAV_RESULT_ACCEPTED
-        if not forced:
-            if v.ap_mode not in ARMABLE and not (v.ap_mode == CopterMode.AUTO and
-                                                 int(v.params["AUTO_OPTIONS"]) & 1):
-                v.statustext(2, "Arm: Mode not armable")    # check_failed: CRITICAL
-                return MAV_RESULT_FAILED
-            why = _prearm_failure(sim, v)
-            if why is not None:
-                v.statustext(2, why)
-                return MAV_RESULT_FAILED
+        why = None if forced else _arm_refusal(sim, v)
+        if why is not None:
+            v.statustext(2, why)        # check_failed: CRITICAL
+            return MAV_RESULT_FAILED
         sim.arm(v)
         v.auto_armed = False            # set_auto_armed(false) on disarm: a new arming starts low
         v.landed_since_s = sim.t        # DISARM_DELAY counts from arming while on the ground
@@ -64,9 +63,8 @@ def arm_disarm(sim, v, c) -> int:
 
 def takeoff(sim, v, c) -> int:
     alt = c[7]
-    if v.ap_mode != CopterMode.GUIDED or not v.armed or v.landed_state != LANDED_ON_GROUND:
-        return MAV_RESULT_FAILED
-    if not math.isfinite(alt) or alt <= v.alt_m:
+    if v.ap_mode != CopterMode.GUIDED or not v.armed or v.landed_state != LANDED_ON_GROUND or \
+            not math.isfinite(alt) or alt <= v.alt_m:
         return MAV_RESULT_FAILED
     v.hold_xy = sim.position(v).copy()
     v.setpoint = None

@@ -39,58 +39,46 @@ def starts_with_takeoff(v) -> bool:
 class ArduCopterRules:
     rtl_reference = staticmethod(flight.rtl_reference)
 
-    @staticmethod
-    def in_mission(v) -> bool:
+    def in_mission(self, v) -> bool:
         return v.ap_mode == CopterMode.AUTO
 
-    @staticmethod
-    def may_fly(sim, v) -> bool:
+    def may_fly(self, sim, v) -> bool:
         """On the ground AUTO waits for auto_armed, or AUTO_OPTIONS bit 1 (AllowTakeOffWithout-
         RaisingThrottle, ``ModeAuto::takeoff_run``)."""
         return v.auto_armed or v.landed_state != LANDED_ON_GROUND or \
             bool(int(v.params["AUTO_OPTIONS"]) & 2)
 
-    @staticmethod
-    def changed(sim, v) -> None:
+    def changed(self, sim, v) -> None:
         if v.ap_mode == CopterMode.AUTO:
             auto.start(sim, v)
 
-    @staticmethod
-    def reached_for(item) -> bool:
+    def reached_for(self, item) -> bool:
         return item.seq != 0 and item.command not in AP_VERIFIED
 
-    @staticmethod
-    def alt_tol(v) -> float:
+    def alt_tol(self, v) -> float:
         return v.params["WPNAV_RADIUS"] / 100.0
 
-    @staticmethod
-    def arrived(v, item, dist_xy: float, dz: float) -> bool:
+    def arrived(self, v, item, dist_xy: float, dz: float) -> bool:
         return math.hypot(dist_xy, dz) <= v.params["WPNAV_RADIUS"] / 100.0
 
-    @staticmethod
-    def takeoff_first(sim, v) -> float | None:
+    def takeoff_first(self, sim, v) -> float | None:
         return None
 
-    @staticmethod
-    def began(sim, v, run) -> None:
+    def began(self, sim, v, run) -> None:
         pass
 
-    @staticmethod
-    def sprayer_item(sim, v, item) -> None:
+    def sprayer_item(self, sim, v, item) -> None:
         if item.command == mi.DO_SET_SERVO and int(item[1]) == SPRAY_SERVO_CHANNEL:
             commands.set_sprayer(sim, v, item[2] >= SPRAY_SERVO_PWM_ON)
 
-    @staticmethod
-    def rtl_item(sim, v, run) -> None:
+    def rtl_item(self, sim, v, run) -> None:
         v.rtl_phase = 0
         v.hold_xy = sim.position(v).copy()
 
-    @staticmethod
-    def rtl_done(sim, v) -> bool:
+    def rtl_done(self, sim, v) -> bool:
         return v.rtl_phase == 2 and v.landed_state == LANDED_ON_GROUND
 
-    @staticmethod
-    def finished(sim, v) -> None:
+    def finished(self, sim, v) -> None:
         if v.landed_state == LANDED_ON_GROUND:
             if v.armed:
                 sim.disarm(v, "mission complete")

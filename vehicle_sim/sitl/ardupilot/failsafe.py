@@ -2,11 +2,14 @@
 
 GCS failsafe (ArduCopter/events.cpp failsafe_gcs_check; FS_GCS_ENABLE default 0 = off): armed,
 once SYSID_MYGCS's HEARTBEAT has been seen, FS_GCS_TIMEOUT sim seconds without one -> a landed
-vehicle disarms, a flying one does FS_GCS_ENABLE's action (SmartRTL and "continue in AUTO" fall
-back to RTL or LAND).  "GCS Failsafe Cleared" when the heartbeat is back (the mode is not
-restored).  Fence (libraries/AC_Fence; FENCE_ENABLE default 0): FENCE_TYPE bits 1 max altitude,
-2 circle around home, 4 polygon (the area, as if uploaded); on a breach, armed: landed ->
-disarm, flying -> FENCE_ACTION.
+vehicle disarms, a flying one does FS_GCS_ENABLE: 1 RTL, 2 RTL (continue in AUTO: we have no
+AUTO), 3 SmartRTL or RTL -> RTL, 4 SmartRTL or LAND -> LAND, 5 LAND, 6 DO_LAND_START or RTL ->
+RTL.  "GCS Failsafe Cleared" when the heartbeat is back (the mode is not restored).
+
+Fence (libraries/AC_Fence; FENCE_ENABLE default 0): FENCE_TYPE bits 1 max altitude, 2 circle
+around home, 4 polygon (the area, as if uploaded).  On a breach, armed: landed -> disarm, flying
+-> FENCE_ACTION: 0 report only, 1 RTL (or LAND), 2 LAND, 3 SmartRTL -> RTL, 4 BRAKE, 5 SmartRTL
+or LAND -> LAND.
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import math
 
 from vehicle_sim.protocol import CopterMode
 from vehicle_sim.sitl import gps
+from vehicle_sim.sitl.ardupilot import modes
 from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND
 
 __all__ = ["check", "fence_enabled", "fence_breach"]
@@ -41,7 +45,6 @@ def fence_breach(sim, v) -> str | None:
 
 
 def _react(sim, v, ap_mode: int) -> None:
-    from vehicle_sim.sitl.ardupilot import modes
     if v.landed_state == LANDED_ON_GROUND:   # landed: ArduCopter disarms instead
         sim.disarm(v, "failsafe")
     else:
@@ -104,7 +107,6 @@ def ekf_check(sim, v) -> None:
     action = int(v.params["FS_EKF_ACTION"])
     if not v.armed or (v.ap_mode not in gps.COPTER_NEEDS_POSITION and action != 3):
         return
-    from vehicle_sim.sitl.ardupilot import modes
     if v.ap_mode != CopterMode.LAND and \
             (action != 2 or modes.request_mode(sim, v, CopterMode.ALT_HOLD) != 0):
         modes.enter(sim, v, CopterMode.LAND)
@@ -120,7 +122,5 @@ def check(sim, v) -> None:
 
 def battery_failsafe(sim, v, rtl: bool) -> None:
     """ArduCopter's battery failsafe action (BATT_FS_LOW_ACT / BATT_FS_CRT_ACT): RTL or LAND."""
-    from vehicle_sim.sitl.ardupilot import modes
-    ap = CopterMode.RTL if rtl else CopterMode.LAND
     v.statustext(2, "Battery Failsafe: " + ("RTL" if rtl else "LAND"))
-    modes.enter(sim, v, ap)
+    modes.enter(sim, v, CopterMode.RTL if rtl else CopterMode.LAND)

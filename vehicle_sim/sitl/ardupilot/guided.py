@@ -4,11 +4,13 @@ rows "setpoint modes" to "goto" of the table of behaviours per autopilot).
 
 SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT are taken only in GUIDED and in the air.  type_mask
 bits mean *ignore*, read as groups: position if any of 0x7, velocity if any of 0x38,
-acceleration if any of 0x1C0; position + velocity, velocity only and position only (acceleration
-ignored) are flown, acceleration (not an input of the eq 5-7 controller) is not.  Anything else,
-an unknown frame or a non-finite velocity: the vehicle stops and holds where it is
-(``mode_guided.init(true)``), with no STATUSTEXT, as ArduCopter.  Frames 7, 8 and 9 are offsets
-from the current position (ArduCopter adds it for all three), 8 and 9 rotated by the heading.
+acceleration if any of 0x1C0; FORCE_SET (0x200) with acceleration is refused.  Flown: position +
+velocity (0x0DC0), velocity only (0x0DC7), position only (with acceleration ignored: 0x0DF8,
+MAVSDK's 0x09F8); acceleration only is not (the eq 5-7 controller takes position + velocity
+feed-forward, not acceleration); yaw (0x400) honoured.  Anything else, an unknown frame or a
+non-finite velocity: the vehicle stops and holds where it is (``mode_guided.init(true)``), with
+no STATUSTEXT, as ArduCopter.  Frames 7, 8 and 9 are offsets from the current position
+(ArduCopter adds it for all three), 8 and 9 rotated by the heading.
 
 Position targets are held indefinitely; velocity (and the feed-forward of a position + velocity
 target) stop after GUID_TIMEOUT sim seconds without a new target (ModeGuided::get_timeout_ms).
@@ -24,6 +26,7 @@ import numpy as np
 
 from vehicle_sim.protocol import CopterMode, geodetic_to_ned, ned_to_scenario
 from vehicle_sim.sitl import setpoints
+from vehicle_sim.sitl.ardupilot import modes
 from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED
 from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_OFFBOARD, MODE_TAKEOFF
 
@@ -149,12 +152,9 @@ def handle_target(sim, v, m) -> None:
 def _goto(sim, v, lat: float, lon: float, alt: float, frame: int) -> bool:
     if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
         return False
-    if not math.isfinite(alt):
-        x, y, _ = _global_to_scenario(sim, lat, lon, 0.0, 3)
-        alt = v.alt_m
-    else:
-        x, y, alt = _global_to_scenario(sim, lat, lon, alt, frame)
-    _set(sim, v, np.array([x, y]), np.zeros(2), alt, None)
+    finite = math.isfinite(alt)         # NaN: the altitude kept (x, y do not depend on it)
+    x, y, z = _global_to_scenario(sim, lat, lon, alt if finite else 0.0, frame)
+    _set(sim, v, np.array([x, y]), np.zeros(2), z if finite else v.alt_m, None)
     return True
 
 
@@ -166,7 +166,6 @@ def reposition(sim, v, c) -> int:
     if not v.armed or v.landed_state == LANDED_ON_GROUND:
         return MAV_RESULT_FAILED
     if v.ap_mode != CopterMode.GUIDED:
-        from vehicle_sim.sitl.ardupilot import modes
         modes.enter(sim, v, CopterMode.GUIDED)
     lat, lon = (c[5] / 1e7, c[6] / 1e7) if c.is_int else (c[5], c[6])
     frame = c.frame if c.is_int else 0  # COMMAND_LONG: altitude AMSL
@@ -175,8 +174,6 @@ def reposition(sim, v, c) -> int:
 
 def handle_mission_item(sim, v, m) -> None:
     """MISSION_ITEM(_INT) with current 2 (fly to) or 3 (change altitude): GUIDED only."""
-    if m.current not in (2, 3):
-        return                          # an upload item: ``mission`` takes it
     if m.get_type() == "MISSION_ITEM_INT":
         lat, lon = m.x / 1e7, m.y / 1e7
     else:
@@ -200,9 +197,8 @@ def check_timeout(sim, v) -> None:
     """GUID_TIMEOUT: a velocity target not renewed stops (position + velocity: its
     feed-forward is dropped, the position held)."""
     sp = v.setpoint
-    if v.mode != MODE_OFFBOARD or sp is None or v.ap_mode != CopterMode.GUIDED:
-        return
-    if sim.t - v.guided_sp_s <= v.params["GUID_TIMEOUT"] + 1e-9:
+    if v.mode != MODE_OFFBOARD or sp is None or v.ap_mode != CopterMode.GUIDED or \
+            sim.t - v.guided_sp_s <= v.params["GUID_TIMEOUT"] + 1e-9:
         return
     if sp.p_ref is None:
         _stop(sim, v)

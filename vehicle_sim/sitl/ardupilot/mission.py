@@ -48,8 +48,7 @@ def count(v) -> int:
 
 
 def home_item(sim, v) -> Item:
-    h = sim.home
-    lat, lon, alt = ned_to_geodetic(float(v.home_xy[1]), float(v.home_xy[0]), 0.0, h[0], h[1], h[2])
+    lat, lon, alt = ned_to_geodetic(float(v.home_xy[1]), float(v.home_xy[0]), 0.0, *sim.home)
     return Item(0, mi.FRAME_GLOBAL, mi.NAV_WAYPOINT, 0, 1, (0.0, 0.0, 0.0, 0.0),
                 float(round(lat * 1e7)), float(round(lon * 1e7)), float(alt))
 
@@ -89,16 +88,13 @@ def _start_receiving(v, s, src, first: int, last: int) -> None:
 
 
 def _complete(sim, v, src) -> None:
-    s = v.mission
-    s.state = IDLE
+    v.mission.state = IDLE
     v.statustext(6, "Flight plan received")
     _ack(v, src, mi.ACCEPTED)
     missions.send_current(sim, v)
 
 
 def handle_count(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     s, src = v.mission, _src(msg)
     if s.state == GETLIST and src != s.partner:
         _ack(v, src, mi.DENIED)
@@ -115,8 +111,6 @@ def handle_count(sim, v, msg) -> None:
 
 
 def handle_partial(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     n = count(v)
     if msg.start_index > n or msg.end_index > n or msg.end_index < msg.start_index:
         v.statustext(4, "Flight plan update rejected")
@@ -159,8 +153,6 @@ def handle_item(sim, v, msg) -> None:
 
 
 def handle_request_list(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     if v.mission.state == GETLIST:
         _ack(v, _src(msg), mi.DENIED)
         return
@@ -168,8 +160,6 @@ def handle_request_list(sim, v, msg) -> None:
 
 
 def handle_request_item(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     s, src = v.mission, _src(msg)
     if s.state == GETLIST:
         _ack(v, src, mi.DENIED)
@@ -188,8 +178,6 @@ def handle_request_item(sim, v, msg) -> None:
 
 
 def handle_clear_all(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     s = v.mission
     running = s.run is not None and not s.run.done and v.flavour.mission.in_mission(v)
     if s.state == GETLIST or running:
@@ -232,13 +220,21 @@ def update(sim, v) -> None:
         _request(v, s)
 
 
+def _mission_list(handler):
+    """``handler`` for the mission list (fence and rally lists: ``missions._other_type``)."""
+    def handle(sim, v, msg) -> None:
+        if not missions._other_type(v, msg):
+            handler(sim, v, msg)
+    return handle
+
+
 HANDLERS = {
-    "MISSION_REQUEST_LIST": handle_request_list,
-    "MISSION_COUNT": handle_count,
-    "MISSION_WRITE_PARTIAL_LIST": handle_partial,
-    "MISSION_CLEAR_ALL": handle_clear_all,
-    "MISSION_REQUEST_INT": handle_request_item,
-    "MISSION_REQUEST": handle_request_item,
+    "MISSION_REQUEST_LIST": _mission_list(handle_request_list),
+    "MISSION_COUNT": _mission_list(handle_count),
+    "MISSION_WRITE_PARTIAL_LIST": _mission_list(handle_partial),
+    "MISSION_CLEAR_ALL": _mission_list(handle_clear_all),
+    "MISSION_REQUEST_INT": _mission_list(handle_request_item),
+    "MISSION_REQUEST": _mission_list(handle_request_item),
     "MISSION_ITEM_INT": handle_item,
     "MISSION_ITEM": handle_item,
     "MISSION_ACK": lambda sim, v, msg: None,      # a download's end: ArduPilot keeps no state

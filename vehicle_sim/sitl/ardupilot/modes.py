@@ -16,7 +16,7 @@ from vehicle_sim.sitl.modes import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED,
     MAV_TYPE_ONBOARD_CONTROLLER, MAV_TYPE_QUADROTOR, system_status,
 )
-from vehicle_sim.sitl import auto
+from vehicle_sim.sitl import auto, gps
 from vehicle_sim.sitl.ardupilot import mission
 from vehicle_sim.sitl.ardupilot.auto import starts_with_takeoff
 from vehicle_sim.sitl.vehicle import (
@@ -58,9 +58,8 @@ def heartbeat(v):
 
 def enter(sim, v, ap_mode: int) -> None:
     """Switch to ``ap_mode`` and set up the behaviour that flies it (hold point, targets)."""
-    p = sim.position(v)
     v.vel_ref_xy = None
-    v.hold_xy = p.copy()
+    v.hold_xy = sim.position(v).copy()
     if ap_mode == M.GUIDED:                 # ModeGuided::init: hold here until given a target
         v.setpoint = None
         v.alt_target_m = v.alt_m
@@ -100,7 +99,6 @@ def request_mode(sim, v, ap_mode: int) -> int:
         return _failed(v, ap_mode, "not simulated")
     if ap_mode in PILOTED and v.armed and v.landed_state != LANDED_ON_GROUND:
         return _failed(v, ap_mode, "no pilot input")
-    from vehicle_sim.sitl import gps
     if gps.copter_mode_refused(sim, v, ap_mode):
         return _failed(v, ap_mode, "requires position")
     enter(sim, v, ap_mode)

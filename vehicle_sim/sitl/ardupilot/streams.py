@@ -9,6 +9,9 @@ ArduCopter encodes it: major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION
 """
 from __future__ import annotations
 
+from vehicle_sim.protocol import ardupilotmega_message
+from vehicle_sim.sitl import gps
+
 __all__ = ["DEFAULT_INTERVALS_S", "CAPABILITIES", "FLIGHT_SW_VERSION", "autopilot_version",
            "ekf_status_report", "MSG_EKF_STATUS_REPORT", "sensor_bits"]
 
@@ -32,8 +35,6 @@ def ekf_status_report(sim, v):
     """EKF_STATUS_REPORT (ardupilotmega.xml, id 193; in ArduCopter's EXTRA3 stream group): the
     message class from pymavlink's ardupilotmega dialect, packed by this vehicle's encoder (it is
     not in the swarmfire dialect, which extends common.xml only).  Variances 0.01: all healthy."""
-    from vehicle_sim.protocol import ardupilotmega_message
-    from vehicle_sim.sitl import gps
     flags = gps.ESTIMATOR_NO_POSITION if gps.position_lost(sim, v) else EKF_FLAGS_HEALTHY
     return [ardupilotmega_message("EKF_STATUS_REPORT", flags, 0.01, 0.01, 0.01, 0.01, 0.0, 0.0)]
 
@@ -54,7 +55,6 @@ def sensor_bits(sim, v) -> tuple[int, int, int]:
     failed = present and v.fence_breached
     fence_p, fence_e = (_GEOFENCE if present else 0), (_GEOFENCE if enabled else 0)
     prearm = _PREARM if int(prm["ARMING_CHECK"]) != 0 else 0
-    from vehicle_sim.sitl import gps
     gps_bad = _GPS if gps.fix_lost(v) else 0            # no fix: the GPS unhealthy (sitl.gps)
     return (_COPTER_SENSORS | fence_p | _PREARM, _COPTER_SENSORS | fence_e | prearm,
             (_COPTER_SENSORS & ~gps_bad) | (0 if failed else _GEOFENCE) | prearm)
