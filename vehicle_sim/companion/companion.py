@@ -85,7 +85,7 @@ class CompanionVehicle:
 
     def __post_init__(self, dialect) -> None:
         ids = dict(srcSystem=self.sysid, srcComponent=COMPANION_COMPID)
-        self.mav = dialect.MAVLink(SimpleNamespace(write=self._to_mission), **ids)  # (and GCS's)
+        self.mav = dialect.MAVLink(SimpleNamespace(write=self._to_mission), **ids)  # and gcs_out's
         self.ap_mav = dialect.MAVLink(SimpleNamespace(write=self._to_autopilot), **ids)
         self.ap_intake = Intake(dialect, src_system=self.sysid, src_component=COMPANION_COMPID)
         self.gcs_intake = Intake(dialect, src_system=self.sysid, src_component=COMPANION_COMPID)
@@ -138,8 +138,9 @@ class Companion(LoopThread):
         self.vehicles: list[CompanionVehicle] = []
         try:
             for i, (url, sid) in enumerate(zip(masters, sysids)):
-                port = MissionPort(bind, port_of(i, base_port))
-                cv = CompanionVehicle(i, sid, AutopilotLink(url), port, gcs_out, self.dialect)
+                ap = AutopilotLink(url)
+                cv = CompanionVehicle(i, sid, ap, MissionPort(bind, port_of(i, base_port)), gcs_out,
+                                      self.dialect)
                 self.vehicles.append(cv)
                 self._sel.register(cv.port.sock, selectors.EVENT_READ, (cv, "port"))
                 if cv.ap.kind == "tcp":
@@ -274,8 +275,8 @@ class Companion(LoopThread):
                 m.get_srcSystem(), m.get_srcComponent()))
 
     def _tell_out(self, cv: CompanionVehicle, fires) -> None:
-        """The ``FIRE j OUT`` STATUSTEXT of each of ``fires``, then their FIRE_OUT (a new station
-        learns so which fires are already out, as the simulator tells it)."""
+        """The ``FIRE j OUT`` STATUSTEXT of each of ``fires``, then their FIRE_OUT (also how a new
+        station learns which fires are already out, as the simulator tells it)."""
         f = self.fw.world.fires
         for j in sorted(fires):
             cv.statustext(MAV_SEVERITY_NOTICE, fire_out_text(j, self._out_s(f, j), float(f.peak_area[j])))

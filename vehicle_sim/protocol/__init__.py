@@ -174,8 +174,7 @@ def ardupilotmega_message(name: str, *fields):
     clients such as DroneKit wait for), for an encoder of the swarmfire dialect to send:
     ``mav.send(msg)`` packs it with the message's own CRC_EXTRA."""
     from pymavlink.dialects.v20 import ardupilotmega
-    cls = getattr(ardupilotmega, f"MAVLink_{name.lower()}_message")
-    return cls(*fields)
+    return getattr(ardupilotmega, f"MAVLink_{name.lower()}_message")(*fields)
 
 
 class CopterMode:

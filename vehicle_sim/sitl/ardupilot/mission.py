@@ -111,8 +111,7 @@ def handle_count(sim, v, msg) -> None:
 
 
 def handle_partial(sim, v, msg) -> None:
-    n = count(v)
-    if msg.start_index > n or msg.end_index > n or msg.end_index < msg.start_index:
+    if max(msg.start_index, msg.end_index) > count(v) or msg.end_index < msg.start_index:
         v.statustext(4, "Flight plan update rejected")
         _ack(v, _src(msg), mi.ERROR)
         return
