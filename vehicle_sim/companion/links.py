@@ -24,13 +24,12 @@ import time
 from vehicle_sim.protocol import BATCH_BYTES
 from vehicle_sim.protocol.loop import datagrams, udp_socket
 from vehicle_sim.protocol.stream import chunks, split_frames
+from vehicle_sim.sitl.vehicle import MAX_PEERS, PEER_TIMEOUT_WALL_S     # as the simulator's
 
 __all__ = ["AutopilotLink", "MissionPort", "parse_url", "split_frames", "PEER_TIMEOUT_WALL_S",
            "COMPANION_COMPID"]
 
 COMPANION_COMPID = 191          # MAV_COMP_ID_ONBOARD_COMPUTER: the companion's own frames
-PEER_TIMEOUT_WALL_S = 30.0      # as the simulator forgets a silent ground station
-MAX_PEERS = 8
 TCP_RETRY_WALL_S = 1.0
 
 
