@@ -1,33 +1,15 @@
 """The mission protocol as ArduCopter speaks it (libraries/GCS_MAVLink/MissionItemProtocol.cpp,
 MissionItemProtocol_Waypoints.cpp; libraries/AP_Mission/AP_Mission.cpp, read at commit
-018d33dc / 000acc46).
+018d33dc / 000acc46); docs/sitl.md, "The protocol, per autopilot", gives it message by message.
 
 Item 0 is home: MISSION_REQUEST_LIST answers MISSION_COUNT = items + 1 (1 with no mission), and
 item 0 is always read back as the home position (NAV_WAYPOINT, frame GLOBAL, AMSL), whatever was
 uploaded there ("always allow HOME to be read", ``get_item``).  The store keeps an uploaded list
-including its item 0.
-
-* upload (``handle_mission_count``): another sender while one uploads -> DENIED; MISSION_COUNT 0
-  -> ACCEPTED at once; else the mission is truncated to the count and the items are asked for
-  with the legacy MISSION_REQUEST (``queued_request_send``: ArduPilot still sends it; clients
-  answer with MISSION_ITEM_INT).  An item other than the one asked -> MISSION_ACK
-  INVALID_SEQUENCE, the upload goes on; from another sender -> DENIED; a legacy MISSION_ITEM is
-  taken with "got MISSION_ITEM; GCS should send MISSION_ITEM_INT" (once); an item
-  ``AP_Mission::mavlink_int_to_mission_cmd`` refuses ends the upload with that result
-  (UNSUPPORTED for an unknown command, UNSUPPORTED_FRAME, INVALID_PARAM5_X ...), the items
-  stored so far kept.  The last item -> "Flight plan received", ACCEPTED.  No item for 1 s: the
-  request again; 8 s: "Mission upload timeout", OPERATION_CANCELLED.
-* MISSION_WRITE_PARTIAL_LIST(start, end): items start..end asked for and replaced in place
-  (start or end past the count, or end < start: "Flight plan update rejected", ERROR).
-* download: MISSION_REQUEST_INT -> MISSION_ITEM_INT; a legacy MISSION_REQUEST -> MISSION_ITEM and
-  "got MISSION_REQUEST; use MISSION_REQUEST_INT!" (once); a seq past the end -> MISSION_COUNT and
-  ERROR; anything during an upload -> DENIED.
-* MISSION_CLEAR_ALL: ERROR during an upload or while AUTO flies the mission, else ACCEPTED.
-* MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: ``AP_Mission::set_current_cmd`` (no change past
-  the end or with no mission; 0 restarts at 1), then MISSION_CURRENT (the command: FAILED when
-  refused).
-* MISSION_ITEM(_INT) with current 2 or 3 is not an upload: GUIDED's "fly to" (``guided``;
-  ``ardupilot/__init__`` sends each kind to its handler, as GCS_MAVLINK::handle_mission_item).
+including its item 0.  An upload asks for its items with the legacy MISSION_REQUEST
+(``queued_request_send``); an item ``AP_Mission::mavlink_int_to_mission_cmd`` refuses ends it
+with that result, the items stored so far kept (ArduPilot writes in place).  MISSION_ITEM(_INT)
+with current 2 or 3 is not an upload but GUIDED's "fly to" (``guided``; ``ardupilot/__init__``
+sends each kind to its handler, as GCS_MAVLINK::handle_mission_item).
 """
 from __future__ import annotations
 
@@ -38,7 +20,7 @@ from vehicle_sim.protocol import ned_to_geodetic
 from vehicle_sim.sitl import mission_items as mi
 from vehicle_sim.sitl import missions
 from vehicle_sim.sitl.mission_items import Item, item_of
-from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore
+from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src
 
 __all__ = ["HANDLERS", "new_store", "update", "set_current", "validate", "home_item"]
 
@@ -66,8 +48,7 @@ def count(v) -> int:
 
 
 def home_item(sim, v) -> Item:
-    h = sim.home
-    lat, lon, alt = ned_to_geodetic(float(v.home_xy[1]), float(v.home_xy[0]), 0.0, h[0], h[1], h[2])
+    lat, lon, alt = ned_to_geodetic(float(v.home_xy[1]), float(v.home_xy[0]), 0.0, *sim.home)
     return Item(0, mi.FRAME_GLOBAL, mi.NAV_WAYPOINT, 0, 1, (0.0, 0.0, 0.0, 0.0),
                 float(round(lat * 1e7)), float(round(lon * 1e7)), float(alt))
 
@@ -94,14 +75,6 @@ def validate(item: Item) -> int:
     return mi.ACCEPTED if item.frame in FRAMES else mi.UNSUPPORTED_FRAME
 
 
-def _src(msg) -> tuple[int, int]:
-    return msg.get_srcSystem(), msg.get_srcComponent()
-
-
-def _ack(v, to, result: int) -> None:
-    v.send(v.mav.mission_ack_encode(to[0], to[1], result, MISSION))
-
-
 def _request(v, s: MissionStore) -> None:
     v.send(v.mav.mission_request_encode(s.partner[0], s.partner[1], s.seq, MISSION))
     s.wall_sent = time.monotonic()
@@ -115,16 +88,13 @@ def _start_receiving(v, s, src, first: int, last: int) -> None:
 
 
 def _complete(sim, v, src) -> None:
-    s = v.mission
-    s.state = IDLE
+    v.mission.state = IDLE
     v.statustext(6, "Flight plan received")
     _ack(v, src, mi.ACCEPTED)
     missions.send_current(sim, v)
 
 
 def handle_count(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     s, src = v.mission, _src(msg)
     if s.state == GETLIST and src != s.partner:
         _ack(v, src, mi.DENIED)
@@ -141,10 +111,7 @@ def handle_count(sim, v, msg) -> None:
 
 
 def handle_partial(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
-    n = count(v)
-    if msg.start_index > n or msg.end_index > n or msg.end_index < msg.start_index:
+    if max(msg.start_index, msg.end_index) > count(v) or msg.end_index < msg.start_index:
         v.statustext(4, "Flight plan update rejected")
         _ack(v, _src(msg), mi.ERROR)
         return
@@ -185,8 +152,6 @@ def handle_item(sim, v, msg) -> None:
 
 
 def handle_request_list(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     if v.mission.state == GETLIST:
         _ack(v, _src(msg), mi.DENIED)
         return
@@ -194,8 +159,6 @@ def handle_request_list(sim, v, msg) -> None:
 
 
 def handle_request_item(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     s, src = v.mission, _src(msg)
     if s.state == GETLIST:
         _ack(v, src, mi.DENIED)
@@ -214,8 +177,6 @@ def handle_request_item(sim, v, msg) -> None:
 
 
 def handle_clear_all(sim, v, msg) -> None:
-    if missions._other_type(v, msg):
-        return
     s = v.mission
     running = s.run is not None and not s.run.done and v.flavour.mission.in_mission(v)
     if s.state == GETLIST or running:
@@ -258,13 +219,21 @@ def update(sim, v) -> None:
         _request(v, s)
 
 
+def _mission_list(handler):
+    """``handler`` for the mission list (fence and rally lists: ``missions._other_type``)."""
+    def handle(sim, v, msg) -> None:
+        if not missions._other_type(v, msg):
+            handler(sim, v, msg)
+    return handle
+
+
 HANDLERS = {
-    "MISSION_REQUEST_LIST": handle_request_list,
-    "MISSION_COUNT": handle_count,
-    "MISSION_WRITE_PARTIAL_LIST": handle_partial,
-    "MISSION_CLEAR_ALL": handle_clear_all,
-    "MISSION_REQUEST_INT": handle_request_item,
-    "MISSION_REQUEST": handle_request_item,
+    "MISSION_REQUEST_LIST": _mission_list(handle_request_list),
+    "MISSION_COUNT": _mission_list(handle_count),
+    "MISSION_WRITE_PARTIAL_LIST": _mission_list(handle_partial),
+    "MISSION_CLEAR_ALL": _mission_list(handle_clear_all),
+    "MISSION_REQUEST_INT": _mission_list(handle_request_item),
+    "MISSION_REQUEST": _mission_list(handle_request_item),
     "MISSION_ITEM_INT": handle_item,
     "MISSION_ITEM": handle_item,
     "MISSION_ACK": lambda sim, v, msg: None,      # a download's end: ArduPilot keeps no state

@@ -1,18 +1,13 @@
-"""HEARTBEAT and flight modes, ArduCopter flavour.
+"""HEARTBEAT and flight modes, ArduCopter flavour (docs/sitl.md, rows "HEARTBEAT" to "modes
+flown").
 
 HEARTBEAT: type 2 (quadrotor), autopilot 3 (ARDUPILOTMEGA), custom_mode = the ArduCopter mode
 number (ArduCopter/mode.h, ``Mode::Number``), base_mode as GCS_MAVLINK_Copter::base_mode() sets
-it: CUSTOM_MODE_ENABLED (1) | STABILIZE (16) | MANUAL_INPUT (64), | GUIDED (8) in AUTO, RTL,
-LOITER, GUIDED, CIRCLE, POSHOLD, BRAKE, SMART_RTL ..., | SAFETY_ARMED (128).  system_status
-STANDBY disarmed, ACTIVE armed, CRITICAL in a failsafe.  The vehicle boots in STABILIZE.
-
-Mode changes: DO_SET_MODE (param1 bit CUSTOM_MODE_ENABLED, param2 = mode number: what pymavlink's
-``set_mode('GUIDED')`` sends) and SET_MODE (answered with a COMMAND_ACK for command 11, as
-ArduPilot's GCS_MAVLINK::handle_set_mode does).  ACCEPTED or FAILED (GCS_MAVLINK::_set_mode_common;
-DENIED without the custom-mode bit), with ArduCopter's "Mode change to X failed: ..." or
-"No such mode N" STATUSTEXT.  Each mode is flown by one of the shared behaviours (``v.mode``, PX4
-numbers): GUIDED -> offboard-style target following, LOITER / BRAKE -> hold, RTL, LAND, AUTO ->
-the mission (``vehicle_sim.sitl.auto``, rules in ``ardupilot.auto``).
+it.  Mode changes: DO_SET_MODE (pymavlink's ``set_mode('GUIDED')``) and SET_MODE, both ACKed
+(GCS_MAVLINK::handle_set_mode, _set_mode_common), with ArduCopter's "Mode change to X failed:
+..." or "No such mode N" STATUSTEXT.  Each mode is flown by one of the shared behaviours
+(``v.mode``, PX4 numbers): GUIDED -> offboard-style target following, LOITER / BRAKE -> hold,
+RTL, LAND, AUTO -> the mission (``vehicle_sim.sitl.auto``, rules in ``ardupilot.auto``).
 """
 from __future__ import annotations
 
@@ -21,7 +16,7 @@ from vehicle_sim.sitl.modes import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED,
     MAV_TYPE_ONBOARD_CONTROLLER, MAV_TYPE_QUADROTOR, system_status,
 )
-from vehicle_sim.sitl import auto
+from vehicle_sim.sitl import auto, gps
 from vehicle_sim.sitl.ardupilot import mission
 from vehicle_sim.sitl.ardupilot.auto import starts_with_takeoff
 from vehicle_sim.sitl.vehicle import (
@@ -63,9 +58,8 @@ def heartbeat(v):
 
 def enter(sim, v, ap_mode: int) -> None:
     """Switch to ``ap_mode`` and set up the behaviour that flies it (hold point, targets)."""
-    p = sim.position(v)
     v.vel_ref_xy = None
-    v.hold_xy = p.copy()
+    v.hold_xy = sim.position(v).copy()
     if ap_mode == M.GUIDED:                 # ModeGuided::init: hold here until given a target
         v.setpoint = None
         v.alt_target_m = v.alt_m
@@ -105,7 +99,6 @@ def request_mode(sim, v, ap_mode: int) -> int:
         return _failed(v, ap_mode, "not simulated")
     if ap_mode in PILOTED and v.armed and v.landed_state != LANDED_ON_GROUND:
         return _failed(v, ap_mode, "no pilot input")
-    from vehicle_sim.sitl import gps
     if gps.copter_mode_refused(sim, v, ap_mode):
         return _failed(v, ap_mode, "requires position")
     enter(sim, v, ap_mode)
