@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from mission.lab.experiment import fly_all, mission_seed, write_csv
+from mission.lab.experiment import COLUMNS, dash, fly_all, mission_seed, opt_repr, write_csv
 from mission.link.runner import REPULSION_KEYS, run_mission
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -28,29 +28,26 @@ Overrides = dict[str, dict[str, Any]]
 
 # Each departure of issue 12 alone, applied to the first reading (docs/results.md, "Second reading"),
 # then combinations; "second reading" is paper.toml's every flag (tests/test_readings.py).
-_DFC_RULES = {"dfc_rules": "oms", "dfc_footprint_m2": 1256.6}
+_CONE = {"k_phi_rad": math.pi}                                              # departure 1
+_LEGS = {"brownian_leg": "abs"}                                             # 2
+_QUENCH = {"quench": {"model": "paper"}}                                    # 3
+_DFC_RULES = {"baselines": {"dfc_rules": "oms", "dfc_footprint_m2": 1256.6}}  # 4
+_1_2_3 = {"search": {**_CONE, **_LEGS}, **_QUENCH}
 ISSUE12_VARIANTS: dict[str, Overrides] = {
     "first reading": {},
-    "1 cone K_phi = pi": {"search": {"k_phi_rad": math.pi}},
-    "2 |N(0,1)| legs": {"search": {"brownian_leg": "abs"}},
-    "3 paper quench": {"quench": {"model": "paper"}},
-    "4 DFC rules": {"baselines": dict(_DFC_RULES)},
+    "1 cone K_phi = pi": {"search": _CONE},
+    "2 |N(0,1)| legs": {"search": _LEGS},
+    "3 paper quench": _QUENCH,
+    "4 DFC rules": _DFC_RULES,
     "5 OMS on the imager": {"baselines": {"oms_variant": "imager"}},
     "6 per-member waypoints": {"swarm": {"member_waypoints": "per_member"}},
     "6' leader": {"swarm": {"member_waypoints": "leader"}},
     "7 shared launch sites": {"fleet": {"baseline_start": "swarm_sites"}},
-    "1+2+3": {"search": {"k_phi_rad": math.pi, "brownian_leg": "abs"},
-              "quench": {"model": "paper"}},
-    "1+2+3+4": {"search": {"k_phi_rad": math.pi, "brownian_leg": "abs"},
-                "quench": {"model": "paper"}, "baselines": dict(_DFC_RULES)},
-    "second reading, per-member": {"search": {"k_phi_rad": math.pi, "brownian_leg": "abs"},
-                                   "quench": {"model": "paper"},
-                                   "swarm": {"member_waypoints": "per_member"},
-                                   "baselines": dict(_DFC_RULES)},
-    "second reading": {"search": {"k_phi_rad": math.pi, "brownian_leg": "abs"},
-                       "quench": {"model": "paper"},
-                       "swarm": {"member_waypoints": "leader"},
-                       "baselines": dict(_DFC_RULES)},
+    "1+2+3": _1_2_3,
+    "1+2+3+4": {**_1_2_3, **_DFC_RULES},
+    "second reading, per-member": {**_1_2_3, "swarm": {"member_waypoints": "per_member"},
+                                   **_DFC_RULES},
+    "second reading": {**_1_2_3, "swarm": {"member_waypoints": "leader"}, **_DFC_RULES},
 }
 
 
@@ -102,14 +99,11 @@ def _one(args) -> dict:
     base_path, name, overrides, method, swarms, run, seed = args
     scn = load_scenario(base_path).with_overrides(overrides)
     r = run_mission(scn, method, swarms, seed)
-    return {"variant": name, "method": method, "swarm_sizes": "-".join(map(str, r.swarm_sizes)),
+    # MSCIDC's repulsion counts (issue 22) are empty for a method without repulsion
+    return {"variant": name, "method": method, "swarm_sizes": dash(r.swarm_sizes),
             "run": run, "seed": seed, "completed": int(r.completed),
-            "detection_time_s": "" if r.detection_time_s is None else repr(r.detection_time_s),
-            "mission_time_s": "" if r.mission_time_s is None else repr(r.mission_time_s),
-            "fer": repr(r.fer),
-            "dfc_buffer_s": repr(r.dfc_buffer_s),
-            # MSCIDC's repulsion counts (issue 22), empty for a method without repulsion
-            **{k: "" if getattr(r, k) is None else repr(getattr(r, k)) for k in REPULSION_KEYS}}
+            **{k: opt_repr(getattr(r, k)) for k in ("detection_time_s", "mission_time_s", "fer",
+                                                    "dfc_buffer_s") + REPULSION_KEYS}}
 
 
 def run_ablation(variants: dict[str, Overrides], methods: list[str], runs: int, seed: int,
@@ -140,20 +134,15 @@ def _mean_se(values: list[float]) -> tuple[float, float]:
 def summarise_ablation(rows: list[dict]) -> list[dict]:
     """One row per (variant, method), in the order first seen: means (and standard errors) over
     the completed missions; detection and mission time in minutes."""
-    keys: list[tuple[str, str]] = []
-    for r in rows:
-        if (r["variant"], r["method"]) not in keys:
-            keys.append((r["variant"], r["method"]))
     out = []
-    for v, m in keys:
+    for v, m in dict.fromkeys((r["variant"], r["method"]) for r in rows):
         sel = [r for r in rows if (r["variant"], r["method"]) == (v, m)]
         done = [r for r in sel if int(r["completed"])]
-        det = _mean_se([float(r["detection_time_s"]) / 60 for r in done])
-        mis = _mean_se([float(r["mission_time_s"]) / 60 for r in done])
-        fer = _mean_se([float(r["fer"]) for r in done])
-        buf = float(np.mean([float(r.get("dfc_buffer_s") or 0.0) for r in sel]))
-        out.append({"variant": v, "method": m, "detection_min": det, "mission_min": mis,
-                    "fer": fer, "buffer_s": buf, "completed": len(done), "runs": len(sel)})
+        out.append({"variant": v, "method": m,
+                    **{k: _mean_se([float(r[col]) / scale for r in done])
+                       for k, (col, scale) in COLUMNS.items()},
+                    "buffer_s": float(np.mean([float(r.get("dfc_buffer_s") or 0.0) for r in sel])),
+                    "completed": len(done), "runs": len(sel)})
     return out
 
 

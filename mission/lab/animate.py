@@ -1,13 +1,6 @@
-"""An animation of one mission (``swarmfire animate``): an animated GIF, each frame drawn with
-matplotlib (Agg) and the GIF written by Pillow, so nothing outside PyPI is needed.
-
-Each frame shows the search area, every fire's front (an ellipse; grey once out), every vehicle
-coloured by its swarm (the baselines fly one swarm) and marked by its role (o searching,
-s approaching, ^ quenching), its trail over the last ``trail_s`` simulated seconds, and a line of
-time, swarms searching / mitigating and fires detected / remaining.
-
-The mission is flown in-process with ``run_mission(record=True)``: the same seed gives the same
-mission as ``swarmfire run``.
+"""An animation of one mission (``swarmfire animate``, docs/figures.md): an animated GIF, each
+frame drawn with matplotlib (Agg) and written by Pillow.  The mission is flown in-process with
+``run_mission(record=True)``: the same seed gives the same mission as ``swarmfire run``.
 """
 from __future__ import annotations
 
@@ -69,6 +62,8 @@ class _Frame:
 
     def __init__(self, scn: Scenario, res, trail_n: int):
         import matplotlib.pyplot as plt
+        from matplotlib.collections import LineCollection
+        from matplotlib.lines import Line2D
         tl = self.tl = res.timeline
         self.res, self.trail_n = res, trail_n
         self.t = np.asarray(tl["t"], float)
@@ -80,21 +75,9 @@ class _Frame:
         self.centres = np.asarray(scn.fire_centres, float)
         self.th = np.linspace(0, 2 * np.pi, 90)
         self.fig, ax = plt.subplots(figsize=(6.4, 6.4 * scn.height_m / scn.width_m + 0.4))
-        self._area(ax, scn)
-        self._artists(ax)
-        self.fig.tight_layout()
-
-    def _area(self, ax, scn: Scenario) -> None:
-        ax.set_xlim(0, scn.width_m)
-        ax.set_ylim(0, scn.height_m)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x east (m)")
-        ax.set_ylabel("y north (m)")
+        ax.set(xlim=(0, scn.width_m), ylim=(0, scn.height_m), aspect="equal",
+               xlabel="x east (m)", ylabel="y north (m)")
         ax.grid(alpha=0.2)
-
-    def _artists(self, ax) -> None:
-        from matplotlib.collections import LineCollection
-        from matplotlib.lines import Line2D
         self.trails = LineCollection([], linewidths=0.7, alpha=0.55)
         ax.add_collection(self.trails)
         self.fronts = [ax.plot([], [], "-", color="red", lw=1.4)[0] for _ in range(len(self.centres))]
@@ -102,8 +85,7 @@ class _Frame:
             ax.plot(*c, "x", color="darkred", ms=5)
             ax.annotate(f"f{j + 1}", c, xytext=(4, 4), textcoords="offset points", color="darkred",
                         fontsize=8)
-        roles = self.roles
-        self.markers = [rm for rm in ROLE_MARKERS if (roles == rm[0]).any() or rm[0] >= 0]
+        self.markers = [rm for rm in ROLE_MARKERS if (self.roles == rm[0]).any() or rm[0] >= 0]
         self.dots = {r: ax.scatter([], [], marker=m, s=40, edgecolors="k", linewidths=0.3, label=lab,
                                    zorder=3)
                      for r, m, lab in self.markers}
@@ -112,13 +94,25 @@ class _Frame:
                           [Line2D([], [], color="red", label="fire front")],
                   loc="upper right", fontsize=7, framealpha=0.8)
         self.title = ax.set_title("", fontsize=9)
+        self.fig.tight_layout()
 
     def draw(self, k: int) -> None:
+        from vehicle_sim.world.ellipse import front_point
         pos, tl, res, t = self.pos, self.tl, self.res, self.t
         lo = max(0, k - self.trail_n)
         self.trails.set_segments([pos[lo:k + 1, i] for i in range(pos.shape[1])])
         self.trails.set_color(self.colours)
-        self._fronts(k)
+        for j, c in enumerate(self.centres):
+            a, b = self.fa[k, j], self.fb[k, j]
+            if a <= 0:
+                self.fronts[j].set_data([], [])
+                continue
+            if "fire_centre_m" in tl:              # a wind-driven fire: moving and rotated
+                xy = front_point(*tl["fire_centre_m"][k][j], a, b, self.th, tl["fire_theta_rad"][k][j])
+            else:
+                xy = c[0] + a * np.cos(self.th), c[1] + b * np.sin(self.th)
+            self.fronts[j].set_data(*xy)
+            self.fronts[j].set_color("red" if tl["fire_area_m2"][k][j] > 0 else "grey")
         for r, _, _ in self.markers:
             sel = self.roles[k] == r
             self.dots[r].set_offsets(pos[k, sel] if sel.any() else np.empty((0, 2)))
@@ -127,21 +121,6 @@ class _Frame:
             f"{res.method} {res.swarm_sizes} seed {res.seed}   t = {t[k]:6.0f} s ({t[k] / 60:5.1f} min)\n"
             f"swarms searching {tl['searching'][k]} mitigating {tl['mitigating'][k]}   "
             f"fires detected {tl['fires_detected'][k]} remaining {tl['fires_remaining'][k]}")
-
-    def _fronts(self, k: int) -> None:
-        from vehicle_sim.world.ellipse import front_point
-        tl, th = self.tl, self.th
-        for j, c in enumerate(self.centres):
-            a, b = self.fa[k, j], self.fb[k, j]
-            if a > 0 and "fire_centre_m" in tl:   # a wind-driven fire: moving and rotated
-                x, y = front_point(*tl["fire_centre_m"][k][j], a, b, th, tl["fire_theta_rad"][k][j])
-                self.fronts[j].set_data(x, y)
-                self.fronts[j].set_color("red" if tl["fire_area_m2"][k][j] > 0 else "grey")
-            elif a > 0:
-                self.fronts[j].set_data(c[0] + a * np.cos(th), c[1] + b * np.sin(th))
-                self.fronts[j].set_color("red" if tl["fire_area_m2"][k][j] > 0 else "grey")
-            else:
-                self.fronts[j].set_data([], [])
 
 
 def _write_gif(frame: _Frame, idx: np.ndarray, out: Path, fps: float, dpi: int) -> tuple[Path, int]:

@@ -7,24 +7,10 @@ them once, by fitting the three rows of Table III whose methods the paper specif
 ambiguously, the random walks (Uniform-, Normal-, Levy-DFC: detection time, mission time and FER,
 nine numbers).  Everything else (MSCIDC, OMS-DFC, Table II) is then a **prediction**, never fitted.
 
-Protocol (docs/results.md, "Calibration"):
-
-* **Common random numbers.** Every trial flies runs r = 0..R-1 with the experiment's seeds
-  (``mission_seed(seed, r)``), so two trials differ only by their constants.
-* **Loss.** The mean over the nine cells of ln(ours / paper)², plus ``INCOMPLETE_PENALTY`` times
-  the fraction of missions that hit the time cap.  A capped mission counts at the cap in the
-  means (its detection and mission time are at least the cap: censored, never dropped), and the
-  penalty keeps a trial whose capped missions happen to pull a mean towards the paper's from
-  looking good: the paper's rows are means of finished missions.
-* **Optimizer.** optuna's TPE sampler, seeded; the study lives in a journal file in the output
-  directory.  The sampler is re-seeded before every trial from (seed, number of finished trials),
-  so each trial's constants are a function of the seed and the history only: an interrupted
-  calibration resumes (``--resume``), re-flies the trial it was in with the same constants, and
-  ends with exactly the trials of an uninterrupted run.  Trial 0 is the scenario's own values.
-* **Afterwards.** The near-best fits (the ``near_best`` lowest losses) predict MSCIDC's and
-  OMS-DFC's rows (and Table II's), with their spread across the fits; the best fit is re-flown at
-  ``remeasure_runs`` seeds beside its trial estimate; the fitted scenario and a report are
-  written.  Every mission of these steps is appended to a CSV as it finishes, so they resume too.
+The protocol (common random numbers, the loss with its penalty for capped missions, optuna's
+seeded TPE sampler re-seeded per trial so a resumed calibration ends with exactly the trials of an
+uninterrupted one, trial 0 the scenario's own values, the near-best fits' predictions, the best
+fit re-measured, every mission after the fit cached in a CSV): docs/results.md, "Calibration".
 """
 from __future__ import annotations
 
@@ -34,16 +20,19 @@ import json
 import math
 import os
 import re
-import sys
 import time
+import tomllib
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from mission.lab.experiment import PAPER_TABLE2, PAPER_TABLE3, mission_seed, progress_bar
+from mission.lab.experiment import (COLUMNS, METRICS, PAPER_TABLE2, PAPER_TABLE3, append_rows,
+                                   dash, mission_seed, progress_bar)
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario, ScenarioError, load_scenario
 
@@ -52,7 +41,6 @@ __all__ = ["WALK_METHODS", "CalibrationError", "Constant", "CONSTANTS", "DEFAULT
 
 WALK_METHODS = ("Uniform-DFC", "Normal-DFC", "Levy-DFC")    # the fitted rows of Table III
 PREDICTED_METHODS = ("MSCIDC", "OMS-DFC")                    # predicted, never fitted
-METRICS = ("detection_min", "mission_min", "fer")
 
 # A capped mission adds this much loss per unit fraction of capped missions: 10 % capped costs
 # as much as every one of the nine cells being off by a factor exp(sqrt(0.1)) = 1.37.
@@ -100,10 +88,7 @@ CONSTANTS: dict[str, Constant] = {c.name: c for c in (
 DEFAULT_FIT = ("quench.water_rate_kg_per_s", "sensors.sigma_m", "search.levy_step_m")
 
 
-# --------------------------------------------------------------------------------------------
-# the nine numbers and the loss
-# --------------------------------------------------------------------------------------------
-
+# -- the nine numbers and the loss ----------------------------------------------------------------
 def cells(rows: list[dict], cap_s: float) -> dict:
     """Per row label (the method; MSCIDC's other splits are "MSCIDC a-b-c"), the means of the fit (capped missions at the cap) and of the experiment
     (finished missions only), and the counts.  ``rows``: one dict per mission with method,
@@ -112,18 +97,16 @@ def cells(rows: list[dict], cap_s: float) -> dict:
     for m in sorted({r["label"] for r in rows}):
         sel = [r for r in rows if r["label"] == m]
         done = [r for r in sel if r["completed"]]
-        det = [(r["detection_time_s"] if r["detection_time_s"] is not None else cap_s) / 60 for r in sel]
-        mis = [(r["mission_time_s"] if r["completed"] else cap_s) / 60 for r in sel]
-        fer = [r["fer"] for r in sel]
-        out[m] = {
-            "detection_min": float(np.mean(det)), "mission_min": float(np.mean(mis)),
-            "fer": float(np.mean(fer)),
-            "completed_means": {
-                "detection_min": _mean([r["detection_time_s"] / 60 for r in done]),
-                "mission_min": _mean([r["mission_time_s"] / 60 for r in done]),
-                "fer": _mean([r["fer"] for r in done])},
-            "se": {"detection_min": _se(det), "mission_min": _se(mis), "fer": _se(fer)},
-            "runs": len(sel), "completed": len(done)}
+        fit = {"detection_min": [(r["detection_time_s"] if r["detection_time_s"] is not None
+                                  else cap_s) / 60 for r in sel],
+               "mission_min": [(r["mission_time_s"] if r["completed"] else cap_s) / 60
+                               for r in sel],
+               "fer": [r["fer"] for r in sel]}
+        out[m] = {**{k: float(np.mean(v)) for k, v in fit.items()},
+                  "completed_means": {k: _mean([r[col] / scale for r in done])
+                                      for k, (col, scale) in COLUMNS.items()},
+                  "se": {k: _se(v) for k, v in fit.items()},
+                  "runs": len(sel), "completed": len(done)}
     return out
 
 
@@ -150,10 +133,7 @@ def _se(xs):
     return float(np.std(xs, ddof=1) / math.sqrt(len(xs))) if len(xs) > 1 else 0.0
 
 
-# --------------------------------------------------------------------------------------------
-# flying missions
-# --------------------------------------------------------------------------------------------
-
+# -- flying missions ------------------------------------------------------------------------------
 @lru_cache(maxsize=4)
 def _base(path: str) -> Scenario:
     return load_scenario(path)
@@ -171,43 +151,50 @@ def _fly(job: tuple) -> dict:
     path, values, label, method, swarms, run, seed, cap = job
     r = run_mission(_scenario(path, dict(values)), method, list(swarms) if swarms else None,
                     seed, time_cap_s=cap)
-    return {"label": label, "method": method, "swarm_sizes": "-".join(map(str, r.swarm_sizes)), "run": run,
+    return {"label": label, "method": method, "swarm_sizes": dash(r.swarm_sizes), "run": run,
             "seed": seed, "completed": bool(r.completed), "detection_time_s": r.detection_time_s,
             "mission_time_s": r.mission_time_s, "fer": float(r.fer)}
 
 
-class _Flyer:
-    """Missions in this process (``workers <= 1``) or in one pool kept for the whole command
-    (the numba engines load once per worker).  Results come back in job order."""
-
-    def __init__(self, workers: int):
-        self.pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-
-    def fly(self, jobs: list[tuple]) -> list[dict]:
-        if self.pool is None:
-            return [_fly(j) for j in jobs]
-        return list(self.pool.map(_fly, jobs, chunksize=1))
-
-    def close(self):
-        if self.pool is not None:
-            self.pool.shutdown(cancel_futures=True)
+@contextmanager
+def _flyer(workers: int):
+    """``fly(jobs) -> rows`` in job order: in this process (``workers <= 1``) or on one pool kept
+    for the whole command (the numba engines load once per worker)."""
+    if workers <= 1:
+        yield lambda jobs: [_fly(j) for j in jobs]
+        return
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
+        yield lambda jobs: list(pool.map(_fly, jobs, chunksize=1))
+    finally:
+        pool.shutdown(cancel_futures=True)
 
 
-def _jobs(path, values, methods, swarms, runs, seed, cap, splits=()):
-    """Runs 0..runs-1 of every method (MSCIDC with the Table III split ``swarms``) and of MSCIDC
-    with every other split in ``splits``, all with the experiment's seeds."""
-    items = tuple(sorted(values.items()))
-    rows = [(m, tuple(swarms) if m == "MSCIDC" else None, m) for m in methods]
-    rows += [(f"MSCIDC {'-'.join(map(str, s))}", tuple(s), "MSCIDC") for s in splits
-             if list(s) != list(swarms)]
-    return [(path, items, label, m, sw, r, mission_seed(seed, r), cap)
-            for label, sw, m in rows for r in range(runs)]
+@dataclass
+class _Calibration:
+    """What every step of one calibration flies with: the pool, the output directory, the base
+    scenario, its Table III split, the seed and the time cap."""
+    fly: Callable
+    out: Path
+    scn: Scenario
+    seed: int
+    cap: float
+    progress: bool
+
+    def jobs(self, values: dict, methods, runs: int, splits=()) -> list[tuple]:
+        """Runs 0..runs-1 of every method (MSCIDC with the Table III split) and of MSCIDC with
+        every other split in ``splits``, all with the experiment's seeds."""
+        swarms = self.scn.section("fleet").int_list("table3_swarms")
+        items = tuple(sorted(values.items()))
+        rows = [(m, tuple(swarms) if m == "MSCIDC" else None, m) for m in methods]
+        rows += [(f"MSCIDC {dash(s)}", tuple(s), "MSCIDC") for s in splits
+                 if list(s) != list(swarms)]
+        return [(str(self.scn.path), items, label, m, sw, r, mission_seed(self.seed, r), self.cap)
+                for label, sw, m in rows for r in range(runs)]
 
 
-# --------------------------------------------------------------------------------------------
-# the calibration
-# --------------------------------------------------------------------------------------------
 
+# -- the calibration ------------------------------------------------------------------------------
 class CalibrationError(ValueError):
     """A calibration that cannot start or resume as asked; the message says why."""
 
@@ -223,8 +210,6 @@ def run_calibration(out_dir: str | Path, scenario_path: str | None = None, runs:
     """Fit ``fit`` to the three random-walk rows of Table III, then predict; returns the report
     dict (also written to DIR/report.json and DIR/report.md)."""
     import optuna
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
     t_start = time.perf_counter()
     out = Path(out_dir)
@@ -232,14 +217,12 @@ def run_calibration(out_dir: str | Path, scenario_path: str | None = None, runs:
     path = str(scn.path)
     consts = _constants(scn, fit, bounds or {})
     cap = float(time_cap_s) if time_cap_s is not None else scn.section("simulation").float("time_cap_s")
-    swarms = scn.section("fleet").int_list("table3_swarms")
     if runs < 2 or trials < 1:
         raise CalibrationError("calibrate: needs --runs >= 2 and --trials >= 1")
     # the scenario's text is part of the protocol: a resume on a changed model is refused
     digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
     protocol = {"scenario": path, "scenario_sha256": digest, "runs": runs, "seed": seed,
-                "time_cap_s": cap,
-                "fit": [c.name for c in consts],
+                "time_cap_s": cap, "fit": [c.name for c in consts],
                 "bounds": {c.name: [c.lo, c.hi] for c in consts},
                 "penalty": INCOMPLETE_PENALTY, "methods": list(WALK_METHODS)}
     journal = out / "study.journal"
@@ -248,30 +231,27 @@ def run_calibration(out_dir: str | Path, scenario_path: str | None = None, runs:
                                f"--resume to continue it or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(journal)))
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
     study = optuna.create_study(study_name="calibrate", storage=storage, direction="minimize",
                                 load_if_exists=True)
     if study.user_attrs.get("protocol") is None:
         study.set_user_attr("protocol", protocol)
-        study.enqueue_trial({c.name: _base_value(scn, c) for c in consts})
+        # trial 0: the scenario's own values, clipped into the bounds
+        study.enqueue_trial({c.name: min(max(scn.section(c.table).float(c.key), c.lo), c.hi)
+                             for c in consts})
     elif study.user_attrs["protocol"] != protocol:
         raise CalibrationError(f"{out}: the calibration there used {study.user_attrs['protocol']}; "
                                f"this one asks for {protocol}: resume with the same options")
     dists = {c.name: optuna.distributions.FloatDistribution(c.lo, c.hi, log=True) for c in consts}
-    flyer = _Flyer(workers or os.cpu_count() or 1)
-    try:
-        _fit(study, dists, flyer, path, swarms, runs, trials, seed, cap, near_best, progress)
+    with _flyer(workers or os.cpu_count() or 1) as fly:
+        cal = _Calibration(fly, out, scn, seed, cap, progress)
+        _fit(study, dists, cal, runs, trials, near_best)
         fits = _near_best(study, near_best)
         report = {"protocol": protocol, "trials": _trial_table(study), "pruned": _pruned_table(study),
                   "best": fits[0], "near_best": fits,
-                  "sensitivity": (_sensitivity(flyer, out, path, scn, runs, seed, cap, progress)
-                                  if sensitivity else None)}
-        report["predictions"] = _predictions(flyer, out, path, scn, fits, runs, seed, cap, False,
-                                             progress)
-        report["remeasure"] = _remeasure(flyer, out, path, scn, fits[0], remeasure_runs, seed,
-                                         cap, table2, progress)
-    finally:
-        flyer.close()
+                  "sensitivity": _sensitivity(cal, runs) if sensitivity else None,
+                  "predictions": _predictions(cal, fits, runs),
+                  "remeasure": _remeasure(cal, fits[0], remeasure_runs, table2)}
     report["wall_time_s"] = time.perf_counter() - t_start
     report["load_average"] = list(os.getloadavg())
     target = Path(scenario_out) if scenario_out else out / f"{Path(path).stem}_calibrated.toml"
@@ -306,11 +286,6 @@ def _constants(scn: Scenario, fit, bounds: dict) -> list[Constant]:
     return consts
 
 
-def _base_value(scn: Scenario, c: Constant) -> float:
-    """Trial 0's value: the scenario's own, clipped into the bounds."""
-    return min(max(scn.section(c.table).float(c.key), c.lo), c.hi)
-
-
 # Cheapest first: a trial is stopped early once it cannot enter the near-best set (below).
 FIT_ORDER = ("Levy-DFC", "Normal-DFC", "Uniform-DFC")
 
@@ -325,19 +300,16 @@ def lower_bound(cell: dict, runs: int, penalty: float = INCOMPLETE_PENALTY) -> f
     return terms / (3 * len(WALK_METHODS)) + penalty * capped / (runs * len(WALK_METHODS))
 
 
-def _fit(study, dists, flyer, path, swarms, runs, trials, seed, cap, near_best, progress):
+def _fit(study, dists, cal: _Calibration, runs, trials, near_best):
     """Ask, fly, tell until ``trials`` trials have finished.  A trial whose lower bound after
     one or two methods already reaches the ``near_best``-th best loss is pruned: it can be
     neither the best fit nor a near-best one, and the third method (the Uniform walk, whose
     capped missions are the slowest to fly) is saved."""
     import optuna
     from optuna.trial import TrialState
-    from tqdm import tqdm
     finished = lambda: study.get_trials(  # noqa: E731
         deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))
-    bar = tqdm(total=trials, initial=min(len(finished()), trials), unit="trial", desc="calibrate",
-               disable=not (progress and sys.stderr.isatty()), dynamic_ncols=True)
-    try:
+    with progress_bar(trials, "calibrate", cal.progress, min(len(finished()), trials), "trial") as bar:
         while len(finished()) < trials:
             stale = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
             if stale:                  # interrupted mid-trial: re-fly it with the same constants
@@ -346,15 +318,14 @@ def _fit(study, dists, flyer, path, swarms, runs, trials, seed, cap, near_best, 
                 # a fresh sampler per trial, seeded by (seed, trials done): resumable exactly
                 n_done = len(finished())
                 study.sampler = optuna.samplers.TPESampler(
-                    seed=int(np.random.SeedSequence([seed, n_done]).generate_state(1)[0]),
+                    seed=int(np.random.SeedSequence([cal.seed, n_done]).generate_state(1)[0]),
                     n_startup_trials=max(3, min(10, trials // 4)), multivariate=True)
                 trial = study.ask(dists)
             done = sorted(t.value for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
             bar_k = done[near_best - 1] if len(done) >= near_best else math.inf
             cell: dict = {}
             for step, m in enumerate(FIT_ORDER):
-                rows = flyer.fly(_jobs(path, trial.params, (m,), swarms, runs, seed, cap))
-                cell.update(cells(rows, cap))
+                cell.update(cells(cal.fly(cal.jobs(trial.params, (m,), runs)), cal.cap))
                 bound = lower_bound(cell, runs)
                 if step < len(FIT_ORDER) - 1 and bound >= bar_k:
                     break
@@ -366,8 +337,6 @@ def _fit(study, dists, flyer, path, swarms, runs, trials, seed, cap, near_best, 
                 study.tell(trial, loss(cell))
             bar.update(1)
             bar.set_postfix(best=f"{study.best_value:.4f}")
-    finally:
-        bar.close()
 
 
 def _trial_table(study) -> list[dict]:
@@ -388,38 +357,30 @@ def _near_best(study, k: int) -> list[dict]:
     return ranked[:max(1, k)]
 
 
-# --------------------------------------------------------------------------------------------
-# after the fit: sensitivity, predictions, re-measurement (each mission cached in a CSV)
-# --------------------------------------------------------------------------------------------
-
+# -- after the fit: sensitivity, predictions, re-measurement (each mission cached in a CSV) -------
 _CACHE_FIELDS = ["tag", "label", "method", "swarm_sizes", "run", "seed", "completed",
                  "detection_time_s", "mission_time_s", "fer"]
 
 
-def _cached(flyer: _Flyer, csv_path: Path, tag: str, jobs: list[tuple], bar=None) -> list[dict]:
-    """Fly ``jobs`` not yet in ``csv_path`` (rows keyed by tag, label, run), append them as they
-    finish, and return every job's row in job order."""
+def _cached(cal: _Calibration, name: str, tag: str, jobs: list[tuple], bar) -> list[dict]:
+    """Fly ``jobs`` not yet in ``cal.out / name`` (rows keyed by tag, label, run), append them as
+    they finish, and return every job's row in job order."""
+    csv_path = cal.out / name
     have = {}
     if csv_path.exists():
         with csv_path.open(newline="") as fh:
             for r in csv.DictReader(fh):
                 have[(r["tag"], r["label"], int(r["run"]))] = _parse_row(r)
     todo = [j for j in jobs if (tag, j[2], j[5]) not in have]
-    new = not csv_path.exists()
-    with csv_path.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=_CACHE_FIELDS)
-        if new:
-            w.writeheader()
-        for start in range(0, len(todo), 64):        # append in chunks: an interruption loses little
-            for row in flyer.fly(todo[start:start + 64]):
+
+    def flown():
+        for start in range(0, len(todo), 64):        # fly in chunks: an interruption loses little
+            for row in cal.fly(todo[start:start + 64]):
                 have[(tag, row["label"], row["run"])] = row
-                w.writerow({"tag": tag, **{k: ("" if row[k] is None else row[k])
-                                           for k in _CACHE_FIELDS[1:]}})
-            fh.flush()
-            if bar is not None:
-                bar.update(len(todo[start:start + 64]))
-    if bar is not None:
-        bar.update(len(jobs) - len(todo))
+                yield dict(row, tag=tag)              # None written empty
+            bar.update(len(todo[start:start + 64]))
+    append_rows(csv_path, _CACHE_FIELDS, flown())
+    bar.update(len(jobs) - len(todo))
     return [have[(tag, j[2], j[5])] for j in jobs]
 
 
@@ -436,40 +397,36 @@ def _parse_row(r: dict) -> dict:
 NOT_SEEN_BY_WALKS = ("sensors.temperature_decay_length_m", "search.xi_k")
 
 
-def _sensitivity(flyer, out, path, scn, runs, seed, cap, progress) -> dict:
-    swarms = scn.section("fleet").int_list("table3_swarms")
+def _sensitivity(cal: _Calibration, runs: int) -> dict:
+    data = cal.scn.data
     points = [("base", {})]
     for name, c in CONSTANTS.items():
-        if c.key in scn.data.get(c.table, {}):
+        if c.key in data.get(c.table, {}):
             points += [(f"{name}={c.lo:g}", {name: c.lo}), (f"{name}={c.hi:g}", {name: c.hi})]
     for name in NOT_SEEN_BY_WALKS:
         table, key = name.split(".", 1)
-        if key in scn.data.get(table, {}):
-            v = 2 * float(scn.data[table][key])
+        if key in data.get(table, {}):
+            v = 2 * float(data[table][key])
             points.append((f"{name}={v:g}", {name: v}))
-    bar = progress_bar(len(points) * runs * len(WALK_METHODS), "sensitivity", progress)
     res = {}
-    for tag, values in points:
-        rows = _cached(flyer, out / "sensitivity.csv", tag, _jobs(path, values, WALK_METHODS, swarms,
-                                                                   runs, seed, cap), bar)
-        cell = cells(rows, cap)
-        res[tag] = {"values": values, "cells": cell, "loss": loss(cell)}
-    bar.close()
+    with progress_bar(len(points) * runs * len(WALK_METHODS), "sensitivity", cal.progress) as bar:
+        for tag, values in points:
+            cell = cells(_cached(cal, "sensitivity.csv", tag, cal.jobs(values, WALK_METHODS, runs),
+                                 bar), cal.cap)
+            res[tag] = {"values": values, "cells": cell, "loss": loss(cell)}
     return res
 
 
-def _predictions(flyer, out, path, scn, fits, runs, seed, cap, table2, progress) -> dict:
-    fleet = scn.section("fleet")
-    swarms = fleet.int_list("table3_swarms")
-    splits = fleet.int_lists("table2_swarms") if table2 else []
+def _predictions(cal: _Calibration, fits: list[dict], runs: int) -> dict:
+    """Table III's rows never fitted (MSCIDC, OMS-DFC), per near-best fit, and their spread."""
     per_fit = []
-    n = len(_jobs(path, {}, PREDICTED_METHODS, swarms, runs, seed, cap, splits))
-    bar = progress_bar(n * len(fits), "predictions", progress)
-    for f in fits:
-        rows = _cached(flyer, out / "predictions.csv", f"trial {f['number']}",
-                       _jobs(path, f["params"], PREDICTED_METHODS, swarms, runs, seed, cap, splits), bar)
-        per_fit.append({"number": f["number"], "params": f["params"], "cells": cells(rows, cap)})
-    bar.close()
+    with progress_bar(len(cal.jobs({}, PREDICTED_METHODS, runs)) * len(fits), "predictions",
+                      cal.progress) as bar:
+        for f in fits:
+            rows = _cached(cal, "predictions.csv", f"trial {f['number']}",
+                           cal.jobs(f["params"], PREDICTED_METHODS, runs), bar)
+            per_fit.append({"number": f["number"], "params": f["params"],
+                            "cells": cells(rows, cal.cap)})
     spread = {}
     for label in per_fit[0]["cells"]:
         spread[label] = {}
@@ -481,25 +438,17 @@ def _predictions(flyer, out, path, scn, fits, runs, seed, cap, table2, progress)
     return {"runs": runs, "per_fit": per_fit, "spread": spread}
 
 
-def _remeasure(flyer, out, path, scn, best, runs, seed, cap, table2, progress) -> dict | None:
+def _remeasure(cal: _Calibration, best: dict, runs: int, table2: bool) -> dict | None:
     if runs < 2:
         return None
-    fleet = scn.section("fleet")
-    swarms = fleet.int_list("table3_swarms")
-    splits = fleet.int_lists("table2_swarms") if table2 else []
-    jobs = _jobs(path, best["params"], WALK_METHODS + PREDICTED_METHODS, swarms, runs, seed, cap,
-                 splits)
-    bar = progress_bar(len(jobs), "re-measure", progress)
-    rows = _cached(flyer, out / "remeasure.csv", f"trial {best['number']}", jobs, bar)
-    bar.close()
-    cell = cells(rows, cap)
+    splits = cal.scn.section("fleet").int_lists("table2_swarms") if table2 else []
+    jobs = cal.jobs(best["params"], WALK_METHODS + PREDICTED_METHODS, runs, splits)
+    with progress_bar(len(jobs), "re-measure", cal.progress) as bar:
+        cell = cells(_cached(cal, "remeasure.csv", f"trial {best['number']}", jobs, bar), cal.cap)
     return {"runs": runs, "number": best["number"], "cells": cell, "loss": loss(cell)}
 
 
-# --------------------------------------------------------------------------------------------
-# outputs: the fitted scenario and the report
-# --------------------------------------------------------------------------------------------
-
+# -- outputs: the fitted scenario and the report --------------------------------------------------
 def calibrated_toml(text: str, best: dict, consts: list[Constant], report: dict) -> str:
     """The base scenario's text with each fitted value replaced in place (its line keeps its
     comment, with the calibration's note in front) and the scenario renamed."""
@@ -509,7 +458,8 @@ def calibrated_toml(text: str, best: dict, consts: list[Constant], report: dict)
         lines = _replace(lines, c.table, c.key, repr(float(best["params"][c.name])),
                          f"calibrated ({c.symbol}, bounds [{lo:g}, {hi:g}]; swarmfire "
                          f"calibrate, see docs/parameters.md and results.md); was")
-    lines = _replace(lines, "scenario", "name", '"' + _stem_name(text) + '_calibrated"', None)
+    name = tomllib.loads(text).get("scenario", {}).get("name", "scenario")
+    lines = _replace(lines, "scenario", "name", f'"{name}_calibrated"', None)
     p = report["protocol"]
     head = [f"# Calibrated by `swarmfire calibrate` (docs/results.md, \"Calibration\"): "
             f"{', '.join(c.name for c in consts)} fitted",
@@ -518,11 +468,6 @@ def calibrated_toml(text: str, best: dict, consts: list[Constant], report: dict)
             f"# best loss {best['loss']:.4f} (trial {best['number']}). Every other value is the base "
             f"scenario's ({Path(p['scenario']).name})."]
     return "\n".join(head + lines) + "\n"
-
-
-def _stem_name(text: str) -> str:
-    import tomllib
-    return tomllib.loads(text).get("scenario", {}).get("name", "scenario")
 
 
 def _replace(lines: list[str], table: str, key: str, value: str, note: str | None) -> list[str]:
@@ -573,12 +518,12 @@ def format_report(rep: dict) -> str:
           "|---|---|---|---|---|"]
     re_ = rep.get("remeasure")
     for m in WALK_METHODS:
-        c, pp = best["cells"][m], PAPER_TABLE3[m]
-        L.append(f"| {m} ({p['runs']} runs) | {_f(c['detection_min'])} / {pp[0]} | {_f(c['mission_min'])} / "
-                 f"{pp[1]} | {_f(c['fer'], 3)} / {pp[2]} | {c['completed']}/{c['runs']} |")
+        pp = PAPER_TABLE3[m]
+        rows = [(p["runs"], best["cells"][m])]
         if re_:
-            c = re_["cells"][m]
-            L.append(f"| {m} ({re_['runs']} runs) | {_f(c['detection_min'])} / {pp[0]} | "
+            rows.append((re_["runs"], re_["cells"][m]))
+        for runs, c in rows:
+            L.append(f"| {m} ({runs} runs) | {_f(c['detection_min'])} / {pp[0]} | "
                      f"{_f(c['mission_min'])} / {pp[1]} | {_f(c['fer'], 3)} / {pp[2]} | "
                      f"{c['completed']}/{c['runs']} |")
     if re_:
@@ -590,13 +535,10 @@ def format_report(rep: dict) -> str:
     return "\n".join(L) + "\n"
 
 
-
-
 def _near_best_md(rep: dict) -> list[str]:
     """The near-best fits and how many trials came within 10 % of the best."""
     p, best = rep["protocol"], rep["best"]
-    L: list[str] = []
-    L += ["", f"## Near-best fits (the {len(rep['near_best'])} lowest losses)", "",
+    L = ["", f"## Near-best fits (the {len(rep['near_best'])} lowest losses)", "",
           "| trial | loss | " + " | ".join(p["fit"]) + " |", "|---|---|" + "---|" * len(p["fit"])]
     for f in rep["near_best"]:
         L.append(f"| {f['number']} | {f['loss']:.4f} | " +
@@ -610,16 +552,12 @@ def _near_best_md(rep: dict) -> list[str]:
 
 def _predictions_md(rep: dict) -> list[str]:
     """The rows never fitted, per near-best fit, and their spread across fits."""
-    L: list[str] = []
     pr = rep["predictions"]
-    L += ["", f"## Predictions (never fitted): {pr['runs']} runs per near-best fit, means over finished missions",
-          "", "| row | trial | detection (min) | mission (min) | FER | done |", "|---|---|---|---|---|---|"]
+    L = ["", f"## Predictions (never fitted): {pr['runs']} runs per near-best fit, means over "
+         "finished missions", "", "| row | trial | detection (min) | mission (min) | FER | done |", "|---|---|---|---|---|---|"]
     for label in pr["spread"]:
         for pf in pr["per_fit"]:
-            c = pf["cells"][label]
-            cm = c["completed_means"]
-            L.append(f"| {label} | {pf['number']} | {_f(cm['detection_min'])} | {_f(cm['mission_min'])} | "
-                     f"{_f(cm['fer'], 3)} | {c['completed']}/{c['runs']} |")
+            L.append(f"| {label} | {pf['number']} | {_means_md(pf['cells'][label])} |")
         s = pr["spread"][label]
         paper = _paper_row(label)
         L.append(f"| **{label} across fits** | min-max | " + " | ".join(
@@ -633,16 +571,15 @@ def _predictions_md(rep: dict) -> list[str]:
 def _remeasured_md(rep: dict) -> list[str]:
     """Every row of the best fit re-measured at more runs (none without)."""
     re_ = rep.get("remeasure")
-    L: list[str] = []
     if not re_:
-        return L
-    L += ["", f"## Best fit re-measured at {re_['runs']} runs (all rows; means over finished "
+        return []
+    L = ["", f"## Best fit re-measured at {re_['runs']} runs (all rows; means over finished "
               f"missions, as `swarmfire experiment` reports them)", "",
           "| row | detection (min) | mission (min) | FER | done | paper |", "|---|---|---|---|---|---|"]
     for label, c in re_["cells"].items():
-        cm = c["completed_means"]
-        L.append(f"| {label} | {_f(cm['detection_min'])} | {_f(cm['mission_min'])} | "
-                 f"{_f(cm['fer'], 3)} | {c['completed']}/{c['runs']} | {_paper_txt(label)} |")
+        paper = _paper_row(label)
+        paper = "-" if paper is None else f"{paper[0]} / {paper[1]} / {paper[2]}"
+        L.append(f"| {label} | {_means_md(c)} | {paper} |")
     ms, oms = re_["cells"].get("MSCIDC"), re_["cells"].get("OMS-DFC")
     if ms and oms:
         red = {k: (1 - ms["completed_means"][k] / oms["completed_means"][k]) * 100
@@ -656,11 +593,10 @@ def _remeasured_md(rep: dict) -> list[str]:
 def _sensitivity_md(rep: dict) -> list[str]:
     """The one-at-a-time sensitivity table (none without)."""
     p = rep["protocol"]
-    L: list[str] = []
     if not rep.get("sensitivity"):
-        return L
-    L += ["", f"## Sensitivity, one at a time ({p['runs']} runs, the fit's seeds; capped missions at the cap)",
-          "", "| setting | " + " | ".join(f"{m.split('-')[0]} det / mis / FER" for m in WALK_METHODS) +
+        return []
+    L = ["", f"## Sensitivity, one at a time ({p['runs']} runs, the fit's seeds; capped missions "
+         "at the cap)", "", "| setting | " + " | ".join(f"{m.split('-')[0]} det / mis / FER" for m in WALK_METHODS) +
           " | loss |", "|---|" + "---|" * (len(WALK_METHODS) + 1)]
     for tag, s in rep["sensitivity"].items():
         L.append(f"| {tag} | " + " | ".join(
@@ -670,9 +606,11 @@ def _sensitivity_md(rep: dict) -> list[str]:
     return L
 
 
-def _paper_txt(label: str) -> str:
-    p = _paper_row(label)
-    return "-" if p is None else f"{p[0]} / {p[1]} / {p[2]}"
+def _means_md(c: dict) -> str:
+    """A cell's means over finished missions and its count, as table columns."""
+    cm = c["completed_means"]
+    return (f"{_f(cm['detection_min'])} | {_f(cm['mission_min'])} | {_f(cm['fer'], 3)} | "
+            f"{c['completed']}/{c['runs']}")
 
 
 def _paper_row(label: str):

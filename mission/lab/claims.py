@@ -11,6 +11,7 @@ bootstrap has its own seeded stream, so the page is the same on every run of the
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.lab.experiment import read_runs
+from mission.lab.experiment import PAPER_METHODS as METHODS, dash, read_runs
 from mission.lab.verdicts import (ABOUT_POINTS, FAILS, HOLDS, LEVEL, N_BOOT, RULES, Part, above,
                                   below, bootstrap, every, majority, supported, verdict, within,
                                   z_score)
@@ -30,7 +31,6 @@ __all__ = ["Claim", "Flight", "fly", "Reading", "measure_reading", "CLAIMS", "re
 
 REPULSION_OFF = {"merging": {"repulsion": "off"}}
 MERGING_OFF = {"merging": {"delta_s": 1}}       # eq 22's N_qs < delta_s never true
-METHODS = ("Uniform-DFC", "Normal-DFC", "Levy-DFC", "OMS-DFC", "MSCIDC")
 
 
 # -- the measurements -----------------------------------------------------------------------------
@@ -121,20 +121,11 @@ class Reading:
                 if int(row["completed"])}
 
 
-def _index(rows: list[dict]) -> dict:
-    out: dict = {}
-    for r in rows:
-        out.setdefault((r["method"], r["swarm_sizes"]), {})[int(r["run"])] = r
-    return out
-
-
 def _same(row: dict, f: Flight) -> bool:
     """A re-flown mission equal to its runs.csv row (the CSV keeps repr(float): exact)."""
-    det = float(row["detection_time_s"]) if row["detection_time_s"] else math.nan
-    mis = float(row["mission_time_s"]) if row["mission_time_s"] else math.nan
+    times = [float(row[k]) if row[k] else math.nan for k in ("detection_time_s", "mission_time_s")]
     return (bool(int(row["completed"])) == f.completed and float(row["fer"]) == f.fer
-            and (det == f.detection_s or math.isnan(det) and math.isnan(f.detection_s))
-            and (mis == f.mission_s or math.isnan(mis) and math.isnan(f.mission_s)))
+            and np.array_equal(times, [f.detection_s, f.mission_s], equal_nan=True))
 
 
 def _merged(flights: list[Flight], no_merging: list[Flight]) -> None:
@@ -160,11 +151,12 @@ def measure_reading(runs_csv: str | Path, scenario_path: str | None = None,
     if not rows:
         raise ValueError(f"{runs_csv}: no missions (expected a swarmfire experiment's runs.csv)")
     fleet = scn.section("fleet")
-    splits = sorted(("-".join(map(str, s)) for s in fleet.int_lists("table2_swarms")),
-                    key=lambda s: len(s.split("-")))
+    splits = sorted(map(dash, fleet.int_lists("table2_swarms")), key=_nsw)
     t3_list = fleet.int_list("table3_swarms")
-    t3 = "-".join(map(str, t3_list))
-    index = _index(rows)
+    t3 = dash(t3_list)
+    index: dict = {}                 # (method, split) -> {run: row}
+    for r in rows:
+        index.setdefault((r["method"], r["swarm_sizes"]), {})[int(r["run"])] = r
     if not index.get(("MSCIDC", t3)):
         raise ValueError(f"{runs_csv}: no MSCIDC missions with the Table III split {t3} "
                          f"(is {scn.path} the scenario these runs flew?)")
@@ -176,14 +168,11 @@ def measure_reading(runs_csv: str | Path, scenario_path: str | None = None,
                  quench_slopes(scn))
     rd.refly_matched = sum(_same(index[("MSCIDC", t3)][f.run], f) for f in rd.flights)
     _merged(rd.flights, rd.no_merging)
-    rd.claims = [claim(rd, _rng(i)) for i, claim in enumerate(CLAIMS)]
+    # claim i's own bootstrap stream: adding a claim never moves another's interval
+    rd.claims = [claim(rd, np.random.default_rng(np.random.SeedSequence([20, i])))
+                 for i, claim in enumerate(CLAIMS)]
     rd.seconds = time.perf_counter() - t0
     return rd
-
-
-def _rng(i: int) -> np.random.Generator:
-    """Claim i's own bootstrap stream: adding a claim never moves another's interval."""
-    return np.random.default_rng(np.random.SeedSequence([20, i]))
 
 
 # -- the claims -----------------------------------------------------------------------------------
@@ -216,8 +205,9 @@ def _diff(a: dict, b: dict, rng) -> tuple:
     return bootstrap(lambda x, y: x.mean(-1) - y.mean(-1), _paired(a, b), rng)
 
 
-def _mean(c: dict) -> float:
-    return float(np.mean(list(c.values()))) if c else math.nan
+def _mean(xs: dict | list) -> float:
+    xs = list(xs.values()) if isinstance(xs, dict) else xs      # a {run: value} cell, or values
+    return float(np.mean(xs)) if xs else math.nan
 
 
 def _nsw(split: str) -> int:
@@ -307,23 +297,17 @@ def claim_t2_best(rd: Reading, rng) -> Claim:
 
 
 # The 7-swarm missions, re-flown
-def _done(flights: list[Flight]) -> list[Flight]:
-    return [f for f in flights if f.completed]
-
-
 def claim_t80(rd: Reading, rng) -> Claim:
-    done = _done(rd.flights)
-    ci = bootstrap(lambda a, b: 100 * a.mean(-1) / b.mean(-1),
-                   [[f.t80_s for f in done], [f.mission_s for f in done]], rng)
-    t80 = np.mean([f.t80_s for f in done]) / 60 if done else math.nan
-    mis = np.mean([f.mission_s for f in done]) / 60 if done else math.nan
+    done = [f for f in rd.flights if f.completed]
+    t80, mis = [f.t80_s for f in done], [f.mission_s for f in done]
+    ci = bootstrap(lambda a, b: 100 * a.mean(-1) / b.mean(-1), [t80, mis], rng)
     return Claim("t80", "80 % of the fires detected within 15 % of the mission",
                  "The 80% of total fire locations are detected in 15% of the total mission "
                  "duration for 7 swarm case.", "Sec. V, after Table II",
                  f"mean time of the 4th of 5 detections over mean mission time, MSCIDC "
                  f"{rd.t3} re-flown ({len(done)} completed missions)",
                  [below("4th detection / mission time", ci, 15.0, "%")],
-                 f"{_fmt(t80, 1)} of {_fmt(mis, 1)} min = {_pct(ci)}")
+                 f"{_fmt(_mean(t80) / 60, 1)} of {_fmt(_mean(mis) / 60, 1)} min = {_pct(ci)}")
 
 
 def claim_search_share(rd: Reading, rng) -> Claim:
@@ -335,8 +319,7 @@ def claim_search_share(rd: Reading, rng) -> Claim:
                  "Sec. V, Fig 10", "swarm-seconds searching (S_s) over all swarm-seconds "
                  f"(S_s + S_q) to each mission's end, sampled every 1 s, MSCIDC {rd.t3} re-flown "
                  f"({len(fl)} missions)",
-                 [_about_pct("share of swarm-time searching", ci, 50)],
-                 _pct(ci))
+                 [_about_pct("share of swarm-time searching", ci, 50)], _pct(ci))
 
 
 def claim_detection_share(rd: Reading, rng) -> Claim:
@@ -446,8 +429,7 @@ def claim_reduction_fer(rd: Reading, rng) -> Claim:
                  "1 - mean FER (MSCIDC) / mean FER (OMS-DFC), paired runs (runs.csv); the FER is "
                  "the area burnt after the start over the initial area, the same fires for both "
                  "(the paper's Table III gives 63.8 %)",
-                 [_about_pct("reduction of the mean FER", ci, 65)],
-                 _pct(ci))
+                 [_about_pct("reduction of the mean FER", ci, 65)], _pct(ci))
 
 
 def claim_reduction_mission(rd: Reading, rng) -> Claim:
@@ -457,8 +439,7 @@ def claim_reduction_mission(rd: Reading, rng) -> Claim:
                  "60% reduction in total mission time.", "Abstract, Sec. I, Sec. V",
                  "1 - mean mission time (MSCIDC) / mean (OMS-DFC), paired runs (runs.csv; the "
                  "paper's Table III gives 60.3 %)",
-                 [_about_pct("reduction of the mean mission time", ci, 60)],
-                 _pct(ci))
+                 [_about_pct("reduction of the mean mission time", ci, 60)], _pct(ci))
 
 
 def claim_reduction_detection(rd: Reading, rng) -> Claim:
@@ -468,8 +449,7 @@ def claim_reduction_detection(rd: Reading, rng) -> Claim:
                  "detection time and 60% mission time than the OMS method.", "Sec. VI",
                  "1 - mean detection time (MSCIDC) / mean (OMS-DFC), paired runs (runs.csv; the "
                  "paper's Table III gives 54.2 %)",
-                 [above("reduction of the mean detection time", ci, 55.0, "%")],
-                 _pct(ci))
+                 [above("reduction of the mean detection time", ci, 55.0, "%")], _pct(ci))
 
 
 def _iqr(x: np.ndarray) -> np.ndarray:
@@ -550,13 +530,9 @@ def claim_repulsion(rd: Reading, rng) -> Claim:
                  f"{_fmt(parts[1].estimate)} min")
 
 
-def _largest_fire(rd: Reading) -> int:
-    scn = load_scenario(rd.scenario_path)
-    return int(np.argmax(scn.fire_a0 * scn.fire_b0))
-
-
 def claim_merging(rd: Reading, rng) -> Claim:
-    j = _largest_fire(rd)
+    scn = load_scenario(rd.scenario_path)
+    j = int(np.argmax(scn.fire_a0 * scn.fire_b0))            # the largest fire
     total = lambda f: float(np.sum(f.quench_s())) / 60        # noqa: E731
     largest = lambda f: float(f.quench_s()[j]) / 60           # noqa: E731
     parts = [above("merging off minus on: total quench time (sum over fires)",
@@ -611,7 +587,7 @@ CLAIMS = (claim_t2_detection, claim_t2_fer, claim_t2_mission, claim_t2_best, cla
 
 # -- the page -------------------------------------------------------------------------------------
 def reading_dict(rd: Reading) -> dict:
-    return {"name": rd.name, "scenario": rd.scenario_path, "runs_csv": rd.runs_csv,
+    return {"name": rd.name, "scenario": _rel(rd.scenario_path), "runs_csv": _rel(rd.runs_csv),
             "missions": sum(len(c) for c in rd.rows.values()), "reflown": len(rd.flights),
             "reflown_matching_runs_csv": rd.refly_matched, "seconds": rd.seconds,
             "claims": [c.to_dict() for c in rd.claims]}
@@ -665,11 +641,9 @@ def _claim_section(i: int, c: dict, readings: list[dict], names: list[str]) -> l
            f"Measured: {c['measure']}.", "",
            "| part | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for k, p in enumerate(c["parts"]):
-        cells = []
-        for r in readings:
-            q = r["claims"][i]["parts"][k]
-            note = f"; {q['note']}" if q["note"] else ""
-            cells.append(f"{_part_text(q)} *{q['outcome']}*{note}")
+        qs = [r["claims"][i]["parts"][k] for r in readings]
+        cells = [f"{_part_text(q)} *{q['outcome']}*" + (f"; {q['note']}" if q["note"] else "")
+                 for q in qs]
         out.append(f"| {p['label']} | " + " | ".join(cells) + " |")
     out.append("| **verdict** | " + " | ".join(f"**{r['claims'][i]['verdict']}**" for r in readings)
                + " |")
@@ -686,7 +660,6 @@ def _rel(path: str) -> str:
 
 def scenario_of(runs_csv: str | Path) -> str | None:
     """The scenario an experiment flew, from the summary.json beside its runs.csv (None if none)."""
-    import json
     summary = Path(runs_csv).parent / "summary.json"
     if not summary.exists():
         return None
@@ -697,7 +670,6 @@ def run_claims(pairs: list[tuple[str, str | None]], out_md: str | Path | None = 
                out_json: str | Path | None = None, progress=None) -> list[dict]:
     """Judge every claim on each (runs.csv, scenario) pair (scenario None: the one summary.json
     beside runs.csv names, else the paper's); write the page and its JSON."""
-    import json
     readings = []
     for runs_csv, scenario in pairs:
         rd = measure_reading(runs_csv, scenario or scenario_of(runs_csv))
@@ -708,8 +680,6 @@ def run_claims(pairs: list[tuple[str, str | None]], out_md: str | Path | None = 
                          f"missions equal their {runs_csv} rows: the runs flew another scenario "
                          "or another version of the code")
         readings.append(reading_dict(rd))
-    for r in readings:
-        r["runs_csv"], r["scenario"] = _rel(r["runs_csv"]), _rel(r["scenario"])
     if out_md is not None:
         Path(out_md).parent.mkdir(parents=True, exist_ok=True)
         Path(out_md).write_text(render_markdown(readings, _cmd(readings, out_md)), encoding="utf-8")

@@ -35,7 +35,7 @@ from vehicle_sim.scenario import Scenario, load_scenario
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "Job", "plan_jobs", "run_experiment", "summarise",
            "format_tables", "fleet_titles", "shows_paper", "mission_seed", "CSV_FIELDS",
-           "progress_bar", "fly_all", "write_csv"]
+           "progress_bar", "fly_all", "write_csv", "table3_methods", "opt_repr", "dash"]
 
 # The paper's values: (mean detection time [min], mean mission time [min], mean FER)
 PAPER_TABLE2 = {"3": (41.82, 107.01, 1.029), "5": (31.03, 81.19, 0.642),
@@ -44,6 +44,11 @@ PAPER_TABLE3 = {"Uniform-DFC": (66.10, 217.47, 1.808), "Normal-DFC": (56.63, 192
                 "Levy-DFC": (52.59, 184.14, 1.398), "OMS-DFC": (52.63, 180.11, 1.319),
                 "MSCIDC": (24.13, 71.56, 0.477)}
 METRICS = ("detection_min", "mission_min", "fer")
+PAPER_METHODS = tuple(PAPER_TABLE3)         # Table III's rows in the paper's order
+METRIC_TITLES = {"detection_min": "detection (min)", "mission_min": "mission (min)", "fer": "FER"}
+# each metric's runs.csv column and its unit's divisor (times in minutes)
+COLUMNS = {"detection_min": ("detection_time_s", 60.0), "mission_min": ("mission_time_s", 60.0),
+           "fer": ("fer", 1.0)}
 
 # resource counts per mission (issue 14; 0 in scenarios without [water] / [battery]): refills
 # at a water source, battery swaps at a base, vehicles the autopilot's failsafe took out
@@ -56,15 +61,29 @@ CSV_FIELDS = (["table", "method", "swarm_sizes", "run", "seed", "completed", "de
               + RESOURCE_FIELDS + REPULSION_FIELDS)
 # runs files written before the DFC rules' buffer time, then the resource counts, then the
 # repulsion counts were recorded (read, never resumed into)
-_OLD_CSV_FIELDS = CSV_FIELDS[:-7]
-_OLD_CSV_FIELDS_2 = CSV_FIELDS[:-6]
-_OLD_CSV_FIELDS_3 = CSV_FIELDS[:-3]
+_READABLE = [set(CSV_FIELDS[:n]) for n in (len(CSV_FIELDS), -7, -6, -3)]
 FAILURE_FIELDS = ["table", "method", "swarm_sizes", "run", "seed", "error"]
 
 
 def mission_seed(experiment_seed: int, run: int) -> int:
     """The seed of run ``run``: a 32-bit draw from SeedSequence([experiment_seed, run])."""
     return int(np.random.SeedSequence([int(experiment_seed), int(run)]).generate_state(1)[0])
+
+
+def dash(sizes) -> str:
+    """Swarm sizes as runs.csv names them: ``3-2-2``."""
+    return "-".join(map(str, sizes))
+
+
+def opt_repr(x) -> str:
+    """A value as runs.csv keeps it: repr (exact for a float), empty for None."""
+    return "" if x is None else repr(x)
+
+
+def table3_methods(rows: list[dict]) -> tuple[str, ...]:
+    """Table III's methods: the paper's five, then the plug-ins of ``rows`` in the order flown."""
+    return PAPER_METHODS + tuple(dict.fromkeys(r["method"] for r in rows if r["table"] == "table3"
+                                               and r["method"] not in PAPER_METHODS))
 
 
 @dataclass(frozen=True)
@@ -77,7 +96,7 @@ class Job:
 
     @property
     def key(self) -> tuple:
-        return (self.table, self.method, "-".join(map(str, self.swarm_sizes)), self.run)
+        return (self.table, self.method, dash(self.swarm_sizes), self.run)
 
 
 def plan_jobs(scenario: Scenario, runs: int, seed: int, methods=METHODS) -> list[Job]:
@@ -121,29 +140,19 @@ def _run_job_text(args) -> dict:
 
 def _job_row(scn: Scenario, job: Job) -> dict:
     """The job's runs.csv row, or (its planner failed the seam's check) a failures.csv row."""
+    row = {"table": job.table, "method": job.method, "swarm_sizes": dash(job.swarm_sizes),
+           "run": job.run, "seed": job.seed}
     try:
         res = run_mission(scn, job.method, list(job.swarm_sizes), job.seed)
     except PlannerError as exc:
-        return {"table": job.table, "method": job.method,
-                "swarm_sizes": "-".join(map(str, job.swarm_sizes)), "run": job.run,
-                "seed": job.seed, "error": str(exc)}
-    return {
-        "table": job.table, "method": job.method,
-        "swarm_sizes": "-".join(map(str, job.swarm_sizes)), "run": job.run, "seed": job.seed,
-        "completed": int(res.completed),
-        "detection_time_s": "" if res.detection_time_s is None else repr(res.detection_time_s),
-        "mission_time_s": "" if res.mission_time_s is None else repr(res.mission_time_s),
-        "fer": repr(res.fer), "burnt_area_m2": repr(res.burnt_area_m2),
-        "sim_time_s": repr(res.sim_time_s), "dfc_buffer_s": repr(res.dfc_buffer_s),
-        **{f: str(_total(getattr(res, f, 0))) for f in RESOURCE_FIELDS},
-        **{f: "" if getattr(res, f, None) is None else repr(getattr(res, f))
-           for f in REPULSION_FIELDS},
-    }
+        return dict(row, error=str(exc))
+    return dict(row, completed=int(res.completed),
+                **{f: opt_repr(getattr(res, f)) for f in CSV_FIELDS[6:12] + REPULSION_FIELDS},
+                **{f: str(getattr(res, f)) for f in RESOURCE_FIELDS})
 
 
-def _total(x) -> int:
-    """A MissionResult resource count: a total, or per vehicle (summed)."""
-    return int(np.sum(x)) if x is not None else 0
+def _key(row: dict) -> tuple:
+    return (row["table"], row["method"], row["swarm_sizes"], int(row["run"]))
 
 
 def read_runs(path: Path) -> list[dict]:
@@ -151,17 +160,9 @@ def read_runs(path: Path) -> list[dict]:
         return []
     with path.open(newline="") as fh:
         rows = list(csv.DictReader(fh))
-    if rows and set(rows[0]) not in (set(CSV_FIELDS), set(_OLD_CSV_FIELDS), set(_OLD_CSV_FIELDS_2),
-                                     set(_OLD_CSV_FIELDS_3)):
+    if rows and set(rows[0]) not in _READABLE:
         raise ValueError(f"{path}: not a swarmfire runs file (columns {sorted(rows[0])})")
     return rows
-
-
-def _check_resumable(rows: list[dict], path: Path) -> None:
-    if rows and set(rows[0]) != set(CSV_FIELDS):
-        raise ValueError(f"{path}: written before the dfc_buffer_s, resource or repulsion columns "
-                         "existed; "
-                         "resume needs a runs file of this version (use a new --out)")
 
 
 def run_experiment(out_dir: str | Path, runs: int = 100, seed: int = 1,
@@ -185,42 +186,42 @@ def run_experiment(out_dir: str | Path, runs: int = 100, seed: int = 1,
     failures_path.unlink(missing_ok=True)      # this invocation's failures only
     failed: list[dict] = []
     previous = read_runs(csv_path)
-    _check_resumable(previous, csv_path)
-    done = {(r["table"], r["method"], r["swarm_sizes"], int(r["run"])) for r in previous}
+    if previous and set(previous[0]) != set(CSV_FIELDS):
+        raise ValueError(f"{csv_path}: written before the dfc_buffer_s, resource or repulsion "
+                         "columns existed; resume needs a runs file of this version (use a new "
+                         "--out)")
+    done = {_key(r) for r in previous}
     todo = [j for j in jobs if j.key not in done]
-    new_file = not csv_path.exists() or csv_path.stat().st_size == 0
-    workers = workers or os.cpu_count() or 1
-    bar = progress_bar(len(jobs), "missions", progress, initial=len(jobs) - len(todo))
-    with csv_path.open("a", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
-        if new_file:
-            writer.writeheader()
-            fh.flush()
-        for row in _execute(todo, path, workers, scheduler):
+
+    def results():
+        for row in _execute(todo, path, workers or os.cpu_count() or 1, scheduler):
+            bar.update(1)
             if "error" in row:
                 failed.append(row)
-                _append_failure(failures_path, row)
+                append_rows(failures_path, FAILURE_FIELDS, [row])
             else:
-                writer.writerow(row)
-                fh.flush()          # nothing computed is lost on interruption
-            bar.update(1)
-    bar.close()
-    rows = [r for r in read_runs(csv_path)
-            if (r["table"], r["method"], r["swarm_sizes"], int(r["run"])) in {j.key for j in jobs}]
-    summary = summarise(rows, scn)
-    summary["failed"] = sorted(failed, key=lambda r: (r["table"], r["method"], r["swarm_sizes"], r["run"]))
+                yield row
+    with progress_bar(len(jobs), "missions", progress, initial=len(jobs) - len(todo)) as bar:
+        append_rows(csv_path, CSV_FIELDS, results())
+    keys = {j.key for j in jobs}
+    summary = summarise([r for r in read_runs(csv_path) if _key(r) in keys], scn)
+    summary["failed"] = sorted(failed, key=_key)
     summary["experiment"] = {"runs": runs, "seed": seed, "scenario": path, "missions": len(jobs)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
     return summary
 
 
-def _append_failure(path: Path, row: dict) -> None:
-    new = not path.exists()
+def append_rows(path: Path, fields: list[str], rows) -> None:
+    """Append every row of the iterable ``rows`` to the CSV file ``path`` as it comes, flushed
+    (nothing computed is lost on interruption); a new or empty file gets the header first."""
+    new = not path.exists() or path.stat().st_size == 0
     with path.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=FAILURE_FIELDS)
+        w = csv.DictWriter(fh, fieldnames=fields)
         if new:
             w.writeheader()
-        w.writerow(row)
+        for row in rows:
+            w.writerow(row)
+            fh.flush()
 
 
 def _execute(jobs: list[Job], scenario_path: str, workers: int, scheduler: str | None = None):
@@ -230,16 +231,12 @@ def _execute(jobs: list[Job], scenario_path: str, workers: int, scheduler: str |
         return
     if scheduler:
         yield from _execute_dask(jobs, scenario_path, scheduler)
-        return
-    args = [(scenario_path, j) for j in jobs]
-    if workers <= 1:
-        for a in args:
-            yield _run_job(a)
-        return
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        futures = [ex.submit(_run_job, a) for a in args]
-        for fut in as_completed(futures):
-            yield fut.result()
+    elif workers <= 1:
+        yield from (_run_job((scenario_path, j)) for j in jobs)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            futures = [ex.submit(_run_job, (scenario_path, j)) for j in jobs]
+            yield from (fut.result() for fut in as_completed(futures))
 
 
 def _execute_dask(jobs: list[Job], scenario_path: str, scheduler: str):
@@ -262,10 +259,10 @@ def _execute_dask(jobs: list[Job], scenario_path: str, scheduler: str):
             client.cancel([f for f in futures if not f.done()])
 
 
-def progress_bar(total: int, desc: str, enabled: bool, initial: int = 0):
+def progress_bar(total: int, desc: str, enabled: bool, initial: int = 0, unit: str = "mission"):
     """A tqdm bar of missions on stderr, shown only when ``enabled`` and stderr is a terminal."""
     from tqdm import tqdm
-    return tqdm(total=total, initial=initial, unit="mission", desc=desc,
+    return tqdm(total=total, initial=initial, unit=unit, desc=desc,
                 disable=not (enabled and sys.stderr.isatty()), dynamic_ncols=True)
 
 
@@ -273,21 +270,21 @@ def fly_all(one, jobs: list, desc: str, workers: int | None, progress: bool,
             chunksize: int = 1) -> list[dict]:
     """``one(job)`` for every job on a pool of ``workers`` processes (default: all cores), the
     rows in job order (the sweep's and the ablation's missions)."""
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as ex:
-        bar = progress_bar(len(jobs), desc, progress)
-        rows = []
+    rows = []
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as ex, \
+            progress_bar(len(jobs), desc, progress) as bar:
         for row in ex.map(one, jobs, chunksize=chunksize):
             rows.append(row)
             bar.update(1)
-        bar.close()
     return rows
 
 
-def write_csv(path: Path, rows: list[dict]) -> None:
-    """``rows`` (one dict a row, the first one's keys as the header) to a new CSV file."""
+def write_csv(path: Path, rows: list[dict], fields: list[str] | None = None) -> None:
+    """``rows`` (one dict a row) to a new CSV file: the columns ``fields`` (default the first
+    row's keys), None and a missing key written empty."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w = csv.DictWriter(fh, fieldnames=fields or list(rows[0]), extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
 
@@ -301,24 +298,22 @@ def _stats(values: list[float]) -> dict:
             "q1": float(q1), "median": float(med), "q3": float(q3)}
 
 
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
 def _cell(rows: list[dict]) -> dict:
-    done = [r for r in rows if int(r["completed"])]
-    det = [float(r["detection_time_s"]) / 60 for r in done]
-    mis = [float(r["mission_time_s"]) / 60 for r in done]
-    fer = [float(r["fer"]) for r in done]
-    sd, sm, sf = _stats(det), _stats(mis), _stats(fer)
-    # resource counts: means over every mission flown (completed or not), 0 in old runs files
-    res = {f: (float(np.mean([float(r.get(f) or 0) for r in rows])) if rows else None)
-           for f in RESOURCE_FIELDS}
-    # repulsion counts: means over every mission that reports them (none in old runs files)
-    rep = {}
-    for f in REPULSION_FIELDS:
-        vals = [float(r[f]) for r in rows if r.get(f) not in (None, "")]
-        rep[f] = float(np.mean(vals)) if vals else None
-    return {"detection_min": sd["mean"], "mission_min": sm["mean"], "fer": sf["mean"],
-            "resources": res, "repulsion": rep,
-            "detection_min_stats": sd, "mission_min_stats": sm, "fer_stats": sf,
-            "runs": len(rows), "completed": len(done), "incomplete": len(rows) - len(done),
+    stats = {k: _stats([float(r[col]) / scale for r in rows if int(r["completed"])])
+             for k, (col, scale) in COLUMNS.items()}
+    done = sum(int(r["completed"]) for r in rows)
+    return {**{k: stats[k]["mean"] for k in METRICS},
+            # resource counts: means over every mission flown (completed or not), 0 in old runs
+            "resources": {f: _mean([float(r.get(f) or 0) for r in rows]) for f in RESOURCE_FIELDS},
+            # repulsion counts: means over every mission that reports them (none in old runs)
+            "repulsion": {f: _mean([float(r[f]) for r in rows if r.get(f) not in (None, "")])
+                          for f in REPULSION_FIELDS},
+            **{f"{k}_stats": stats[k] for k in METRICS},
+            "runs": len(rows), "completed": done, "incomplete": len(rows) - done,
             "incomplete_seeds": sorted(int(r["seed"]) for r in rows if not int(r["completed"]))}
 
 
@@ -333,120 +328,90 @@ def summarise(rows: list[dict], scenario: Scenario) -> dict:
     only for a scenario that declares itself the paper's (``[scenario] reproduces = "paper"``):
     on any other they belong to another scenario, and stay None."""
     fleet = scenario.section("fleet")
-    t3 = "-".join(map(str, fleet.int_list("table3_swarms")))
+    t3 = dash(fleet.int_list("table3_swarms"))
     paper = scenario.reproduces == "paper"
-    none = (None,) * len(METRICS)
+
+    def cell(sel: list[dict], ref: tuple | None) -> dict:
+        c = _cell(sel)
+        ref = ref if paper and ref else (None,) * len(METRICS)
+        c["paper"] = dict(zip(METRICS, ref))
+        c["ratio"] = {k: c[k] / p if c[k] is not None and p else None for k, p in zip(METRICS, ref)}
+        return c
+
     table2, table3 = {}, {}
-    for split in fleet.int_lists("table2_swarms"):
-        key = "-".join(map(str, split))
-        sel = [r for r in rows if r["method"] == "MSCIDC" and r["swarm_sizes"] == key]
-        ref = PAPER_TABLE2.get(str(len(split)), none) if paper else none
-        table2[str(len(split))] = dict(_cell(sel), swarm_sizes=key, paper=dict(zip(METRICS, ref)))
-    paper_order = ("Uniform-DFC", "Normal-DFC", "Levy-DFC", "OMS-DFC", "MSCIDC")
-    plugins = list(dict.fromkeys(r["method"] for r in rows if r["table"] == "table3"
-                                 and r["method"] not in paper_order))   # in the order flown
-    for m in paper_order + tuple(plugins):
+    for split in map(dash, fleet.int_lists("table2_swarms")):
+        n = str(len(split.split("-")))
+        sel = [r for r in rows if r["method"] == "MSCIDC" and r["swarm_sizes"] == split]
+        table2[n] = dict(cell(sel, PAPER_TABLE2.get(n)), swarm_sizes=split)
+    for m in table3_methods(rows):
         sel = [r for r in rows if r["method"] == m and (m != "MSCIDC" or r["swarm_sizes"] == t3)]
-        ref = PAPER_TABLE3.get(m, none) if paper else none
-        table3[m] = dict(_cell(sel), paper=dict(zip(METRICS, ref)))
-    for table in (table2, table3):
-        for cell in table.values():
-            cell["ratio"] = {k: (cell[k] / cell["paper"][k] if cell[k] is not None and cell["paper"][k] else None)
-                             for k in METRICS}
+        table3[m] = cell(sel, PAPER_TABLE3.get(m))
     oms, ms = table3["OMS-DFC"], table3["MSCIDC"]
-    red = {}
-    for k in ("mission_min", "fer", "detection_min"):
-        red[k] = (1 - ms[k] / oms[k]) * 100 if ms[k] is not None and oms[k] else None
+    red = {k: (1 - ms[k] / oms[k]) * 100 if ms[k] is not None and oms[k] else None for k in METRICS}
     resources = any(c["resources"][f] for t in (table2, table3) for c in t.values()
                     for f in RESOURCE_FIELDS if c["resources"][f] is not None)
+    paper_red = {k: (1 - m / o) * 100 for k, m, o in zip(METRICS, PAPER_TABLE3["MSCIDC"],
+                                                          PAPER_TABLE3["OMS-DFC"])}
     return {"table2": table2, "table3": table3,
             "fleet": fleet_summary(scenario), "reproduces": scenario.reproduces,
-            "resources": bool(resources or _has_resources(scenario)),
-            "reduction_vs_oms_pct": red,
-            "paper_reduction_vs_oms_pct": _paper_reduction() if paper else None}
-
-
-def _paper_reduction() -> dict:
-    """MSCIDC's reduction against OMS-DFC in the paper's Table III, per cent."""
-    ms, oms = PAPER_TABLE3["MSCIDC"], PAPER_TABLE3["OMS-DFC"]
-    return {k: (1 - ms[i] / oms[i]) * 100 for i, k in enumerate(METRICS)}
-
-
-def _has_resources(scenario: Scenario) -> bool:
-    return any(t in scenario.data for t in ("water", "battery"))
+            "resources": resources or any(t in scenario.data for t in ("water", "battery")),
+            "reduction_vs_oms_pct": red, "paper_reduction_vs_oms_pct": paper_red if paper else None}
 
 
 def _fmt(x, nd=2):
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
-def fleet_titles(fleet: dict | None) -> tuple[str, str]:
+def fleet_titles(fleet: dict) -> tuple[str, str]:
     """The titles of Tables II and III with the scenario's own fleet (``summary["fleet"]``)."""
-    if not fleet:                    # a summary written before the fleet was recorded
-        return ("Table II: MSCIDC for different swarm numbers",
-                "Table III: performance of the methods")
     t3 = fleet["table3_swarms"]
     return (f"Table II: MSCIDC for different swarm numbers ({fleet['n_uavs']} UAVs)",
             f"Table III: performance of the methods ({fleet['n_uavs']} UAVs; MSCIDC with the "
-            f"{len(t3)}-swarm split {'-'.join(map(str, t3))})")
+            f"{len(t3)}-swarm split {dash(t3)})")
 
 
 def shows_paper(summary: dict) -> bool:
     """Whether the summary's scenario declared itself the paper's (its tables carry the paper's
-    columns).  A summary from before ``reproduces`` was recorded: when it holds paper values."""
-    if "reproduces" in summary:
-        return summary["reproduces"] == "paper"
-    return any(v is not None for c in summary["table3"].values() for v in c["paper"].values())
+    columns)."""
+    return summary["reproduces"] == "paper"
 
 
 def format_tables(summary: dict) -> str:
-    lines = []
     paper = shows_paper(summary)
     w = max([14] + [len(m) for m in summary["table3"]])     # a plug-in's name may be long
     width = 25 if paper else 16          # ours / paper / ratio, or ours alone
-    hdr = (f"{'':{w}s} | " + " | ".join(f"{t:^{width}s}" for t in ("detection (min)",
-                                                                   "mission (min)", "FER"))
-           + " | runs")
+    hdr = f"{'':{w}s} | " + " | ".join(f"{METRIC_TITLES[k]:^{width}s}" for k in METRICS) + " | runs"
     sub = (f"{'':{w}s} | " + " | ".join(
         (f"{'ours':>7s} {'paper':>7s} {'ratio':>6s}  " if paper else f"{'ours':>15s} ")
         for _ in METRICS) + " | done/all")
-
     res_cols = bool(summary.get("resources"))
     if res_cols:           # per mission: refills, battery swaps, vehicles lost to a failsafe
         hdr += " | refills  swaps   lost"
         sub += " | per mission (means)"
-
-    def rows(table, label_fmt):
-        for name, c in table.items():
-            parts = []
-            for k in METRICS:
-                nd = 3 if k == "fer" else 2
-                parts.append(f"{_fmt(c[k], nd):>7s} {_fmt(c['paper'][k], nd):>7s} "
-                             f"{_fmt(c['ratio'][k]):>6s}  " if paper else f"{_fmt(c[k], nd):>15s} ")
+    lines = []
+    for title, table, label in zip(fleet_titles(summary["fleet"]), ("table2", "table3"),
+                                   ("{} swarms", "{}")):
+        if lines:
+            lines.append("")
+        lines += [title, hdr, sub]
+        for name, c in summary[table].items():
+            parts = [f"{_fmt(c[k], nd):>7s} {_fmt(c['paper'][k], nd):>7s} "
+                     f"{_fmt(c['ratio'][k]):>6s}  " if paper else f"{_fmt(c[k], nd):>15s} "
+                     for k, nd in zip(METRICS, (2, 2, 3))]
             extra = ""
             if res_cols:
                 r = c.get("resources") or {}
                 extra = " | " + " ".join(f"{_fmt(r.get(f), 1):>6s}" for f in RESOURCE_FIELDS)
-            lines.append(f"{label_fmt(name):{w}s} | " + " | ".join(parts) + f" | {c['completed']}/{c['runs']}"
-                         + extra)
-            spread = "  ".join(
-                f"{k}: sd {_fmt(c[f'{k}_stats']['std'])} IQR [{_fmt(c[f'{k}_stats']['q1'])}, {_fmt(c[f'{k}_stats']['q3'])}]"
-                for k in METRICS)
-            lines.append(f"{'':{w}s}   {spread}")
-
-    title2, title3 = fleet_titles(summary.get("fleet"))
-    lines.append(title2)
-    lines += [hdr, sub]
-    rows(summary["table2"], lambda n: f"{n} swarms")
-    lines.append("")
-    lines.append(title3)
-    lines += [hdr, sub]
-    rows(summary["table3"], lambda n: n)
+            lines.append(f"{label.format(name):{w}s} | " + " | ".join(parts)
+                         + f" | {c['completed']}/{c['runs']}" + extra)
+            st = {k: c[f"{k}_stats"] for k in METRICS}
+            lines.append(f"{'':{w}s}   " + "  ".join(
+                f"{k}: sd {_fmt(st[k]['std'])} IQR [{_fmt(st[k]['q1'])}, {_fmt(st[k]['q3'])}]"
+                for k in METRICS))
     red, pr = summary["reduction_vs_oms_pct"], summary.get("paper_reduction_vs_oms_pct")
-    lines.append("")
-    lines.append("MSCIDC reduction against OMS-DFC: " + ", ".join(
+    lines += ["", "MSCIDC reduction against OMS-DFC: " + ", ".join(
         f"{k} {_fmt(red[k], 1)}%" + (f" (paper {_fmt(pr[k], 1)}%)" if paper and pr else "")
-        for k in ("detection_min", "mission_min", "fer")))
+        for k in METRICS)]
     inc = [(t, n, c["incomplete"]) for t in ("table2", "table3") for n, c in summary[t].items() if c["incomplete"]]
     if inc:
         lines.append("Incomplete missions (time cap reached, excluded from the means): " +

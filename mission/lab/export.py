@@ -1,38 +1,21 @@
 """Exports of one mission for GIS tools and notebooks: fire detections and vehicle tracks as
-GeoJSON (RFC 7946, WGS-84 longitude/latitude), metrics as CSV.
+GeoJSON (RFC 7946, WGS-84 longitude/latitude), metrics as CSV (the files: docs/figures.md,
+"Exports").
 
 Geodesy: the scenario frame (metres, x east, y north, origin at the south-west corner) is put on
-the WGS-84 ellipsoid through the scenario's home position ``[area] home_lat_deg/home_lon_deg``
-with pyproj, as an azimuthal equidistant projection centred on home (``+proj=aeqd``): distances
-and bearings from home are exact on the ellipsoid, and over a 10 km area the projection's scale
-error stays below 1e-6.  (The SITL's GLOBAL_POSITION_INT uses a spherical local tangent plane,
-``vehicle_sim.protocol.ned_to_geodetic``, which is self-consistent but departs from the
-ellipsoid by up to about 0.7 % of the distance from home: 63 m at 10 km north of the paper's
-home at 12 deg N; GIS tools want the ellipsoid.)
-
-Files written by :func:`export_mission` into ``DIR``:
-
-* ``detections.geojson``: per fire, a Point at its centre (``feature_type = "fire_detection"``,
-  with detection and extinction times, initial and burnt areas; ``detected = false`` and null
-  times for a fire never detected) and a Polygon of its front at detection
-  (``feature_type = "fire_front_at_detection"``);
-* ``tracks.geojson``: one LineString per vehicle (``vehicle``, ``swarm``, ``times_s`` and
-  ``roles`` aligned with the coordinates; roles 0 searching, 1 approaching, 2 quenching, -1 not
-  reported by the planner, see mission.planner.protocol);
-* ``metrics.csv``: the mission's time series (swarms searching and mitigating, empty for a
-  planner without the ``phase_counts`` hook; fire counts,
-  each fire's area and their total) every ``every_s`` simulated seconds;
-* ``mission.csv``: one row, the metrics of ``swarmfire run --json``;
-* ``fires.csv``: one row per fire.
+the WGS-84 ellipsoid through ``[area] home_lat_deg/home_lon_deg`` with pyproj's azimuthal
+equidistant projection centred on home (``+proj=aeqd``): distances and bearings from home are
+exact on the ellipsoid, the scale error over 10 km below 1e-6.  (The SITL's spherical tangent
+plane, ``vehicle_sim.protocol.ned_to_geodetic``, departs from it by up to 0.7 % of the distance.)
 """
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
+from mission.lab.experiment import dash, write_csv
 from mission.link.runner import MissionResult, run_mission
 from vehicle_sim.world.ellipse import front_point
 from vehicle_sim.scenario import Scenario
@@ -147,14 +130,6 @@ def _meta(scn: Scenario, res: MissionResult, frame: LocalFrame) -> dict:
                           "projection": frame.proj}}
 
 
-def _write_csv(path: Path, fields: list[str], rows: list[dict]) -> None:
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r[k]) for k in fields})
-
-
 def write_exports(scn: Scenario, res: MissionResult, out_dir: str | Path) -> list[Path]:
     """Write the GeoJSON and CSV files of a recorded mission (``res.timeline`` set)."""
     if res.timeline is None:
@@ -173,23 +148,20 @@ def write_exports(scn: Scenario, res: MissionResult, out_dir: str | Path) -> lis
     fields = ["t_s", "searching", "mitigating", "fires_detected", "fires_under_mitigation",
               "fires_remaining", "total_fire_area_m2"] + [f"fire_{j}_area_m2" for j in range(n_f)]
     rows = []
-    for k, t in enumerate(tl["t"]):
-        areas = tl["fire_area_m2"][k]
-        row = {"t_s": t, "total_fire_area_m2": float(sum(areas))}
-        for key in fields[1:6]:
-            row[key] = tl[key][k]
-        row.update({f"fire_{j}_area_m2": areas[j] for j in range(n_f)})
-        rows.append(row)
-    _write_csv(out / "metrics.csv", fields, rows)
+    for k, (t, areas) in enumerate(zip(tl["t"], tl["fire_area_m2"])):
+        rows.append({"t_s": t, "total_fire_area_m2": float(sum(areas)),
+                     **{key: tl[key][k] for key in fields[1:6]},
+                     **{f"fire_{j}_area_m2": areas[j] for j in range(n_f)}})
+    write_csv(out / "metrics.csv", rows, fields)
     d = res.to_dict()
-    mission_fields = ["method", "swarm_sizes", "seed", "completed", "detection_time_s",
-                      "mission_time_s", "fer", "burnt_area_m2", "initial_area_m2", "sim_time_s"]
-    _write_csv(out / "mission.csv", mission_fields,
-               [dict(d, swarm_sizes="-".join(map(str, d["swarm_sizes"])), completed=int(d["completed"]))])
-    fire_fields = ["index", "x_m", "y_m", "initial_area_m2", "detection_time_s",
-                   "extinction_time_s", "burnt_area_m2"]
-    _write_csv(out / "fires.csv", fire_fields,
-               [dict(vars(f), x_m=f.centre_m[0], y_m=f.centre_m[1]) for f in res.fires])
+    write_csv(out / "mission.csv", [dict(d, swarm_sizes=dash(d["swarm_sizes"]),
+                                         completed=int(d["completed"]))],
+              ["method", "swarm_sizes", "seed", "completed", "detection_time_s", "mission_time_s",
+               "fer", "burnt_area_m2", "initial_area_m2", "sim_time_s"])
+    write_csv(out / "fires.csv", [dict(vars(f), x_m=f.centre_m[0], y_m=f.centre_m[1])
+                                  for f in res.fires],
+              ["index", "x_m", "y_m", "initial_area_m2", "detection_time_s", "extinction_time_s",
+               "burnt_area_m2"])
     paths += [out / "metrics.csv", out / "mission.csv", out / "fires.csv"]
     return paths
 

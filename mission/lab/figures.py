@@ -1,12 +1,5 @@
-"""The paper's figures, drawn from our own runs (matplotlib, PNG).
-
-* Fig 6  quench time against fire area for several UAV counts (world-level experiment) and its slope
-* Fig 9  simulation frames of one MSCIDC mission (trajectories, swarms, fires, sectors)
-* Fig 10 swarms searching / mitigating over time: one run and the Monte-Carlo mean
-* Fig 11 fires detected / under mitigation / remaining: one run and the Monte-Carlo mean
-* Fig 12 total fire area against time, OMS-DFC (or any other method, a plug-in too) and MSCIDC
-* Fig 13 box plots of detection time, mission time and FER for every method in runs.csv (the
-  paper's five, then any plug-in rows in the order they were flown)
+"""The paper's figures (Figs 6, 9-13), drawn from our own runs (matplotlib, PNG); what each shows:
+docs/figures.md.
 """
 from __future__ import annotations
 
@@ -15,12 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
+from mission.lab.experiment import COLUMNS, dash, mission_seed, table3_methods
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario
 
 __all__ = ["draw_all", "draw_frame", "quench_slopes", "fig6_quench_time", "fig9_frames", "fig10_11_phases", "fig12_area", "fig13_boxplots"]
-
-METHOD_ORDER = ("Uniform-DFC", "Normal-DFC", "Levy-DFC", "OMS-DFC", "MSCIDC")
 
 
 def _plt():
@@ -32,33 +24,29 @@ def _plt():
 
 def _save(fig, path: Path, dpi: int = 110) -> Path:
     """Lay out, write the PNG and free the figure (matplotlib keeps open figures alive)."""
-    import matplotlib.pyplot as plt
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    _plt().close(fig)
     return path
 
 
 def _fleet(scn: Scenario) -> str:
     """The scenario's own fleet, as the figures' titles name it."""
-    fleet = scn.section("fleet")
-    return f"{fleet.int('n_uavs', lo=1)} UAVs"
+    return f"{scn.section('fleet').int('n_uavs', lo=1)} UAVs"
 
 
 def fig13_boxplots(runs_csv: Path, out: Path, t3_split: str, fleet: str = "") -> Path:
     plt = _plt()
     with Path(runs_csv).open(newline="") as fh:
         rows = [r for r in csv.DictReader(fh) if int(r["completed"])]
-    order = METHOD_ORDER + tuple(dict.fromkeys(r["method"] for r in rows if r["table"] == "table3"
-                                               and r["method"] not in METHOD_ORDER))
+    order = table3_methods(rows)
     data = {m: [r for r in rows if r["method"] == m and (m != "MSCIDC" or r["swarm_sizes"] == t3_split)]
             for m in order}
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    for ax, (key, label, scale) in zip(axes, [("detection_time_s", "detection time (min)", 60.0),
-                                              ("mission_time_s", "mission time (min)", 60.0),
-                                              ("fer", "fire expansion ratio", 1.0)]):
-        vals = [[float(r[key]) / scale for r in data[m]] for m in order]
-        ax.boxplot(vals, tick_labels=[_label(m) for m in order])
+    for ax, (key, (col, scale)), label in zip(axes, COLUMNS.items(), (
+            "detection time (min)", "mission time (min)", "fire expansion ratio")):
+        ax.boxplot([[float(r[col]) / scale for r in data[m]] for m in order],
+                   tick_labels=[_label(m) for m in order])
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     fig.suptitle("Fig 13: detection time, mission time and FER per method (completed missions"
@@ -93,10 +81,8 @@ def draw_frame(ax, scn: Scenario, t: float, p: np.ndarray, swarm_of: np.ndarray,
     for i in range(p.shape[0]):
         col = colours[swarm_of[i]]
         ax.plot(p[i, 0], p[i, 1], "o", ms=5, color=col, mfc=col if spraying[i] else "none")
-    ax.set_xlim(0, scn.width_m)
-    ax.set_ylim(0, scn.height_m)
-    ax.set_aspect("equal")
-    ax.set_title(f"t = {t:.0f} s, {int(np.sum(~np.isnan(detect)))} detected, "
+    ax.set(xlim=(0, scn.width_m), ylim=(0, scn.height_m), aspect="equal",
+           title=f"t = {t:.0f} s, {int(np.sum(~np.isnan(detect)))} detected, "
                  f"{int(np.sum(burning))} burning")
 
 
@@ -129,17 +115,11 @@ def fig9_frames(scn: Scenario, seed: int, swarms: list[int], out: Path, times_s=
                         r = a * b / np.hypot(b * np.cos(g), a * np.sin(g))
                         ax.plot([c[0], c[0] + r * np.cos(g)], [c[1], c[1] + r * np.sin(g)], color="orange", lw=0.8)
             ax.annotate(f"f{j + 1}", c, color="darkred", fontsize=8)
-        ax.set_xlim(0, scn.width_m)
-        ax.set_ylim(0, scn.height_m)
-        ax.set_aspect("equal")
-        ax.set_title(f"t = {t[k]:.0f} s")
+        ax.set(xlim=(0, scn.width_m), ylim=(0, scn.height_m), aspect="equal",
+               title=f"t = {t[k]:.0f} s")
     fig.suptitle(f"Fig 9: MSCIDC {swarms}, seed {seed} (o searching, s approaching, ^ quenching; "
                  "orange: equal-area sectors)")
     return _save(fig, out / "fig9_frames.png", dpi=100)
-
-
-def _mc_timelines(scn: Scenario, method: str, swarms, seeds):
-    return [run_mission(scn, method, swarms, s, record=True, record_every_s=10.0).timeline for s in seeds]
 
 
 def _on_grid(tl, key, grid):
@@ -151,7 +131,8 @@ def _on_grid(tl, key, grid):
 
 def fig10_11_phases(scn: Scenario, swarms: list[int], seeds: list[int], out: Path) -> list[Path]:
     plt = _plt()
-    tls = _mc_timelines(scn, "MSCIDC", swarms, seeds)
+    tls = [run_mission(scn, "MSCIDC", swarms, s, record=True, record_every_s=10.0).timeline
+           for s in seeds]
     t_end = max(tl["t"][-1] for tl in tls)
     grid = np.arange(0.0, t_end + 10.0, 10.0)
     paths = []
@@ -185,13 +166,13 @@ def fig12_area(scn: Scenario, seed: int, swarms: list[int], out: Path,
         for j in range(area.shape[1]):
             ax.plot(t, area[:, j], lw=1, label=f"fire {j + 1}")
         ax.plot(t, area.sum(axis=1), "k-", lw=2, label="total")
-        ax.set_title(f"{method}: burnt {r.burnt_area_m2 / 1e6:.4f} km², FER {r.fer:.2f}")
-        ax.set_xlabel("time (min)")
+        ax.set(title=f"{method}: burnt {r.burnt_area_m2 / 1e6:.4f} km², FER {r.fer:.2f}",
+               xlabel="time (min)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("fire area (km²)")
     axes[1].legend()
     fig.suptitle(f"Fig 12: fire area against time, one run (seed {seed}; {_fleet(scn)}, "
-                 f"MSCIDC {'-'.join(map(str, swarms))})")
+                 f"MSCIDC {dash(swarms)})")
     return _save(fig, out / "fig12_area.png")
 
 
@@ -224,15 +205,13 @@ FIG6_AREAS_M2 = np.linspace(2e4, 6e5, 8)
 FIG6_UAV_COUNTS = (1, 2, 3, 4, 6, 8)
 
 
-def quench_slopes(scn: Scenario, areas=None, uav_counts=None) -> list[dict]:
-    """Fig 6's experiment: per UAV count (default ``FIG6_UAV_COUNTS``), the quench times (s) of
-    ``areas`` (default ``FIG6_AREAS_M2``; NaN where the cap was reached) and the least-squares
-    slope of quench time against area (s per m²) with its standard error (NaN with fewer than
-    four finished areas)."""
-    areas = np.asarray(FIG6_AREAS_M2 if areas is None else areas, dtype=float)
-    uav_counts = FIG6_UAV_COUNTS if uav_counts is None else uav_counts
+def quench_slopes(scn: Scenario) -> list[dict]:
+    """Fig 6's experiment: per UAV count of ``FIG6_UAV_COUNTS``, the quench times (s) of
+    ``FIG6_AREAS_M2`` (NaN where the cap was reached) and the least-squares slope of quench time
+    against area (s per m²) with its standard error (NaN with fewer than four finished areas)."""
+    areas = np.asarray(FIG6_AREAS_M2, dtype=float)
     out = []
-    for n in uav_counts:
+    for n in FIG6_UAV_COUNTS:
         qt = np.array([quench_time(scn, A, n) for A in areas])
         ok = np.isfinite(qt)
         slope = se = np.nan
@@ -246,25 +225,22 @@ def quench_slopes(scn: Scenario, areas=None, uav_counts=None) -> list[dict]:
     return out
 
 
-def fig6_quench_time(scn: Scenario, out: Path, uav_counts=None) -> Path:
+def fig6_quench_time(scn: Scenario, out: Path) -> Path:
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2))
-    lines = quench_slopes(scn, uav_counts=uav_counts)
-    uav_counts = [line["n_uavs"] for line in lines]
+    lines = quench_slopes(scn)
     for line in lines:
         areas, qt = np.asarray(line["areas_m2"]), np.asarray(line["quench_s"])
         ok = np.isfinite(qt)
         a1.plot(areas[ok] / 1e6, qt[ok] / 60, "o-", label=f"{line['n_uavs']} UAVs")
-    slopes = [line["slope_s_per_m2"] * 1e6 / 60 for line in lines]       # min per km²
-    a1.set_xlabel("fire area (km²)")
-    a1.set_ylabel("quench time (min)")
-    a1.set_title("quench time against fire area (growth on)")
+    a1.set(xlabel="fire area (km²)", ylabel="quench time (min)",
+           title="quench time against fire area (growth on)")
     a1.legend()
     a1.grid(alpha=0.3)
-    a2.plot(uav_counts, slopes, "o-")
-    a2.set_xlabel("number of UAVs")
-    a2.set_ylabel("slope (min per km²)")
-    a2.set_title("slope of quench time against area")
+    a2.plot([line["n_uavs"] for line in lines],
+            [line["slope_s_per_m2"] * 1e6 / 60 for line in lines], "o-")       # min per km²
+    a2.set(xlabel="number of UAVs", ylabel="slope (min per km²)",
+           title="slope of quench time against area")
     a2.grid(alpha=0.3)
     fig.suptitle("Fig 6: quench model (eqs 9-13) in the world")
     return _save(fig, out / "fig6_quench_time.png")
@@ -273,7 +249,6 @@ def fig6_quench_time(scn: Scenario, out: Path, uav_counts=None) -> Path:
 def draw_all(scn: Scenario, runs_csv: Path | None, out: Path, seed: int = 1, mc_runs: int = 20,
              method: str = "OMS-DFC") -> list[Path]:
     """Every figure; ``method`` is the one Fig 12 draws beside MSCIDC."""
-    from mission.lab.experiment import mission_seed
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     swarms = scn.section("fleet").int_list("table3_swarms")
@@ -282,5 +257,5 @@ def draw_all(scn: Scenario, runs_csv: Path | None, out: Path, seed: int = 1, mc_
              *fig10_11_phases(scn, swarms, [mission_seed(seed, r) for r in range(mc_runs)], out),
              fig12_area(scn, s1, swarms, out, other=method)]
     if runs_csv is not None and Path(runs_csv).exists():
-        paths.append(fig13_boxplots(runs_csv, out, "-".join(map(str, swarms)), _fleet(scn)))
+        paths.append(fig13_boxplots(runs_csv, out, dash(swarms), _fleet(scn)))
     return paths

@@ -1,20 +1,9 @@
-"""One self-contained HTML report per experiment (``swarmfire report --runs-dir DIR``).
-
-The page needs nothing but itself: inline CSS, the figures as base64 PNG ``data:`` images, and
-the per-run data (``runs.csv``, ``summary.json``) as ``data:`` download links; no script, no
-font, nothing fetched from anywhere.  Its parts:
-
-* the experiment (runs, seed, missions, scenario file) and the scenario: area, fires (Table I),
-  fleet, and every parameter table of the TOML;
-* Tables II and III from ``DIR/summary.json`` (what ``mission.lab.experiment.summarise`` wrote),
-  titled with the scenario's own fleet; each cell ours / paper / ratio with sd and IQR, and
-  MSCIDC's reduction against OMS-DFC (the paper's columns only for a scenario that declares
-  itself the paper's, ``[scenario] reproduces = "paper"``; ours alone on any other);
-* the figures: every PNG in ``DIR/figures`` (``swarmfire figures --out DIR/figures``); when there
-  are none, they are drawn there first with ``mission.lab.figures.draw_all`` (unless ``draw=False``);
-* the paper's claims with their verdicts, from ``DIR/claims.json`` (``swarmfire claims --runs-csv
-  DIR/runs.csv``; computed first when asked, ``claims=True``);
-* ``runs.csv`` and ``summary.json`` for download.
+"""One self-contained HTML report per experiment (``swarmfire report --runs-dir DIR``; its parts:
+docs/figures.md, "The report"): inline CSS, the figures as base64 PNG ``data:`` images, runs.csv
+and summary.json as ``data:`` download links; no script, nothing fetched.  Tables II and III carry
+the paper's columns only for a scenario that declares itself the paper's (``[scenario]
+reproduces = "paper"``); missing figures are drawn first (``draw_all``, unless ``draw=False``), the
+claims judged first when asked (``claims=True``).
 """
 from __future__ import annotations
 
@@ -23,9 +12,13 @@ import csv
 import datetime as _dt
 import html
 import json
+import math
 from pathlib import Path
 
-from mission.lab.experiment import METRICS, fleet_summary, fleet_titles, shows_paper
+from mission.lab.claims import run_claims
+from mission.lab.experiment import METRIC_TITLES as _LABELS, METRICS, fleet_summary, fleet_titles, \
+    shows_paper
+from mission.lab.figures import draw_all
 from vehicle_sim.scenario import Scenario, load_scenario
 
 __all__ = ["write_report", "render_report", "FIGURE_TITLES"]
@@ -38,7 +31,6 @@ FIGURE_TITLES = {
     "fig12_area": "Fig 12: total fire area against time, OMS-DFC and MSCIDC",
     "fig13_boxplots": "Fig 13: detection time, mission time and FER per method",
 }
-_LABELS = {"detection_min": "detection (min)", "mission_min": "mission (min)", "fer": "FER"}
 
 _CSS = """
 body{font:15px/1.45 system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:1200px;
@@ -65,9 +57,7 @@ def _e(x) -> str:
 def _num(x, nd: int = 2) -> str:
     if x is None:
         return "&ndash;"
-    if isinstance(x, bool):
-        return str(x)
-    if isinstance(x, int):
+    if isinstance(x, int):          # a bool too
         return str(x)
     try:
         return f"{float(x):.{nd}f}"
@@ -92,7 +82,7 @@ def _scenario_html(scn: Scenario) -> str:
            "<table><tr><th>fire</th><th>x (m)</th><th>y (m)</th><th>a<sub>0</sub> (m)</th>"
            "<th>b<sub>0</sub> (m)</th><th>initial area (m&sup2;)</th></tr>"]
     for j, f in enumerate(scn.data.get("fires", [])):
-        area = 3.141592653589793 * float(f["a_m"]) * float(f["b_m"])
+        area = math.pi * float(f["a_m"]) * float(f["b_m"])
         out.append(f"<tr><td>{j + 1}</td><td>{_num(f['x_m'], 0)}</td><td>{_num(f['y_m'], 0)}</td>"
                    f"<td>{_num(f['a_m'], 1)}</td><td>{_num(f['b_m'], 1)}</td><td>{_num(area, 0)}</td></tr>")
     out.append("</table><h3>Parameters</h3><div class=params>")
@@ -122,8 +112,7 @@ def _table_html(title: str, table: dict, label, paper: bool) -> str:
            "<th rowspan=2>done / runs</th><th rowspan=2 class=l>spread (sd; IQR)</th></tr>",
            f"<tr>{sub}</tr>"]
     for name, c in table.items():
-        cells = []
-        spread = []
+        cells, spread = [], []
         for k in METRICS:
             nd = 3 if k == "fer" else 2
             r = c["ratio"][k]
@@ -189,7 +178,8 @@ def _claims_html(runs_dir: Path) -> str:
 
 
 def _figures_html(fig_dir: Path) -> str:
-    pngs = sorted(fig_dir.glob("*.png"), key=lambda p: (_fig_order(p.stem), p.name))
+    order = {stem: i for i, stem in enumerate(FIGURE_TITLES)}
+    pngs = sorted(fig_dir.glob("*.png"), key=lambda p: (order.get(p.stem, len(order)), p.name))
     if not pngs:
         return "<p class=muted>No figures (draw them with <code>swarmfire figures</code>).</p>"
     out = []
@@ -198,11 +188,6 @@ def _figures_html(fig_dir: Path) -> str:
         out.append(f"<figure id={_e(p.stem)}><figcaption>{_e(title)}</figcaption>"
                    f"<img alt='{_e(title)}' src='{_data_url(p.read_bytes(), 'image/png')}'></figure>")
     return "\n".join(out)
-
-
-def _fig_order(stem: str) -> int:
-    keys = list(FIGURE_TITLES)
-    return keys.index(stem) if stem in keys else len(keys)
 
 
 def render_report(runs_dir: Path, summary: dict, scn: Scenario, fig_dir: Path) -> str:
@@ -261,12 +246,8 @@ def write_report(runs_dir: str | Path, out: str | Path | None = None, *,
     summary.setdefault("reproduces", scn.reproduces)
     fig_dir = runs_dir / "figures"
     if draw and not any(fig_dir.glob("*.png")):
-        from mission.lab.figures import draw_all
-        runs_csv = runs_dir / "runs.csv"
-        draw_all(scn, runs_csv if runs_csv.exists() else None, fig_dir,
-                 int(exp.get("seed", 1)), mc_runs)
+        draw_all(scn, runs_dir / "runs.csv", fig_dir, int(exp.get("seed", 1)), mc_runs)
     if claims:
-        from mission.lab.claims import run_claims
         run_claims([(runs_dir / "runs.csv", str(scn.path))], runs_dir / "claims.md",
                    runs_dir / "claims.json")
     out = Path(out) if out is not None else runs_dir / "report.html"

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.lab.experiment import fly_all, mission_seed, write_csv
+from mission.lab.experiment import dash, fly_all, mission_seed, write_csv
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -49,7 +49,7 @@ def _one(args) -> dict:
         scn = base.with_overrides({table: {key: cast(value)}})
     r = run_mission(scn, method, swarms, seed)
     return {"parameter": f"{table}.{key}", "value": value, "method": method,
-            "swarm_sizes": "-".join(map(str, r.swarm_sizes)), "run": run, "seed": seed,
+            "swarm_sizes": dash(r.swarm_sizes), "run": run, "seed": seed,
             "completed": int(r.completed),
             "detection_time_s": r.detection_time_s if r.detection_time_s is not None else "",
             "mission_time_s": r.mission_time_s if r.mission_time_s is not None else "",
@@ -72,9 +72,7 @@ def run_sweep(setting: str, methods: list[str], runs: int, seed: int, out: str |
 def format_sweep(rows: list[dict]) -> str:
     lines = [f"{'parameter':34s} {'value':>10s} {'method':12s} {'det (min)':>9s} {'mission (min)':>13s} "
              f"{'FER':>6s} {'done':>6s}"]
-    keys = sorted({(r["parameter"], r["value"], r["method"]) for r in rows},
-                  key=lambda k: (k[0], k[1], k[2]))
-    for p, v, m in keys:
+    for p, v, m in sorted({(r["parameter"], r["value"], r["method"]) for r in rows}):
         sel = [r for r in rows if (r["parameter"], r["value"], r["method"]) == (p, v, m)]
         done = [r for r in sel if r["completed"]]
         det = np.mean([r["detection_time_s"] for r in done]) / 60 if done else float("nan")

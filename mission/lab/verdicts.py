@@ -1,25 +1,10 @@
 """Verdict rules: how a claim's measured parts decide whether it holds (docs/claims.md).
 
 The rules (``above``, ``below``, ``within``, ``every``, ``majority``, ``supported``), one per part
-of a claim:
-
-* a bound ("less than 35 %", "falls", "more than 55 %"): the part holds when the whole 95 %
-  interval lies on the claimed side of the bound, fails when it lies wholly on the other side,
-  and is undecided when the interval straddles it;
-* "about X" (a reduction of 65 %, search half the time): holds when the interval lies within
-  X +- 10 points (the tolerance issue 12 set for the reductions), fails when it lies wholly
-  outside, undecided otherwise;
-* a property of every mission: holds when every mission has it, fails when fewer than half do;
-* a property of a typical single run: holds when the Wilson interval of the share of missions
-  that have it lies above one half, fails when below;
-* a yes/no property of the sample itself (Fig 13's outliers): the sample's answer, holds or
-  fails, unless most bootstrap resamples give the other answer (then undecided); the share of
-  resamples where it is true is its spread.
-
-A claim **holds** when every part holds, **fails** when every part fails, and holds **partly**
-otherwise (``verdict``).  Intervals: percentile bootstrap (``bootstrap``: 2000 resamples, 95 %;
-resampling the run index, so paired comparisons keep the experiment's common random numbers) or
-Wilson's (``wilson``) for shares of missions.
+of a claim, are stated in ``RULES`` (printed on docs/claims.md).  A claim **holds** when every part
+holds, **fails** when every part fails, and holds **partly** otherwise (``verdict``).  Intervals:
+percentile bootstrap (``bootstrap``: 2000 resamples, 95 %; resampling the run index, so paired
+comparisons keep the experiment's common random numbers) or Wilson's (``wilson``) for shares.
 """
 from __future__ import annotations
 
