@@ -108,7 +108,8 @@ class _Frame:
                 self.fronts[j].set_data([], [])
                 continue
             if "fire_centre_m" in tl:              # a wind-driven fire: moving and rotated
-                xy = front_point(*tl["fire_centre_m"][k][j], a, b, self.th, tl["fire_theta_rad"][k][j])
+                xy = front_point(*tl["fire_centre_m"][k][j], a, b, self.th,
+                                 tl["fire_theta_rad"][k][j])
             else:
                 xy = c[0] + a * np.cos(self.th), c[1] + b * np.sin(self.th)
             self.fronts[j].set_data(*xy)

@@ -231,7 +231,8 @@ def run_calibration(out_dir: str | Path, scenario_path: str | None = None, runs:
                                f"--resume to continue it or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(
+        str(journal)))
     study = optuna.create_study(study_name="calibrate", storage=storage, direction="minimize",
                                 load_if_exists=True)
     if study.user_attrs.get("protocol") is None:
@@ -309,7 +310,8 @@ def _fit(study, dists, cal: _Calibration, runs, trials, near_best):
     from optuna.trial import TrialState
     finished = lambda: study.get_trials(  # noqa: E731
         deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))
-    with progress_bar(trials, "calibrate", cal.progress, min(len(finished()), trials), "trial") as bar:
+    initial = min(len(finished()), trials)
+    with progress_bar(trials, "calibrate", cal.progress, initial, unit="trial") as bar:
         while len(finished()) < trials:
             stale = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
             if stale:                  # interrupted mid-trial: re-fly it with the same constants
@@ -554,7 +556,8 @@ def _predictions_md(rep: dict) -> list[str]:
     """The rows never fitted, per near-best fit, and their spread across fits."""
     pr = rep["predictions"]
     L = ["", f"## Predictions (never fitted): {pr['runs']} runs per near-best fit, means over "
-         "finished missions", "", "| row | trial | detection (min) | mission (min) | FER | done |", "|---|---|---|---|---|---|"]
+         "finished missions", "", "| row | trial | detection (min) | mission (min) | FER | done |",
+         "|---|---|---|---|---|---|"]
     for label in pr["spread"]:
         for pf in pr["per_fit"]:
             L.append(f"| {label} | {pf['number']} | {_means_md(pf['cells'][label])} |")
@@ -596,8 +599,9 @@ def _sensitivity_md(rep: dict) -> list[str]:
     if not rep.get("sensitivity"):
         return []
     L = ["", f"## Sensitivity, one at a time ({p['runs']} runs, the fit's seeds; capped missions "
-         "at the cap)", "", "| setting | " + " | ".join(f"{m.split('-')[0]} det / mis / FER" for m in WALK_METHODS) +
-          " | loss |", "|---|" + "---|" * (len(WALK_METHODS) + 1)]
+         "at the cap)", "", "| setting | " + " | ".join(f"{m.split('-')[0]} det / mis / FER"
+                                                       for m in WALK_METHODS) + " | loss |",
+         "|---|" + "---|" * (len(WALK_METHODS) + 1)]
     for tag, s in rep["sensitivity"].items():
         L.append(f"| {tag} | " + " | ".join(
             f"{s['cells'][m]['detection_min']:.1f} / {s['cells'][m]['mission_min']:.1f} / "
