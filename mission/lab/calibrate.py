@@ -429,15 +429,16 @@ def _predictions(cal: _Calibration, fits: list[dict], runs: int) -> dict:
                            cal.jobs(f["params"], PREDICTED_METHODS, runs), bar)
             per_fit.append({"number": f["number"], "params": f["params"],
                             "cells": cells(rows, cal.cap)})
-    spread = {}
-    for label in per_fit[0]["cells"]:
-        spread[label] = {}
-        for k in METRICS:
-            xs = [p["cells"][label]["completed_means"][k] for p in per_fit]
-            xs = [x for x in xs if x is not None]
-            spread[label][k] = ({"mean": float(np.mean(xs)), "min": float(np.min(xs)),
-                                 "max": float(np.max(xs))} if xs else None)
+    spread = {label: {k: _spread([p["cells"][label]["completed_means"][k] for p in per_fit])
+                      for k in METRICS} for label in per_fit[0]["cells"]}
     return {"runs": runs, "per_fit": per_fit, "spread": spread}
+
+
+def _spread(xs: list) -> dict | None:
+    """Mean, min and max of the values that are not None (None if none is)."""
+    xs = [x for x in xs if x is not None]
+    return ({"mean": float(np.mean(xs)), "min": float(np.min(xs)), "max": float(np.max(xs))}
+            if xs else None)
 
 
 def _remeasure(cal: _Calibration, best: dict, runs: int, table2: bool) -> dict | None:
@@ -455,10 +456,9 @@ def calibrated_toml(text: str, best: dict, consts: list[Constant], report: dict)
     """The base scenario's text with each fitted value replaced in place (its line keeps its
     comment, with the calibration's note in front) and the scenario renamed."""
     lines = text.splitlines()
-    for c in consts:
-        lo, hi = report["protocol"].get("bounds", {}).get(c.name, (c.lo, c.hi))
+    for c in consts:            # (the bounds of the protocol)
         lines = _replace(lines, c.table, c.key, repr(float(best["params"][c.name])),
-                         f"calibrated ({c.symbol}, bounds [{lo:g}, {hi:g}]; swarmfire "
+                         f"calibrated ({c.symbol}, bounds [{c.lo:g}, {c.hi:g}]; swarmfire "
                          f"calibrate, see docs/parameters.md and results.md); was")
     name = tomllib.loads(text).get("scenario", {}).get("name", "scenario")
     lines = _replace(lines, "scenario", "name", f'"{name}_calibrated"', None)

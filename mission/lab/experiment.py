@@ -112,17 +112,12 @@ def plan_jobs(scenario: Scenario, runs: int, seed: int, methods=METHODS) -> list
         if sum(s) != n_uavs:
             raise ValueError(f"{scenario.path}: [fleet] swarm split {s} does not add up to n_uavs={n_uavs}")
     swarms = {m: resolve(m).swarms for m in methods}     # a bad name fails here, before any run
-    jobs = []
-    for r in range(runs):
-        s = mission_seed(seed, r)
-        for split in splits:
-            jobs.append(Job("table2", "MSCIDC", tuple(split), r, s))
-        if t3 not in {tuple(x) for x in splits}:
-            jobs.append(Job("table3", "MSCIDC", t3, r, s))
-        for m in methods:
-            if m != "MSCIDC":
-                jobs.append(Job("table3", m, t3 if swarms[m] else (n_uavs,), r, s))
-    return jobs
+    configs = [("table2", "MSCIDC", tuple(split)) for split in splits]
+    if t3 not in {tuple(x) for x in splits}:
+        configs.append(("table3", "MSCIDC", t3))
+    configs += [("table3", m, t3 if swarms[m] else (n_uavs,)) for m in methods if m != "MSCIDC"]
+    return [Job(table, m, sw, r, mission_seed(seed, r)) for r in range(runs)
+            for table, m, sw in configs]
 
 
 def _run_job(args) -> dict:
@@ -146,9 +141,10 @@ def _job_row(scn: Scenario, job: Job) -> dict:
         res = run_mission(scn, job.method, list(job.swarm_sizes), job.seed)
     except PlannerError as exc:
         return dict(row, error=str(exc))
-    return dict(row, completed=int(res.completed),
-                **{f: opt_repr(getattr(res, f)) for f in CSV_FIELDS[6:12] + REPULSION_FIELDS},
-                **{f: str(getattr(res, f)) for f in RESOURCE_FIELDS})
+    return dict(row, completed=int(res.completed),              # in the order of CSV_FIELDS
+                **{f: opt_repr(getattr(res, f)) for f in CSV_FIELDS[6:12]},
+                **{f: str(getattr(res, f)) for f in RESOURCE_FIELDS},
+                **{f: opt_repr(getattr(res, f)) for f in REPULSION_FIELDS})
 
 
 def _key(row: dict) -> tuple:

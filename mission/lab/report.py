@@ -16,8 +16,8 @@ import math
 from pathlib import Path
 
 from mission.lab.claims import run_claims
-from mission.lab.experiment import METRIC_TITLES as _LABELS, METRICS, fleet_summary, fleet_titles, \
-    shows_paper
+from mission.lab.experiment import METRIC_TITLES as _LABELS, METRICS, dash, fleet_summary, \
+    fleet_titles, shows_paper
 from mission.lab.figures import draw_all
 from vehicle_sim.scenario import Scenario, load_scenario
 
@@ -71,7 +71,7 @@ def _data_url(data: bytes, mime: str) -> str:
 
 def _value(v) -> str:
     if isinstance(v, list):
-        return _e(", ".join("-".join(map(str, x)) if isinstance(x, list) else str(x) for x in v))
+        return _e(", ".join(dash(x) if isinstance(x, list) else str(x) for x in v))
     return _e(v)
 
 

@@ -37,7 +37,8 @@ class Part:
     note: str = ""
 
 
-def _side(label, est, lo, hi, ok: bool, bad: bool, unit: str, note: str) -> Part:
+def _side(label, ci: tuple, ok: bool, bad: bool, unit: str, note: str) -> Part:
+    est, lo, hi = ci
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return Part(label, est, lo, hi, UNDECIDED, unit, note or "no data")
     return Part(label, est, lo, hi, HOLDS if ok else FAILS if bad else UNDECIDED, unit, note)
@@ -45,20 +46,18 @@ def _side(label, est, lo, hi, ok: bool, bad: bool, unit: str, note: str) -> Part
 
 def above(label: str, ci: tuple, bound: float = 0.0, unit: str = "", note: str = "") -> Part:
     """The claim "estimate > bound"."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, lo > bound, hi < bound, unit, note)
+    return _side(label, ci, ci[1] > bound, ci[2] < bound, unit, note)
 
 
 def below(label: str, ci: tuple, bound: float = 0.0, unit: str = "", note: str = "") -> Part:
     """The claim "estimate < bound"."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, hi < bound, lo > bound, unit, note)
+    return _side(label, ci, ci[2] < bound, ci[1] > bound, unit, note)
 
 
 def within(label: str, ci: tuple, a: float, b: float, unit: str = "", note: str = "") -> Part:
     """The claim "estimate is about (a + b) / 2": the interval inside [a, b]."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, a <= lo and hi <= b, hi < a or lo > b, unit, note)
+    _, lo, hi = ci
+    return _side(label, ci, a <= lo and hi <= b, hi < a or lo > b, unit, note)
 
 
 def wilson(k: int, n: int, level: float = LEVEL) -> tuple[float, float]:
@@ -90,7 +89,7 @@ def every(label: str, k: int, n: int, note: str = "") -> Part:
 def majority(label: str, k: int, n: int, note: str = "") -> Part:
     """The claim "a single run shows it": the share of missions that do is above one half."""
     lo, hi = wilson(k, n)
-    return _side(label, k / n if n else math.nan, lo, hi, lo > 0.5, hi < 0.5, "share",
+    return _side(label, (k / n if n else math.nan, lo, hi), lo > 0.5, hi < 0.5, "share",
                  note or f"{k} of {n} missions")
 
 
