@@ -25,9 +25,8 @@ def frame_indices(t: np.ndarray, every_s: float, max_frames: int) -> np.ndarray:
     at most ``max_frames`` (thinned evenly beyond that)."""
     t = np.asarray(t, float)
     marks = np.arange(0.0, t[-1] + 1e-9, every_s)
-    idx = np.unique(np.clip(np.searchsorted(t, marks - 1e-9), 0, len(t) - 1))
-    if idx[-1] != len(t) - 1:
-        idx = np.append(idx, len(t) - 1)
+    last = len(t) - 1
+    idx = np.unique(np.append(np.clip(np.searchsorted(t, marks - 1e-9), 0, last), last))
     if len(idx) > max_frames:
         idx = idx[np.unique(np.linspace(0, len(idx) - 1, max_frames).round().astype(int))]
     return idx

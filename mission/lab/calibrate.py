@@ -32,7 +32,7 @@ from typing import Callable
 import numpy as np
 
 from mission.lab.experiment import (COLUMNS, METRICS, PAPER_TABLE2, PAPER_TABLE3, append_rows,
-                                   dash, mission_seed, progress_bar)
+                                   dash, fmt as _f, mission_seed, progress_bar)
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario, ScenarioError, load_scenario
 
@@ -490,10 +490,6 @@ def _replace(lines: list[str], table: str, key: str, value: str, note: str | Non
     if not done:
         raise ScenarioError(f"[{table}] {key}: not found in the base scenario's text")
     return out
-
-
-def _f(x, nd=2):
-    return "-" if x is None else f"{x:.{nd}f}"
 
 
 def format_report(rep: dict) -> str:

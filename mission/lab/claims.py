@@ -1,13 +1,9 @@
-"""The paper's measurable claims, each with a verdict computed from an experiment's runs.
+"""The paper's measurable claims, each with a verdict computed from an experiment's runs
+(``swarmfire claims``; what it re-flies and writes: docs/figures.md, "The claims table").
 
-``swarmfire claims --runs-csv DIR/runs.csv [--scenario FILE]`` reads the missions of Tables II and
-III (``swarmfire experiment``), re-flies MSCIDC's Table III seeds for what runs.csv does not carry
-(per-fire detection and extinction times, the swarms searching over time), flies the same seeds
-again with repulsion off (``merging.repulsion = "off"``) and with merging off
-(``merging.delta_s = 1``: no fire ever takes a second swarm), runs Fig 6's world experiment, and
-judges every claim by the rules of ``mission.lab.verdicts`` (listed on the page, docs/claims.md).
-Nothing is typed in: each verdict is the outcome of its rule on the numbers.  Each claim's
-bootstrap has its own seeded stream, so the page is the same on every run of the same data.
+Nothing is typed in: each verdict is the outcome of its rule (``mission.lab.verdicts``, listed on
+docs/claims.md) on the numbers.  Each claim's bootstrap has its own seeded stream, so the page is
+the same on every run of the same data.
 """
 from __future__ import annotations
 
@@ -19,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.lab.experiment import PAPER_METHODS as METHODS, dash, read_runs
+from mission.lab.experiment import PAPER_METHODS as METHODS, dash, fmt as _fmt, read_runs
 from mission.lab.verdicts import (ABOUT_POINTS, FAILS, HOLDS, LEVEL, N_BOOT, RULES, Part, above,
                                   below, bootstrap, every, majority, supported, verdict, within,
                                   z_score)
@@ -140,8 +136,7 @@ def _merged(flights: list[Flight], no_merging: list[Flight]) -> None:
                         and np.array_equal(f.fire_out_s, g.fire_out_s, equal_nan=True))
 
 
-def measure_reading(runs_csv: str | Path, scenario_path: str | None = None,
-                    name: str | None = None) -> Reading:
+def measure_reading(runs_csv: str | Path, scenario_path: str | None = None) -> Reading:
     """Read the runs, re-fly MSCIDC's Table III seeds (as flown, repulsion off, merging off), run
     Fig 6's world experiment, and judge every claim."""
     from mission.lab.figures import quench_slopes
@@ -161,7 +156,7 @@ def measure_reading(runs_csv: str | Path, scenario_path: str | None = None,
         raise ValueError(f"{runs_csv}: no MSCIDC missions with the Table III split {t3} "
                          f"(is {scn.path} the scenario these runs flew?)")
     seeds = {r: int(row["seed"]) for r, row in index[("MSCIDC", t3)].items()}
-    rd = Reading(name or scn.name, str(scn.path), str(runs_csv), splits, t3, index,
+    rd = Reading(scn.name, str(scn.path), str(runs_csv), splits, t3, index,
                  fly(scn, t3_list, seeds, record=True),
                  fly(scn.with_overrides(REPULSION_OFF), t3_list, seeds),
                  fly(scn.with_overrides(MERGING_OFF), t3_list, seeds),
@@ -218,10 +213,6 @@ _METRIC = {"detection_time_s": ("detection time", "min"), "mission_time_s": ("mi
            "fer": ("FER", "")}
 
 
-def _fmt(x: float, nd: int = 2) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
-
-
 def _pct(ci: tuple) -> str:
     """A percentage with its confidence interval: ``12.3 % [10.1, 14.5]``."""
     return f"{_fmt(ci[0], 1)} % [{_fmt(ci[1], 1)}, {_fmt(ci[2], 1)}]"
@@ -235,11 +226,9 @@ def _about_pct(what: str, ci: tuple, centre: float) -> Part:
 # Table II
 def _trend(rd: Reading, rng, key: str) -> tuple[list[Part], str]:
     name, unit = _METRIC[key]
-    parts = []
-    for a, b in zip(rd.splits, rd.splits[1:]):
-        parts.append(above(f"{_nsw(a)} -> {_nsw(b)} swarms: fall in mean {name}",
-                           _diff(rd.values("MSCIDC", key, a), rd.values("MSCIDC", key, b), rng),
-                           0.0, unit))
+    parts = [above(f"{_nsw(a)} -> {_nsw(b)} swarms: fall in mean {name}",
+                   _diff(rd.values("MSCIDC", key, a), rd.values("MSCIDC", key, b), rng), 0.0, unit)
+             for a, b in zip(rd.splits, rd.splits[1:])]
     means = " -> ".join(_fmt(_mean(rd.values("MSCIDC", key, s)), 3 if key == "fer" else 1)
                         for s in rd.splits)
     unit = f" {unit}" if unit else ""
@@ -514,12 +503,10 @@ def _by_run(flights: list[Flight], get) -> dict[int, float]:
 
 
 def claim_repulsion(rd: Reading, rng) -> Claim:
-    parts = []
-    for k, get in (("detection_time_s", lambda f: f.detection_s / 60),
-                   ("mission_time_s", lambda f: f.mission_s / 60)):
-        parts.append(above(f"repulsion off minus on: mean {_METRIC[k][0]}",
-                           _diff(_by_run(rd.no_repulsion, get), _by_run(rd.flights, get), rng),
-                           0, "min"))
+    parts = [above(f"repulsion off minus on: mean {_METRIC[k][0]}",
+                   _diff(_by_run(rd.no_repulsion, get), _by_run(rd.flights, get), rng), 0, "min")
+             for k, get in (("detection_time_s", lambda f: f.detection_s / 60),
+                            ("mission_time_s", lambda f: f.mission_s / 60))]
     return Claim("repulsion", "Repulsion speeds detection and shortens missions",
                  "The global regulative repulsion helps in the faster detection of undetected fire "
                  "locations. ... The regulative repulsion also helps in detecting unattended fire "

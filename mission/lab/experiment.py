@@ -35,7 +35,7 @@ from vehicle_sim.scenario import Scenario, load_scenario
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "Job", "plan_jobs", "run_experiment", "summarise",
            "format_tables", "fleet_titles", "shows_paper", "mission_seed", "CSV_FIELDS",
-           "progress_bar", "fly_all", "write_csv", "table3_methods", "opt_repr", "dash"]
+           "progress_bar", "fly_all", "write_csv", "table3_methods", "opt_repr", "dash", "fmt"]
 
 # The paper's values: (mean detection time [min], mean mission time [min], mean FER)
 PAPER_TABLE2 = {"3": (41.82, 107.01, 1.029), "5": (31.03, 81.19, 0.642),
@@ -354,8 +354,9 @@ def summarise(rows: list[dict], scenario: Scenario) -> dict:
             "reduction_vs_oms_pct": red, "paper_reduction_vs_oms_pct": paper_red if paper else None}
 
 
-def _fmt(x, nd=2):
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
+def fmt(x: float | None, nd: int = 2) -> str:
+    """``x`` with ``nd`` decimals; "-" for None (no finished mission) or a non-finite value."""
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
 
 
 def fleet_titles(fleet: dict) -> tuple[str, str]:
@@ -391,22 +392,22 @@ def format_tables(summary: dict) -> str:
             lines.append("")
         lines += [title, hdr, sub]
         for name, c in summary[table].items():
-            parts = [f"{_fmt(c[k], nd):>7s} {_fmt(c['paper'][k], nd):>7s} "
-                     f"{_fmt(c['ratio'][k]):>6s}  " if paper else f"{_fmt(c[k], nd):>15s} "
+            parts = [f"{fmt(c[k], nd):>7s} {fmt(c['paper'][k], nd):>7s} "
+                     f"{fmt(c['ratio'][k]):>6s}  " if paper else f"{fmt(c[k], nd):>15s} "
                      for k, nd in zip(METRICS, (2, 2, 3))]
             extra = ""
             if res_cols:
                 r = c.get("resources") or {}
-                extra = " | " + " ".join(f"{_fmt(r.get(f), 1):>6s}" for f in RESOURCE_FIELDS)
+                extra = " | " + " ".join(f"{fmt(r.get(f), 1):>6s}" for f in RESOURCE_FIELDS)
             lines.append(f"{label.format(name):{w}s} | " + " | ".join(parts)
                          + f" | {c['completed']}/{c['runs']}" + extra)
             st = {k: c[f"{k}_stats"] for k in METRICS}
             lines.append(f"{'':{w}s}   " + "  ".join(
-                f"{k}: sd {_fmt(st[k]['std'])} IQR [{_fmt(st[k]['q1'])}, {_fmt(st[k]['q3'])}]"
+                f"{k}: sd {fmt(st[k]['std'])} IQR [{fmt(st[k]['q1'])}, {fmt(st[k]['q3'])}]"
                 for k in METRICS))
     red, pr = summary["reduction_vs_oms_pct"], summary.get("paper_reduction_vs_oms_pct")
     lines += ["", "MSCIDC reduction against OMS-DFC: " + ", ".join(
-        f"{k} {_fmt(red[k], 1)}%" + (f" (paper {_fmt(pr[k], 1)}%)" if paper and pr else "")
+        f"{k} {fmt(red[k], 1)}%" + (f" (paper {fmt(pr[k], 1)}%)" if paper and pr else "")
         for k in METRICS)]
     inc = [(t, n, c["incomplete"]) for t in ("table2", "table3") for n, c in summary[t].items() if c["incomplete"]]
     if inc:

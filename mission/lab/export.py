@@ -110,14 +110,13 @@ def tracks_geojson(scn: Scenario, res: MissionResult, frame: LocalFrame) -> dict
     roles = np.asarray(tl["roles"], int)
     times = [round(float(x), 3) for x in tl["t"]]
     swarm_of = np.repeat(np.arange(len(res.swarm_sizes)), res.swarm_sizes)
-    feats = []
-    for i in range(pos.shape[1]):
-        feats.append({"type": "Feature", "id": f"vehicle-{i}",
-                      "geometry": {"type": "LineString", "coordinates": frame.positions(pos[:, i])},
-                      "properties": {"feature_type": "vehicle_track", "vehicle": i,
-                                     "sysid": i + 1, "swarm": int(swarm_of[i]),
-                                     "altitude_amsl_m": frame.home[2] + frame.flight_altitude_m,
-                                     "times_s": times, "roles": roles[:, i].tolist()}})
+    feats = [{"type": "Feature", "id": f"vehicle-{i}",
+              "geometry": {"type": "LineString", "coordinates": frame.positions(pos[:, i])},
+              "properties": {"feature_type": "vehicle_track", "vehicle": i, "sysid": i + 1,
+                             "swarm": int(swarm_of[i]),
+                             "altitude_amsl_m": frame.home[2] + frame.flight_altitude_m,
+                             "times_s": times, "roles": roles[:, i].tolist()}}
+             for i in range(pos.shape[1])]
     return _collection(feats, **_meta(scn, res, frame))
 
 

@@ -57,12 +57,7 @@ def _e(x) -> str:
 def _num(x, nd: int = 2) -> str:
     if x is None:
         return "&ndash;"
-    if isinstance(x, int):          # a bool too
-        return str(x)
-    try:
-        return f"{float(x):.{nd}f}"
-    except (TypeError, ValueError):
-        return _e(x)
+    return str(x) if isinstance(x, int) else f"{float(x):.{nd}f}"       # (an int: a bool too)
 
 
 def _data_url(data: bytes, mime: str) -> str:
@@ -182,12 +177,10 @@ def _figures_html(fig_dir: Path) -> str:
     pngs = sorted(fig_dir.glob("*.png"), key=lambda p: (order.get(p.stem, len(order)), p.name))
     if not pngs:
         return "<p class=muted>No figures (draw them with <code>swarmfire figures</code>).</p>"
-    out = []
-    for p in pngs:
-        title = FIGURE_TITLES.get(p.stem, p.stem)
-        out.append(f"<figure id={_e(p.stem)}><figcaption>{_e(title)}</figcaption>"
-                   f"<img alt='{_e(title)}' src='{_data_url(p.read_bytes(), 'image/png')}'></figure>")
-    return "\n".join(out)
+    titles = {p: _e(FIGURE_TITLES.get(p.stem, p.stem)) for p in pngs}
+    return "\n".join(f"<figure id={_e(p.stem)}><figcaption>{t}</figcaption><img alt='{t}' "
+                     f"src='{_data_url(p.read_bytes(), 'image/png')}'></figure>"
+                     for p, t in titles.items())
 
 
 def render_report(runs_dir: Path, summary: dict, scn: Scenario, fig_dir: Path) -> str:
