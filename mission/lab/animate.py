@@ -40,6 +40,7 @@ def animate_mission(scn: Scenario, method: str, seed: int, out: str | Path, *,
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from PIL import Image
 
     rec = 5.0 if every_s is None else max(0.5, min(float(every_s), 5.0))
     res = run_mission(scn, method, swarm_sizes, seed, record=True, record_every_s=rec,
@@ -47,12 +48,22 @@ def animate_mission(scn: Scenario, method: str, seed: int, out: str | Path, *,
     t = np.asarray(res.timeline["t"], float)
     if every_s is None:
         every_s = max(rec, math.ceil(t[-1] / TARGET_FRAMES / rec) * rec)
-    idx = frame_indices(t, float(every_s), max_frames)
     frame = _Frame(scn, res, max(1, int(round(trail_s / rec))))
+    fig, images = frame.fig, []
+    out = Path(out)
+    fig.set_dpi(dpi)
     try:
-        return _write_gif(frame, idx, Path(out), fps, dpi)
+        for k in frame_indices(t, float(every_s), max_frames):   # one Agg draw each, into Pillow
+            frame.draw(int(k))
+            fig.canvas.draw()
+            rgb = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])
+            images.append(rgb.quantize(colors=64, method=Image.Quantize.MEDIANCUT))
     finally:
-        plt.close(frame.fig)
+        plt.close(fig)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    images[0].save(out, save_all=True, append_images=images[1:], loop=0,
+                   duration=max(20, int(round(1000.0 / fps))), disposal=1)
+    return out, len(images)
 
 
 class _Frame:
@@ -121,20 +132,3 @@ class _Frame:
             f"{res.method} {res.swarm_sizes} seed {res.seed}   t = {t[k]:6.0f} s ({t[k] / 60:5.1f} min)\n"
             f"swarms searching {tl['searching'][k]} mitigating {tl['mitigating'][k]}   "
             f"fires detected {tl['fires_detected'][k]} remaining {tl['fires_remaining'][k]}")
-
-
-def _write_gif(frame: _Frame, idx: np.ndarray, out: Path, fps: float, dpi: int) -> tuple[Path, int]:
-    """One Agg draw per sample of ``idx``, straight into Pillow; the GIF at ``fps``."""
-    from PIL import Image
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig = frame.fig
-    fig.set_dpi(dpi)
-    frames = []
-    for k in idx:
-        frame.draw(int(k))
-        fig.canvas.draw()
-        rgb = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])
-        frames.append(rgb.quantize(colors=64, method=Image.Quantize.MEDIANCUT))
-    frames[0].save(out, save_all=True, append_images=frames[1:], loop=0,
-                   duration=max(20, int(round(1000.0 / fps))), disposal=1)
-    return out, len(frames)

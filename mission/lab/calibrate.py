@@ -172,8 +172,8 @@ def _flyer(workers: int):
 
 @dataclass
 class _Calibration:
-    """What every step of one calibration flies with: the pool, the output directory, the base
-    scenario, its Table III split, the seed and the time cap."""
+    """What every step of one calibration flies with: the pool's ``fly``, the output directory,
+    the base scenario, the experiment seed, the time cap and whether to show progress bars."""
     fly: Callable
     out: Path
     scn: Scenario
@@ -191,7 +191,6 @@ class _Calibration:
                  if list(s) != list(swarms)]
         return [(str(self.scn.path), items, label, m, sw, r, mission_seed(self.seed, r), self.cap)
                 for label, sw, m in rows for r in range(runs)]
-
 
 
 # -- the calibration ------------------------------------------------------------------------------

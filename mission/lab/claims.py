@@ -538,12 +538,12 @@ def claim_merging(rd: Reading, rng) -> Claim:
 
 
 def claim_single_run_area(rd: Reading, rng) -> Claim:
-    m, o = _paired(rd.values("MSCIDC", "fer"), rd.values("OMS-DFC", "fer"))
+    ms, oms = rd.values("MSCIDC", "fer"), rd.values("OMS-DFC", "fer")
+    m, o = _paired(ms, oms)
     k = int(np.sum(m < o))
-    first = min(set(rd.values("MSCIDC", "fer")) & set(rd.values("OMS-DFC", "fer")), default=None)
-    run0 = "" if first is None else (f"; run {first}: FER {_fmt(rd.values('OMS-DFC', 'fer')[first])}"
-                                     f" (OMS-DFC) and {_fmt(rd.values('MSCIDC', 'fer')[first])} "
-                                     "(MSCIDC)")
+    first = min(set(ms) & set(oms), default=None)
+    run0 = "" if first is None else (f"; run {first}: FER {_fmt(oms[first])} (OMS-DFC) and "
+                                     f"{_fmt(ms[first])} (MSCIDC)")
     return Claim("single-run-area", "A single run: MSCIDC burns less than OMS-DFC (Fig 12)",
                  "For a single run shown in Fig. 12, the burnt area accounts for 0.9295 km^2 with a "
                  "FER of 1.07 and 0.6654 km^2 with a FER of 0.48 for OMS and MSCIDC, respectively.",

@@ -335,10 +335,10 @@ def summarise(rows: list[dict], scenario: Scenario) -> dict:
         return c
 
     table2, table3 = {}, {}
-    for split in map(dash, fleet.int_lists("table2_swarms")):
-        n = str(len(split.split("-")))
-        sel = [r for r in rows if r["method"] == "MSCIDC" and r["swarm_sizes"] == split]
-        table2[n] = dict(cell(sel, PAPER_TABLE2.get(n)), swarm_sizes=split)
+    for split in fleet.int_lists("table2_swarms"):
+        n, key = str(len(split)), dash(split)
+        sel = [r for r in rows if r["method"] == "MSCIDC" and r["swarm_sizes"] == key]
+        table2[n] = dict(cell(sel, PAPER_TABLE2.get(n)), swarm_sizes=key)
     for m in table3_methods(rows):
         sel = [r for r in rows if r["method"] == m and (m != "MSCIDC" or r["swarm_sizes"] == t3)]
         table3[m] = cell(sel, PAPER_TABLE3.get(m))

@@ -43,7 +43,7 @@ def fig13_boxplots(runs_csv: Path, out: Path, t3_split: str, fleet: str = "") ->
     data = {m: [r for r in rows if r["method"] == m and (m != "MSCIDC" or r["swarm_sizes"] == t3_split)]
             for m in order}
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    for ax, (key, (col, scale)), label in zip(axes, COLUMNS.items(), (
+    for ax, (col, scale), label in zip(axes, COLUMNS.values(), (
             "detection time (min)", "mission time (min)", "fire expansion ratio")):
         ax.boxplot([[float(r[col]) / scale for r in data[m]] for m in order],
                    tick_labels=[_label(m) for m in order])
