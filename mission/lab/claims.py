@@ -498,13 +498,15 @@ def claim_outliers(rd: Reading, rng) -> Claim:
 
 
 # Ablations and the single runs
-def _by_run(flights: list[Flight], get) -> dict[int, float]:
-    return {f.run: get(f) for f in flights if f.completed}
+def _off_minus_on(off: list[Flight], on: list[Flight], get, rng) -> tuple:
+    """Paired mean difference of ``get(flight)`` over the completed missions, off minus on."""
+    by_run = [{f.run: get(f) for f in flights if f.completed} for flights in (off, on)]
+    return _diff(*by_run, rng)
 
 
 def claim_repulsion(rd: Reading, rng) -> Claim:
     parts = [above(f"repulsion off minus on: mean {_METRIC[k][0]}",
-                   _diff(_by_run(rd.no_repulsion, get), _by_run(rd.flights, get), rng), 0, "min")
+                   _off_minus_on(rd.no_repulsion, rd.flights, get, rng), 0, "min")
              for k, get in (("detection_time_s", lambda f: f.detection_s / 60),
                             ("mission_time_s", lambda f: f.mission_s / 60))]
     return Claim("repulsion", "Repulsion speeds detection and shortens missions",
@@ -523,10 +525,9 @@ def claim_merging(rd: Reading, rng) -> Claim:
     total = lambda f: float(np.sum(f.quench_s())) / 60        # noqa: E731
     largest = lambda f: float(f.quench_s()[j]) / 60           # noqa: E731
     parts = [above("merging off minus on: total quench time (sum over fires)",
-                   _diff(_by_run(rd.no_merging, total), _by_run(rd.flights, total), rng), 0, "min"),
+                   _off_minus_on(rd.no_merging, rd.flights, total, rng), 0, "min"),
              above(f"merging off minus on: quench time of fire {j + 1}, the largest",
-                   _diff(_by_run(rd.no_merging, largest), _by_run(rd.flights, largest), rng), 0,
-                   "min")]
+                   _off_minus_on(rd.no_merging, rd.flights, largest, rng), 0, "min")]
     return Claim("merging", "Merging cuts the quench time",
                  "The quenching time for higher capacity fires is effectively reduced with the "
                  "global regulative merging of swarms.", "Sec. VI (also Sec. IV, Fig 9d)",

@@ -9,10 +9,8 @@ experiment keeps everything it computed and resumes by skipping the missions alr
 uninterrupted one.  Mission seeds are derived from the experiment seed and the run index only, so
 every method and swarm configuration flies run r with the same seed (common random numbers).
 
-``methods`` adds plug-in planners (docs/planners.md) to Table III beside the paper's five: each
-flies the same seeds as extra rows.  A mission whose planner fails the seam's check
-(``PlannerError``) is not a result: it goes to ``DIR/failures.csv`` and the summary's ``failed``
-list, every other mission still runs, and a resumed experiment flies it again.
+``methods`` adds plug-in planners to Table III as extra rows on the same seeds; a mission whose
+planner fails the seam's check goes to ``DIR/failures.csv`` instead (both: docs/planners.md).
 """
 from __future__ import annotations
 

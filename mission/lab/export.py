@@ -72,10 +72,6 @@ def _ellipse_ring(c, a: float, b: float, n: int = 64, theta: float = 0.0) -> np.
     return np.vstack([ring, ring[:1]])          # closed; counter-clockwise (RFC 7946 exterior)
 
 
-def _collection(features: list[dict], **props) -> dict:
-    return {"type": "FeatureCollection", "features": features, **props}
-
-
 def detections_geojson(scn: Scenario, res: MissionResult, frame: LocalFrame) -> dict:
     tl = res.timeline
     t = np.asarray(tl["t"])
@@ -101,7 +97,7 @@ def detections_geojson(scn: Scenario, res: MissionResult, frame: LocalFrame) -> 
                               "properties": {"feature_type": "fire_front_at_detection",
                                              "fire": f.index, "time_s": float(t[k]),
                                              "a_m": a, "b_m": b}})
-    return _collection(feats, **_meta(scn, res, frame))
+    return _collection(feats, scn, res, frame)
 
 
 def tracks_geojson(scn: Scenario, res: MissionResult, frame: LocalFrame) -> dict:
@@ -117,12 +113,13 @@ def tracks_geojson(scn: Scenario, res: MissionResult, frame: LocalFrame) -> dict
                              "altitude_amsl_m": frame.home[2] + frame.flight_altitude_m,
                              "times_s": times, "roles": roles[:, i].tolist()}}
              for i in range(pos.shape[1])]
-    return _collection(feats, **_meta(scn, res, frame))
+    return _collection(feats, scn, res, frame)
 
 
-def _meta(scn: Scenario, res: MissionResult, frame: LocalFrame) -> dict:
-    # RFC 7946 allows foreign members; these name where the numbers came from.
-    return {"swarmfire": {"scenario": scn.name, "method": res.method, "seed": res.seed,
+def _collection(features: list[dict], scn: Scenario, res: MissionResult, frame: LocalFrame) -> dict:
+    # RFC 7946 allows foreign members; "swarmfire" names where the numbers came from.
+    return {"type": "FeatureCollection", "features": features,
+            "swarmfire": {"scenario": scn.name, "method": res.method, "seed": res.seed,
                           "swarm_sizes": res.swarm_sizes,
                           "home": {"lat_deg": frame.home[0], "lon_deg": frame.home[1],
                                    "alt_m": frame.home[2]},
