@@ -1,25 +1,10 @@
 """Verdict rules: how a claim's measured parts decide whether it holds (docs/claims.md).
 
 The rules (``above``, ``below``, ``within``, ``every``, ``majority``, ``supported``), one per part
-of a claim:
-
-* a bound ("less than 35 %", "falls", "more than 55 %"): the part holds when the whole 95 %
-  interval lies on the claimed side of the bound, fails when it lies wholly on the other side,
-  and is undecided when the interval straddles it;
-* "about X" (a reduction of 65 %, search half the time): holds when the interval lies within
-  X +- 10 points (the tolerance issue 12 set for the reductions), fails when it lies wholly
-  outside, undecided otherwise;
-* a property of every mission: holds when every mission has it, fails when fewer than half do;
-* a property of a typical single run: holds when the Wilson interval of the share of missions
-  that have it lies above one half, fails when below;
-* a yes/no property of the sample itself (Fig 13's outliers): the sample's answer, holds or
-  fails, unless most bootstrap resamples give the other answer (then undecided); the share of
-  resamples where it is true is its spread.
-
-A claim **holds** when every part holds, **fails** when every part fails, and holds **partly**
-otherwise (``verdict``).  Intervals: percentile bootstrap (``bootstrap``: 2000 resamples, 95 %;
-resampling the run index, so paired comparisons keep the experiment's common random numbers) or
-Wilson's (``wilson``) for shares of missions.
+of a claim, are stated in ``RULES`` (printed on docs/claims.md).  A claim **holds** when every part
+holds, **fails** when every part fails, and holds **partly** otherwise (``verdict``).  Intervals:
+percentile bootstrap (``bootstrap``: 2000 resamples, 95 %; resampling the run index, so paired
+comparisons keep the experiment's common random numbers) or Wilson's (``wilson``) for shares.
 """
 from __future__ import annotations
 
@@ -52,7 +37,8 @@ class Part:
     note: str = ""
 
 
-def _side(label, est, lo, hi, ok: bool, bad: bool, unit: str, note: str) -> Part:
+def _side(label, ci: tuple, ok: bool, bad: bool, unit: str, note: str) -> Part:
+    est, lo, hi = ci
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return Part(label, est, lo, hi, UNDECIDED, unit, note or "no data")
     return Part(label, est, lo, hi, HOLDS if ok else FAILS if bad else UNDECIDED, unit, note)
@@ -60,20 +46,18 @@ def _side(label, est, lo, hi, ok: bool, bad: bool, unit: str, note: str) -> Part
 
 def above(label: str, ci: tuple, bound: float = 0.0, unit: str = "", note: str = "") -> Part:
     """The claim "estimate > bound"."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, lo > bound, hi < bound, unit, note)
+    return _side(label, ci, ci[1] > bound, ci[2] < bound, unit, note)
 
 
 def below(label: str, ci: tuple, bound: float = 0.0, unit: str = "", note: str = "") -> Part:
     """The claim "estimate < bound"."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, hi < bound, lo > bound, unit, note)
+    return _side(label, ci, ci[2] < bound, ci[1] > bound, unit, note)
 
 
 def within(label: str, ci: tuple, a: float, b: float, unit: str = "", note: str = "") -> Part:
     """The claim "estimate is about (a + b) / 2": the interval inside [a, b]."""
-    est, lo, hi = ci
-    return _side(label, est, lo, hi, a <= lo and hi <= b, hi < a or lo > b, unit, note)
+    _, lo, hi = ci
+    return _side(label, ci, a <= lo and hi <= b, hi < a or lo > b, unit, note)
 
 
 def wilson(k: int, n: int, level: float = LEVEL) -> tuple[float, float]:
@@ -105,7 +89,7 @@ def every(label: str, k: int, n: int, note: str = "") -> Part:
 def majority(label: str, k: int, n: int, note: str = "") -> Part:
     """The claim "a single run shows it": the share of missions that do is above one half."""
     lo, hi = wilson(k, n)
-    return _side(label, k / n if n else math.nan, lo, hi, lo > 0.5, hi < 0.5, "share",
+    return _side(label, (k / n if n else math.nan, lo, hi), lo > 0.5, hi < 0.5, "share",
                  note or f"{k} of {n} missions")
 
 
