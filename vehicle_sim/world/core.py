@@ -128,10 +128,6 @@ class World:
         """Physics steps of a failsafe landing: flight altitude / land speed."""
         return self.wp.res.land_steps
 
-    def resource_state(self) -> S.ResourceState:
-        """The resource arrays as the step's record (the arrays themselves: stepped in place)."""
-        return self.state.RS
-
     def set_home(self, i: int, xy) -> None:
         """Vehicle i's home (where an RTL returns): the SITL sets it where the vehicle arms."""
         self.home[i] = np.asarray(xy, dtype=float)

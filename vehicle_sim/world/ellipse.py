@@ -1,15 +1,11 @@
 """Geometry of the elliptical fire front: distance to it, nearest point, perimeter.
 
-Table I's fires are axis-aligned ellipses (semi-axis ``a`` along x, ``b`` along y); a wind-driven
-fire is rotated: semi-axis ``a`` at angle ``theta`` counter-clockwise from +x (docs/wind.md).  The
-fire front is the ellipse's boundary, parametrised by the eccentric (parametric) angle ``t`` in
-the fire's own frame: ``C + R(theta) (a cos t, b sin t)`` (the form of eq 21).  Every function
-works in the fire's frame: ``to_fire_frame`` takes a point there (rotation by -theta about the
-centre), ``from_fire_frame`` brings a result back; with theta = 0 both are the identity.
-
-One implementation: the scalar functions are compiled (numba) and called by the world's step and
-the compiled planners; ``nearest_on_ellipse`` and ``signed_distance_to_front`` run the same
-scalar code over arrays (broadcast) for Python callers (plug-in planners, the GCS, the tests).
+A fire is an ellipse with semi-axis ``a`` at angle ``theta`` counter-clockwise from +x (0 for Table
+I's axis-aligned fires; docs/wind.md), its front the boundary ``C + R(theta) (a cos t, b sin t)``,
+t the eccentric (parametric) angle in the fire's own frame (the form of eq 21).  The functions work
+in that frame: ``to_fire_frame`` takes a point there, ``from_fire_frame`` brings a result back.
+The scalar functions are compiled (the world's step, the compiled planners call them);
+``nearest_on_ellipse`` and ``signed_distance_to_front`` run them over arrays for Python callers.
 """
 from __future__ import annotations
 
@@ -176,14 +172,18 @@ def _flat_unit(u, v, swap):
 
 
 @njit(cache=True)
+def _signed_unit(dx, dy, a, b):
+    """(cos t, sin t) of the parametric angle of the point of the ellipse nearest (dx, dy)."""
+    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
+    return (-tx if dx < 0 else tx), (-ty if dy < 0 else ty)
+
+
+@njit(cache=True)
 def nearest_point(dx, dy, a, b):
     """The point of the ellipse (x/a)^2 + (y/b)^2 = 1 nearest (dx, dy), and its parametric
     angle in [0, 2 pi): (qx, qy, t).  On the ellipse to rounding for every finite query."""
-    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
-    sx = -1.0 if dx < 0 else 1.0
-    sy = -1.0 if dy < 0 else 1.0
-    t = math.atan2(sy * ty, sx * tx) % TWO_PI
-    return sx * a * tx, sy * b * ty, t
+    ux, uy = _signed_unit(dx, dy, a, b)
+    return a * ux, b * uy, math.atan2(uy, ux) % TWO_PI
 
 
 @njit(cache=True)
@@ -206,10 +206,8 @@ def signed_distance(dx, dy, a, b):
 @njit(cache=True)
 def front_distance(dx, dy, a, b):
     """``signed_distance`` without the angle (the atan2 is a tenth of a mission's cost)."""
-    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
-    sx = -1.0 if dx < 0 else 1.0
-    sy = -1.0 if dy < 0 else 1.0
-    return _signed(dx, dy, a, b, dx - sx * a * tx, dy - sy * b * ty)
+    ux, uy = _signed_unit(dx, dy, a, b)
+    return _signed(dx, dy, a, b, dx - a * ux, dy - b * uy)
 
 
 @njit(cache=True)

@@ -1,27 +1,20 @@
 """Fire spread (eqs 1-2) and quench (eqs 9-13) models.
 
-Each fire j is an ellipse with centre C_fj and semi-axes a_j(t), b_j(t).  While it burns, its front
-advances at the constant spread rate R of eq 2 (both semi-axes grow at R).  Every UAV spraying on its
+Each fire j is an ellipse with centre C_fj and semi-axes a_j(t), b_j(t).  Every UAV spraying on its
 front removes burning area at the quench area rate r_q = W_r / CF (eqs 10-12); the ellipse keeps its
-shape (both semi-axes scale by the same factor) as its area shrinks.  A fire is out when its area
-reaches zero.  Burnt area = the largest area the fire ever had (FER's "increase in fire area").
+shape (both semi-axes scale by the same factor) as its area shrinks, and is out at zero area.
+Burnt area = the largest area the fire ever had (FER's "increase in fire area").
 
-Two quench models (``[quench] model``):
-* "paper": a fire that at least one UAV sprays does not spread; its area falls at the summed quench
-  rate (eq 13, Q_t = A_f / (N r_q), and Sec. IV: "The fire area increases until the swarms detect and
-  start quenching the fire").  Growth resumes if every sprayer leaves a fire that still burns.
-* "coupled" (the first reading): the front keeps spreading at R under the spray.
+Two quench models (``[quench] model``): "paper", a fire that at least one UAV sprays neither
+spreads nor moves, its area falls at the summed quench rate (eq 13, and Sec. IV: "The fire area
+increases until the swarms detect and start quenching the fire"), growth resumes when every sprayer
+has left; "coupled" (the first reading), the front keeps spreading under the spray.
 
-Two fire models behind one interface (``[fire_model] model``, ``make_fire_field``):
-* "paper" (default): ``FireField``, eqs 1-2, axis-aligned ellipses whose semi-axes both grow at R,
-  centres fixed (``theta`` all 0);
-* "wind_ellipse": ``WindFireField``, the wind-driven ellipse of docs/wind.md: semi-axis a along the
-  wind grows at da/dt, b across at db/dt, the centre moves downwind at dc/dt (``spread``), so the
-  ignition point stays the rear focus; the orientation theta follows the wind.
-The quench models keep their meaning in both: "paper", a sprayed fire neither grows nor moves.
-
-The field objects hold the fires' arrays (the world's step advances them in place); the step of
-one fire is ``grow_and_quench`` (compiled), the sprayers' coverage of a front ``spray_coverage``.
+Two fire models (``[fire_model] model``, ``make_fire_field``): "paper", ``FireField``, eqs 1-2,
+axis-aligned ellipses whose semi-axes both grow at R about fixed centres; "wind_ellipse",
+``WindFireField``, the wind-driven ellipse of docs/wind.md (a along the wind grows at da/dt, b
+across at db/dt, the centre moves downwind at dc/dt: the ignition point stays the rear focus).
+The world's step advances the fields' arrays in place, one fire by ``grow_and_quench``.
 """
 from __future__ import annotations
 
@@ -240,16 +233,15 @@ class FireField:
     def initial_area(self) -> np.ndarray:
         return np.pi * self.a0 * self.b0
 
-    def growth_at(self, t: float) -> tuple:
-        """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) at t: the paper's R on both axes."""
-        return (self.R, self.R, 0.0, 0.0, 1.0, 0.0)
-
     def step(self, dt: float, quench_m2ps, t_end: float) -> None:
         """Every burning fire over ``dt`` ending at ``t_end``, fire j losing ``quench_m2ps[j] dt``
-        of area (scalar: the same for all): ``grow_and_quench``, as the world's step calls it
-        (for tests and readers; the world steps its fires inside ``step.advance``)."""
+        of area (scalar: the same for all): ``grow_and_quench`` with the growth in force at the
+        step's start, as the world's step calls it (for tests and readers)."""
         q = np.broadcast_to(np.asarray(quench_m2ps, dtype=float), self.a.shape)
-        growth = self.growth_at(t_end - dt)
+        t_s, *rates = self.growth_table()
+        i = max(int(np.searchsorted(t_s, t_end - dt + 1e-9, side="right")) - 1, 0)
+        a_r, b_r, c_r, phi = (float(r[i]) for r in rates)
+        growth = (a_r, b_r, c_r, phi, math.cos(phi), math.sin(phi))
         for j in np.flatnonzero(self.burning):
             grow_and_quench(int(j), float(q[j]), float(t_end), float(dt), growth,
                             self.spread_under_spray, self.moving, self.centres, self.a, self.b,
@@ -276,31 +268,18 @@ class WindFireField(FireField):
         super().__init__(centres, a0, b0, spread.no_wind_rate_mps, spread_under_spray)
         self.spread = spread
         self.wind = wind
-        _, phi0 = self.wind_at(0.0)
-        self.theta = np.full(self.a.shape, phi0)
-
-    def wind_at(self, t: float) -> tuple[float, float]:
-        """(20-ft wind speed, downwind angle) at t; calm (0, 0) without a [wind] table."""
-        return (0.0, 0.0) if self.wind is None else self.wind.at(t)
+        self.theta = np.full(self.a.shape, self.rates_at(0.0)[3])
 
     def rates_at(self, t: float) -> tuple[float, float, float, float]:
-        """(da/dt, db/dt, dc/dt, phi) of the wind in force at t."""
-        speed, phi = self.wind_at(t)
+        """(da/dt, db/dt, dc/dt, phi) of the wind in force at t (calm without a [wind] table)."""
+        speed, phi = (0.0, 0.0) if self.wind is None else self.wind.at(t)
         return (*self.spread.rates(speed), phi)
-
-    def growth_at(self, t: float) -> tuple:
-        """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) of the wind in force at t."""
-        a_r, b_r, c_r, phi = self.rates_at(t)
-        return (a_r, b_r, c_r, phi, math.cos(phi), math.sin(phi))
 
     def growth_table(self) -> tuple:
         """(t_s, da/dt, db/dt, dc/dt, phi) per entry of the wind schedule (calm: one entry)."""
-        if self.wind is None:
-            t_s = np.zeros(1)
-        else:
-            t_s = np.asarray(self.wind.t_s, dtype=float)
+        t_s = np.zeros(1) if self.wind is None else np.asarray(self.wind.t_s, dtype=float)
         rates = np.array([self.rates_at(float(t)) for t in t_s], dtype=float).reshape(-1, 4)
-        return (t_s, *(rates[:, c].copy() for c in range(4)))
+        return (t_s, *rates.T.copy())
 
 
 def make_fire_field(scenario, params) -> FireField:

@@ -1,25 +1,16 @@
-"""Electrical power of a multirotor in level flight: momentum theory with a power-transfer
-efficiency, a parasitic-drag speed term and the mass on board (water included).
+"""Electrical power of a multirotor in level flight at airspeed V with total mass m (water on
+board): Stolaroff et al. (2018), Nature Communications 9:409 (Methods); docs/parameters.md, "The
+power model", gives its derivation and figures.
 
-The model of Stolaroff et al. (2018), "Energy use and life cycle greenhouse gas emissions of
-drones for commercial package delivery", Nature Communications 9:409 (Methods), for steady level
-flight at airspeed V with total mass m:
-
-    W   = m g                                           weight
-    D   = 1/2 rho (C_D A) V^2                           parasitic drag of the body
-    T   = sqrt(W^2 + D^2),  sin(alpha) = D / T          thrust balancing both; alpha: disc tilt
+    W = m g,   D = 1/2 rho (C_D A) V^2,   T = sqrt(W^2 + D^2),   sin(alpha) = D / T
     v_i = T / (2 rho A sqrt((V cos alpha)^2 + (V sin alpha + v_i)^2))     Glauert induced velocity
     P   = T (V sin alpha + v_i) / eta + P_avionics
 
-A is the total rotor disc area, eta the power-transfer efficiency (motors, ESCs and the rotor's
-profile losses: at hover P = T^{3/2} / (eta sqrt(2 rho A)), so eta is the figure of merit times
-the drive efficiency).  T V sin(alpha) = D V is the parasitic power, T v_i the induced power; at
-hover (V = 0) v_i = sqrt(T / (2 rho A)), the ideal hover power of momentum theory.  Stolaroff et
-al. write T = W + D; the vector sum used here is the same balance of forces for a tilted disc.
-
-v_i is solved by ``NEWTON_STEPS`` Newton steps from the hover value (f(v) = v g(v) - v_h^2 is
-increasing and convex and f(v_h) >= 0, so Newton converges monotonically from the right); the
-count is fixed (the same operations whatever the speed).
+A: total rotor disc area; eta: power-transfer efficiency (figure of merit times drive efficiency).
+Stolaroff et al. write T = W + D; the vector sum is the same balance for a tilted disc.  v_i takes
+``NEWTON_STEPS`` Newton steps from the hover value (f(v) = v g(v) - v_h^2 is increasing and convex
+and f(v_h) >= 0: monotone convergence from the right), a fixed count (the same operations at any
+speed).
 """
 from __future__ import annotations
 
@@ -30,7 +21,7 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-__all__ = ["G", "NEWTON_STEPS", "power_w", "powers_into", "hover_power_w", "endurance_s"]
+__all__ = ["G", "NEWTON_STEPS", "power_w", "powers_into", "hover_power_w"]
 
 G = 9.80665           # m/s^2, standard gravity
 NEWTON_STEPS = 6
@@ -82,12 +73,3 @@ def hover_power_w(mass_kg, disc_area_m2: float, efficiency: float, avionics_w: f
     T = np.asarray(mass_kg, dtype=float) * G
     return T * np.sqrt(T / (2.0 * rho * disc_area_m2)) / efficiency + avionics_w
 
-
-def endurance_s(spec, speed_mps: float = 0.0, payload_kg: float = 0.0) -> float:
-    """Flight time [s] on a full battery of a ``resources.BatterySpec`` at a constant speed and
-    payload (a figure for the docs and the scenario check, not used by the world)."""
-    p = power_w(float(speed_mps), float(spec.airframe_mass_kg + payload_kg),
-                spec.rotor_disc_area_m2, spec.drag_area_m2, spec.power_efficiency,
-                spec.avionics_power_w,
-                spec.air_density_kg_per_m3)
-    return float(spec.capacity_j / p)

@@ -50,13 +50,9 @@ class WaterSpec:
 
     def source_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(xy (n_s, 2), radius, rate (NaN: fixed time), time (NaN: rate)) for the kernels."""
-        xy = np.array([[s.x_m, s.y_m] for s in self.sources], dtype=float).reshape(-1, 2)
-        r = np.array([s.radius_m for s in self.sources], dtype=float)
-        rate = np.array([np.nan if s.refill_rate_kg_per_s is None else s.refill_rate_kg_per_s
-                         for s in self.sources], dtype=float)
-        time = np.array([np.nan if s.refill_time_s is None else s.refill_time_s
-                         for s in self.sources], dtype=float)
-        return xy, r, rate, time
+        cols = np.array([[s.x_m, s.y_m, s.radius_m, s.refill_rate_kg_per_s, s.refill_time_s]
+                         for s in self.sources], dtype=float).reshape(-1, 5)   # None: NaN
+        return cols[:, :2].copy(), cols[:, 2].copy(), cols[:, 3].copy(), cols[:, 4].copy()
 
 
 @dataclass(frozen=True)
@@ -100,16 +96,12 @@ class BatterySpec:
         return self.capacity_wh * 3600.0
 
     @property
-    def nominal_voltage_v(self) -> float:
-        """cells x the mean of the empty and full cell voltages."""
-        return self.cells * 0.5 * (self.cell_empty_v + self.cell_full_v)
-
-    @property
     def capacity_mah(self) -> int:
-        """The pack's charge at its nominal voltage (BAT1_CAPACITY, BATT_CAPACITY), whole mAh.
-        The charge is taken proportional to the energy: remaining mAh / capacity_mah is the
-        state of charge (how the SITL reports consumption, seam.wire_battery_frac)."""
-        return int(round(self.capacity_wh / self.nominal_voltage_v * 1000.0))
+        """The pack's charge at its nominal voltage (cells x the mean of the empty and full cell
+        voltages; BAT1_CAPACITY, BATT_CAPACITY), whole mAh.  The charge is taken proportional to
+        the energy: remaining mAh / capacity_mah is the state of charge (seam.wire_battery_frac)."""
+        nominal_v = self.cells * 0.5 * (self.cell_empty_v + self.cell_full_v)
+        return int(round(self.capacity_wh / nominal_v * 1000.0))
 
     @property
     def low_code(self) -> int:
@@ -120,6 +112,7 @@ class BatterySpec:
         return FAILSAFE_ACTIONS.index(self.critical_action)
 
     def base_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        xy = np.array([[b.x_m, b.y_m] for b in self.bases], dtype=float).reshape(-1, 2)
-        return (xy, np.array([b.radius_m for b in self.bases], dtype=float),
-                np.array([b.swap_time_s for b in self.bases], dtype=float))
+        """(xy (n_b, 2), radius, swap time) for the kernels."""
+        cols = np.array([[b.x_m, b.y_m, b.radius_m, b.swap_time_s] for b in self.bases],
+                        dtype=float).reshape(-1, 4)
+        return cols[:, :2].copy(), cols[:, 2].copy(), cols[:, 3].copy()

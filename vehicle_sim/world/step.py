@@ -4,19 +4,15 @@
     W = init_state(scenario, physics, positions)     WorldState: arrays, stepped in place
     k = world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire)    one planner period
 
-One planner period (``world_step``): the commands held for ``substeps`` physics steps
-(``advance``), each of them eqs 5-7 for every vehicle (``kinematics``), one step of every fire
-(the sprayers' nearest fronts, eqs 9-13 with the spray's coverage and eq 2 or the wind-driven
-ellipse: ``fire``) and, with ``[water]`` or ``[battery]``, the resource rules (``supply``); then
-the sensors (``sense``: temperature, dT/dt, eq 8, the fires seen) write the observation arrays.
-The optional physics are branches on flags of ``WorldParams`` (``moving``: the wind-driven
-ellipse; ``resources``), so there is one step, compiled once.  ``wire`` rounds what crosses the
-seam as MAVLink carries it (``seam.wire_commands`` / ``wire_observation``): ``world_tick`` is the
-step the compiled mission loop and the RL environment call, ``core.World`` the stateful wrapper
-(SITL, per-tick runner) that calls it unrounded.
-
-Under ``NUMBA_DISABLE_JIT=1`` the same functions run as plain Python (slowly) for reading and
-debugging with pdb; tests/test_world_step.py flies a short mission that way.
+One planner period: the commands held for ``substeps`` physics steps (``advance``: eqs 5-7 for
+every vehicle, one step of every fire, eqs 9-13 with the spray's coverage and eq 2 or the
+wind-driven ellipse, then with ``[water]`` / ``[battery]`` the resource rules of ``supply``),
+then the sensors (``sense``: temperature, dT/dt, eq 8, the fires seen).  The optional physics are
+branches on flags of ``WorldParams`` (``moving``, ``resources``): one step, compiled once.
+``wire`` rounds what crosses the seam as MAVLink carries it (``seam.wire_commands`` /
+``wire_observation``): ``world_tick`` is the step of the compiled mission loop and the RL
+environment, ``core.World`` the stateful wrapper (SITL, per-tick runner) that calls it unrounded.
+Under ``NUMBA_DISABLE_JIT=1`` it runs as plain Python (tests/test_world_step.py).
 """
 from __future__ import annotations
 
@@ -269,15 +265,9 @@ def growth_at(W, wp, t):
     return g.a_rate[i], g.b_rate[i], g.c_rate[i], phi, math.cos(phi), math.sin(phi)
 
 
-# Reference counts.  numba increfs every array of a record when a compiled function binds it
-# (each argument at entry, each record passed to an inlined piece) and decrefs it after; the pairs
-# it cannot prune are atomic operations, and on this step they were a third of the paper path's
-# CPU time (perf, docs/performance.md).  So the whole step, from ``world_tick`` down, allocates
-# nothing (its work arrays are the state's ``Scratch``) and is compiled without numba's
-# reference counting (``_nrt=False``): records pass at no cost, and its callees are compiled in
-# the same mode.  Each function still takes its record's arrays into locals before its loops.
-# The pieces only the step calls have no Python wrappers (``no_cpython_wrapper``: numba builds
-# none for them, 2 s of the world's cold compile; under NUMBA_DISABLE_JIT they are plain Python).
+# The whole step, from ``world_tick`` down, allocates nothing (its work arrays are the state's
+# ``Scratch``) and is compiled without reference counts (``_nrt=False``); the pieces only the step
+# calls have no Python wrappers.  Why, measured: docs/performance.md, "Session 8 (world engineer)".
 
 @njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
@@ -407,6 +397,12 @@ def _temperature(W, wp, first):
 
 
 @njit(cache=True, inline="always")
+def _wired(x, wire):
+    """x as MAVLink's float32 fields carry it with ``wire`` (seam.wire_observation), else x."""
+    return f32(x) if wire else x
+
+
+@njit(cache=True, inline="always")
 def _readings(W, rng, wp, wire, obs):
     """Sensor noise (every T draw, then every dT/dt draw), eq 8 and the profiles of the fires
     some vehicle sees (NaN for the others)."""
@@ -415,20 +411,22 @@ def _readings(W, rng, wp, wire, obs):
     d, dTdt_clean = W.scratch.d, W.scratch.dTdt
     n, nf = d.shape
     for k in range(n):
-        T[k] = T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else T_clean[k]
+        T[k] = _wired(T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else T_clean[k],
+                      wire)
     for k in range(n):
-        dTdt[k] = dTdt_clean[k] + rng.normal(0.0, wp.sigma_D) if wp.sigma_D else dTdt_clean[k]
+        dTdt[k] = _wired(dTdt_clean[k] + rng.normal(0.0, wp.sigma_D) if wp.sigma_D
+                         else dTdt_clean[k], wire)
     for j in range(nf):
         seen = False
         for k in range(n):
             pk = detection_probability(d[k, j], wp.sigma, wp.R_sen) if alive[k] else 0.0
-            P[k, j] = f32(pk) if wire else pk
+            P[k, j] = _wired(pk, wire)
             seen = seen or pk > wp.gamma
-        fc[j, 0] = centres[j, 0] if seen else np.nan
-        fc[j, 1] = centres[j, 1] if seen else np.nan
-        fa[j] = a[j] if seen else np.nan
-        fb[j] = b[j] if seen else np.nan
-        theta_o[j] = theta[j] if seen else np.nan
+        fc[j, 0] = _wired(centres[j, 0], wire) if seen else np.nan
+        fc[j, 1] = _wired(centres[j, 1], wire) if seen else np.nan
+        fa[j] = _wired(a[j], wire) if seen else np.nan
+        fb[j] = _wired(b[j], wire) if seen else np.nan
+        theta_o[j] = _wired(theta[j], wire) if seen else np.nan
 
 
 @njit(cache=True, inline="always")
@@ -441,8 +439,8 @@ def _own_state(W, wp, wire, obs):
     cap = float(wp.battery_mah)
     for k in range(p.shape[0]):
         for c in range(2):
-            p_o[k, c] = f32(p[k, c]) if wire else p[k, c]
-            v_o[k, c] = f32(v[k, c]) if wire else v[k, c]
+            p_o[k, c] = _wired(p[k, c], wire)
+            v_o[k, c] = _wired(v[k, c], wire)
         alive_o[k] = alive[k]
         if not wp.resources:
             continue
@@ -454,25 +452,8 @@ def _own_state(W, wp, wire, obs):
         docked_o[k] = docked[k]
 
 
-@njit(cache=True, inline="always")
-def _wire_readings(obs):
-    """The readings as MAVLink's float32 fields carry them (seam.wire_observation)."""
-    T, dTdt, fc, fa, fb, theta_o = obs[2], obs[3], obs[5], obs[6], obs[7], obs[9]
-    for k in range(T.shape[0]):
-        T[k] = f32(T[k])
-        dTdt[k] = f32(dTdt[k])
-    for j in range(fa.shape[0]):
-        fc[j, 0] = f32(fc[j, 0])
-        fc[j, 1] = f32(fc[j, 1])
-        fa[j] = f32(fa[j])
-        fb[j] = f32(fb[j])
-        theta_o[j] = f32(theta_o[j])
-
-
-# Flags.  numba compiles a function once per literal argument a compiled caller passes (True,
-# False) besides once for a run-time bool (what a Python caller passes: World.reset and
-# World.step call ``sense`` and ``world_step`` too), so the compiled callers pass ``first`` and
-# ``wire`` as run-time bools (``bool(True)``): one compile of each instead of two (16 s, cold).
+# The compiled callers pass ``first`` and ``wire`` as run-time bools (``bool(True)``), as the
+# Python callers do: one compile of each function, not one per literal (docs/performance.md).
 
 @njit(cache=True, _nrt=False)
 def sense(W, rng, wp, first, wire, obs):
@@ -481,8 +462,6 @@ def sense(W, rng, wp, first, wire, obs):
     seen, the vehicles' own state."""
     _temperature(W, wp, first)
     _readings(W, rng, wp, wire, obs)
-    if wire:
-        _wire_readings(obs)
     _own_state(W, wp, wire, obs)
 
 
@@ -506,7 +485,7 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
     if not wp.resources:
         for i in range(spraying.shape[0]):
             water_used[i] += (1.0 if spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
-    sense(W, rng, wp, bool(False), wire, obs)      # run-time bools (_flag's note)
+    sense(W, rng, wp, bool(False), wire, obs)      # run-time bools (the note above sense)
     return k
 
 

@@ -1,23 +1,11 @@
 """Tanks, refills, batteries, swaps and failsafes: one physics step of each vehicle's resources
 (issue 14; the specs and docked states are ``vehicle_sim.world.resources``).
 
-Compiled rules over the named records of ``step`` (``ResourceState`` per vehicle,
-``ResourceParams`` from the scenario's ``[water]`` / ``[battery]``), applied in this order after
-the vehicles have moved and the fires have stepped (``after_step``):
-
-1. ``drain``: spraying takes W_r dt from the tank; the battery loses P(|v|, airframe + water) dt
-   (``power.powers_into``, the model of ``power.power_w`` over every vehicle) while the motors
-   run (not swapping, not down); empty: DOWN;
-2. ``docked_steps``: a refill goes on (or ends: the vehicle sprays, moves or leaves the source, or
-   the tank is full), a swap counts down (then a full battery, FREE), a failsafe landing counts
-   down (then DOWN), an RTL home starts its landing;
-3. ``failsafe_levels``: the state of charge below critical_frac / low_frac takes that level's
-   action, once per level and battery;
-4. ``docking``: a free vehicle holding inside a base's radius with a battery not full is swapped
-   (once per visit), inside a source's with a tank not full (not spraying) starts a refill.
-
-A vehicle's rules depend on its own row only, so the rules loop over the vehicles one rule at a
-time (one call per rule, not per vehicle); ``done`` marks a vehicle whose step has ended.
+Compiled rules over ``step``'s records (``ResourceState`` per vehicle, ``ResourceParams`` from
+``[water]`` / ``[battery]``), applied after the vehicles have moved and the fires have stepped, in
+this order (``after_step``): ``drain``, ``docked_steps``, ``failsafe_levels``, ``docking``.  A
+vehicle's rules read its own row only, so each rule loops over the vehicles (one call per rule,
+not per vehicle); ``done`` marks a vehicle whose step has ended.
 """
 from __future__ import annotations
 
@@ -98,6 +86,15 @@ def _refilling(i, spray_cmd, speed, p, RS, rp, dt, sources):
 
 
 @njit(cache=True, inline="always")
+def _swapped(i, RS, rp):
+    """A battery swap done: full battery, failsafe levels re-armed, swapped this visit."""
+    RS.battery[i] = rp.capacity_j
+    RS.fs_level[i] = 0
+    RS.swaps[i] += 1
+    RS.swapped[i] = True
+
+
+@njit(cache=True, inline="always")
 def _land_or_down(i, RS, rp, done):
     """A failsafe landing starts (altitude / land speed); no time to land: DOWN at once."""
     RS.dock_steps[i] = rp.land_steps
@@ -119,11 +116,8 @@ def docked_steps(spray, st, speed, done, p, RS, rp, dt, sources):
         elif st[i] == SWAPPING:
             dock_steps[i] -= 1
             if dock_steps[i] <= 0:
-                RS.battery[i] = rp.capacity_j
-                RS.fs_level[i] = 0
+                _swapped(i, RS, rp)
                 docked[i] = FREE
-                RS.swaps[i] += 1
-                RS.swapped[i] = True
             done[i] = True
         elif st[i] == FAILSAFE:
             if dock_steps[i] > 0:                    # landing
@@ -225,10 +219,7 @@ def docking(spray, st, speed, done, p, v, RS, rp, sources, bases):
             v[i, 0] = 0.0
             v[i, 1] = 0.0
             if base_steps[b] <= 0:
-                battery[i] = rp.capacity_j
-                RS.fs_level[i] = 0
-                RS.swaps[i] += 1
-                swapped[i] = True
+                _swapped(i, RS, rp)
             else:
                 docked[i] = SWAPPING
                 RS.dock_steps[i] = base_steps[b]
