@@ -11,12 +11,13 @@ from __future__ import annotations
 import difflib
 from typing import Any
 
-__all__ = ["KNOWN", "ARRAYS", "unknown_key"]
+__all__ = ["KNOWN", "ARRAYS", "MOISTURES", "FUEL_CONSTANTS", "unknown_key"]
 
-_MOISTURES = ("moisture_1h", "moisture_10h", "moisture_100h", "moisture_live_herbaceous",
-              "moisture_live_woody")
-_FUEL_CONSTANTS = ("no_wind_rate_mps", "wind_factor_coefficient", "wind_factor_exponent",
-                   "max_midflame_wind_mps", "wind_adjustment_factor")
+# [fire_model]'s fuel bed: a standard fuel model's moistures, or its constants (models._wind_spread)
+MOISTURES = ("moisture_1h", "moisture_10h", "moisture_100h", "moisture_live_herbaceous",
+             "moisture_live_woody")
+FUEL_CONSTANTS = ("no_wind_rate_mps", "wind_factor_coefficient", "wind_factor_exponent",
+                  "max_midflame_wind_mps", "wind_adjustment_factor")
 
 KNOWN: dict[str, frozenset[str]] = {name: frozenset(keys) for name, keys in {
     "scenario": ("name", "description", "schema", "reproduces"),
@@ -39,7 +40,7 @@ KNOWN: dict[str, frozenset[str]] = {name: frozenset(keys) for name, keys in {
     "fleet": ("n_uavs", "table2_swarms", "table3_swarms", "start_margin_m", "baseline_start"),
     "simulation": ("physics_dt_s", "planner_dt_s", "time_cap_s"),
     "objective": ("w1", "w2", "w3_m2_per_s"),
-    "fire_model": ("model", "fuel_model", *_MOISTURES, *_FUEL_CONSTANTS),
+    "fire_model": ("model", "fuel_model", *MOISTURES, *FUEL_CONSTANTS),
     "wind": ("speed_mps", "direction_deg", "schedule"),
     "water": ("tank_capacity_kg", "hold_speed_mps", "sources"),
     "water.sources": ("x_m", "y_m", "radius_m", "refill_rate_kg_per_s", "refill_time_s"),
@@ -59,9 +60,7 @@ _TOP = frozenset(name for name in KNOWN if "." not in name)
 
 def _nearest(word: str, choices) -> str:
     close = difflib.get_close_matches(word, sorted(choices), n=1, cutoff=0.6)
-    if close:
-        return f"did you mean {close[0]!r}?"
-    return f"known: {', '.join(sorted(choices))}"
+    return f"did you mean {close[0]!r}?" if close else f"known: {', '.join(sorted(choices))}"
 
 
 def _table_problem(table: dict[str, Any], name: str, source: str, where: str) -> str | None:
@@ -81,8 +80,7 @@ def _table_problem(table: dict[str, Any], name: str, source: str, where: str) ->
 
 def unknown_key(data: dict[str, Any], source: str) -> str | None:
     """The first table or key of ``data`` the schema does not know, as an error message naming it
-    and the nearest known one (None when every key is known).  The caller raises it as a
-    ``ScenarioError`` (``schema.parse_scenario``)."""
+    and the nearest known one; None when every key is known (``parse_scenario`` raises it)."""
     for name, value in data.items():
         if name not in _TOP:
             return f"{source}: [{name}]: unknown table ({_nearest(name, _TOP)})"

@@ -5,14 +5,14 @@ from dataclasses import dataclass
 
 from vehicle_sim.world import fire as fire_model
 from vehicle_sim.world import rothermel
+from vehicle_sim.scenario.keys import FUEL_CONSTANTS, MOISTURES
 from vehicle_sim.scenario.schema import Scenario, ScenarioError
 from vehicle_sim.world.spread import WindSpread
 
 __all__ = ["PhysicsParams", "QUENCH_MODELS"]
 
-# [quench] model: "paper" (eqs 12-13 as Sec. IV reads them: a fire being sprayed does not spread,
-# "The fire area increases until the swarms detect and start quenching the fire"), or "coupled"
-# (the first reading: the front keeps spreading at R under the spray).  docs/parameters.md.
+# [quench] model: "paper" (a sprayed fire does not spread) or "coupled" (the first reading); the
+# fire.py docstring and docs/parameters.md say more.
 QUENCH_MODELS = ("paper", "coupled")
 
 
@@ -62,16 +62,13 @@ class PhysicsParams:
         uav = scn.section("uav")
         sen = scn.section("sensors")
         sim = scn.section("simulation")
-        flame = fs.float("flame_length_m", lo=0.0, lo_open=True)
-        intensity = fire_model.fireline_intensity(
-            fs.float("alpha", lo=0.0, lo_open=True), fs.float("beta"), flame)
-        R = fire_model.spread_rate(
-            intensity,
-            fs.float("heat_of_combustion_kj_per_kg", lo=0.0, lo_open=True),
-            fs.float("fuel_load_kg_per_m2", lo=0.0, lo_open=True))
-        cf = fire_model.critical_flow_rate(q.float("c", lo=0.0, lo_open=True), q.float("nu"), flame)
-        rq = fire_model.quench_area_rate(q.float("water_rate_kg_per_s", lo=0.0, lo_open=True), cf)
-        physics_dt = sim.float("physics_dt_s", lo=0.0, lo_open=True, hi=1.0)
+        flame = fs.positive("flame_length_m")
+        intensity = fire_model.fireline_intensity(fs.positive("alpha"), fs.float("beta"), flame)
+        R = fire_model.spread_rate(intensity, fs.positive("heat_of_combustion_kj_per_kg"),
+                                   fs.positive("fuel_load_kg_per_m2"))
+        cf = fire_model.critical_flow_rate(q.positive("c"), q.float("nu"), flame)
+        rq = fire_model.quench_area_rate(q.positive("water_rate_kg_per_s"), cf)
+        physics_dt = sim.positive("physics_dt_s", hi=1.0)
         planner_dt = sim.float("planner_dt_s", lo=physics_dt, hi=10.0)
         steps = planner_dt / physics_dt
         if abs(steps - round(steps)) > 1e-9:
@@ -79,31 +76,31 @@ class PhysicsParams:
                 f"{scn.path}: [simulation] planner_dt_s: expected a whole multiple of physics_dt_s "
                 f"({physics_dt}), got {planner_dt}")
         fire_kind, wind_spread = _fire_model(scn)
-        gamma = sen.float("gamma", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        gamma = sen.positive("gamma", hi=1.0, hi_open=True)
         return cls(
             width_m=scn.width_m,
             height_m=scn.height_m,
-            altitude_m=area.float("flight_altitude_m", lo=0.0, lo_open=True),
+            altitude_m=area.positive("flight_altitude_m"),
             spread_rate_mps=R,
             flame_length_m=flame,
             critical_flow_rate=cf,
             quench_rate_m2ps=rq,
-            spray_swath_m=q.float("spray_swath_m", lo=0.0, lo_open=True),
-            spray_range_m=q.float("spray_range_m", lo=0.0, lo_open=True),
+            spray_swath_m=q.positive("spray_swath_m"),
+            spray_range_m=q.positive("spray_range_m"),
             quench_model=q.choice("model", QUENCH_MODELS),
-            lam=uav.float("lambda_per_s", lo=0.0, lo_open=True),
-            tau_m=uav.float("tau_m", lo=0.0, lo_open=True),
-            cruise_speed_mps=uav.float("cruise_speed_mps", lo=0.0, lo_open=True),
+            lam=uav.positive("lambda_per_s"),
+            tau_m=uav.positive("tau_m"),
+            cruise_speed_mps=uav.positive("cruise_speed_mps"),
             max_speed_mps=uav.float("max_speed_mps", lo=uav.float("cruise_speed_mps")),
-            quench_speed_mps=uav.float("quench_speed_mps", lo=0.0, lo_open=True),
-            ambient_temperature_k=sen.float("ambient_temperature_k", lo=0.0, lo_open=True),
+            quench_speed_mps=uav.positive("quench_speed_mps"),
+            ambient_temperature_k=sen.positive("ambient_temperature_k"),
             front_excess_temperature_k=sen.float("front_excess_temperature_k", lo=0.0),
-            temperature_decay_length_m=sen.float("temperature_decay_length_m", lo=0.0, lo_open=True),
+            temperature_decay_length_m=sen.positive("temperature_decay_length_m"),
             temperature_noise_k=sen.float("temperature_noise_k", lo=0.0),
             dtdt_noise_k_per_s=sen.float("dtdt_noise_k_per_s", lo=0.0),
-            sigma_m=sen.float("sigma_m", lo=0.0, lo_open=True),
+            sigma_m=sen.positive("sigma_m"),
             gamma=gamma,
-            sensing_radius_m=sen.float("sensing_radius_m", lo=0.0, lo_open=True),
+            sensing_radius_m=sen.positive("sensing_radius_m"),
             physics_dt_s=physics_dt,
             planner_dt_s=planner_dt,
             time_cap_s=sim.float("time_cap_s", lo=planner_dt),
@@ -139,10 +136,7 @@ def _fire_model(scn: Scenario) -> tuple[str, WindSpread | None]:
     return model, _wind_spread(scn, fm)
 
 
-_CONSTANTS = ("no_wind_rate_mps", "wind_factor_coefficient", "wind_factor_exponent",
-              "max_midflame_wind_mps")
-_MOISTURES = ("moisture_1h", "moisture_10h", "moisture_100h", "moisture_live_herbaceous",
-              "moisture_live_woody")
+_CONSTANTS = FUEL_CONSTANTS[:4]     # the wind adjustment factor is optional in both forms
 
 
 def _wind_spread(scn: Scenario, fm) -> WindSpread:
@@ -151,22 +145,22 @@ def _wind_spread(scn: Scenario, fm) -> WindSpread:
     themselves (e.g. from pyretechnics, docs/data/pyretechnics_fuel.py), never both."""
     given = [k for k in _CONSTANTS if k in fm]
     name = fm.str("fuel_model")
-    if given and any(k in fm for k in _MOISTURES):
+    if given and any(k in fm for k in MOISTURES):
         raise ScenarioError(f"{scn.path}: [fire_model]: give the fuel model's moistures "
-                            f"({', '.join(_MOISTURES)}) or its constants ({', '.join(given)}), "
+                            f"({', '.join(MOISTURES)}) or its constants ({', '.join(given)}), "
                             f"not both")
     if given:
-        c = dict(no_wind_rate_mps=fm.float("no_wind_rate_mps", lo=0.0, lo_open=True),
+        c = dict(no_wind_rate_mps=fm.positive("no_wind_rate_mps"),
                  wind_factor_coefficient=fm.float("wind_factor_coefficient", lo=0.0),
                  wind_factor_exponent=fm.float("wind_factor_exponent", lo=0.0),
-                 max_midflame_wind_mps=fm.float("max_midflame_wind_mps", lo=0.0, lo_open=True))
+                 max_midflame_wind_mps=fm.positive("max_midflame_wind_mps"))
         waf = fm.float("wind_adjustment_factor", lo=0.0, hi=1.0)
     else:
         if name not in rothermel.FUEL_MODELS:
             raise ScenarioError(f"{scn.path}: [fire_model] fuel_model: expected one of the 40 "
                                 f"standard fuel models of Scott & Burgan (2005) "
                                 f"({', '.join(rothermel.FUEL_MODELS)}), got {name!r}")
-        bed = rothermel.FuelBed(name, *(fm.float(k, lo=0.0, hi=5.0) for k in _MOISTURES))
+        bed = rothermel.FuelBed(name, *(fm.float(k, lo=0.0, hi=5.0) for k in MOISTURES))
         c = rothermel.fire_behaviour(bed)
         if not c["no_wind_rate_mps"] > 0.0:
             raise ScenarioError(f"{scn.path}: [fire_model]: {name} does not burn at these "

@@ -75,31 +75,34 @@ class Section:
             raise ScenarioError(f"{self._where(key)}: missing (expected a value)")
         return self._data[key]
 
+    def _bounded(self, key: str, value, what: str, lo, hi, lo_open: bool, hi_open: bool):
+        """``value`` if within [lo, hi] (an open end excludes the bound), else a ScenarioError."""
+        if lo is not None and (value < lo or (lo_open and value == lo)):
+            rel = ">" if lo_open else ">="
+            raise ScenarioError(f"{self._where(key)}: expected {what} {rel} {lo}, got {value!r}")
+        if hi is not None and (value > hi or (hi_open and value == hi)):
+            rel = "<" if hi_open else "<="
+            raise ScenarioError(f"{self._where(key)}: expected {what} {rel} {hi}, got {value!r}")
+        return value
+
     def float(self, key: str, *, lo: float | None = None, hi: float | None = None,
               lo_open: bool = False, hi_open: bool = False) -> float:
         value = self._get(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(f"{self._where(key)}: expected a number, got {value!r}")
-        value = float(value)
         if not math.isfinite(value):
             raise ScenarioError(f"{self._where(key)}: expected a finite number, got {value!r}")
-        if lo is not None and (value < lo or (lo_open and value == lo)):
-            rel = ">" if lo_open else ">="
-            raise ScenarioError(f"{self._where(key)}: expected a number {rel} {lo}, got {value!r}")
-        if hi is not None and (value > hi or (hi_open and value == hi)):
-            rel = "<" if hi_open else "<="
-            raise ScenarioError(f"{self._where(key)}: expected a number {rel} {hi}, got {value!r}")
-        return value
+        return self._bounded(key, float(value), "a number", lo, hi, lo_open, hi_open)
+
+    def positive(self, key: str, **bounds) -> float:
+        """``float`` with ``lo=0.0, lo_open=True``: a number > 0."""
+        return self.float(key, lo=0.0, lo_open=True, **bounds)
 
     def int(self, key: str, *, lo: int | None = None, hi: int | None = None) -> int:
         value = self._get(key)
         if isinstance(value, bool) or not isinstance(value, int):
             raise ScenarioError(f"{self._where(key)}: expected an integer, got {value!r}")
-        if lo is not None and value < lo:
-            raise ScenarioError(f"{self._where(key)}: expected an integer >= {lo}, got {value!r}")
-        if hi is not None and value > hi:
-            raise ScenarioError(f"{self._where(key)}: expected an integer <= {hi}, got {value!r}")
-        return value
+        return self._bounded(key, value, "an integer", lo, hi, False, False)
 
     def str(self, key: str, default: str | None = None) -> str:
         self._known(key)
@@ -196,8 +199,8 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     if not isinstance(area_tbl, dict):
         raise ScenarioError(f"{source}: [area]: missing table (expected width_m, height_m, ...)")
     area = Section(area_tbl, "area", source)
-    width = area.float("width_m", lo=0.0, lo_open=True)
-    height = area.float("height_m", lo=0.0, lo_open=True)
+    width = area.positive("width_m")
+    height = area.positive("height_m")
     fires = data.get("fires")
     if not isinstance(fires, list) or not fires:
         raise ScenarioError(f"{source}: [[fires]]: expected at least one [[fires]] entry")
@@ -209,8 +212,8 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         x = sec.float("x_m", lo=0.0, hi=width)
         y = sec.float("y_m", lo=0.0, hi=height)
         centres.append((x, y))
-        a0.append(sec.float("a_m", lo=0.0, lo_open=True))
-        b0.append(sec.float("b_m", lo=0.0, lo_open=True))
+        a0.append(sec.positive("a_m"))
+        b0.append(sec.positive("b_m"))
     return Scenario(
         path=source,
         data=data,
@@ -241,7 +244,6 @@ def parse_wind(data: dict[str, Any], source: str) -> "Wind | None":
     where = f"{source}: [wind] schedule"
     if not isinstance(rows, list) or not rows:
         raise ScenarioError(f"{where}: expected a non-empty list of [t_s, speed_mps, direction_deg]")
-    t, s, d = [], [], []
     for i, row in enumerate(rows):
         ok = (isinstance(row, list) and len(row) == 3 and all(
             isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in row))
@@ -251,16 +253,13 @@ def parse_wind(data: dict[str, Any], source: str) -> "Wind | None":
         if row[1] < 0 or not 0 <= row[2] <= 360:
             raise ScenarioError(f"{where}[{i}]: expected speed_mps >= 0 and 0 <= direction_deg "
                                 f"<= 360, got {row!r}")
-        if (i == 0 and row[0] != 0) or (i > 0 and row[0] <= t[-1]):
+        if (i == 0 and row[0] != 0) or (i > 0 and row[0] <= rows[i - 1][0]):
             raise ScenarioError(f"{where}[{i}]: expected times strictly increasing from 0, "
                                 f"got t_s = {row[0]!r}")
-        t.append(float(row[0]))
-        s.append(float(row[1]))
-        d.append(float(row[2]))
     for key in ("speed_mps", "direction_deg"):
         if key in tbl:
             raise ScenarioError(f"{source}: [wind] {key}: give either {key} or schedule, not both")
-    return Wind(np.array(t), np.array(s), np.array(d))
+    return Wind(*np.array(rows, dtype=float).T.copy())      # (t_s, speed_mps, direction_deg)
 
 
 # -- issue 14: [water] and [battery] (vehicle_sim.world.resources) ------------------------------------
@@ -281,8 +280,8 @@ def parse_water(data: dict[str, Any], source: str, width: float, height: float) 
     if table is None:
         return None
     sec = Section(table, "water", source)
-    cap = sec.float("tank_capacity_kg", lo=0.0, lo_open=True)
-    hold = sec.float("hold_speed_mps", lo=0.0, lo_open=True)
+    cap = sec.positive("tank_capacity_kg")
+    hold = sec.positive("hold_speed_mps")
     rows = _entries("water", "sources", table, source)
     if not rows:
         raise ScenarioError(f"{source}: [[water.sources]]: expected at least one water source "
@@ -295,10 +294,9 @@ def parse_water(data: dict[str, Any], source: str, width: float, height: float) 
         if has_rate == has_time:
             raise ScenarioError(f"{source}: [water.sources #{i + 1}]: expected exactly one of "
                                 f"refill_rate_kg_per_s, refill_time_s")
-        sources.append(WaterSource(
-            x, y, s.float("radius_m", lo=0.0, lo_open=True),
-            s.float("refill_rate_kg_per_s", lo=0.0, lo_open=True) if has_rate else None,
-            s.float("refill_time_s", lo=0.0, lo_open=True) if has_time else None))
+        sources.append(WaterSource(x, y, s.positive("radius_m"),
+                                   s.positive("refill_rate_kg_per_s") if has_rate else None,
+                                   s.positive("refill_time_s") if has_time else None))
     return WaterSpec(cap, hold, tuple(sources))
 
 
@@ -309,32 +307,31 @@ def parse_battery(data: dict[str, Any], source: str, width: float,
     if table is None:
         return None
     s = Section(table, "battery", source)
-    low = s.float("low_frac", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    low = s.positive("low_frac", hi=1.0, hi_open=True)
     crit = s.float("critical_frac", lo=0.0, hi=low, lo_open=True)
     if crit >= low:
         raise ScenarioError(f"{source}: [battery] critical_frac: expected a number < low_frac "
                             f"({low}), got {crit!r}")
-    empty = s.float("cell_empty_v", lo=0.0, lo_open=True)
+    empty = s.positive("cell_empty_v")
     full = s.float("cell_full_v", lo=empty, lo_open=True)
     bases = []
     for i, row in enumerate(_entries("battery", "bases", table, source)):
         b = Section(row, f"battery.bases #{i + 1}", source)
         x, y = _inside(b, "x_m", "y_m", width, height)
-        bases.append(BatteryBase(x, y, b.float("radius_m", lo=0.0, lo_open=True),
-                                 b.float("swap_time_s", lo=0.0)))
+        bases.append(BatteryBase(x, y, b.positive("radius_m"), b.float("swap_time_s", lo=0.0)))
     spec = BatterySpec(
-        capacity_wh=s.float("capacity_wh", lo=0.0, lo_open=True),
-        airframe_mass_kg=s.float("airframe_mass_kg", lo=0.0, lo_open=True),
-        rotor_disc_area_m2=s.float("rotor_disc_area_m2", lo=0.0, lo_open=True),
+        capacity_wh=s.positive("capacity_wh"),
+        airframe_mass_kg=s.positive("airframe_mass_kg"),
+        rotor_disc_area_m2=s.positive("rotor_disc_area_m2"),
         drag_area_m2=s.float("drag_area_m2", lo=0.0),
-        power_efficiency=s.float("power_efficiency", lo=0.0, hi=1.0, lo_open=True),
+        power_efficiency=s.positive("power_efficiency", hi=1.0),
         avionics_power_w=s.float("avionics_power_w", lo=0.0),
-        air_density_kg_per_m3=s.float("air_density_kg_per_m3", lo=0.0, lo_open=True),
-        hold_speed_mps=s.float("hold_speed_mps", lo=0.0, lo_open=True),
+        air_density_kg_per_m3=s.positive("air_density_kg_per_m3"),
+        hold_speed_mps=s.positive("hold_speed_mps"),
         low_frac=low, low_action=s.choice("low_action", FAILSAFE_ACTIONS),
         critical_frac=crit, critical_action=s.choice("critical_action", FAILSAFE_ACTIONS),
-        land_speed_mps=s.float("land_speed_mps", lo=0.0, lo_open=True),
-        rtl_acceptance_radius_m=s.float("rtl_acceptance_radius_m", lo=0.0, lo_open=True),
+        land_speed_mps=s.positive("land_speed_mps"),
+        rtl_acceptance_radius_m=s.positive("rtl_acceptance_radius_m"),
         cells=s.int("cells", lo=1, hi=14),
         cell_empty_v=empty, cell_full_v=full,
         internal_resistance_ohm=s.float("internal_resistance_ohm", lo=0.0),

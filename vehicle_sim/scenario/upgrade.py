@@ -1,24 +1,13 @@
 """Scenario files of older releases: the schema version and the keys each release added.
 
-``[scenario] schema`` numbers the scenario format.  Files written before it existed have no such
-key; they belong to one of two releases:
-
-* schema 1, the first reading (sessions 1-3, the code up to commit 56adc40): no quench model,
-  signed Brownian legs, swarm-wide waypoints, the baselines without DFC's two rules, no
-  ``[objective]``.
-* schema 2, the second reading (sessions 4-5, up to commit 6e4708e): the keys of ``LEGACY``
-  below (issue 12's reading flags, the baselines' variants, the RL environment's weights).
-  The optional tables of that release (``[fire_model]``, ``[wind]``, ``[water]``, ``[battery]``,
-  ``[resource_policy]``) mean "off" when absent, the older behaviour, so they need no filling.
-* schema 3 (this release): ``[scenario] schema`` itself and the optional ``[scenario]
-  reproduces`` (a scenario that declares itself the paper's; the tables show the paper's
-  columns only for it), and ``merging.repulsion`` (the repulsion ablation switch; older files
-  fly "on", as they always did).
-
-A file of an older schema, or without the key, loads with every key its release did not have
-filled in with the value that flies that release's missions (each value below was read from
-that release's code, ``git show 56adc40:...``), and one notice naming each key and value.
-``swarmfire scenario upgrade FILE`` writes the file in the current schema, comments kept.
+``[scenario] schema`` numbers the scenario format (docs/parameters.md, "Scenario files and their
+schema"): schema 1, the first reading (sessions 1-3, up to commit 56adc40, no schema key); schema 2,
+the second reading (sessions 4-5, up to commit 6e4708e; its optional tables mean "off" when absent,
+so they need no filling); schema 3, this release (``schema`` itself, the optional ``reproduces``,
+``merging.repulsion``).  A file of an older schema, or without the key, loads with each key its
+release lacked filled in with the value that flies that release's missions (``LEGACY``, each value
+read from that release's code), and one notice naming them; ``swarmfire scenario upgrade FILE``
+writes the file in the current schema, comments kept.
 """
 from __future__ import annotations
 
@@ -45,6 +34,7 @@ class Legacy:
     required: bool = False   # schema 2 could not load without it (the others had defaults)
 
 
+_NO_ENV = "schema 1 had no RL environment: schema 2's weight, no mission reads it"
 LEGACY: tuple[Legacy, ...] = (
     Legacy(2, "quench", "model", "coupled",
            "schema 1's fire kept spreading at R under the spray", True),
@@ -54,16 +44,12 @@ LEGACY: tuple[Legacy, ...] = (
            "schema 1 replanned the whole swarm when any member reached its waypoint", True),
     Legacy(2, "baselines", "oms_variant", "chemotaxis",
            "schema 1's OMS levelled on the temperature detector"),
-    Legacy(2, "baselines", "dfc_rules", "none",
-           "schema 1's DFC was the spacing law alone"),
+    Legacy(2, "baselines", "dfc_rules", "none", "schema 1's DFC was the spacing law alone"),
     Legacy(2, "baselines", "dfc_footprint_m2", 1256.6,
            "read only with dfc_rules = \"oms\"; schema 2's A_fp, pi (20 m)^2"),
-    Legacy(2, "objective", "w1", 1.0,
-           "schema 1 had no RL environment: schema 2's weight, no mission reads it"),
-    Legacy(2, "objective", "w2", 1.0,
-           "schema 1 had no RL environment: schema 2's weight, no mission reads it"),
-    Legacy(2, "objective", "w3_m2_per_s", 100.0,
-           "schema 1 had no RL environment: schema 2's weight, no mission reads it"),
+    Legacy(2, "objective", "w1", 1.0, _NO_ENV),
+    Legacy(2, "objective", "w2", 1.0, _NO_ENV),
+    Legacy(2, "objective", "w3_m2_per_s", 100.0, _NO_ENV),
     Legacy(3, "merging", "repulsion", "on",
            "schemas 1 and 2 always repelled (Algorithm 1's global regulative repulsion)"),
 )
@@ -91,12 +77,8 @@ def declared_schema(data: dict[str, Any], source: str) -> int | None:
 def _missing(data: dict[str, Any], schema: int | None) -> list[Legacy]:
     """The ``LEGACY`` keys a file of ``schema`` (None: before the key existed) lacks."""
     older = 1 if schema is None else schema
-    out = []
-    for entry in LEGACY:
-        table = data.get(entry.table)
-        if entry.schema > older and not (isinstance(table, dict) and entry.key in table):
-            out.append(entry)
-    return out
+    return [e for e in LEGACY if e.schema > older
+            and not (isinstance(data.get(e.table), dict) and e.key in data[e.table])]
 
 
 def fill_legacy(data: dict[str, Any], source: str) -> tuple[dict[str, Any], str | None]:
@@ -135,9 +117,6 @@ def notice(source: str, schema: int | None, filled: list[Legacy]) -> str:
             f"'swarmfire scenario upgrade {source}' writes it as schema {CURRENT_SCHEMA}")
 
 
-_SCHEMA_COMMENT = "scenario file format (vehicle_sim/scenario/upgrade.py)"
-
-
 def upgrade_text(text: str, source: str) -> tuple[str, list[Legacy], int | None]:
     """The file's TOML text in the current schema, its comments and layout kept (tomlkit): each
     filled key is appended to its table with its reason as a comment, ``[scenario] schema`` set.
@@ -158,7 +137,7 @@ def upgrade_text(text: str, source: str) -> tuple[str, list[Legacy], int | None]
         head["schema"] = CURRENT_SCHEMA
     else:
         item = tomlkit.item(CURRENT_SCHEMA)
-        item.comment(_SCHEMA_COMMENT)
+        item.comment("scenario file format (vehicle_sim/scenario/upgrade.py)")
         head.add("schema", item)
     return tomlkit.dumps(doc), filled, schema
 

@@ -36,13 +36,11 @@ def _digest() -> str:
 
 
 def _cache_dir() -> Path:
-    base = os.environ.get("SWARMFIRE_NUMBA_CACHE")
-    if base:
-        root = Path(base)
-    else:
-        xdg = os.environ.get("XDG_CACHE_HOME")
-        root = (Path(xdg) if xdg else Path.home() / ".cache") / "swarmfire" / "numba"
-    return root / _digest()
+    """$SWARMFIRE_NUMBA_CACHE, else $XDG_CACHE_HOME (~/.cache)/swarmfire/numba, then the digest."""
+    root = os.environ.get("SWARMFIRE_NUMBA_CACHE")
+    if not root:
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "swarmfire/numba"
+    return Path(root) / _digest()
 
 
 CACHE_DIR = _cache_dir()

@@ -2,17 +2,11 @@
 observation, ``step(commands)`` holds the commands for one planner period and returns the next.
 
 A thin stateful wrapper over ``vehicle_sim.world.step`` (the one implementation of the physics):
-the object owns a ``WorldState`` record (``state``), its ``WorldParams`` (``wp``), the step count
-and the sensor-noise generator, and calls ``step.world_step`` unrounded (the in-process link
-rounds what crosses the seam itself, the SITL gets float32 from MAVLink).  Its attributes are the
-record's arrays, stepped in place, so the SITL and the tests read and set them directly.
-
-Resources (issue 14; on when the scenario has ``[water]`` or ``[battery]``,
-``vehicle_sim.world.resources``; the rules: ``vehicle_sim.world.supply``), per vehicle:
-``water_kg`` (inf without [water]), ``battery_j`` (inf without [battery]), ``battery_frac``,
-``docked`` (int8, resources.FREE ... DOWN), the counters ``refills``, ``swaps``, ``failsafes``
-and ``home`` (where an RTL returns to: the start position, or where the SITL vehicle armed);
-``motors_on`` (the battery drains: the SITL clears it for a vehicle disarmed or on the ground).
+it owns a ``WorldState`` (``state``), its ``WorldParams`` (``wp``), the step count and the noise
+generator, and calls ``step.world_step`` unrounded (the in-process link rounds what crosses the
+seam itself, the SITL gets float32 from MAVLink).  Its attributes are the record's arrays, stepped
+in place, so the SITL and the tests read and set them; the resource arrays (issue 14, the rules in
+``supply``) are inf / free without ``[water]`` / ``[battery]``.
 """
 from __future__ import annotations
 
@@ -41,7 +35,6 @@ class World:
     alive = _alias("", "alive", "(n,) vehicles not lost")
     spraying = _alias("", "spraying", "(n,) who sprayed in the last physics step")
     water_used_kg = _alias("", "water_used", "(n,) water sprayed, kg")
-    _T_clean = _alias("", "T_clean", "(n,) noiseless temperature at the last reading")
     water_kg = _alias("RS", "water", "(n,) kg in the tank (inf without [water])")
     battery_j = _alias("RS", "battery", "(n,) J in the battery (inf without [battery])")
     docked = _alias("RS", "docked", "(n,) int8 resources.FREE ... DOWN")
@@ -53,7 +46,7 @@ class World:
     _dock_steps = _alias("RS", "dock_steps", "(n,) steps left of a swap / a landing")
     home = _alias("RS", "home", "(n, 2) where an RTL returns")
     hold = _alias("RS", "hold", "(n, 2) where a failsafe landing holds")
-    motors_on = _alias("RS", "motors_on", "(n,) the battery drains")
+    motors_on = _alias("RS", "motors_on", "(n,) the battery drains (SITL: off on the ground)")
 
     def __init__(self, scenario: Scenario, params: PhysicsParams, n_vehicles: int):
         self.scenario = scenario

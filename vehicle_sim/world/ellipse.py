@@ -247,35 +247,23 @@ def perimeter(a, b):
 
 
 @njit(cache=True)
-def _over_arrays(dx, dy, a, b, theta, out0, out1, out2):
-    """The scalar geometry over 1-D arrays: nearest point (out0, out1) and angle (out2) without
-    theta (all NaN), else the signed distance (out0) and angle (out2) in each fire's frame."""
-    for i in range(dx.shape[0]):
-        if math.isnan(theta[i]):
-            out0[i], out1[i], out2[i] = nearest_point(dx[i], dy[i], a[i], b[i])
-        else:
-            u, w = to_fire_frame(dx[i], dy[i], theta[i])
-            out0[i], out2[i] = signed_distance(u, w, a[i], b[i])
+def _signed_distance_rotated(dx, dy, a, b, theta):
+    u, w = to_fire_frame(dx, dy, theta)
+    return signed_distance(u, w, a, b)
 
 
-def _broadcast(dx, dy, a, b, theta):
-    arrays = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (dx, dy, a, b, theta)))
-    return arrays[0].shape, [np.ascontiguousarray(x).ravel() for x in arrays]
+def _over_arrays(kernel, n_out: int, *args):
+    """The compiled scalar ``kernel`` over arrays (the arguments broadcast, as floats)."""
+    return np.vectorize(kernel, otypes=[float] * n_out)(*(np.asarray(x, dtype=float) for x in args))
 
 
 def nearest_on_ellipse(dx, dy, a, b):
     """``nearest_point`` over arrays (all arguments broadcast): (qx, qy, t)."""
-    shape, flat = _broadcast(dx, dy, a, b, np.nan)
-    out = [np.empty(flat[0].shape[0]) for _ in range(3)]
-    _over_arrays(*flat, *out)
-    return tuple(x.reshape(shape) for x in out)
+    return _over_arrays(nearest_point, 3, dx, dy, a, b)
 
 
 def signed_distance_to_front(dx, dy, a, b, theta=None):
     """``signed_distance`` over arrays (broadcast): (d, t), d negative inside, t the parametric
     angle of the nearest front point (fire frame).  ``theta``: the fires' orientation (None or 0:
     axis-aligned)."""
-    shape, flat = _broadcast(dx, dy, a, b, 0.0 if theta is None else theta)
-    out = [np.empty(flat[0].shape[0]) for _ in range(3)]
-    _over_arrays(*flat, *out)
-    return out[0].reshape(shape), out[2].reshape(shape)
+    return _over_arrays(_signed_distance_rotated, 2, dx, dy, a, b, 0.0 if theta is None else theta)

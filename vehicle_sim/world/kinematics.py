@@ -5,14 +5,10 @@ reference feedback.
     v_dot = -lambda v + lambda v_r
     v_r   = V0 e / (tau + |e|) + p_r_dot,   e = p_r - p      (eqs 6-7)
 
-clipped to the airframe's maximum horizontal speed V_max (|v_r| <= V_max, direction kept), as an
-autopilot clips its velocity setpoint (PX4: MPC_XY_VEL_MAX).  The paper's model has no limit, and
-the feed-forward p_r_dot of the moving front waypoint (eq 21) can ask for hundreds of m/s when a
-quencher's sector changes; below V_max the model is eqs 5-7 exactly.
-
-The velocity equation is integrated exactly over a step with v_r held (zero-order hold), so the
-velocity response is unconditionally stable and matches the analytic first-order solution.
-Scalar functions, compiled; the world's step calls them per vehicle (``step.advance``).
+|v_r| is clipped to the airframe's V_max (direction kept), as an autopilot clips its velocity
+setpoint (PX4: MPC_XY_VEL_MAX): the paper has no limit, and the feed-forward of the moving front
+waypoint (eq 21) can ask for hundreds of m/s when a quencher's sector changes.  The velocity
+equation is integrated exactly over a step with v_r held (zero-order hold): unconditionally stable.
 """
 from __future__ import annotations
 

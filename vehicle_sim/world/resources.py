@@ -1,10 +1,6 @@
-"""Water tanks, water sources, batteries and battery bases: what the scenario's ``[water]`` and
-``[battery]`` tables (issue 14; validated by ``vehicle_sim.scenario``) hold, and the resource
-states a vehicle can be in.
-
-Both tables are optional; without them every resource feature is off (unlimited water, no
-battery: the paper's model) and the world behaves exactly as before.  ``docs/parameters.md``
-gives every field's source; the power model is ``vehicle_sim.world.power``.
+"""Water tanks, water sources, batteries and battery bases: what the scenario's optional
+``[water]`` and ``[battery]`` tables hold (issue 14; without them unlimited water and no battery,
+the paper's model; docs/parameters.md gives every field's source), and the resource states.
 
 Docked states (``World.docked``, ``Observation.docked``, int8)
     FREE 0       the planner's setpoints fly the vehicle
@@ -17,8 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 __all__ = ["FREE", "REFILLING", "SWAPPING", "FAILSAFE", "DOWN", "FAILSAFE_ACTIONS",
            "ACTION_NONE", "ACTION_RTL", "ACTION_LAND", "WaterSource", "WaterSpec", "BatteryBase",
            "BatterySpec"]
@@ -27,7 +21,7 @@ FREE, REFILLING, SWAPPING, FAILSAFE, DOWN = 0, 1, 2, 3, 4
 
 # A failsafe level's action, as both autopilots name them (PX4 COM_LOW_BAT_ACT, ArduPilot
 # BATT_FS_LOW_ACT / BATT_FS_CRT_ACT): "none" (a warning only), "rtl" (return to the vehicle's
-# home, then land), "land" (land where it is).  The codes are the kernels' (vehicle_sim.world._kernels).
+# home, then land), "land" (land where it is); the codes are the compiled rules' (``supply``).
 FAILSAFE_ACTIONS = ("none", "rtl", "land")
 ACTION_NONE, ACTION_RTL, ACTION_LAND = 0, 1, 2
 
@@ -47,12 +41,6 @@ class WaterSpec:
     tank_capacity_kg: float
     hold_speed_mps: float                # below this speed inside a source's radius: refilling
     sources: tuple[WaterSource, ...]
-
-    def source_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(xy (n_s, 2), radius, rate (NaN: fixed time), time (NaN: rate)) for the kernels."""
-        cols = np.array([[s.x_m, s.y_m, s.radius_m, s.refill_rate_kg_per_s, s.refill_time_s]
-                         for s in self.sources], dtype=float).reshape(-1, 5)   # None: NaN
-        return cols[:, :2].copy(), cols[:, 2].copy(), cols[:, 3].copy(), cols[:, 4].copy()
 
 
 @dataclass(frozen=True)
@@ -110,9 +98,3 @@ class BatterySpec:
     @property
     def critical_code(self) -> int:
         return FAILSAFE_ACTIONS.index(self.critical_action)
-
-    def base_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(xy (n_b, 2), radius, swap time) for the kernels."""
-        cols = np.array([[b.x_m, b.y_m, b.radius_m, b.swap_time_s] for b in self.bases],
-                        dtype=float).reshape(-1, 4)
-        return cols[:, :2].copy(), cols[:, 2].copy(), cols[:, 3].copy()

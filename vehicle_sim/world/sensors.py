@@ -1,18 +1,10 @@
-"""Temperature detector and thermal imager.
+"""Temperature detector and thermal imager (docs/parameters.md, "Sensors").
 
-Temperature detector (the paper leaves its model open; ours is documented in docs/parameters.md):
-the air temperature at flight altitude exceeds ambient by ``dT_front`` over the burning area and
-decays exponentially with the horizontal distance d to the fire front,
-
-    T(d) = T_amb + sum_j dT_front * exp(-max(d_j, 0) / ell_T),
-
-a plume-like profile (convective plumes cool roughly exponentially with distance from the source
-as ambient air is entrained).  Readings carry Gaussian noise; dT/dt is the rate of change of the
-noiseless field along the UAV's path between two readings, plus Gaussian noise.
-
-Thermal imager, eq 8: P_j^k = exp(-d_jk^2 / (2 sigma^2)), d_jk the distance from UAV k to the
-front of fire j (zero inside the burning area), reported only within the sensing radius R_sen.
-A fire is detected when P > gamma.  Scalar functions, compiled (``step.sense`` calls them).
+Temperature (the paper leaves the model open): the air at flight altitude exceeds ambient by
+``dT_front`` over the burning area and decays exponentially with the distance d to the front, a
+plume-like profile, T(d) = T_amb + sum_j dT_front exp(-max(d_j, 0) / ell_T); readings and dT/dt
+(of the noiseless field between two readings) carry Gaussian noise.  Thermal imager, eq 8:
+P_j^k = exp(-d_jk^2 / (2 sigma^2)) within the sensing radius R_sen; a fire is detected at P > gamma.
 """
 from __future__ import annotations
 

@@ -1,32 +1,19 @@
-"""Wind-driven surface spread: head rate (Rothermel 1972), length-to-breadth ratio (Anderson 1983)
-and the growth rates of the fire ellipse that follow from them.  See docs/wind.md.
+"""Wind-driven surface spread (docs/wind.md): head rate (Rothermel 1972), length-to-breadth ratio
+(Anderson 1983) and the growth rates of the fire ellipse that follow from them.
 
-Rate of spread, Rothermel (1972) as BehavePlus and pyretechnics compute it for the standard fuel
-models of Scott & Burgan (2005):
+    R_h = R_0 (1 + phi_W),   phi_W = C_W U_mf^B_W      (no slope: phi_S = 0; U_mf in m/s)
 
-    R_h = R_0 (1 + phi_W),   phi_W = C_W U_mf^B_W      (no slope: phi_S = 0)
-
-R_0 (the no-wind, no-slope rate), C_W and B_W (the wind factor C (3.281 U)^B (beta/beta_op)^-E of
-Rothermel's eq 47 with the fuel bed's constants folded in, U_mf in m/s) are the fuel model's
-values at the scenario's moistures (``vehicle_sim.world.rothermel``, checked against pyretechnics;
-pyretechnics itself is not a dependency: docs/wind.md says why).  U_mf, the midflame wind, is the
-20-ft open wind times the wind adjustment factor (Andrews 2012, eq 6, unsheltered), capped at the
-fuel bed's maximum effective wind speed (0.9 I_R, Rothermel 1972 as BehavePlus applies it).
-
-Shape, Anderson (1983) in the form BehavePlus and FARSITE use (U_mf in m/s; BehavePlus writes it
-with the coefficients 0.1147 and -0.0692 for mi/h), capped at 8:
+R_0, C_W and B_W are the fuel model's values at the scenario's moistures (``rothermel``, checked
+against pyretechnics).  U_mf, the midflame wind, is the 20-ft open wind times the wind adjustment
+factor, capped at the fuel bed's maximum effective wind speed (0.9 I_R, as BehavePlus applies it).
+Shape (Anderson 1983 as BehavePlus and FARSITE use it, U_mf in m/s), capped at ``LB_MAX``:
 
     LB = 0.936 exp(0.2566 U_mf) + 0.461 exp(-0.1548 U_mf) - 0.397          (LB(0) = 1)
 
-and the standard ellipse relations (Alexander 1985; Anderson 1983): the ignition point is the
-rear focus, eccentricity e = sqrt(1 - 1/LB^2), head-to-back ratio
-HB = (LB + sqrt(LB^2 - 1)) / (LB - sqrt(LB^2 - 1)), back rate R_b = R_h / HB, and the semi-axes
-and centre of a fire grown from a point under this wind move at
+The ignition point is the rear focus (Alexander 1985), HB = (LB + sqrt(LB^2 - 1)) / (LB -
+sqrt(LB^2 - 1)), R_b = R_h / HB, and a fire grown from a point under this wind has
 
-    da/dt = (R_h + R_b) / 2     (along the wind)
-    db/dt = (da/dt) / LB        (across: the flank rate)
-    dc/dt = (R_h - R_b) / 2 = e da/dt   (the centre, downwind: it stays a focal distance from the
-                                          ignition point, which therefore stays the rear focus)
+    da/dt = (R_h + R_b) / 2,   db/dt = (da/dt) / LB,   dc/dt = (R_h - R_b) / 2   (centre, downwind)
 """
 from __future__ import annotations
 

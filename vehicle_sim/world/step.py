@@ -143,8 +143,7 @@ class Scratch(NamedTuple):
     done: np.ndarray            # (n,) the vehicle's rules have ended this step
     mass: np.ndarray            # (n,) kg on board (the power model's)
     power: np.ndarray           # (n,) W drawn
-    T_new: np.ndarray           # (n,) noiseless temperature of this reading
-    dTdt: np.ndarray            # (n,) its noiseless change per second
+    dTdt: np.ndarray            # (n,) the noiseless temperature's change per second
     d: np.ndarray               # (n, n_f) signed front distances
 
 
@@ -212,20 +211,23 @@ def resource_state(n: int, positions: np.ndarray, rp: ResourceParams,
 
 
 def _sites(scenario, dt: float) -> tuple[Sources, Bases]:
+    """The water sources and battery bases as the kernels' arrays (a refill's rate or time NaN
+    where the source gives the other, a swap's time in physics steps); none without the table."""
     ws, bs = scenario.water, scenario.battery
-    src = Sources(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0)) if ws is None \
-        else Sources(*ws.source_arrays())
-    if bs is None:
-        return src, Bases(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64))
-    xy, r, t = bs.base_arrays()
-    return src, Bases(xy, r, np.round(t / dt).astype(np.int64))
+    src = np.array([[s.x_m, s.y_m, s.radius_m, s.refill_rate_kg_per_s, s.refill_time_s]
+                    for s in (ws.sources if ws else ())], dtype=float).reshape(-1, 5)
+    base = np.array([[b.x_m, b.y_m, b.radius_m, b.swap_time_s]
+                     for b in (bs.bases if bs else ())], dtype=float).reshape(-1, 4)
+    return (Sources(src[:, :2].copy(), src[:, 2].copy(), src[:, 3].copy(), src[:, 4].copy()),
+            Bases(base[:, :2].copy(), base[:, 2].copy(),
+                  np.round(base[:, 3] / dt).astype(np.int64)))
 
 
 def scratch(n: int, n_fires: int) -> Scratch:
     """The step's work arrays for n vehicles and n_fires fires."""
     return Scratch(np.empty(n, dtype=np.int64), np.empty(n), np.empty(n),
                    np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.int8), np.empty(n),
-                   np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                   np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), np.empty(n),
                    np.empty((n, n_fires)))
 
 
@@ -383,17 +385,14 @@ def _temperature(W, wp, first):
     """The noiseless excess temperature at each vehicle (summed over the fires, into
     ``T_clean``) and its change per second since the last reading (0 at the ``first``), from the
     (n, n_f) signed front distances (``W.scratch.d``)."""
-    X, T_clean = W.scratch, W.T_clean
-    d, T_new, dTdt = X.d, X.T_new, X.dTdt
+    T_clean, d, dTdt = W.T_clean, W.scratch.d, W.scratch.dTdt
     front_distances_into(W.p, W.centres, W.a, W.b, W.theta, W.burning, d)
     for k in range(d.shape[0]):
-        s = 0.0
+        T = 0.0
         for j in range(d.shape[1]):
-            s += excess_temperature(d[k, j], wp.dT_front, wp.ell)
-        T_new[k] = s
-    for k in range(d.shape[0]):
-        dTdt[k] = 0.0 if first else (T_new[k] - T_clean[k]) / wp.planner_dt
-        T_clean[k] = T_new[k]
+            T += excess_temperature(d[k, j], wp.dT_front, wp.ell)
+        dTdt[k] = 0.0 if first else (T - T_clean[k]) / wp.planner_dt
+        T_clean[k] = T
 
 
 @njit(cache=True, inline="always")
@@ -482,7 +481,6 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
         k = advance(W, k, p_ref, v_ff, wp, W.RS)
     else:
         k = advance(W, k, p_ref, v_ff, wp, None)
-    if not wp.resources:
         for i in range(spraying.shape[0]):
             water_used[i] += (1.0 if spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
     sense(W, rng, wp, bool(False), wire, obs)      # run-time bools (the note above sense)

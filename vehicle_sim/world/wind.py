@@ -1,20 +1,10 @@
-"""The scenario's wind: ``[wind]`` speed and direction, constant or a schedule in time.
+"""The scenario's wind: ``[wind]`` speed and direction, constant or a schedule (docs/wind.md).
 
-Meteorological convention in the file: ``direction_deg`` is the direction the wind blows FROM,
-degrees clockwise from north (a "270" wind comes from the west and blows east).  The fire moves
-downwind, towards the bearing ``direction_deg + 180``.  In the scenario frame (x east, y north)
-that is the angle counter-clockwise from +x
-
-    phi = pi/2 - radians(direction_deg + 180) = -pi/2 - radians(direction_deg)   (mod 2 pi)
-
-and in local NED (x north, y east) the downwind unit vector is (cos(bearing), sin(bearing)),
-bearing = radians(direction_deg + 180).  ``speed_mps`` is the open wind 20 ft (6.1 m) above the
-vegetation, the height the fire-behaviour models take (docs/wind.md).
-
-``schedule = [[t_s, speed_mps, direction_deg], ...]`` (t_s strictly increasing, the first 0)
-replaces the constant values: the wind of the latest entry at or before t holds until the next
-one (steps, no interpolation: a front passing is a step).  ``scenario.parse_wind`` reads the
-table.
+``direction_deg`` is meteorological: where the wind blows FROM, degrees clockwise from north; the
+fire moves downwind, at the scenario-frame angle (x east, y north, counter-clockwise from +x)
+``phi = -pi/2 - radians(direction_deg)`` (mod 2 pi).  ``speed_mps`` is the open wind 20 ft (6.1 m)
+above the vegetation.  A ``schedule = [[t_s, speed_mps, direction_deg], ...]`` (t_s strictly
+increasing from 0) steps: the latest entry at or before t holds (``scenario.parse_wind`` reads it).
 """
 from __future__ import annotations
 
