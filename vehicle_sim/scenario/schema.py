@@ -183,8 +183,7 @@ class Scenario:
         """A copy with some ``{table: {key: value}}`` replaced (sensitivity sweeps, tests)."""
         data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in self.data.items()}
         for table, values in overrides.items():
-            data.setdefault(table, {})
-            data[table].update(values)
+            data.setdefault(table, {}).update(values)
         return parse_scenario(data, self.path + " (with overrides)")
 
 
@@ -209,9 +208,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         if not isinstance(f, dict):
             raise ScenarioError(f"{source}: [[fires]] #{i + 1}: expected a table")
         sec = Section(f, f"fires #{i + 1}", source)
-        x = sec.float("x_m", lo=0.0, hi=width)
-        y = sec.float("y_m", lo=0.0, hi=height)
-        centres.append((x, y))
+        centres.append(_xy(sec, width, height))
         a0.append(sec.positive("a_m"))
         b0.append(sec.positive("b_m"))
     return Scenario(
@@ -270,8 +267,9 @@ def _entries(section, key: str, table: dict[str, Any], source: str) -> list:
     return rows
 
 
-def _inside(sec, key_x: str, key_y: str, width: float, height: float) -> tuple[float, float]:
-    return sec.float(key_x, lo=0.0, hi=width), sec.float(key_y, lo=0.0, hi=height)
+def _xy(sec: Section, width: float, height: float) -> tuple[float, float]:
+    """``x_m``, ``y_m``: a point of the area."""
+    return sec.float("x_m", lo=0.0, hi=width), sec.float("y_m", lo=0.0, hi=height)
 
 
 def parse_water(data: dict[str, Any], source: str, width: float, height: float) -> WaterSpec | None:
@@ -289,7 +287,7 @@ def parse_water(data: dict[str, Any], source: str, width: float, height: float) 
     sources = []
     for i, row in enumerate(rows):
         s = Section(row, f"water.sources #{i + 1}", source)
-        x, y = _inside(s, "x_m", "y_m", width, height)
+        x, y = _xy(s, width, height)
         has_rate, has_time = "refill_rate_kg_per_s" in row, "refill_time_s" in row
         if has_rate == has_time:
             raise ScenarioError(f"{source}: [water.sources #{i + 1}]: expected exactly one of "
@@ -317,7 +315,7 @@ def parse_battery(data: dict[str, Any], source: str, width: float,
     bases = []
     for i, row in enumerate(_entries("battery", "bases", table, source)):
         b = Section(row, f"battery.bases #{i + 1}", source)
-        x, y = _inside(b, "x_m", "y_m", width, height)
+        x, y = _xy(b, width, height)
         bases.append(BatteryBase(x, y, b.positive("radius_m"), b.float("swap_time_s", lo=0.0)))
     spec = BatterySpec(
         capacity_wh=s.positive("capacity_wh"),

@@ -55,16 +55,11 @@ class World:
         self.water_spec = scenario.water
         self.battery_spec = scenario.battery
         self.resources_on = self.water_spec is not None or self.battery_spec is not None
-        self.fires = make_fire_field(scenario, params)
-        self.wp = S.world_params(scenario, params, self.fires.moving)
-        self.state = S.init_state(scenario, params, self.fires, np.zeros((self.n, 2)),
-                                  self.wp.res)
-        self.t = 0.0
-        self._k = 0
-        self._rng: np.random.Generator | None = None
+        self.wp = S.world_params(scenario, params, params.fire_model == "wind_ellipse")
+        self._start(np.zeros((self.n, 2)), None)
 
-    # -- Gymnasium-style API -------------------------------------------------------------------
-    def reset(self, positions: np.ndarray, rng: np.random.Generator) -> Observation:
+    def _start(self, positions, rng: np.random.Generator | None) -> None:
+        """A fresh world at t = 0 with the vehicles at ``positions``."""
         self.fires = make_fire_field(self.scenario, self.params)
         self.state = S.init_state(self.scenario, self.params, self.fires,
                                   np.asarray(positions, dtype=float).reshape(self.n, 2),
@@ -72,6 +67,10 @@ class World:
         self.t = 0.0
         self._k = 0
         self._rng = rng
+
+    # -- Gymnasium-style API -------------------------------------------------------------------
+    def reset(self, positions: np.ndarray, rng: np.random.Generator) -> Observation:
+        self._start(positions, rng)
         obs = self._obs_arrays()
         S.sense(self.state, rng, self.wp, True, False, obs)
         return self._observation(obs)

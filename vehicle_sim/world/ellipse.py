@@ -139,36 +139,30 @@ def _flat_nearest(px, py, a, b):
         s = 0.5 * (lo + hi)
         if not hi < math.inf:         # so far that r0 z0 overflows: the normal's limit
             m = max(px, py)
-            return _flat_unit(a * (px / m), b * (py / m), swap)
-        for _ in range(BISECTIONS):
-            s = 0.5 * (lo + hi)
-            if s == lo or s == hi:
-                break
-            f0 = n0 / (s + r1)
-            f1 = z1 / s
-            f = f0 * f0 + f1 * f1 - 1.0
-            if f > 0.0:
-                lo = s
-            elif f < 0.0:
-                hi = s
-            else:
-                break
-        u = n0 / (s + r1)             # x / a and y / b of the nearest point
-        v = z1 / s
+            u, v = a * (px / m), b * (py / m)
+        else:
+            for _ in range(BISECTIONS):
+                s = 0.5 * (lo + hi)
+                if s == lo or s == hi:
+                    break
+                f0 = n0 / (s + r1)
+                f1 = z1 / s
+                f = f0 * f0 + f1 * f1 - 1.0
+                if f > 0.0:
+                    lo = s
+                elif f < 0.0:
+                    hi = s
+                else:
+                    break
+            u = n0 / (s + r1)         # x / a and y / b of the nearest point
+            v = z1 / s
     elif py > 0.0:                    # on the minor axis: the co-vertex
         u, v = 0.0, 1.0
     else:                             # on the major axis: inside the evolute's cusp, or the vertex
         u = min(a * px / (a * a - b * b), 1.0)
         v = math.sqrt(max(1.0 - u * u, 0.0))
-    return _flat_unit(u, v, swap)
-
-
-@njit(cache=True)
-def _flat_unit(u, v, swap):
     n = math.hypot(u, v)
-    u /= n
-    v /= n
-    return (v, u) if swap else (u, v)
+    return (v / n, u / n) if swap else (u / n, v / n)
 
 
 @njit(cache=True)
@@ -190,9 +184,7 @@ def nearest_point(dx, dy, a, b):
 def _signed(dx, dy, a, b, ex, ey):
     """|(ex, ey)|, negative when (dx, dy) is inside the ellipse."""
     d = math.sqrt(ex * ex + ey * ey)
-    if (dx / a) ** 2 + (dy / b) ** 2 < 1.0:
-        d = -d
-    return d
+    return -d if (dx / a) ** 2 + (dy / b) ** 2 < 1.0 else d
 
 
 @njit(cache=True)
@@ -253,8 +245,11 @@ def _signed_distance_rotated(dx, dy, a, b, theta):
 
 
 def _over_arrays(kernel, n_out: int, *args):
-    """The compiled scalar ``kernel`` over arrays (the arguments broadcast, as floats)."""
-    return np.vectorize(kernel, otypes=[float] * n_out)(*(np.asarray(x, dtype=float) for x in args))
+    """The compiled scalar ``kernel`` over arrays (the arguments broadcast, as floats; its inf and
+    NaN arithmetic as compiled, without NumPy's floating-point warnings)."""
+    with np.errstate(all="ignore"):
+        return np.vectorize(kernel, otypes=[float] * n_out)(*(np.asarray(x, dtype=float)
+                                                                for x in args))
 
 
 def nearest_on_ellipse(dx, dy, a, b):

@@ -78,19 +78,8 @@ def spray_coverage(angles, count, perimeter_m, swath_m):
         return 0.0
     if count == 1:
         return min(swath_m, perimeter_m)
-    _sort_angles(angles, count)
-    scale = perimeter_m / TWO_PI
-    total = 0.0
-    for i in range(count):
-        nxt = angles[i + 1] * scale if i + 1 < count else angles[0] * scale + perimeter_m
-        total += min(nxt - angles[i] * scale, swath_m)
-    return total
-
-
-@njit(cache=True, _nrt=False)
-def _sort_angles(angles, count):
-    """angles[:count] mod 2 pi in ascending order, in place (insertion sort: a handful of
-    sprayers per front; the same sorted values as np.sort, so the same coverage bit for bit)."""
+    # angles mod 2 pi in ascending order by insertion sort (a handful of sprayers per front;
+    # np.sort's values, so the same coverage bit for bit)
     for i in range(count):
         x = angles[i] % TWO_PI
         k = i
@@ -98,6 +87,12 @@ def _sort_angles(angles, count):
             angles[k] = angles[k - 1]
             k -= 1
         angles[k] = x
+    scale = perimeter_m / TWO_PI
+    total = 0.0
+    for i in range(count):
+        nxt = angles[i + 1] * scale if i + 1 < count else angles[0] * scale + perimeter_m
+        total += min(nxt - angles[i] * scale, swath_m)
+    return total
 
 
 @njit(cache=True, _nrt=False)
@@ -113,12 +108,6 @@ def quench_rate(j, nearest_j, nearest_t, angles, a, b, r_q, swath):
     if c == 0:
         return 0.0
     return r_q * spray_coverage(angles, c, perimeter(a, b), swath) / swath
-
-
-@njit(cache=True)
-def _wrap_pi(x):
-    """x in [-pi, pi)."""
-    return (x + math.pi) % TWO_PI - math.pi
 
 
 @njit(cache=True)
@@ -149,7 +138,7 @@ def grow_rotated(a, b, theta, da, db, phi):
     best_off = 0.0
     best_k = -1
     for k in range(4):                     # the four axis directions psi + k pi/2
-        off = _wrap_pi(psi + 0.5 * math.pi * k - theta)
+        off = (psi + 0.5 * math.pi * k - theta + math.pi) % TWO_PI - math.pi    # in [-pi, pi)
         if best_k < 0 or abs(off) < abs(best_off):
             best_off = off
             best_k = k

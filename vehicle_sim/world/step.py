@@ -1,18 +1,12 @@
-"""The world as ``init`` / ``step`` over named records (brax's layout), compiled with numba.
+"""The world as ``init`` / ``step`` over named records (brax's layout), compiled with numba; the
+layout, the optional physics as branches and why: docs/architecture.md, "The world".
 
     wp = world_params(scenario, physics, n)          WorldParams: constants (a NamedTuple)
     W = init_state(scenario, physics, positions)     WorldState: arrays, stepped in place
     k = world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire)    one planner period
 
-One planner period: the commands held for ``substeps`` physics steps (``advance``: eqs 5-7 for
-every vehicle, one step of every fire, eqs 9-13 with the spray's coverage and eq 2 or the
-wind-driven ellipse, then with ``[water]`` / ``[battery]`` the resource rules of ``supply``),
-then the sensors (``sense``: temperature, dT/dt, eq 8, the fires seen).  The optional physics are
-branches on flags of ``WorldParams`` (``moving``, ``resources``): one step, compiled once.
-``wire`` rounds what crosses the seam as MAVLink carries it (``seam.wire_commands`` /
-``wire_observation``): ``world_tick`` is the step of the compiled mission loop and the RL
-environment, ``core.World`` the stateful wrapper (SITL, per-tick runner) that calls it unrounded.
-Under ``NUMBA_DISABLE_JIT=1`` it runs as plain Python (tests/test_world_step.py).
+``world_tick`` (``wire``: rounded as MAVLink carries it) is the step of the compiled mission loop
+and the RL environment; ``core.World`` calls ``world_step`` unrounded.
 """
 from __future__ import annotations
 
@@ -255,7 +249,7 @@ def f32(x):
 @njit(cache=True, inline="always")
 def growth_at(W, wp, t):
     """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) in force at t: the wind-schedule entry
-    (wind.Wind.index), read once per planner period; the paper's fire grows at R."""
+    (as wind.Wind.at), read once per planner period; the paper's fire grows at R."""
     if not wp.moving:
         return wp.R, wp.R, 0.0, 0.0, 1.0, 0.0
     g = W.wind
@@ -292,9 +286,8 @@ def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
             if alive[i] and st == FAILSAFE:
                 target = home if fs_action[i] == ACTION_RTL else hold
                 prx, pry, vfx, vfy = target[i, 0], target[i, 1], 0.0, 0.0
-        vrx = 0.0
-        vry = 0.0
-        if alive[i]:                       # a lost vehicle has v_r = 0
+        vrx, vry = 0.0, 0.0                # a lost vehicle has v_r = 0
+        if alive[i]:
             vrx, vry = reference_velocity(p[i, 0], p[i, 1], prx, pry, vfx, vfy, wp.V0, wp.tau,
                                           wp.v_max)
         p[i, 0], p[i, 1], v[i, 0], v[i, 1] = first_order_step(p[i, 0], p[i, 1], v[i, 0],

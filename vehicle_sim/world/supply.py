@@ -95,15 +95,6 @@ def _swapped(i, RS, rp):
 
 
 @njit(cache=True, inline="always")
-def _land_or_down(i, RS, rp, done):
-    """A failsafe landing starts (altitude / land speed); no time to land: DOWN at once."""
-    RS.dock_steps[i] = rp.land_steps
-    if RS.dock_steps[i] == 0:
-        RS.docked[i] = DOWN
-        done[i] = True
-
-
-@njit(cache=True, inline="always")
 def docked_steps(spray, st, speed, done, p, RS, rp, dt, sources):
     """Refilling, swapping (the swap done: full battery, free), a failsafe landing counted
     down or an RTL home (then it lands); a vehicle down does nothing more."""
@@ -128,8 +119,11 @@ def docked_steps(spray, st, speed, done, p, RS, rp, dt, sources):
             elif fs_action[i] == ACTION_RTL:
                 dx = p[i, 0] - home[i, 0]
                 dy = p[i, 1] - home[i, 1]
-                if dx * dx + dy * dy <= rp.rtl_radius_m * rp.rtl_radius_m:
-                    _land_or_down(i, RS, rp, done)   # home: land
+                if dx * dx + dy * dy <= rp.rtl_radius_m * rp.rtl_radius_m:   # home: land
+                    dock_steps[i] = rp.land_steps
+                    if dock_steps[i] == 0:               # no time to land: down at once
+                        docked[i] = DOWN
+                        done[i] = True
         if st[i] == DOWN:
             done[i] = True
 
@@ -186,18 +180,6 @@ def inside(x, y, xy, r):
 
 
 @njit(cache=True, inline="always")
-def _start_refill(i, s, RS, rp, sources):
-    """Refilling at source s: at its rate, or from the tank's level to full in its time."""
-    RS.docked[i] = REFILLING
-    RS.src[i] = s
-    rate = sources.rate[s]
-    if rate == rate:                            # not NaN: a rate
-        RS.rate[i] = rate
-    else:                                       # a fixed time from any level to full
-        RS.rate[i] = (rp.tank_kg - RS.water[i]) / sources.time[s]
-
-
-@njit(cache=True, inline="always")
 def docking(spray, st, speed, done, p, v, RS, rp, sources, bases):
     """One swap per visit (a vehicle swapped is swapped again only once it has left every
     base's radius: a fresh battery drains at once while it hovers there); then a free vehicle
@@ -226,4 +208,7 @@ def docking(spray, st, speed, done, p, v, RS, rp, sources, bases):
             continue
         s = inside(p[i, 0], p[i, 1], src_xy, src_r)
         if rp.has_water and speed[i] < rp.hold_water_mps and water[i] < rp.tank_kg and s >= 0:
-            _start_refill(i, s, RS, rp, sources)
+            docked[i] = REFILLING                # at the source's rate, or to full in its time
+            RS.src[i] = s
+            rate = sources.rate[s]
+            RS.rate[i] = rate if rate == rate else (rp.tank_kg - water[i]) / sources.time[s]

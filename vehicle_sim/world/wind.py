@@ -26,13 +26,9 @@ class Wind:
     speed_mps: np.ndarray      # (m,) 20-ft open wind speed
     direction_deg: np.ndarray  # (m,) FROM, clockwise from north
 
-    def index(self, t: float) -> int:
-        """The schedule entry in force at time t."""
-        return max(int(np.searchsorted(self.t_s, t + 1e-9, side="right")) - 1, 0)
-
     def at(self, t: float) -> tuple[float, float]:
-        """(speed_mps, downwind angle phi) at sim time t."""
-        i = self.index(t)
+        """(speed_mps, downwind angle phi) at sim time t: the latest entry at or before t."""
+        i = max(int(np.searchsorted(self.t_s, t + 1e-9, side="right")) - 1, 0)
         return float(self.speed_mps[i]), downwind_angle(float(self.direction_deg[i]))
 
     @property
