@@ -105,10 +105,9 @@ def _literal(value: Any) -> str:
 
 def notice(source: str, schema: int | None, filled: list[Legacy]) -> str:
     """The one notice for a file read from an older schema."""
-    if schema is None:
-        first = any(e.required for e in filled)
+    if schema is None:             # a key schema 2 required is missing: a schema 1 file
         era = (f"no [scenario] schema (a file from before schema {CURRENT_SCHEMA}; read as "
-               f"schema {1 if first else 2})")
+               f"schema {1 if any(e.required for e in filled) else 2})")
     else:
         era = f"[scenario] schema = {schema}"
     what = ("; ".join(f"[{e.table}] {e.key} = {_literal(e.value)} ({e.why})" for e in filled)

@@ -94,8 +94,7 @@ class World:
                 np.empty(nf), np.full(n, np.inf), np.ones(n), np.zeros(n, dtype=np.int8))
 
     def _observation(self, arrays: tuple) -> Observation:
-        """The arrays as the seam's Observation: the optional fields None where the world does
-        not model them."""
+        """The arrays as the seam's Observation, None where the world does not model a field."""
         obs = dict(zip(S.OBS_FIELDS, arrays))
         if not self.fires.moving:
             obs["fire_theta"] = None

@@ -3,18 +3,12 @@
 Each fire j is an ellipse with centre C_fj and semi-axes a_j(t), b_j(t).  Every UAV spraying on its
 front removes burning area at the quench area rate r_q = W_r / CF (eqs 10-12); the ellipse keeps its
 shape (both semi-axes scale by the same factor) as its area shrinks, and is out at zero area.
-Burnt area = the largest area the fire ever had (FER's "increase in fire area").
-
-Two quench models (``[quench] model``): "paper", a fire that at least one UAV sprays neither
-spreads nor moves, its area falls at the summed quench rate (eq 13, and Sec. IV: "The fire area
-increases until the swarms detect and start quenching the fire"), growth resumes when every sprayer
-has left; "coupled" (the first reading), the front keeps spreading under the spray.
-
-Two fire models (``[fire_model] model``, ``make_fire_field``): "paper", ``FireField``, eqs 1-2,
-axis-aligned ellipses whose semi-axes both grow at R about fixed centres; "wind_ellipse",
-``WindFireField``, the wind-driven ellipse of docs/wind.md (a along the wind grows at da/dt, b
-across at db/dt, the centre moves downwind at dc/dt: the ignition point stays the rear focus).
-The world's step advances the fields' arrays in place, one fire by ``grow_and_quench``.
+Burnt area = the largest area the fire ever had (FER's "increase in fire area").  ``[quench]
+model`` "paper": a sprayed fire neither spreads nor moves; "coupled": it keeps spreading
+(docs/parameters.md, ``quench.model``).  ``[fire_model] model`` "paper": ``FireField``, eqs 1-2,
+both semi-axes growing at R about fixed centres; "wind_ellipse": ``WindFireField``, the
+wind-driven ellipse of docs/wind.md (``make_fire_field`` picks one).  The world's step advances the
+fields' arrays in place, one fire by ``grow_and_quench``.
 """
 from __future__ import annotations
 
