@@ -166,18 +166,14 @@ def _flat_nearest(px, py, a, b):
 
 
 @njit(cache=True)
-def _signed_unit(dx, dy, a, b):
-    """(cos t, sin t) of the parametric angle of the point of the ellipse nearest (dx, dy)."""
-    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
-    return (-tx if dx < 0 else tx), (-ty if dy < 0 else ty)
-
-
-@njit(cache=True)
 def nearest_point(dx, dy, a, b):
     """The point of the ellipse (x/a)^2 + (y/b)^2 = 1 nearest (dx, dy), and its parametric
     angle in [0, 2 pi): (qx, qy, t).  On the ellipse to rounding for every finite query."""
-    ux, uy = _signed_unit(dx, dy, a, b)
-    return a * ux, b * uy, math.atan2(uy, ux) % TWO_PI
+    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
+    sx = -1.0 if dx < 0 else 1.0
+    sy = -1.0 if dy < 0 else 1.0
+    t = math.atan2(sy * ty, sx * tx) % TWO_PI
+    return sx * a * tx, sy * b * ty, t
 
 
 @njit(cache=True)
@@ -198,8 +194,10 @@ def signed_distance(dx, dy, a, b):
 @njit(cache=True)
 def front_distance(dx, dy, a, b):
     """``signed_distance`` without the angle (the atan2 is a tenth of a mission's cost)."""
-    ux, uy = _signed_unit(dx, dy, a, b)
-    return _signed(dx, dy, a, b, dx - a * ux, dy - b * uy)
+    tx, ty = _unit_nearest(abs(dx), abs(dy), a, b)
+    sx = -1.0 if dx < 0 else 1.0
+    sy = -1.0 if dy < 0 else 1.0
+    return _signed(dx, dy, a, b, dx - sx * a * tx, dy - sy * b * ty)
 
 
 @njit(cache=True)

@@ -28,10 +28,9 @@ NEWTON_STEPS = 6
 
 
 @njit(cache=True, inline="always")
-def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
-    """Electrical power [W] at horizontal speed ``V`` with ``m`` kg on board (scalars): the SITL's
-    BATTERY_STATUS current, the resource policy's energy estimates and (inlined, the same
-    operations) the world's battery drain ``powers_into``."""
+def _power(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
+    """The model (module docstring) at speed V with m kg on board: ``power_w``'s body, inlined
+    into its two entry points."""
     W = m * G
     D = 0.5 * rho * drag_area_m2 * V * V
     T = math.sqrt(W * W + D * D)
@@ -50,6 +49,14 @@ def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
     return T * (w + vi) / efficiency + avionics_w
 
 
+@njit(cache=True)
+def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
+    """Electrical power [W] at horizontal speed ``V`` with ``m`` kg on board (scalars; the
+    SITL's BATTERY_STATUS current and the resource policy's energy estimates call this, the
+    world's battery drain ``powers_into``: the same operations)."""
+    return _power(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho)
+
+
 # error_model="numpy": no zero-division branches (T, g and the efficiency are > 0), so LLVM
 # vectorises the loop (AVX: 4-8 vehicles per instruction, the Newton steps' sqrt and divisions
 # correctly rounded as in the scalar code: the same bits, tests/test_resources.py).
@@ -57,7 +64,7 @@ def power_w(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho):
 def powers_into(V, m, disc_area_m2, drag_area_m2, efficiency, avionics_w, rho, out):
     """``power_w`` of every vehicle, speeds ``V`` and masses ``m`` (n,), into ``out`` (n,)."""
     for i in range(V.shape[0]):
-        out[i] = power_w(V[i], m[i], disc_area_m2, drag_area_m2, efficiency, avionics_w, rho)
+        out[i] = _power(V[i], m[i], disc_area_m2, drag_area_m2, efficiency, avionics_w, rho)
 
 
 def hover_power_w(mass_kg, disc_area_m2: float, efficiency: float, avionics_w: float,

@@ -388,7 +388,7 @@ def _temperature(W, wp, first):
         T_clean[k] = T
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _wired(x, wire):
     """x as MAVLink's float32 fields carry it with ``wire`` (seam.wire_observation), else x."""
     return f32(x) if wire else x
