@@ -191,11 +191,11 @@ def docking(spray, st, speed, done, p, v, RS, rp, sources, bases):
     for i in range(st.shape[0]):
         if done[i]:
             continue
-        b = inside(p[i, 0], p[i, 1], base_xy, base_r)
-        if swapped[i] and b < 0:
+        if swapped[i] and inside(p[i, 0], p[i, 1], base_xy, base_r) < 0:
             swapped[i] = False
         if st[i] != FREE or docked[i] != FREE or spray[i]:
             continue
+        b = inside(p[i, 0], p[i, 1], base_xy, base_r)
         if rp.has_battery and not swapped[i] and speed[i] < rp.hold_battery_mps and \
                 battery[i] < rp.capacity_j and b >= 0:
             v[i, 0] = 0.0
