@@ -56,12 +56,8 @@ class PhysicsParams:
 
     @classmethod
     def from_scenario(cls, scn: Scenario) -> "PhysicsParams":
-        area = scn.section("area")
-        fs = scn.section("fire_spread")
-        q = scn.section("quench")
-        uav = scn.section("uav")
-        sen = scn.section("sensors")
-        sim = scn.section("simulation")
+        area, fs, q, uav, sen, sim = (scn.section(name) for name in (
+            "area", "fire_spread", "quench", "uav", "sensors", "simulation"))
         flame = fs.positive("flame_length_m")
         intensity = fire_model.fireline_intensity(fs.positive("alpha"), fs.float("beta"), flame)
         R = fire_model.spread_rate(intensity, fs.positive("heat_of_combustion_kj_per_kg"),
@@ -78,13 +74,9 @@ class PhysicsParams:
         fire_kind, wind_spread = _fire_model(scn)
         gamma = sen.positive("gamma", hi=1.0, hi_open=True)
         return cls(
-            width_m=scn.width_m,
-            height_m=scn.height_m,
+            width_m=scn.width_m, height_m=scn.height_m,
             altitude_m=area.positive("flight_altitude_m"),
-            spread_rate_mps=R,
-            flame_length_m=flame,
-            critical_flow_rate=cf,
-            quench_rate_m2ps=rq,
+            spread_rate_mps=R, flame_length_m=flame, critical_flow_rate=cf, quench_rate_m2ps=rq,
             spray_swath_m=q.positive("spray_swath_m"),
             spray_range_m=q.positive("spray_range_m"),
             quench_model=q.choice("model", QUENCH_MODELS),
@@ -101,11 +93,9 @@ class PhysicsParams:
             sigma_m=sen.positive("sigma_m"),
             gamma=gamma,
             sensing_radius_m=sen.positive("sensing_radius_m"),
-            physics_dt_s=physics_dt,
-            planner_dt_s=planner_dt,
+            physics_dt_s=physics_dt, planner_dt_s=planner_dt,
             time_cap_s=sim.float("time_cap_s", lo=planner_dt),
-            fire_model=fire_kind,
-            wind_spread=wind_spread,
+            fire_model=fire_kind, wind_spread=wind_spread,
         )
 
     @property

@@ -20,15 +20,8 @@ from vehicle_sim.world.resources import (FAILSAFE_ACTIONS, BatteryBase, BatteryS
                                    WaterSpec)
 from vehicle_sim.world.wind import Wind
 
-__all__ = [
-    "ScenarioError",
-    "Section",
-    "Scenario",
-    "default_scenario_path",
-    "parse_wind",
-    "REPRODUCES",
-]
-
+__all__ = ["ScenarioError", "Section", "Scenario", "default_scenario_path", "parse_wind",
+           "REPRODUCES"]
 
 # [scenario] reproduces: what a scenario declares itself the reproduction of.  "paper": the MSCIDC
 # paper's Sec. IV scenario (15 UAVs, Table I's fires), so the tables set the paper's own values
@@ -212,11 +205,8 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         a0.append(sec.positive("a_m"))
         b0.append(sec.positive("b_m"))
     return Scenario(
-        path=source,
-        data=data,
-        name=scenario.str("name", default=Path(source).stem),
-        width_m=width,
-        height_m=height,
+        path=source, data=data, name=scenario.str("name", default=Path(source).stem),
+        width_m=width, height_m=height,
         fire_centres=np.asarray(centres, dtype=float),
         fire_a0=np.asarray(a0, dtype=float),
         fire_b0=np.asarray(b0, dtype=float),

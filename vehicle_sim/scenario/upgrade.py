@@ -93,8 +93,7 @@ def fill_legacy(data: dict[str, Any], source: str) -> tuple[dict[str, Any], str 
         table = out.setdefault(entry.table, {})
         if isinstance(table, dict):
             table[entry.key] = entry.value
-    out.setdefault("scenario", {})
-    if isinstance(out["scenario"], dict):
+    if isinstance(out.setdefault("scenario", {}), dict):
         out["scenario"]["schema"] = CURRENT_SCHEMA
     return out, notice(source, schema, filled)
 

@@ -10,6 +10,8 @@ in place, so the SITL and the tests read and set them; the resource arrays (issu
 """
 from __future__ import annotations
 
+from operator import attrgetter
+
 import numpy as np
 
 from vehicle_sim.scenario import Scenario
@@ -22,31 +24,29 @@ from vehicle_sim.world.fire import make_fire_field
 __all__ = ["World"]
 
 
-def _alias(record: str, field: str, doc: str):
-    """A read-only attribute that is one array of the state record (stepped in place)."""
-    if record:
-        return property(lambda self: getattr(getattr(self.state, record), field), doc=doc)
-    return property(lambda self: getattr(self.state, field), doc=doc)
+def _alias(path: str, doc: str):
+    """A read-only attribute: the array ``state.<path>`` (stepped in place)."""
+    return property(attrgetter("state." + path), doc=doc)
 
 
 class World:
-    p = _alias("", "p", "(n, 2) positions, m")
-    v = _alias("", "v", "(n, 2) velocities, m/s")
-    alive = _alias("", "alive", "(n,) vehicles not lost")
-    spraying = _alias("", "spraying", "(n,) who sprayed in the last physics step")
-    water_used_kg = _alias("", "water_used", "(n,) water sprayed, kg")
-    water_kg = _alias("RS", "water", "(n,) kg in the tank (inf without [water])")
-    battery_j = _alias("RS", "battery", "(n,) J in the battery (inf without [battery])")
-    docked = _alias("RS", "docked", "(n,) int8 resources.FREE ... DOWN")
-    refills = _alias("RS", "refills", "(n,) completed refills")
-    swaps = _alias("RS", "swaps", "(n,) battery swaps")
-    failsafes = _alias("RS", "failsafes", "(n,) failsafes that took the vehicle")
-    fs_level = _alias("RS", "fs_level", "(n,) highest failsafe level reached (0, 1, 2)")
-    fs_action = _alias("RS", "fs_action", "(n,) resources.ACTION_* while FAILSAFE")
-    _dock_steps = _alias("RS", "dock_steps", "(n,) steps left of a swap / a landing")
-    home = _alias("RS", "home", "(n, 2) where an RTL returns")
-    hold = _alias("RS", "hold", "(n, 2) where a failsafe landing holds")
-    motors_on = _alias("RS", "motors_on", "(n,) the battery drains (SITL: off on the ground)")
+    p = _alias("p", "(n, 2) positions, m")
+    v = _alias("v", "(n, 2) velocities, m/s")
+    alive = _alias("alive", "(n,) vehicles not lost")
+    spraying = _alias("spraying", "(n,) who sprayed in the last physics step")
+    water_used_kg = _alias("water_used", "(n,) water sprayed, kg")
+    water_kg = _alias("RS.water", "(n,) kg in the tank (inf without [water])")
+    battery_j = _alias("RS.battery", "(n,) J in the battery (inf without [battery])")
+    docked = _alias("RS.docked", "(n,) int8 resources.FREE ... DOWN")
+    refills = _alias("RS.refills", "(n,) completed refills")
+    swaps = _alias("RS.swaps", "(n,) battery swaps")
+    failsafes = _alias("RS.failsafes", "(n,) failsafes that took the vehicle")
+    fs_level = _alias("RS.fs_level", "(n,) highest failsafe level reached (0, 1, 2)")
+    fs_action = _alias("RS.fs_action", "(n,) resources.ACTION_* while FAILSAFE")
+    _dock_steps = _alias("RS.dock_steps", "(n,) steps left of a swap / a landing")
+    home = _alias("RS.home", "(n, 2) where an RTL returns")
+    hold = _alias("RS.hold", "(n, 2) where a failsafe landing holds")
+    motors_on = _alias("RS.motors_on", "(n,) the battery drains (SITL: off on the ground)")
 
     def __init__(self, scenario: Scenario, params: PhysicsParams, n_vehicles: int):
         self.scenario = scenario

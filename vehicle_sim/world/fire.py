@@ -21,11 +21,9 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 from vehicle_sim.world.ellipse import perimeter
 from vehicle_sim.world.spread import WindSpread
 
-__all__ = [
-    "fireline_intensity", "spread_rate", "critical_flow_rate", "quench_area_rate",
-    "quench_time", "FireField", "WindFireField", "make_fire_field", "FIRE_MODELS",
-    "grow_rotated", "spray_coverage", "quench_rate", "grow_and_quench",
-]
+__all__ = ["fireline_intensity", "spread_rate", "critical_flow_rate", "quench_area_rate",
+           "quench_time", "FireField", "WindFireField", "make_fire_field", "FIRE_MODELS",
+           "grow_rotated", "spray_coverage", "quench_rate", "grow_and_quench"]
 
 FIRE_MODELS = ("paper", "wind_ellipse")
 TWO_PI = 2.0 * math.pi
@@ -193,6 +191,8 @@ class FireField:
         self.a0 = np.array(a0, dtype=float)
         self.b0 = np.array(b0, dtype=float)
         self.R = float(spread_rate_mps)
+        self.n = int(self.a0.shape[0])
+        self.initial_area = np.pi * self.a0 * self.b0
         self.a = self.a0.copy()
         self.b = self.b0.copy()
         self.burning = np.ones(self.a.shape, dtype=bool)
@@ -201,20 +201,12 @@ class FireField:
         self.theta = np.zeros(self.a.shape)   # orientation of semi-axis a, anticlockwise from +x
 
     @property
-    def n(self) -> int:
-        return int(self.a.shape[0])
-
-    @property
     def area(self) -> np.ndarray:
         return np.pi * self.a * self.b
 
     @property
     def perimeter(self) -> np.ndarray:
         return np.array([perimeter(float(a), float(b)) for a, b in zip(self.a, self.b)])
-
-    @property
-    def initial_area(self) -> np.ndarray:
-        return np.pi * self.a0 * self.b0
 
     def step(self, dt: float, quench_m2ps, t_end: float) -> None:
         """Every burning fire over ``dt`` ending at ``t_end``, fire j losing ``quench_m2ps[j] dt``

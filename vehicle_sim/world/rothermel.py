@@ -120,10 +120,7 @@ def _shares(x: np.ndarray) -> np.ndarray:
 
 def _size_class(s: float) -> int:
     """Albini's (1976) FIREMOD size class of a surface-to-volume ratio (1/ft)."""
-    for k, lo in enumerate((1200.0, 192.0, 96.0, 48.0, 16.0)):
-        if s >= lo:
-            return k
-    return 5
+    return next((k for k, lo in enumerate((1200.0, 192.0, 96.0, 48.0, 16.0)) if s >= lo), 5)
 
 
 def _damping(r: float) -> float:
