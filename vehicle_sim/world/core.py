@@ -2,19 +2,15 @@
 observation, ``step(commands)`` holds the commands for one planner period and returns the next.
 
 A thin stateful wrapper over ``vehicle_sim.world.step`` (the one implementation of the physics):
-the object owns a ``WorldState`` record (``state``), its ``WorldParams`` (``wp``), the step count
-and the sensor-noise generator, and calls ``step.world_step`` unrounded (the in-process link
-rounds what crosses the seam itself, the SITL gets float32 from MAVLink).  Its attributes are the
-record's arrays, stepped in place, so the SITL and the tests read and set them directly.
-
-Resources (issue 14; on when the scenario has ``[water]`` or ``[battery]``,
-``vehicle_sim.world.resources``; the rules: ``vehicle_sim.world.supply``), per vehicle:
-``water_kg`` (inf without [water]), ``battery_j`` (inf without [battery]), ``battery_frac``,
-``docked`` (int8, resources.FREE ... DOWN), the counters ``refills``, ``swaps``, ``failsafes``
-and ``home`` (where an RTL returns to: the start position, or where the SITL vehicle armed);
-``motors_on`` (the battery drains: the SITL clears it for a vehicle disarmed or on the ground).
+it owns a ``WorldState`` (``state``), its ``WorldParams`` (``wp``), the step count and the noise
+generator, and calls ``step.world_step`` unrounded (the in-process link rounds what crosses the
+seam itself, the SITL gets float32 from MAVLink).  Its attributes are the record's arrays, stepped
+in place, so the SITL and the tests read and set them; the resource arrays (issue 14, the rules in
+``supply``) are inf / free without ``[water]`` / ``[battery]``.
 """
 from __future__ import annotations
+
+from operator import attrgetter
 
 import numpy as np
 
@@ -28,32 +24,29 @@ from vehicle_sim.world.fire import make_fire_field
 __all__ = ["World"]
 
 
-def _alias(record: str, field: str, doc: str):
-    """A read-only attribute that is one array of the state record (stepped in place)."""
-    if record:
-        return property(lambda self: getattr(getattr(self.state, record), field), doc=doc)
-    return property(lambda self: getattr(self.state, field), doc=doc)
+def _alias(path: str, doc: str):
+    """A read-only attribute: the array ``state.<path>`` (stepped in place)."""
+    return property(attrgetter("state." + path), doc=doc)
 
 
 class World:
-    p = _alias("", "p", "(n, 2) positions, m")
-    v = _alias("", "v", "(n, 2) velocities, m/s")
-    alive = _alias("", "alive", "(n,) vehicles not lost")
-    spraying = _alias("", "spraying", "(n,) who sprayed in the last physics step")
-    water_used_kg = _alias("", "water_used", "(n,) water sprayed, kg")
-    _T_clean = _alias("", "T_clean", "(n,) noiseless temperature at the last reading")
-    water_kg = _alias("RS", "water", "(n,) kg in the tank (inf without [water])")
-    battery_j = _alias("RS", "battery", "(n,) J in the battery (inf without [battery])")
-    docked = _alias("RS", "docked", "(n,) int8 resources.FREE ... DOWN")
-    refills = _alias("RS", "refills", "(n,) completed refills")
-    swaps = _alias("RS", "swaps", "(n,) battery swaps")
-    failsafes = _alias("RS", "failsafes", "(n,) failsafes that took the vehicle")
-    fs_level = _alias("RS", "fs_level", "(n,) highest failsafe level reached (0, 1, 2)")
-    fs_action = _alias("RS", "fs_action", "(n,) resources.ACTION_* while FAILSAFE")
-    _dock_steps = _alias("RS", "dock_steps", "(n,) steps left of a swap / a landing")
-    home = _alias("RS", "home", "(n, 2) where an RTL returns")
-    hold = _alias("RS", "hold", "(n, 2) where a failsafe landing holds")
-    motors_on = _alias("RS", "motors_on", "(n,) the battery drains")
+    p = _alias("p", "(n, 2) positions, m")
+    v = _alias("v", "(n, 2) velocities, m/s")
+    alive = _alias("alive", "(n,) vehicles not lost")
+    spraying = _alias("spraying", "(n,) who sprayed in the last physics step")
+    water_used_kg = _alias("water_used", "(n,) water sprayed, kg")
+    water_kg = _alias("RS.water", "(n,) kg in the tank (inf without [water])")
+    battery_j = _alias("RS.battery", "(n,) J in the battery (inf without [battery])")
+    docked = _alias("RS.docked", "(n,) int8 resources.FREE ... DOWN")
+    refills = _alias("RS.refills", "(n,) completed refills")
+    swaps = _alias("RS.swaps", "(n,) battery swaps")
+    failsafes = _alias("RS.failsafes", "(n,) failsafes that took the vehicle")
+    fs_level = _alias("RS.fs_level", "(n,) highest failsafe level reached (0, 1, 2)")
+    fs_action = _alias("RS.fs_action", "(n,) resources.ACTION_* while FAILSAFE")
+    _dock_steps = _alias("RS.dock_steps", "(n,) steps left of a swap / a landing")
+    home = _alias("RS.home", "(n, 2) where an RTL returns")
+    hold = _alias("RS.hold", "(n, 2) where a failsafe landing holds")
+    motors_on = _alias("RS.motors_on", "(n,) the battery drains (SITL: off on the ground)")
 
     def __init__(self, scenario: Scenario, params: PhysicsParams, n_vehicles: int):
         self.scenario = scenario
@@ -62,16 +55,11 @@ class World:
         self.water_spec = scenario.water
         self.battery_spec = scenario.battery
         self.resources_on = self.water_spec is not None or self.battery_spec is not None
-        self.fires = make_fire_field(scenario, params)
-        self.wp = S.world_params(scenario, params, self.fires.moving)
-        self.state = S.init_state(scenario, params, self.fires, np.zeros((self.n, 2)),
-                                  self.wp.res)
-        self.t = 0.0
-        self._k = 0
-        self._rng: np.random.Generator | None = None
+        self.wp = S.world_params(scenario, params, params.fire_model == "wind_ellipse")
+        self._start(np.zeros((self.n, 2)), None)
 
-    # -- Gymnasium-style API -------------------------------------------------------------------
-    def reset(self, positions: np.ndarray, rng: np.random.Generator) -> Observation:
+    def _start(self, positions, rng: np.random.Generator | None) -> None:
+        """A fresh world at t = 0 with the vehicles at ``positions``."""
         self.fires = make_fire_field(self.scenario, self.params)
         self.state = S.init_state(self.scenario, self.params, self.fires,
                                   np.asarray(positions, dtype=float).reshape(self.n, 2),
@@ -79,6 +67,10 @@ class World:
         self.t = 0.0
         self._k = 0
         self._rng = rng
+
+    # -- Gymnasium-style API -------------------------------------------------------------------
+    def reset(self, positions: np.ndarray, rng: np.random.Generator) -> Observation:
+        self._start(positions, rng)
         obs = self._obs_arrays()
         S.sense(self.state, rng, self.wp, True, False, obs)
         return self._observation(obs)
@@ -102,8 +94,7 @@ class World:
                 np.empty(nf), np.full(n, np.inf), np.ones(n), np.zeros(n, dtype=np.int8))
 
     def _observation(self, arrays: tuple) -> Observation:
-        """The arrays as the seam's Observation: the optional fields None where the world does
-        not model them."""
+        """The arrays as the seam's Observation, None where the world does not model a field."""
         obs = dict(zip(S.OBS_FIELDS, arrays))
         if not self.fires.moving:
             obs["fire_theta"] = None
@@ -127,10 +118,6 @@ class World:
     def land_steps(self) -> int:
         """Physics steps of a failsafe landing: flight altitude / land speed."""
         return self.wp.res.land_steps
-
-    def resource_state(self) -> S.ResourceState:
-        """The resource arrays as the step's record (the arrays themselves: stepped in place)."""
-        return self.state.RS
 
     def set_home(self, i: int, xy) -> None:
         """Vehicle i's home (where an RTL returns): the SITL sets it where the vehicle arms."""

@@ -1,15 +1,11 @@
 """Geometry of the elliptical fire front: distance to it, nearest point, perimeter.
 
-Table I's fires are axis-aligned ellipses (semi-axis ``a`` along x, ``b`` along y); a wind-driven
-fire is rotated: semi-axis ``a`` at angle ``theta`` counter-clockwise from +x (docs/wind.md).  The
-fire front is the ellipse's boundary, parametrised by the eccentric (parametric) angle ``t`` in
-the fire's own frame: ``C + R(theta) (a cos t, b sin t)`` (the form of eq 21).  Every function
-works in the fire's frame: ``to_fire_frame`` takes a point there (rotation by -theta about the
-centre), ``from_fire_frame`` brings a result back; with theta = 0 both are the identity.
-
-One implementation: the scalar functions are compiled (numba) and called by the world's step and
-the compiled planners; ``nearest_on_ellipse`` and ``signed_distance_to_front`` run the same
-scalar code over arrays (broadcast) for Python callers (plug-in planners, the GCS, the tests).
+A fire is an ellipse with semi-axis ``a`` at angle ``theta`` counter-clockwise from +x (0 for Table
+I's axis-aligned fires; docs/wind.md), its front the boundary ``C + R(theta) (a cos t, b sin t)``,
+t the eccentric (parametric) angle in the fire's own frame (the form of eq 21).  The functions work
+in that frame: ``to_fire_frame`` takes a point there, ``from_fire_frame`` brings a result back.
+The scalar functions are compiled (the world's step, the compiled planners call them);
+``nearest_on_ellipse`` and ``signed_distance_to_front`` run them over arrays for Python callers.
 """
 from __future__ import annotations
 
@@ -143,36 +139,30 @@ def _flat_nearest(px, py, a, b):
         s = 0.5 * (lo + hi)
         if not hi < math.inf:         # so far that r0 z0 overflows: the normal's limit
             m = max(px, py)
-            return _flat_unit(a * (px / m), b * (py / m), swap)
-        for _ in range(BISECTIONS):
-            s = 0.5 * (lo + hi)
-            if s == lo or s == hi:
-                break
-            f0 = n0 / (s + r1)
-            f1 = z1 / s
-            f = f0 * f0 + f1 * f1 - 1.0
-            if f > 0.0:
-                lo = s
-            elif f < 0.0:
-                hi = s
-            else:
-                break
-        u = n0 / (s + r1)             # x / a and y / b of the nearest point
-        v = z1 / s
+            u, v = a * (px / m), b * (py / m)
+        else:
+            for _ in range(BISECTIONS):
+                s = 0.5 * (lo + hi)
+                if s == lo or s == hi:
+                    break
+                f0 = n0 / (s + r1)
+                f1 = z1 / s
+                f = f0 * f0 + f1 * f1 - 1.0
+                if f > 0.0:
+                    lo = s
+                elif f < 0.0:
+                    hi = s
+                else:
+                    break
+            u = n0 / (s + r1)         # x / a and y / b of the nearest point
+            v = z1 / s
     elif py > 0.0:                    # on the minor axis: the co-vertex
         u, v = 0.0, 1.0
     else:                             # on the major axis: inside the evolute's cusp, or the vertex
         u = min(a * px / (a * a - b * b), 1.0)
         v = math.sqrt(max(1.0 - u * u, 0.0))
-    return _flat_unit(u, v, swap)
-
-
-@njit(cache=True)
-def _flat_unit(u, v, swap):
     n = math.hypot(u, v)
-    u /= n
-    v /= n
-    return (v, u) if swap else (u, v)
+    return (v / n, u / n) if swap else (u / n, v / n)
 
 
 @njit(cache=True)
@@ -190,9 +180,7 @@ def nearest_point(dx, dy, a, b):
 def _signed(dx, dy, a, b, ex, ey):
     """|(ex, ey)|, negative when (dx, dy) is inside the ellipse."""
     d = math.sqrt(ex * ex + ey * ey)
-    if (dx / a) ** 2 + (dy / b) ** 2 < 1.0:
-        d = -d
-    return d
+    return -d if (dx / a) ** 2 + (dy / b) ** 2 < 1.0 else d
 
 
 @njit(cache=True)
@@ -249,35 +237,26 @@ def perimeter(a, b):
 
 
 @njit(cache=True)
-def _over_arrays(dx, dy, a, b, theta, out0, out1, out2):
-    """The scalar geometry over 1-D arrays: nearest point (out0, out1) and angle (out2) without
-    theta (all NaN), else the signed distance (out0) and angle (out2) in each fire's frame."""
-    for i in range(dx.shape[0]):
-        if math.isnan(theta[i]):
-            out0[i], out1[i], out2[i] = nearest_point(dx[i], dy[i], a[i], b[i])
-        else:
-            u, w = to_fire_frame(dx[i], dy[i], theta[i])
-            out0[i], out2[i] = signed_distance(u, w, a[i], b[i])
+def _signed_distance_rotated(dx, dy, a, b, theta):
+    u, w = to_fire_frame(dx, dy, theta)
+    return signed_distance(u, w, a, b)
 
 
-def _broadcast(dx, dy, a, b, theta):
-    arrays = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (dx, dy, a, b, theta)))
-    return arrays[0].shape, [np.ascontiguousarray(x).ravel() for x in arrays]
+def _over_arrays(kernel, n_out: int, *args):
+    """The compiled scalar ``kernel`` over arrays (the arguments broadcast, as floats; its inf and
+    NaN arithmetic as compiled, without NumPy's floating-point warnings)."""
+    with np.errstate(all="ignore"):
+        return np.vectorize(kernel, otypes=[float] * n_out)(*(np.asarray(x, dtype=float)
+                                                                for x in args))
 
 
 def nearest_on_ellipse(dx, dy, a, b):
     """``nearest_point`` over arrays (all arguments broadcast): (qx, qy, t)."""
-    shape, flat = _broadcast(dx, dy, a, b, np.nan)
-    out = [np.empty(flat[0].shape[0]) for _ in range(3)]
-    _over_arrays(*flat, *out)
-    return tuple(x.reshape(shape) for x in out)
+    return _over_arrays(nearest_point, 3, dx, dy, a, b)
 
 
 def signed_distance_to_front(dx, dy, a, b, theta=None):
     """``signed_distance`` over arrays (broadcast): (d, t), d negative inside, t the parametric
     angle of the nearest front point (fire frame).  ``theta``: the fires' orientation (None or 0:
     axis-aligned)."""
-    shape, flat = _broadcast(dx, dy, a, b, 0.0 if theta is None else theta)
-    out = [np.empty(flat[0].shape[0]) for _ in range(3)]
-    _over_arrays(*flat, *out)
-    return out[0].reshape(shape), out[2].reshape(shape)
+    return _over_arrays(_signed_distance_rotated, 2, dx, dy, a, b, 0.0 if theta is None else theta)

@@ -1,27 +1,14 @@
 """Fire spread (eqs 1-2) and quench (eqs 9-13) models.
 
-Each fire j is an ellipse with centre C_fj and semi-axes a_j(t), b_j(t).  While it burns, its front
-advances at the constant spread rate R of eq 2 (both semi-axes grow at R).  Every UAV spraying on its
+Each fire j is an ellipse with centre C_fj and semi-axes a_j(t), b_j(t).  Every UAV spraying on its
 front removes burning area at the quench area rate r_q = W_r / CF (eqs 10-12); the ellipse keeps its
-shape (both semi-axes scale by the same factor) as its area shrinks.  A fire is out when its area
-reaches zero.  Burnt area = the largest area the fire ever had (FER's "increase in fire area").
-
-Two quench models (``[quench] model``):
-* "paper": a fire that at least one UAV sprays does not spread; its area falls at the summed quench
-  rate (eq 13, Q_t = A_f / (N r_q), and Sec. IV: "The fire area increases until the swarms detect and
-  start quenching the fire").  Growth resumes if every sprayer leaves a fire that still burns.
-* "coupled" (the first reading): the front keeps spreading at R under the spray.
-
-Two fire models behind one interface (``[fire_model] model``, ``make_fire_field``):
-* "paper" (default): ``FireField``, eqs 1-2, axis-aligned ellipses whose semi-axes both grow at R,
-  centres fixed (``theta`` all 0);
-* "wind_ellipse": ``WindFireField``, the wind-driven ellipse of docs/wind.md: semi-axis a along the
-  wind grows at da/dt, b across at db/dt, the centre moves downwind at dc/dt (``spread``), so the
-  ignition point stays the rear focus; the orientation theta follows the wind.
-The quench models keep their meaning in both: "paper", a sprayed fire neither grows nor moves.
-
-The field objects hold the fires' arrays (the world's step advances them in place); the step of
-one fire is ``grow_and_quench`` (compiled), the sprayers' coverage of a front ``spray_coverage``.
+shape (both semi-axes scale by the same factor) as its area shrinks, and is out at zero area.
+Burnt area = the largest area the fire ever had (FER's "increase in fire area").  ``[quench]
+model`` "paper": a sprayed fire neither spreads nor moves; "coupled": it keeps spreading
+(docs/parameters.md, ``quench.model``).  ``[fire_model] model`` "paper": ``FireField``, eqs 1-2,
+both semi-axes growing at R about fixed centres; "wind_ellipse": ``WindFireField``, the
+wind-driven ellipse of docs/wind.md (``make_fire_field`` picks one).  The world's step advances the
+fields' arrays in place, one fire by ``grow_and_quench``.
 """
 from __future__ import annotations
 
@@ -34,11 +21,9 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 from vehicle_sim.world.ellipse import perimeter
 from vehicle_sim.world.spread import WindSpread
 
-__all__ = [
-    "fireline_intensity", "spread_rate", "critical_flow_rate", "quench_area_rate",
-    "quench_time", "FireField", "WindFireField", "make_fire_field", "FIRE_MODELS",
-    "grow_rotated", "spray_coverage", "quench_rate", "grow_and_quench",
-]
+__all__ = ["fireline_intensity", "spread_rate", "critical_flow_rate", "quench_area_rate",
+           "quench_time", "FireField", "WindFireField", "make_fire_field", "FIRE_MODELS",
+           "grow_rotated", "spray_coverage", "quench_rate", "grow_and_quench"]
 
 FIRE_MODELS = ("paper", "wind_ellipse")
 TWO_PI = 2.0 * math.pi
@@ -85,19 +70,8 @@ def spray_coverage(angles, count, perimeter_m, swath_m):
         return 0.0
     if count == 1:
         return min(swath_m, perimeter_m)
-    _sort_angles(angles, count)
-    scale = perimeter_m / TWO_PI
-    total = 0.0
-    for i in range(count):
-        nxt = angles[i + 1] * scale if i + 1 < count else angles[0] * scale + perimeter_m
-        total += min(nxt - angles[i] * scale, swath_m)
-    return total
-
-
-@njit(cache=True, _nrt=False)
-def _sort_angles(angles, count):
-    """angles[:count] mod 2 pi in ascending order, in place (insertion sort: a handful of
-    sprayers per front; the same sorted values as np.sort, so the same coverage bit for bit)."""
+    # angles mod 2 pi in ascending order by insertion sort (a handful of sprayers per front;
+    # np.sort's values, so the same coverage bit for bit)
     for i in range(count):
         x = angles[i] % TWO_PI
         k = i
@@ -105,6 +79,12 @@ def _sort_angles(angles, count):
             angles[k] = angles[k - 1]
             k -= 1
         angles[k] = x
+    scale = perimeter_m / TWO_PI
+    total = 0.0
+    for i in range(count):
+        nxt = angles[i + 1] * scale if i + 1 < count else angles[0] * scale + perimeter_m
+        total += min(nxt - angles[i] * scale, swath_m)
+    return total
 
 
 @njit(cache=True, _nrt=False)
@@ -120,12 +100,6 @@ def quench_rate(j, nearest_j, nearest_t, angles, a, b, r_q, swath):
     if c == 0:
         return 0.0
     return r_q * spray_coverage(angles, c, perimeter(a, b), swath) / swath
-
-
-@njit(cache=True)
-def _wrap_pi(x):
-    """x in [-pi, pi)."""
-    return (x + math.pi) % TWO_PI - math.pi
 
 
 @njit(cache=True)
@@ -156,7 +130,7 @@ def grow_rotated(a, b, theta, da, db, phi):
     best_off = 0.0
     best_k = -1
     for k in range(4):                     # the four axis directions psi + k pi/2
-        off = _wrap_pi(psi + 0.5 * math.pi * k - theta)
+        off = (psi + 0.5 * math.pi * k - theta + math.pi) % TWO_PI - math.pi    # in [-pi, pi)
         if best_k < 0 or abs(off) < abs(best_off):
             best_off = off
             best_k = k
@@ -217,16 +191,14 @@ class FireField:
         self.a0 = np.array(a0, dtype=float)
         self.b0 = np.array(b0, dtype=float)
         self.R = float(spread_rate_mps)
+        self.n = int(self.a0.shape[0])
+        self.initial_area = np.pi * self.a0 * self.b0
         self.a = self.a0.copy()
         self.b = self.b0.copy()
         self.burning = np.ones(self.a.shape, dtype=bool)
         self.peak_area = self.area.copy()
         self.out_time = np.full(self.a.shape, np.nan)
         self.theta = np.zeros(self.a.shape)   # orientation of semi-axis a, anticlockwise from +x
-
-    @property
-    def n(self) -> int:
-        return int(self.a.shape[0])
 
     @property
     def area(self) -> np.ndarray:
@@ -236,20 +208,15 @@ class FireField:
     def perimeter(self) -> np.ndarray:
         return np.array([perimeter(float(a), float(b)) for a, b in zip(self.a, self.b)])
 
-    @property
-    def initial_area(self) -> np.ndarray:
-        return np.pi * self.a0 * self.b0
-
-    def growth_at(self, t: float) -> tuple:
-        """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) at t: the paper's R on both axes."""
-        return (self.R, self.R, 0.0, 0.0, 1.0, 0.0)
-
     def step(self, dt: float, quench_m2ps, t_end: float) -> None:
         """Every burning fire over ``dt`` ending at ``t_end``, fire j losing ``quench_m2ps[j] dt``
-        of area (scalar: the same for all): ``grow_and_quench``, as the world's step calls it
-        (for tests and readers; the world steps its fires inside ``step.advance``)."""
+        of area (scalar: the same for all): ``grow_and_quench`` with the growth in force at the
+        step's start, as the world's step calls it (for tests and readers)."""
         q = np.broadcast_to(np.asarray(quench_m2ps, dtype=float), self.a.shape)
-        growth = self.growth_at(t_end - dt)
+        t_s, *rates = self.growth_table()
+        i = max(int(np.searchsorted(t_s, t_end - dt + 1e-9, side="right")) - 1, 0)
+        a_r, b_r, c_r, phi = (float(r[i]) for r in rates)
+        growth = (a_r, b_r, c_r, phi, math.cos(phi), math.sin(phi))
         for j in np.flatnonzero(self.burning):
             grow_and_quench(int(j), float(q[j]), float(t_end), float(dt), growth,
                             self.spread_under_spray, self.moving, self.centres, self.a, self.b,
@@ -276,31 +243,18 @@ class WindFireField(FireField):
         super().__init__(centres, a0, b0, spread.no_wind_rate_mps, spread_under_spray)
         self.spread = spread
         self.wind = wind
-        _, phi0 = self.wind_at(0.0)
-        self.theta = np.full(self.a.shape, phi0)
-
-    def wind_at(self, t: float) -> tuple[float, float]:
-        """(20-ft wind speed, downwind angle) at t; calm (0, 0) without a [wind] table."""
-        return (0.0, 0.0) if self.wind is None else self.wind.at(t)
+        self.theta = np.full(self.a.shape, self.rates_at(0.0)[3])
 
     def rates_at(self, t: float) -> tuple[float, float, float, float]:
-        """(da/dt, db/dt, dc/dt, phi) of the wind in force at t."""
-        speed, phi = self.wind_at(t)
+        """(da/dt, db/dt, dc/dt, phi) of the wind in force at t (calm without a [wind] table)."""
+        speed, phi = (0.0, 0.0) if self.wind is None else self.wind.at(t)
         return (*self.spread.rates(speed), phi)
-
-    def growth_at(self, t: float) -> tuple:
-        """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) of the wind in force at t."""
-        a_r, b_r, c_r, phi = self.rates_at(t)
-        return (a_r, b_r, c_r, phi, math.cos(phi), math.sin(phi))
 
     def growth_table(self) -> tuple:
         """(t_s, da/dt, db/dt, dc/dt, phi) per entry of the wind schedule (calm: one entry)."""
-        if self.wind is None:
-            t_s = np.zeros(1)
-        else:
-            t_s = np.asarray(self.wind.t_s, dtype=float)
+        t_s = np.zeros(1) if self.wind is None else np.asarray(self.wind.t_s, dtype=float)
         rates = np.array([self.rates_at(float(t)) for t in t_s], dtype=float).reshape(-1, 4)
-        return (t_s, *(rates[:, c].copy() for c in range(4)))
+        return (t_s, *rates.T.copy())
 
 
 def make_fire_field(scenario, params) -> FireField:

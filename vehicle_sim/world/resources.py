@@ -1,10 +1,6 @@
-"""Water tanks, water sources, batteries and battery bases: what the scenario's ``[water]`` and
-``[battery]`` tables (issue 14; validated by ``vehicle_sim.scenario``) hold, and the resource
-states a vehicle can be in.
-
-Both tables are optional; without them every resource feature is off (unlimited water, no
-battery: the paper's model) and the world behaves exactly as before.  ``docs/parameters.md``
-gives every field's source; the power model is ``vehicle_sim.world.power``.
+"""Water tanks, water sources, batteries and battery bases: what the scenario's optional
+``[water]`` and ``[battery]`` tables hold (issue 14; without them unlimited water and no battery,
+the paper's model; docs/parameters.md gives every field's source), and the resource states.
 
 Docked states (``World.docked``, ``Observation.docked``, int8)
     FREE 0       the planner's setpoints fly the vehicle
@@ -17,8 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 __all__ = ["FREE", "REFILLING", "SWAPPING", "FAILSAFE", "DOWN", "FAILSAFE_ACTIONS",
            "ACTION_NONE", "ACTION_RTL", "ACTION_LAND", "WaterSource", "WaterSpec", "BatteryBase",
            "BatterySpec"]
@@ -27,7 +21,7 @@ FREE, REFILLING, SWAPPING, FAILSAFE, DOWN = 0, 1, 2, 3, 4
 
 # A failsafe level's action, as both autopilots name them (PX4 COM_LOW_BAT_ACT, ArduPilot
 # BATT_FS_LOW_ACT / BATT_FS_CRT_ACT): "none" (a warning only), "rtl" (return to the vehicle's
-# home, then land), "land" (land where it is).  The codes are the kernels' (vehicle_sim.world._kernels).
+# home, then land), "land" (land where it is); the codes are the compiled rules' (``supply``).
 FAILSAFE_ACTIONS = ("none", "rtl", "land")
 ACTION_NONE, ACTION_RTL, ACTION_LAND = 0, 1, 2
 
@@ -47,16 +41,6 @@ class WaterSpec:
     tank_capacity_kg: float
     hold_speed_mps: float                # below this speed inside a source's radius: refilling
     sources: tuple[WaterSource, ...]
-
-    def source_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(xy (n_s, 2), radius, rate (NaN: fixed time), time (NaN: rate)) for the kernels."""
-        xy = np.array([[s.x_m, s.y_m] for s in self.sources], dtype=float).reshape(-1, 2)
-        r = np.array([s.radius_m for s in self.sources], dtype=float)
-        rate = np.array([np.nan if s.refill_rate_kg_per_s is None else s.refill_rate_kg_per_s
-                         for s in self.sources], dtype=float)
-        time = np.array([np.nan if s.refill_time_s is None else s.refill_time_s
-                         for s in self.sources], dtype=float)
-        return xy, r, rate, time
 
 
 @dataclass(frozen=True)
@@ -100,16 +84,12 @@ class BatterySpec:
         return self.capacity_wh * 3600.0
 
     @property
-    def nominal_voltage_v(self) -> float:
-        """cells x the mean of the empty and full cell voltages."""
-        return self.cells * 0.5 * (self.cell_empty_v + self.cell_full_v)
-
-    @property
     def capacity_mah(self) -> int:
-        """The pack's charge at its nominal voltage (BAT1_CAPACITY, BATT_CAPACITY), whole mAh.
-        The charge is taken proportional to the energy: remaining mAh / capacity_mah is the
-        state of charge (how the SITL reports consumption, seam.wire_battery_frac)."""
-        return int(round(self.capacity_wh / self.nominal_voltage_v * 1000.0))
+        """The pack's charge at its nominal voltage (cells x the mean of the empty and full cell
+        voltages; BAT1_CAPACITY, BATT_CAPACITY), whole mAh.  The charge is taken proportional to
+        the energy: remaining mAh / capacity_mah is the state of charge (seam.wire_battery_frac)."""
+        nominal_v = self.cells * 0.5 * (self.cell_empty_v + self.cell_full_v)
+        return int(round(self.capacity_wh / nominal_v * 1000.0))
 
     @property
     def low_code(self) -> int:
@@ -118,8 +98,3 @@ class BatterySpec:
     @property
     def critical_code(self) -> int:
         return FAILSAFE_ACTIONS.index(self.critical_action)
-
-    def base_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        xy = np.array([[b.x_m, b.y_m] for b in self.bases], dtype=float).reshape(-1, 2)
-        return (xy, np.array([b.radius_m for b in self.bases], dtype=float),
-                np.array([b.swap_time_s for b in self.bases], dtype=float))

@@ -1,22 +1,12 @@
-"""The world as ``init`` / ``step`` over named records (brax's layout), compiled with numba.
+"""The world as ``init`` / ``step`` over named records (brax's layout), compiled with numba; the
+layout, the optional physics as branches and why: docs/architecture.md, "The world".
 
     wp = world_params(scenario, physics, n)          WorldParams: constants (a NamedTuple)
     W = init_state(scenario, physics, positions)     WorldState: arrays, stepped in place
     k = world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire)    one planner period
 
-One planner period (``world_step``): the commands held for ``substeps`` physics steps
-(``advance``), each of them eqs 5-7 for every vehicle (``kinematics``), one step of every fire
-(the sprayers' nearest fronts, eqs 9-13 with the spray's coverage and eq 2 or the wind-driven
-ellipse: ``fire``) and, with ``[water]`` or ``[battery]``, the resource rules (``supply``); then
-the sensors (``sense``: temperature, dT/dt, eq 8, the fires seen) write the observation arrays.
-The optional physics are branches on flags of ``WorldParams`` (``moving``: the wind-driven
-ellipse; ``resources``), so there is one step, compiled once.  ``wire`` rounds what crosses the
-seam as MAVLink carries it (``seam.wire_commands`` / ``wire_observation``): ``world_tick`` is the
-step the compiled mission loop and the RL environment call, ``core.World`` the stateful wrapper
-(SITL, per-tick runner) that calls it unrounded.
-
-Under ``NUMBA_DISABLE_JIT=1`` the same functions run as plain Python (slowly) for reading and
-debugging with pdb; tests/test_world_step.py flies a short mission that way.
+``world_tick`` (``wire``: rounded as MAVLink carries it) is the step of the compiled mission loop
+and the RL environment; ``core.World`` calls ``world_step`` unrounded.
 """
 from __future__ import annotations
 
@@ -147,8 +137,7 @@ class Scratch(NamedTuple):
     done: np.ndarray            # (n,) the vehicle's rules have ended this step
     mass: np.ndarray            # (n,) kg on board (the power model's)
     power: np.ndarray           # (n,) W drawn
-    T_new: np.ndarray           # (n,) noiseless temperature of this reading
-    dTdt: np.ndarray            # (n,) its noiseless change per second
+    dTdt: np.ndarray            # (n,) the noiseless temperature's change per second
     d: np.ndarray               # (n, n_f) signed front distances
 
 
@@ -216,20 +205,23 @@ def resource_state(n: int, positions: np.ndarray, rp: ResourceParams,
 
 
 def _sites(scenario, dt: float) -> tuple[Sources, Bases]:
+    """The water sources and battery bases as the kernels' arrays (a refill's rate or time NaN
+    where the source gives the other, a swap's time in physics steps); none without the table."""
     ws, bs = scenario.water, scenario.battery
-    src = Sources(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0)) if ws is None \
-        else Sources(*ws.source_arrays())
-    if bs is None:
-        return src, Bases(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64))
-    xy, r, t = bs.base_arrays()
-    return src, Bases(xy, r, np.round(t / dt).astype(np.int64))
+    src = np.array([[s.x_m, s.y_m, s.radius_m, s.refill_rate_kg_per_s, s.refill_time_s]
+                    for s in (ws.sources if ws else ())], dtype=float).reshape(-1, 5)
+    base = np.array([[b.x_m, b.y_m, b.radius_m, b.swap_time_s]
+                     for b in (bs.bases if bs else ())], dtype=float).reshape(-1, 4)
+    return (Sources(src[:, :2].copy(), src[:, 2].copy(), src[:, 3].copy(), src[:, 4].copy()),
+            Bases(base[:, :2].copy(), base[:, 2].copy(),
+                  np.round(base[:, 3] / dt).astype(np.int64)))
 
 
 def scratch(n: int, n_fires: int) -> Scratch:
     """The step's work arrays for n vehicles and n_fires fires."""
     return Scratch(np.empty(n, dtype=np.int64), np.empty(n), np.empty(n),
                    np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.int8), np.empty(n),
-                   np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                   np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), np.empty(n),
                    np.empty((n, n_fires)))
 
 
@@ -257,7 +249,7 @@ def f32(x):
 @njit(cache=True, inline="always")
 def growth_at(W, wp, t):
     """(da/dt, db/dt, dc/dt, phi, cos phi, sin phi) in force at t: the wind-schedule entry
-    (wind.Wind.index), read once per planner period; the paper's fire grows at R."""
+    (as wind.Wind.at), read once per planner period; the paper's fire grows at R."""
     if not wp.moving:
         return wp.R, wp.R, 0.0, 0.0, 1.0, 0.0
     g = W.wind
@@ -269,15 +261,9 @@ def growth_at(W, wp, t):
     return g.a_rate[i], g.b_rate[i], g.c_rate[i], phi, math.cos(phi), math.sin(phi)
 
 
-# Reference counts.  numba increfs every array of a record when a compiled function binds it
-# (each argument at entry, each record passed to an inlined piece) and decrefs it after; the pairs
-# it cannot prune are atomic operations, and on this step they were a third of the paper path's
-# CPU time (perf, docs/performance.md).  So the whole step, from ``world_tick`` down, allocates
-# nothing (its work arrays are the state's ``Scratch``) and is compiled without numba's
-# reference counting (``_nrt=False``): records pass at no cost, and its callees are compiled in
-# the same mode.  Each function still takes its record's arrays into locals before its loops.
-# The pieces only the step calls have no Python wrappers (``no_cpython_wrapper``: numba builds
-# none for them, 2 s of the world's cold compile; under NUMBA_DISABLE_JIT they are plain Python).
+# The whole step, from ``world_tick`` down, allocates nothing (its work arrays are the state's
+# ``Scratch``) and is compiled without reference counts (``_nrt=False``); the pieces only the step
+# calls have no Python wrappers.  Why, measured: docs/performance.md, "Session 8 (world engineer)".
 
 @njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
@@ -300,9 +286,8 @@ def move(p, v, alive, spraying, p_ref, v_ff, wp, decay, gain, sprayed, rs):
             if alive[i] and st == FAILSAFE:
                 target = home if fs_action[i] == ACTION_RTL else hold
                 prx, pry, vfx, vfy = target[i, 0], target[i, 1], 0.0, 0.0
-        vrx = 0.0
-        vry = 0.0
-        if alive[i]:                       # a lost vehicle has v_r = 0
+        vrx, vry = 0.0, 0.0                # a lost vehicle has v_r = 0
+        if alive[i]:
             vrx, vry = reference_velocity(p[i, 0], p[i, 1], prx, pry, vfx, vfy, wp.V0, wp.tau,
                                           wp.v_max)
         p[i, 0], p[i, 1], v[i, 0], v[i, 1] = first_order_step(p[i, 0], p[i, 1], v[i, 0],
@@ -393,17 +378,20 @@ def _temperature(W, wp, first):
     """The noiseless excess temperature at each vehicle (summed over the fires, into
     ``T_clean``) and its change per second since the last reading (0 at the ``first``), from the
     (n, n_f) signed front distances (``W.scratch.d``)."""
-    X, T_clean = W.scratch, W.T_clean
-    d, T_new, dTdt = X.d, X.T_new, X.dTdt
+    T_clean, d, dTdt = W.T_clean, W.scratch.d, W.scratch.dTdt
     front_distances_into(W.p, W.centres, W.a, W.b, W.theta, W.burning, d)
     for k in range(d.shape[0]):
-        s = 0.0
+        T = 0.0
         for j in range(d.shape[1]):
-            s += excess_temperature(d[k, j], wp.dT_front, wp.ell)
-        T_new[k] = s
-    for k in range(d.shape[0]):
-        dTdt[k] = 0.0 if first else (T_new[k] - T_clean[k]) / wp.planner_dt
-        T_clean[k] = T_new[k]
+            T += excess_temperature(d[k, j], wp.dT_front, wp.ell)
+        dTdt[k] = 0.0 if first else (T - T_clean[k]) / wp.planner_dt
+        T_clean[k] = T
+
+
+@njit(cache=True)
+def _wired(x, wire):
+    """x as MAVLink's float32 fields carry it with ``wire`` (seam.wire_observation), else x."""
+    return f32(x) if wire else x
 
 
 @njit(cache=True, inline="always")
@@ -415,20 +403,22 @@ def _readings(W, rng, wp, wire, obs):
     d, dTdt_clean = W.scratch.d, W.scratch.dTdt
     n, nf = d.shape
     for k in range(n):
-        T[k] = T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else T_clean[k]
+        T[k] = _wired(T_clean[k] + rng.normal(0.0, wp.sigma_T) if wp.sigma_T else T_clean[k],
+                      wire)
     for k in range(n):
-        dTdt[k] = dTdt_clean[k] + rng.normal(0.0, wp.sigma_D) if wp.sigma_D else dTdt_clean[k]
+        dTdt[k] = _wired(dTdt_clean[k] + rng.normal(0.0, wp.sigma_D) if wp.sigma_D
+                         else dTdt_clean[k], wire)
     for j in range(nf):
         seen = False
         for k in range(n):
             pk = detection_probability(d[k, j], wp.sigma, wp.R_sen) if alive[k] else 0.0
-            P[k, j] = f32(pk) if wire else pk
+            P[k, j] = _wired(pk, wire)
             seen = seen or pk > wp.gamma
-        fc[j, 0] = centres[j, 0] if seen else np.nan
-        fc[j, 1] = centres[j, 1] if seen else np.nan
-        fa[j] = a[j] if seen else np.nan
-        fb[j] = b[j] if seen else np.nan
-        theta_o[j] = theta[j] if seen else np.nan
+        fc[j, 0] = _wired(centres[j, 0], wire) if seen else np.nan
+        fc[j, 1] = _wired(centres[j, 1], wire) if seen else np.nan
+        fa[j] = _wired(a[j], wire) if seen else np.nan
+        fb[j] = _wired(b[j], wire) if seen else np.nan
+        theta_o[j] = _wired(theta[j], wire) if seen else np.nan
 
 
 @njit(cache=True, inline="always")
@@ -441,8 +431,8 @@ def _own_state(W, wp, wire, obs):
     cap = float(wp.battery_mah)
     for k in range(p.shape[0]):
         for c in range(2):
-            p_o[k, c] = f32(p[k, c]) if wire else p[k, c]
-            v_o[k, c] = f32(v[k, c]) if wire else v[k, c]
+            p_o[k, c] = _wired(p[k, c], wire)
+            v_o[k, c] = _wired(v[k, c], wire)
         alive_o[k] = alive[k]
         if not wp.resources:
             continue
@@ -454,25 +444,8 @@ def _own_state(W, wp, wire, obs):
         docked_o[k] = docked[k]
 
 
-@njit(cache=True, inline="always")
-def _wire_readings(obs):
-    """The readings as MAVLink's float32 fields carry them (seam.wire_observation)."""
-    T, dTdt, fc, fa, fb, theta_o = obs[2], obs[3], obs[5], obs[6], obs[7], obs[9]
-    for k in range(T.shape[0]):
-        T[k] = f32(T[k])
-        dTdt[k] = f32(dTdt[k])
-    for j in range(fa.shape[0]):
-        fc[j, 0] = f32(fc[j, 0])
-        fc[j, 1] = f32(fc[j, 1])
-        fa[j] = f32(fa[j])
-        fb[j] = f32(fb[j])
-        theta_o[j] = f32(theta_o[j])
-
-
-# Flags.  numba compiles a function once per literal argument a compiled caller passes (True,
-# False) besides once for a run-time bool (what a Python caller passes: World.reset and
-# World.step call ``sense`` and ``world_step`` too), so the compiled callers pass ``first`` and
-# ``wire`` as run-time bools (``bool(True)``): one compile of each instead of two (16 s, cold).
+# The compiled callers pass ``first`` and ``wire`` as run-time bools (``bool(True)``), as the
+# Python callers do: one compile of each function, not one per literal (docs/performance.md).
 
 @njit(cache=True, _nrt=False)
 def sense(W, rng, wp, first, wire, obs):
@@ -481,8 +454,6 @@ def sense(W, rng, wp, first, wire, obs):
     seen, the vehicles' own state."""
     _temperature(W, wp, first)
     _readings(W, rng, wp, wire, obs)
-    if wire:
-        _wire_readings(obs)
     _own_state(W, wp, wire, obs)
 
 
@@ -503,10 +474,9 @@ def world_step(W, k, p_ref, v_ff, spray, rng, wp, obs, wire):
         k = advance(W, k, p_ref, v_ff, wp, W.RS)
     else:
         k = advance(W, k, p_ref, v_ff, wp, None)
-    if not wp.resources:
         for i in range(spraying.shape[0]):
             water_used[i] += (1.0 if spraying[i] else 0.0) * wp.planner_dt * wp.water_rate
-    sense(W, rng, wp, bool(False), wire, obs)      # run-time bools (_flag's note)
+    sense(W, rng, wp, bool(False), wire, obs)      # run-time bools (the note above sense)
     return k
 
 
