@@ -1,36 +1,22 @@
-"""B missions of one scenario stepped in one compiled call: the batched environment.
+"""B missions of one scenario stepped in one compiled call: the batched environment (docs/env.md,
+"The batched environment").
 
 Each sub-env is a ``FireEnv`` (its reset, seeding, world and resource policy are FireEnv's own);
-what is batched is the step.  ``batch_step`` loops (``prange``, numba's threads) over the B
-sub-envs' world records and, for each, runs what ``FireEnv.step`` runs, in the same order:
+what is batched is the step.  ``batch_step`` loops over the B sub-envs' records and, for each,
+runs what ``FireEnv.step`` runs, in the same order, with the same compiled functions: the resource
+policy's errands (``mission.planner.resources``), one world tick (``engine.world_tick``), the
+detections and the Sec. II-F objective (``engine.detect_fires``, ``objective_value``), the
+reward, terminated and truncated.  Sub-envs share nothing writable and each draws its sensor noise
+from its own Generator, so sub-env b is FireEnv's mission of its seed bit for bit whatever the
+threads (tests/test_batch_env.py).  Observations are built after the call, for all B at once, by
+FireEnv's own ``spaces.fleet_arrays``.
 
-    the resource policy's errands over the actions   (mission.planner.resources)
-    one world tick                                    (mission.link.engine.world_tick: the
-                                                       compiled loop's own, never a second world)
-    the detections and the Sec. II-F objective        (mission.link.engine.detect_fires and
-                                                       mission.env.objective, their one compiled
-                                                       implementations), the reward J_k - J_k+1
-    terminated (every fire out) and truncated (the time cap)
-
-Every sub-env draws its sensor noise from its own numpy Generator (the mission's sense stream),
-and sub-envs share nothing writable, so the result cannot depend on the number of threads or on
-their scheduling: sub-env b is FireEnv's mission of its seed bit for bit (tests/test_batch_env.py).
-The observations are built after the call, for all B at once, by the one function FireEnv builds
-them with (``spaces.fleet_arrays``, which takes stacked observations).
-
-Batch API (the PettingZoo side: arrays with a leading axis B and an agent axis in number order,
-uav_0 ... uav_{n-1}; docs/env.md):
-
-    obs, infos = env.reset(seed=...)                      obs: key -> (B, n, *per-agent shape)
-    obs, rewards, terminations, truncations, infos = env.step(actions)
-        actions: {"p_ref": (B, n, 2), "v_ff": (B, n, 2), "spray": (B, n)}   (position mode)
-                 {"v": (B, n, 2), "spray": (B, n)}                          (velocity mode)
-        rewards, terminations, truncations: (B,); infos: key -> (B,)
-
-Autoreset, Gymnasium's next-step mode: the step that ends sub-env b returns its last observation
-with terminated or truncated set; the next ``step`` resets b (its next seed from its own
-generator, as ``FireEnv.reset()`` does), ignores b's action and returns b's first observation
-with reward 0 and both flags false.  ``mission_result(b)`` between the two gives the mission.
+Arrays have a leading axis B and an agent axis in number order: ``obs``: key -> (B, n, ...);
+actions {"p_ref": (B, n, 2), "v_ff": (B, n, 2), "spray": (B, n)} (position mode) or {"v": (B, n,
+2), "spray": (B, n)} (velocity); rewards, terminations, truncations, infos: (B,).  Autoreset,
+Gymnasium's next-step mode: the step after the one that ends sub-env b resets it (its next seed
+from its own generator), ignores its action and returns its first observation with reward 0;
+``mission_result(b)`` between the two gives the mission.
 """
 from __future__ import annotations
 
@@ -47,9 +33,7 @@ from numba.typed import List
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
 from mission.env import spaces as S  # noqa: E402
-from mission.env.objective import objective_value  # noqa: E402
-from mission.env import parallel  # noqa: E402
-from mission.env.parallel import FireEnv  # noqa: E402
+from mission.env.parallel import FireEnv, env_tick  # noqa: E402
 from mission.link import engine  # noqa: E402
 from mission.link.runner import MissionResult, observation_of  # noqa: E402
 from vehicle_sim.scenario import Scenario, load_scenario  # noqa: E402
@@ -57,11 +41,6 @@ from vehicle_sim.seam import Observation  # noqa: E402
 
 __all__ = ["BatchFireEnv", "BatchPlannerPolicy", "batch_step"]
 
-cr = parallel.cr            # the compiled resource policy FireEnv runs (one import to follow)
-
-# the index in engine.OBS_FIELDS of the fields the kernel reads
-_P, _ALIVE, _WATER, _FRAC, _DOCKED = (engine.OBS_FIELDS.index(k) for k in
-                                      ("P", "alive", "water_kg", "battery_frac", "docked"))
 _POS = engine.OBS_FIELDS.index("p")
 
 
@@ -95,19 +74,11 @@ def batch_step(records, ks, wp, pp, p_ref, v_ff, spray, active, detect, J, w, ca
         if not active[b]:
             continue
         W, rng, pol, o = records[b]
-        k = ks[b]
-        if pp.on:                      # FireEnv._resource_policy, on the observation of step k
-            back = np.empty(W.p.shape[0], dtype=np.int64)
-            cr.policy_update(pol, pp, k * wp.dt, o[_POS], o[_ALIVE], o[_WATER], o[_FRAC],
-                             o[_DOCKED], back)
-            cr.policy_command(pol, p_ref[b], v_ff[b], spray[b])
-        k = engine.world_tick(W, k, p_ref[b], v_ff[b], spray[b], rng, wp, o)
-        t = k * wp.dt
-        engine.detect_fires(t, o[_P], wp.gamma, detect[b])
-        J_new = objective_value(w[0], w[1], w[2], t, W.peak, detect[b], W.out_time)
+        k, J_new = env_tick(W, ks[b], rng, pol, o, wp, pp, p_ref[b], v_ff[b], spray[b], detect[b],
+                            w)
         ks[b], reward[b], J[b] = k, J[b] - J_new, J_new
         done[b] = not W.burning.any()
-        capped[b] = t >= cap - 1e-9 and not done[b]
+        capped[b] = k * wp.dt >= cap - 1e-9 and not done[b]
         burning[b] = W.burning.sum()
 
 
@@ -132,9 +103,7 @@ class BatchFireEnv:
         self.time_cap_s = e0.time_cap_s
         self.single_observation_space = e0.observation_space(self.possible_agents[0])
         self.single_action_space = e0.action_space(self.possible_agents[0])
-        w = e0.weights
-        self._w = np.array([w.w1, w.w2, w.w3])
-        self._pp, self._wp = e0._pp, None
+        self._w, self._pp, self._wp = e0._w, e0._pp, None
         self._obs = None                                    # (B, ...) per OBS_FIELDS, at reset
         self._entry = None                                  # batch_step's entry point
         self.threads = _threads(threads, self.num_envs)

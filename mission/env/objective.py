@@ -1,24 +1,12 @@
-"""The paper's performance model (Sec. II-F) as the environment's reward.
+"""The paper's performance model (Sec. II-F) as the environment's reward (docs/env.md, "Reward"):
 
-    min  w1 sum_{j <= n_df} A_f^j  +  w2 sum_{j > n_df} A_f^j  +  w3 sum_{j <= n_df} Q_t^j
+    J(t) = w1 sum_{j <= n_df} A_f^j + w2 sum_{j > n_df} A_f^j + w3 sum_{j <= n_df} Q_t^j
 
-The paper gives the weighted sum but no weights and no time dependence; we read it as an objective
-J(t) that holds at every instant and reward each step with minus its increment,
-r_k = J(t_k) - J(t_{k+1}), so an episode's return is J(0) - J(end): minimising the objective at the
-end of the mission is maximising the return.
-
-* ``A_f^j(t)`` is the largest area fire j has reached by t (its burnt area, what the FER counts).
-  "The goal behind forest firefighting is to reduce the mission time, minimizing the destruction of
-  biodiversity": burnt forest stays burnt when the fire shrinks, so the objective never rewards a
-  fire for being put out after it spread, only for having spread less.
-* a fire is detected (counted in ``n_df``) from the first tick some UAV has P > gamma (eq 8), the
-  rule of ``mission.link.runner.run_mission`` (``mission.link.engine.detect_fires``, the one
-  implementation: the environments call it beside ``objective_value``).
-* ``Q_t^j(t)`` is the quench time so far: "the time taken to quench the fire completely after the
-  detection of fire", i.e. min(t, extinction) - detection for a detected fire, 0 otherwise.
-* the constraint Q_t^j < Q_tmax is the scenario's time cap (the episode's truncation).
-
-The weights live in the scenario's ``[objective]`` table (docs/parameters.md gives the reasons).
+rewarded as r_k = J(t_k) - J(t_{k+1}), so an episode's return is J(0) - J(end).  A_f^j(t) is the
+largest area fire j has reached by t (its burnt area: burnt forest stays burnt); a fire is
+detected (counted in n_df) from the first tick some UAV has P > gamma (eq 8,
+``mission.link.engine.detect_fires``); Q_t^j(t) = min(t, extinction) - detection, 0 undetected;
+the constraint Q_t^j < Q_tmax is the time cap.  Weights: the scenario's ``[objective]``.
 """
 from __future__ import annotations
 

@@ -1,34 +1,56 @@
-"""A PettingZoo parallel environment over the in-process world: one agent per UAV.
+"""A PettingZoo parallel environment over the in-process world: one agent per UAV (docs/env.md).
 
-``reset(seed=s)`` starts exactly the in-process mission of seed s (``mission.link.runner``'s
-``MissionSetup``: one ``SeedSequence(s)`` spawning the initial-positions, planner and sensor-noise
-streams); ``step`` carries the agents' actions across the seam as the runner's per-tick loop does
-(``wire_commands`` in, ``wire_observation`` out, one planner period per step), so a planner fed
-the env's observations flies its own in-process mission bit for bit (tests/test_env.py).
-
-Reward: minus the increment of the paper's performance model (``mission.env.objective``), one
-team reward given to every agent.  Termination: every fire is out.  Truncation: the scenario's
-time cap.  ``render()``: a matplotlib frame of the area (``mission.lab.figures.draw_frame``).
-See docs/env.md.
+``reset(seed=s)`` starts exactly the in-process mission of seed s (``MissionSetup``); ``step``
+carries the agents' actions across the seam as the runner's per-tick loop does (float32 both
+ways, one planner period per step), so a planner fed the env's observations flies its own
+in-process mission bit for bit (tests/test_env.py).  Reward: minus the increment of the paper's
+performance model (``mission.env.objective``), one team reward for every agent.  Termination:
+every fire out; truncation: the time cap.  ``render()``: ``mission.lab.figures.draw_frame``.
 """
 from __future__ import annotations
 
 import copy
 
 import numpy as np
+from numba import njit
 from pettingzoo import ParallelEnv
 
-from mission.env import spaces as S
-from mission.env.objective import ObjectiveWeights, objective
-from mission.link import engine
-from mission.planner import resources as cr
-from mission.planner.common import seen as obs_tuple
-from mission.link.runner import MissionResult, MissionSetup, _result, observation_of
-from vehicle_sim.scenario import Scenario, load_scenario
-from vehicle_sim.seam import Commands, Observation, wire_observation
-from vehicle_sim.world.core import World
+from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-__all__ = ["FireEnv", "parallel_env"]
+from mission.env import spaces as S  # noqa: E402
+from mission.env.objective import ObjectiveWeights, objective, objective_value  # noqa: E402
+from mission.link import engine  # noqa: E402
+from mission.link.runner import MissionResult, MissionSetup, _result, observation_of  # noqa: E402
+from mission.planner.resources import (  # noqa: E402
+    policy_command, policy_params, policy_state, policy_update,
+)
+from vehicle_sim.scenario import Scenario, load_scenario  # noqa: E402
+from vehicle_sim.seam import Observation, wire_observation  # noqa: E402
+from vehicle_sim.world.core import World  # noqa: E402
+
+__all__ = ["FireEnv", "parallel_env", "env_tick"]
+
+# the index in engine.OBS_FIELDS of the fields the resource policy and the detections read
+_P, _ALIVE, _WATER, _FRAC, _DOCKED, _POS = (
+    engine.OBS_FIELDS.index(k) for k in ("P", "alive", "water_kg", "battery_frac", "docked", "p"))
+
+
+@njit(cache=True, nogil=True)
+def env_tick(W, k, rng, pol, o, wp, pp, p_ref, v_ff, spray, detect, w):
+    """``FireEnv.step`` once its actions are read, in place on the world record ``W``, the
+    observation arrays ``o`` (``OBS_FIELDS``) and ``detect``: the resource policy's errands over
+    the commands (on the observation of step k), one world tick (``engine.world_tick``, with the
+    seam's float32 rounding both ways), the detections; returns (step count, J of Sec. II-F with
+    the weights ``w``).  The batched env's kernel runs it for every sub-env."""
+    if pp.on:
+        back = np.empty(W.p.shape[0], dtype=np.int64)
+        policy_update(pol, pp, k * wp.dt, o[_POS], o[_ALIVE], o[_WATER], o[_FRAC], o[_DOCKED],
+                      back)
+        policy_command(pol, p_ref, v_ff, spray)
+    k = engine.world_tick(W, k, p_ref, v_ff, spray, rng, wp, o)
+    t = k * wp.dt
+    engine.detect_fires(t, o[_P], wp.gamma, detect)
+    return k, objective_value(w[0], w[1], w[2], t, W.peak, detect, W.out_time)
 
 
 class FireEnv(ParallelEnv):
@@ -53,7 +75,8 @@ class FireEnv(ParallelEnv):
         scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.scenario, self.method, self.mode, self.share = scn, method, mode, share
         self.render_mode = render_mode
-        self.weights = ObjectiveWeights.from_scenario(scn)
+        self.weights = w = ObjectiveWeights.from_scenario(scn)
+        self._w = np.array([w.w1, w.w2, w.w3])
         self.setup = MissionSetup.build(scn, method, swarm_sizes, 0)
         self.setup.start()                  # an unknown method fails here, before any episode
         self.physics = self.setup.physics
@@ -76,8 +99,8 @@ class FireEnv(ParallelEnv):
         self.state_space = S.flat_space(self._obs_space, n)
         # the resource policy stays on (docs/env.md): with [resource_policy] it overrides the
         # actions of the UAVs on an errand, as it overrides a planner's commands
-        self._pp = cr.policy_params(self.setup.planner_params.resources)
-        self._pol = cr.policy_state(n)
+        self._pp = policy_params(self.setup.planner_params.resources)
+        self._pol = policy_state(n)
         self._seeds = np.random.default_rng()
         self.seam: Observation | None = None
         self.fleet_obs: dict[str, np.ndarray] = {}
@@ -110,12 +133,14 @@ class FireEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         cap_mah = None if self.scenario.battery is None else self.scenario.battery.capacity_mah
         self.seam = wire_observation(self.world.reset(p0, rng_sense), cap_mah)
-        self._pol = cr.policy_state(self.world.n)
-        # the world's state arrays, stepped in place by engine.world_tick (as the compiled loop does)
-        self._W, self._wp = engine.world_state(self.world), engine.world_params(self.world)
-        self.detect = np.full(self.scenario.n_fires, np.nan)
-        self._detect(self.seam)
-        self._J = self._objective()
+        self._pol = policy_state(self.world.n)
+        # the world's record and the observation arrays, stepped in place (``env_tick``)
+        self._W, self._wp, self._o = self.world.state, self.world.wp, engine.obs_arrays(self.seam)
+        self.detect = np.full(self.scenario.n_fires, np.nan)     # runner.run_mission's rule
+        engine.detect_fires(float(self.seam.t), np.ascontiguousarray(self.seam.P, dtype=float),
+                            self.physics.gamma, self.detect)
+        f = self.world.fires
+        self._J = objective(self.weights, self.seam.t, f.peak_area, self.detect, f.out_time)
         return self._observations(), self._infos()
 
     def step(self, actions: dict):
@@ -123,11 +148,11 @@ class FireEnv(ParallelEnv):
             raise RuntimeError("step() after the episode ended: call reset() first")
         cmd = S.commands(actions, self.possible_agents, self.seam, self.mode,
                          self.physics.planner_dt_s)
-        if self._pp.on:
-            self._resource_policy(cmd)
-        self.seam = self._tick(cmd)
-        self._detect(self.seam)
-        J = self._objective()
+        w = self.world
+        w._k, J = env_tick(self._W, w._k, w._rng, self._pol, self._o, self._wp, self._pp,
+                           cmd.p_ref, cmd.v_ff, cmd.spray, self.detect, self._w)
+        w.t = w._k * self.physics.physics_dt_s
+        self.seam = observation_of(w.t, self._o, w)
         reward, self._J = self._J - J, J
         done = self.world.all_out
         capped = self.seam.t >= self.time_cap_s - 1e-9 and not done
@@ -150,40 +175,9 @@ class FireEnv(ParallelEnv):
         return _result(self.setup, self.world, self.detect, None, planner)
 
     # -- internals ----------------------------------------------------------------------------------
-    def _tick(self, cmd: Commands) -> Observation:
-        """``wire_observation(world.step(wire_commands(cmd)))`` in one compiled call: the world
-        tick of the compiled mission loop (``engine.world_tick``, equal to the per-tick loop bit
-        for bit, tests/test_compiled_planner.py), with the seam's float32 rounding both ways."""
-        w = self.world
-        out = engine.obs_arrays(self.seam)          # fresh arrays the tick writes
-        p_ref = np.array(cmd.p_ref, dtype=float)
-        v_ff = np.array(cmd.v_ff, dtype=float)
-        spray = np.array(cmd.spray, dtype=bool)
-        w._k = engine.world_tick(self._W, w._k, p_ref, v_ff, spray, w._rng, self._wp, out)
-        w.t = w._k * self.physics.physics_dt_s
-        return observation_of(w.t, out, w)
-
-    def _resource_policy(self, cmd: Commands) -> None:
-        """The policy's departures and returns on this observation, then its commands over the
-        agents' for the UAVs on an errand (``mission.planner.resources``, what the planners do)."""
-        obs = obs_tuple(self.seam)
-        back = np.empty(self.world.n, dtype=np.int64)
-        cr.policy_update(self._pol, self._pp, obs[0], obs[1], obs[9], obs[11], obs[12],
-                         obs[13], back)
-        cr.policy_command(self._pol, cmd.p_ref, cmd.v_ff, cmd.spray)
-
     def errands(self) -> np.ndarray:
         """(n,) the resource policy's errand per UAV (resources.ERRANDS; 0 on duty)."""
         return self._pol.errand.copy()
-
-    def _detect(self, obs: Observation) -> None:
-        """runner.run_mission's rule: detected at the first tick some UAV has P > gamma."""
-        engine.detect_fires(float(obs.t), np.ascontiguousarray(obs.P, dtype=float),
-                            self.physics.gamma, self.detect)
-
-    def _objective(self) -> float:
-        f = self.world.fires
-        return objective(self.weights, self.seam.t, f.peak_area, self.detect, f.out_time)
 
     def _observations(self) -> dict:
         # fleet_obs: every agent's observation stacked (key -> (n, ...)), for state() and the
@@ -232,15 +226,12 @@ class FireEnv(ParallelEnv):
 def _swarm_rows(sizes: list[int]) -> np.ndarray:
     """(n, max size) indices of each vehicle's launch-swarm members, -1 padding (contiguous blocks,
     as the planners and ``vehicle_sim.scenario.placement`` number them)."""
-    m = max(sizes)
-    rows = []
+    rows = np.full((sum(sizes), max(sizes)), -1, dtype=np.int64)
     start = 0
     for size in sizes:
-        block = np.full(m, -1)
-        block[:size] = np.arange(start, start + size)
-        rows.extend([block] * size)
+        rows[start:start + size, :size] = np.arange(start, start + size)
         start += size
-    return np.array(rows, dtype=np.int64)
+    return rows
 
 
 def parallel_env(**kwargs) -> FireEnv:

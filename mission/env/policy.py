@@ -1,9 +1,7 @@
 """A seam planner (MSCIDC, a baseline) as a policy of the environment: the agents' observations
 joined back into the seam's Observation, the planner's Commands split into one action per agent.
-
-This is how the env is checked against the in-process runner (tests/test_env.py), and the example
-of a hand-written policy in docs/env.md.  The planner is the one the in-process mission of the
-env's seed flies: built by the same ``MissionSetup.start`` from the planner stream of the seed.
+The planner is the one the in-process mission of the env's seed flies (``MissionSetup.start``):
+this is how the env is checked against the runner (tests/test_env.py).
 """
 from __future__ import annotations
 
@@ -18,36 +16,21 @@ def seam_observation(observations: dict[str, dict], agents: list[str]) -> Observ
     """The fleet's Observation from the agents' own observations: each fire's profile comes from
     any agent that sees it (NaN where none does), as the seam's contract states."""
     rows = [observations[a] for a in agents]
-    n = len(rows)
-
-    def col(key):
-        return np.array([r[key] for r in rows])
-
-    def scalar(key, dtype=float):
-        return np.fromiter((r[key][0] for r in rows), dtype, n)
-
-    seen = col("fire_seen").astype(bool)                   # (n, n_f)
-    n_f = seen.shape[1]
-    first = np.argmax(seen, axis=0)                        # the first agent that sees fire j
-    centre, fa, fb = np.full((n_f, 2), np.nan), np.full(n_f, np.nan), np.full(n_f, np.nan)
-    for j in np.flatnonzero(seen.any(axis=0)):
-        r = rows[first[j]]
-        centre[j], fa[j], fb[j] = r["fire_centre"][j], r["fire_a"][j], r["fire_b"][j]
-    extra = {}
-    if "water_kg" in rows[0]:
-        extra["water_kg"] = scalar("water_kg")
-    if "battery_frac" in rows[0]:
-        extra["battery_frac"] = scalar("battery_frac")
-    if "docked" in rows[0]:
-        extra["docked"] = scalar("docked").astype(np.int8)
-    if "fire_theta" in rows[0]:
-        theta = np.full(n_f, np.nan)
-        for j in np.flatnonzero(seen.any(axis=0)):
-            theta[j] = rows[first[j]]["fire_theta"][j]
-        extra["fire_theta"] = theta
-    return Observation(t=float(rows[0]["t"][0]), p=col("p"), v=col("v"), T=scalar("T"),
-                       dTdt=scalar("dTdt"), P=col("P"), fire_centre=centre, fire_a=fa,
-                       fire_b=fb, alive=scalar("alive", bool), **extra)
+    obs = {key: np.array([r[key] for r in rows]) for key in rows[0]}     # key -> (n, ...)
+    seen = obs["fire_seen"].astype(bool)                                  # (n, n_f)
+    first, j = np.argmax(seen, axis=0), np.arange(seen.shape[1])   # the first agent seeing j
+    some = seen.any(axis=0)
+    extra = {key: obs[key][:, 0] for key in ("water_kg", "battery_frac") if key in obs}
+    if "docked" in obs:
+        extra["docked"] = obs["docked"][:, 0].astype(np.int8)
+    if "fire_theta" in obs:
+        extra["fire_theta"] = np.where(some, obs["fire_theta"][first, j], np.nan)
+    return Observation(t=float(obs["t"][0, 0]), p=obs["p"], v=obs["v"], T=obs["T"][:, 0],
+                       dTdt=obs["dTdt"][:, 0], P=obs["P"],
+                       fire_centre=np.where(some[:, None], obs["fire_centre"][first, j], np.nan),
+                       fire_a=np.where(some, obs["fire_a"][first, j], np.nan),
+                       fire_b=np.where(some, obs["fire_b"][first, j], np.nan),
+                       alive=obs["alive"][:, 0].astype(bool), **extra)
 
 
 def actions_of(cmd: Commands, agents: list[str]) -> dict[str, dict]:

@@ -1,20 +1,12 @@
-"""A Gymnasium single-agent wrapper: centralised control of the whole fleet as one agent.
+"""A Gymnasium single-agent wrapper: centralised control of the whole fleet as one agent, with
+the parallel env's team reward (docs/env.md, "The single-agent wrapper").
 
-The agent observes every UAV's observation and commands every UAV at once; its reward is the
-team reward of the parallel env (minus the increment of the Sec. II-F objective).
-
-* ``flatten=False``: ``Dict`` spaces keyed by UAV ("uav_0", ...), each the parallel env's
-  per-agent space.
-* ``flatten=True``: one ``Box`` each way, for libraries that want flat vectors.  Observation: per
-  UAV in number order (uav_0, uav_1, ..., uav_14), its observation's keys in their sorted order
-  (``P, T, alive, dTdt, fire_a, fire_b, fire_centre, fire_seen, p, t, v`` and, with the swarm
-  share, the ``swarm_*`` keys among them), each raveled C-order: ``flat_keys`` lists them.
-  Action: shape (n_uavs * k,), per UAV ``[p_ref_x, p_ref_y, v_ff_x, v_ff_y, spray]`` (k = 5) in
-  position mode or ``[v_x, v_y, spray]`` (k = 3) in velocity mode; the sprayer is on where
-  ``spray > 0.5``.
-
-``reset(seed=s)`` starts the mission of seed s, like the parallel env; ``reset()`` draws the next
-mission seed from the wrapper's ``np_random`` (Gymnasium's seeding, set by the last explicit seed).
+``flatten=False``: ``Dict`` spaces keyed by UAV, each the parallel env's per-agent space.
+``flatten=True``: one ``Box`` each way: the observation per UAV in number order, its keys in
+sorted order (``flat_keys``), each raveled C-order; the action (n_uavs * k,), per UAV
+``[p_ref_x, p_ref_y, v_ff_x, v_ff_y, spray]`` (k = 5, position mode) or ``[v_x, v_y, spray]``
+(k = 3, velocity mode), the sprayer on where ``spray > 0.5``.  ``reset()`` without a seed draws
+the next mission seed from the wrapper's ``np_random`` (Gymnasium's seeding).
 """
 from __future__ import annotations
 
@@ -48,38 +40,26 @@ class CentralisedFireEnv(gym.Env):
 
     def _flat_action_space(self) -> spaces.Box:
         one = self.par.action_space(self.agents[0])
-        keys = self._keys()
+        keys = ("v", "spray") if self.par.mode == "velocity" else ("p_ref", "v_ff", "spray")
         lo = [[0.0] if k == "spray" else one[k].low for k in keys]     # spray: on above 0.5
         hi = [[1.0] if k == "spray" else one[k].high for k in keys]
         n = len(self.agents)
         return spaces.Box(np.tile(np.concatenate(lo), n), np.tile(np.concatenate(hi), n),
                           dtype=np.float64)
 
-    def _keys(self) -> tuple[str, ...]:
-        return ("v", "spray") if self.par.mode == "velocity" else ("p_ref", "v_ff", "spray")
-
     def _actions(self, action) -> dict:
         if not self.flatten:
             return action
         a = np.asarray(action, dtype=float)
-        k = 3 if self.par.mode == "velocity" else 5
-        if a.shape != (len(self.agents) * k,):
-            raise ValueError(f"flat action must have shape ({len(self.agents) * k},), got {a.shape}")
-        rows = a.reshape(len(self.agents), k)
-        out = {}
-        for name, r in zip(self.agents, rows):
-            act = {"spray": int(r[-1] > 0.5)}
-            if k == 3:
-                act["v"] = r[0:2]
-            else:
-                act["p_ref"], act["v_ff"] = r[0:2], r[2:4]
-            out[name] = act
-        return out
+        n, k = len(self.agents), S.FLAT_WIDTH[self.par.mode]
+        if a.shape != (n * k,):
+            raise ValueError(f"flat action must have shape ({n * k},), got {a.shape}")
+        arrays = S.flat_actions(a.reshape(n, k), self.par.mode)
+        return {name: {key: x[i] for key, x in arrays.items()}
+                for i, name in enumerate(self.agents)}
 
     def _observation(self, obs: dict):
-        if not self.flatten:
-            return obs
-        return S.flat(self.par.fleet_obs, self.flat_keys)     # the same values as ``obs``
+        return S.flat(self.par.fleet_obs, self.flat_keys) if self.flatten else obs   # same values
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

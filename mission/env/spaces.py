@@ -1,37 +1,12 @@
 """What one agent (one UAV) observes and commands, as Gymnasium spaces, and the conversions
 between the seam's arrays (``vehicle_sim.seam``) and the per-agent dictionaries.
 
-Observation of UAV k (every float as the seam carries it: float32 values held in float64, so a
-planner fed them computes exactly what it computes in-process; time is the seam's float64):
-
-    t            (1,)        s since mission start
-    p, v         (2,)        m, m/s, scenario frame (x east, y north)
-    T, dTdt      (1,)        K excess over ambient, K/s (noisy sensor)
-    P            (n_f,)      eq 8 detection probability of each fire (0 beyond R_sen)
-    fire_seen    (n_f,)      1 where P > gamma: the thermal imager gives this fire's profile
-    fire_centre  (n_f, 2)    m, the profile of the fires it sees (0 where fire_seen is 0)
-    fire_a/b     (n_f,)      m, semi-axes along x / y (0 where unseen)
-    alive        (1,)        1 while the vehicle answers
-
-A scenario with resources or wind adds (only then, so the paper's space is unchanged):
-
-    water_kg     (1,)        kg in the tank, to the mL ([water])
-    battery_frac (1,)        state of charge 0..1, to the mAh ([battery])
-    docked       (1,)        0 free, 1 refilling, 2 battery swap, 3 taken by the failsafe,
-                             4 down (the seam's codes; [water] or [battery])
-    fire_theta   (n_f,)      rad, orientation of semi-axis a of the fires it sees (0 where
-                             unseen; the wind-driven ellipse)
-
-``share="swarm"`` adds what its swarm shares (MSCIDC's information structure: "cooperative
-information sharing within the swarm"): the rows of every member of its launch swarm
-(``swarm_*``, padded to the largest swarm, ``swarm_member`` marking real rows) and the fires any
-member sees (``swarm_fire_*``).  The swarms are the launch partition of the mission (the
-scenario's swarm sizes); a planner that merges swarms keeps that to itself.
-
-Action of UAV k, ``mode="position"`` (the default): the seam's Commands row, i.e. what
-SET_POSITION_TARGET_LOCAL_NED carries: ``p_ref`` (2,) m, ``v_ff`` (2,) m/s and ``spray`` (0/1).
-``mode="velocity"``: ``v`` (2,) m/s and ``spray``, flown as the setpoint p_ref = p + v dt/2 with
-feed-forward v (see ``commands``).
+The keys, shapes, units and bounds are docs/env.md's ("Observation", "Action").  Every float is
+as the seam carries it (float32 values held in float64), so a planner fed them computes exactly
+what it computes in-process.  The optional keys (``features_of``: resources, the wind-driven
+fire) come only with their scenario, so the paper's space is unchanged; ``share="swarm"`` adds
+the rows of the agent's launch swarm (``swarm_*``) and the fires any member sees.
+``mode="velocity"`` actions are flown as setpoints (``commands``).
 """
 from __future__ import annotations
 
@@ -41,10 +16,10 @@ from gymnasium import spaces
 from vehicle_sim.seam import Commands, Observation
 
 __all__ = ["MODES", "SHARES", "observation_space", "action_space", "fleet_arrays", "observations",
-           "features_of",
-           "commands", "flat_space", "flat"]
+           "features_of", "commands", "flat_space", "flat", "flat_actions", "FLAT_WIDTH"]
 
 MODES = ("position", "velocity")
+FLAT_WIDTH = {"position": 5, "velocity": 3}     # a flat action's numbers per UAV
 SHARES = ("none", "swarm")
 INF = np.inf
 
@@ -87,6 +62,15 @@ def flat(fleet: dict[str, np.ndarray], keys: tuple[str, ...]) -> np.ndarray:
     rows = fleet["p"].shape[:-1]                    # (n,) or (B, n)
     per = np.concatenate([fleet[k].reshape(*rows, -1) for k in keys], axis=-1, dtype=np.float64)
     return per.reshape(*rows[:-1], -1)
+
+
+def flat_actions(a: np.ndarray, mode: str) -> dict[str, np.ndarray]:
+    """Flat actions (..., n, FLAT_WIDTH[mode]), per UAV ``[p_ref_x, p_ref_y, v_ff_x, v_ff_y,
+    spray]`` or ``[v_x, v_y, spray]``, as the action arrays (..., n, ...); spray on above 0.5."""
+    spray = a[..., -1] > 0.5
+    if mode == "velocity":
+        return {"v": a[..., 0:2], "spray": spray}
+    return {"p_ref": a[..., 0:2], "v_ff": a[..., 2:4], "spray": spray}
 
 
 def action_space(mode: str, width_m: float, height_m: float, v_max: float) -> spaces.Dict:
@@ -133,24 +117,15 @@ def fleet_arrays(obs: Observation, gamma: float, share: str, swarm_rows: np.ndar
 
 def features_of(scenario, moving: bool) -> tuple[str, ...]:
     """The optional observation keys of ``scenario``: its resources and the wind-driven fire."""
-    keys = []
-    if scenario.water is not None:
-        keys.append("water_kg")
-    if scenario.battery is not None:
-        keys.append("battery_frac")
-    if scenario.water is not None or scenario.battery is not None:
-        keys.append("docked")
-    if moving:
-        keys.append("fire_theta")
-    return tuple(keys)
+    water, battery = scenario.water is not None, scenario.battery is not None
+    has = {"water_kg": water, "battery_frac": battery, "docked": water or battery,
+           "fire_theta": moving}
+    return tuple(key for key, on in has.items() if on)
 
 
 def _optional_arrays(obs: Observation, seen: np.ndarray, features: tuple[str, ...]) -> dict:
-    out = {}
-    if "water_kg" in features:
-        out["water_kg"] = obs.water_kg[..., None]
-    if "battery_frac" in features:
-        out["battery_frac"] = obs.battery_frac[..., None]
+    out = {key: getattr(obs, key)[..., None] for key in ("water_kg", "battery_frac")
+           if key in features}
     if "docked" in features:
         out["docked"] = obs.docked.astype(np.float64)[..., None]
     if "fire_theta" in features:
@@ -202,33 +177,28 @@ def commands(actions: dict, agents: list[str], obs: Observation, mode: str,
     except (KeyError, TypeError, ValueError, IndexError):
         ok = False
     if not ok:
-        _refuse(actions, agents, mode)
+        _refuse(actions, agents, mode, keys)
     if mode == "velocity":
         v = vecs[0]
         return Commands(p_ref=obs.p + v * (0.5 * planner_dt_s), v_ff=v, spray=spray)
     return Commands(p_ref=vecs[0], v_ff=vecs[1], spray=spray)
 
 
-def _refuse(actions: dict, agents: list[str], mode: str) -> None:
+def _refuse(actions: dict, agents: list[str], mode: str, keys: tuple[str, ...]) -> None:
     """Find the first bad action and raise a ValueError naming its agent."""
-    keys = ("v",) if mode == "velocity" else ("p_ref", "v_ff")
     for name in agents:
         act = actions.get(name)
         if act is None:
             raise ValueError(f"no action for agent {name!r}")
         try:
             for key in keys:
-                _vector(act[key], name, key)
+                v = np.asarray(act[key], dtype=float).reshape(-1)
+                if v.shape != (2,) or not np.all(np.isfinite(v)):
+                    raise ValueError(f"agent {name!r}: action {key} must be 2 finite numbers, "
+                                     f"got {act[key]!r}")
             if np.asarray(act["spray"]).size != 1:
                 raise ValueError(f"agent {name!r}: spray must be one 0/1 value, got {act['spray']!r}")
         except (KeyError, TypeError, IndexError) as exc:
             raise ValueError(f"agent {name!r}: action {act!r} is not a {mode} action "
                              f"({type(exc).__name__}: {exc})") from None
     raise ValueError(f"actions for {len(agents)} agents could not be read as {mode} actions")
-
-
-def _vector(x, agent: str, key: str) -> np.ndarray:
-    v = np.asarray(x, dtype=float).reshape(-1)
-    if v.shape != (2,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"agent {agent!r}: action {key} must be 2 finite numbers, got {x!r}")
-    return v

@@ -1,23 +1,14 @@
 """A Gymnasium vector env (1.x API) over the batched environment: ``num_envs`` copies of
-``CentralisedFireEnv`` stepped in one compiled call (``mission.env.batch``).
+``CentralisedFireEnv`` stepped in one compiled call (``mission.env.batch``; docs/env.md, "The
+Gymnasium vector env").
 
-* Spaces: ``single_observation_space`` / ``single_action_space`` are ``CentralisedFireEnv``'s
-  (``flatten=False``, the default as there: Dicts keyed by agent; ``flatten=True``: one Box
-  each way); ``observation_space`` / ``action_space`` are Gymnasium's ``batch_space`` of them
-  (Box (B, size), or a Dict of (B, ...) leaves).
-* Seeding, as Gymnasium's ``SyncVectorEnv`` of ``CentralisedFireEnv`` seeds its copies:
-  ``reset(seed=s)`` gives sub-env i mission seed s + i; ``reset(seed=[s_0, ..., s_{B-1}])`` one
-  per sub-env; a reset without a seed (``reset()``, a None entry, an autoreset) draws sub-env i's
-  next mission seed from its own ``np_random`` (Gymnasium's seeding of the last explicit seed),
-  as ``CentralisedFireEnv.reset()`` does.  So this env equals that SyncVectorEnv step for step,
-  autoresets included (tests/test_batch_env.py).
-* Autoreset: next-step (``metadata["autoreset_mode"]``, Gymnasium's default): the step that ends
-  a sub-env returns its last observation; the next step resets it, ignores its action and
-  returns its first observation with reward 0.  ``options={"reset_mask": mask}`` resets only the
-  masked sub-envs.
-* Infos: ``objective``, ``fires_detected``, ``fires_burning``, ``t``, each (B,) with Gymnasium's
-  ``_key`` mask beside it (all true: every sub-env reports), and ``seed`` where sub-envs were
-  reset (masked to them, 0 elsewhere, as SyncVectorEnv packs a key only some sub-envs give).
+Spaces: ``CentralisedFireEnv``'s as ``single_*_space``, Gymnasium's ``batch_space`` of them as
+``*_space``.  Seeding as Gymnasium's ``SyncVectorEnv`` of ``CentralisedFireEnv`` seeds its copies
+(seed s: sub-env i flies s + i; without a seed, sub-env i's next seed from its own ``np_random``),
+so this env equals that SyncVectorEnv step for step, autoresets included
+(tests/test_batch_env.py).  Autoreset: next-step.  Infos: ``objective``, ``fires_detected``,
+``fires_burning``, ``t``, each with Gymnasium's ``_key`` mask, and ``seed`` where sub-envs were
+reset (masked to them, 0 elsewhere).
 """
 from __future__ import annotations
 
@@ -41,10 +32,9 @@ class FireVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int, flatten: bool = False, threads: int | None = None,
                  **kwargs):
-        if "render_mode" in kwargs and kwargs["render_mode"] is not None:
+        if kwargs.pop("render_mode", None) is not None:
             raise ValueError("FireVectorEnv does not render (render_mode must be None); render "
                              "one CentralisedFireEnv of the same seed instead")
-        kwargs.pop("render_mode", None)
         self.batch = BatchFireEnv(num_envs, threads=threads, **kwargs)
         one = CentralisedFireEnv(flatten=flatten, scenario=self.batch.scenario,
                                  **{k: v for k, v in kwargs.items() if k != "scenario"})
@@ -55,7 +45,7 @@ class FireVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
-        self._k = 3 if self.batch.mode == "velocity" else 5
+        self._k = S.FLAT_WIDTH[self.batch.mode]
         self._np_randoms: list = [None] * self.num_envs      # each sub-env's, as CentralisedFireEnv's
         self.batch.autoreset_seed = lambda b: self._seed(b, None)
 
@@ -93,10 +83,8 @@ class FireVectorEnv(VectorEnv):
         self.batch.close()
 
     # -- conversions ----------------------------------------------------------------------------
-    def _observation(self, fleet: dict):
-        if self.flatten:                               # CentralisedFireEnv's layout, row by row
-            return S.flat(fleet, self.flat_keys)
-        return self.batch.by_agent(fleet)
+    def _observation(self, fleet: dict):               # flat: CentralisedFireEnv's, row by row
+        return S.flat(fleet, self.flat_keys) if self.flatten else self.batch.by_agent(fleet)
 
     def _actions(self, actions) -> dict[str, np.ndarray]:
         B, n, k = self.num_envs, len(self.agents), self._k
@@ -109,16 +97,10 @@ class FireVectorEnv(VectorEnv):
         if a.shape != (B, n * k):
             raise ValueError(f"actions must have shape ({B}, {n * k}) (sub-envs, agents x "
                              f"{k}), got {a.shape}")
-        rows = a.reshape(B, n, k)
-        spray = rows[..., -1] > 0.5                    # CentralisedFireEnv: on above 0.5
-        if k == 3:
-            return {"v": rows[..., 0:2], "spray": spray}
-        return {"p_ref": rows[..., 0:2], "v_ff": rows[..., 2:4], "spray": spray}
+        return S.flat_actions(a.reshape(B, n, k), self.batch.mode)
 
     def _infos(self, infos: dict, reset: np.ndarray) -> dict:
-        out = dict(infos)
-        for key in list(out):
-            out[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        out = {**infos, **{f"_{key}": np.ones(self.num_envs, dtype=bool) for key in infos}}
         if reset.any():
             out["seed"] = np.where(reset, self.batch.seeds, 0)
             out["_seed"] = reset

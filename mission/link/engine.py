@@ -1,21 +1,15 @@
 """The in-process mission loop, compiled: world and planner ticks inside one numba loop.
 
-``mission.link.runner.run_mission`` written as one compiled loop over the world's step
+``mission.link.runner.run_mission`` as one compiled loop over the world's step
 (``vehicle_sim.world.step.world_tick``, the one implementation of the physics) and the compiled
 planners (``mission.planner.mscidc``, ``mission.planner.baselines``), with the seam's wire
-rounding in between, so a mission costs microseconds per simulated second instead of the ~60 us
-of interpreter overhead a Python loop pays per tick.  Every scenario flies it: the paper's fires,
-the wind-driven ellipse and the resources (tanks, refills, batteries, failsafes) are branches of
-the world's one step.  The loop leaves to Python only to record a timeline sample and at the end;
-the result is the per-tick loop's bit for bit (tests/test_compiled_planner.py,
+rounding in between: microseconds per simulated second instead of a Python loop's ~60 us of
+interpreter per tick.  The loop leaves to Python only to record a timeline sample and at the
+end; the result is the per-tick loop's bit for bit (tests/test_compiled_planner.py,
 tests/test_compiled_resources.py).
 
     fly(...)  ->  RECORD: the time of the next timeline sample is reached (obs is current)
                   DONE:   every fire is out or the time cap is reached
-
-Records: ``WorldParams`` (the physics constants), ``WorldState`` (the world's arrays, shared with
-the ``World`` object, stepped in place), the observation arrays in ``OBS_FIELDS`` order (all
-defined in ``vehicle_sim.world.step`` and re-exported here for the callers of before).
 """
 from __future__ import annotations
 
@@ -29,23 +23,13 @@ from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the c
 from mission.planner.baselines import dfc_tick  # noqa: E402
 from mission.planner.common import Seen, seen  # noqa: E402
 from mission.planner.mscidc import mscidc_tick  # noqa: E402
-from vehicle_sim.world.step import OBS_FIELDS, WorldParams, WorldState, world_tick  # noqa: E402
+from vehicle_sim.world.step import OBS_FIELDS, world_tick  # noqa: E402
 
-__all__ = ["RECORD", "DONE", "OBS_FIELDS", "MSCIDC_LOOP", "WorldParams", "WorldState", "fly",
-           "detect_fires", "world_params", "world_state", "obs_arrays", "world_tick"]
+__all__ = ["RECORD", "DONE", "OBS_FIELDS", "MSCIDC_LOOP", "fly", "detect_fires", "obs_arrays",
+           "world_tick"]
 
 RECORD, DONE = 1, 2
 MSCIDC_LOOP = -1            # fly's ``walk`` for MSCIDC (the baselines' walks are 0..3)
-
-
-def world_params(world) -> WorldParams:
-    """The record of a ``World``'s constants (``World.wp``)."""
-    return world.wp
-
-
-def world_state(world) -> WorldState:
-    """The record of a reset ``World``: its own arrays, so the compiled tick steps the object."""
-    return world.state
 
 
 def obs_arrays(obs) -> tuple:

@@ -25,7 +25,8 @@ from vehicle_sim.scenario.seeding import mission_streams
 from vehicle_sim.world.core import World
 
 __all__ = ["FireResult", "MissionResult", "run_mission", "mission_streams", "MissionSetup",
-           "observation_of", "repulsion_totals", "REPULSION_KEYS"]
+           "observation_of", "mission_result", "planner_totals", "resource_totals",
+           "REPULSION_KEYS"]
 
 
 @dataclass
@@ -96,11 +97,7 @@ class MissionSetup:
     method: str
     swarm_sizes: list[int]
     seed: int
-    planner: PlannerSpec | None = None     # resolved from ``method`` when not given
-
-    def __post_init__(self):
-        if self.planner is None:
-            self.planner = resolve(self.method)
+    planner: PlannerSpec                   # ``method`` resolved (``mission.planner.registry``)
 
     @classmethod
     def build(cls, scenario: Scenario, method: str, swarm_sizes: list[int] | None, seed: int):
@@ -197,7 +194,6 @@ _NO_SWARMS = swarms([0])        # the baselines fly the same loop, without swarm
 def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, cap: float,
                   timeline, record_every_s: float) -> None:
     """The loop of ``run_mission`` in ``mission.link.engine``, back in Python only to record."""
-    W, wp = engine.world_state(world), engine.world_params(world)
     arrays = engine.obs_arrays(obs)
     k, t = world._k, obs.t
     next_rec = 0.0 if timeline is not None else np.inf
@@ -206,32 +202,24 @@ def _fly_compiled(planner, world: World, obs: Observation, detect: np.ndarray, c
         raise ValueError(f"planner {planner.method!r}: unknown compiled loop {loop!r}")
     walk = engine.MSCIDC_LOOP if loop == "mscidc" else planner.walk_code
     records = (planner.V, getattr(planner, "S", None) or _NO_SWARMS, planner.F)
-    common = (planner.rng, world._rng, planner.tp, planner.pol, planner.pp, wp, detect)
+    common = (planner.rng, world._rng, planner.tp, planner.pol, planner.pp, world.wp, detect)
     while True:
-        status, k, t = engine.fly(records, walk, W, k, arrays, t, *common, next_rec, cap)
+        status, k, t = engine.fly(records, walk, world.state, k, arrays, t, *common, next_rec, cap)
         world._k, world.t = k, k * world.params.physics_dt_s
-        now = observation_of(t, arrays, world)
-        if status == engine.RECORD:
-            timeline.add(now, world, planner, detect)
-            next_rec += record_every_s
-            continue
         if timeline is not None:
-            timeline.add(now, world, planner, detect)
-        return
+            timeline.add(observation_of(t, arrays, world), world, planner, detect)
+        if status != engine.RECORD:
+            return
+        next_rec += record_every_s
 
 
 def observation_of(t: float, arrays: tuple, world: World) -> Observation:
     """The compiled loop's observation arrays as the seam's Observation (the optional fields
     None where the world does not model them, as ``World.step`` gives them)."""
     obs = dict(zip(engine.OBS_FIELDS, (x.copy() for x in arrays)))
-    if not world.fires.moving:
-        obs["fire_theta"] = None
-    if world.water_spec is None:
-        obs["water_kg"] = None
-    if world.battery_spec is None:
-        obs["battery_frac"] = None
-    if not world.resources_on:
-        obs["docked"] = None
+    absent = {"fire_theta": not world.fires.moving, "water_kg": world.water_spec is None,
+              "battery_frac": world.battery_spec is None, "docked": not world.resources_on}
+    obs.update({key: None for key, off in absent.items() if off})
     return Observation(t=t, **obs)
 
 
@@ -266,59 +254,53 @@ class _Timeline:
 def _result(setup: MissionSetup, world: World, detect: np.ndarray, timeline,
             planner) -> MissionResult:
     f = world.fires
-    completed = bool(world.all_out)
-    fires = [
-        FireResult(
-            index=j,
-            centre_m=f.centres[j].tolist(),
-            initial_area_m2=float(f.initial_area[j]),
-            detection_time_s=None if np.isnan(detect[j]) else float(detect[j]),
-            extinction_time_s=None if np.isnan(f.out_time[j]) else float(f.out_time[j]),
-            burnt_area_m2=float(f.peak_area[j]),
-        )
-        for j in range(f.n)
-    ]
-    all_detected = not np.isnan(detect).any()
+    resources = {}
+    if world.resources_on:  # the levels as the telemetry reports them (seam.wire_*: mL, mAh)
+        frac = None if world.battery_spec is None else \
+            wire_battery_frac(world.battery_frac, world.battery_spec.capacity_mah)
+        water = None if world.water_spec is None else wire_water_kg(world.water_kg)
+        resources = resource_totals(world.refills, world.swaps, world.failsafes, world.docked,
+                                    water, frac)
+    return mission_result(setup, f.centres, f.initial_area, detect, f.out_time, f.peak_area,
+                          completed=bool(world.all_out), sim_time_s=world.t,
+                          timeline=timeline.data if timeline is not None else None,
+                          **planner_totals(planner), **resources)
+
+
+def mission_result(setup: MissionSetup, centres, initial, detect, out_time, peak, *,
+                   completed: bool, sim_time_s: float, **extra) -> MissionResult:
+    """The mission's result from its per-fire arrays (``detect`` / ``out_time`` NaN: not yet)
+    and ``extra`` fields; the one rule of both links (the MAVLink one's ``Reporting``)."""
+    def opt(x):
+        return None if np.isnan(x) else float(x)
+    fires = [FireResult(j, [float(c) for c in centres[j]], float(initial[j]), opt(detect[j]),
+                        opt(out_time[j]), float(peak[j])) for j in range(len(initial))]
     return MissionResult(
-        method=setup.method,
-        swarm_sizes=setup.swarm_sizes,
-        seed=setup.seed,
-        completed=completed,
-        detection_time_s=float(np.max(detect)) if all_detected else None,
-        mission_time_s=float(np.nanmax(f.out_time)) if completed else None,
-        fer=world.fer(),
-        burnt_area_m2=float(f.peak_area.sum()),
-        initial_area_m2=float(f.initial_area.sum()),
-        sim_time_s=float(world.t),
-        fires=fires,
-        timeline=timeline.data if timeline is not None else None,
-        dfc_buffer_s=float(getattr(planner, "buffer_s", 0.0)),
-        **_resource_totals(world),
-        **repulsion_totals(planner),
-    )
+        method=setup.method, swarm_sizes=setup.swarm_sizes, seed=setup.seed, completed=completed,
+        detection_time_s=None if np.isnan(detect).any() else float(np.max(detect)),
+        mission_time_s=float(np.nanmax(out_time)) if completed else None,
+        fer=float((peak.sum() - initial.sum()) / initial.sum()),
+        burnt_area_m2=float(peak.sum()), initial_area_m2=float(initial.sum()),
+        sim_time_s=float(sim_time_s), fires=fires, **extra)
 
 
-def repulsion_totals(planner) -> dict:
-    """MissionResult's repulsion counts from a planner's ``repulsion_counts`` (MSCIDC's); none
-    for a planner without it."""
+def planner_totals(planner) -> dict:
+    """MissionResult's planner counts: DFC rule 2's buffer time and, from a planner's
+    ``repulsion_counts`` (MSCIDC's), the repulsions (none for a planner without it)."""
     counts = getattr(planner, "repulsion_counts", None)
-    return {} if counts is None else dict(zip(REPULSION_KEYS, counts))
+    return {"dfc_buffer_s": float(getattr(planner, "buffer_s", 0.0)),
+            **({} if counts is None else dict(zip(REPULSION_KEYS, counts)))}
 
 
-def _resource_totals(world: World) -> dict:
-    """MissionResult's resource fields (none without [water] / [battery])."""
-    if not world.resources_on:
-        return {}
-    lost = (world.docked == 3) | (world.docked == 4)
-    # the levels as the telemetry reports them (seam.wire_*: mL, mAh), as the SITL mission does
-    water = wire_water_kg(world.water_kg)
-    frac = None if world.battery_spec is None else \
-        wire_battery_frac(world.battery_frac, world.battery_spec.capacity_mah)
-    vehicles = [{"vehicle": i, "refills": int(world.refills[i]), "swaps": int(world.swaps[i]),
-                 "failsafes": int(world.failsafes[i]), "docked": int(world.docked[i]),
+def resource_totals(refills, swaps, failsafes, docked, water, frac) -> dict:
+    """MissionResult's resource fields from per-vehicle counts, docked codes and levels (None:
+    not modelled); lost to the failsafe: docked 3 or 4 at the end."""
+    lost = (docked == 3) | (docked == 4)
+    vehicles = [{"vehicle": i, "refills": int(refills[i]), "swaps": int(swaps[i]),
+                 "failsafes": int(failsafes[i]), "docked": int(docked[i]),
                  "lost_to_failsafe": bool(lost[i]),
-                 "water_kg": None if world.water_spec is None else float(water[i]),
-                 "battery_frac": None if world.battery_spec is None else float(frac[i])}
-                for i in range(world.n)]
-    return {"refills": int(world.refills.sum()), "swaps": int(world.swaps.sum()),
+                 "water_kg": None if water is None else float(water[i]),
+                 "battery_frac": None if frac is None else float(frac[i])}
+                for i in range(len(docked))]
+    return {"refills": int(refills.sum()), "swaps": int(swaps.sum()),
             "lost_to_failsafe": int(lost.sum()), "vehicles": vehicles}

@@ -13,43 +13,37 @@ ignores frames from its own sysid.)  A value is sent when it changes and repeate
 """
 from __future__ import annotations
 
-import socket
 import time
 
 from vehicle_sim.protocol import sysid_of
+from vehicle_sim.protocol.loop import udp_socket
 
 __all__ = ["PhaseAnnouncer", "PHASE_OF_ROLE", "REFRESH_S"]
 
 PHASE_IDLE, PHASE_SEARCHING, PHASE_APPROACHING, PHASE_QUENCHING = 0, 1, 2, 3
-PHASE_OF_ROLE = {0: PHASE_SEARCHING, 1: PHASE_APPROACHING, 2: PHASE_QUENCHING}  # planner SEARCH/APPROACH/QUENCH
+# planner roles SEARCH, APPROACH, QUENCH -> phases
+PHASE_OF_ROLE = {0: PHASE_SEARCHING, 1: PHASE_APPROACHING, 2: PHASE_QUENCHING}
 REFRESH_S = 1.0
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
 
 
-class _Sink:
-    def __init__(self, sock, dest):
-        self.sock, self.dest = sock, dest
-
-    def write(self, buf: bytes) -> None:
-        try:
-            self.sock.sendto(buf, self.dest)
-        except OSError:
-            pass
-
-
 class PhaseAnnouncer:
     def __init__(self, dialect, n: int, gcs: tuple[str, int], signing=None):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setblocking(False)
-        self.sock.bind(("127.0.0.1", 0))
-        sink = _Sink(self.sock, gcs)
-        self.mav = [dialect.MAVLink(sink, srcSystem=sysid_of(k), srcComponent=MAV_COMP_ID_ONBOARD_COMPUTER)
+        self.sock = udp_socket(("127.0.0.1", 0))
+        self.gcs = gcs
+        self.mav = [dialect.MAVLink(self, srcSystem=sysid_of(k), srcComponent=MAV_COMP_ID_ONBOARD_COMPUTER)
                     for k in range(n)]
         if signing is not None:               # protocol.intake.Signing (link id: mission)
             for mav in self.mav:
                 signing.sign_outgoing(mav)
         self._last: dict[tuple[int, str], tuple[int, float]] = {}
         self.sent = 0
+
+    def write(self, buf: bytes) -> None:      # file-like sink for the encoders
+        try:
+            self.sock.sendto(buf, self.gcs)
+        except OSError:
+            pass
 
     def _send(self, k: int, name: str, value: int, time_ms: int, now: float) -> None:
         last = self._last.get((k, name))
@@ -59,13 +53,10 @@ class PhaseAnnouncer:
         self.mav[k].named_value_int_send(int(time_ms) & 0xFFFFFFFF, name.encode("ascii"), int(value))
         self.sent += 1
 
-    def announce(self, k: int, phase: int, swarm: int, time_ms: int,
-                 start_ms: int | None = None) -> None:
+    def announce(self, k: int, phase: int, swarm: int, time_ms: int, start_ms: int) -> None:
         now = time.monotonic()
-        self._send(k, "SF_PHASE", phase, time_ms, now)
-        self._send(k, "SF_SWARM", swarm, time_ms, now)
-        if start_ms is not None:
-            self._send(k, "SF_START", start_ms, time_ms, now)
+        for name, value in (("SF_PHASE", phase), ("SF_SWARM", swarm), ("SF_START", start_ms)):
+            self._send(k, name, value, time_ms, now)
 
     def close(self) -> None:
         self.sock.close()

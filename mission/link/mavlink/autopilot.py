@@ -34,11 +34,9 @@ from dataclasses import dataclass
 
 from vehicle_sim.protocol import Px4Mode, px4_custom_mode
 
-__all__ = ["Conventions", "PX4", "ARDUPILOT", "conventions_of", "MAV_AUTOPILOT_PX4",
-           "MAV_AUTOPILOT_ARDUPILOTMEGA", "COPTER_GUIDED", "COPTER_LOITER"]
+__all__ = ["Conventions", "PX4", "ARDUPILOT", "conventions_of"]
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_AUTOPILOT_PX4 = 12
 # ArduCopter/mode.h, enum class Mode::Number
 COPTER_GUIDED, COPTER_LOITER, COPTER_RTL, COPTER_LAND = 4, 5, 6, 9
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
@@ -50,38 +48,31 @@ class Conventions:
     """One autopilot's way of being flown by a companion computer (see the module's table)."""
     name: str                          # "px4" | "ardupilot"
     mission_mode: int                  # custom_mode the mission flies in (OFFBOARD / GUIDED)
-    mission_mode_name: str
     mission_mode_set: tuple            # DO_SET_MODE params 1..3 into the mission mode
     mode_before_arm: tuple | None      # DO_SET_MODE params before arming (ArduCopter: GUIDED)
     takeoff_amsl: bool                 # NAV_TAKEOFF param7 AMSL (PX4) or above home (ArduCopter)
     takeoff_done_mode: int             # custom_mode once the climb is done (Hold / GUIDED)
     hold_set: tuple                    # DO_SET_MODE params at the end (Hold / LOITER)
-    streams_on_request: bool           # streams nothing until asked (ArduPilot)
     resume_mission_mode: bool          # bring a vehicle that left the mission mode back
     # the modes a low-battery failsafe puts the vehicle in (RTL, LAND): never resumed from
     # (issue 14: the vehicle is docked = 3 until the mission layer is told otherwise)
     battery_failsafe_modes: tuple = ()
 
-    def takeoff_p7(self, home_alt_m: float, alt_m: float) -> float:
-        return home_alt_m + alt_m if self.takeoff_amsl else alt_m
-
 
 _ARMED = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV_MODE_FLAG_SAFETY_ARMED
 
 PX4 = Conventions(
-    name="px4", mission_mode=px4_custom_mode(Px4Mode.MAIN_OFFBOARD), mission_mode_name="OFFBOARD",
+    name="px4", mission_mode=px4_custom_mode(Px4Mode.MAIN_OFFBOARD),
     mission_mode_set=(_ARMED, Px4Mode.MAIN_OFFBOARD, 0), mode_before_arm=None, takeoff_amsl=True,
     takeoff_done_mode=px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_LOITER),
-    hold_set=(_ARMED, Px4Mode.MAIN_AUTO, Px4Mode.SUB_LOITER), streams_on_request=False,
-    resume_mission_mode=True,
+    hold_set=(_ARMED, Px4Mode.MAIN_AUTO, Px4Mode.SUB_LOITER), resume_mission_mode=True,
     battery_failsafe_modes=(px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_RTL),
                             px4_custom_mode(Px4Mode.MAIN_AUTO, Px4Mode.SUB_LAND)))
 
 ARDUPILOT = Conventions(
-    name="ardupilot", mission_mode=COPTER_GUIDED, mission_mode_name="GUIDED",
-    mission_mode_set=(_ARMED, COPTER_GUIDED, 0),
+    name="ardupilot", mission_mode=COPTER_GUIDED, mission_mode_set=(_ARMED, COPTER_GUIDED, 0),
     mode_before_arm=(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, COPTER_GUIDED, 0), takeoff_amsl=False,
-    takeoff_done_mode=COPTER_GUIDED, hold_set=(_ARMED, COPTER_LOITER, 0), streams_on_request=True,
+    takeoff_done_mode=COPTER_GUIDED, hold_set=(_ARMED, COPTER_LOITER, 0),
     resume_mission_mode=False, battery_failsafe_modes=(COPTER_RTL, COPTER_LAND))
 
 

@@ -9,11 +9,10 @@ import time
 
 from mission.link.mavlink.announce import PHASE_OF_ROLE
 from mission.link.mavlink.fleet import VehicleLink
-from mission.link.mavlink.ids import (
+from mission.link.mavlink.config import (
     MAV_CMD_DO_SET_ACTUATOR, MAV_CMD_DO_SET_MODE, MAV_FRAME_LOCAL_NED, MODE_HOLD,
-    TYPE_MASK_POS_VEL,
+    TYPE_MASK_POS_VEL, log,
 )
-from mission.link.mavlink.progress import log
 
 
 class Commanding:
@@ -26,6 +25,12 @@ class Commanding:
             link.time_ms & 0xFFFFFFFF, link.sysid, 1, MAV_FRAME_LOCAL_NED, TYPE_MASK_POS_VEL,
             float(p_xy[1]), float(p_xy[0]), -self.alt_m, float(v_xy[1]), float(v_xy[0]), 0.0,
             0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _stream_setpoint(self, link: VehicleLink) -> None:
+        """The stream's latest setpoint to ``link`` (none before the stream starts)."""
+        if self._stream is not None:
+            p_ref, v_ff = self._stream
+            self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
 
     def _spray_command(self, link: VehicleLink) -> None:
         """DO_SET_ACTUATOR, actuator 1 of set 0: on (1) or off (0), as the planner last said."""
@@ -58,9 +63,8 @@ class Commanding:
         iv = self.cfg.setpoint_interval_s
         if not force and t_sim - self._last_sp[0] < iv and now - self._last_sp[1] < iv:
             return
-        p_ref, v_ff = self._stream
         for link in self._alive():
-            self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+            self._stream_setpoint(link)
         self._last_sp = (t_sim, now)
 
     def _send_commands(self, cmd) -> None:
@@ -78,7 +82,7 @@ class Commanding:
                     self._spray_pending[k] = -math.inf
                 continue
             with self.fleet.batch(link):
-                self._setpoint(link, cmd.p_ref[k], cmd.v_ff[k])
+                self._stream_setpoint(link)
                 if changed:
                     self._spray_command(link)
         self._last_sp = (self._sim_time(), time.monotonic())
@@ -100,9 +104,7 @@ class Commanding:
                 continue
             self._resume_sent[link.instance] = now
             self.resumed[link.instance] = self.resumed.get(link.instance, 0) + 1
-            if self._stream is not None:
-                p_ref, v_ff = self._stream
-                self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+            self._stream_setpoint(link)
             self.fleet.command(link, MAV_CMD_DO_SET_MODE, *link.conv.mission_mode_set)
             log(self.cfg, f"vehicle {link.instance} (sysid {link.sysid}) in "
                            f"{'Hold' if link.custom_mode == MODE_HOLD else link.custom_mode}: "

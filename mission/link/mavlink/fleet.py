@@ -1,38 +1,27 @@
 """The mission layer's MAVLink connection to every vehicle: sockets, encoders, parsers, telemetry.
 
 One non-blocking UDP socket per vehicle, bound to ``127.0.0.1:0`` and sending to the vehicle's
-port (``vehicle_sim.protocol.port_of``): a swarmfire (or PX4 SITL) vehicle streams to whoever
-talked to it last, so each vehicle's socket is that vehicle's own link, with its own MAVLink
-sequence numbers.  One ``selectors`` loop reads all of them.
+port (``vehicle_sim.protocol.port_of``): a vehicle streams to whoever talked to it last, so each
+socket is that vehicle's own link, with its own sequence numbers (docs/mission_layer.md, "Why one
+socket per vehicle").  One ``selectors`` loop reads all of them.  Each link has one encoder
+(``srcSystem`` = ``MISSION_SYSID`` 251, ``srcComponent`` = 191) and one parser, both from the
+dialect passed in (nothing global).  Only frames from the vehicle's own system id and component 1
+(the autopilot) update its flight state; the autopilot's HEARTBEAT picks its flying conventions
+(``autopilot.conventions_of``).
 
-Each link has one encoder (``srcSystem`` = ``MISSION_SYSID`` 251, ``srcComponent`` = 191,
-MAV_COMP_ID_ONBOARD_COMPUTER) and one parser (``parse_buffer``, robust), both from the generated
-swarmfire dialect passed in (nothing global).  Only frames from the vehicle's own system id and
-component 1 (the autopilot) update its flight state.
-
-A companion computer of the vehicle (its system id, another component: ``swarmfire sense`` is
-component 191) is a sensor source exactly as the autopilot would be: its THERMAL_READING,
-FIRE_REPORT, FIRE_OUT, STATUSTEXT and NAMED_VALUE_FLOAT go to the same handlers as the
-autopilot's own, and its HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER) records it in
-``VehicleLink.companion``; nothing else it sends touches the vehicle's state (its HEARTBEAT is
-not the autopilot's, its clock is not the vehicle's).
-
-What is kept per vehicle (``VehicleLink``): the last HEARTBEAT (wall time, mode, armed), the
-last SYS_STATUS, LOCAL_POSITION_NED (NED and the scenario frame), the latest THERMAL_READING,
-FIRE_REPORTs keyed by fire id, COMMAND_ACKs, the latest LOCKSTEP_READY tick, every STATUSTEXT,
-PARAM_VALUEs by name, and NAMED_VALUE_FLOATs by name (from any component of the vehicle: a
-companion computer's sensor, the standard fallback of docs/mission_layer.md).  The autopilot's
-HEARTBEAT also picks the vehicle's flying conventions (``autopilot.conventions_of``).
-
-``standard_only=True`` ignores the swarmfire dialect's sensor messages (THERMAL_READING,
-FIRE_REPORT), as a vehicle without our dialect would never send them: what a real autopilot
-gives the mission layer (``swarmfire mission --sensors standard``).
+A companion computer of the vehicle (its system id, another component: ``swarmfire sense``) is a
+sensor source exactly as the autopilot would be: its ``_COMPANION_MESSAGES`` go to the same
+handlers, and its HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER) records it in ``VehicleLink.companion``;
+nothing else it sends touches the vehicle's state (its clock is not the vehicle's).
+``standard_only=True`` ignores our dialect's sensor messages, as a vehicle without our dialect
+would never send them (``swarmfire mission --sensors standard``).
 """
 from __future__ import annotations
 
 import selectors
 import socket
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 
 from mission.link.mavlink.autopilot import PX4, Conventions, conventions_of
@@ -41,27 +30,13 @@ from vehicle_sim.protocol import (MISSION_SYSID, add_to_batch, batched, port_of,
 from vehicle_sim.protocol.intake import LINK_ID_MISSION, Intake, Signing
 from vehicle_sim.protocol.loop import close_registered, datagrams, udp_socket
 
-__all__ = ["MISSION_SYSID", "MISSION_COMPID", "FireSeen", "VehicleLink", "Fleet"]
+__all__ = ["MISSION_SYSID", "MISSION_COMPID", "VehicleLink", "Fleet"]
 
 MISSION_COMPID = 191           # MAV_COMP_ID_ONBOARD_COMPUTER
 MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8
 MAV_STATE_ACTIVE = 4
 MAX_DATAGRAMS_PER_WAKE = 512
-
-
-@dataclass
-class FireSeen:
-    """One FIRE_REPORT as the planner needs it (floats exactly as decoded: float32 values)."""
-    tick: int
-    time_ms: int
-    flags: int
-    P: float
-    centre_north: float
-    centre_east: float
-    a: float                 # semi-axis east (scenario x)
-    b: float                 # semi-axis north (scenario y)
-    theta: float = 0.0       # axis_angle (MAVLink 2 extension): orientation of a, from east
 
 
 @dataclass
@@ -72,7 +47,6 @@ class VehicleLink:
     sock: socket.socket = field(repr=False)
     host: str = "127.0.0.1"               # the vehicle's address (``--host``, resolved)
     mav: object = field(default=None, repr=False)
-    parser: object = field(default=None, repr=False)
     intake: object = field(default=None, repr=False)   # drop counts by kind (protocol.intake)
     # link health
     last_heartbeat_wall: float | None = None
@@ -81,7 +55,6 @@ class VehicleLink:
     rx: int = 0
     rx_bad: int = 0
     rx_stale: int = 0                     # lockstep: frames of a late (older) tick observation
-    tx: int = 0
     lost: bool = False
     # state from telemetry
     custom_mode: int | None = None
@@ -89,9 +62,7 @@ class VehicleLink:
     conv: Conventions = PX4           # how to fly it (from ``autopilot``)
     params: dict = field(default_factory=dict)    # PARAM_VALUE: name -> value (float)
     named: dict = field(default_factory=dict)     # NAMED_VALUE_FLOAT: name -> (time_ms, value)
-    base_mode: int = 0
     armed: bool = False
-    system_status: int = 0
     sys_status: object = None
     landed_state: int | None = None
     batteries: dict = field(default_factory=dict)  # BATTERY_STATUS id -> latest message
@@ -100,7 +71,7 @@ class VehicleLink:
     ned_ms: int = 0                   # time_boot_ms of ``ned``
     time_ms: int = 0                  # latest time_boot_ms of any message
     thermal: object = None            # latest THERMAL_READING
-    fires: dict = field(default_factory=dict)     # fire id -> FireSeen (latest)
+    fires: dict = field(default_factory=dict)     # fire id -> latest FIRE_REPORT
     first_detected_ms: dict = field(default_factory=dict)   # fire id -> earliest detected report
     ready_tick: int = -1              # latest LOCKSTEP_READY tick
     acks: dict = field(default_factory=dict)      # command -> latest result
@@ -140,7 +111,6 @@ class VehicleLink:
     def send_now(self, buf: bytes) -> None:
         try:
             self.sock.sendto(buf, (self.host, self.port))
-            self.tx += 1
         except OSError:
             pass
 
@@ -151,10 +121,8 @@ class Fleet:
     def __init__(self, n: int, dialect, base_port: int, host: str = "127.0.0.1",
                  on_text=None, signing_key: bytes | None = None, on_fire_out=None,
                  standard_only: bool = False):
-        self.dialect = dialect
         self.standard_only = standard_only
         self.signing = None if signing_key is None else Signing(signing_key, LINK_ID_MISSION)
-        self.host = host
         self.on_text = on_text            # callback(link, text) for every STATUSTEXT
         self.on_fire_out = on_fire_out    # callback(link, fire_id, out_time_ms, peak_area) per FIRE_OUT
         self._sel = selectors.DefaultSelector()
@@ -169,7 +137,6 @@ class Fleet:
                     self.signing.sign_outgoing(link.mav)
                 link.intake = Intake(dialect, signing=self.signing, src_system=MISSION_SYSID,
                                      src_component=MISSION_COMPID)
-                link.parser = link.intake.parser
                 self.links.append(link)
                 self._sel.register(s, selectors.EVENT_READ, link)
         except OSError:
@@ -178,9 +145,6 @@ class Fleet:
 
     def __iter__(self):
         return iter(self.links)
-
-    def __len__(self) -> int:
-        return len(self.links)
 
     def close(self) -> None:
         for link in self.links:
@@ -208,23 +172,18 @@ class Fleet:
         link.mav.command_long_send(link.sysid, 1, command, 0, *p)
 
     # -- receiving -------------------------------------------------------------------------
-    def poll(self, timeout: float) -> int:
+    def poll(self, timeout: float) -> None:
         """Read every queued datagram (waiting up to ``timeout`` s for the first)."""
-        n = 0
         for key, _ in self._sel.select(timeout):
-            link = key.data
-            for data, _ in datagrams(link.sock, MAX_DATAGRAMS_PER_WAKE):
-                n += 1
-                self._datagram(link, data)
-        return n
+            for data, _ in datagrams(key.data.sock, MAX_DATAGRAMS_PER_WAKE):
+                self._datagram(key.data, data)
 
     def bad_counts(self) -> dict:
         """Frames dropped by every link's intake, by kind."""
-        total: dict[str, int] = {}
+        total = Counter()
         for link in self.links:
-            for k, n in link.intake.counts.items():
-                total[k] = total.get(k, 0) + n
-        return total
+            total.update(link.intake.counts)
+        return dict(total)
 
     def refresh_signing(self) -> None:
         for link in self.links:
@@ -240,11 +199,16 @@ class Fleet:
         if name not in _COMPANION_MESSAGES or (self.standard_only and name in _DIALECT_SENSORS):
             return
         link.companion_rx += 1
-        try:
-            _HANDLERS[name](self, link, m, now)
-        except (TypeError, ValueError, OverflowError):
-            link.intake.counts["handler_error"] += 1
-            link.rx_bad = link.intake.bad
+        self._handle(link, m, name, now)
+
+    def _handle(self, link: VehicleLink, m, name: str, now: float) -> None:
+        h = _HANDLERS.get(name)
+        if h is not None:
+            try:
+                h(self, link, m, now)
+            except (TypeError, ValueError, OverflowError):   # a value we cannot use: drop it
+                link.intake.counts["handler_error"] += 1
+                link.rx_bad = link.intake.bad
 
     def _datagram(self, link: VehicleLink, data: bytes) -> None:
         msgs = link.intake.parse(data)     # garbage, MAVLink 1, unsigned... dropped and counted
@@ -271,13 +235,7 @@ class Fleet:
             tb = getattr(m, "time_boot_ms", None)
             if tb is not None:
                 link.time_ms = max(link.time_ms, int(tb))
-            h = _HANDLERS.get(name)
-            if h is not None:
-                try:
-                    h(self, link, m, now)
-                except (TypeError, ValueError, OverflowError):   # a value we cannot use: drop it
-                    link.intake.counts["handler_error"] += 1
-                    link.rx_bad = link.intake.bad
+            self._handle(link, m, name, now)
 
 
 def _heartbeat(fleet, link, m, now):
@@ -285,9 +243,8 @@ def _heartbeat(fleet, link, m, now):
     if link.autopilot != m.autopilot:
         link.autopilot = int(m.autopilot)
         link.conv = conventions_of(link.autopilot)
-    link.base_mode, link.custom_mode = m.base_mode, m.custom_mode
+    link.custom_mode = m.custom_mode
     link.armed = bool(m.base_mode & 128)
-    link.system_status = m.system_status
 
 
 def _sys_status(fleet, link, m, now):
@@ -307,13 +264,26 @@ def _battery(fleet, link, m, now):
 REBOOT_BACKSTEP_MS = 10_000
 
 
-def _older(t_ms: int, kept_ms: int) -> bool:
-    return kept_ms - REBOOT_BACKSTEP_MS < t_ms < kept_ms
+def _stale(link, m, kept_ms: int, kept_tick: int | None = None) -> bool:
+    """Whether sample ``m`` is older than the one kept (then counted in ``rx_stale``): by its
+    ``time_boot_ms`` and, for samples of a tick, in the same ms by its ``tick``."""
+    t = int(m.time_boot_ms)
+    if kept_ms - REBOOT_BACKSTEP_MS < t < kept_ms or \
+            (kept_tick is not None and t == kept_ms and m.tick < kept_tick):
+        link.rx_stale += 1
+        return True
+    return False
+
+
+def _text_of(x) -> str:
+    """A char[] field as text (bytes decoded), cut at its first NUL."""
+    if isinstance(x, (bytes, bytearray)):
+        x = x.decode("ascii", "replace")
+    return str(x).split("\x00", 1)[0]
 
 
 def _local(fleet, link, m, now):
-    if _older(int(m.time_boot_ms), link.ned_ms):
-        link.rx_stale += 1
+    if _stale(link, m, link.ned_ms):
         return
     link.ned_ms = int(m.time_boot_ms)
     link.ned = (m.x, m.y, m.z)
@@ -322,11 +292,8 @@ def _local(fleet, link, m, now):
 
 def _thermal(fleet, link, m, now):
     old = link.thermal
-    if old is not None and (_older(int(m.time_boot_ms), int(old.time_boot_ms)) or
-                            (m.time_boot_ms == old.time_boot_ms and m.tick < old.tick)):
-        link.rx_stale += 1
-        return
-    link.thermal = m
+    if old is None or not _stale(link, m, int(old.time_boot_ms), old.tick):
+        link.thermal = m
 
 
 def _fire(fleet, link, m, now):
@@ -335,15 +302,8 @@ def _fire(fleet, link, m, now):
         if first is None or t < first:
             link.first_detected_ms[int(m.fire_id)] = t
     old = link.fires.get(int(m.fire_id))
-    if old is not None and (_older(int(m.time_boot_ms), old.time_ms) or
-                            (m.time_boot_ms == old.time_ms and m.tick < old.tick)):
-        link.rx_stale += 1
-        return
-    link.fires[int(m.fire_id)] = FireSeen(int(m.tick), int(m.time_boot_ms), int(m.flags),
-                                          float(m.probability), float(m.centre_north),
-                                          float(m.centre_east), float(m.semi_axis_east),
-                                          float(m.semi_axis_north),
-                                          float(getattr(m, "axis_angle", 0.0)))
+    if old is None or not _stale(link, m, int(old.time_boot_ms), old.tick):
+        link.fires[int(m.fire_id)] = m
 
 
 def _ack(fleet, link, m, now):
@@ -356,10 +316,7 @@ def _ready(fleet, link, m, now):
 
 
 def _text(fleet, link, m, now):
-    t = m.text
-    if isinstance(t, (bytes, bytearray)):
-        t = t.decode("ascii", "replace")
-    t = str(t).split("\x00", 1)[0].strip()
+    t = _text_of(m.text).strip()
     link.texts.append(t)
     if len(link.texts) > 200:
         del link.texts[:100]
@@ -368,20 +325,13 @@ def _text(fleet, link, m, now):
 
 
 def _param(fleet, link, m, now):
-    pid = m.param_id
-    if isinstance(pid, (bytes, bytearray)):
-        pid = pid.decode("ascii", "replace")
-    link.params[str(pid).split("\x00", 1)[0]] = float(m.param_value)
+    link.params[_text_of(m.param_id)] = float(m.param_value)
 
 
 def _named(fleet, link, m, now):
-    name = m.name
-    if isinstance(name, (bytes, bytearray)):
-        name = name.decode("ascii", "replace")
-    name = str(name).split("\x00", 1)[0]
+    name = _text_of(m.name)
     old = link.named.get(name)
-    if old is not None and _older(int(m.time_boot_ms), old[0]):
-        link.rx_stale += 1
+    if old is not None and _stale(link, m, old[0]):
         return
     link.named[name] = (int(m.time_boot_ms), float(m.value))
 
@@ -391,8 +341,8 @@ def _fire_out(fleet, link, m, now):
         fleet.on_fire_out(link, int(m.fire_id), int(m.out_time_ms), float(m.peak_area))
 
 
-_HANDLERS = {"FIRE_OUT": _fire_out, "HEARTBEAT": _heartbeat, "SYS_STATUS": _sys_status, "EXTENDED_SYS_STATE": _ext_state,
-             "BATTERY_STATUS": _battery,
+_HANDLERS = {"FIRE_OUT": _fire_out, "HEARTBEAT": _heartbeat, "SYS_STATUS": _sys_status,
+             "EXTENDED_SYS_STATE": _ext_state, "BATTERY_STATUS": _battery,
              "LOCAL_POSITION_NED": _local, "THERMAL_READING": _thermal, "FIRE_REPORT": _fire,
              "COMMAND_ACK": _ack, "LOCKSTEP_READY": _ready, "STATUSTEXT": _text,
              "PARAM_VALUE": _param, "NAMED_VALUE_FLOAT": _named}

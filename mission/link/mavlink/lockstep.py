@@ -7,7 +7,6 @@ import math
 import time
 
 from mission.link.mavlink.fleet import VehicleLink
-from mission.link.mavlink.progress import log
 
 
 class Lockstep:
@@ -17,14 +16,12 @@ class Lockstep:
         """One attempt at tick ``n`` for one vehicle: ``tick_copies`` datagrams, each carrying the
         un-ACKed sprayer command, the setpoint and LOCKSTEP_TICK(n), in that order (one datagram
         keeps them together: if the tick arrives, so did its commands)."""
-        alive = not link.lost
         for _ in range(self.cfg.tick_copies):
             with self.fleet.batch(link):
-                if alive and link.instance in self._spray_pending:
-                    self._spray_command(link)
-                if alive and self._stream is not None:
-                    p_ref, v_ff = self._stream
-                    self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+                if not link.lost:
+                    if link.instance in self._spray_pending:
+                        self._spray_command(link)
+                    self._stream_setpoint(link)
                 link.mav.lockstep_tick_send(link.sysid, 1, n)
 
     def _lockstep_advance(self) -> None:
@@ -65,11 +62,7 @@ class Lockstep:
             if link.last_rx_wall is None or link.last_rx_wall < since:
                 link.silent_attempts += 1
             if link.silent_attempts >= self._lost_after:
-                link.lost = True
-                self.lost_at[link.instance] = self._sim_time()
-                log(self.cfg, f"vehicle {link.instance} (sysid {link.sysid}) lost: no answer to "
-                               f"{link.silent_attempts} tick attempts; flying on with "
-                               f"{len(self._alive())}")
+                self._lose(link, f"no answer to {link.silent_attempts} tick attempts")
 
     def _advance(self) -> None:
         """Let sim time pass during set-up: one lockstep tick, or a short real-time poll."""

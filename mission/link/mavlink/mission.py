@@ -1,51 +1,16 @@
-"""One mission flown over MAVLink: set-up, the planner loop (lockstep or real time), metrics.
+"""One mission flown over MAVLink: ``MavlinkMission`` (its state, the planner loop in lockstep
+or real time, the end of every mission) and ``fly``.
 
 The planner is exactly the in-process one (``mission.link.runner.MissionSetup``); only the link
-differs.  See docs/mission_layer.md for the sequence diagrams, rates and timeouts.
-
-Set-up (standard MAVLink only)
-    1. HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER) to every vehicle once a wall second until each has
-       answered with its own HEARTBEAT (``connect_timeout_s``); its ``autopilot`` field picks how
-       the vehicle is flown (``autopilot.Conventions``: PX4 in OFFBOARD, ArduCopter in GUIDED,
-       whose differences (GUIDED before arming, NAV_TAKEOFF above home, streams and GCS-failsafe
-       parameters asked first, LOITER at the end) are not repeated in the steps below).
-    2. Health: REQUEST_MESSAGE SYS_STATUS; gyro, accel, mag, GPS present+enabled+healthy and the
-       pre-arm check bit.
-    3. Vehicles not already flying at the search altitude: COMPONENT_ARM_DISARM, then
-       NAV_TAKEOFF to home_alt_m + flight altitude (AMSL); wait until each is back in Hold
-       (PX4: AUTO.LOITER) at altitude.  Horizontal state is untouched (vertical climb).
-    4. Setpoints (hold where it is, at altitude) streaming, then DO_SET_MODE (1|128, 6, 0):
-       OFFBOARD; wait for the HEARTBEAT to say so.
-    5. Lockstep: MAV_CMD_MISSION_START (300): a simulator started with ``--wait-mission-start``
-       starts its world clock at the next tick, so mission t = 0 is the reset state.
-    6. Snapshot: REQUEST_MESSAGE FIRE_REPORT, LOCAL_POSITION_NED, THERMAL_READING: the t = 0
-       observation (LOCAL_POSITION_NED only for a vehicle flown on standard messages: a real
-       autopilot without our dialect, docs/mission_layer.md "Without our dialect").
-
-Loop (lockstep): observation of tick N -> ``planner.step`` -> SET_POSITION_TARGET_LOCAL_NED
-(and DO_SET_ACTUATOR on a spray change) to every vehicle -> LOCKSTEP_TICK(N) to every vehicle ->
-wait for LOCKSTEP_READY(N+1) from every vehicle still alive.  Loop (real time): the planner runs
-whenever the vehicles' clock (time_boot_ms) passes the next planner period; between planner ticks
-the latest setpoints are re-sent every ``setpoint_interval_s`` sim seconds.
-
-In real time the planner steps in a worker thread, warmed during the set-up (``planning``), so
-the setpoint stream never waits for it (PX4's offboard-loss timeout runs on the sped-up clock).
-
-The end, whatever ends it (the cap, every fire out, an error, SIGINT/SIGTERM): every sprayer
-off, confirmed by its COMMAND_ACK, then Hold (``safe_stop``).
-
-Liveness: a vehicle with no HEARTBEAT for ``heartbeat_timeout_s`` wall seconds (3 s, MAVSDK's
-rule) is lost for the rest of the mission: ``Observation.alive`` is False for it and the planner
-carries on with the rest.
-
-Metrics, as ``mission.link.runner`` computes them: a fire's detection time is the first planner tick
-at which any vehicle reports P > gamma for it (real time: the first such report's own time, not
-before the mission's start, as a ground station dates it too); its out time and peak area are what the
-simulator's ``FIRE j OUT <t>s peak <A>m2`` STATUSTEXT says (the world's own values); the mission
-ends at the first tick with every fire out, or at the time cap.
+differs.  docs/mission_layer.md gives the set-up steps (``startup``), the loop (real time: the
+planner in a worker thread, ``planning``), lockstep, liveness (a vehicle silent for
+``heartbeat_timeout_s`` is lost: ``Observation.alive`` False, the planner flies on with the
+rest), the metrics (``mission.link.runner``'s) and the end, whatever ends it (the cap, every fire
+out, an error, SIGINT/SIGTERM): every sprayer off, ACK-confirmed, then Hold (``safe_stop``).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 
@@ -54,22 +19,19 @@ import numpy as np
 from mission.link.mavlink.announce import PhaseAnnouncer
 from mission.link.mavlink.autopilot import ARDUPILOT, PX4
 from mission.link.mavlink.commanding import Commanding
-from mission.link.mavlink.config import LinkConfig, LinkError
-from mission.link.mavlink.detection import Detection, Metrics
-from mission.link.mavlink.fleet import Fleet
-from mission.link.mavlink.ids import (
-    FIRE_OUT_PATTERN, MAV_CMD_DO_SET_MODE, MODE_OFFBOARD, TYPE_MASK_POS_VEL,
+from mission.link.mavlink.config import (
+    FIRE_OUT_PATTERN, LinkConfig, LinkError, MAV_CMD_DO_SET_MODE, MODE_OFFBOARD, Progress,
+    TYPE_MASK_POS_VEL, log,
 )
+from mission.link.mavlink.fleet import Fleet
 from mission.link.mavlink.lockstep import Lockstep
 from mission.link.mavlink.observing import Observing
 from mission.link.mavlink.planning import PlannerWorker
 from mission.link.mavlink.polling import LinkLoop
-from mission.link.mavlink.progress import Progress, log
-from mission.link.mavlink.result import Reporting
+from mission.link.mavlink.result import Metrics, Reporting
 from mission.link.mavlink.safe_stop import safe_stop, shielded
 from mission.link.mavlink.startup import StartUp
-from mission.link.mavlink.streams import Streams
-from mission.link.runner import MissionSetup
+from mission.link.runner import MissionSetup, planner_totals
 from mission.planner.protocol import PlannerError
 from vehicle_sim.protocol import load_dialect
 from vehicle_sim.seam import wire_commands
@@ -78,15 +40,13 @@ __all__ = ["LinkConfig", "LinkError", "MavlinkMission", "fly", "TYPE_MASK_POS_VE
            "FIRE_OUT_PATTERN", "MODE_OFFBOARD", "MAV_CMD_DO_SET_MODE"]
 
 
-class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detection, Reporting,
-                     LinkLoop):
+class MavlinkMission(StartUp, Lockstep, Commanding, Observing, Reporting, LinkLoop):
     """One mission over MAVLink: the planner of ``setup`` flying the fleet of ``cfg``.
 
     Its parts, one concern each, are the classes it is made of (as ArduPilot writes its
-    GCS_MAVLINK class across GCS_Common.cpp, GCS_Param.cpp, GCS_FTP.cpp): ``StartUp`` and
-    ``Streams`` (the set-up), ``Lockstep``, ``Commanding``, ``Observing``, ``Detection``,
-    ``Reporting`` and ``LinkLoop``; the state they share is made here, and the planner loop and
-    the end of every mission (``safe_stop``) are here."""
+    GCS_MAVLINK class across GCS_Common.cpp, GCS_Param.cpp, GCS_FTP.cpp): ``StartUp``,
+    ``Lockstep``, ``Commanding``, ``Observing``, ``Reporting`` and ``LinkLoop``; the state they
+    share is made here, and the planner loop and the end of every mission (``safe_stop``)."""
 
     def __init__(self, setup: MissionSetup, cfg: LinkConfig, dialect=None):
         self.setup = setup
@@ -94,10 +54,10 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
         self.physics = setup.physics
         self.dialect = dialect if dialect is not None else load_dialect()
         # the planner the in-process runner flies (the compiled built-ins, or the plug-in)
-        self.planner, self.p0, _ = setup.start()
+        self.planner, p0, _ = setup.start()
         # real time: the step in a worker thread, the setpoint stream never waits for it
         self.worker = PlannerWorker(self.planner, threaded=not cfg.lockstep)
-        self.n = int(self.p0.shape[0])
+        self.n = int(p0.shape[0])
         scn = setup.scenario
         self.resources_on = scn.water is not None or scn.battery is not None
         self.refills = np.zeros(self.n, dtype=np.int64)      # "Refill complete" per vehicle
@@ -128,7 +88,6 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
         self.tick = 0                 # lockstep: the simulator's current tick
         self.ticks = 0                # planner ticks flown
         self.spray = np.zeros(self.n, dtype=bool)
-        self.cmd = None
         self._last_beat = -math.inf
         self._wall0 = time.monotonic()
         self.lost_at: dict[int, float] = {}
@@ -169,8 +128,7 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
         with shielded():            # the mission is over: no signal now loses its result
             wall_mission = time.monotonic() - wall_mission0
             stop = self._stop_safely(end_reason)
-            res = self._result(t_end if t_end is not None else self.t)
-            d = res.to_dict()
+            d = self._result(t_end).to_dict()
             d["link"] = self._link_report(end_reason, t_start, wall0, wall_mission)
             d["link"]["safe_stop"] = stop
         return d
@@ -196,12 +154,13 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
                         end_reason = "every fire out" if self.m.all_out else "time cap"
                         log(cfg, f"mission ended at t = {t_end:g} s ({end_reason})")
                         # the result's counts as at the end, before the linger's ticks
-                        self._final, self._totals = self._planner_totals(), self._resource_totals()
+                        self._final = planner_totals(self.planner)
+                        self._totals = self._resource_totals()
                     if t_end is not None and obs.t >= t_end + cfg.linger_s - 1e-9:
                         break
-                    self.cmd = wire_commands(self.worker.step(obs, lambda: self._poll(0.0)))
+                    cmd = wire_commands(self.worker.step(obs, lambda: self._poll(0.0)))
                     self.ticks += 1
-                    self._send_commands(self.cmd)
+                    self._send_commands(cmd)
                     self._announce()
                     next_plan = obs.t + self.physics.planner_dt_s
                 if not self._alive():
@@ -235,11 +194,9 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
     def _hold_all(self) -> None:
         """At the end: every vehicle still answering to Hold (AUTO.LOITER), best effort."""
         for conv in (PX4, ARDUPILOT):
-            group = self._of(conv.name, self._alive())
-            if not group:
-                continue
             try:
-                self._commands(group, MAV_CMD_DO_SET_MODE, *conv.hold_set,
+                self._commands(self._of(conv.name, self._alive()), MAV_CMD_DO_SET_MODE,
+                               *conv.hold_set,
                                what="DO_SET_MODE Hold" if conv is PX4 else "DO_SET_MODE LOITER")
             except LinkError as exc:
                 log(self.cfg, f"Hold at the end: {exc}")
@@ -247,8 +204,5 @@ class MavlinkMission(StartUp, Streams, Lockstep, Commanding, Observing, Detectio
 
 def fly(setup: MissionSetup, cfg: LinkConfig) -> dict:
     """Fly one mission over MAVLink; the result as ``MissionResult.to_dict()`` plus ``link``."""
-    m = MavlinkMission(setup, cfg)
-    try:
+    with contextlib.closing(MavlinkMission(setup, cfg)) as m:
         return m.run()
-    finally:
-        m.close()

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from mission.link.mavlink.fleet import VehicleLink
-from mission.link.mavlink.ids import (
+from mission.link.mavlink.config import (
     BATTERY_MODE_HOT_SWAP, CHARGE_STATE_CHARGING, LANDED_ON_GROUND, NAMED_DTDT, NAMED_TEMP,
 )
 from vehicle_sim.protocol import FIRE_FLAG_DETECTED
@@ -34,14 +34,11 @@ latest telemetry (real time)."""
         n, n_f = self.n, self.n_f
         t = self._sim_time()
         t_ms = int(round(t * 1000))
-        p = np.zeros((n, 2))
-        v = np.zeros((n, 2))
-        T = np.zeros(n)
-        dTdt = np.zeros(n)
+        p, v = np.zeros((n, 2)), np.zeros((n, 2))
+        T, dTdt = np.zeros(n), np.zeros(n)
         P = np.zeros((n, n_f))
         centre = np.full((n_f, 2), np.nan)
-        fa = np.full(n_f, np.nan)
-        fb = np.full(n_f, np.nan)
+        fa, fb = np.full(n_f, np.nan), np.full(n_f, np.nan)
         # the wind-driven fire model's orientation (FIRE_REPORT.axis_angle); None: all 0
         ft = np.full(n_f, np.nan) if self.setup.physics.fire_model != "paper" else None
         alive = np.zeros(n, dtype=bool)
@@ -59,19 +56,18 @@ latest telemetry (real time)."""
             if l.lost:
                 continue
             alive[k] = True
-            for j, f in l.fires.items():
-                if not 0 <= j < n_f:
+            for j, f in l.fires.items():           # FIRE_REPORTs: floats as decoded (float32)
+                fresh = (f.tick == self.tick) if self.cfg.lockstep else \
+                    (t_ms - f.time_boot_ms <= fresh_ms)
+                if not (0 <= j < n_f and fresh):
                     continue
-                fresh = (f.tick == self.tick) if self.cfg.lockstep else (t_ms - f.time_ms <= fresh_ms)
-                if not fresh:
-                    continue
-                P[k, j] = f.P
+                P[k, j] = f.probability
                 if f.flags & FIRE_FLAG_DETECTED:
                     centre[j] = (f.centre_east, f.centre_north)
-                    fa[j], fb[j] = f.a, f.b
+                    fa[j], fb[j] = f.semi_axis_east, f.semi_axis_north
                     if ft is not None:
-                        ft[j] = f.theta
-                    self.m.seen_area[j] = max(self.m.seen_area[j], math.pi * f.a * f.b)
+                        ft[j] = f.axis_angle
+                    self.m.seen_area[j] = max(self.m.seen_area[j], math.pi * fa[j] * fb[j])
         return Observation(t=t, p=p, v=v, T=T, dTdt=dTdt, P=P, fire_centre=centre, fire_a=fa,
                            fire_b=fb, alive=alive, fire_theta=ft, **self._resources())
 
@@ -123,8 +119,9 @@ latest telemetry (real time)."""
         """A companion computer's temperature detector on standard messages: NAMED_VALUE_FLOAT
         ``SF_TEMP`` (excess temperature, K) and ``SF_DTDT`` (its rate, K/s), each used while no
         older than ``report_fresh_s``; 0 without them (no temperature sensor)."""
-        out = []
-        for name in (NAMED_TEMP, NAMED_DTDT):
+        def fresh(name):
             got = link.named.get(name)
-            out.append(got[1] if got is not None and t_ms - got[0] <= fresh_ms else 0.0)
-        return float(np.float32(out[0])), float(np.float32(out[1]))
+            if got is None or t_ms - got[0] > fresh_ms:
+                return 0.0
+            return float(np.float32(got[1]))
+        return fresh(NAMED_TEMP), fresh(NAMED_DTDT)

@@ -1,26 +1,15 @@
 """The planner beside a real-time link: its step runs in a worker thread while the mission
-layer's loop goes on reading telemetry and re-sending the latest setpoints.
+layer's loop goes on reading telemetry and re-sending the latest setpoints (docs/mission_layer.md,
+"The planner beside a real-time link").
 
-Why: PX4 counts its offboard-loss timeout (COM_OF_LOSS_T, 1 s) on its own clock, which in a
-sped-up simulation runs K times faster than the wall clock, so a mission layer that stops
-streaming for 1/K wall seconds loses OFFBOARD (the vehicle goes to Hold).  The setpoint cadence
-itself is counted in sim time (``LinkConfig.setpoint_interval_s``); what broke it at speed-up 10
-was the first planner step, which loads the compiled planner (numba) and blocked the loop for
-about 2.4 wall s (24 sim s) just after the OFFBOARD switch.  With the step in a worker the loop
-never waits for the planner: the vehicles get the previous setpoints (held, as the in-process
-runner holds them between decisions) until the new ones are ready.
-
-The worker alone does not keep the stream steady: loading the compiled planner holds the
-interpreter lock in chunks of 100 ms and more, and 100 ms is all a speed-up of 10 allows (PX4's
-1 s on a clock 10 times faster; 50 ms at 20).  So the load is paid before any vehicle depends on
-the stream: ``warm_up`` steps a deep copy of the planner (its random streams copied, the
-mission's own untouched: the same commands as an unwarmed planner) on a first observation, in
-the worker, while the set-up (connect, health, take-off) goes on; ``wait_warm`` before the
-OFFBOARD switch lets it finish.
-
-Lockstep needs none of this (the simulator waits for the tick), so there the step runs inline.
-The planner sees only the Observation it is given (arrays built before the step), never the
-link's state, so nothing is shared between the threads but the step's input and result.
+Why: PX4 counts its offboard-loss timeout (COM_OF_LOSS_T, 1 s) on its own clock, K times faster
+than the wall clock at speed-up K, and the first planner step (loading the compiled planner)
+blocked the loop for about 2.4 wall s.  The load also holds the interpreter lock in chunks of
+100 ms and more, so it is paid before any vehicle depends on the stream: ``warm_up`` steps a deep
+copy of the planner (its random streams copied: the mission's commands are unchanged) during the
+set-up, and ``wait_warm`` before the OFFBOARD switch lets it finish.  Lockstep needs none of this
+(the simulator waits for the tick): there the step runs inline.  Only the step's input and
+result are shared between the threads.
 """
 from __future__ import annotations
 
@@ -50,13 +39,7 @@ class PlannerWorker:
         if self._pool is None:
             out = self.planner.step(obs)
         else:
-            fut = self._pool.submit(self.planner.step, obs)
-            while True:
-                try:
-                    out = fut.result(timeout=SLICE_S)
-                    break
-                except TimeoutError:
-                    keep_alive()
+            out = _result(self._pool.submit(self.planner.step, obs), keep_alive)
         self.longest_s = max(self.longest_s, time.monotonic() - t0)
         return out
 
@@ -78,13 +61,19 @@ class PlannerWorker:
 
     def wait_warm(self, keep_alive) -> None:
         """Until the warm-up is done, calling ``keep_alive()`` every ``SLICE_S``."""
-        while self._warm is not None and not self._warm.done():
-            try:
-                self._warm.result(timeout=SLICE_S)
-            except TimeoutError:
-                keep_alive()
+        if self._warm is not None:
+            _result(self._warm, keep_alive)
 
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+
+
+def _result(fut, keep_alive):
+    """``fut.result()``, calling ``keep_alive()`` every ``SLICE_S`` wall s until it is done."""
+    while True:
+        try:
+            return fut.result(timeout=SLICE_S)
+        except TimeoutError:
+            keep_alive()

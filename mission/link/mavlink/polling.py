@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import time
 
-from mission.link.mavlink.config import LinkError
+from mission.link.mavlink.config import LinkError, MAV_RESULT_ACCEPTED, log
 from mission.link.mavlink.fleet import VehicleLink
-from mission.link.mavlink.ids import MAV_RESULT_ACCEPTED
-from mission.link.mavlink.progress import log
 
 
 class LinkLoop:
@@ -21,6 +19,13 @@ class LinkLoop:
         """The links flown with ``name``'s conventions ("px4" | "ardupilot")."""
         return [l for l in (self.fleet if links is None else links) if l.conv.name == name]
 
+    def _lose(self, link: VehicleLink, why: str) -> None:
+        """``link`` is lost for the rest of the mission; the planner flies on with the others."""
+        link.lost = True
+        self.lost_at[link.instance] = self._sim_time()
+        log(self.cfg, f"vehicle {link.instance} (sysid {link.sysid}) lost: {why}; flying on with "
+                       f"{len(self._alive())}")
+
     def _poll(self, timeout: float) -> None:
         self.fleet.poll(timeout)
         now = time.monotonic()
@@ -31,65 +36,59 @@ class LinkLoop:
                 self.fleet.heartbeat(link)
         if self._resume:
             self._bring_back(now)
-        for link in self.fleet if not self.cfg.lockstep else ():   # lockstep: in ticks (below)
-            if not link.lost and link.last_heartbeat_wall is not None and \
-                    now - link.last_heartbeat_wall > self.cfg.heartbeat_timeout_s:
-                link.lost = True
-                self.lost_at[link.instance] = self._sim_time()
-                log(self.cfg, f"vehicle {link.instance} (sysid {link.sysid}) lost: no HEARTBEAT "
-                               f"for {self.cfg.heartbeat_timeout_s:g} s; flying on with "
-                               f"{len(self._alive())}")
-        if not self.cfg.lockstep:
+        if not self.cfg.lockstep:         # lockstep: liveness in tick attempts (lockstep.py)
+            for link in self.fleet:
+                if not link.lost and link.last_heartbeat_wall is not None and \
+                        now - link.last_heartbeat_wall > self.cfg.heartbeat_timeout_s:
+                    self._lose(link, f"no HEARTBEAT for {self.cfg.heartbeat_timeout_s:g} s")
             self._resend()
         if self.cfg.wall_timeout_s is not None and now - self._wall0 > self.cfg.wall_timeout_s:
             raise LinkError(f"wall-time limit of {self.cfg.wall_timeout_s:g} s reached")
 
-    def _wait(self, cond, wall_s: float, what: str, every=None, every_s: float = 0.5,
-              pending=None) -> None:
-        """Poll until ``cond()``; ``every()`` is called each ``every_s`` wall seconds (a request
-        repeated on a lossy link: an ACK does not mean the requested message arrived).  On
-        timeout the error names the vehicles ``pending()`` still lists (evaluated then: only
-        those that did not answer)."""
+    def _wait(self, ok, wall_s: float, what: str, links=None, every=None, every_s: float = 0.5,
+              named=str) -> None:
+        """Poll until ``ok(link)`` for every link of ``links`` (the fleet by default);
+        ``every(links not ok)`` is called each ``every_s`` wall seconds (a request repeated on a
+        lossy link: an ACK does not mean the requested message arrived).  On timeout the error
+        names the vehicles still not ok (their instances, as ``named`` writes them)."""
+        links = list(self.fleet if links is None else links)
         deadline = time.monotonic() + wall_s
         next_every = time.monotonic() + every_s
-        while not cond():
+        while todo := [l for l in links if not ok(l)]:
             now = time.monotonic()
             if now > deadline:
-                left = "" if pending is None else f": missing vehicle(s) {pending()}"
-                raise LinkError(f"timed out after {wall_s:g} s waiting for {what}{left}")
+                raise LinkError(f"timed out after {wall_s:g} s waiting for {what}: missing "
+                                f"vehicle(s) {named([l.instance for l in todo])}")
             if every is not None and now >= next_every:
-                every()
+                every(todo)
                 next_every = now + every_s
             self._poll(0.02)
 
     def _commands(self, links, command: int, *params: float, what: str, ok=(MAV_RESULT_ACCEPTED,)):
-        """COMMAND_LONG to every link, each retried until its COMMAND_ACK (MAVSDK's 3 x 0.5 s)."""
+        """COMMAND_LONG to every link, each retried until its COMMAND_ACK (``_retried``: MAVSDK's
+        3 x 0.5 s), and sent once more, unawaited, to those still silent."""
         links = list(links)
         for link in links:
+            link.acks.pop(command, None)
+
+        def silent():
+            return [l for l in links if command not in l.acks]
+        self._retried(silent, lambda l: self.fleet.command(l, command, *params))
+        for link in silent():
             self.fleet.command(link, command, *params)
-        for attempt in range(self.cfg.command_retries):
-            deadline = time.monotonic() + self.cfg.command_timeout_s
-            while time.monotonic() < deadline and any(command not in l.acks for l in links):
-                self._poll(0.01)
-            missing = [l for l in links if command not in l.acks]
-            if not missing:
-                break
-            for link in missing:
-                self.fleet.command(link, command, *params)
         bad = {l.instance: l.acks.get(command) for l in links if l.acks.get(command) not in ok}
         if bad:
             raise LinkError(f"{what} failed (vehicle: MAV_RESULT, None = no ACK): {bad}")
 
-    def _read_params(self, links, names) -> None:
-        """PARAM_REQUEST_READ each name from each link until its PARAM_VALUE comes (the command
-        retry rule: ``command_retries`` tries of ``command_timeout_s``); unanswered names stay
-        missing from ``link.params``."""
-        for attempt in range(self.cfg.command_retries):
-            todo = [(l, nm) for l in links for nm in names if nm not in l.params]
+    def _retried(self, pending, send) -> None:
+        """``send(x)`` for each x ``pending()`` lists, again for those it still lists after
+        ``command_timeout_s`` wall seconds: ``command_retries`` tries (the command retry rule)."""
+        for _ in range(self.cfg.command_retries):
+            todo = pending()
             if not todo:
                 return
-            for l, nm in todo:
-                l.mav.param_request_read_send(l.sysid, 1, nm.encode("ascii"), -1)
+            for x in todo:
+                send(x)
             deadline = time.monotonic() + self.cfg.command_timeout_s
-            while time.monotonic() < deadline and any(nm not in l.params for l, nm in todo):
+            while time.monotonic() < deadline and pending():
                 self._poll(0.01)

@@ -1,67 +1,96 @@
-"""The mission's result over MAVLink, as ``mission.link.runner`` reports the in-process one
-(``MissionResult``: the fires' metrics, the planner's counts and issue 14's totals at the
-mission's end), and the link's own report (``link``: frames, resends, losses, per-vehicle
-sensors)."""
+"""The mission's metrics as the link learns them (docs/mission_layer.md, "Metrics"):
+detections (the planner's observation or the first detected FIRE_REPORT), fires out (the
+simulator's FIRE_OUT or its ``FIRE j OUT`` STATUSTEXT) and the resource STATUSTEXTs counted
+during the mission; the result, as ``mission.link.runner`` reports the in-process one
+(``MissionResult``), and the link's own report (``link``: frames, resends, losses, sensors)."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
-from mission.link.runner import FireResult, MissionResult, repulsion_totals
+from mission.link.mavlink.config import FIRE_OUT_PATTERN, log
+from mission.link.mavlink.fleet import VehicleLink
+from mission.link.runner import MissionResult, mission_result, planner_totals, resource_totals
+from vehicle_sim.seam import Observation
+
+
+class Metrics:
+    """The fires' metrics as the link learns them: detection and out times, peak areas (NaN: not
+    yet) and the largest area pi a b a vehicle reported of each (burning fires)."""
+
+    def __init__(self, n_f: int):
+        self.detect, self.out_time, self.peak = (np.full(n_f, np.nan) for _ in range(3))
+        self.seen_area = np.zeros(n_f)
+
+    @property
+    def all_out(self) -> bool:
+        return bool(np.all(np.isfinite(self.out_time)))
 
 
 class Reporting:
-    """Part of ``MavlinkMission``: ``MissionResult`` and the ``link`` report."""
+    """Part of ``MavlinkMission``: the fleet's callbacks for STATUSTEXT and FIRE_OUT, the
+    detection rule of each link mode, ``MissionResult`` and the ``link`` report."""
+
+    def _on_text(self, link: VehicleLink, text: str) -> None:
+        if self.resources_on and self._mission_on:
+            if text == "Refill complete":
+                self.refills[link.instance] += 1
+            elif text == "Battery swap complete":
+                self.swaps[link.instance] += 1
+        mt = FIRE_OUT_PATTERN.match(text)
+        if mt is None:
+            return
+        self._fire_out(link, int(mt.group(1)), float(mt.group(2)), float(mt.group(3)), "STATUSTEXT")
+
+    def _on_fire_out(self, link: VehicleLink, j: int, out_time_ms: int, peak: float) -> None:
+        self._fire_out(link, j, out_time_ms / 1000.0, peak, "FIRE_OUT")
+
+    def _fire_out(self, link: VehicleLink, j: int, out_s: float, peak: float, via: str) -> None:
+        """The simulator's truth that fire j is out (STATUSTEXT ``FIRE j OUT`` once, FIRE_OUT at
+        once and then periodically): idempotent, the first copy counts (they all carry the same
+        values)."""
+        if 0 <= j < self.n_f and not np.isfinite(self.m.out_time[j]) and math.isfinite(peak):
+            self.m.out_time[j] = self._snap(out_s)
+            self.m.peak[j] = peak
+            self.fire_out_via[j] = via
+            log(self.cfg, f"fire {j} out at {self.m.out_time[j]:.1f} s (sysid {link.sysid}, {via})")
+
+    def _detect(self, obs: Observation) -> None:
+        """Lockstep: the first planner tick whose observation has P > gamma (the in-process
+        runner's rule; the report is of that tick).  Real time: the time of the first detected
+        FIRE_REPORT received from any vehicle (the sensing time, as a ground station sees it;
+        the planner tick that follows comes up to a period later), not before the mission's
+        start (a fire seen during the set-up is detected at the start)."""
+        if self.cfg.lockstep:
+            seen = (obs.P > self.physics.gamma).any(axis=0) & np.isnan(self.m.detect)
+            self.m.detect[seen] = obs.t
+            return
+        for j in np.flatnonzero(np.isnan(self.m.detect)):
+            times = [l.first_detected_ms[j] for l in self.fleet if j in l.first_detected_ms]
+            if times:
+                self.m.detect[j] = max(self.t_start, self._snap(min(times) / 1000.0))
 
     def _result(self, t_end: float) -> MissionResult:
         scn = self.setup.scenario
         a0, b0 = np.asarray(scn.fire_a0, dtype=float), np.asarray(scn.fire_b0, dtype=float)
         init = np.pi * a0 * b0                        # as FireField.initial_area
-        completed = self.m.all_out
         # a fire still burning: the largest area reported so far (a lower bound of its peak)
         peak = np.where(np.isfinite(self.m.peak), self.m.peak, np.maximum(init, self.m.seen_area))
-        fires = [FireResult(index=j, centre_m=[float(c) for c in scn.fire_centres[j]],
-                            initial_area_m2=float(init[j]),
-                            detection_time_s=None if np.isnan(self.m.detect[j]) else float(self.m.detect[j]),
-                            extinction_time_s=None if np.isnan(self.m.out_time[j]) else float(self.m.out_time[j]),
-                            burnt_area_m2=float(peak[j]))
-                 for j in range(self.n_f)]
-        all_detected = not np.isnan(self.m.detect).any()
-        return MissionResult(
-            method=self.setup.method, swarm_sizes=self.setup.swarm_sizes, seed=self.setup.seed,
-            completed=completed,
-            detection_time_s=float(np.max(self.m.detect)) if all_detected else None,
-            mission_time_s=float(np.nanmax(self.m.out_time)) if completed else None,
-            fer=float((peak.sum() - init.sum()) / init.sum()),
-            burnt_area_m2=float(peak.sum()), initial_area_m2=float(init.sum()),
-            sim_time_s=float(t_end), fires=fires,
-            **(self._final if self._final is not None else self._planner_totals()),
+        return mission_result(
+            self.setup, scn.fire_centres, init, self.m.detect, self.m.out_time, peak,
+            completed=self.m.all_out, sim_time_s=t_end,
+            **(self._final if self._final is not None else planner_totals(self.planner)),
             **(self._totals if self._totals is not None else self._resource_totals()))
 
-    def _planner_totals(self) -> dict:
-        """The planner's own counts in the result (DFC rule 2's buffer time, MSCIDC's
-        repulsions), taken where the in-process runner takes them: at the mission's end, before
-        the planner steps at that tick.  The ``linger_s`` flown after the end steps the planner
-        on, and a swarm on a repulsion leg then would add its seconds (the wind full stack
-        counted 54 swarm-s against the in-process 49: 5 s of linger on one repelled swarm)."""
-        return {"dfc_buffer_s": float(getattr(self.planner, "buffer_s", 0.0)),
-                **repulsion_totals(self.planner)}
-
     def _resource_totals(self) -> dict:
-        """MissionResult's issue-14 totals as the telemetry told them (runner._resource_totals)."""
+        """MissionResult's issue-14 totals as the telemetry told them."""
         if not self.resources_on:
             return {}
         obs = self._resources()
-        lost = (self.docked == 3) | (self.docked == 4)
-        vehicles = [{"vehicle": i, "refills": int(self.refills[i]), "swaps": int(self.swaps[i]),
-                     "failsafes": int(self.failsafes[i]), "docked": int(self.docked[i]),
-                     "lost_to_failsafe": bool(lost[i]),
-                     "water_kg": None if obs["water_kg"] is None else float(obs["water_kg"][i]),
-                     "battery_frac": None if obs["battery_frac"] is None else float(obs["battery_frac"][i])}
-                    for i in range(self.n)]
-        return {"refills": int(self.refills.sum()), "swaps": int(self.swaps.sum()),
-                "lost_to_failsafe": int(lost.sum()), "vehicles": vehicles}
+        return resource_totals(self.refills, self.swaps, self.failsafes, self.docked,
+                               obs["water_kg"], obs["battery_frac"])
 
     def _link_report(self, end_reason: str, t_start: float, wall0: float, wall_mission: float) -> dict:
         cfg = self.cfg

@@ -1,27 +1,19 @@
-"""The end of every mission, whatever ended it: every sprayer off, confirmed, then Hold.
+"""The end of every mission, whatever ended it (docs/mission_layer.md, "The end of every
+mission"): to each vehicle that still answers (when the set-up fails or is interrupted, to every
+vehicle that has answered), in this order:
 
-Why: the planner switches each sprayer with an actuator command and leaves it as it last said,
-so a mission stopped while quenching (Ctrl-C, SIGTERM, a link or planner error, a bug) left the
-pumps running under loitering vehicles: the fire went on shrinking 2318 -> 579 m^2 and went out
-12 s after the interrupt (issue 19).  With a real pump that is a hazard.  So the last thing the
-mission layer does to each vehicle that still answers is, in this order (also when the set-up
-fails or is interrupted, to every vehicle that has answered):
+1. hold where it is: the setpoint stream (PX4 stays in OFFBOARD until step 3) is frozen at each
+   vehicle's latest position with zero velocity;
+2. sprayer off: COMMAND_LONG MAV_CMD_DO_SET_ACTUATOR (187), p1 = 0 (actuator 1, the sprayer),
+   p2-p6 NaN (unchanged), p7 = 0 (set 0): the command both flavours and the sensing companion
+   obey, the one the mission layer switches it on with.  Retried as every command (3 x 0.5 s)
+   until its COMMAND_ACK; **confirmed** = ACK ACCEPTED (no telemetry reports the sprayer's
+   state).  A vehicle that does not confirm is named in the log and the result;
+3. Hold: DO_SET_MODE into the flavour's hold mode (``MavlinkMission._hold_all``).
 
-1. hold where it is: the setpoint stream (still running: PX4 stays in OFFBOARD until step 3) is
-   frozen at each vehicle's latest position with zero velocity;
-2. sprayer off: COMMAND_LONG MAV_CMD_DO_SET_ACTUATOR (187), param1 = 0 (actuator 1, the
-   sprayer), params 2-6 NaN (unchanged), param7 = 0 (actuator set 0).  It is the command both
-   flavours obey today (docs/sitl.md: the shared command table of the PX4 and ArduCopter
-   flavours; the sensing companion takes it on its way too, docs/hil.md), the one the mission
-   layer switches the sprayer on with.  Retried as every command (3 x 0.5 s, MAVSDK's rule) until
-   its COMMAND_ACK; **confirmed** = ACK ACCEPTED.  No telemetry reports the sprayer's state (an
-   unlimited tank's level never changes), so the ACK is the confirmation.  A vehicle that does
-   not confirm is named in the log and the result (``safe_stop.unconfirmed``);
-3. Hold: DO_SET_MODE into the flavour's hold mode (PX4 AUTO.LOITER, ArduCopter LOITER), as
-   before (``MavlinkMission._hold_all``).
-
-The result's ``link.safe_stop`` says what happened: why the mission ended, the ACK result per
-vehicle, which were confirmed, and the wall time it took.
+Why: a mission stopped mid-quench left the pumps running under loitering vehicles (issue 19).
+The result's ``link.safe_stop`` says why the mission ended, the ACK result per vehicle, which
+were confirmed, and the wall time it took.
 """
 from __future__ import annotations
 
@@ -32,12 +24,12 @@ import time
 
 import numpy as np
 
-__all__ = ["safe_stop", "on_stop_signal", "shielded", "signals_stop_safely",
-           "MAV_CMD_DO_SET_ACTUATOR", "MAV_RESULT_ACCEPTED"]
+from mission.link.mavlink.config import (
+    ANY_RESULT, MAV_CMD_DO_SET_ACTUATOR, MAV_RESULT_ACCEPTED, log,
+)
 
-MAV_CMD_DO_SET_ACTUATOR = 187
-MAV_RESULT_ACCEPTED = 0
-_ANY_RESULT = tuple(range(256))
+__all__ = ["safe_stop", "on_stop_signal", "shielded", "signals_stop_safely"]
+
 NAN = math.nan
 SPRAYER_OFF = (0.0, NAN, NAN, NAN, NAN, NAN, 0.0)     # actuator 1 of set 0 to 0, the rest unchanged
 
@@ -85,17 +77,11 @@ def signals_stop_safely():
         restore()
 
 
-def _log(cfg, text: str) -> None:
-    if cfg.verbose:
-        print(f"swarmfire mission: {text}", file=sys.stderr, flush=True)
-
-
 def _freeze(m) -> None:
     """Step 1: the stream holds each vehicle where it is (zero velocity)."""
     if m._stream is None:
         return
-    p_ref, _ = m._stream
-    hold = np.array(p_ref, dtype=float, copy=True)
+    hold = np.array(m._stream[0], dtype=float, copy=True)
     for link in m.fleet:
         if link.ned is not None:
             hold[link.instance] = (link.ned[1], link.ned[0])    # scenario x = east, y = north
@@ -108,35 +94,29 @@ def sprayers_off(m, links) -> dict[int, int | None]:
     vehicle (None: no ACK)."""
     m.spray[:] = False
     m._spray_pending.clear()
-    if not links:
-        return {}
     try:
         m._commands(links, MAV_CMD_DO_SET_ACTUATOR, *SPRAYER_OFF, what="sprayer off",
-                    ok=_ANY_RESULT)
+                    ok=ANY_RESULT)
     except RuntimeError:                     # mission.LinkError: no ACK from some, reported below
         pass
     return {l.instance: l.acks.get(MAV_CMD_DO_SET_ACTUATOR) for l in links}
 
 
 def safe_stop(m, why: str) -> dict:
-    """Steps 1-3 on every vehicle of mission ``m`` still answering; the report."""
+    """Steps 1-3 on every vehicle of mission ``m`` still answering, shielded; the report."""
     with shielded():
-        return _stop(m, why)
-
-
-def _stop(m, why: str) -> dict:
-    wall0 = time.monotonic()
-    links = [l for l in m._alive() if l.last_heartbeat_wall is not None]   # ever answered
-    _freeze(m)
-    acks = sprayers_off(m, links)
-    confirmed = sorted(k for k, r in acks.items() if r == MAV_RESULT_ACCEPTED)
-    unconfirmed = {k: r for k, r in sorted(acks.items()) if r != MAV_RESULT_ACCEPTED}
-    if unconfirmed:
-        _log(m.cfg, f"WARNING: sprayer off NOT confirmed on vehicle(s) {unconfirmed} "
-                    "(vehicle: MAV_RESULT, None = no ACK): check those pumps")
-    elif links:
-        _log(m.cfg, f"sprayers off, confirmed by every vehicle ({len(confirmed)})")
-    m._hold_all()
-    return {"why": why, "sprayer_off_ack": {str(k): r for k, r in sorted(acks.items())},
-            "confirmed": confirmed, "unconfirmed": {str(k): r for k, r in unconfirmed.items()},
-            "wall_s": round(time.monotonic() - wall0, 3)}
+        wall0 = time.monotonic()
+        links = [l for l in m._alive() if l.last_heartbeat_wall is not None]   # ever answered
+        _freeze(m)
+        acks = sprayers_off(m, links)
+        confirmed = sorted(k for k, r in acks.items() if r == MAV_RESULT_ACCEPTED)
+        unconfirmed = {k: r for k, r in sorted(acks.items()) if r != MAV_RESULT_ACCEPTED}
+        if unconfirmed:
+            log(m.cfg, f"WARNING: sprayer off NOT confirmed on vehicle(s) {unconfirmed} "
+                       "(vehicle: MAV_RESULT, None = no ACK): check those pumps")
+        elif links:
+            log(m.cfg, f"sprayers off, confirmed by every vehicle ({len(confirmed)})")
+        m._hold_all()
+        return {"why": why, "sprayer_off_ack": {str(k): r for k, r in sorted(acks.items())},
+                "confirmed": confirmed, "unconfirmed": {str(k): r for k, r in unconfirmed.items()},
+                "wall_s": round(time.monotonic() - wall0, 3)}
