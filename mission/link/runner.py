@@ -227,28 +227,22 @@ class _Timeline:
     """Samples for the figures: fire areas, swarm phases, fire counts, vehicle positions."""
 
     def __init__(self, n_f: int):
-        self.data: dict[str, list] = {k: [] for k in (
-            "t", "fire_area_m2", "fire_a_m", "fire_b_m", "searching", "mitigating",
-            "fires_detected", "fires_under_mitigation", "fires_remaining", "positions", "roles")}
+        self.data: dict[str, list] = {}
 
     def add(self, obs, world, planner, detect) -> None:
-        d = self.data
+        f, seen = world.fires, ~np.isnan(detect)
         s, q = phase_counts_of(planner)          # (None, None) for a planner without the hook
-        burning = world.fires.burning
-        d["t"].append(float(obs.t))
-        d["fire_area_m2"].append(world.fires.area.tolist())
-        d["fire_a_m"].append(world.fires.a.tolist())
-        d["fire_b_m"].append(world.fires.b.tolist())
-        if world.fires.moving:      # the wind-driven fire moves and turns (docs/wind.md)
-            d.setdefault("fire_centre_m", []).append(world.fires.centres.tolist())
-            d.setdefault("fire_theta_rad", []).append(world.fires.theta.tolist())
-        d["roles"].append([int(r) for r in roles_of(planner, obs.n)])
-        d["searching"].append(s)
-        d["mitigating"].append(q)
-        d["fires_detected"].append(int(np.sum(~np.isnan(detect))))
-        d["fires_under_mitigation"].append(int(np.sum(burning & ~np.isnan(detect))))
-        d["fires_remaining"].append(int(np.sum(burning)))
-        d["positions"].append(np.round(obs.p, 1).tolist())
+        sample = {"t": float(obs.t), "fire_area_m2": f.area.tolist(), "fire_a_m": f.a.tolist(),
+                  "fire_b_m": f.b.tolist(), "searching": s, "mitigating": q,
+                  "fires_detected": int(np.sum(seen)),
+                  "fires_under_mitigation": int(np.sum(f.burning & seen)),
+                  "fires_remaining": int(np.sum(f.burning)),
+                  "positions": np.round(obs.p, 1).tolist(),
+                  "roles": [int(r) for r in roles_of(planner, obs.n)]}
+        if f.moving:                # the wind-driven fire moves and turns (docs/wind.md)
+            sample.update(fire_centre_m=f.centres.tolist(), fire_theta_rad=f.theta.tolist())
+        for key, value in sample.items():
+            self.data.setdefault(key, []).append(value)
 
 
 def _result(setup: MissionSetup, world: World, detect: np.ndarray, timeline,
