@@ -35,7 +35,7 @@ _P, _ALIVE, _WATER, _FRAC, _DOCKED, _POS = (
     engine.OBS_FIELDS.index(k) for k in ("P", "alive", "water_kg", "battery_frac", "docked", "p"))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")    # inlined in the batch kernel: its speed
 def env_tick(W, k, rng, pol, o, wp, pp, p_ref, v_ff, spray, detect, w):
     """``FireEnv.step`` once its actions are read, in place on the world record ``W``, the
     observation arrays ``o`` (``OBS_FIELDS``) and ``detect``: the resource policy's errands over
