@@ -31,8 +31,8 @@ class PhaseAnnouncer:
     def __init__(self, dialect, n: int, gcs: tuple[str, int], signing=None):
         self.sock = udp_socket(("127.0.0.1", 0))
         self.gcs = gcs
-        self.mav = [dialect.MAVLink(self, srcSystem=sysid_of(k), srcComponent=MAV_COMP_ID_ONBOARD_COMPUTER)
-                    for k in range(n)]
+        self.mav = [dialect.MAVLink(self, srcSystem=sysid_of(k),
+                                    srcComponent=MAV_COMP_ID_ONBOARD_COMPUTER) for k in range(n)]
         if signing is not None:               # protocol.intake.Signing (link id: mission)
             for mav in self.mav:
                 signing.sign_outgoing(mav)

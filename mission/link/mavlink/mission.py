@@ -24,7 +24,6 @@ from mission.link.mavlink.config import (
     LinkConfig, LinkError, Progress, log,
 )
 from mission.link.mavlink.fleet import Fleet, VehicleLink
-from mission.link.mavlink.lockstep import Lockstep
 from mission.link.mavlink.observing import Observing
 from mission.link.mavlink.planning import PlannerWorker
 from mission.link.mavlink.result import Metrics, Reporting
@@ -39,15 +38,15 @@ __all__ = ["LinkConfig", "LinkError", "MavlinkMission", "fly", "TYPE_MASK_POS_VE
            "FIRE_OUT_PATTERN", "MODE_OFFBOARD", "MAV_CMD_DO_SET_MODE"]
 
 
-class MavlinkMission(StartUp, Lockstep, Commanding, Observing, Reporting):
+class MavlinkMission(StartUp, Commanding, Observing, Reporting):
     """One mission over MAVLink: the planner of ``setup`` flying the fleet of ``cfg``.
 
     Its parts, one concern each, are the classes it is made of (as ArduPilot writes its
     GCS_MAVLINK class across GCS_Common.cpp, GCS_Param.cpp, GCS_FTP.cpp): ``StartUp``,
-    ``Lockstep``, ``Commanding``, ``Observing`` and ``Reporting``; the state they share is made
-    here, with the loop primitives they all use (one poll: telemetry in, heartbeats, re-sends and
-    OFFBOARD resumes out, liveness in real time; bounded waits; commands retried until their
-    COMMAND_ACK, MAVSDK's 3 x 0.5 s), the planner loop and the end of every mission."""
+    ``Commanding`` (lockstep's tick too), ``Observing`` and ``Reporting``; the state they share is
+    made here, with the loop primitives they all use (one poll: telemetry in, heartbeats,
+    re-sends and OFFBOARD resumes out, liveness in real time; bounded waits; commands retried
+    until their COMMAND_ACK, MAVSDK's 3 x 0.5 s), the planner loop and the end of every mission."""
 
     def __init__(self, setup: MissionSetup, cfg: LinkConfig, dialect=None):
         self.setup = setup
@@ -226,7 +225,7 @@ class MavlinkMission(StartUp, Lockstep, Commanding, Observing, Reporting):
                 self.fleet.heartbeat(link)
         if self._resume:
             self._bring_back(now)
-        if not self.cfg.lockstep:         # lockstep: liveness in tick attempts (lockstep.py)
+        if not self.cfg.lockstep:         # lockstep: liveness in tick attempts (commanding.py)
             for link in self.fleet:
                 if not link.lost and link.last_heartbeat_wall is not None and \
                         now - link.last_heartbeat_wall > self.cfg.heartbeat_timeout_s:
