@@ -1,7 +1,10 @@
 """The planner's Commands to the vehicles: SET_POSITION_TARGET_LOCAL_NED (scenario east/north
 -> NED), DO_SET_ACTUATOR on a sprayer change (re-sent until ACKed), the setpoint stream re-sent
-between planner ticks in real time, OFFBOARD re-requested for a PX4 vehicle found in Hold, and
-the swarm phases announced to the ground station."""
+between planner ticks in real time, OFFBOARD re-requested for a PX4 vehicle found in Hold, the
+swarm phases announced to the ground station; and lockstep: LOCKSTEP_TICK(N), with the period's
+setpoints and un-ACKed sprayer commands in the same datagram, to every vehicle, LOCKSTEP_READY(N+1)
+awaited from every vehicle alive, repeated to the silent ones, liveness counted in unanswered
+attempts (docs/mission_layer.md, "Lockstep")."""
 from __future__ import annotations
 
 import math
@@ -9,15 +12,15 @@ import time
 
 from mission.link.mavlink.announce import PHASE_OF_ROLE
 from mission.link.mavlink.fleet import VehicleLink
-from mission.link.mavlink.ids import (
+from mission.link.mavlink.config import (
     MAV_CMD_DO_SET_ACTUATOR, MAV_CMD_DO_SET_MODE, MAV_FRAME_LOCAL_NED, MODE_HOLD,
-    TYPE_MASK_POS_VEL,
+    TYPE_MASK_POS_VEL, log,
 )
-from mission.link.mavlink.progress import log
 
 
 class Commanding:
-    """Part of ``MavlinkMission``: setpoints, sprayers, resumes and announcements."""
+    """Part of ``MavlinkMission``: setpoints, sprayers, resumes, announcements and the lockstep
+    tick with its liveness."""
 
     def _setpoint(self, link: VehicleLink, p_xy, v_xy) -> None:
         """SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED: x north = scenario y, y east = scenario x,
@@ -26,6 +29,12 @@ class Commanding:
             link.time_ms & 0xFFFFFFFF, link.sysid, 1, MAV_FRAME_LOCAL_NED, TYPE_MASK_POS_VEL,
             float(p_xy[1]), float(p_xy[0]), -self.alt_m, float(v_xy[1]), float(v_xy[0]), 0.0,
             0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _stream_setpoint(self, link: VehicleLink) -> None:
+        """The stream's latest setpoint to ``link`` (none before the stream starts)."""
+        if self._stream is not None:
+            p_ref, v_ff = self._stream
+            self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
 
     def _spray_command(self, link: VehicleLink) -> None:
         """DO_SET_ACTUATOR, actuator 1 of set 0: on (1) or off (0), as the planner last said."""
@@ -58,9 +67,8 @@ class Commanding:
         iv = self.cfg.setpoint_interval_s
         if not force and t_sim - self._last_sp[0] < iv and now - self._last_sp[1] < iv:
             return
-        p_ref, v_ff = self._stream
         for link in self._alive():
-            self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+            self._stream_setpoint(link)
         self._last_sp = (t_sim, now)
 
     def _send_commands(self, cmd) -> None:
@@ -78,7 +86,7 @@ class Commanding:
                     self._spray_pending[k] = -math.inf
                 continue
             with self.fleet.batch(link):
-                self._setpoint(link, cmd.p_ref[k], cmd.v_ff[k])
+                self._stream_setpoint(link)
                 if changed:
                     self._spray_command(link)
         self._last_sp = (self._sim_time(), time.monotonic())
@@ -100,9 +108,7 @@ class Commanding:
                 continue
             self._resume_sent[link.instance] = now
             self.resumed[link.instance] = self.resumed.get(link.instance, 0) + 1
-            if self._stream is not None:
-                p_ref, v_ff = self._stream
-                self._setpoint(link, p_ref[link.instance], v_ff[link.instance])
+            self._stream_setpoint(link)
             self.fleet.command(link, MAV_CMD_DO_SET_MODE, *link.conv.mission_mode_set)
             log(self.cfg, f"vehicle {link.instance} (sysid {link.sysid}) in "
                            f"{'Hold' if link.custom_mode == MODE_HOLD else link.custom_mode}: "
@@ -119,3 +125,62 @@ class Commanding:
             swarm = int(swarm_of[k]) if swarm_of is not None else k
             self.announcer.announce(k, phase, swarm, link.time_ms,
                                     int(round(self.t_start * 1000)))
+
+    def _send_tick(self, link: VehicleLink, n: int) -> None:
+        """One attempt at tick ``n`` for one vehicle: ``tick_copies`` datagrams, each carrying the
+        un-ACKed sprayer command, the setpoint and LOCKSTEP_TICK(n), in that order (one datagram
+        keeps them together: if the tick arrives, so did its commands)."""
+        for _ in range(self.cfg.tick_copies):
+            with self.fleet.batch(link):
+                if not link.lost:
+                    if link.instance in self._spray_pending:
+                        self._spray_command(link)
+                    self._stream_setpoint(link)
+                link.mav.lockstep_tick_send(link.sysid, 1, n)
+
+    def _lockstep_advance(self) -> None:
+        """LOCKSTEP_TICK(N) (with the period's commands) to every vehicle, then wait for
+        LOCKSTEP_READY(N+1) from every vehicle still alive, repeating the attempt to those that
+        have not answered every ``tick_resend_s``.  Liveness is counted in attempts: a vehicle
+        that answers nothing over ``lost_after_ticks`` attempts in a row is lost (unless nothing
+        comes from any vehicle: then the simulator, or this host, stalls)."""
+        n = self.tick
+        self._settle_spray()
+        with self.fleet.together():  # one burst: the simulator wakes once for all vehicles
+            for link in self.fleet:  # lost ones too: harmless if dead, unblocks the sim if slow
+                self._send_tick(link, n)
+        iv = self.cfg.tick_resend_s
+        attempt = time.monotonic()
+        resend = attempt + iv
+        while any(l.ready_tick < n + 1 for l in self._alive()):
+            self._poll(0.005 if iv < 0.5 else 0.05)
+            now = time.monotonic()
+            if now > resend:                     # a lost datagram: repeat (idempotent)
+                missing = [l for l in self._alive() if l.ready_tick < n + 1]
+                self._count_silence(missing, attempt, now)
+                attempt, resend = now, now + iv
+                self._settle_spray()
+                for link in missing:
+                    if not link.lost:
+                        self.ticks_repeated += 1
+                        self._send_tick(link, n)
+        self.tick = n + 1
+
+    def _count_silence(self, missing, since: float, now: float) -> None:
+        recent = max((l.last_rx_wall for l in self.fleet if l.last_rx_wall is not None),
+                     default=-math.inf)
+        stalled = now - recent > 1.5 + self.cfg.tick_resend_s     # the sim beats once a wall s
+        if stalled and now - recent < self.cfg.stall_timeout_s:
+            return
+        for link in missing:
+            if link.last_rx_wall is None or link.last_rx_wall < since:
+                link.silent_attempts += 1
+            if link.silent_attempts >= self._lost_after:
+                self._lose(link, f"no answer to {link.silent_attempts} tick attempts")
+
+    def _advance(self) -> None:
+        """Let sim time pass during set-up: one lockstep tick, or a short real-time poll."""
+        if self.cfg.lockstep:
+            self._lockstep_advance()
+        else:
+            self._poll(0.05)
