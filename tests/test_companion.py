@@ -153,7 +153,7 @@ def test_sim_without_fire_sensing_sends_no_dialect_sensing():
     base = free_udp_block(1)
     centre = [float(c) for c in scn.fire_centres[0]]
     with Sim(scn, 1, speedup=10, base_port=base, start_positions=np.array([centre]),
-             airborne=True, fire_sensing=False) as sim:
+             airborne=True, fire_sensing=False):
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.settimeout(0.2)
         out = []

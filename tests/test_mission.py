@@ -54,7 +54,7 @@ def test_quenching_uavs_on_front_extinguish_at_eq13_rate(paper):
     while f.burning[0] and w.t < 3600:
         s = np.sqrt(max(f.area[0], 1.0) / area0)
         tgt = np.stack([c[0] + a * s * np.cos(th), c[1] + b * s * np.sin(th)], 1)
-        obs = w.step(Commands(tgt, np.zeros((n, 2)), np.ones(n, bool)))
+        w.step(Commands(tgt, np.zeros((n, 2)), np.ones(n, bool)))
     expected = area0 / (n * prm.quench_rate_m2ps)
     assert f.out_time[0] == pytest.approx(expected, rel=0.03)
 

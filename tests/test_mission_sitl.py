@@ -61,6 +61,8 @@ def _stop(proc):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(5)
+    if proc.stdout is not None:         # the pipe _start_sim read the ready line from
+        proc.stdout.close()
 
 
 def _fly_sitl(tmp_path, method, seed, *sim_extra, scenario=SMALL, **cfg):

@@ -3,6 +3,7 @@ teardown without leaks (docs/testing.md).  Lockstep unless a test says otherwise
 asserted here is the same on every run."""
 from __future__ import annotations
 
+import gc
 import math
 import os
 import subprocess
@@ -19,6 +20,9 @@ MAVLOGDUMP = str(Path(sys.executable).with_name("mavlogdump.py"))
 
 
 def _fds() -> int:
+    # an earlier test's unreachable socket or file, if any, is closed first: otherwise the
+    # garbage collector could close it between two counts and take one off the second
+    gc.collect()
     return len(os.listdir("/proc/self/fd"))
 
 
