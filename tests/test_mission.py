@@ -48,7 +48,7 @@ def test_quenching_uavs_on_front_extinguish_at_eq13_rate(paper):
     w = World(scn, prm, n)
     c, a, b = scn.fire_centres[0], scn.fire_a0[0], scn.fire_b0[0]
     th = np.arange(n) * 2 * np.pi / n
-    obs = w.reset(np.stack([c[0] + a * np.cos(th), c[1] + b * np.sin(th)], 1), np.random.default_rng(0))
+    w.reset(np.stack([c[0] + a * np.cos(th), c[1] + b * np.sin(th)], 1), np.random.default_rng(0))
     f = w.fires
     area0 = f.area[0]
     while f.burning[0] and w.t < 3600:

@@ -6,7 +6,7 @@ searching swarm's centre per 5 minutes and the share of member-ticks outside r_s
 
     .venv/bin/python docs/data/swarm_centre_speed.py
 """
-import sys, numpy as np
+import numpy as np
 from mission.link.runner import MissionSetup
 from mission.lab.ablation import first_reading_path
 from vehicle_sim.scenario import load_scenario
