@@ -209,7 +209,7 @@ def test_sectors_eq18_partition_the_front_in_the_cyclic_order(angles):
     F.quen[0, :n] = np.arange(n)
     F.nq[0] = n
     sectors.assign_sectors(0, F.quen, F.nq, V.theta, V.theta_r, V.sector, np.empty(n),
-                           np.empty(n, dtype=np.int64))
+                           np.empty((2, n), dtype=np.int64))
     assert sorted(V.sector.tolist()) == list(range(n))
     order = np.argsort(np.asarray(angles), kind="stable")
     assert V.sector[order].tolist() == list(range(n))
@@ -233,7 +233,7 @@ def test_dfc_converges_to_equal_spacing():
     for _ in range(200):
         dfc.formation(0, F.quen, F.nq, V.theta, profile(0, (F.centre, F.a, F.b, F.theta)),
                       F.remainder, F.buffer, tp, np.empty(n), np.empty(n),
-                      np.empty(n, dtype=np.int64), p_ref, v_ff, spray)
+                      np.empty((2, n), dtype=np.int64), p_ref, v_ff, spray)
     gaps = _gaps(np.sort(V.theta % TWO_PI), n)
     assert np.allclose(gaps, math.pi / 2, atol=1e-3) and spray.all()
 
@@ -246,17 +246,17 @@ def test_successor_gaps_hand_checked():
 
 def _gaps(th, n):
     gaps = np.empty(n)
-    dfc.successor_gaps(th, n, gaps, np.empty(n, dtype=np.int64))
+    dfc.successor_gaps(th, n, gaps, np.empty((2, n), dtype=np.int64))
     return gaps
 
 
 @settings(max_examples=300, deadline=None)
 @given(keys=st.lists(st.one_of(st.sampled_from([0.0, -0.0, 1.0, 2.5, math.nan, math.inf]),
-                               st.floats(-10.0, 10.0)), min_size=1, max_size=16))
+                               st.floats(-10.0, 10.0)), min_size=1, max_size=40))
 def test_stable_order_is_numpys_stable_argsort(keys):
     """The allocation-free sort the ticks use (sectors, DFC gaps) orders as NumPy's stable
     argsort: ties in index order, NaN last."""
     k = np.array(keys)
     order = np.full(len(k), -1, dtype=np.int64)
-    stable_order(k, len(k), order)
+    stable_order(k, len(k), order, np.full(len(k), -1, dtype=np.int64))
     assert order.tolist() == np.argsort(k, kind="stable").tolist()

@@ -9,8 +9,3 @@ put them together as one compiled tick each, on the records of ``common`` and ``
 what any planner is, ``registry`` finds one by name (entry points ``swarmfire.planners`` or
 ``module:Class``), ``builtin`` registers the paper's five (docs/planners.md).
 """
-from mission.planner.factory import METHODS, make_planner
-from mission.planner.protocol import Planner, PlannerError
-from mission.planner.registry import available, resolve
-
-__all__ = ["METHODS", "make_planner", "Planner", "PlannerError", "available", "resolve"]

@@ -1,20 +1,14 @@
 """The paper's baselines: every UAV searches on its own (no swarm), then mitigates with dynamic
-formation control (DFC).  See docs/baselines.md for the reconstruction of OMS-DFC.
+formation control (DFC, ``dfc.py``).  See docs/baselines.md for the reconstruction of OMS-DFC.
 
-Search walks (a new waypoint only when the current one is reached, headings U(0, 2 pi)):
-* Uniform, Normal, Levy: eq 17's form with the same search step length L_s for every walk and
-  l ~ U(0, 1), |N(0, 1)| or the truncated power law l^-mu of MSCIDC's exploration;
-* OMS (Harikumar et al., IEEE T-ASE 2019), three levels on the UAV's own sensing, chosen at each
-  waypoint.  ``baselines.oms_variant = "chemotaxis"`` (the first reading): on the temperature
-  detector, Levy flight while T < xi (no information), Brownian search (legs s_b l, any heading)
-  near a possible fire (T >= xi) and directionally driven Brownian search along the sensed
-  gradient (T >= xi and dT/dt > 0: heading within +-oms_cone of the current heading).
-  ``"imager"``: the same three levels on the sensor that gives "information about the possible
-  fire location" (the OMS abstract), the thermal imager's eq 8 reading P = max_j P_j: Levy while
-  P <= gamma0 (the imager sees nothing), Brownian while it sees a possible fire, directionally
-  driven Brownian when P has risen since the last waypoint (docs/baselines.md).
-
-Mitigation: DFC (``dfc.py``), with the two rules of OMS's DFC when ``baselines.dfc_rules = "oms"``.
+Search walks (a new waypoint only when the current one is reached, headings U(0, 2 pi)): Uniform,
+Normal, Levy: eq 17's form with the same step length L_s and l ~ U(0, 1), |N(0, 1)| or MSCIDC's
+truncated power law; OMS (Harikumar et al., IEEE T-ASE 2019): at each waypoint one of three levels
+on the UAV's own sensing, Levy flight without information, Brownian search (legs s_b l, any
+heading) near a possible fire, directionally driven Brownian search (heading within +-oms_cone of
+the current one) while the reading rises; on the temperature detector (T vs xi, dT/dt > 0;
+``baselines.oms_variant = "chemotaxis"``) or on the imager's eq 8 reading P = max_j P_j (P vs
+gamma0, P risen since the last waypoint; ``"imager"``).
 
 ``dfc_tick`` is one planner period (compiled), ``DFCPlanner`` the planner object around it.
 """
@@ -42,9 +36,8 @@ WALK_CODES = {"Uniform": 0, "Normal": 1, "Levy": 2, "OMS": 3}
 UNIFORM, NORMAL, LEVY, OMS = 0, 1, 2, 3
 
 
-# Every piece below takes the arrays it reads, not the records, and the tick reads the records'
-# fields once, as MSCIDC's (mscidc.py; docs/performance.md, session 8).  The resource policy's
-# hook keeps the records: it runs only with [resource_policy], inside its branch.
+# The pieces take the arrays they read (common's docstring); the resource policy's hook keeps the
+# records: it runs only with [resource_policy], inside its branch.
 
 # -- search --------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
@@ -109,20 +102,6 @@ def committed(j, fire_of, alive):
 
 
 @njit(cache=True, inline="always")
-def _front_reached_unseen(j, known, fire_of, alive, role, p, tp):
-    """Every quencher may have been away when the fire went out: an approacher within spray
-    range of the known front that sees nothing finds it out."""
-    prof = c.profile(j, known)
-    if not np.isfinite(prof[2]):
-        return False
-    for k in range(fire_of.shape[0]):
-        if fire_of[k] == j and alive[k] and role[k] == APPROACH and \
-                c.within_spray_of_front(p[k, 0], p[k, 1], prof, tp.spray_range_m):
-            return True
-    return False
-
-
-@njit(cache=True, inline="always")
 def _fire_out(j, out, nq, fire_of, alive, role, wp):
     out[j] = True
     nq[j] = 0
@@ -130,30 +109,7 @@ def _fire_out(j, out, nq, fire_of, alive, role, wp):
         if fire_of[k] == j and alive[k]:
             role[k] = SEARCH
             fire_of[k] = -1
-            wp[k, 0] = np.nan
-            wp[k, 1] = np.nan
-
-
-@njit(cache=True, inline="always")
-def _update_fires(out, nq, known, fire_of, alive, role, wp, p, P, shown, tp, policy_on):
-    """A fire's profile from the UAVs on it that see it; nobody on its front sees it: out."""
-    for j in range(out.shape[0]):
-        if out[j]:
-            continue
-        on = False
-        sees = False
-        for k in range(fire_of.shape[0]):
-            if fire_of[k] == j and alive[k]:
-                on = True
-                if P[k, j] > tp.gamma:
-                    sees = True
-        if not on:
-            continue
-        if sees:
-            c.fire_update(j, known, shown)
-        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, known, fire_of, alive, role,
-                                                                p, tp)):
-            _fire_out(j, out, nq, fire_of, alive, role, wp)
+            wp[k] = np.nan
 
 
 @njit(cache=True, inline="always")
@@ -181,16 +137,14 @@ def _mitigate(out, quen, nq, known, remainder, buffer, role, fire_of, alive, the
               p_ref, v_ff, spray):
     """Approachers fly to the front and join its formation; the formation flies DFC."""
     a = known[1]
-    th, gaps, order = W.real[0], W.real[1], W.index[0]
+    th, gaps, order = W.real[0], W.real[1], W.index[:2]
     for j in range(a.shape[0]):
         if out[j] or not np.isfinite(a[j]):
             continue
         prof = c.profile(j, known)
         for k in range(role.shape[0]):
             if role[k] == APPROACH and fire_of[k] == j and alive[k]:
-                at, tk = c.approach(k, j, p, P, prof, tp, p_ref)
-                if at:
-                    c.become_quencher(k, j, tk, role, theta, quen, nq)
+                c.approach(k, j, p, P, prof, tp, p_ref, role, theta, quen, nq)
         if nq[j] > 0:
             formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, gaps, order, p_ref,
                       v_ff, spray)
@@ -209,13 +163,7 @@ def _resource_events(pol, pp, obs, V, F, tp, back):
         room = j >= 0 and not F.out[j] and (
             not tp.dfc_rules or may_join(committed(j, fire_of, alive) - int(alive[k]),
                                          c.fire_area(F.a[j], F.b[j]), tp.dfc_footprint_m2))
-        if room:
-            role[k] = APPROACH
-        else:
-            role[k] = SEARCH
-            fire_of[k] = -1
-        wp[k, 0] = np.nan
-        wp[k, 1] = np.nan
+        c.back_on_duty(k, j if room else -1, role, fire_of, wp)
 
 
 # -- one tick --------------------------------------------------------------------------------------
@@ -233,9 +181,10 @@ def dfc_tick(V, F, obs, walk, rng, tp, pol, pp, p_ref, v_ff, spray):
     c.begin_tick(alive, obs.alive, p, p_ref, v_ff, spray)
     if pp.on:
         _resource_events(pol, pp, obs, V, F, tp, W.index[1])
-    for j in range(nq.shape[0]):
+    for j in range(nq.shape[0]):          # lost quenchers leave; a fire nobody on it sees is out
         c.drop_lost(j, quen, nq, alive)
-    _update_fires(out, nq, known, fire_of, alive, role, wp, p, P, shown, tp, pp.on)
+        if not out[j] and c.fire_news(j, nq, known, shown, fire_of, alive, role, p, P, tp, pp.on):
+            _fire_out(j, out, nq, fire_of, alive, role, wp)
     _detections(obs.t, out, F.detected_at, known, role, fire_of, alive, P, shown, tp)
     _search(walk, role, alive, wp, p_last, p, obs.v, obs.T, obs.dTdt, P, rng, tp, p_ref)
     _mitigate(out, quen, nq, known, F.remainder, F.buffer, role, fire_of, alive, theta, p, P, tp,
@@ -259,7 +208,6 @@ class DFCPlanner:
         self.walk = walk
         self.walk_code = WALK_CODES[walk]
         self.method = f"{walk}-DFC"
-        self.n = n
         self.rng = rng
         self.V = c.vehicles(n)
         self.F = c.fires(params.n_fires, n, 0)

@@ -1,37 +1,21 @@
 """What MSCIDC and the baselines share: the roles, the planner's records, its knowledge of the
 fires, the approach to a front and the commands of a tick.
 
-Every planner function is compiled (numba ``@njit``) and runs as plain Python under
-``NUMBA_DISABLE_JIT=1``.  Its state lives in named records of arrays mutated in place (brax's
-``init``/``step`` split: a constructor builds the record once, the tick steps it):
-
-    Vehicles  role, fire_of, wp (n, 2), theta, theta_r, mu, sector, alive, p_last, and the
-              tick's work arrays (``Work``)
-    Swarms    bounds (S + 1: swarm i is members bounds[i]..bounds[i+1]-1), of, fire, replan,
-              repel_phi, dest (S, 2), leader, repel_n (S, 3)
-    Fires     centre (n_f, 2), a, b, theta, detected_at, out, quen (n_f, n) + nq (the quenchers in
-              joining order), fsw (n_f, S) + nfs (the swarms on the fire in joining order),
-              remainder, buffer (DFC rule 2)
-    Seen      the seam's Observation as the tick reads it (``seen``)
-
-Both planners use the same record types, so a shared piece is compiled once.  Every piece
-takes the arrays it reads, not the records, and is ``@njit(inline="always")`` where it runs per
-swarm, fire or member every tick; the steps of Algorithm 1 and the waypoint draws of a replan
-(``search.swarm_waypoints`` and its kin) are ordinary ``_nrt=False`` calls instead, since numba
-copies an inlined function's IR into every call site (MSCIDC's tick then compiled in 35 s, its
-search step alone 20 s; as calls 22 s and 6 s, the paper path's rate the same: docs/performance.md,
-session 8, the coordinator); the ticks
-(``mscidc_tick``, ``dfc_tick``) are compiled ``_nrt=False``: they read the records' fields once
-and run the pieces, which allocate nothing (their work arrays are ``Vehicles.work``).
-Why: numba counts a reference (an atomic increment and decrement) for every array a variable
-copy holds, and an inlined call copies its arguments, so a record of 12 arrays handed to a piece
-per fire or per swarm cost 24 atomic operations each time (most of the planner's time,
-docs/performance.md, session 8); without reference counting (nothing in a tick allocates) the
-pieces cost what their arithmetic does.  Called from Python, a piece compiles on its own.
+Every planner function is compiled (numba ``@njit``; plain Python under ``NUMBA_DISABLE_JIT=1``).
+Its state lives in named records of arrays mutated in place (brax's ``init``/``step`` split: a
+constructor builds the record once, the tick steps it); both planners use the same record types,
+so a shared piece is compiled once.  Every piece takes the arrays it reads, not the records, and
+is ``@njit(inline="always")`` where it runs per swarm, fire or member; the steps of Algorithm 1
+and a replan's waypoint draws (``search.swarm_waypoints`` and its kin) are ordinary calls (an
+inlined function's IR is copied into every call site: compile time).  The ticks (``mscidc_tick``,
+``dfc_tick``) and those steps are compiled ``_nrt=False``, without reference counting: they
+allocate nothing (their work arrays are ``Vehicles.work``).  Why, measured: docs/performance.md,
+session 8.  Called from Python, a piece compiles on its own.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 from typing import NamedTuple
 
 import numpy as np
@@ -44,19 +28,20 @@ from vehicle_sim.seam import Commands, Observation  # noqa: E402
 from vehicle_sim.world._kernels import signed_distance, to_fire_frame  # noqa: E402
 
 __all__ = ["SEARCH", "APPROACH", "QUENCH", "TWO_PI", "Vehicles", "Fires", "Seen", "vehicles",
-           "fires", "seen", "commands", "Work", "stable_order", "heading_of", "fire_update", "fire_area",
-           "approach_target", "within_spray_of_front", "approach", "become_quencher", "begin_tick", "drop_lost",
-           "command_front", "profile", "to_waypoint", "reached"]
+           "fires", "seen", "commands", "Work", "stable_order", "heading_of", "fire_update",
+           "fire_area", "approach_target", "fire_news", "approach", "back_on_duty", "begin_tick",
+           "drop_lost", "command_front", "profile", "to_waypoint", "reached"]
 
 SEARCH, APPROACH, QUENCH = 0, 1, 2
 TWO_PI = 2.0 * math.pi
+_RUN = 16             # stable_order's insertion-sorted runs
 
 
 class Work(NamedTuple):
     """The tick's work arrays, allocated with the planner's records (``Vehicles.work``) so that a
     tick allocates nothing and runs without reference counts (``@njit(_nrt=False)``)."""
-    index: np.ndarray       # (3, n) int64: live members, members due, a sort's order
-    real: np.ndarray        # (6, n) float64: sort keys, then a swarm's waypoint draws (4 rows)
+    index: np.ndarray       # (4, n) int64: live members, members due, a sort's order, its buffer
+    real: np.ndarray        # (4, n) float64: sort keys, then a swarm's waypoint draws (3 rows)
 
 
 class Vehicles(NamedTuple):
@@ -88,29 +73,15 @@ class Fires(NamedTuple):
     buffer: np.ndarray      # DFC rule 2: formation-seconds lost to overlapped footprints
 
 
-class Seen(NamedTuple):
-    """The seam's Observation (vehicle_sim.seam) as the compiled tick takes it."""
-    t: float
-    p: np.ndarray
-    v: np.ndarray
-    T: np.ndarray
-    dTdt: np.ndarray
-    P: np.ndarray
-    fire_centre: np.ndarray
-    fire_a: np.ndarray
-    fire_b: np.ndarray
-    alive: np.ndarray
-    fire_theta: np.ndarray
-    water_kg: np.ndarray
-    battery_frac: np.ndarray
-    docked: np.ndarray
+# The seam's Observation (vehicle_sim.seam) as the compiled tick takes it (``seen``)
+Seen = NamedTuple("Seen", [(f.name, f.type) for f in fields(Observation)])
 
 
 def vehicles(n: int) -> Vehicles:
     return Vehicles(np.full(n, SEARCH, dtype=np.int64), np.full(n, -1, dtype=np.int64),
                     np.full((n, 2), np.nan), np.zeros(n), np.zeros(n), np.ones(n),
                     np.full(n, -1, dtype=np.int64), np.ones(n, dtype=np.bool_), np.zeros(n),
-                    Work(np.zeros((3, n), dtype=np.int64), np.zeros((6, n))))
+                    Work(np.zeros((4, n), dtype=np.int64), np.zeros((4, n))))
 
 
 def fires(n_f: int, n: int, n_s: int) -> Fires:
@@ -138,16 +109,38 @@ def seen(obs: Observation) -> Seen:
 
 
 @njit(cache=True, inline="always")
-def stable_order(keys, n, order):
+def stable_order(keys, n, order, buf):
     """``order[:n]`` = np.argsort(keys[:n], kind="stable") (NaN last, equal keys in index
-    order), by insertion: it allocates nothing, and a stable sort's order is unique."""
-    for m in range(n):
-        order[m] = m
-        q = m
-        while q > 0 and _before(keys[m], keys[order[q - 1]]):
-            order[q] = order[q - 1]
-            q -= 1
-        order[q] = m
+    order): insertion sorts of runs of ``_RUN``, then bottom-up merges through ``buf`` (n ints):
+    O(n log n), it allocates nothing, and a stable sort's order is unique."""
+    for lo in range(0, n, _RUN):
+        for m in range(lo, min(lo + _RUN, n)):
+            q = m
+            while q > lo and _before(keys[m], keys[order[q - 1]]):
+                order[q] = order[q - 1]
+                q -= 1
+            order[q] = m
+    src, dst = order, buf
+    in_buf = False
+    width = _RUN
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            a, b = lo, mid
+            for m in range(lo, hi):
+                if b < hi and (a >= mid or _before(keys[src[b]], keys[src[a]])):
+                    dst[m] = src[b]
+                    b += 1
+                else:
+                    dst[m] = src[a]
+                    a += 1
+        src, dst = dst, src
+        in_buf = not in_buf
+        width *= 2
+    if in_buf:
+        for m in range(n):
+            order[m] = buf[m]
 
 
 @njit(cache=True, inline="always")
@@ -207,32 +200,56 @@ def approach_target(px, py, cx, cy, a, b, theta_f):
 
 
 @njit(cache=True, inline="always")
-def within_spray_of_front(px, py, prof, spray_range_m):
-    """|d| of a vehicle at (px, py) to a known front (``prof``: its fire's ``profile``) within
-    spray range."""
-    cx, cy, a, b, theta_f = prof
-    _, _, d, _ = approach_target(px, py, cx, cy, a, b, theta_f)
-    return abs(d) <= spray_range_m
+def fire_news(j, nq, known, shown, fire_of, alive, role, p, P, tp, policy_on):
+    """What the live UAVs on fire j (``fire_of``; in MSCIDC always their swarm's fire) tell of
+    it: its reported profile (``fire_update``) when one of them sees it (P > gamma); when none
+    does, True (it is out) if it has quenchers or, with the resource policy, an approacher within
+    spray range of its known front (every quencher may have been away when it went out)."""
+    sees = False
+    for k in range(fire_of.shape[0]):
+        if fire_of[k] == j and alive[k] and P[k, j] > tp.gamma:
+            sees = True
+    if sees:
+        fire_update(j, known, shown)
+        return False
+    if nq[j] > 0:                           # its quenchers (live: drop_lost ran) see nothing
+        return True
+    if not policy_on or not np.isfinite(known[1][j]):
+        return False
+    cx, cy, a, b, theta_f = profile(j, known)
+    for k in range(fire_of.shape[0]):
+        if fire_of[k] == j and alive[k] and role[k] == APPROACH:
+            _, _, d, _ = approach_target(p[k, 0], p[k, 1], cx, cy, a, b, theta_f)
+            if abs(d) <= tp.spray_range_m:
+                return True
+    return False
 
 
 @njit(cache=True, inline="always")
-def approach(k, j, p, P, prof, tp, p_ref):
+def approach(k, j, p, P, prof, tp, p_ref, role, theta, quen, nq):
     """Vehicle k approaching fire j (``prof``: its ``profile``) flies to the nearest front point;
-    returns (arrived: within spray range and seeing the fire, the parametric angle there)."""
+    arrived there (within spray range and seeing the fire), it is a quencher at that parametric
+    angle, last in joining order.  Returns whether it arrived."""
     cx, cy, a, b, theta_f = prof
     tx, ty, d, tk = approach_target(p[k, 0], p[k, 1], cx, cy, a, b, theta_f)
     p_ref[k, 0] = tx
     p_ref[k, 1] = ty
-    return abs(d) <= tp.spray_range_m and P[k, j] > tp.gamma, tk
-
-
-@njit(cache=True, inline="always")
-def become_quencher(k, j, tk, role, theta, quen, nq):
-    """Vehicle k arrived on fire j's front at angle tk: a quencher, last in joining order."""
+    if not (abs(d) <= tp.spray_range_m and P[k, j] > tp.gamma):
+        return False
     role[k] = QUENCH
     theta[k] = tk
     quen[j, nq[j]] = k
     nq[j] += 1
+    return True
+
+
+@njit(cache=True, inline="always")
+def back_on_duty(k, j, role, fire_of, wp):
+    """UAV k, back from a resource errand, approaches fire j, or searches when j is -1; from a
+    new waypoint either way."""
+    role[k] = APPROACH if j >= 0 else SEARCH
+    fire_of[k] = j
+    wp[k] = np.nan
 
 
 @njit(cache=True, inline="always")

@@ -10,21 +10,19 @@ for K_d dt < 1).  Nothing stops two UAVs' spray footprints from overlapping whil
 or once the shrinking front is shorter than their summed swaths; the world then wastes that water
 (``vehicle_sim.world.spray_coverage``).
 
-With ``baselines.dfc_rules = "oms"`` the two rules the MSCIDC paper states for OMS's DFC (Sec. I)
-apply on top, each UAV quenching a footprint of area A_fp (``baselines.dfc_footprint_m2``):
+With ``baselines.dfc_rules = "oms"`` the two rules the MSCIDC paper states for OMS's DFC (Sec. I;
+quoted and read in docs/baselines.md) apply on top, each UAV quenching a footprint of area A_fp
+(``baselines.dfc_footprint_m2``):
 
-* rule 1, "the cumulative area quenched by all the UAVs should be less than the active fire
-  area to maintain a non-overlapping area": a UAV takes up a fire only while
-  (N + 1) A_fp <= A_f, N the UAVs already committed to it (the first UAV always may: a fire is
-  never left alone); a UAV refused keeps searching (``may_join``);
-* rule 2, "UAVs mitigate overlapped areas when the area shrinks below a value and the overlapped
-  area needs to be accounted as a buffer time in total mission time": once the fire has shrunk
-  below N A_fp the N footprints overlap by N A_fp - A_f, which is quenched again, so only
-  A_f / A_fp footprints' worth of water meets burning fuel (``effective_sprayers``) and the
-  formation loses the fraction 1 - A_f / (N A_fp) of every second to the overlap: its buffer time
-  (``buffer_fraction``).  The wasted share is realised through the seam by the sprayer command:
-  per tick the formation puts ``sprayers_on`` of its UAVs (in joining order) on burning fuel, a
-  running remainder carrying the fraction, so that on average exactly A_f / A_fp of them quench.
+* rule 1: a UAV takes up a fire only while (N + 1) A_fp <= A_f, N the UAVs already committed to
+  it (the first UAV always may: a fire is never left alone); a UAV refused keeps searching
+  (``may_join``);
+* rule 2: once the fire has shrunk below N A_fp the N footprints overlap by N A_fp - A_f, which
+  is quenched again, so only A_f / A_fp footprints' worth of water meets burning fuel
+  (``effective_sprayers``) and the formation loses the fraction 1 - A_f / (N A_fp) of every
+  second to the overlap: its buffer time (``buffer_fraction``).  Through the seam, per tick the
+  formation puts ``sprayers_on`` of its UAVs (in joining order) on burning fuel, a running
+  remainder carrying the fraction, so that on average exactly A_f / A_fp of them quench.
 """
 from __future__ import annotations
 
@@ -45,15 +43,15 @@ __all__ = ["successor_gaps", "may_join", "effective_sprayers", "buffer_fraction"
 def successor_gaps(th, n, gaps, order):
     """Delta_i for th[:n] (angles in [0, 2 pi)) into ``gaps``: the angle from each UAV to the
     next one ahead (counter-clockwise), 2 pi for N = 1; equal angles in joining order (a stable
-    sort; ``order``: a work array of n ints)."""
+    sort; ``order``: a work array of (2, n) ints)."""
     if n == 1:
         gaps[0] = TWO_PI
-        return gaps
-    stable_order(th, n, order)
+        return
+    rank = order[0]
+    stable_order(th, n, rank, order[1])
     for m in range(n):
-        nxt = th[order[m + 1]] if m + 1 < n else th[order[0]] + TWO_PI
-        gaps[order[m]] = nxt - th[order[m]]
-    return gaps
+        nxt = th[rank[m + 1]] if m + 1 < n else th[rank[0]] + TWO_PI
+        gaps[rank[m]] = nxt - th[rank[m]]
 
 
 @njit(cache=True, inline="always")
@@ -94,7 +92,7 @@ def formation(j, quen, nq, theta, prof, remainder, buffer, tp, th, gaps, order, 
     """One DFC step of fire j's quenchers (Fires.quen, nq; their angles Vehicles.theta) along
     its front (``prof``: its ``common.profile``, eq 21's waypoints), with rule 2's sprayers
     when the rules are on (Fires.remainder, buffer); ``th``, ``gaps``, ``order``: work arrays
-    of n floats, floats and ints."""
+    of n floats, n floats and (2, n) ints."""
     n = nq[j]
     omega = nominal_angular_velocity(tp.quench_speed_mps, prof[2], prof[3])
     for m in range(n):

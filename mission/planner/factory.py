@@ -25,11 +25,10 @@ def make_planner(method: str, params: PlannerParams, swarm_sizes: list[int],
 
 def build_planner(spec: PlannerSpec, params: PlannerParams, swarm_sizes: list[int],
                   rng: np.random.Generator):
-    factory = spec.factory
     if spec.builtin:
-        return factory(params, list(swarm_sizes), rng)
+        return spec.factory(params, list(swarm_sizes), rng)
     try:
-        planner = factory(params, list(swarm_sizes), rng)
+        planner = spec.factory(params, list(swarm_sizes), rng)
     except Exception as exc:
         raise PlannerError(f"planner {spec.name!r}: {spec.target}(params, swarm_sizes, rng) "
                            f"raised {type(exc).__name__}: {exc}") from exc

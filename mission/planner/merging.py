@@ -21,8 +21,8 @@ from mission.planner.common import APPROACH, fire_area, heading_of, reached, to_
 from mission.planner.search import LEADER, max_information_member  # noqa: E402
 from mission.planner.swarm import live_members  # noqa: E402
 
-__all__ = ["merge_condition", "repelled", "fires_remaining", "may_merge", "join", "begin_repulsion", "leg_over",
-           "end_repulsion_legs", "largest_mergeable_fire", "global_recruitment"]
+__all__ = ["merge_condition", "fires_remaining", "may_merge", "join", "begin_repulsion",
+           "leg_over", "end_repulsion_legs", "largest_mergeable_fire", "global_recruitment"]
 
 
 @njit(cache=True, inline="always")
@@ -32,19 +32,9 @@ def merge_condition(area_m2, fires_remaining, n_swarms_on_fire, delta_a, delta_f
 
 
 @njit(cache=True, inline="always")
-def repelled(P, gamma0):
-    """The band in which a swarm is repelled by a fire another swarm mitigates: gamma0 < P."""
-    return gamma0 < P
-
-
-@njit(cache=True, inline="always")
 def fires_remaining(out):
     """F_r of eq 22: the fires not declared out (Fires.out)."""
-    n = 0
-    for j in range(out.shape[0]):
-        if not out[j]:
-            n += 1
-    return n
+    return out.shape[0] - np.sum(out)
 
 
 @njit(cache=True, inline="always")
@@ -130,10 +120,8 @@ def largest_mergeable_fire(a, b, nfs, out, f_r, tp):
 def global_recruitment(fire, bounds, repel_phi, alive, role, fire_of,      # Swarms, Vehicles
                        out, nfs, fsw, detected_at, known,                   # Fires
                        f_r, tp, live):
-    """Late in the mission (F_r < delta_f) every searching swarm with a live member joins the
-    largest fire under mitigation that eq 22 admits."""
-    if f_r >= tp.delta_f:
-        return
+    """Late in the mission (F_r < delta_f, the caller's test) every searching swarm with a live
+    member joins the largest fire under mitigation that eq 22 admits."""
     a, b = known[1], known[2]
     for i in range(fire.shape[0]):
         if fire[i] >= 0 or live_members(bounds, alive, i, live) == 0:

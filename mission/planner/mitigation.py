@@ -84,10 +84,6 @@ def front_waypoint(centre, a: float, b: float, theta, theta_dot,
     array; ``theta_dot`` broadcast to it), returning (p_r, p_r_dot) of shape theta.shape + (2,)."""
     th = np.asarray(theta, dtype=float)
     th_dot = np.broadcast_to(np.asarray(theta_dot, dtype=float), th.shape)
-    p = np.empty(th.shape + (2,))
-    v = np.empty(th.shape + (2,))
-    cx, cy = float(centre[0]), float(centre[1])
-    for i in np.ndindex(th.shape):
-        p[i + (0,)], p[i + (1,)], v[i + (0,)], v[i + (1,)] = front_point(
-            cx, cy, float(a), float(b), float(th[i]), float(th_dot[i]), float(fire_theta))
-    return p, v
+    px, py, vx, vy = np.vectorize(front_point, otypes=[float] * 4)(
+        float(centre[0]), float(centre[1]), float(a), float(b), th, th_dot, float(fire_theta))
+    return np.stack([px, py], axis=-1), np.stack([vx, vy], axis=-1)

@@ -22,12 +22,13 @@ from mission.planner import common as c  # noqa: E402
 from mission.planner import resources as res  # noqa: E402
 from mission.planner.common import APPROACH, SEARCH  # noqa: E402
 from mission.planner.merging import (begin_repulsion, end_repulsion_legs,  # noqa: E402
-                                     fires_remaining, global_recruitment, join, may_merge)
+                                     fires_remaining, global_recruitment, join, leg_over,
+                                     may_merge)
 from mission.planner.mitigation import (angular_step, nominal_angular_velocity,  # noqa: E402
                                         to_and_fro)
 from mission.planner.params import PlannerParams, tick_params  # noqa: E402
-from mission.planner.search import (LEADER, PER_MEMBER, free_member_waypoints,  # noqa: E402
-                                    member_waypoints, swarm_waypoints)
+from mission.planner.search import (LEADER, PER_MEMBER, member_waypoints,  # noqa: E402
+                                    swarm_waypoints)
 from mission.planner.sectors import assign_sectors, sector_bounds  # noqa: E402
 from mission.planner.swarm import live_members, swarm_centre, swarm_commands, swarms  # noqa: E402
 from vehicle_sim.seam import Commands, Observation  # noqa: E402
@@ -35,51 +36,10 @@ from vehicle_sim.seam import Commands, Observation  # noqa: E402
 __all__ = ["mscidc_tick", "MSCIDCPlanner"]
 
 
-# Every piece below takes the arrays it reads, not the records, and the tick reads the records'
-# fields once: with reference counting a record handed to a piece cost one atomic increment and
-# decrement per array in it at every call, per fire, swarm or member (docs/performance.md,
-# session 8); the tick is compiled without it (_nrt=False), and fewer values per call also type
-# and compile faster.  The resource policy's hooks keep the records: they run only with
-# [resource_policy], inside its branch.
+# The pieces take the arrays they read (common's docstring); the resource policy's hooks keep the
+# records: they run only with [resource_policy], inside its branch.
 
 # -- fires: knowledge, out -------------------------------------------------------------------------
-@njit(cache=True, _nrt=False)
-def _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector, keys, order):
-    """A lost vehicle leaves its sector: the front is re-divided among the quenchers left."""
-    for j in range(nq.shape[0]):
-        if c.drop_lost(j, quen, nq, alive):
-            assign_sectors(j, quen, nq, theta, theta_r, sector, keys, order)
-
-
-@njit(cache=True, inline="always")
-def _swarms_see(j, fsw, nfs, bounds, alive, P, gamma, live):
-    """Some live member of the swarms on fire j sees it (P > gamma)."""
-    sees = False
-    for s in range(nfs[j]):
-        nl = live_members(bounds, alive, fsw[j, s], live)
-        for m in range(nl):
-            if P[live[m], j] > gamma:
-                sees = True
-    return sees
-
-
-@njit(cache=True, inline="always")
-def _front_reached_unseen(j, fsw, nfs, known, bounds, alive, role, p, tp, live):
-    """Every quencher may have been away when the fire went out: an approacher of its swarms
-    within spray range of the known front that sees nothing finds it out."""
-    prof = c.profile(j, known)
-    if not np.isfinite(prof[2]):
-        return False
-    for s in range(nfs[j]):
-        nl = live_members(bounds, alive, fsw[j, s], live)
-        for m in range(nl):
-            k = live[m]
-            if role[k] == APPROACH and c.within_spray_of_front(p[k, 0], p[k, 1], prof,
-                                                               tp.spray_range_m):
-                return True
-    return False
-
-
 @njit(cache=True, inline="always")
 def _fire_out(j, out, nfs, nq, fsw, fire, replan, bounds, role, fire_of):
     """Fire j is out: its swarms search again, from new waypoints."""
@@ -96,36 +56,23 @@ def _fire_out(j, out, nfs, nq, fsw, fire, replan, bounds, role, fire_of):
 
 
 @njit(cache=True, _nrt=False)
-def _update_fire_knowledge(out, nfs, nq, fsw, known,            # Fires
-                           fire, replan, bounds,                 # Swarms
-                           alive, role, fire_of,                 # Vehicles
-                           p, P, shown,                          # Seen
-                           tp, policy_on, live):
-    """Fire knowledge through the swarms on each fire; nobody on the front sees it: out."""
+def _update_fires(out, nfs, nq, fsw, quen, known,                          # Fires
+                  fire, replan, bounds,                                      # Swarms
+                  alive, role, fire_of, theta, theta_r, sector,              # Vehicles
+                  p, P, shown,                                               # Seen
+                  tp, policy_on, keys, order):
+    """A lost quencher leaves its sector (the front re-divided among those left, eq 18); fire
+    knowledge through the swarms on each fire; nobody on it sees it: out."""
     for j in range(out.shape[0]):
+        if c.drop_lost(j, quen, nq, alive):
+            assign_sectors(j, quen, nq, theta, theta_r, sector, keys, order)
         if out[j] or nfs[j] == 0:
             continue
-        if _swarms_see(j, fsw, nfs, bounds, alive, P, tp.gamma, live):
-            c.fire_update(j, known, shown)
-        elif nq[j] > 0 or (policy_on and _front_reached_unseen(j, fsw, nfs, known, bounds,
-                                                                alive, role, p, tp, live)):
+        if c.fire_news(j, nq, known, shown, fire_of, alive, role, p, P, tp, policy_on):
             _fire_out(j, out, nfs, nq, fsw, fire, replan, bounds, role, fire_of)
 
 
 # -- encounters: detection, merging, repulsion ------------------------------------------------------
-@njit(cache=True, inline="always")
-def _senses_a_fire(i, fire, bounds, alive, out, P, gamma0):
-    """Swarm i searches and a live member senses a burning fire (P > gamma0)."""
-    if fire[i] >= 0:
-        return False
-    for k in range(bounds[i], bounds[i + 1]):
-        if alive[k]:
-            for j in range(out.shape[0]):
-                if not out[j] and P[k, j] > gamma0:
-                    return True
-    return False
-
-
 @njit(cache=True, inline="always")
 def _encounter(live, nl, repelling, out, nfs, a, b, P, f_r, tp):
     """A searching swarm (live members ``live[:nl]``, on a repulsion leg if ``repelling``) meets
@@ -156,11 +103,12 @@ def _encounters(t, fire, bounds, replan, repel_phi, repel_n,                 # S
                 alive, role, fire_of,                                         # Vehicles
                 v, dTdt, P, shown,                                            # Seen
                 f_r, rng, tp, live):
-    """Each searching swarm that senses a burning fire meets it (``_encounter``), in swarm
-    order (an encounter changes only the swarm's own phase, so each swarm's sensing is the same
-    whether it is read before or during the loop)."""
+    """Each searching swarm meets the burning fires it senses (``_encounter``; gamma0 < gamma:
+    a fire no member senses with P > gamma0 changes nothing), in swarm order (an encounter changes
+    only the swarm's own phase, so each swarm's sensing is the same whether it is read before or
+    during the loop)."""
     for i in range(fire.shape[0]):
-        if not _senses_a_fire(i, fire, bounds, alive, out, P, tp.gamma0):
+        if fire[i] >= 0:
             continue
         nl = live_members(bounds, alive, i, live)
         if nl == 0:
@@ -177,49 +125,20 @@ def _encounters(t, fire, bounds, replan, repel_phi, repel_n,                 # S
 
 # -- search (eqs 3-4, 14-17) -------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _replan_leader(i, live, nl, due, replan, repel_phi, dest, leader, alive, wp, p, v, T, dTdt,
-                   rng, tp, draws):
-    """"leader": the swarm replans (k*'s leg) when its leader reaches the destination (or is
-    lost); in between every member that reaches its own waypoint replans around it."""
-    tol = tp.waypoint_tolerance_m
-    lead = leader[i]
-    swarm_due = replan[i] or lead < 0
-    if not swarm_due:
-        swarm_due = not alive[lead] or c.reached(p, wp, lead, tol)
-    if swarm_due:
-        ks = swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws)
-        leader[i] = live[ks]
-        dest[i, 0] = wp[live[ks], 0]
-        dest[i, 1] = wp[live[ks], 1]
-        return
-    nd = 0
-    for m in range(nl):
-        if c.reached(p, wp, live[m], tol):
-            due[nd] = live[m]
-            nd += 1
-    if nd > 0:
-        free_member_waypoints(live, nl, due[:nd], repel_phi[i], dest[i, 0], dest[i, 1], p, v,
-                              T, dTdt, wp, rng, tp)
-
-
-@njit(cache=True, inline="always")
-def _replan_members(i, live, nl, due, replan, repel_phi, wp, p, v, T, dTdt, rng, tp):
-    """"per_member": every member replans on reaching its own waypoint (all of them after a
-    swarm-wide event)."""
-    swarm_due = replan[i]
+def _replan_members(i, live, nl, due, replan, repel_phi, cx, cy, wp, p, v, T, dTdt, rng, tp):
+    """Every member of swarm i that reaches its own waypoint replans (all of them after a
+    swarm-wide event), kept about (cx, cy), or in the projected boundary when cx is NaN."""
     nd = 0
     for m in range(nl):
         k = live[m]
-        if swarm_due:
-            wp[k, 0] = np.nan
-            wp[k, 1] = np.nan
-            due[nd] = k
-            nd += 1
-        elif c.reached(p, wp, k, tp.waypoint_tolerance_m):
+        if replan[i]:
+            wp[k] = np.nan
+        if c.reached(p, wp, k, tp.waypoint_tolerance_m):        # a NaN waypoint is reached
             due[nd] = k
             nd += 1
     if nd > 0:
-        member_waypoints(i, live, nl, due[:nd], repel_phi, replan, p, v, T, dTdt, wp, rng, tp)
+        member_waypoints(live, nl, due[:nd], repel_phi[i], cx, cy, p, v, T, dTdt, wp, rng, tp)
+    replan[i] = False
 
 
 @njit(cache=True, _nrt=False)
@@ -228,24 +147,27 @@ def _search(fire, bounds, replan, repel_phi, dest, leader, repel_n,          # S
             p, v, T, dTdt,                                                    # Seen
             rng, tp, live, due, draws, p_ref):
     """Every searching swarm with a live member replans where a waypoint is reached (or missing),
-    then flies eq 4; a tick on a repulsion leg is counted."""
+    then flies eq 4; a tick on a repulsion leg is counted.  "per_member": each member on its own;
+    "swarm": everyone when the swarm's leg is over (a member arrived); "leader": the swarm's leg
+    (k*'s) when its leader reaches the destination (or is lost), in between every member that
+    reaches its own waypoint about the destination."""
     for i in range(fire.shape[0]):
         if fire[i] >= 0:
             continue
         nl = live_members(bounds, alive, i, live)
         if nl == 0:
             continue
-        need = replan[i]
-        for m in range(nl):
-            if c.reached(p, wp, live[m], tp.waypoint_tolerance_m):
-                need = True
-        if tp.member_waypoints == LEADER:
-            _replan_leader(i, live, nl, due, replan, repel_phi, dest, leader, alive, wp, p, v,
-                           T, dTdt, rng, tp, draws)
-        elif tp.member_waypoints == PER_MEMBER:
-            _replan_members(i, live, nl, due, replan, repel_phi, wp, p, v, T, dTdt, rng, tp)
-        elif need:                                    # "swarm": everyone when anyone arrives
-            swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws)
+        if tp.member_waypoints == PER_MEMBER:
+            _replan_members(i, live, nl, due, replan, repel_phi, np.nan, np.nan, wp, p, v, T,
+                            dTdt, rng, tp)
+        elif replan[i] or leg_over(leader[i], live, nl, p, wp, alive, tp)[0]:
+            ks = swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws)
+            leader[i] = live[ks]                            # "leader": k*, whose waypoint is
+            dest[i, 0] = wp[live[ks], 0]                    # the swarm's destination
+            dest[i, 1] = wp[live[ks], 1]
+        elif tp.member_waypoints == LEADER:
+            _replan_members(i, live, nl, due, replan, repel_phi, dest[i, 0], dest[i, 1], wp, p,
+                            v, T, dTdt, rng, tp)
         swarm_commands(bounds, i, alive, p, wp, tp.swarm_radius_m, p_ref)
         if not np.isnan(repel_phi[i]):
             repel_n[i, 2] += tp.dt
@@ -262,12 +184,10 @@ def _arrivals(j, fsw, nfs, quen, nq, prof, bounds, alive, role, theta, theta_r, 
         nl = live_members(bounds, alive, fsw[j, s], live)
         for m in range(nl):
             k = live[m]
-            if role[k] == APPROACH:
-                at, tk = c.approach(k, j, p, P, prof, tp, p_ref)
-                if at:
-                    c.become_quencher(k, j, tk, role, theta, quen, nq)
-                    mu[k] = 1.0
-                    arrived = True
+            if role[k] == APPROACH and c.approach(k, j, p, P, prof, tp, p_ref, role, theta,
+                                                  quen, nq):
+                mu[k] = 1.0
+                arrived = True
     if arrived:
         assign_sectors(j, quen, nq, theta, theta_r, sector, keys, order)
 
@@ -311,14 +231,7 @@ def _resource_events(pol, pp, S, V, F, obs, back):
     for m in range(nb):
         k = back[m]
         j = S.fire[S.of[k]]
-        if j >= 0 and not F.out[j]:
-            role[k] = APPROACH
-            fire_of[k] = j
-        else:
-            role[k] = SEARCH
-            fire_of[k] = -1
-        wp[k, 0] = np.nan
-        wp[k, 1] = np.nan
+        c.back_on_duty(k, j if j >= 0 and not F.out[j] else -1, role, fire_of, wp)
 
 
 @njit(cache=True, inline="always")
@@ -378,25 +291,21 @@ def _call_in(pol, pp, S, V, F, obs, tp, live):
 def mscidc_tick(V, S, F, obs, rng, tp, pol, pp, p_ref, v_ff, spray):
     """One planner period of MSCIDC, Algorithm 1's steps in order, writing the commands into
     p_ref, v_ff, spray; ``pol``, ``pp``: the resource policy's state and parameters (``pp.on``
-    false without [resource_policy]).  Compiled without reference counting (``_nrt=False``: it
-    and every piece it inlines allocate nothing, ``V.work`` holds their work arrays), so reading
-    a record's field or handing an array to a piece costs no atomic operation; the records'
-    fields are still read here, once, and each piece takes the arrays it reads
-    (docs/performance.md, session 8)."""
+    false without [resource_policy]).  Compiled without reference counting (common's docstring):
+    the records' fields are read here, once, and each step takes the arrays it reads."""
     role, fire_of, wp, theta, theta_r, mu, sector, alive, _, W = V
     bounds, _, fire, replan, repel_phi, dest, leader, repel_n = S
     out, nfs, nq, fsw, quen, detected_at = F.out, F.nfs, F.nq, F.fsw, F.quen, F.detected_at
     p, v, T, dTdt, P = obs.p, obs.v, obs.T, obs.dTdt, obs.P
     known = (F.centre, F.a, F.b, F.theta)                   # the fires' profiles as known ...
     shown = (obs.fire_centre, obs.fire_a, obs.fire_b, obs.fire_theta)   # ... and as reported
-    live, due, order = W.index[0], W.index[1], W.index[2]
-    keys, draws = W.real[0], W.real[1:5]
+    live, due, order = W.index[0], W.index[1], W.index[2:]
+    keys, draws = W.real[0], W.real[1:]
     c.begin_tick(alive, obs.alive, p, p_ref, v_ff, spray)
     if pp.on:
         _resource_events(pol, pp, S, V, F, obs, live)
-    _drop_lost_vehicles(quen, nq, alive, theta, theta_r, sector, keys, order)
-    _update_fire_knowledge(out, nfs, nq, fsw, known, fire, replan, bounds, alive, role, fire_of,
-                           p, P, shown, tp, pp.on, live)
+    _update_fires(out, nfs, nq, fsw, quen, known, fire, replan, bounds, alive, role, fire_of,
+                  theta, theta_r, sector, p, P, shown, tp, pp.on, keys, order)
     end_repulsion_legs(repel_phi, fire, bounds, leader, repel_n, alive, p, wp, live, tp)
     f_r = fires_remaining(out)                                    # F_r of eq 22
     _encounters(obs.t, fire, bounds, replan, repel_phi, repel_n, out, nfs, fsw, detected_at,
@@ -425,10 +334,9 @@ class MSCIDCPlanner:
         self.prm = params
         self.tp = tick_params(params)
         self.rng = rng
-        self.swarm_sizes = list(swarm_sizes)
-        n = self.n = sum(swarm_sizes)
+        n = sum(swarm_sizes)
         self.V = c.vehicles(n)
-        self.S = swarms(self.swarm_sizes)
+        self.S = swarms(list(swarm_sizes))
         self.F = c.fires(params.n_fires, n, len(swarm_sizes))
         self.pp = res.policy_params(params.resources)
         self.pol = res.policy_state(n)

@@ -11,31 +11,21 @@ from vehicle_sim.scenario import Scenario, ScenarioError
 if TYPE_CHECKING:             # the annotation only: resources imports this module
     from mission.planner.resources import ResourcePolicyParams
 
-__all__ = ["PlannerParams", "TickParams", "tick_params", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS", "DFC_RULES", "OMS_VARIANTS",
-           "REPULSION"]
+__all__ = ["PlannerParams", "TickParams", "tick_params", "BROWNIAN_LEGS", "MEMBER_WAYPOINTS",
+           "DFC_RULES", "OMS_VARIANTS", "REPULSION"]
 
-# [search] brownian_leg: eq 17's l ~ N(0, 1) as a length, |N(0, 1)| ("abs", the second reading), or
-# signed ("signed", the first reading: a negative l walks backwards along the heading).  Used by
-# MSCIDC's exploitation and OMS's Brownian legs alike.
+# The named readings of the paper's text, each a tuple of choices (what each means, the default
+# and why: docs/parameters.md): [search] brownian_leg (eq 17's l as |N(0, 1)| or signed, MSCIDC's
+# and OMS's Brownian legs alike), [swarm] member_waypoints (each member on reaching its own, the
+# swarm when any member arrives, or the swarm's leg as k*'s waypoint with the members free around
+# it), [baselines] dfc_rules (DFC as a spacing law only, or OMS's two rules: planner/dfc.py) and
+# oms_variant (OMS's levels on the temperature detector or the imager), [merging] repulsion
+# (Algorithm 1's, or "off": the ablation of docs/claims.md).  A key read with ``_choice`` may be
+# absent: it then means the first entry.
 BROWNIAN_LEGS = ("abs", "signed")
-# [swarm] member_waypoints: "per_member" (Sec. II-B: "The swarm members are free to move
-# independently within the swarm boundary"; Sec. III-A: "only after reaching the current waypoint,
-# a new waypoint is generated": each member replans on reaching its own waypoint) or "swarm" (the
-# first reading: the whole swarm replans when any member arrives, waypoints clipped to k*'s) or
-# "leader" (both at once: the swarm's leg is k*'s waypoint, the swarm replans when the member that
-# was k* at the last swarm replan reaches it; every other member replans on reaching its own
-# waypoint, kept within 0.9 r_s of the swarm's destination: "The information structure is used by
-# the swarm to push the swarm center towards the desired direction").
 MEMBER_WAYPOINTS = ("per_member", "swarm", "leader")
-
-# baselines.dfc_rules: "none" (the first reading: DFC as a spacing law only) or "oms" (the two
-# rules the MSCIDC paper states for OMS's DFC, see docs/baselines.md and planner/dfc.py)
 DFC_RULES = ("none", "oms")
-# baselines.oms_variant: "chemotaxis" (the first reading: levels on the temperature detector) or
-# "imager" (levels on the thermal imager's eq 8 reading, see docs/baselines.md)
 OMS_VARIANTS = ("chemotaxis", "imager")
-# merging.repulsion: "on" (Algorithm 1's global regulative repulsion; absent means "on") or "off"
-# (never repelled: the ablation of the claim that repulsion speeds detection, docs/claims.md)
 REPULSION = ("on", "off")
 
 
@@ -93,25 +83,19 @@ class PlannerParams:
     @classmethod
     def from_scenario(cls, scn: Scenario, physics: PhysicsParams | None = None) -> "PlannerParams":
         physics = physics or PhysicsParams.from_scenario(scn)
-        se = scn.section("search")
-        sw = scn.section("swarm")
-        mi = scn.section("mitigation")
-        me = scn.section("merging")
-        ba = scn.section("baselines")
-        gamma0 = me.float("gamma0", lo=0.0, hi=physics.gamma, lo_open=True, hi_open=True)
-        k_m = mi.float("k_m", hi=0.0, hi_open=True)
-        levy_mu = se.float("levy_mu", lo=1.0, hi=3.0, lo_open=True)
+        se, sw, mi, me, ba = (scn.section(name) for name in
+                              ("search", "swarm", "mitigation", "merging", "baselines"))
         return cls(
             width_m=scn.width_m,
             height_m=scn.height_m,
             n_fires=scn.n_fires,
             gamma=physics.gamma,
-            gamma0=gamma0,
+            gamma0=me.float("gamma0", lo=0.0, hi=physics.gamma, lo_open=True, hi_open=True),
             sigma_m=physics.sigma_m,
             xi_k=se.float("xi_k", lo=0.0, lo_open=True),
             k_phi=se.float("k_phi_rad", lo=0.0, hi=2 * math.pi + 1e-12, lo_open=True),
             k_e=se.float("k_e_per_k", hi=0.0, hi_open=True),
-            levy_mu=levy_mu,
+            levy_mu=se.float("levy_mu", lo=1.0, hi=3.0, lo_open=True),
             levy_max_leg=se.float("levy_max_leg", lo=1.0, lo_open=True),
             levy_step_m=se.float("levy_step_m", lo=0.0, lo_open=True),
             brownian_step_m=se.float("brownian_step_m", lo=0.0, lo_open=True),
@@ -119,7 +103,7 @@ class PlannerParams:
             brownian_leg=se.choice("brownian_leg", BROWNIAN_LEGS),
             swarm_radius_m=sw.float("radius_m", lo=0.0, lo_open=True),
             member_waypoints=sw.choice("member_waypoints", MEMBER_WAYPOINTS),
-            k_m=k_m,
+            k_m=mi.float("k_m", hi=0.0, hi_open=True),
             delta_theta=mi.float("delta_theta_rad", lo=0.0, hi=math.pi),
             quench_speed_mps=physics.quench_speed_mps,
             spray_range_m=physics.spray_range_m,
@@ -142,9 +126,8 @@ def _resource_policy(scn: Scenario, physics: PhysicsParams):
     """The scenario's resource policy parameters (None without ``[resource_policy]``)."""
     if "resource_policy" not in scn.data:
         return None
-    from mission.planner.resources import battery_model, policy_params_from_scenario
-    power_w, failsafe_frac = battery_model(scn)
-    return policy_params_from_scenario(scn, physics, power_w, failsafe_frac)
+    from mission.planner.resources import policy_params_from_scenario
+    return policy_params_from_scenario(scn, physics)
 
 
 # [swarm] member_waypoints as TickParams.member_waypoints (search.SWARM, PER_MEMBER, LEADER)

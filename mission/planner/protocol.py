@@ -1,28 +1,13 @@
 """What a planner is: the written protocol every link and every figure relies on.
 
 A planner is anything with the seam's ``step(Observation) -> Commands`` (``vehicle_sim.seam``),
-built by ``factory(params, swarm_sizes, rng)``.  Everything else is an optional hook, read with
-``getattr`` by the code named beside it; a planner without a hook gets the default written here,
-never a made-up value.
+built by ``factory(params, swarm_sizes, rng)``.  Everything else is an optional hook (``swarms``,
+``role``, ``swarm_of``, ``phase_counts()``, ``compiled_loop``), read with ``getattr`` by the code
+that needs it; a planner without a hook gets the default docs/planners.md's table gives, never a
+made-up value.
 
-=====================  =========================================  ================================
-hook                   meaning                                    read by (default if absent)
-=====================  =========================================  ================================
-``swarms`` (class)     True: fly the scenario's swarm split,       ``MissionSetup`` (False: one
-                       start as MSCIDC's swarms do                 group of n UAVs, placed as the
-                                                                   baselines are)
-``role``               (n,) int per UAV: 0 searching,              timelines (Fig 9, animate,
-                       1 approaching, 2 quenching                  export), GCS phase announce
-                                                                   (-1 "not reported")
-``swarm_of``           (n,) int: the UAV's swarm                   GCS phase announce (the split)
-``phase_counts()``     (swarms searching S_s, mitigating S_q)      timelines (Figs 10, animate,
-                                                                   export metrics) (None, None)
-``compiled_loop``      name of a compiled mission loop in          ``run_mission(engine=
-                       ``mission.link.engine`` (built-ins only)    "compiled")`` (per-tick loop)
-=====================  =========================================  ================================
-
-The generator ``rng`` is the mission's planner stream (``vehicle_sim.scenario.seeding``): a planner draws
-every random number from it and from nothing else, so a seed fixes the mission on every link.
+The generator ``rng`` is the mission's planner stream (``vehicle_sim.scenario.seeding``): a planner
+draws every random number from it and from nothing else, so a seed fixes the mission on every link.
 """
 from __future__ import annotations
 
@@ -30,10 +15,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from mission.planner.params import PlannerParams
 from vehicle_sim.seam import Commands, Observation
 
-__all__ = ["Planner", "PlannerFactory", "PlannerError", "CheckedPlanner", "command_problem",
+__all__ = ["Planner", "PlannerError", "CheckedPlanner", "command_problem",
            "roles_of", "phase_counts_of", "NO_ROLE"]
 
 NO_ROLE = -1       # a planner without a ``role`` hook: the UAV's role is not reported
@@ -44,13 +28,6 @@ class Planner(Protocol):
     """The one required method: the commands for the next planner period (``planner_dt_s``)."""
 
     def step(self, obs: Observation) -> Commands: ...
-
-
-class PlannerFactory(Protocol):
-    """A planner class (or any callable) built once per mission."""
-
-    def __call__(self, params: PlannerParams, swarm_sizes: list[int],
-                 rng: np.random.Generator) -> Planner: ...
 
 
 class PlannerError(RuntimeError):

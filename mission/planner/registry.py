@@ -83,13 +83,11 @@ def _load(method: str, target: str):
         obj = _import(module)
     except ImportError as exc:
         raise ValueError(f"method {method!r}: cannot import module {module!r} ({exc})") from exc
-    for part in attr.split("."):
-        try:
-            obj = getattr(obj, part)
-        except AttributeError:
-            raise ValueError(f"method {method!r}: module {module!r} has no attribute {attr!r}") \
-                from None
-    return obj
+    try:
+        return functools.reduce(getattr, attr.split("."), obj)
+    except AttributeError:
+        raise ValueError(f"method {method!r}: module {module!r} has no attribute {attr!r}") \
+            from None
 
 
 def _import(module: str):

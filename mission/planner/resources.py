@@ -2,42 +2,35 @@
 
 The paper's UAVs spray forever and never land; its conclusion names the next step: "The future
 work focuses on the allocation of firefighting tasks considering resource availability and
-target capacity."  This module decides, for every method alike (MSCIDC and the four DFC
-baselines), from what the seam reports of each UAV (``water_kg``, ``battery_frac``, ``docked``):
+target capacity."  From what the seam reports of each UAV (``water_kg``, ``battery_frac``,
+``docked``) this module decides, every planner period and for every method alike (MSCIDC and the
+four DFC baselines):
 
-* **who leaves, and when** (``policy_update``), checked every planner period:
-  - *battery* (first: an empty battery loses the vehicle, an empty tank only a sprayer): a UAV
-    leaves for a base when its charge would no longer bring it there above the autopilot's
-    failsafe threshold with the documented reserve,
-    ``f <= f_failsafe + E_go(d_base, m_water) / E_cap + f_reserve``, ``E_go = P(V0, m) d / V0``
-    the energy of the flight at cruise speed from the scenario's power model (``energy_to``);
-  - *water*: a UAV leaves for a source when its tank cannot feed one more planner period of
-    spraying, ``m_water < W_r dt`` (an empty tank "sprays nothing", the world's rule);
-* **where it goes**: the nearest base / source (straight line, the frame the planner flies in);
-  it holds on the site's centre (p_ref there, no feed-forward, sprayer off) so the world docks
-  it (docked 1 refill, 2 swap);
-* **when it is back**: once the world has docked it for that errand and freed it again
-  (``docked`` back to 0 after 1 or 2), or, on a water errand, its tank is full;
-* **a UAV the autopilot took** (``docked`` 3, the failsafe) or that is down (4, or not alive) is
-  away from the mission until the autopilot gives it back (docked 0 again).
+* who leaves, and when (``policy_update``): battery first (an empty battery loses the vehicle, an
+  empty tank only a sprayer), ``f <= f_failsafe + f_reserve + E_go(d_base, m_water) / E_cap``,
+  ``E_go = P(V0, m) d / V0`` at cruise speed from the world's power model (``energy_to``); water
+  when the tank cannot feed one more planner period of spray, ``m_water < W_r dt``;
+* where it goes: the nearest base / source (straight line); it holds on the site's centre,
+  sprayer off, so the world docks it (docked 1 refill, 2 swap);
+* when it is back: docked for its errand and freed again, or, for water, with a full tank; a UAV
+  the autopilot took (docked 3) or that is down is away until it is given back.
+
+The rules in full: docs/resources.md.
 
 While a UAV is away the planners treat it exactly as a vehicle that does not answer (their
-``alive`` masked by ``on_duty``): MSCIDC re-divides the front among the quenchers left (eq 18's
-equal-area sectors re-assigned, ``sectors.assign_sectors``), DFC's spacing law runs
-over the remaining members (2 pi / N with the new N).  What each method does when a UAV comes
-back (it rejoins its swarm or its fire) and whom it calls in while members are away is the
-planner's own rule (mscidc.py, baselines.py; docs/resources.md).  No method sees anything the
-others do not: the same seam fields, the same sites, the same thresholds.
+``alive`` masked by the policy): MSCIDC re-divides the front among the quenchers left (eq 18),
+DFC's spacing law runs over the remaining members (2 pi / N with the new N).  What a UAV back
+does and whom a method calls in is the planner's own rule (mscidc.py, baselines.py).  No method
+sees anything the others do not: the same seam fields, the same sites, the same thresholds.
 
-Compiled (numba), UAV by UAV in the order of the phases below, on two records (fields named as
-the rules): ``PolicyParams`` (what the policy knows: sites, capacities, the power model, its two
-constants) and ``PolicyState`` (errand, target (n, 2), docked_seen, left, leave_time).
-``ResourcePolicyParams`` is the same knowledge as read from the scenario.
+Compiled (numba), UAV by UAV, on two records: ``PolicyParams`` (sites, capacities, the power
+model, its two constants) and ``PolicyState``; ``ResourcePolicyParams`` is the same knowledge as
+read from the scenario.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -52,8 +45,7 @@ __all__ = ["ON_DUTY", "WATER", "BATTERY", "AUTOPILOT", "DOWN", "ERRANDS",
            "DOCK_FREE", "DOCK_REFILL", "DOCK_SWAP", "DOCK_FAILSAFE", "DOCK_DOWN",
            "ResourcePolicyParams", "PolicyParams", "PolicyState", "policy_params", "policy_state",
            "nearest_site", "energy_to", "battery_need", "policy_update", "policy_events",
-           "on_duty_only",
-           "policy_command", "policy_params_from_scenario", "battery_model"]
+           "policy_command", "policy_params_from_scenario"]
 
 # errands (PolicyState.errand)
 ON_DUTY, WATER, BATTERY, AUTOPILOT, DOWN = 0, 1, 2, 3, 4
@@ -98,7 +90,7 @@ class PolicyParams(NamedTuple):
     failsafe_frac: float
     reserve_frac: float
     call_in_frac: float
-    mass0: float                # the power model P(V, m): airframe mass, kg
+    mass0: float                # the power model P(V, m), _PowerModel's fields: airframe kg ...
     disc: float
     drag: float
     eta: float
@@ -116,18 +108,18 @@ class PolicyState(NamedTuple):
     leave_time: np.ndarray      # (n,) s
 
 
+# the record of no policy (``policy_params(None)``): nobody limited, nobody leaves
+_OFF = ResourcePolicyParams(1.0, 1.0, math.inf, 0.0, np.zeros((0, 2)), np.zeros((0, 2)), math.inf,
+                            0.0, 0.0, 0.0)
+
+
 def policy_params(rp) -> PolicyParams:
     """The record of a ``ResourcePolicyParams`` (None: the policy is off)."""
-    if rp is None:
-        none = np.zeros((0, 2))
-        return PolicyParams(False, 1.0, 1.0, math.inf, 0.0, none, none.copy(), math.inf, 0.0,
-                            0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0, False, False)
-    pw = rp.power_w
-    model = (1.0, 1.0, 0.0, 1.0, 0.0, 1.0) if pw is None else (
-        pw.airframe_mass_kg, pw.disc_area_m2, pw.drag_area_m2, pw.efficiency, pw.avionics_w,
-        pw.rho)
+    on = rp is not None
+    rp = rp if on else _OFF
+    model = (1.0, 1.0, 0.0, 1.0, 0.0, 1.0) if rp.power_w is None else astuple(rp.power_w)
     f = np.ascontiguousarray
-    return PolicyParams(True, float(rp.dt), float(rp.cruise_speed_mps),
+    return PolicyParams(on, float(rp.dt), float(rp.cruise_speed_mps),
                         float(rp.tank_capacity_kg), float(rp.spray_rate_kg_per_s),
                         f(rp.sources, dtype=float).reshape(-1, 2),
                         f(rp.bases, dtype=float).reshape(-1, 2), float(rp.battery_capacity_j),
@@ -144,7 +136,7 @@ def policy_state(n: int) -> PolicyState:
 
 @njit(cache=True, inline="always")
 def nearest_site(x, y, sites):
-    """resources.nearest_site for one position: (index, distance); the first of equal ones."""
+    """The nearest of ``sites`` to (x, y): (index, distance); the first of equal ones."""
     best = -1
     d_best = np.inf
     for s in range(sites.shape[0]):
@@ -157,14 +149,14 @@ def nearest_site(x, y, sites):
 
 @njit(cache=True, inline="always")
 def energy_to(distance_m, water_kg, pp):
-    """E_go = P(V0, m_airframe + m_water) d / V0 (resources.energy_to)."""
+    """E_go = P(V0, m_airframe + m_water) d / V0, the energy of a flight at cruise speed."""
     P = power_w(pp.V0, pp.mass0 + water_kg, pp.disc, pp.drag, pp.eta, pp.avionics, pp.rho)
     return P * distance_m / pp.V0
 
 
 @njit(cache=True, inline="always")
 def battery_need(distance_m, water_kg, pp):
-    """f_failsafe + f_reserve + E_go(d, m_water) / E_cap (ResourcePolicy._battery_need)."""
+    """The charge a flight of d m needs: f_failsafe + f_reserve + E_go(d, m_water) / E_cap."""
     return pp.failsafe_frac + pp.reserve_frac + energy_to(distance_m, water_kg, pp) / pp.cap_j
 
 
@@ -181,8 +173,7 @@ def _errands_in_progress(k, pol, pp, taken, water, docked):
     """Phases 1-2: the autopilot or the world has the UAV; an errand docked for, then free."""
     if taken:
         pol.errand[k] = AUTOPILOT if docked == DOCK_FAILSAFE else DOWN
-        pol.target[k, 0] = np.nan
-        pol.target[k, 1] = np.nan
+        pol.target[k] = np.nan
     e = pol.errand[k]
     if (e == WATER and docked == DOCK_REFILL) or (e == BATTERY and docked == DOCK_SWAP):
         pol.docked_seen[k] = True
@@ -191,8 +182,7 @@ def _errands_in_progress(k, pol, pp, taken, water, docked):
                      or (e == BATTERY and pol.docked_seen[k]))
     if done or (e == AUTOPILOT and free and not taken):
         pol.errand[k] = ON_DUTY
-        pol.target[k, 0] = np.nan
-        pol.target[k, 1] = np.nan
+        pol.target[k] = np.nan
         pol.docked_seen[k] = False
 
 
@@ -200,20 +190,21 @@ def _errands_in_progress(k, pol, pp, taken, water, docked):
 def _departures(k, pol, pp, px, py, taken, water, frac, docked):
     """Phases 3-5: battery first, then a tank that cannot feed one more period of spray, then a
     water errand that would leave too little charge to reach a base with the tank full."""
+    if taken:
+        return
     w = water if np.isfinite(water) else 0.0
     e = pol.errand[k]
     duty = (e == ON_DUTY or e == WATER) and (docked == DOCK_FREE or docked == DOCK_REFILL)
-    if pp.battery_limited and duty and not taken:
+    if pp.battery_limited and duty:
         site, dist = nearest_site(px, py, pp.bases)
         if frac <= battery_need(dist, w, pp):
             _send(k, pol, pp.bases, site, BATTERY)
-    free = docked == DOCK_FREE
-    if pp.water_limited and pol.errand[k] == ON_DUTY and free and not taken and \
-            water < pp.W_r * pp.dt:
+    if not pp.water_limited or docked != DOCK_FREE:
+        return
+    if pol.errand[k] == ON_DUTY and water < pp.W_r * pp.dt:
         site, _ = nearest_site(px, py, pp.sources)
         _send(k, pol, pp.sources, site, WATER)
-    if pp.water_limited and pp.battery_limited and pol.errand[k] == WATER and free and \
-            not taken:
+    if pp.battery_limited and pol.errand[k] == WATER:
         tx, ty = pol.target[k, 0], pol.target[k, 1]
         to_src = math.hypot(tx - px, ty - py)
         _, src_to_base = nearest_site(tx, ty, pp.bases)
@@ -225,8 +216,8 @@ def _departures(k, pol, pp, px, py, taken, water, frac, docked):
 
 @njit(cache=True)
 def policy_update(pol, pp, t, p, alive, water, frac, docked, back):
-    """ResourcePolicy.update: this period's departures and returns.  Writes the UAVs back from
-    an errand into ``back`` (ascending) and returns how many."""
+    """This period's departures and returns.  Writes the UAVs back from an errand into ``back``
+    (ascending) and returns how many."""
     nb = 0
     for k in range(p.shape[0]):
         before = pol.errand[k]
@@ -251,40 +242,34 @@ def policy_events(pol, pp, obs, alive, back):
     ``alive`` masked by the policy; returns how many UAVs are back (their indices in ``back``)."""
     nb = policy_update(pol, pp, obs.t, obs.p, obs.alive, obs.water_kg, obs.battery_frac,
                        obs.docked, back)
-    on_duty_only(pol, alive)
-    return nb
-
-
-@njit(cache=True, inline="always")
-def on_duty_only(pol, alive):
-    """The planners' ``alive`` masked by the policy: a UAV away does not answer."""
-    for k in range(alive.shape[0]):
+    for k in range(alive.shape[0]):                     # a UAV away does not answer
         alive[k] = alive[k] and pol.errand[k] == ON_DUTY
+    return nb
 
 
 @njit(cache=True)
 def policy_command(pol, p_ref, v_ff, spray):
-    """ResourcePolicy.command: a UAV on an errand flies to its site and holds, sprayer off."""
+    """A UAV on an errand flies to its site and holds, sprayer off."""
     for k in range(p_ref.shape[0]):
         e = pol.errand[k]
         if e == WATER or e == BATTERY:
             p_ref[k, 0] = pol.target[k, 0]
             p_ref[k, 1] = pol.target[k, 1]
-            v_ff[k, 0] = 0.0
-            v_ff[k, 1] = 0.0
+            v_ff[k] = 0.0
         if e != ON_DUTY:
             spray[k] = False
 
 
 # -- the policy read from a scenario ------------------------------------------------------------
-def policy_params_from_scenario(scn: Scenario, physics, power_w=None,
-                                failsafe_frac: float | None = None) -> ResourcePolicyParams | None:
+def policy_params_from_scenario(scn: Scenario, physics) -> ResourcePolicyParams | None:
     """The policy of ``scn``, or None without a ``[resource_policy]`` table (no policy: the
     planners ignore resources, the honest baseline of the contract).
 
     The sites and capacities are the world's (``scn.water``, ``scn.battery``, validated by the
-    scenario loader); ``power_w`` and ``failsafe_frac`` come from the world's battery model
-    (``battery_model``); ``physics`` is the scenario's ``PhysicsParams`` (V0, W_r, dt)."""
+    scenario loader), and so are the power model and the failsafe threshold: the first level
+    whose action takes the vehicle (``low_frac`` unless its action is "none", then
+    ``critical_frac``), since the policy must send a UAV home before the autopilot does;
+    ``physics`` is the scenario's ``PhysicsParams`` (V0, W_r, dt)."""
     if "resource_policy" not in scn.data:
         return None
     pol = scn.section("resource_policy")
@@ -297,13 +282,14 @@ def policy_params_from_scenario(scn: Scenario, physics, power_w=None,
     if water is not None:
         cap_kg = float(water.tank_capacity_kg)
         sources = np.array([[s.x_m, s.y_m] for s in water.sources], dtype=float).reshape(-1, 2)
-    cap_j, bases = math.inf, np.zeros((0, 2))
+    cap_j, bases, power, failsafe = math.inf, np.zeros((0, 2)), None, 0.0
     if battery is not None:
         cap_j = float(battery.capacity_j)
         bases = np.array([[b.x_m, b.y_m] for b in battery.bases], dtype=float).reshape(-1, 2)
-        if power_w is None or failsafe_frac is None:
-            raise ScenarioError(f"{scn.path}: [resource_policy]: a battery policy needs the "
-                                "world's power model and failsafe threshold")
+        power = _PowerModel(battery.airframe_mass_kg, battery.rotor_disc_area_m2,
+                            battery.drag_area_m2, battery.power_efficiency,
+                            battery.avionics_power_w, battery.air_density_kg_per_m3)
+        failsafe = battery.low_frac if battery.low_action != "none" else battery.critical_frac
     return ResourcePolicyParams(
         dt=physics.planner_dt_s,
         cruise_speed_mps=physics.cruise_speed_mps,
@@ -312,10 +298,10 @@ def policy_params_from_scenario(scn: Scenario, physics, power_w=None,
         sources=sources,
         bases=bases,
         battery_capacity_j=cap_j,
-        failsafe_frac=0.0 if failsafe_frac is None else float(failsafe_frac),
+        failsafe_frac=float(failsafe),
         battery_reserve_frac=pol.float("battery_reserve_frac", lo=0.0, hi=1.0),
         call_in_below_frac=pol.float("call_in_below_frac", lo=0.0, hi=1.0),
-        power_w=power_w,
+        power_w=power,
     )
 
 
@@ -335,17 +321,3 @@ class _PowerModel:
         from vehicle_sim.world.power import power_w
         return float(power_w(speed_mps, self.airframe_mass_kg + payload_kg, self.disc_area_m2,
                              self.drag_area_m2, self.efficiency, self.avionics_w, self.rho))
-
-
-def battery_model(scn: Scenario):
-    """(P(speed, payload) in W, failsafe state of charge) of the world's battery model, or
-    (None, None) without ``[battery]``.  The failsafe threshold is the first level whose
-    action takes the vehicle (``low_frac`` unless its action is "none", then
-    ``critical_frac``): the policy must send a UAV home before the autopilot does."""
-    spec = getattr(scn, "battery", None)
-    if spec is None:
-        return None, None
-    power = _PowerModel(spec.airframe_mass_kg, spec.rotor_disc_area_m2, spec.drag_area_m2,
-                        spec.power_efficiency, spec.avionics_power_w, spec.air_density_kg_per_m3)
-    frac = spec.low_frac if spec.low_action != "none" else spec.critical_frac
-    return power, frac

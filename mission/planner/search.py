@@ -11,8 +11,8 @@ Brownian one while it exploits (``walks``).  Waypoints are folded into the area
 (``swarm.reflect``) and kept together by local attraction (``swarm.attract``).
 
 Three ways a swarm's members get waypoints (``[swarm] member_waypoints``): the whole swarm at
-once (``swarm_waypoints``), each member on reaching its own (``member_waypoints``), or the swarm's
-leg as k*'s waypoint with the members free around it (``free_member_waypoints``).
+once (``swarm_waypoints``), each member on reaching its own, or the swarm's leg as k*'s waypoint
+with the members free around it (both ``member_waypoints``).
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ from mission.planner.walks import brownian_leg, levy_leg  # noqa: E402
 
 __all__ = ["max_information_member", "max_temperature", "cone_half_angle", "search_angle",
            "search_waypoint", "search_heading", "leg", "swarm_waypoints", "member_waypoints",
-           "free_member_waypoints", "SWARM", "PER_MEMBER", "LEADER"]
+           "SWARM", "PER_MEMBER", "LEADER"]
 
 # [swarm] member_waypoints, as TickParams.member_waypoints codes
 SWARM, PER_MEMBER, LEADER = 0, 1, 2
@@ -111,17 +111,15 @@ def leg(explore, rng, tp):
 def swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, draws):
     """Eqs 14-17 for the whole swarm i (every heading drawn, then every leg), kept within
     FILL r_s of k*'s waypoint; returns the index of k* in ``live``.  ``draws``: a work array
-    of 4 rows of n floats."""
+    of 3 rows of n floats."""
     ks, phi, phi0, explore = search_heading(live, nl, repel_phi[i], v, T, dTdt, rng, tp)
     kx, ky = p[live[ks], 0], p[live[ks], 1]
-    psi, legs, x, y = draws[0], draws[1], draws[2], draws[3]
+    psi, x, y = draws[0], draws[1], draws[2]
     for m in range(nl):
         psi[m] = search_angle(rng, phi, phi0)                          # eq 15
-    step = tp.levy_step_m if explore else tp.brownian_step_m
-    for m in range(nl):
-        legs[m] = leg(explore, rng, tp)[0]
     for m in range(nl):                                                # eq 17
-        x[m], y[m] = search_waypoint(kx, ky, step, legs[m], psi[m], tp.width_m, tp.height_m)
+        l, step = leg(explore, rng, tp)
+        x[m], y[m] = search_waypoint(kx, ky, step, l, psi[m], tp.width_m, tp.height_m)
     cx, cy = x[ks], y[ks]
     for m in range(nl):                                                # local attraction
         ax, ay = attract(x[m], y[m], cx, cy, FILL * tp.swarm_radius_m)
@@ -132,30 +130,19 @@ def swarm_waypoints(i, live, nl, repel_phi, replan, p, v, T, dTdt, wp, rng, tp, 
 
 
 @njit(cache=True, _nrt=False)
-def member_waypoints(i, live, nl, due, repel_phi, replan, p, v, T, dTdt, wp, rng, tp):
-    """Eq 17 for swarm i's members ``due``, each kept in the swarm's projected boundary."""
-    ks, phi, phi0, explore = search_heading(live, nl, repel_phi[i], v, T, dTdt, rng, tp)
-    kx, ky = p[live[ks], 0], p[live[ks], 1]
-    for k in due:
-        psi = search_angle(rng, phi, phi0)                             # eq 15
-        l, step = leg(explore, rng, tp)
-        x, y = search_waypoint(kx, ky, step, l, psi, tp.width_m, tp.height_m)
-        x, y = keep_in_projected_boundary(k, x, y, live, nl, wp, tp.swarm_radius_m)
-        wp[k, 0] = reflect(x, tp.width_m)
-        wp[k, 1] = reflect(y, tp.height_m)
-    replan[i] = False
-
-
-@njit(cache=True, _nrt=False)
-def free_member_waypoints(live, nl, due, phi_repel, cx, cy, p, v, T, dTdt, wp, rng, tp):
-    """Eqs 14-17 for the members ``due``, from the current k*, kept within FILL r_s of the
-    swarm's destination (cx, cy) (Swarms.dest)."""
+def member_waypoints(live, nl, due, phi_repel, cx, cy, p, v, T, dTdt, wp, rng, tp):
+    """Eqs 14-17 for the members ``due``, from the current k*, each kept within FILL r_s of the
+    swarm's destination (cx, cy) (Swarms.dest), or in the swarm's projected boundary when cx is
+    NaN."""
     ks, phi, phi0, explore = search_heading(live, nl, phi_repel, v, T, dTdt, rng, tp)
     kx, ky = p[live[ks], 0], p[live[ks], 1]
     for k in due:
         psi = search_angle(rng, phi, phi0)                             # eq 15
         l, step = leg(explore, rng, tp)
         x, y = search_waypoint(kx, ky, step, l, psi, tp.width_m, tp.height_m)
-        ax, ay = attract(x, y, cx, cy, FILL * tp.swarm_radius_m)
-        wp[k, 0] = reflect(ax, tp.width_m)
-        wp[k, 1] = reflect(ay, tp.height_m)
+        if np.isnan(cx):
+            x, y = keep_in_projected_boundary(k, x, y, live, nl, wp, tp.swarm_radius_m)
+        else:
+            x, y = attract(x, y, cx, cy, FILL * tp.swarm_radius_m)
+        wp[k, 0] = reflect(x, tp.width_m)
+        wp[k, 1] = reflect(y, tp.height_m)

@@ -21,12 +21,10 @@ from numba import njit
 
 from vehicle_sim.world import _jit_cache  # noqa: F401  (before any @njit: the cache key)
 
-from mission.planner.common import stable_order  # noqa: E402
+from mission.planner.common import TWO_PI, stable_order  # noqa: E402
 
 __all__ = ["polar_to_parametric", "parametric_to_polar", "sector_angles", "sector_area",
            "sector_bounds_parametric", "sector_bounds", "assign_sectors"]
-
-TWO_PI = 2.0 * np.pi
 
 
 def polar_to_parametric(G, a, b):
@@ -58,8 +56,7 @@ def sector_angles(a: float, b: float, n: int) -> np.ndarray:
     giving n sectors of equal area pi a b / n (eq 18 solved exactly)."""
     if n < 1:
         raise ValueError(f"sector_angles: need at least one sector, got n={n}")
-    t = TWO_PI * np.arange(n + 1) / n
-    G = parametric_to_polar(t, a, b)
+    G = parametric_to_polar(sector_bounds_parametric(n), a, b)
     G[-1] = TWO_PI
     return G
 
@@ -80,15 +77,14 @@ def assign_sectors(j, quen, nq, theta, theta_r, sector, keys, order):
     """Fire j's quenchers (Fires.quen, nq) take the equal-area sectors in the cyclic order of
     their angles (Vehicles.theta; a stable sort, the joining order among equal angles); each
     starts with its reference angle eq 19's theta_r clipped into its sector.  ``keys``,
-    ``order``: work arrays of n floats and ints."""
+    ``order``: work arrays of n floats and (2, n) ints (the order, the sort's buffer)."""
     n = nq[j]
-    if n == 0:
-        return
     for m in range(n):
         keys[m] = theta[quen[j, m]] % TWO_PI
-    stable_order(keys, n, order)
+    rank = order[0]
+    stable_order(keys, n, rank, order[1])
     for m in range(n):
-        k = quen[j, order[m]]
+        k = quen[j, rank[m]]
         sector[k] = m
         lo, hi = sector_bounds(m, n)
         th = theta[k] % TWO_PI

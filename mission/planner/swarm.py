@@ -28,8 +28,8 @@ class Swarms(NamedTuple):
     fire: np.ndarray        # (S,) the fire the swarm mitigates, -1 searching
     replan: np.ndarray      # (S,) needs a new waypoint set
     repel_phi: np.ndarray   # (S,) heading of the repulsion leg flown, NaN for none
-    dest: np.ndarray        # (S, 2) "leader": k*'s waypoint at the last swarm replan
-    leader: np.ndarray      # (S,) "leader": that member, whose arrival replans the swarm
+    dest: np.ndarray        # (S, 2) k*'s waypoint at the last swarm replan
+    leader: np.ndarray      # (S,) that member, whose arrival replans a "leader" swarm
     repel_n: np.ndarray     # (S, 3) repulsions begun, legs flown to their waypoint, seconds
 
 
