@@ -113,13 +113,11 @@ def stable_order(keys, n, order, buf):
     """``order[:n]`` = np.argsort(keys[:n], kind="stable") (NaN last, equal keys in index
     order): insertion sorts of runs of ``_RUN``, then bottom-up merges through ``buf`` (n ints):
     O(n log n), it allocates nothing, and a stable sort's order is unique."""
+    if n <= _RUN:                       # one run (a fire's few quenchers): as fast as it was
+        _insertion_sort(keys, 0, n, order)
+        return
     for lo in range(0, n, _RUN):
-        for m in range(lo, min(lo + _RUN, n)):
-            q = m
-            while q > lo and _before(keys[m], keys[order[q - 1]]):
-                order[q] = order[q - 1]
-                q -= 1
-            order[q] = m
+        _insertion_sort(keys, lo, min(lo + _RUN, n), order)
     src, dst = order, buf
     in_buf = False
     width = _RUN
@@ -141,6 +139,17 @@ def stable_order(keys, n, order, buf):
     if in_buf:
         for m in range(n):
             order[m] = buf[m]
+
+
+@njit(cache=True, inline="always")
+def _insertion_sort(keys, lo, hi, order):
+    """``order[lo:hi]`` = lo .. hi - 1 in ``stable_order``'s order of their keys."""
+    for m in range(lo, hi):
+        q = m
+        while q > lo and _before(keys[m], keys[order[q - 1]]):
+            order[q] = order[q - 1]
+            q -= 1
+        order[q] = m
 
 
 @njit(cache=True, inline="always")
