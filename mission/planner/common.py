@@ -111,11 +111,18 @@ def seen(obs: Observation) -> Seen:
 @njit(cache=True, inline="always")
 def stable_order(keys, n, order, buf):
     """``order[:n]`` = np.argsort(keys[:n], kind="stable") (NaN last, equal keys in index
-    order): insertion sorts of runs of ``_RUN``, then bottom-up merges through ``buf`` (n ints):
-    O(n log n), it allocates nothing, and a stable sort's order is unique."""
-    if n <= _RUN:                       # one run (a fire's few quenchers): as fast as it was
+    order), through ``buf`` (n ints): it allocates nothing, and a stable sort's order is unique.
+    Up to ``_RUN`` keys (a fire's few quenchers) an insertion sort, inlined; beyond, a call."""
+    if n <= _RUN:
         _insertion_sort(keys, 0, n, order)
-        return
+    else:
+        _merge_sort(keys, n, order, buf)
+
+
+@njit(cache=True, _nrt=False)
+def _merge_sort(keys, n, order, buf):
+    """``stable_order`` in O(n log n): insertion sorts of runs of ``_RUN``, then bottom-up merges
+    through ``buf``."""
     for lo in range(0, n, _RUN):
         _insertion_sort(keys, lo, min(lo + _RUN, n), order)
     src, dst = order, buf
