@@ -9,12 +9,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vehicle_sim.protocol import SPRAY_ACTUATOR_INDEX, geodetic_to_ned, ned_to_scenario
+from vehicle_sim.protocol import SPRAY_ACTUATOR_INDEX, Px4Mode, geodetic_to_ned, ned_to_scenario
 from vehicle_sim.sitl import missions, modes, reboot, telemetry
 from vehicle_sim.sitl.modes import (
     MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED,
 )
-from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_MISSION, MODE_RTL
+from vehicle_sim.sitl.vehicle import LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_MISSION
 
 __all__ = ["Command", "COMMANDS", "HANDLERS", "set_sprayer"]
 
@@ -73,8 +73,7 @@ def _arm(sim, v, c: Command) -> int:
 
 
 def _takeoff(sim, v, c: Command) -> int:
-    alt = c[7]
-    return sim.takeoff(v, alt if math.isfinite(alt) else None)
+    return sim.takeoff(v, c[7] if math.isfinite(c[7]) else None)
 
 
 def _land(sim, v, c: Command) -> int:
@@ -86,11 +85,7 @@ def _land(sim, v, c: Command) -> int:
 
 
 def _rtl(sim, v, c: Command) -> int:
-    if not v.armed or v.landed_state == LANDED_ON_GROUND:
-        v.statustext(4, "RTL denied: not flying")
-        return MAV_RESULT_DENIED
-    modes.enter(sim, v, MODE_RTL)
-    return MAV_RESULT_ACCEPTED
+    return modes.request_mode(sim, v, Px4Mode.MAIN_AUTO, Px4Mode.SUB_RTL)
 
 
 def _set_mode(sim, v, c: Command) -> int:
@@ -99,16 +94,14 @@ def _set_mode(sim, v, c: Command) -> int:
     return modes.request_mode(sim, v, int(c[2]), int(c[3]) if math.isfinite(c[3]) else 0)
 
 
-def _latlon(c: Command) -> tuple[float, float]:
-    if c.is_int:
-        return c[5] / 1e7, c[6] / 1e7
-    return c[5], c[6]
-
-
-def _to_scenario(sim, lat: float, lon: float, alt_amsl: float):
+def _to_scenario(sim, c: Command, alt_amsl: float):
+    """The command's latitude and longitude (params 5, 6; degE7 in COMMAND_INT) at ``alt_amsl``
+    in the scenario frame, (x, y, up); None when they are not finite."""
+    lat, lon = (c[5] / 1e7, c[6] / 1e7) if c.is_int else (c[5], c[6])
+    if not (math.isfinite(lat) and math.isfinite(lon)):
+        return None
     h = sim.home
-    n, e, d = geodetic_to_ned(lat, lon, alt_amsl, h[0], h[1], h[2])
-    return ned_to_scenario(n, e, d)
+    return ned_to_scenario(*geodetic_to_ned(lat, lon, alt_amsl, h[0], h[1], h[2]))
 
 
 def _reposition(sim, v, c: Command) -> int:
@@ -116,11 +109,10 @@ def _reposition(sim, v, c: Command) -> int:
     if not v.armed or v.landed_state == LANDED_ON_GROUND:
         v.statustext(4, "Reposition denied: not flying")
         return MAV_RESULT_DENIED
-    lat, lon = _latlon(c)
-    if not (math.isfinite(lat) and math.isfinite(lon)):
+    target = _to_scenario(sim, c, c[7] if math.isfinite(c[7]) else sim.home[2] + v.alt_m)
+    if target is None:
         return MAV_RESULT_DENIED
-    alt = c[7] if math.isfinite(c[7]) else sim.home[2] + v.alt_m
-    x, y, up = _to_scenario(sim, lat, lon, alt)
+    x, y, up = target
     if not sim.inside_area(x, y):
         v.statustext(4, "Reposition denied: outside the area")
         return MAV_RESULT_DENIED
@@ -134,13 +126,10 @@ def _set_home(sim, v, c: Command) -> int:
     if c[1] >= 0.5:
         v.home_xy = sim.position(v).copy()
     else:
-        lat, lon = _latlon(c)
-        if not (math.isfinite(lat) and math.isfinite(lon)):
+        target = _to_scenario(sim, c, sim.home[2])
+        if target is None or not sim.inside_area(target[0], target[1]):
             return MAV_RESULT_DENIED
-        x, y, _ = _to_scenario(sim, lat, lon, sim.home[2])
-        if not sim.inside_area(x, y):
-            return MAV_RESULT_DENIED
-        v.home_xy[:] = (x, y)
+        v.home_xy[:] = target[:2]
     telemetry.send_message(sim, v, "HOME_POSITION")
     return MAV_RESULT_ACCEPTED
 
@@ -202,22 +191,6 @@ def _set_mission_current(sim, v, c: Command) -> int:
     return MAV_RESULT_ACCEPTED if missions.set_current(sim, v, seq) else MAV_RESULT_DENIED
 
 
-def _set_message_interval(sim, v, c: Command) -> int:
-    return telemetry.set_interval(sim, v, int(c[1]), c[2])
-
-
-def _get_message_interval(sim, v, c: Command) -> int:
-    return telemetry.report_interval(sim, v, int(c[1]))
-
-
-def _request_message(sim, v, c: Command) -> int:
-    return telemetry.request_message(sim, v, int(c[1]), defer=True)
-
-
-def _request_capabilities(sim, v, c: Command) -> int:
-    return telemetry.request_message(sim, v, 148, defer=True)
-
-
 COMMANDS = {
     MAV_CMD_COMPONENT_ARM_DISARM: _arm,
     MAV_CMD_NAV_TAKEOFF: _takeoff,
@@ -229,10 +202,12 @@ COMMANDS = {
     MAV_CMD_DO_SET_ACTUATOR: _actuator,
     MAV_CMD_MISSION_START: _mission_start,
     MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
-    MAV_CMD_SET_MESSAGE_INTERVAL: _set_message_interval,
-    MAV_CMD_GET_MESSAGE_INTERVAL: _get_message_interval,
-    MAV_CMD_REQUEST_MESSAGE: _request_message,
-    MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _request_capabilities,
+    MAV_CMD_SET_MESSAGE_INTERVAL: lambda sim, v, c: telemetry.set_interval(sim, v, int(c[1]), c[2]),
+    MAV_CMD_GET_MESSAGE_INTERVAL: lambda sim, v, c: telemetry.report_interval(sim, v, int(c[1])),
+    MAV_CMD_REQUEST_MESSAGE:
+        lambda sim, v, c: telemetry.request_message(sim, v, int(c[1]), defer=True),
+    MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+        lambda sim, v, c: telemetry.request_message(sim, v, 148, defer=True),
     reboot.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: reboot.px4_reboot,
 }
 
@@ -256,12 +231,5 @@ def command_of_int(msg) -> Command:
                 msg.get_srcComponent(), msg.frame)
 
 
-def handle_command_long(sim, v, msg) -> None:
-    _run(sim, v, command_of_long(msg))
-
-
-def handle_command_int(sim, v, msg) -> None:
-    _run(sim, v, command_of_int(msg))
-
-
-HANDLERS = {"COMMAND_LONG": handle_command_long, "COMMAND_INT": handle_command_int}
+HANDLERS = {"COMMAND_LONG": lambda sim, v, msg: _run(sim, v, command_of_long(msg)),
+            "COMMAND_INT": lambda sim, v, msg: _run(sim, v, command_of_int(msg))}

@@ -1,5 +1,5 @@
 """Link fault injector: a UDP proxy that loses, delays, jitters, duplicates and reorders datagrams,
-per vehicle, seeded.
+per vehicle, seeded (docs/reliability.md, "Link faults").
 
 It sits on the two links of a SITL stack (``swarmfire sitl --link-loss ...`` wires it in)::
 
@@ -8,20 +8,13 @@ It sits on the two links of a SITL stack (``swarmfire sitl --link-loss ...`` wir
     vehicle i --gcs-out--> [gcs_listen]      FaultProxy  --> GCS (one source socket per vehicle,
                                                              so the GCS still tells them apart)
 
-Every datagram that enters is, independently, with that vehicle's ``FaultSpec``:
-dropped with probability ``loss``; otherwise delivered after ``delay_ms + U(0, jitter_ms)``
-(jitter alone reorders datagrams closer together than the jitter); held back ``reorder_ms``
-more with probability ``reorder``; sent twice (the copy with its own delay) with probability
-``duplicate``.  Times are in **sim** milliseconds: the wall delay is divided by ``time_scale``
-(the simulator's speed-up), so the vehicles see the same link at any speed-up.
-
-Seeding: ``numpy.random.SeedSequence(seed)`` spawns one Generator per vehicle and direction
-(up/down on the mission link, up/down on the GCS link), so the fault pattern of one stream does
-not depend on the traffic of the others.  (The wall-clock interleaving of a live run still varies
-from run to run; the draws per datagram of each stream do not.)
-
-``vehicle_sim`` must not import ``mission``; this module imports only the standard library and
-numpy.  Loopback only unless ``bind`` says otherwise.
+Every datagram is, independently, with its vehicle's ``FaultSpec``: dropped with probability
+``loss``; else delivered after ``delay_ms + U(0, jitter_ms)``, held back ``reorder_ms`` more
+with probability ``reorder``, sent twice (the copy with its own delay) with probability
+``duplicate``.  Times are **sim** milliseconds (the wall delay is divided by ``time_scale``, the
+speed-up).  ``SeedSequence(seed)`` spawns one Generator per vehicle and direction, so one
+stream's faults do not depend on the others' traffic.  Imports only the standard library and
+numpy (``vehicle_sim`` must not import ``mission``).
 """
 from __future__ import annotations
 
@@ -32,7 +25,7 @@ import selectors
 import socket
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
@@ -208,8 +201,6 @@ class FaultProxy(LoopThread):
         h = self._heap
         while h and h[0][0] <= now:
             _, _, v, direction, sock, data, dest = heapq.heappop(h)
-            if direction in (DOWN_MISSION,) and dest is None:
-                continue
             self._send(v, direction, sock, data, dest)
 
     def settle(self, wall_s: float = 5.0) -> bool:
@@ -301,13 +292,10 @@ class FaultProxy(LoopThread):
         """Totals per direction, plus the specs: what was injected (docs/reliability.md)."""
         out = {}
         for d, name in enumerate(DIRECTIONS):
-            tot = LinkStats()
-            for v in self.vehicles:
-                s = v.stats[d]
-                for f in asdict(tot):
-                    setattr(tot, f, getattr(tot, f) + getattr(s, f))
-            if tot.received:
-                out[name] = asdict(tot)
+            tot = {f.name: sum(getattr(v.stats[d], f.name) for v in self.vehicles)
+                   for f in fields(LinkStats)}
+            if tot["received"]:
+                out[name] = tot
         out["seed"] = self.seed
         out["time_scale"] = self.time_scale
         out["default"] = asdict(self.default)

@@ -6,7 +6,7 @@ are shared; what PX4 and ArduCopter do differently is a ``Flavour``: the message
 checks run every step (failsafes, geofence) and what happens when a takeoff completes.  The PX4
 flavour is assembled in ``vehicle_sim.sitl.px4``, the ArduCopter one in
 ``vehicle_sim.sitl.ardupilot`` (one module per capability there, as MAVSDK splits plugins);
-``vehicle_sim.sitl.flavours.flavour(name)`` looks one up.
+``vehicle_sim.sitl.server.flavour(name)`` looks one up.
 """
 from __future__ import annotations
 
@@ -28,16 +28,15 @@ class Flavour:
     takeoff_complete: Callable      # (sim, v) -> None: the climb reached its target
     armed_text: str                 # STATUSTEXT on arming
     disarmed_text: str              # STATUSTEXT on disarming ("{why}" filled in)
-    autopilot_version: Callable | None = None   # (sim, v) -> [AUTOPILOT_VERSION]; None: PX4's
-    ekf_status_report: Callable | None = None   # (sim, v) -> [EKF_STATUS_REPORT]; None: PX4 sends none
+    autopilot_version: Callable     # (sim, v) -> [AUTOPILOT_VERSION]
+    ekf_status_report: Callable     # (sim, v) -> [EKF_STATUS_REPORT] (PX4: none)
+    sensor_bits: Callable           # (sim, v) -> SYS_STATUS (present, enabled, health)
     battery_failsafe: Callable | None = None    # (sim, v, rtl) -> None: the mode and text of the
     #                                             low-battery failsafe (RTL when rtl, else LAND)
     mission: object = None      # how the flavour flies a mission (sitl.auto's rules)
     # a MAVLink 1 peer answered in MAVLink 1 until it sends MAVLink 2 (PX4, MAV_PROTO_VER 0);
     # False: MAVLink 2 to every peer, MAVLink 1 accepted (ArduPilot, SERIALn_PROTOCOL 2)
     answers_mavlink1: bool = False
-    sensor_bits: Callable | None = None         # (sim, v) -> SYS_STATUS (present, enabled, health);
-    #                                             None: PX4's (telemetry.px4_sensor_bits)
 
 
 def autopilots_for(autopilot, n: int) -> list[str]:

@@ -1,26 +1,13 @@
 """MAVFTP over FILE_TRANSFER_PROTOCOL (110), as each autopilot answers it.
 
-A ground station opens a file, reads it in bursts and closes the session (the MAVLink FTP spec,
-mavlink.io/en/services/ftp.html).  The MAVLink message is packed by pymavlink; its 251-byte
-``payload`` carries the FTP header, which is built here with ``struct`` as the spec lays it
-out: seq_number u16, session u8, opcode u8, size u8, req_opcode u8, burst_complete u8,
-padding u8, offset u32, then up to 239 bytes of data.  Every request gets one answer at once
-(a burst: one per block), so a client never waits for a timeout:
-
-ArduCopter (libraries/GCS_MAVLink/GCS_FTP.cpp, ``GCS_FTP::Session::handle_request``)
-    serves ``@PARAM/param.pck`` (AP_Filesystem_Param: every parameter, packed; ``?withdefaults=1``
-    adds the defaults that differ, ``start=`` / ``count=`` a slice), which MAVProxy's param
-    module and QGroundControl download at connect instead of PARAM_REQUEST_LIST; OpenFileRO
-    answers the file size, ReadFile one block, BurstReadFile every block from the offset with
-    ``burst_complete`` on the last, then NAK EndOfFile.  Any other path: NAK FileNotFound (ENOENT,
-    ``GCS_FTP::error``); an opcode it has no case for: NAK Fail.
-PX4 (src/modules/mavlink/mavlink_ftp.cpp, ``MavlinkFTP::_process_request``)
-    has a file system but no ``@PARAM``: opening or listing anything here answers NAK
-    FileNotFound (its ENOENT mapping), reading without a session InvalidSession, an unknown
-    opcode UnknownCommand.
-
-Both answer with seq_number + 1, the request's session and opcode (req_opcode), to the sender's
-system and component.  One session per vehicle, as ArduPilot keeps one per client and PX4 one.
+The MAVLink message is packed by pymavlink; its 251-byte ``payload`` carries the FTP header
+(mavlink.io/en/services/ftp.html), built here with ``struct``: seq_number u16, session u8,
+opcode u8, size u8, req_opcode u8, burst_complete u8, padding u8, offset u32, then up to 239
+bytes of data.  Every request gets its answer at once (a burst: one per block), seq_number + 1
+with the request's session and opcode, to the sender.  ArduCopter (GCS_FTP.cpp,
+``GCS_FTP::Session::handle_request``) serves ``@PARAM/param.pck`` (AP_Filesystem_Param); PX4
+(mavlink_ftp.cpp, ``MavlinkFTP::_process_request``) serves nothing here.  Each one's answers:
+docs/sitl.md, "MAVFTP".  One session per vehicle, as ArduPilot keeps one per client and PX4 one.
 """
 from __future__ import annotations
 
@@ -92,13 +79,8 @@ _TYPE_LEN = {"b": 1, "h": 2, "i": 4, "f": 4}
 
 
 def _query(path: str) -> dict:
-    q = path.split("?", 1)[1] if "?" in path else ""
-    out = {}
-    for part in q.split("&"):
-        k, _, val = part.partition("=")
-        if k and val.isdigit():
-            out[k] = int(val)
-    return out
+    pairs = (part.partition("=") for part in path.partition("?")[2].split("&"))
+    return {k: int(val) for k, _, val in pairs if k and val.isdigit()}
 
 
 def param_pck(params, read_size: int, *, with_defaults: bool, start: int = 0, count: int = 0) -> bytes:
@@ -165,15 +147,6 @@ def _serves(v, path: str) -> bool:
     return v.autopilot == "ardupilot" and path.split("?", 1)[0] == PARAM_FILE
 
 
-def _file(v, session: _Session, read_size: int) -> bytes:
-    if session.file is None:
-        q = _query(session.path)
-        session.file = param_pck(v.params, max(1, read_size),
-                                 with_defaults=q.get("withdefaults", 0) == 1,
-                                 start=q.get("start", 0), count=q.get("count", 0))
-    return session.file
-
-
 def _open(v, m, req: Request) -> None:
     path = req.path
     if not _serves(v, path):
@@ -194,9 +167,12 @@ def _read(v, m, req: Request, *, burst: bool) -> None:
     if v.ftp is None:
         _nak(v, m, req, Err.FILE_NOT_FOUND if v.autopilot == "ardupilot" else Err.INVALID_SESSION)
         return
-    block = req.size if burst and req.size else min(req.size or DATA_LEN, DATA_LEN)
-    block = min(block, DATA_LEN)
-    data = _file(v, v.ftp, block)
+    block = min(req.size or DATA_LEN, DATA_LEN)
+    if v.ftp.file is None:
+        q = _query(v.ftp.path)
+        v.ftp.file = param_pck(v.params, block, with_defaults=q.get("withdefaults") == 1,
+                               start=q.get("start", 0), count=q.get("count", 0))
+    data = v.ftp.file
     v.ftp.last_wall = time.monotonic()
     seq, offset = req.seq + 1, req.offset
     with v.batch():

@@ -42,12 +42,9 @@ def check(sim, v) -> None:
     if action == GF_NONE:
         return
     v.statustext(3, f"Geofence violated: {why}")
-    if action == GF_HOLD:
-        modes.enter(sim, v, MODE_HOLD)
-    elif action == GF_RETURN:
-        modes.enter(sim, v, MODE_RTL)
-    elif action == GF_LAND:
-        modes.enter(sim, v, MODE_LAND)
+    mode = {GF_HOLD: MODE_HOLD, GF_RETURN: MODE_RTL, GF_LAND: MODE_LAND}.get(action)
+    if mode is not None:
+        modes.enter(sim, v, mode)
     elif action == GF_TERMINATE:
         v.statustext(0, "Flight termination active")
         sim.disarm(v, "geofence termination")

@@ -1,40 +1,14 @@
 """GPS loss: the receiver loses its fix, the estimator dead-reckons and then gives the position
-up, and each autopilot reacts as its own code does (docs/testing.md, the faults).
+up, and each autopilot reacts as its own code does (``set_lost(sim, v, True)``, the testing
+API's ``fleet.gps_loss(i)``; in sim time).
 
-What is modelled, both flavours (``set_lost(sim, v, True)``, the testing API's
-``fleet.gps_loss(i)``; in sim time):
-
-* the receiver: GPS_RAW_INT at once ``fix_type`` 1 (GPS_FIX_TYPE_NO_FIX), 0 satellites,
-  ``eph`` / ``epv`` 65535 (unknown), no velocity or course, the last fix's position;
-  SYS_STATUS's GPS sensor (0x20) present and enabled but not healthy (PX4 also clears the
-  pre-arm bit: it could not arm in a position mode);
-* the estimator: it dead-reckons on the velocity it had at the loss for ``DEAD_RECKON_S`` (PX4
-  EKF2: EKF2_NOAID_TOUT, 5 s by default; ArduPilot EKF3: ``posRetryTimeNoVel_ms`` = 7000, a
-  constant of AP_NavEKF3.h), then holds that position (no aiding: constant position).  What the
-  vehicle reports -- LOCAL_POSITION_NED, GLOBAL_POSITION_INT (horizontal; the altitude stays
-  barometric, true) -- is that estimate, while the world goes on moving the true vehicle
-  (``fleet.state`` in process is the truth).  Past ``DEAD_RECKON_S`` the estimator flags drop
-  the horizontal velocity and position (ArduPilot EKF_STATUS_REPORT: attitude, vertical velocity
-  and position, CONST_POS_MODE; PX4 ESTIMATOR_STATUS likewise); the variances are not modelled.
-  The flight itself is not flown on the estimate before that (a simplification: the world's
-  vehicle follows its commands on its true position); after it, the vehicle has no horizontal
-  position control at all: level, its velocity decays (the hold point follows it).
-* the reaction, once the position is given up (each flavour's own module: ``ardupilot.failsafe.
-  ekf_check``, ``px4.gps_fallback``; this module is the receiver and the estimator):
-  - ArduCopter (ArduCopter/ekf_check.cpp): 10 failed checks at 10 Hz (``EKF_CHECK_S`` = 1 s)
-    -> "EKF variance", then ``failsafe_ekf_event``: disarmed nothing; in a mode that needs a
-    position (GUIDED, LOITER, RTL, AUTO, BRAKE, POSHOLD...) FS_EKF_ACTION: 1 (default) or 3
-    LAND, 2 AltHold (refused here without a pilot: then LAND, as the source falls back) ->
-    "EKF Failsafe: changed to LAND Mode"; a mode change into a position mode fails ("Mode change
-    to GUIDED failed: requires position").  GPS back: the checks pass, after 1 s "EKF Failsafe
-    Cleared"; the mode stays.  FS_EKF_THRESH 0 disables the check.
-  - PX4 (commander failsafe framework, Failsafe::checkModeFallback / FailsafeBase): the
-    intended mode (Hold, Mission, RTL, Offboard, Takeoff) cannot run without a position: its
-    fallback RTL cannot either, nor Land (it needs a local position): Descend, which PX4 reports
-    as AUTO.LAND; the fallback holds as long as the position is invalid (a new mode is taken
-    over again at the next check); the STATUSTEXT is ours (PX4 sends its failsafe notices as
-    events).  GPS back: the position is valid again, the fallback ends, the intended mode
-    resumes if the vehicle is still flying.
+This module is the receiver (GPS_RAW_INT without a fix, SYS_STATUS's GPS unhealthy) and the
+estimator: it dead-reckons on the velocity at the loss for ``DEAD_RECKON_S`` (PX4 EKF2:
+EKF2_NOAID_TOUT, 5 s by default; ArduPilot EKF3: ``posRetryTimeNoVel_ms`` = 7000, AP_NavEKF3.h),
+then holds that position; the position and velocity reported are that estimate
+(``reported``) while the world moves the true vehicle.  The reactions are each flavour's own
+(``ardupilot.failsafe.ekf_check``: ArduCopter/ekf_check.cpp; ``px4.gps_fallback``: commander's
+Failsafe::checkModeFallback).  What each autopilot then does: docs/testing.md, "GPS loss".
 """
 from __future__ import annotations
 

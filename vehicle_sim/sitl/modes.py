@@ -3,12 +3,12 @@
 HEARTBEAT: type 2 (quadrotor), autopilot 12 (PX4), base_mode = CUSTOM_MODE_ENABLED (1) |
 STABILIZE (16) | GUIDED (8) and AUTO (4) in the auto and offboard modes | SAFETY_ARMED (128);
 custom_mode = (main << 16) | (sub << 24).  Modes a vehicle takes: AUTO.LOITER ("Hold",
-50593792), OFFBOARD (393216), AUTO.TAKEOFF, AUTO.LAND, AUTO.RTL, AUTO.MISSION (the uploaded mission, flown by ``vehicle_sim.sitl.auto``; refused
-without one).  Manual modes are refused (no RC).
-"""
+50593792), OFFBOARD (393216), AUTO.TAKEOFF, AUTO.LAND, AUTO.RTL, AUTO.MISSION (the uploaded
+mission, flown by ``vehicle_sim.sitl.auto``; refused without one).  Manual modes are refused
+(no RC)."""
 from __future__ import annotations
 
-from vehicle_sim.protocol import Px4Mode, px4_custom_mode, px4_mode_name
+from vehicle_sim.protocol import Px4Mode, px4_mode_name
 from vehicle_sim.sitl import auto
 from vehicle_sim.sitl.vehicle import (
     LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_MISSION, MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
@@ -20,9 +20,9 @@ __all__ = ["heartbeat", "system_status", "request_mode", "enter_mission", "HANDL
 MAV_TYPE_QUADROTOR = 2
 MAV_AUTOPILOT_PX4 = 12
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
-MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
-MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 3, 4
+MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 0, 2, 3, 4
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_TYPE_ONBOARD_CONTROLLER = 18
 
 
 def base_mode(v) -> int:
@@ -38,9 +38,7 @@ def base_mode(v) -> int:
 def system_status(v) -> int:
     """HEARTBEAT.system_status as both autopilots set it: CRITICAL in a failsafe, else ACTIVE
     when armed, STANDBY when not."""
-    if v.failsafe:
-        return MAV_STATE_CRITICAL
-    return MAV_STATE_ACTIVE if v.armed else MAV_STATE_STANDBY
+    return MAV_STATE_CRITICAL if v.failsafe else MAV_STATE_ACTIVE if v.armed else MAV_STATE_STANDBY
 
 
 def heartbeat(v):
@@ -96,11 +94,9 @@ def request_mode(sim, v, main: int, sub: int) -> int:
             return MAV_RESULT_ACCEPTED
         if sub == Px4Mode.SUB_MISSION:
             return enter_mission(sim, v)
-        return MAV_RESULT_DENIED
-    if main in (Px4Mode.MAIN_MANUAL, Px4Mode.MAIN_ALTCTL, Px4Mode.MAIN_POSCTL,
-                Px4Mode.MAIN_ACRO, Px4Mode.MAIN_STABILIZED):
+    elif main in (Px4Mode.MAIN_MANUAL, Px4Mode.MAIN_ALTCTL, Px4Mode.MAIN_POSCTL,
+                  Px4Mode.MAIN_ACRO, Px4Mode.MAIN_STABILIZED):
         v.statustext(4, "Mode denied: no manual control input")
-        return MAV_RESULT_DENIED
     return MAV_RESULT_DENIED
 
 
@@ -127,9 +123,6 @@ def handle_set_mode(sim, v, msg) -> None:
     request_mode(sim, v, (msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF)
 
 
-MAV_TYPE_ONBOARD_CONTROLLER = 18
-
-
 def handle_heartbeat(sim, v, msg) -> None:
     """A client's heartbeat tells us where it is (already recorded as the peer) and what it is:
     a companion computer (MAV_TYPE_ONBOARD_CONTROLLER) gets PX4's onboard-link treatment, the
@@ -140,6 +133,3 @@ def handle_heartbeat(sim, v, msg) -> None:
 
 
 HANDLERS = {"SET_MODE": handle_set_mode, "HEARTBEAT": handle_heartbeat}
-
-assert MODE_OFFBOARD == px4_custom_mode(Px4Mode.MAIN_OFFBOARD) == 393216
-assert MODE_HOLD == 50593792

@@ -20,7 +20,7 @@ def boot(sim, v, airborne: bool) -> None:
     resources.install(v.params, resources.px4_rows(sim.scenario, sim.mission_physics),
                       drop=resources.old_rows(sim.scenario))
     telemetry.init_streams(v)
-    v.mission = px4_mission.new_store()
+    v.mission = missions.MissionStore()
     if sim.world.battery_spec is not None:
         v.default_intervals[147] = v.intervals[147] = 2.0   # PX4: BATTERY_STATUS at 0.5 Hz
     v.mode = MODE_HOLD                  # PX4 boots in Hold (AUTO.LOITER)
@@ -80,4 +80,6 @@ def battery_failsafe(sim, v, rtl: bool) -> None:
 FLAVOUR = Flavour(name="px4", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,
                   armed_text="Armed", disarmed_text="Disarmed ({why})",
+                  autopilot_version=telemetry.px4_autopilot_version,
+                  ekf_status_report=lambda sim, v: [], sensor_bits=telemetry.px4_sensor_bits,
                   battery_failsafe=battery_failsafe, mission=px4_mission.RULES, answers_mavlink1=True)

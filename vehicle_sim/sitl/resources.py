@@ -1,25 +1,13 @@
 """Tanks, batteries and the low-battery failsafe of the SITL vehicles (issue 14), both flavours.
 
-The shared ``World`` owns the resource state and its rules (``vehicle_sim.world.core``; the same
-kernel as the in-process mission, so a lockstep mission stays bit for bit); this module is the
-autopilot's side of it:
-
-* parameters: the scenario's ``[battery]`` under each firmware's names (PX4 BAT1_*, BAT_*_THR,
-  COM_LOW_BAT_ACT; ArduPilot BATT_*, BATT_FS_LOW_ACT / BATT_FS_CRT_ACT), read-only mirrors of the
-  one world model (``px4_rows``, ``ardupilot_rows``);
-* BATTERY_STATUS and SYS_STATUS as each firmware fills them (``battery_status``, ``sys_status``):
-  the flight battery as instance 0 (voltage from the cell model, current from the power model,
-  consumed mAh and energy, remaining %), the water tank as instance 1 the way ArduPilot's
-  fuel-level monitors report a tank (capacity and consumption in mL in the mAh fields);
-* what the world did, mirrored on the vehicle (``after_step``): a failsafe switches the mode
-  (RTL / LAND) with the firmware's STATUSTEXT, the landing descends the vertical axis, DOWN lands
-  and disarms; refills and swaps are said in STATUSTEXT ("Refill started", "Refill complete",
-  "Battery swap started", "Battery swap complete") and seen in BATTERY_STATUS (the tank's
-  charge_state CHARGING while refilling; the battery's mode HOT_SWAP during a swap);
-* a client taking a vehicle back from the failsafe (OFFBOARD / GUIDED while in RTL or LAND, as
-  both firmwares allow) releases it in the world (``before_step``).
-
-The table of fields, rates and parameters per firmware, with its sources, is in docs/sitl.md.
+The shared ``World`` owns the resource state and its rules (``vehicle_sim.world.core``, the
+in-process kernel, so a lockstep mission stays bit for bit); this module is the autopilot's side:
+the scenario's ``[battery]`` as each firmware's read-only parameters (``px4_rows``,
+``ardupilot_rows``), BATTERY_STATUS and SYS_STATUS as each fills them (pack as instance 0, the
+tank as instance 1 in mL, as ArduPilot's fuel-level monitors), what the world did mirrored on
+the vehicle (``after_step``: failsafe modes and texts, the landing, refills and swaps) and a
+client's takeover from the failsafe (``before_step``).  The fields, rates and parameters per
+firmware, with their sources: docs/sitl.md, "Tanks, batteries and the low-battery failsafe".
 """
 from __future__ import annotations
 
@@ -31,9 +19,9 @@ from vehicle_sim.sitl.flight import touched_down
 from vehicle_sim.sitl.params import INT8, INT16, INT32, REAL32
 from vehicle_sim.sitl.vehicle import LANDED_LANDING, MODE_OFFBOARD
 
-__all__ = ["enabled", "px4_rows", "ardupilot_rows", "px4_failsafe", "ardupilot_failsafe",
-           "battery_status", "sys_status_battery", "before_step", "after_step", "pack",
-           "TANK_ID", "BATTERY_ID"]
+__all__ = ["px4_rows", "ardupilot_rows", "px4_failsafe", "ardupilot_failsafe", "flight_battery",
+           "tank", "sys_status_battery", "before_step", "after_step", "pack", "TANK_ID",
+           "BATTERY_ID"]
 
 BATTERY_ID, TANK_ID = 0, 1
 # MAV_BATTERY_FUNCTION, MAV_BATTERY_TYPE, MAV_BATTERY_CHARGE_STATE, MAV_BATTERY_MODE
@@ -48,18 +36,7 @@ PX4_WARNING, PX4_RETURN, PX4_LAND, PX4_RETURN_OR_LAND = 0, 1, 2, 3
 AP_ACTION = {"none": 0, "land": 1, "rtl": 2}
 
 
-def enabled(sim) -> bool:
-    return sim.world.resources_on
-
-
-# -- parameters -----------------------------------------------------------------------------
-def capacity_mah(bs: res.BatterySpec) -> int:
-    """The pack's charge at its nominal voltage (cells x the mean of empty and full): BAT1_CAPACITY
-    / BATT_CAPACITY.  The charge is taken proportional to the energy (remaining mAh fraction =
-    state of charge), so a threshold in mAh is the same threshold on the world's state of charge."""
-    return bs.capacity_mah
-
-
+# -- parameters (BAT1_CAPACITY / BATT_CAPACITY: ``BatterySpec.capacity_mah``) -------------------
 def px4_failsafe(bs: res.BatterySpec) -> dict:
     """(COM_LOW_BAT_ACT, BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR) doing what the world's two
     levels do.  PX4 only warns at LOW and acts at CRITICAL (Return or Land) and EMERGENCY (Land
@@ -82,7 +59,7 @@ def ardupilot_failsafe(bs: res.BatterySpec) -> dict:
     """BATT_LOW_MAH / BATT_CRT_MAH (remaining mAh below which the action runs) and the actions;
     the voltage triggers off (BATT_LOW_VOLT = BATT_CRT_VOLT = 0): the world's failsafe is on the
     state of charge only."""
-    cap = capacity_mah(bs)
+    cap = bs.capacity_mah
     return {"BATT_FS_LOW_ACT": AP_ACTION[bs.low_action], "BATT_FS_CRT_ACT": AP_ACTION[bs.critical_action],
             "BATT_LOW_MAH": int(round(bs.low_frac * cap)), "BATT_CRT_MAH": int(round(bs.critical_frac * cap)),
             "BATT_LOW_VOLT": 0.0, "BATT_CRT_VOLT": 0.0}
@@ -95,7 +72,7 @@ def px4_rows(scn, physics) -> list:
         return []
     fs = px4_failsafe(bs)
     return [
-        ("BAT1_CAPACITY", float(capacity_mah(bs)), REAL32, False),
+        ("BAT1_CAPACITY", float(bs.capacity_mah), REAL32, False),
         ("BAT1_N_CELLS", bs.cells, INT32, False),
         ("BAT1_V_EMPTY", bs.cell_empty_v, REAL32, False),
         ("BAT1_V_CHARGED", bs.cell_full_v, REAL32, False),
@@ -116,7 +93,7 @@ def ardupilot_rows(scn, physics) -> list:
     fs = ardupilot_failsafe(bs)
     rows = [
         ("BATT_MONITOR", 4, INT8, False),            # 4 = analog voltage and current
-        ("BATT_CAPACITY", capacity_mah(bs), INT32, False),
+        ("BATT_CAPACITY", bs.capacity_mah, INT32, False),
         ("BATT_LOW_MAH", fs["BATT_LOW_MAH"], INT32, False),
         ("BATT_CRT_MAH", fs["BATT_CRT_MAH"], INT32, False),
         ("BATT_LOW_VOLT", 0.0, REAL32, False),
@@ -177,7 +154,7 @@ def pack(sim, v) -> dict:
     disc = v_oc * v_oc - 4.0 * P * bs.internal_resistance_ohm
     volt = 0.5 * (v_oc + math.sqrt(disc)) if disc > 0.0 else 0.5 * v_oc
     current = P / volt if volt > 0.0 else 0.0
-    cap = capacity_mah(bs)
+    cap = bs.capacity_mah
     return {"frac": frac, "voltage_v": volt, "current_a": current,
             "consumed_mah": int(cap * (1.0 - frac)),            # truncated, as both firmwares
             "consumed_hj": int(bs.capacity_wh * (1.0 - frac) * 36.0),
@@ -210,7 +187,7 @@ def _voltages(volt_v: float) -> list:
     return cells
 
 
-def _flight_battery(sim, v):
+def flight_battery(sim, v):
     pk = pack(sim, v)
     px4 = v.autopilot == "px4"
     remaining = int(round(pk["frac"] * 100)) if px4 else int(pk["frac"] * 100)   # roundf / trunc
@@ -229,7 +206,7 @@ def tank_consumed_ml(sim, v) -> int:
     return int(round(ws.tank_capacity_kg * 1000)) - int(round(float(sim.world.water_kg[v.instance]) * 1000))
 
 
-def _tank(sim, v):
+def tank(sim, v):
     """The tank as ArduPilot's fuel-level monitors report it: mL in the mAh field (capacity in
     BATT2_CAPACITY), a fixed 1 V, no current, remaining %; CHARGING while refilling."""
     ws, w = sim.world.water_spec, sim.world
@@ -243,21 +220,6 @@ def _tank(sim, v):
     return v.mav.battery_status_encode(
         TANK_ID, FUNCTION_PAYLOAD if px4 else FUNCTION_UNKNOWN, TYPE_UNKNOWN, INT16_MAX, cells, 0,
         used, -1 if px4 else used * 36, remaining, 0, state, [0, 0, 0, 0], BATTERY_MODE_UNKNOWN, 0)
-
-
-def battery_status(sim, v) -> list:
-    """BATTERY_STATUS of every instance (without a table, its instance keeps the old model:
-    ``None`` is returned for it and the caller sends the old message)."""
-    out = []
-    if sim.world.battery_spec is not None:
-        out.append(_flight_battery(sim, v))
-    else:
-        out.append(None)
-    if sim.world.water_spec is not None:
-        out.append(_tank(sim, v))
-    else:
-        out.append(None)
-    return out
 
 
 def sys_status_battery(sim, v) -> tuple[int, int, int]:

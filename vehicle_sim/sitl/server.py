@@ -2,45 +2,13 @@
 
 ``Sim`` owns the ``World`` (fires + eqs 5-7 for every vehicle), one non-blocking UDP socket per
 vehicle and a ``selectors`` loop over all of them.  Every incoming datagram is parsed with that
-vehicle's pymavlink parser (``parse_buffer``) and dispatched by message name to the capability
-modules: ``modes`` (HEARTBEAT, SET_MODE), ``commands``, ``params``, ``missions``, ``setpoints``,
-``telemetry``; ``sensing`` builds the fire messages.  Garbage is dropped and counted.
-
-Clock
-    ``speedup=K`` (1 = real time): the world steps one physics step (``physics_dt_s``) every
-    ``physics_dt_s / K`` wall seconds; when the loop falls behind it catches up at most
-    ``MAX_CATCHUP`` steps, then drops the backlog and counts an overrun.
-    ``lockstep=True``: the world steps one planner period (``planner_dt_s``, exactly as the
-    in-process runner) only when every vehicle has received LOCKSTEP_TICK for the current tick;
-    each vehicle then sends its tick observation (HEARTBEAT, LOCAL_POSITION_NED,
-    GLOBAL_POSITION_INT, BATTERY_STATUS, THERMAL_READING, FIRE_REPORTs) and LOCKSTEP_READY.
-    While waiting it repeats HEARTBEAT and LOCKSTEP_READY once a wall second.
-    ``wait_mission_start=True`` (lockstep only): the world is held at its reset state (fires,
-    horizontal vehicle state, sensor-noise stream, sim clock at 0) until a vehicle accepts
-    MAV_CMD_MISSION_START; ticks before that (setup ticks) advance only the autopilot layer
-    (arming, takeoff, the vertical axis, modes) by one planner period each.  The first tick after
-    MISSION_START is the mission's first world step, so mission t = 0 is the in-process reset
-    state (lockstep parity with ``mission.link.runner.run_mission``).
-
-Fire out: when the world puts a fire out, every connected vehicle says so in a STATUSTEXT,
-``FIRE j OUT <t>s peak <area>m2`` (the world's out time and the fire's peak area, for metrics).
-Fault injection: ``fail(instance)`` (or ``fail_at={instance: sim_s}``) makes a vehicle stop
-answering for good, as if it fell out of the sky: it sends nothing, reads nothing, leaves the
-lockstep barrier, and the world marks it not alive.
-
-Without fire sensing (``fire_sensing=False``, ``swarmfire sim --no-fire-sensing``) the vehicles
-behave as a real autopilot without our dialect: no THERMAL_READING, FIRE_REPORT or FIRE_OUT is
-ever sent (streams, REQUEST_MESSAGE and the lockstep tick observation alike), SET_MESSAGE_INTERVAL
-and REQUEST_MESSAGE for them are refused as ArduPilot refuses an id it has no message for
-(SET_MESSAGE_INTERVAL: DENIED with "No ap_message for mavlink id (N)", GCS_Common.cpp;
-REQUEST_MESSAGE: FAILED), FAILED on the PX4 flavour (PX4's own result for a message it has
-no stream for was not checked here: any refusal is what a client can rely on), and no ``FIRE ...``
-STATUSTEXT is said.  The
-world still burns and the sprayer still runs (DO_SET_ACTUATOR is a standard command), unseen:
-the fire a mission then sees is a companion's (``swarmfire sense``, docs/hil.md).
-
-Seeding: ``World.reset`` gets the sensor-noise generator of ``mission_streams(seed)``, the same
-stream the in-process runner uses for that seed.
+vehicle's intake and dispatched by message name to the flavour's handlers (the capability
+modules: ``modes``, ``commands``, ``params``, ``missions``, ``setpoints``, ``telemetry``, ...);
+garbage is dropped and counted.  docs/sitl.md says the rest: "Clock" (``speedup``, ``lockstep``,
+``tick_copies``, ``wait_mission_start`` and its setup ticks, seeding), "Fire out and fault
+injection" (the ``FIRE j OUT`` STATUSTEXT, ``fail``/``fail_at``) and "Dialect"
+(``fire_sensing=False``: no THERMAL_READING, FIRE_REPORT or FIRE_OUT, and the interval and
+request commands for them refused as a stock autopilot refuses them).
 """
 from __future__ import annotations
 
@@ -49,6 +17,7 @@ import math
 import selectors
 import threading
 import time
+from collections import Counter
 
 import numpy as np
 
@@ -62,10 +31,11 @@ from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
 from vehicle_sim.scenario.seeding import mission_streams
-from vehicle_sim.sitl import flight, gps, modes, reboot, sensing, setpoints, telemetry
+from vehicle_sim.sitl import (
+    ardupilot, flight, gps, modes, px4, reboot, sensing, setpoints, telemetry,
+)
 from vehicle_sim.sitl import resources as sitl_resources
-from vehicle_sim.sitl.flavour import autopilots_for
-from vehicle_sim.sitl.flavours import flavour
+from vehicle_sim.sitl.flavour import Flavour, autopilots_for
 from vehicle_sim.sitl.tcp import TCP_STRIDE, TcpListener
 from vehicle_sim.sitl.vehicle import MODE_HOLD, MODE_TAKEOFF, Vehicle
 from vehicle_sim.world.core import World
@@ -101,6 +71,18 @@ def stagger_streams(v: Vehicle, i: int, dt: float) -> None:
     for mid, iv in v.intervals.items():
         if iv > 0:
             v.next_due[mid] = math.fmod(phase, iv) - iv + dt
+
+
+FLAVOURS = {"px4": px4.FLAVOUR, "ardupilot": ardupilot.FLAVOUR}
+assert tuple(FLAVOURS) == AUTOPILOTS
+
+
+def flavour(name: str) -> Flavour:
+    try:
+        return FLAVOURS[name]
+    except KeyError:
+        raise ValueError(f"--autopilot must be one of {', '.join(AUTOPILOTS)}, "
+                         f"got {name!r}") from None
 
 
 def default_start_positions(n: int) -> np.ndarray:
@@ -468,7 +450,6 @@ class Sim(LoopThread):
         for v in self.vehicles:
             for key in v.tcp_peers:
                 v.heard(key, now)
-        for v in self.vehicles:
             Signing.refresh(v.mav)
             c = v.intake.counts
             refused = c["unsigned"] + c["bad_signature"] + c["replay"]
@@ -479,13 +460,12 @@ class Sim(LoopThread):
 
     def bad_counts(self) -> dict:
         """Frames dropped by every vehicle's intake, by kind (plus handler errors)."""
-        total: dict[str, int] = {}
+        total = Counter()
         for v in self.vehicles:
-            for k, n in v.intake.counts.items():
-                total[k] = total.get(k, 0) + n
+            total.update(v.intake.counts)
             if v.rx_errors:
-                total["handler_error"] = total.get("handler_error", 0) + v.rx_errors
-        return total
+                total["handler_error"] += v.rx_errors
+        return dict(total)
 
     def _announce_out_fires(self, v: Vehicle) -> None:
         """A new peer (e.g. a restarted mission layer) learns which fires are already out."""
@@ -626,15 +606,12 @@ class Sim(LoopThread):
         cmd = self._commands(dt)
         self._vertical(dt, self.physics.substeps)
         setup = not self.mission_started and not self._start_requested
-        if setup:                   # setup tick: the world (and its clock) stays at reset
-            extra = ("EXTENDED_SYS_STATE",)
-        else:
+        if not setup:               # a setup tick: the world (and its clock) stays at reset
             self.mission_started = True
             self._world_step(cmd)
-            extra = ("EXTENDED_SYS_STATE",) if self.world.resources_on else ()
         self.tick += 1
-        self._tick_extra = extra
-        skip = frozenset(self.TICK_OBSERVATION + extra)     # in the tick observation anyway
+        self._tick_extra = ("EXTENDED_SYS_STATE",) if setup or self.world.resources_on else ()
+        skip = frozenset(self.TICK_OBSERVATION + self._tick_extra)  # in the tick observation anyway
         seeing = self._seeing_a_fire()
         with self.together():
             for v in self.vehicles:

@@ -2,25 +2,11 @@
 
 type_mask bits mean *ignore*: 0x1/0x2/0x4 position x/y/z, 0x8/0x10/0x20 velocity, 0x40-0x100
 acceleration (always ignored here: the eq 5-7 controller takes position + velocity
-feed-forward), 0x400 yaw, 0x800 yaw rate.  Frames (MAVLink spec semantics):
-
-====  =================  ==========================================  =========================
-id    frame              position                                    velocity
-====  =================  ==========================================  =========================
-1     LOCAL_NED          NED from the home origin                    NED
-7     LOCAL_OFFSET_NED   NED offset from the current position        NED
-8     BODY_NED           NED from the home origin                    body (forward, right)
-9     BODY_OFFSET_NED    offset from the current position, body axes body (forward, right)
-====  =================  ==========================================  =========================
-
-Setpoints are stored in any mode (PX4 needs them streaming before OFFBOARD is entered) and flown
-only in OFFBOARD.  Refused, with a STATUSTEXT, and the last valid setpoint kept: another frame, a
-NaN/inf in a used field, x without y, or a position below the ground.  A position outside the
-area is taken, as a real PX4 takes any offboard setpoint: the area is a geofence, a separate
-reaction (``geofence``, GF_ACTION; a warning by default).
-Failsafe: in OFFBOARD, armed, with no valid setpoint for longer than COM_OF_LOSS_T (sim seconds,
-PX4's 1.0 s default) the vehicle switches to Hold at its position and says so.  In real time a
-catch-up burst of the simulator's own clock does not count (``fresh``).
+feed-forward), 0x400 yaw, 0x800 yaw rate.  Frames (MAVLink spec semantics): 1 LOCAL_NED, 7
+LOCAL_OFFSET_NED (position offset from the current position), 8 BODY_NED (velocity in body
+axes), 9 BODY_OFFSET_NED (offset and velocity in body axes).  Stored in any mode, flown only in
+OFFBOARD; what is refused, and the failsafe (COM_OF_LOSS_T, sim seconds; a real-time catch-up
+burst does not count: ``fresh``): docs/sitl.md, "Setpoints".
 """
 from __future__ import annotations
 

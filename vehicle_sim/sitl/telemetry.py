@@ -40,12 +40,11 @@ CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x20 | 0x80 | 0x2000   # MISSION_INT, COMMAND_
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255    # "1.15.0 release", PX4 encoding
 
 
-def _pos(sim, v):
-    p, vel = gps.reported(sim, v)            # the estimate (the truth unless the GPS is lost)
+def _wire_geo(sim, xy, alt_m: float) -> tuple[int, int, int]:
+    """(lat degE7, lon degE7, alt mm AMSL) of a scenario-frame point ``alt_m`` above home."""
     h = sim.home
-    n, e, d = float(p[1]), float(p[0]), -v.alt_m
-    lat, lon, alt = ned_to_geodetic(n, e, d, h[0], h[1], h[2])
-    return p, vel, n, e, d, lat, lon, alt
+    lat, lon, alt = ned_to_geodetic(float(xy[1]), float(xy[0]), -alt_m, h[0], h[1], h[2])
+    return int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000))
 
 
 def _heartbeat(sim, v):
@@ -53,7 +52,7 @@ def _heartbeat(sim, v):
 
 
 def _sys_status(sim, v):
-    bits = (v.flavour.sensor_bits or px4_sensor_bits)(sim, v)
+    bits = v.flavour.sensor_bits(sim, v)
     if sim.world.battery_spec is not None:      # issue 14: the world's pack (sitl.resources)
         volt, current, pct = resources.sys_status_battery(sim, v)
         return [v.mav.sys_status_encode(*bits, 200, volt, current, pct, 0, 0, 0, 0, 0, 0)]
@@ -68,17 +67,13 @@ def _system_time(sim, v):
 
 def _gps_raw_int(sim, v):
     if gps.fix_lost(v):                     # no fix: the last one's position (sitl.gps)
-        h = sim.home
-        p0 = v.gps_loss.p0
-        lat, lon, alt = ned_to_geodetic(float(p0[1]), float(p0[0]), -v.alt_m, h[0], h[1], h[2])
         return [v.mav.gps_raw_int_encode(int(sim.t * 1e6), gps.GPS_FIX_TYPE_NO_FIX,
-                                         int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                         int(round(alt * 1000)), 65535, 65535, 65535, 65535, 0)]
-    p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
+                                         *_wire_geo(sim, v.gps_loss.p0, v.alt_m),
+                                         65535, 65535, 65535, 65535, 0)]
+    p, vel = gps.reported(sim, v)           # the estimate (the truth unless the GPS is lost)
     speed = float(np.hypot(*vel))
     cog = centidegrees(math.atan2(vel[0], vel[1])) if speed > 0.1 else 65535
-    return [v.mav.gps_raw_int_encode(int(sim.t * 1e6), 3, int(round(lat * 1e7)),
-                                     int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120,
+    return [v.mav.gps_raw_int_encode(int(sim.t * 1e6), 3, *_wire_geo(sim, p, v.alt_m), 80, 120,
                                      min(65534, int(round(speed * 100))), cog, 12)]
 
 
@@ -95,12 +90,11 @@ def _int16(x: float) -> int:
 
 
 def _global_position_int(sim, v):
-    p, vel, n, e, d, lat, lon, alt = _pos(sim, v)
-    hdg = centidegrees(v.yaw_rad)
+    p, vel = gps.reported(sim, v)
     return [v.mav.global_position_int_encode(
-        sim.time_boot_ms(v), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-        int(round(v.alt_m * 1000)), _int16(vel[1] * 100), _int16(vel[0] * 100),
-        _int16(-v.vz_mps * 100), hdg)]
+        sim.time_boot_ms(v), *_wire_geo(sim, p, v.alt_m), int(round(v.alt_m * 1000)),
+        _int16(vel[1] * 100), _int16(vel[0] * 100), _int16(-v.vz_mps * 100),
+        centidegrees(v.yaw_rad))]
 
 
 def _local_position_ned(sim, v):
@@ -128,36 +122,32 @@ def _vfr_hud(sim, v):
 
 
 def _battery_status(sim, v):
-    cells = [65535] * 10
-    batt = sim.battery_fraction(v)
-    cells[0] = int(1000 * (13.2 + 3.6 * batt))
-    water = sim.water_left_fraction(v)
-    # id 0: the flight battery; id 1: the water tank (function PAYLOAD), remaining = water left;
-    # with issue 14's [battery] / [water] tables, the world's pack and tank (sitl.resources)
-    battery, tank = resources.battery_status(sim, v) if sim.world.resources_on else (None, None)
-    return [battery if battery is not None else
-            v.mav.battery_status_encode(0, 1, 3, 32767, cells, -1, -1, -1, int(round(100 * batt))),
-            tank if tank is not None else
-            v.mav.battery_status_encode(1, 4, 0, 32767, [65535] * 10, -1, -1, -1,
-                                        int(round(100 * water)))]
+    """id 0: the flight battery; id 1: the water tank (function PAYLOAD), remaining = water left;
+    with issue 14's [battery] / [water] tables, the world's pack and tank (sitl.resources)."""
+    if sim.world.battery_spec is not None:
+        battery = resources.flight_battery(sim, v)
+    else:
+        batt = sim.battery_fraction(v)
+        cells = [int(1000 * (13.2 + 3.6 * batt))] + [65535] * 9
+        battery = v.mav.battery_status_encode(0, 1, 3, 32767, cells, -1, -1, -1,
+                                              int(round(100 * batt)))
+    if sim.world.water_spec is not None:
+        return [battery, resources.tank(sim, v)]
+    water = int(round(100 * sim.water_left_fraction(v)))
+    return [battery, v.mav.battery_status_encode(1, 4, 0, 32767, [65535] * 10, -1, -1, -1, water)]
 
 
 def _home_position(sim, v):
-    h = sim.home
     n, e = float(v.home_xy[1]), float(v.home_xy[0])
-    lat, lon, alt = ned_to_geodetic(n, e, 0.0, h[0], h[1], h[2])
-    return [v.mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                       int(round(alt * 1000)), n, e, 0.0, [1.0, 0.0, 0.0, 0.0],
-                                       0.0, 0.0, 0.0, int(sim.t * 1e6))]
+    return [v.mav.home_position_encode(*_wire_geo(sim, v.home_xy, 0.0), n, e, 0.0,
+                                       [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(sim.t * 1e6))]
 
 
 def _extended_sys_state(sim, v):
     return [v.mav.extended_sys_state_encode(0, v.landed_state)]
 
 
-def _autopilot_version(sim, v):
-    if v.flavour.autopilot_version is not None:
-        return v.flavour.autopilot_version(sim, v)
+def px4_autopilot_version(sim, v):
     return [v.mav.autopilot_version_encode(
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.sysid)]
 
@@ -178,13 +168,6 @@ def _estimator_status(sim, v):
     return [v.mav.estimator_status_encode(int(sim.t * 1e6), flags, 0, 0, 0, 0, 0, 0, 0, 0)]
 
 
-def _ekf_status_report(sim, v):
-    """ArduCopter's EKF_STATUS_REPORT (the flavour's hook, ardupilot.streams); PX4 sends none."""
-    if v.flavour.ekf_status_report is None:
-        return []
-    return v.flavour.ekf_status_report(sim, v)
-
-
 STREAMS = {   # message id -> (name, builder)
     0: ("HEARTBEAT", _heartbeat),
     1: ("SYS_STATUS", _sys_status),
@@ -196,8 +179,8 @@ STREAMS = {   # message id -> (name, builder)
     42: ("MISSION_CURRENT", _mission_current),
     74: ("VFR_HUD", _vfr_hud),
     147: ("BATTERY_STATUS", _battery_status),
-    148: ("AUTOPILOT_VERSION", _autopilot_version),
-    193: ("EKF_STATUS_REPORT", _ekf_status_report),
+    148: ("AUTOPILOT_VERSION", lambda sim, v: v.flavour.autopilot_version(sim, v)),
+    193: ("EKF_STATUS_REPORT", lambda sim, v: v.flavour.ekf_status_report(sim, v)),
     230: ("ESTIMATOR_STATUS", _estimator_status),
     242: ("HOME_POSITION", _home_position),
     245: ("EXTENDED_SYS_STATE", _extended_sys_state),

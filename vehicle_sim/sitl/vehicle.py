@@ -9,11 +9,14 @@ from __future__ import annotations
 import math
 import socket
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v10 import common as mavlink1_common
 
 from vehicle_sim.protocol import Px4Mode, add_to_batch, batched, px4_custom_mode
+from vehicle_sim.protocol.intake import Intake
 
 __all__ = ["Vehicle", "Setpoint", "Peer", "statustext_chunks", "mavlink1_copy", "MAX_PEERS", "PEER_TIMEOUT_WALL_S", "MODE_HOLD", "MODE_OFFBOARD", "MODE_TAKEOFF", "MODE_LAND",
            "MODE_RTL", "MODE_MISSION", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
@@ -82,17 +85,12 @@ _V1_MAGIC = 0xFE
 _v1_classes: dict = {}
 
 
-def _v1_module():
-    from pymavlink.dialects.v10 import common
-    return common
-
-
 def mavlink1_copy(msg):
     """``msg`` as a message of the MAVLink 1 module, or None when it has no MAVLink 1 form."""
     name = type(msg).__name__
     cls = _v1_classes.get(name, False)
     if cls is False:
-        cls = getattr(_v1_module(), name, None)
+        cls = getattr(mavlink1_common, name, None)
         if cls is not None and (cls.id != msg.get_msgId() or cls.id > 255):   # (not msg.id:
             #                                     STATUSTEXT has a field of that name)
             cls = None
@@ -158,33 +156,8 @@ class _Link:
             try:
                 v.sock.sendto(buf, addr)
                 v.tx_packets += 1
-            except (BlockingIOError, InterruptedError):
+            except OSError:             # (BlockingIOError and InterruptedError among them)
                 v.tx_dropped += 1
-            except OSError:
-                v.tx_dropped += 1
-
-
-class _GcsBatch:
-    """A batch sent only to ``Vehicle.gcs_destinations()`` (not to an onboard peer)."""
-
-    def __init__(self, v: "Vehicle"):
-        self.v = v
-        self.link = v.mav.file
-
-    def __enter__(self):
-        self.outer = (self.link.buf, self.link.buf1)   # an enclosing batch: sent first, resumed after
-        if self.outer[0] is not None:
-            self.link.flush()
-        self.link.start_batch()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.v.gcs_only = True
-        try:
-            self.link.flush()
-        finally:
-            self.v.gcs_only = False
-            self.link.buf, self.link.buf1 = self.outer
 
 
 @dataclass(eq=False)
@@ -277,8 +250,7 @@ class Vehicle:
     def __post_init__(self):
         link = _Link(self)
         self.mav = self.dialect.MAVLink(link, srcSystem=self.sysid, srcComponent=1)
-        self.mav1 = _v1_module().MAVLink(link, srcSystem=self.sysid, srcComponent=1)
-        from vehicle_sim.protocol.intake import Intake
+        self.mav1 = mavlink1_common.MAVLink(link, srcSystem=self.sysid, srcComponent=1)
         # MAVLink 1 frames cannot be signed: accepted on an unsigned link only (as PX4 and
         # ArduPilot accept them), refused with signing on
         self.intake = Intake(self.dialect, signing=self.signing, src_system=self.sysid,
@@ -331,15 +303,24 @@ class Vehicle:
         self.peers[addr] = Peer(heard_wall=now, mavlink1=bool(mavlink1) and self.answers_mavlink1)
         return True
 
-    @property
-    def peer(self):
-        """The peer heard from last (None before any)."""
-        if not self.peers:
-            return None
-        return max(self.peers, key=lambda a: self.peers[a].heard_wall)
-
-    def gcs_batch(self) -> "_GcsBatch":
-        return _GcsBatch(self)
+    @contextmanager
+    def gcs_batch(self):
+        """A batch sent only to ``gcs_destinations()`` (not to an onboard peer); an enclosing
+        batch is sent first and resumed after."""
+        link = self.mav.file
+        outer = (link.buf, link.buf1)
+        if outer[0] is not None:
+            link.flush()
+        link.start_batch()
+        try:
+            yield
+        finally:
+            self.gcs_only = True
+            try:
+                link.flush()
+            finally:
+                self.gcs_only = False
+                link.buf, link.buf1 = outer
 
     @property
     def connected(self) -> bool:
