@@ -68,12 +68,11 @@ def send_current(sim, v) -> None:
 def _mission_state(sim, v) -> int:
     """MISSION_STATE: 1 NO_MISSION, 2 NOT_STARTED, 3 ACTIVE, 4 PAUSED, 5 COMPLETE."""
     s = v.mission
-    run = s.run
     if not s.items:
         return 1
-    if run is None:
+    if s.run is None:
         return 2
-    if getattr(run, "done", False):
+    if s.run.done:
         return 5
     return 3 if v.flavour.mission.in_mission(v) else 4
 

@@ -19,7 +19,7 @@ from vehicle_sim.sitl.flight import touched_down
 from vehicle_sim.sitl.params import INT8, INT16, INT32, REAL32
 from vehicle_sim.sitl.vehicle import LANDED_LANDING, MODE_OFFBOARD
 
-__all__ = ["px4_rows", "ardupilot_rows", "px4_failsafe", "ardupilot_failsafe", "flight_battery",
+__all__ = ["px4_rows", "ardupilot_rows", "px4_failsafe", "flight_battery",
            "tank", "sys_status_battery", "before_step", "after_step", "pack", "TANK_ID",
            "BATTERY_ID"]
 
@@ -55,16 +55,6 @@ def px4_failsafe(bs: res.BatterySpec) -> dict:
             "BAT_EMERGEN_THR": f2}
 
 
-def ardupilot_failsafe(bs: res.BatterySpec) -> dict:
-    """BATT_LOW_MAH / BATT_CRT_MAH (remaining mAh below which the action runs) and the actions;
-    the voltage triggers off (BATT_LOW_VOLT = BATT_CRT_VOLT = 0): the world's failsafe is on the
-    state of charge only."""
-    cap = bs.capacity_mah
-    return {"BATT_FS_LOW_ACT": AP_ACTION[bs.low_action], "BATT_FS_CRT_ACT": AP_ACTION[bs.critical_action],
-            "BATT_LOW_MAH": int(round(bs.low_frac * cap)), "BATT_CRT_MAH": int(round(bs.critical_frac * cap)),
-            "BATT_LOW_VOLT": 0.0, "BATT_CRT_VOLT": 0.0}
-
-
 def px4_rows(scn, physics) -> list:
     """PX4's battery parameters for a scenario with [battery] (read-only: the world's model)."""
     bs = scn.battery
@@ -87,19 +77,22 @@ def px4_rows(scn, physics) -> list:
 
 
 def ardupilot_rows(scn, physics) -> list:
+    """ArduPilot's: BATT_LOW_MAH / BATT_CRT_MAH (remaining mAh below which the action runs) and
+    the actions; the voltage triggers off (BATT_LOW_VOLT = BATT_CRT_VOLT = 0): the world's
+    failsafe is on the state of charge only."""
     bs = scn.battery
     if bs is None:
         return []
-    fs = ardupilot_failsafe(bs)
+    cap = bs.capacity_mah
     rows = [
         ("BATT_MONITOR", 4, INT8, False),            # 4 = analog voltage and current
-        ("BATT_CAPACITY", bs.capacity_mah, INT32, False),
-        ("BATT_LOW_MAH", fs["BATT_LOW_MAH"], INT32, False),
-        ("BATT_CRT_MAH", fs["BATT_CRT_MAH"], INT32, False),
+        ("BATT_CAPACITY", cap, INT32, False),
+        ("BATT_LOW_MAH", int(round(bs.low_frac * cap)), INT32, False),
+        ("BATT_CRT_MAH", int(round(bs.critical_frac * cap)), INT32, False),
         ("BATT_LOW_VOLT", 0.0, REAL32, False),
         ("BATT_CRT_VOLT", 0.0, REAL32, False),
-        ("BATT_FS_LOW_ACT", fs["BATT_FS_LOW_ACT"], INT8, False),
-        ("BATT_FS_CRT_ACT", fs["BATT_FS_CRT_ACT"], INT8, False),
+        ("BATT_FS_LOW_ACT", AP_ACTION[bs.low_action], INT8, False),
+        ("BATT_FS_CRT_ACT", AP_ACTION[bs.critical_action], INT8, False),
         ("WPNAV_RADIUS", bs.rtl_acceptance_radius_m * 100.0, REAL32, False),
         ("LAND_SPEED", int(round(bs.land_speed_mps * 100.0)), INT16, False),   # cm/s
     ]
@@ -199,24 +192,18 @@ def flight_battery(sim, v):
         _charge_state(sim, v), [0, 0, 0, 0], mode, 0)
 
 
-def tank_consumed_ml(sim, v) -> int:
-    """The tank's consumption in whole mL (1 mL = 1 g): capacity - the level rounded to the mL
-    (seam.wire_water_kg is the same rounding)."""
-    ws = sim.world.water_spec
-    return int(round(ws.tank_capacity_kg * 1000)) - int(round(float(sim.world.water_kg[v.instance]) * 1000))
-
-
 def tank(sim, v):
     """The tank as ArduPilot's fuel-level monitors report it: mL in the mAh field (capacity in
     BATT2_CAPACITY), a fixed 1 V, no current, remaining %; CHARGING while refilling."""
     ws, w = sim.world.water_spec, sim.world
     px4 = v.autopilot == "px4"
-    used = tank_consumed_ml(sim, v)
+    # consumed in whole mL (1 mL = 1 g): capacity - the level rounded to the mL, the rounding of
+    # seam.wire_water_kg
+    used = int(round(ws.tank_capacity_kg * 1000)) - int(round(float(w.water_kg[v.instance]) * 1000))
     frac = max(0.0, float(w.water_kg[v.instance]) / ws.tank_capacity_kg)
     remaining = int(round(frac * 100)) if px4 else int(frac * 100)
     state = CHARGE_CHARGING if w.docked[v.instance] == res.REFILLING else CHARGE_OK
-    cells = [UINT16_MAX] * 10
-    cells[0] = 1000
+    cells = [1000] + [UINT16_MAX] * 9
     return v.mav.battery_status_encode(
         TANK_ID, FUNCTION_PAYLOAD if px4 else FUNCTION_UNKNOWN, TYPE_UNKNOWN, INT16_MAX, cells, 0,
         used, -1 if px4 else used * 36, remaining, 0, state, [0, 0, 0, 0], BATTERY_MODE_UNKNOWN, 0)

@@ -23,8 +23,8 @@ import numpy as np
 
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.protocol import (
-    AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING,
-    load_dialect, mavsdk_url, port_of, pymavlink_url, sent_together, sysid_of,
+    AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, load_dialect, mavsdk_url, port_of, pymavlink_url,
+    sent_together, sysid_of,
 )
 from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams, udp_socket
 from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
@@ -93,28 +93,6 @@ def default_start_positions(n: int) -> np.ndarray:
 
 # our dialect's sensing messages (what a vehicle without fire sensing never sends)
 DIALECT_SENSING = ("THERMAL_READING", "FIRE_REPORT", "FIRE_OUT")
-DIALECT_SENSING_IDS = (MSG_THERMAL_READING, MSG_FIRE_REPORT, MSG_FIRE_OUT)
-_MAV_CMD_SET_MESSAGE_INTERVAL, _MAV_CMD_GET_MESSAGE_INTERVAL, _MAV_CMD_REQUEST_MESSAGE = 511, 510, 512
-_MAV_RESULT_DENIED, _MAV_RESULT_FAILED = 2, 4
-
-
-def _without_dialect_sensing(handler):
-    """A COMMAND_LONG/INT handler that refuses the interval and request commands for our
-    dialect's sensing messages, as a stock autopilot refuses a message id it does not have."""
-    def handle(sim, v, m):
-        mid = m.param1
-        if m.command in (_MAV_CMD_SET_MESSAGE_INTERVAL, _MAV_CMD_GET_MESSAGE_INTERVAL,
-                         _MAV_CMD_REQUEST_MESSAGE) and math.isfinite(mid) and \
-                int(mid) in DIALECT_SENSING_IDS:
-            result = _MAV_RESULT_FAILED
-            if v.autopilot == "ardupilot" and m.command == _MAV_CMD_SET_MESSAGE_INTERVAL:
-                v.statustext(6, f"No ap_message for mavlink id ({int(mid)})")
-                result = _MAV_RESULT_DENIED
-            v.send(v.mav.command_ack_encode(m.command, result, 0, 0, m.get_srcSystem(),
-                                            m.get_srcComponent()))
-            return
-        handler(sim, v, m)
-    return handle
 
 
 class Sim(LoopThread):
@@ -189,9 +167,6 @@ class Sim(LoopThread):
         self.tcp_listeners: list = []
         if not self.fire_sensing:
             self.TICK_OBSERVATION = tuple(m for m in self.TICK_OBSERVATION if m not in DIALECT_SENSING)
-            for table in self.handlers.values():
-                for name in ("COMMAND_LONG", "COMMAND_INT"):
-                    table[name] = _without_dialect_sensing(table[name])
         self._open(p0, airborne)
 
     @staticmethod
@@ -224,7 +199,7 @@ class Sim(LoopThread):
                 v.flavour.boot(self, v, airborne)   # parameters, streams, mode at boot
                 if not self.fire_sensing:
                     for d in (v.intervals, v.default_intervals, v.next_due):
-                        for mid in DIALECT_SENSING_IDS:
+                        for mid in telemetry.DIALECT_SENSING_IDS:
                             d.pop(mid, None)
                 if STAGGER_STREAMS and not self.lockstep:
                     stagger_streams(v, i, self.physics.physics_dt_s)
@@ -378,7 +353,6 @@ class Sim(LoopThread):
         wall0 = time.monotonic()
         step_wall = self.physics.physics_dt_s / self.speedup
         next_step = wall0 + step_wall
-        next_wall_beat = wall0
         next_wall_second = wall0
         while not self._stop.is_set():
             now = time.monotonic()
@@ -388,17 +362,16 @@ class Sim(LoopThread):
             for key, _ in self._sel.select(timeout):
                 self._ready(key.data)
             now = time.monotonic()
-            if now >= next_wall_second:
+            wall_second = now >= next_wall_second
+            if wall_second:
                 next_wall_second = now + 1.0
                 self._every_wall_second()
             if self.lockstep:
                 if all(v.failed or v.tick_received >= self.tick for v in self.vehicles):
                     self._lockstep_tick()
-                if now >= next_wall_beat:
-                    next_wall_beat = now + 1.0
-                    for v in self.vehicles:     # the tick observation again: HEARTBEAT, and a
-                        if v.connected:         # LOCKSTEP_READY never without its observation
-                            self._send_tick_observation(v, 1)
+                for v in self.vehicles if wall_second else ():  # the tick observation again:
+                    if v.connected:     # HEARTBEAT, and a LOCKSTEP_READY never without it
+                        self._send_tick_observation(v, 1)
                 continue
             n = 0
             while now >= next_step and n < MAX_CATCHUP:
@@ -408,8 +381,7 @@ class Sim(LoopThread):
                 lag = time.monotonic() - next_step
                 if lag >= step_wall:
                     self.late_steps += 1
-                if lag > self.max_step_lag_s:
-                    self.max_step_lag_s = lag
+                self.max_step_lag_s = max(self.max_step_lag_s, lag)
                 self._physics_step()
                 next_step += step_wall
                 n += 1
@@ -420,7 +392,8 @@ class Sim(LoopThread):
     def _ready(self, data) -> None:
         """A readable socket: a vehicle's UDP port, or a TCP listener or connection (sitl.tcp)."""
         if isinstance(data, Vehicle):
-            self._drain(data)
+            for payload, addr in datagrams(data.sock, MAX_DATAGRAMS_PER_WAKE):
+                self._datagram(data, payload, addr)
         else:
             data.on_readable(self)
         for v in self.vehicles if self.tcp_listeners else ():
@@ -473,10 +446,6 @@ class Sim(LoopThread):
         for j in sorted(self._out_announced):
             v.statustext(5, fire_out_text(j, float(f.out_time[j]), float(f.peak_area[j])))
         telemetry.send_message(self, v, "FIRE_OUT")
-
-    def _drain(self, v: Vehicle) -> None:
-        for data, addr in datagrams(v.sock, MAX_DATAGRAMS_PER_WAKE):
-            self._datagram(v, data, addr)
 
     def _datagram(self, v: Vehicle, data: bytes, addr) -> None:
         if v.failed:
@@ -533,7 +502,9 @@ class Sim(LoopThread):
                                  min_interval_s=1.0)
 
     # -- stepping ----------------------------------------------------------------------------
-    def _commands(self, dt: float) -> Commands:
+    def _commands(self, dt: float, substeps: int) -> Commands:
+        """The autopilot layer over the next ``dt``: each vehicle's checks and reference, then the
+        vertical axis in ``substeps``."""
         n = self.n
         p_ref = np.empty((n, 2))
         v_ff = np.zeros((n, 2))
@@ -546,18 +517,14 @@ class Sim(LoopThread):
             v.flavour.step_checks(self, v)     # failsafes, geofence
             p_ref[v.instance], v_ff[v.instance], spray[v.instance] = flight.reference(
                 self, v, self.world.p[v.instance], dt)
-        return Commands(p_ref=p_ref, v_ff=v_ff, spray=spray)
-
-    def _vertical(self, dt: float, substeps: int) -> None:
-        lam = self.physics.lam
         for v in self.vehicles:
             for _ in range(substeps):
-                flight.vertical_step(self, v, dt / substeps, lam)
+                flight.vertical_step(self, v, dt / substeps, self.physics.lam)
+        return Commands(p_ref=p_ref, v_ff=v_ff, spray=spray)
 
     def _physics_step(self) -> None:
         dt = self.physics.physics_dt_s
-        cmd = self._commands(dt)
-        self._vertical(dt, 1)
+        cmd = self._commands(dt, 1)
         self._world_step(cmd)
         seeing = self._seeing_a_fire()
         for v in self.vehicles:
@@ -603,8 +570,7 @@ class Sim(LoopThread):
 
     def _lockstep_tick(self) -> None:
         dt = self.physics.planner_dt_s
-        cmd = self._commands(dt)
-        self._vertical(dt, self.physics.substeps)
+        cmd = self._commands(dt, self.physics.substeps)
         setup = not self.mission_started and not self._start_requested
         if not setup:               # a setup tick: the world (and its clock) stays at reset
             self.mission_started = True

@@ -15,7 +15,9 @@ import numpy as np
 
 from vehicle_sim.protocol import MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING, ned_to_geodetic
 from vehicle_sim.sitl import gps, missions, resources, sensing
-from vehicle_sim.sitl.modes import MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED
+from vehicle_sim.sitl.modes import (
+    MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED,
+)
 
 __all__ = ["STREAMS", "DEFAULT_INTERVALS_S", "DATA_STREAM_GROUPS", "HANDLERS", "on_step",
            "set_interval", "request_message", "report_interval", "flush_deferred", "send_message"]
@@ -242,8 +244,21 @@ def send_message(sim, v, name: str) -> None:
     _emit(sim, v, _BY_NAME[name])
 
 
+# our dialect's sensing messages, which a vehicle without fire sensing (``Sim.fire_sensing``) has
+# no stream for: the interval and request commands for them are refused as a stock autopilot
+# refuses an id it has no message for (docs/sitl.md, "Dialect")
+DIALECT_SENSING_IDS = (MSG_THERMAL_READING, MSG_FIRE_REPORT, MSG_FIRE_OUT)
+
+
+def _no_sensing(sim, mid: int) -> bool:
+    return not sim.fire_sensing and mid in DIALECT_SENSING_IDS
+
+
 def set_interval(sim, v, mid: int, interval_us: float) -> int:
-    if mid not in STREAMS or not math.isfinite(interval_us):
+    if _no_sensing(sim, mid) and v.autopilot == "ardupilot":
+        v.statustext(6, f"No ap_message for mavlink id ({mid})")     # GCS_Common.cpp
+        return MAV_RESULT_DENIED
+    if mid not in STREAMS or _no_sensing(sim, mid) or not math.isfinite(interval_us):
         return MAV_RESULT_FAILED
     if interval_us < 0:
         v.intervals[mid] = 0.0
@@ -256,7 +271,7 @@ def set_interval(sim, v, mid: int, interval_us: float) -> int:
 
 
 def report_interval(sim, v, mid: int) -> int:
-    if mid not in STREAMS:
+    if mid not in STREAMS or _no_sensing(sim, mid):
         return MAV_RESULT_FAILED
     iv = v.intervals.get(mid, 0.0)
     v.deferred.append(v.mav.message_interval_encode(mid, int(iv * 1e6) if iv > 0 else -1))
@@ -264,6 +279,8 @@ def report_interval(sim, v, mid: int) -> int:
 
 
 def request_message(sim, v, mid: int, *, defer: bool) -> int:
+    if _no_sensing(sim, mid):
+        return MAV_RESULT_FAILED
     if mid not in STREAMS:
         return MAV_RESULT_UNSUPPORTED
     msgs = STREAMS[mid][1](sim, v)
