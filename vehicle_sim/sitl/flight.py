@@ -30,9 +30,8 @@ def rtl_reference(sim, v, p: np.ndarray):
     home, land there."""
     zero = np.zeros(2)
     spray = v.spray_on
-    rtl_alt = v.params["RTL_RETURN_ALT"]
     if v.rtl_phase == 0:                        # climb to the return altitude
-        v.alt_target_m = max(v.alt_m, rtl_alt)
+        v.alt_target_m = max(v.alt_m, v.params["RTL_RETURN_ALT"])
         if v.alt_m >= v.alt_target_m - 0.5:
             v.rtl_phase = 1
         return v.hold_xy.copy(), zero, spray

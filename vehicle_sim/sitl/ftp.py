@@ -11,6 +11,7 @@ docs/sitl.md, "MAVFTP".  One session per vehicle, as ArduPilot keeps one per cli
 """
 from __future__ import annotations
 
+import os
 import struct
 import time
 from dataclasses import dataclass
@@ -61,8 +62,7 @@ class Request:
 
 def unpack_payload(payload) -> Request:
     raw = bytes(payload)
-    seq, session, opcode, size, req, burst, offset = HEADER.unpack_from(raw)
-    return Request(seq, session, opcode, size, req, burst, offset, raw[HEADER.size:])
+    return Request(*HEADER.unpack_from(raw), raw[HEADER.size:])
 
 
 def pack_payload(seq: int, session: int, opcode: int, req_opcode: int, offset: int = 0,
@@ -75,7 +75,6 @@ def pack_payload(seq: int, session: int, opcode: int, req_opcode: int, offset: i
 
 # -- ArduPilot's param.pck (libraries/AP_Filesystem/AP_Filesystem_Param.cpp) --------------------
 _AP_TYPE = {2: (1, "b"), 4: (2, "h"), 6: (3, "i"), 9: (4, "f")}   # MAV_PARAM_TYPE -> AP type, format
-_TYPE_LEN = {"b": 1, "h": 2, "i": 4, "f": 4}
 
 
 def _query(path: str) -> dict:
@@ -100,15 +99,13 @@ def param_pck(params, read_size: int, *, with_defaults: bool, start: int = 0, co
         raw = name.encode("ascii")
         if not 0 < len(raw) <= 16:      # AP_MAX_NAME_SIZE: name_len - 1 has 4 bits
             raise ValueError(f"param.pck: parameter name {name!r} is not 1..16 characters")
-        common = 0
-        while common < min(len(raw), len(last), 15) and raw[common] == last[common]:
-            common += 1
+        common = len(os.path.commonprefix([raw[:15], last[:15]]))     # (15: 4 bits)
         if common == len(raw):          # a name that is a prefix of the last: one byte kept
             common -= 1
         default = params.defaults.get(name, value)
         flags = 1 if with_defaults and default != value else 0
         body = raw[common:]
-        tlen = _TYPE_LEN[fmt]
+        tlen = struct.calcsize(fmt)
         entry = bytes([ap_type | flags << 4, common | (len(body) - 1) << 4]) + body
         entry += struct.pack("<" + fmt, value) + (struct.pack("<" + fmt, default) if flags else b"")
         value_end = len(out) + 2 + len(body) + tlen

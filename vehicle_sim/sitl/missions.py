@@ -196,10 +196,6 @@ def handle_item(sim, v, msg) -> None:
     s.wall_recv = time.monotonic()
     if item.seq != s.seq:
         return                          # not the one requested: ignored (PX4)
-    _store(sim, v, s, item, src)
-
-
-def _store(sim, v, s: MissionStore, item: Item, src: tuple) -> None:
     result = validate_px4(item, s.int_mode)
     if result != mi.ACCEPTED:
         v.statustext(2, "IGN MISSION_ITEM: Invalid item")

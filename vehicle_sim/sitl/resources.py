@@ -172,11 +172,11 @@ def _voltages(volt_v: float) -> list:
     65534 mV chunks past it; the other cells UINT16_MAX."""
     cells = [UINT16_MAX] * 10
     mv = volt_v * 1000.0
-    i = 0
-    while mv > 0.001 and i < 10:
+    for i in range(10):
+        if mv <= 0.001:
+            break
         cells[i] = int(min(mv, UINT16_MAX - 1))
         mv -= UINT16_MAX - 1
-        i += 1
     return cells
 
 

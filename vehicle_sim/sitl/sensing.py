@@ -57,8 +57,8 @@ def fire_reports(sim, v):
             theta = float(fires.theta[j]) if fires.moving else 0.0
             ilat, ilon = int(round(lat * 1e7)), int(round(lon * 1e7))
         else:
-            flags, n, e, a, b, ilat, ilon = 0, math.nan, math.nan, math.nan, math.nan, 0, 0
-            theta = math.nan
+            flags, ilat, ilon = 0, 0, 0
+            n = e = a = b = theta = math.nan
         dist = sim.physics.sigma_m * math.sqrt(max(0.0, -2.0 * math.log(P)))   # eq 8 inverted
         out.append(v.mav.fire_report_encode(
             sim.time_boot_ms(), sim.tick_number(), j, flags, P, n, e, ilat, ilon, a, b,

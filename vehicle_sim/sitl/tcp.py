@@ -62,14 +62,7 @@ class TcpListener:
     def __init__(self, vehicle, bind: str, port: int):
         self.v = vehicle
         self.port = port
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            self.sock.bind((bind, port))
-            self.sock.listen(8)
-        except OSError:
-            self.sock.close()
-            raise
+        self.sock = socket.create_server((bind, port), backlog=8)   # (SO_REUSEADDR on POSIX)
         self.sock.setblocking(False)
 
     def on_readable(self, sim) -> None:

@@ -49,10 +49,6 @@ def _wire_geo(sim, xy, alt_m: float) -> tuple[int, int, int]:
     return int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000))
 
 
-def _heartbeat(sim, v):
-    return [v.flavour.heartbeat(v)]
-
-
 def _sys_status(sim, v):
     bits = v.flavour.sensor_bits(sim, v)
     if sim.world.battery_spec is not None:      # issue 14: the world's pack (sitl.resources)
@@ -145,10 +141,6 @@ def _home_position(sim, v):
                                        [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(sim.t * 1e6))]
 
 
-def _extended_sys_state(sim, v):
-    return [v.mav.extended_sys_state_encode(0, v.landed_state)]
-
-
 def px4_autopilot_version(sim, v):
     return [v.mav.autopilot_version_encode(
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.sysid)]
@@ -171,7 +163,7 @@ def _estimator_status(sim, v):
 
 
 STREAMS = {   # message id -> (name, builder)
-    0: ("HEARTBEAT", _heartbeat),
+    0: ("HEARTBEAT", lambda sim, v: [v.flavour.heartbeat(v)]),
     1: ("SYS_STATUS", _sys_status),
     2: ("SYSTEM_TIME", _system_time),
     24: ("GPS_RAW_INT", _gps_raw_int),
@@ -185,7 +177,8 @@ STREAMS = {   # message id -> (name, builder)
     193: ("EKF_STATUS_REPORT", lambda sim, v: v.flavour.ekf_status_report(sim, v)),
     230: ("ESTIMATOR_STATUS", _estimator_status),
     242: ("HOME_POSITION", _home_position),
-    245: ("EXTENDED_SYS_STATE", _extended_sys_state),
+    245: ("EXTENDED_SYS_STATE",
+          lambda sim, v: [v.mav.extended_sys_state_encode(0, v.landed_state)]),
     MSG_THERMAL_READING: ("THERMAL_READING", sensing.thermal_reading),
     MSG_FIRE_REPORT: ("FIRE_REPORT", sensing.fire_reports),
     MSG_FIRE_OUT: ("FIRE_OUT", sensing.fire_out),
@@ -223,14 +216,14 @@ def _emit(sim, v, mid: int) -> None:
         v.send(msg)
 
 
-def on_step(sim, v, *, skip_heartbeat: bool = False, skip: frozenset = frozenset()) -> None:
+def on_step(sim, v, *, skip: frozenset = frozenset()) -> None:
     """Send every stream that is due at the current sim time.  ``skip``: message names sent
     anyway at this step (lockstep's tick observation): their schedule advances, nothing is sent."""
     if not v.connected:
         return
     t = sim.t
     for mid, iv in v.intervals.items():
-        if iv <= 0 or (skip_heartbeat and mid == 0):
+        if iv <= 0:
             continue
         due = v.next_due.get(mid, 0.0)
         if t + 1e-9 >= due:

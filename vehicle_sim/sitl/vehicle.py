@@ -173,7 +173,6 @@ class Vehicle:
     reply_to: tuple[str, int] | None = None       # while answering a datagram: its sender
     gcs_only: bool = False       # sending a GCS-link-only stream batch (onboard peer: see below)
     mav: object = field(default=None, repr=False)       # encoder (srcSystem=sysid, comp 1)
-    parser: object = field(default=None, repr=False)    # parser for incoming datagrams
     rx_packets: int = 0
     rx_bad: int = 0              # datagrams/frames dropped by the intake (``intake.counts`` by kind)
     rx_errors: int = 0           # valid frames whose handler raised (answered FAILED if a command)
@@ -255,7 +254,6 @@ class Vehicle:
         # ArduPilot accept them), refused with signing on
         self.intake = Intake(self.dialect, signing=self.signing, src_system=self.sysid,
                              src_component=1, accept_mavlink1=self.signing is None)
-        self.parser = self.intake.parser
         if self.signing is not None:
             self.signing.sign_outgoing(self.mav)
 
