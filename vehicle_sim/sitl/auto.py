@@ -169,8 +169,7 @@ def _begin(sim, v, run: Run, item, p: np.ndarray) -> None:
         v.flavour.mission.rtl_item(sim, v, run)
     elif c in (mi.NAV_TAKEOFF, mi.NAV_WAYPOINT, 82, mi.NAV_LOITER_TIME, mi.NAV_LOITER_UNLIM,
                mi.NAV_LAND):
-        xy, alt = mi.target(sim, v, item)
-        run.xy, run.alt = xy, alt
+        run.xy, run.alt = mi.target(sim, v, item)
         run.kind = {mi.NAV_TAKEOFF: "takeoff", mi.NAV_LAND: "land"}.get(c, "goto")
         if c == mi.NAV_TAKEOFF:
             run.xy = p.copy()

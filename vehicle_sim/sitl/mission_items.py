@@ -83,17 +83,13 @@ def item_of(msg) -> Item:
 def encode(v, item: Item, target_system: int, target_component: int, *, as_int: bool,
            current: int):
     """The MISSION_ITEM_INT (``as_int``) or legacy MISSION_ITEM that carries ``item``."""
-    p = item.params
     if as_int:
-        return v.mav.mission_item_int_encode(
-            target_system, target_component, item.seq, item.frame, item.command, current,
-            item.autocontinue, p[0], p[1], p[2], p[3], int(round(item.x)), int(round(item.y)),
-            item.z, item.mission_type)
-    scale = 1e-7 if _positional(item.frame) else 1.0
-    return v.mav.mission_item_encode(
-        target_system, target_component, item.seq, item.frame, item.command, current,
-        item.autocontinue, p[0], p[1], p[2], p[3], item.x * scale, item.y * scale, item.z,
-        item.mission_type)
+        make, x, y = v.mav.mission_item_int_encode, int(round(item.x)), int(round(item.y))
+    else:
+        scale = 1e-7 if _positional(item.frame) else 1.0
+        make, x, y = v.mav.mission_item_encode, item.x * scale, item.y * scale
+    return make(target_system, target_component, item.seq, item.frame, item.command, current,
+                item.autocontinue, *item.params, x, y, item.z, item.mission_type)
 
 
 def target(sim, v, item: Item) -> tuple[np.ndarray, float]:

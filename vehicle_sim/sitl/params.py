@@ -117,12 +117,6 @@ class Params:
         return True
 
 
-def _name(raw) -> str:
-    if isinstance(raw, bytes):
-        raw = raw.decode("ascii", "replace")
-    return raw.split("\x00", 1)[0]
-
-
 def _send_value(v, name: str) -> None:
     prm = v.params
     v.send(v.mav.param_value_encode(name.encode(), prm.wire_value(name), prm.table[name][1],
@@ -140,14 +134,12 @@ def handle_request_read(sim, v, msg) -> None:
         if msg.param_index < len(prm):
             _send_value(v, prm.names[msg.param_index])
         return
-    name = _name(msg.param_id)
-    if name in prm.table:
-        _send_value(v, name)
+    if msg.param_id in prm.table:       # (pymavlink's str, cut at its NUL)
+        _send_value(v, msg.param_id)
 
 
 def handle_set(sim, v, msg) -> None:
-    prm = v.params
-    name = _name(msg.param_id)
+    prm, name = v.params, msg.param_id
     if name not in prm.table:
         return
     if not prm.set_from_wire(name, msg.param_value, msg.param_type):

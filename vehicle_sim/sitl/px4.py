@@ -67,9 +67,8 @@ def takeoff_complete(sim, v) -> None:
     modes.enter(sim, v, MODE_HOLD)
 
 
-_handlers: dict = {}
-for _mod in (modes, commands, params, missions, setpoints, telemetry, ftp):
-    _handlers.update(_mod.HANDLERS)
+_handlers = {name: handler for mod in (modes, commands, params, missions, setpoints, telemetry, ftp)
+             for name, handler in mod.HANDLERS.items()}
 
 def battery_failsafe(sim, v, rtl: bool) -> None:
     """PX4's low-battery failsafe action: RTL or Land, announced as commander does."""

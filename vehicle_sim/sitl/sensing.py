@@ -40,16 +40,13 @@ def thermal_reading(sim, v):
 
 def fire_reports(sim, v):
     obs, i = sim.obs, v.instance
-    fires = sim.world.fires
-    gamma = sim.physics.gamma
-    p = obs.p[i]
+    fires, p, h = sim.world.fires, obs.p[i], sim.home
     out = []
-    h = sim.home
     for j in np.flatnonzero(obs.P[i] > 0.0):
         j = int(j)
         P = float(obs.P[i, j])
         c = fires.centres[j]
-        if P > gamma:
+        if P > sim.physics.gamma:
             flags = FIRE_FLAG_DETECTED
             n, e, _ = scenario_to_ned(float(c[0]), float(c[1]))
             lat, lon, _ = ned_to_geodetic(n, e, 0.0, h[0], h[1], h[2])
@@ -78,14 +75,10 @@ def fire_out(sim, v, fires=None):
 def announce(sim, v) -> None:
     """STATUSTEXT for fires this vehicle detects (P > gamma), rate-limited in sim time."""
     obs, i = sim.obs, v.instance
-    seen = np.flatnonzero(obs.P[i] > sim.physics.gamma)
-    if seen.size == 0:
-        return
     fires, h = sim.world.fires, sim.home
-    for j in seen:
+    for j in np.flatnonzero(obs.P[i] > sim.physics.gamma):
         j = int(j)
-        last = v.announced.get(j)
-        if last is not None and sim.t - last < ANNOUNCE_EVERY_S:
+        if sim.t - v.announced.get(j, -math.inf) < ANNOUNCE_EVERY_S:
             continue
         v.announced[j] = sim.t
         c = fires.centres[j]

@@ -218,11 +218,10 @@ class Sim(LoopThread):
         for v in self.vehicles:
             for t in list(v.tcp_peers.values()):
                 self.tcp_closed(t)
+            close_registered(self._sel, v.sock)
         for ls in self.tcp_listeners:
             close_registered(self._sel, ls.sock)
         self.tcp_listeners = []
-        for v in self.vehicles:
-            close_registered(self._sel, v.sock)
         self.vehicles = []
         self._sel.close()                   # its epoll descriptor too (idempotent)
 

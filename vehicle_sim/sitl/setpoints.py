@@ -65,16 +65,14 @@ def handle_set_position_target_local_ned(sim, v, m) -> None:
     body = frame in (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED)
     offset = frame in (FRAME_LOCAL_OFFSET_NED, FRAME_BODY_OFFSET_NED)
     c, s = math.cos(v.yaw_rad), math.sin(v.yaw_rad)
-    p_now = sim.position(v)
     p_ref = None
     if use_pos:
         n, e = m.x, m.y
         if frame == FRAME_BODY_OFFSET_NED:
             n, e = c * m.x - s * m.y, s * m.x + c * m.y
-        x, y = e, n                               # NED -> scenario (x east, y north)
+        p_ref = np.array([e, n])                  # NED -> scenario (x east, y north)
         if offset:
-            x, y = x + p_now[0], y + p_now[1]
-        p_ref = np.array([x, y])
+            p_ref += sim.position(v)
     alt = None
     if use_z:
         alt = (v.alt_m - m.z) if offset else -m.z
