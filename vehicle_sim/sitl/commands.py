@@ -77,11 +77,7 @@ def _takeoff(sim, v, c: Command) -> int:
 
 
 def _land(sim, v, c: Command) -> int:
-    if not v.armed:
-        v.statustext(4, "Land denied: disarmed")
-        return MAV_RESULT_DENIED
-    modes.enter(sim, v, MODE_LAND)
-    return MAV_RESULT_ACCEPTED
+    return modes.enter_if(sim, v, MODE_LAND, v.armed, "Land denied: disarmed")
 
 
 def _rtl(sim, v, c: Command) -> int:
@@ -220,15 +216,14 @@ def _run(sim, v, c: Command, table: dict | None = None) -> None:
 
 
 def command_of_long(msg) -> Command:
-    return Command(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5,
-                              msg.param6, msg.param7), False, msg.get_srcSystem(),
-                msg.get_srcComponent())
+    params = tuple(getattr(msg, f"param{k}") for k in range(1, 8))
+    return Command(msg.command, params, False, msg.get_srcSystem(), msg.get_srcComponent())
 
 
 def command_of_int(msg) -> Command:
-    return Command(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x),
-                              float(msg.y), msg.z), True, msg.get_srcSystem(),
-                msg.get_srcComponent(), msg.frame)
+    params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+    return Command(msg.command, params, True, msg.get_srcSystem(), msg.get_srcComponent(),
+                   msg.frame)
 
 
 HANDLERS = {"COMMAND_LONG": lambda sim, v, msg: _run(sim, v, command_of_long(msg)),

@@ -59,8 +59,7 @@ class FaultSpec:
 
     @property
     def clean(self) -> bool:
-        return self.loss == 0 and self.delay_ms == 0 and self.jitter_ms == 0 and \
-            self.duplicate == 0 and self.reorder == 0
+        return not (self.loss or self.delay_ms or self.jitter_ms or self.duplicate or self.reorder)
 
     @property
     def max_delay_ms(self) -> float:
@@ -234,14 +233,14 @@ class FaultProxy(LoopThread):
                 break
         for key, _ in self._sel.select(0):
             if key.data[0] != "bell":
-                self._read(key.data, key.fileobj, time.monotonic())
+                self._read(key.data, key.fileobj)
         self._release(time.monotonic())
         for token in tokens:
             done = self._settles.get(token)
             if done is not None:
                 done.set()
 
-    def _read(self, tag, sock, now: float) -> None:
+    def _read(self, tag, sock) -> None:
         kind, v = tag
         if kind == "bell":
             self._answer_settles()
@@ -277,7 +276,7 @@ class FaultProxy(LoopThread):
                 break
             timeout = 0.05 if not self._heap else max(0.0, min(0.05, self._heap[0][0] - now))
             for key, _ in self._sel.select(timeout):
-                self._read(key.data, key.fileobj, time.monotonic())
+                self._read(key.data, key.fileobj)
             self._release(time.monotonic())
 
     def close(self) -> None:

@@ -14,7 +14,7 @@ from vehicle_sim.sitl.vehicle import (
     LANDED_ON_GROUND, MODE_HOLD, MODE_LAND, MODE_MISSION, MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
 )
 
-__all__ = ["heartbeat", "system_status", "request_mode", "enter_mission", "HANDLERS",
+__all__ = ["heartbeat", "system_status", "request_mode", "enter_if", "enter_mission", "HANDLERS",
            "MAV_RESULT_ACCEPTED", "MAV_RESULT_DENIED", "MAV_RESULT_UNSUPPORTED", "MAV_RESULT_FAILED"]
 
 MAV_TYPE_QUADROTOR = 2
@@ -67,31 +67,31 @@ def enter(sim, v, mode: int) -> None:
         sim.send_heartbeat(v)
 
 
+def enter_if(sim, v, mode: int, ok: bool, why: str | None = None) -> int:
+    """``mode`` entered when ``ok`` (ACCEPTED), else DENIED with the STATUSTEXT ``why``."""
+    if not ok:
+        if why is not None:
+            v.statustext(4, why)
+        return MAV_RESULT_DENIED
+    enter(sim, v, mode)
+    return MAV_RESULT_ACCEPTED
+
+
 def request_mode(sim, v, main: int, sub: int) -> int:
     """A mode change asked by DO_SET_MODE / SET_MODE; returns the MAV_RESULT."""
     if main == Px4Mode.MAIN_OFFBOARD:
-        if not sim.setpoint_fresh(v):
-            v.statustext(4, "Offboard denied: no setpoints streaming")
-            return MAV_RESULT_DENIED
-        enter(sim, v, MODE_OFFBOARD)
-        return MAV_RESULT_ACCEPTED
+        return enter_if(sim, v, MODE_OFFBOARD, sim.setpoint_fresh(v),
+                        "Offboard denied: no setpoints streaming")
     if main == Px4Mode.MAIN_AUTO:
         if sub == Px4Mode.SUB_LOITER:
-            enter(sim, v, MODE_HOLD)
-            return MAV_RESULT_ACCEPTED
+            return enter_if(sim, v, MODE_HOLD, True)
         if sub == Px4Mode.SUB_TAKEOFF:
             return sim.takeoff(v, None)
         if sub == Px4Mode.SUB_LAND:
-            if not v.armed:
-                return MAV_RESULT_DENIED
-            enter(sim, v, MODE_LAND)
-            return MAV_RESULT_ACCEPTED
+            return enter_if(sim, v, MODE_LAND, v.armed)
         if sub == Px4Mode.SUB_RTL:
-            if not v.armed or v.landed_state == LANDED_ON_GROUND:
-                v.statustext(4, "RTL denied: not flying")
-                return MAV_RESULT_DENIED
-            enter(sim, v, MODE_RTL)
-            return MAV_RESULT_ACCEPTED
+            return enter_if(sim, v, MODE_RTL, v.armed and v.landed_state != LANDED_ON_GROUND,
+                            "RTL denied: not flying")
         if sub == Px4Mode.SUB_MISSION:
             return enter_mission(sim, v)
     elif main in (Px4Mode.MAIN_MANUAL, Px4Mode.MAIN_ALTCTL, Px4Mode.MAIN_POSCTL,

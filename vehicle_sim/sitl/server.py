@@ -483,9 +483,8 @@ class Sim(LoopThread):
                 continue
             if v.heard(addr, now, v1) and self._out_announced:   # every station is served
                 self._announce_out_fires(v)
-            ts = getattr(m, "target_system", None)
-            tc = getattr(m, "target_component", None)
-            if (ts is not None and ts not in (0, v.sysid)) or (tc is not None and tc not in (0, 1)):
+            if getattr(m, "target_system", 0) not in (0, v.sysid) or \
+                    getattr(m, "target_component", 0) not in (0, 1):
                 v.rx_ignored += 1           # addressed to another system/component
                 continue
             handler = handlers.get(name)

@@ -102,18 +102,15 @@ def _local_position_ned(sim, v):
 
 
 def _attitude(sim, v):
-    vel = sim.velocity(v)
-    speed = float(np.hypot(*vel))
     # (the heading itself is the flight layer's: flight.update_heading, every step)
     # a multirotor leans into its speed: small-angle tilt, pitch forward with ground speed
-    pitch = -min(0.35, 0.02 * speed)
+    pitch = -min(0.35, 0.02 * float(np.hypot(*sim.velocity(v))))
     return [v.mav.attitude_encode(sim.time_boot_ms(v), 0.0, pitch,
                                   (v.yaw_rad + math.pi) % (2 * math.pi) - math.pi, 0.0, 0.0, 0.0)]
 
 
 def _vfr_hud(sim, v):
-    vel = sim.velocity(v)
-    speed = float(np.hypot(*vel))
+    speed = float(np.hypot(*sim.velocity(v)))
     throttle = 0 if not v.armed else (50 if v.in_air else 10)
     return [v.mav.vfr_hud_encode(speed, speed, int(round(math.degrees(v.yaw_rad))) % 360,
                                  throttle, sim.home[2] + v.alt_m, v.vz_mps)]

@@ -6,6 +6,7 @@ object holds only what the flight-stack layer adds on top of it.
 """
 from __future__ import annotations
 
+import functools
 import math
 import socket
 import time
@@ -82,24 +83,19 @@ class Peer:
 # LOCKSTEP_*; not in common.xml) is not sent to a MAVLink 1 peer, as the C library's
 # _mav_finalize_message_chan_send drops it ("can't send 16 bit messages").
 _V1_MAGIC = 0xFE
-_v1_classes: dict = {}
+@functools.cache
+def _v1_class(name: str, msg_id: int):
+    cls = getattr(mavlink1_common, name, None)
+    return cls if cls is not None and cls.id == msg_id and cls.id <= 255 else None
 
 
 def mavlink1_copy(msg):
     """``msg`` as a message of the MAVLink 1 module, or None when it has no MAVLink 1 form."""
-    name = type(msg).__name__
-    cls = _v1_classes.get(name, False)
-    if cls is False:
-        cls = getattr(mavlink1_common, name, None)
-        if cls is not None and (cls.id != msg.get_msgId() or cls.id > 255):   # (not msg.id:
-            #                                     STATUSTEXT has a field of that name)
-            cls = None
-        _v1_classes[name] = cls
+    cls = _v1_class(type(msg).__name__, msg.get_msgId())   # (not msg.id: STATUSTEXT has an id)
     if cls is None:
         return None
     # a char[] field is kept raw as ``_<name>_raw`` (bytes), which the constructor takes
-    return cls(*(getattr(msg, f"_{f}_raw", None) if hasattr(msg, f"_{f}_raw") else getattr(msg, f)
-                 for f in cls.fieldnames))
+    return cls(*(getattr(msg, f"_{f}_raw", getattr(msg, f)) for f in cls.fieldnames))
 
 
 class _Link:
