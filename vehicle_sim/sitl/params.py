@@ -80,8 +80,7 @@ class Params:
         ]
 
     def __getitem__(self, name: str) -> float:
-        row = self.table.get(name)
-        if row is None and name in self.aliases:
+        if name not in self.table and name in self.aliases:
             return self.aliases[name](self)
         return self.table[name][0]
 

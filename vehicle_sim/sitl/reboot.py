@@ -61,17 +61,13 @@ def step(sim, v) -> None:
     """Before each step: a scheduled reset begins; a boot that has lasted its time ends."""
     if v.reboot_at_s is not None and sim.t + 1e-9 >= v.reboot_at_s:
         v.reboot_at_s = None
-        _go_silent(sim, v)
+        v.booting_until_s = sim.t + sim.reboot_boot_s
+        v.peers.clear()                 # a new boot knows no ground station yet
+        v.setpoint = None
+        v.spray_on = False
+        v.deferred = []
     if v.booting_until_s is not None and sim.t + 1e-9 >= v.booting_until_s:
         _boot(sim, v)
-
-
-def _go_silent(sim, v) -> None:
-    v.booting_until_s = sim.t + sim.reboot_boot_s
-    v.peers.clear()                     # a new boot knows no ground station yet
-    v.setpoint = None
-    v.spray_on = False
-    v.deferred = []
 
 
 def _boot(sim, v) -> None:
@@ -85,8 +81,6 @@ def _boot(sim, v) -> None:
     v.alt_m = v.vz_mps = v.alt_target_m = 0.0
     v.home_xy = sim.position(v).copy()
     v.hold_xy = v.home_xy.copy()
-    v.failsafe = False
-    v.auto_armed = False
+    v.failsafe = v.auto_armed = v.fence_breached = False
     v.gcs_heartbeat_s = None
-    v.fence_breached = False
     telemetry.send_message(sim, v, "HEARTBEAT")     # (to --gcs-out: no peer is known yet)

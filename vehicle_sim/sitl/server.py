@@ -186,16 +186,13 @@ class Sim(LoopThread):
         try:
             for i in range(self.n):
                 sock = udp_socket((self.bind, port_of(i, self.base_port)))
+                fl = flavour(self.autopilots[i])
                 v = Vehicle(i, sysid_of(i), sock, port_of(i, self.base_port), self.dialect,
-                            gcs_out=self.gcs_out,
+                            gcs_out=self.gcs_out, autopilot=fl.name, flavour=fl,
+                            answers_mavlink1=fl.answers_mavlink1, tick_copies=self.tick_copies,
+                            home_xy=p0[i].copy(), hold_xy=p0[i].copy(),
                             signing=None if self.signing_key is None else
                             Signing(self.signing_key, LINK_ID_VEHICLE))
-                v.autopilot = self.autopilots[i]
-                v.flavour = flavour(v.autopilot)
-                v.answers_mavlink1 = v.flavour.answers_mavlink1
-                v.tick_copies = self.tick_copies
-                v.home_xy = p0[i].copy()
-                v.hold_xy = p0[i].copy()
                 v.flavour.boot(self, v, airborne)   # parameters, streams, mode at boot
                 if not self.fire_sensing:
                     for d in (v.intervals, v.default_intervals, v.next_due):
