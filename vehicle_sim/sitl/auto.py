@@ -5,9 +5,24 @@ the world (``flight.reference`` -> ``Commands.p_ref, v_ff, spray`` -> eqs 5-7), 
 lockstep and speed-up fly a mission as they fly setpoints.  What each autopilot does differently
 is its flavour's ``MissionRules`` (``vehicle_sim.sitl.px4_mission``, ``vehicle_sim.sitl.
 ardupilot.auto``): acceptance radius, which items get a MISSION_ITEM_REACHED, when DO items run,
-what an RTL item and the end of the mission do.  How each item is flown (NAV_TAKEOFF, WAYPOINT,
-LOITER_*, LAND, RETURN_TO_LAUNCH, DO_CHANGE_SPEED, the sprayer items; the others are skipped
-with a STATUSTEXT): docs/sitl.md, "Flying it".
+what an RTL item and the end of the mission do.  DO items run in order when they become current
+(both autopilots: PX4 when its turn comes, ArduPilot's AP_Mission as it passes them looking for
+the next navigation item).
+
+Items flown (the others a flavour stores are skipped with a STATUSTEXT, ours):
+
+* NAV_TAKEOFF: climb where the vehicle is to the item's altitude (above home, or AMSL in the
+  GLOBAL frames); done within ``alt_tol`` of it.
+* NAV_WAYPOINT (and NAV_SPLINE_WAYPOINT, flown straight): fly to it; reached inside the rules'
+  acceptance radius and altitude tolerance; then hold param1 seconds (both autopilots' hold
+  time).  NAV_LOITER_TIME: the same with param1 the loiter time; NAV_LOITER_UNLIM never ends.
+* NAV_LAND: fly to its position (0, 0: here), descend, done when landed (then the flavour's
+  auto-disarm).  NAV_RETURN_TO_LAUNCH: the rules' (PX4: RTL mode; ArduCopter: RTL inside AUTO).
+* DO_CHANGE_SPEED: param2 > 0 m/s caps the horizontal speed: the reference point moves towards
+  the target at that speed (a trajectory, as the autopilots' position controllers follow one)
+  instead of jumping there (eq 6 then flies at its own V0); -1 no change.
+* DO_SET_ACTUATOR (PX4) / DO_SET_SERVO (ArduCopter): the sprayer, mapped as the commands are
+  (``protocol.SPRAY_ACTUATOR_INDEX``, ``SPRAY_SERVO_CHANNEL``).
 """
 from __future__ import annotations
 

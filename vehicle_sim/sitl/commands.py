@@ -200,10 +200,9 @@ COMMANDS = {
     MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
     MAV_CMD_SET_MESSAGE_INTERVAL: lambda sim, v, c: telemetry.set_interval(sim, v, int(c[1]), c[2]),
     MAV_CMD_GET_MESSAGE_INTERVAL: lambda sim, v, c: telemetry.report_interval(sim, v, int(c[1])),
-    MAV_CMD_REQUEST_MESSAGE:
-        lambda sim, v, c: telemetry.request_message(sim, v, int(c[1]), defer=True),
-    MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-        lambda sim, v, c: telemetry.request_message(sim, v, 148, defer=True),
+    MAV_CMD_REQUEST_MESSAGE: lambda sim, v, c: telemetry.request_message(sim, v, int(c[1])),
+    MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:      # AUTOPILOT_VERSION
+        lambda sim, v, c: telemetry.request_message(sim, v, 148),
     reboot.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: reboot.px4_reboot,
 }
 

@@ -42,12 +42,10 @@ class Flavour:
 def autopilots_for(autopilot, n: int) -> list[str]:
     """One flavour name per vehicle from ``"px4"``, ``"px4,ardupilot,..."`` or a sequence of
     names (a list shorter than the fleet is an error, not silently repeated)."""
-    if isinstance(autopilot, str):
-        names = [a.strip().lower() for a in autopilot.split(",")]
-        if len(names) == 1:
-            names = names * n
-    else:
-        names = [str(a).strip().lower() for a in autopilot]
+    one_string = isinstance(autopilot, str)
+    names = [str(a).strip().lower() for a in (autopilot.split(",") if one_string else autopilot)]
+    if one_string and len(names) == 1:
+        names = names * n
     if len(names) != n:
         raise ValueError(f"--autopilot: {len(names)} names for {n} vehicles "
                          "(give one name for all, or one per vehicle)")

@@ -1,14 +1,28 @@
 """GPS loss: the receiver loses its fix, the estimator dead-reckons and then gives the position
-up, and each autopilot reacts as its own code does (``set_lost(sim, v, True)``, the testing
-API's ``fleet.gps_loss(i)``; in sim time).
+up, and each autopilot reacts as its own code does (docs/testing.md, the faults).
 
-This module is the receiver (GPS_RAW_INT without a fix, SYS_STATUS's GPS unhealthy) and the
-estimator: it dead-reckons on the velocity at the loss for ``DEAD_RECKON_S`` (PX4 EKF2:
-EKF2_NOAID_TOUT, 5 s by default; ArduPilot EKF3: ``posRetryTimeNoVel_ms`` = 7000, AP_NavEKF3.h),
-then holds that position; the position and velocity reported are that estimate
-(``reported``) while the world moves the true vehicle.  The reactions are each flavour's own
-(``ardupilot.failsafe.ekf_check``: ArduCopter/ekf_check.cpp; ``px4.gps_fallback``: commander's
-Failsafe::checkModeFallback).  What each autopilot then does: docs/testing.md, "GPS loss".
+What is modelled, both flavours (``set_lost(sim, v, True)``, the testing API's
+``fleet.gps_loss(i)``; in sim time):
+
+* the receiver: GPS_RAW_INT at once ``fix_type`` 1 (GPS_FIX_TYPE_NO_FIX), 0 satellites,
+  ``eph`` / ``epv`` 65535 (unknown), no velocity or course, the last fix's position;
+  SYS_STATUS's GPS sensor (0x20) present and enabled but not healthy (PX4 also clears the
+  pre-arm bit: it could not arm in a position mode);
+* the estimator: it dead-reckons on the velocity it had at the loss for ``DEAD_RECKON_S`` (PX4
+  EKF2: EKF2_NOAID_TOUT, 5 s by default; ArduPilot EKF3: ``posRetryTimeNoVel_ms`` = 7000, a
+  constant of AP_NavEKF3.h), then holds that position (no aiding: constant position).  What the
+  vehicle reports -- LOCAL_POSITION_NED, GLOBAL_POSITION_INT (horizontal; the altitude stays
+  barometric, true) -- is that estimate, while the world goes on moving the true vehicle
+  (``fleet.state`` in process is the truth).  Past ``DEAD_RECKON_S`` the estimator flags drop
+  the horizontal velocity and position (ArduPilot EKF_STATUS_REPORT: attitude, vertical velocity
+  and position, CONST_POS_MODE; PX4 ESTIMATOR_STATUS likewise); the variances are not modelled.
+  The flight itself is not flown on the estimate before that (a simplification: the world's
+  vehicle follows its commands on its true position); after it, the vehicle has no horizontal
+  position control at all: level, its velocity decays (the hold point follows it).
+* the reaction, once the position is given up, is each flavour's own (``ardupilot.failsafe.
+  ekf_check``: ArduCopter/ekf_check.cpp, the EKF failsafe; ``px4.gps_fallback``: commander's
+  Failsafe::checkModeFallback, Descend shown as AUTO.LAND); what each does, and on the fix's
+  return: docs/testing.md, "GPS loss".
 """
 from __future__ import annotations
 

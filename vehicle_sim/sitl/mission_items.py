@@ -23,7 +23,6 @@ NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME = 16, 17, 18, 
 NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF = 20, 21, 22
 NAV_LAST = 95                       # MAV_CMD_NAV_LAST: every id at or below is a navigation command
 DO_CHANGE_SPEED, DO_SET_SERVO, DO_SET_ACTUATOR = 178, 183, 187
-DO_SET_MISSION_CURRENT = 224
 # MAV_FRAME
 FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT = 0, 2, 3
 FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT = 5, 6
@@ -96,8 +95,7 @@ def target(sim, v, item: Item) -> tuple[np.ndarray, float]:
     """(xy in the scenario frame, altitude above home [m]) of a positional item.  Latitude and
     longitude both 0 mean "here" (the convention of both autopilots for a takeoff or land item
     without a position); a NaN altitude keeps the current one."""
-    p = sim.position(v)
-    xy = p.copy()
+    xy = sim.position(v).copy()
     if item.x != 0 or item.y != 0:
         lat, lon = item.lat_lon_deg
         h = sim.home

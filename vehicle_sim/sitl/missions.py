@@ -3,10 +3,26 @@
 
 The mission lives on the vehicle (``Vehicle.mission``, a ``MissionStore``), so a ground station
 that reconnects downloads what it uploaded.  PX4's manager is a state machine, IDLE / SENDLIST
-(download) / GETLIST (upload), with one transfer partner (sysid, compid) at a time; an upload
-replaces the mission only when complete; fence and rally lists stay empty.  Timeouts and retries
-run on the wall clock (the link's, as PX4's hrt timers), checked at every step (``update``).
-What each message gets, per autopilot: docs/sitl.md, "The protocol, per autopilot".
+(download) / GETLIST (upload), with one transfer partner (sysid, compid) at a time:
+
+* upload: MISSION_COUNT -> GETLIST, MISSION_REQUEST_INT (MISSION_REQUEST in legacy float mode,
+  ``_int_mode``: the last request or item the partner sent decides it, and a MISSION_ACK
+  UNSUPPORTED from the partner toggles it) for seq 0, 1, ... ; an item with another seq is
+  ignored; an item PX4 cannot parse is answered with its MAV_MISSION_RESULT (UNSUPPORTED,
+  UNSUPPORTED_FRAME, INVALID_PARAM1) and "IGN MISSION_ITEM: Invalid item", and the transfer
+  ends; the last item -> MISSION_ACK ACCEPTED and the new mission replaces the old one (an
+  aborted upload leaves the old mission).  A request is repeated after 250 ms without an answer,
+  the transfer dropped after 5 s ("Operation timeout").  MISSION_COUNT 0 clears.
+* download: MISSION_REQUEST_LIST -> MISSION_COUNT, then MISSION_ITEM_INT (MISSION_ITEM for a
+  legacy MISSION_REQUEST) for the expected seq or the previous one again; any other seq ends it
+  with MISSION_ACK ERROR.  A request outside a download is ignored.
+* MISSION_CLEAR_ALL -> ACCEPTED; MISSION_SET_CURRENT -> MISSION_CURRENT ("WPM: WP CURR CMD: Not
+  in list" if out of range); MISSION_WRITE_PARTIAL_LIST is not handled by PX4 (no answer).
+* fence and rally lists (mission_type 1, 2) stay empty: MISSION_COUNT 0, an upload of more is
+  refused with MAV_MISSION_UNSUPPORTED (ours: PX4 stores them).
+
+Timeouts and retries run on the wall clock (they are the link's, as PX4's hrt timers), checked
+at every step (``update``).
 """
 from __future__ import annotations
 

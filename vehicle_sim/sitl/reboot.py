@@ -1,12 +1,29 @@
 """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN (246): a vehicle reboots as each autopilot does.
 
-PX4: src/modules/commander/Commander.cpp, VEHICLE_CMD_PREFLIGHT_REBOOT_SHUTDOWN
-(``px4_reboot``); ArduPilot: libraries/GCS_MAVLink/GCS_Common.cpp,
-GCS_MAVLINK::handle_preflight_reboot (``ardupilot_reboot``).  From ``REBOOT_DELAY_S`` after the
-ACK the vehicle is silent for ``Sim.reboot_boot_s`` of sim time (it forgets its ground
-stations), then boots as its flavour does, its parameters and stored mission kept.  In lockstep a
-booting vehicle answers LOCKSTEP_TICK with LOCKSTEP_READY alone, so the barrier never waits on
-it.  The answers per param1 and the boot: docs/testing.md, "Reboot".
+PX4 (src/modules/commander/Commander.cpp, VEHICLE_CMD_PREFLIGHT_REBOOT_SHUTDOWN): param1 0 does
+nothing for the autopilot (ACCEPTED); 1, disarmed, is ``px4_reboot_request(REBOOT_REQUEST,
+400 ms)``: ACCEPTED, then the reboot 400 ms later; anything else (armed, 2 shutdown or 3
+bootloader, which a simulated board has not) DENIED.  No STATUSTEXT.
+
+ArduPilot (libraries/GCS_MAVLink/GCS_Common.cpp, GCS_MAVLINK::handle_preflight_reboot): armed:
+FAILED ("refuse reboot when armed"); param1 other than 1 (reboot) or 3 (reboot to the
+bootloader): UNSUPPORTED; else the COMMAND_ACK ACCEPTED is sent first, parameters are flushed to
+storage, 200 ms later ``hal.scheduler->reboot()``.  SITL has no bootloader to hold in: 3 reboots
+as 1 here.
+
+The reboot itself, both flavours: from ``REBOOT_DELAY_S`` after the ACK the vehicle is silent for
+``Sim.reboot_boot_s`` of sim time (it sends nothing, reads nothing, forgets the ground stations
+it knew: they are peers again once they send), then it is the vehicle at boot: disarmed, the
+flavour's boot mode (PX4 Hold, ArduCopter STABILIZE) and stream rates, home where it stands,
+``time_boot_ms`` from 0 (``Sim.time_boot_ms(v)``), no failsafe latched; its parameters and its
+stored mission are kept (both autopilots keep them in non-volatile storage).  The vehicle does
+not move meanwhile: it is on the ground (a reboot is refused armed).
+
+In lockstep the simulator's clock still ticks through a reboot: a booting vehicle answers the
+harness's LOCKSTEP_TICK with LOCKSTEP_READY alone (the clock's message, not the autopilot's), so
+the barrier never waits on it.  The times are sim time: a simulator held at its reset state
+(``--wait-mission-start``, before MISSION_START) does not advance it, so a reboot asked for
+then completes once the world's clock runs.
 """
 from __future__ import annotations
 

@@ -4,11 +4,28 @@
 vehicle and a ``selectors`` loop over all of them.  Every incoming datagram is parsed with that
 vehicle's intake and dispatched by message name to the flavour's handlers (the capability
 modules: ``modes``, ``commands``, ``params``, ``missions``, ``setpoints``, ``telemetry``, ...);
-garbage is dropped and counted.  docs/sitl.md says the rest: "Clock" (``speedup``, ``lockstep``,
-``tick_copies``, ``wait_mission_start`` and its setup ticks, seeding), "Fire out and fault
-injection" (the ``FIRE j OUT`` STATUSTEXT, ``fail``/``fail_at``) and "Dialect"
-(``fire_sensing=False``: no THERMAL_READING, FIRE_REPORT or FIRE_OUT, and the interval and
-request commands for them refused as a stock autopilot refuses them).
+garbage is dropped and counted.
+
+Clock
+    ``speedup=K`` (1 = real time): the world steps one physics step (``physics_dt_s``) every
+    ``physics_dt_s / K`` wall seconds; when the loop falls behind it catches up at most
+    ``MAX_CATCHUP`` steps, then drops the backlog and counts an overrun.
+    ``lockstep=True``: the world steps one planner period (``planner_dt_s``, exactly as the
+    in-process runner) only when every vehicle has received LOCKSTEP_TICK for the current tick;
+    each vehicle then sends its tick observation (HEARTBEAT, LOCAL_POSITION_NED,
+    GLOBAL_POSITION_INT, BATTERY_STATUS, THERMAL_READING, FIRE_REPORTs) and LOCKSTEP_READY.
+    While waiting it repeats HEARTBEAT and LOCKSTEP_READY once a wall second.
+    ``wait_mission_start=True`` (lockstep only): the world is held at its reset state (fires,
+    horizontal vehicle state, sensor-noise stream, sim clock at 0) until a vehicle accepts
+    MAV_CMD_MISSION_START; ticks before that (setup ticks) advance only the autopilot layer
+    (arming, takeoff, the vertical axis, modes) by one planner period each.  The first tick after
+    MISSION_START is the mission's first world step, so mission t = 0 is the in-process reset
+    state (lockstep parity with ``mission.link.runner.run_mission``).
+
+docs/sitl.md says the rest: "Clock" (``tick_copies``, seeding), "Fire out and fault injection"
+(the ``FIRE j OUT`` STATUSTEXT, ``fail``/``fail_at``) and "Dialect" (``fire_sensing=False``: no
+THERMAL_READING, FIRE_REPORT or FIRE_OUT, and the interval and request commands for them
+refused as a stock autopilot refuses them).
 """
 from __future__ import annotations
 

@@ -268,17 +268,13 @@ def report_interval(sim, v, mid: int) -> int:
     return MAV_RESULT_ACCEPTED
 
 
-def request_message(sim, v, mid: int, *, defer: bool) -> int:
+def request_message(sim, v, mid: int) -> int:
+    """Message ``mid`` once, sent after the command's COMMAND_ACK (``flush_deferred``)."""
     if _no_sensing(sim, mid):
         return MAV_RESULT_FAILED
     if mid not in STREAMS:
         return MAV_RESULT_UNSUPPORTED
-    msgs = STREAMS[mid][1](sim, v)
-    if defer:
-        v.deferred.extend(msgs)
-    else:
-        for m in msgs:
-            v.send(m)
+    v.deferred.extend(STREAMS[mid][1](sim, v))
     return MAV_RESULT_ACCEPTED
 
 
