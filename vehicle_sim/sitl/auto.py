@@ -219,9 +219,7 @@ def _complete(sim, v, run: Run, p: np.ndarray) -> bool:
     if run.hold_until is None:
         if not rules.arrived(v, item, dist, v.alt_m - run.alt):
             return False
-        if item.command == mi.NAV_LOITER_UNLIM:
-            run.hold_until = math.inf
-        run.hold_until = sim.t + run.hold_s if run.hold_until is None else run.hold_until
+        run.hold_until = math.inf if item.command == mi.NAV_LOITER_UNLIM else sim.t + run.hold_s
     return sim.t + 1e-9 >= run.hold_until
 
 

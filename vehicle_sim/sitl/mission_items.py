@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle_sim.protocol import geodetic_to_ned, ned_to_scenario
+from vehicle_sim.protocol import geodetic_to_ned
 
 __all__ = ["Item", "item_of", "encode", "target", "is_nav", "GLOBAL_FRAMES", "RELATIVE_FRAMES"]
 
@@ -51,10 +51,6 @@ class Item:
 
     def __getitem__(self, i: int) -> float:     # 1-based, as the MAVLink spec numbers params
         return self.params[i - 1]
-
-    @property
-    def lat_lon_deg(self) -> tuple[float, float]:
-        return self.x / 1e7, self.y / 1e7
 
 
 def is_nav(command: int) -> bool:
@@ -97,11 +93,9 @@ def target(sim, v, item: Item) -> tuple[np.ndarray, float]:
     without a position); a NaN altitude keeps the current one."""
     xy = sim.position(v).copy()
     if item.x != 0 or item.y != 0:
-        lat, lon = item.lat_lon_deg
         h = sim.home
-        n, e, _ = geodetic_to_ned(lat, lon, h[2], h[0], h[1], h[2])
-        x, y, _ = ned_to_scenario(n, e, 0.0)
-        xy = np.array([x, y])
+        n, e, _ = geodetic_to_ned(item.x / 1e7, item.y / 1e7, h[2], h[0], h[1], h[2])
+        xy = np.array([e, n])                   # the scenario frame: x east, y north
     alt = float(item.z) - (sim.home[2] if item.frame in GLOBAL_FRAMES else 0.0)
     if not math.isfinite(alt):
         alt = v.alt_m

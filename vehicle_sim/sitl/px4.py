@@ -67,15 +67,14 @@ def takeoff_complete(sim, v) -> None:
     modes.enter(sim, v, MODE_HOLD)
 
 
-_handlers = {name: handler for mod in (modes, commands, params, missions, setpoints, telemetry, ftp)
-             for name, handler in mod.HANDLERS.items()}
-
 def battery_failsafe(sim, v, rtl: bool) -> None:
     """PX4's low-battery failsafe action: RTL or Land, announced as commander does."""
     v.statustext(2, "Failsafe: battery, " + ("returning to launch" if rtl else "landing"))
     modes.enter(sim, v, MODE_RTL if rtl else MODE_LAND)
 
 
+_handlers = {name: handler for mod in (modes, commands, params, missions, setpoints, telemetry, ftp)
+             for name, handler in mod.HANDLERS.items()}
 FLAVOUR = Flavour(name="px4", handlers=_handlers, heartbeat=modes.heartbeat, boot=boot,
                   step_checks=step_checks, takeoff_complete=takeoff_complete,
                   armed_text="Armed", disarmed_text="Disarmed ({why})",
