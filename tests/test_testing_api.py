@@ -3,6 +3,7 @@ teardown without leaks (docs/testing.md).  Lockstep unless a test says otherwise
 asserted here is the same on every run."""
 from __future__ import annotations
 
+import gc
 import math
 import os
 import subprocess
@@ -27,6 +28,7 @@ def _swarmfire_threads() -> list:
 
 
 def test_mixed_fleet_connections_and_a_clean_teardown():
+    gc.collect()    # the baseline without an earlier test's garbage (a subprocess pipe it left)
     threads0, fds0 = _swarmfire_threads(), _fds()
     fleet = Fleet(3, "px4,ardupilot,px4", link_faults=True)
     conns = fleet.connections
