@@ -184,8 +184,7 @@ def _begin(sim, v, run: Run, item, p: np.ndarray) -> None:
         v.flavour.mission.rtl_item(sim, v, run)
     elif c in (mi.NAV_TAKEOFF, mi.NAV_WAYPOINT, 82, mi.NAV_LOITER_TIME, mi.NAV_LOITER_UNLIM,
                mi.NAV_LAND):
-        xy, alt = mi.target(sim, v, item)
-        run.xy, run.alt = xy, alt
+        run.xy, run.alt = mi.target(sim, v, item)
         run.kind = {mi.NAV_TAKEOFF: "takeoff", mi.NAV_LAND: "land"}.get(c, "goto")
         if c == mi.NAV_TAKEOFF:
             run.xy = p.copy()
@@ -220,9 +219,7 @@ def _complete(sim, v, run: Run, p: np.ndarray) -> bool:
     if run.hold_until is None:
         if not rules.arrived(v, item, dist, v.alt_m - run.alt):
             return False
-        if item.command == mi.NAV_LOITER_UNLIM:
-            run.hold_until = math.inf
-        run.hold_until = sim.t + run.hold_s if run.hold_until is None else run.hold_until
+        run.hold_until = math.inf if item.command == mi.NAV_LOITER_UNLIM else sim.t + run.hold_s
     return sim.t + 1e-9 >= run.hold_until
 
 

@@ -19,22 +19,10 @@ What is modelled, both flavours (``set_lost(sim, v, True)``, the testing API's
   The flight itself is not flown on the estimate before that (a simplification: the world's
   vehicle follows its commands on its true position); after it, the vehicle has no horizontal
   position control at all: level, its velocity decays (the hold point follows it).
-* the reaction, once the position is given up (each flavour's own module: ``ardupilot.failsafe.
-  ekf_check``, ``px4.gps_fallback``; this module is the receiver and the estimator):
-  - ArduCopter (ArduCopter/ekf_check.cpp): 10 failed checks at 10 Hz (``EKF_CHECK_S`` = 1 s)
-    -> "EKF variance", then ``failsafe_ekf_event``: disarmed nothing; in a mode that needs a
-    position (GUIDED, LOITER, RTL, AUTO, BRAKE, POSHOLD...) FS_EKF_ACTION: 1 (default) or 3
-    LAND, 2 AltHold (refused here without a pilot: then LAND, as the source falls back) ->
-    "EKF Failsafe: changed to LAND Mode"; a mode change into a position mode fails ("Mode change
-    to GUIDED failed: requires position").  GPS back: the checks pass, after 1 s "EKF Failsafe
-    Cleared"; the mode stays.  FS_EKF_THRESH 0 disables the check.
-  - PX4 (commander failsafe framework, Failsafe::checkModeFallback / FailsafeBase): the
-    intended mode (Hold, Mission, RTL, Offboard, Takeoff) cannot run without a position: its
-    fallback RTL cannot either, nor Land (it needs a local position): Descend, which PX4 reports
-    as AUTO.LAND; the fallback holds as long as the position is invalid (a new mode is taken
-    over again at the next check); the STATUSTEXT is ours (PX4 sends its failsafe notices as
-    events).  GPS back: the position is valid again, the fallback ends, the intended mode
-    resumes if the vehicle is still flying.
+* the reaction, once the position is given up, is each flavour's own (``ardupilot.failsafe.
+  ekf_check``: ArduCopter/ekf_check.cpp, the EKF failsafe; ``px4.gps_fallback``: commander's
+  Failsafe::checkModeFallback, Descend shown as AUTO.LAND); what each does, and on the fix's
+  return: docs/testing.md, "GPS loss".
 """
 from __future__ import annotations
 

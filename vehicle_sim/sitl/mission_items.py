@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle_sim.protocol import geodetic_to_ned, ned_to_scenario
+from vehicle_sim.protocol import geodetic_to_ned
 
 __all__ = ["Item", "item_of", "encode", "target", "is_nav", "GLOBAL_FRAMES", "RELATIVE_FRAMES"]
 
@@ -23,7 +23,6 @@ NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME = 16, 17, 18, 
 NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF = 20, 21, 22
 NAV_LAST = 95                       # MAV_CMD_NAV_LAST: every id at or below is a navigation command
 DO_CHANGE_SPEED, DO_SET_SERVO, DO_SET_ACTUATOR = 178, 183, 187
-DO_SET_MISSION_CURRENT = 224
 # MAV_FRAME
 FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT = 0, 2, 3
 FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT = 5, 6
@@ -53,10 +52,6 @@ class Item:
     def __getitem__(self, i: int) -> float:     # 1-based, as the MAVLink spec numbers params
         return self.params[i - 1]
 
-    @property
-    def lat_lon_deg(self) -> tuple[float, float]:
-        return self.x / 1e7, self.y / 1e7
-
 
 def is_nav(command: int) -> bool:
     """AP_Mission::is_nav_cmd (PX4 calls the same ids position items)."""
@@ -83,31 +78,24 @@ def item_of(msg) -> Item:
 def encode(v, item: Item, target_system: int, target_component: int, *, as_int: bool,
            current: int):
     """The MISSION_ITEM_INT (``as_int``) or legacy MISSION_ITEM that carries ``item``."""
-    p = item.params
     if as_int:
-        return v.mav.mission_item_int_encode(
-            target_system, target_component, item.seq, item.frame, item.command, current,
-            item.autocontinue, p[0], p[1], p[2], p[3], int(round(item.x)), int(round(item.y)),
-            item.z, item.mission_type)
-    scale = 1e-7 if _positional(item.frame) else 1.0
-    return v.mav.mission_item_encode(
-        target_system, target_component, item.seq, item.frame, item.command, current,
-        item.autocontinue, p[0], p[1], p[2], p[3], item.x * scale, item.y * scale, item.z,
-        item.mission_type)
+        make, x, y = v.mav.mission_item_int_encode, int(round(item.x)), int(round(item.y))
+    else:
+        scale = 1e-7 if _positional(item.frame) else 1.0
+        make, x, y = v.mav.mission_item_encode, item.x * scale, item.y * scale
+    return make(target_system, target_component, item.seq, item.frame, item.command, current,
+                item.autocontinue, *item.params, x, y, item.z, item.mission_type)
 
 
 def target(sim, v, item: Item) -> tuple[np.ndarray, float]:
     """(xy in the scenario frame, altitude above home [m]) of a positional item.  Latitude and
     longitude both 0 mean "here" (the convention of both autopilots for a takeoff or land item
     without a position); a NaN altitude keeps the current one."""
-    p = sim.position(v)
-    xy = p.copy()
+    xy = sim.position(v).copy()
     if item.x != 0 or item.y != 0:
-        lat, lon = item.lat_lon_deg
         h = sim.home
-        n, e, _ = geodetic_to_ned(lat, lon, h[2], h[0], h[1], h[2])
-        x, y, _ = ned_to_scenario(n, e, 0.0)
-        xy = np.array([x, y])
+        n, e, _ = geodetic_to_ned(item.x / 1e7, item.y / 1e7, h[2], h[0], h[1], h[2])
+        xy = np.array([e, n])                   # the scenario frame: x east, y north
     alt = float(item.z) - (sim.home[2] if item.frame in GLOBAL_FRAMES else 0.0)
     if not math.isfinite(alt):
         alt = v.alt_m

@@ -84,12 +84,11 @@ def send_current(sim, v) -> None:
 def _mission_state(sim, v) -> int:
     """MISSION_STATE: 1 NO_MISSION, 2 NOT_STARTED, 3 ACTIVE, 4 PAUSED, 5 COMPLETE."""
     s = v.mission
-    run = s.run
     if not s.items:
         return 1
-    if run is None:
+    if s.run is None:
         return 2
-    if getattr(run, "done", False):
+    if s.run.done:
         return 5
     return 3 if v.flavour.mission.in_mission(v) else 4
 
@@ -213,10 +212,6 @@ def handle_item(sim, v, msg) -> None:
     s.wall_recv = time.monotonic()
     if item.seq != s.seq:
         return                          # not the one requested: ignored (PX4)
-    _store(sim, v, s, item, src)
-
-
-def _store(sim, v, s: MissionStore, item: Item, src: tuple) -> None:
     result = validate_px4(item, s.int_mode)
     if result != mi.ACCEPTED:
         v.statustext(2, "IGN MISSION_ITEM: Invalid item")

@@ -40,16 +40,13 @@ def thermal_reading(sim, v):
 
 def fire_reports(sim, v):
     obs, i = sim.obs, v.instance
-    fires = sim.world.fires
-    gamma = sim.physics.gamma
-    p = obs.p[i]
+    fires, p, h = sim.world.fires, obs.p[i], sim.home
     out = []
-    h = sim.home
     for j in np.flatnonzero(obs.P[i] > 0.0):
         j = int(j)
         P = float(obs.P[i, j])
         c = fires.centres[j]
-        if P > gamma:
+        if P > sim.physics.gamma:
             flags = FIRE_FLAG_DETECTED
             n, e, _ = scenario_to_ned(float(c[0]), float(c[1]))
             lat, lon, _ = ned_to_geodetic(n, e, 0.0, h[0], h[1], h[2])
@@ -57,8 +54,8 @@ def fire_reports(sim, v):
             theta = float(fires.theta[j]) if fires.moving else 0.0
             ilat, ilon = int(round(lat * 1e7)), int(round(lon * 1e7))
         else:
-            flags, n, e, a, b, ilat, ilon = 0, math.nan, math.nan, math.nan, math.nan, 0, 0
-            theta = math.nan
+            flags, ilat, ilon = 0, 0, 0
+            n = e = a = b = theta = math.nan
         dist = sim.physics.sigma_m * math.sqrt(max(0.0, -2.0 * math.log(P)))   # eq 8 inverted
         out.append(v.mav.fire_report_encode(
             sim.time_boot_ms(), sim.tick_number(), j, flags, P, n, e, ilat, ilon, a, b,
@@ -78,14 +75,10 @@ def fire_out(sim, v, fires=None):
 def announce(sim, v) -> None:
     """STATUSTEXT for fires this vehicle detects (P > gamma), rate-limited in sim time."""
     obs, i = sim.obs, v.instance
-    seen = np.flatnonzero(obs.P[i] > sim.physics.gamma)
-    if seen.size == 0:
-        return
     fires, h = sim.world.fires, sim.home
-    for j in seen:
+    for j in np.flatnonzero(obs.P[i] > sim.physics.gamma):
         j = int(j)
-        last = v.announced.get(j)
-        if last is not None and sim.t - last < ANNOUNCE_EVERY_S:
+        if sim.t - v.announced.get(j, -math.inf) < ANNOUNCE_EVERY_S:
             continue
         v.announced[j] = sim.t
         c = fires.centres[j]

@@ -2,9 +2,9 @@
 
 ``Sim`` owns the ``World`` (fires + eqs 5-7 for every vehicle), one non-blocking UDP socket per
 vehicle and a ``selectors`` loop over all of them.  Every incoming datagram is parsed with that
-vehicle's pymavlink parser (``parse_buffer``) and dispatched by message name to the capability
-modules: ``modes`` (HEARTBEAT, SET_MODE), ``commands``, ``params``, ``missions``, ``setpoints``,
-``telemetry``; ``sensing`` builds the fire messages.  Garbage is dropped and counted.
+vehicle's intake and dispatched by message name to the flavour's handlers (the capability
+modules: ``modes``, ``commands``, ``params``, ``missions``, ``setpoints``, ``telemetry``, ...);
+garbage is dropped and counted.
 
 Clock
     ``speedup=K`` (1 = real time): the world steps one physics step (``physics_dt_s``) every
@@ -22,25 +22,10 @@ Clock
     MISSION_START is the mission's first world step, so mission t = 0 is the in-process reset
     state (lockstep parity with ``mission.link.runner.run_mission``).
 
-Fire out: when the world puts a fire out, every connected vehicle says so in a STATUSTEXT,
-``FIRE j OUT <t>s peak <area>m2`` (the world's out time and the fire's peak area, for metrics).
-Fault injection: ``fail(instance)`` (or ``fail_at={instance: sim_s}``) makes a vehicle stop
-answering for good, as if it fell out of the sky: it sends nothing, reads nothing, leaves the
-lockstep barrier, and the world marks it not alive.
-
-Without fire sensing (``fire_sensing=False``, ``swarmfire sim --no-fire-sensing``) the vehicles
-behave as a real autopilot without our dialect: no THERMAL_READING, FIRE_REPORT or FIRE_OUT is
-ever sent (streams, REQUEST_MESSAGE and the lockstep tick observation alike), SET_MESSAGE_INTERVAL
-and REQUEST_MESSAGE for them are refused as ArduPilot refuses an id it has no message for
-(SET_MESSAGE_INTERVAL: DENIED with "No ap_message for mavlink id (N)", GCS_Common.cpp;
-REQUEST_MESSAGE: FAILED), FAILED on the PX4 flavour (PX4's own result for a message it has
-no stream for was not checked here: any refusal is what a client can rely on), and no ``FIRE ...``
-STATUSTEXT is said.  The
-world still burns and the sprayer still runs (DO_SET_ACTUATOR is a standard command), unseen:
-the fire a mission then sees is a companion's (``swarmfire sense``, docs/hil.md).
-
-Seeding: ``World.reset`` gets the sensor-noise generator of ``mission_streams(seed)``, the same
-stream the in-process runner uses for that seed.
+docs/sitl.md says the rest: "Clock" (``tick_copies``, seeding), "Fire out and fault injection"
+(the ``FIRE j OUT`` STATUSTEXT, ``fail``/``fail_at``) and "Dialect" (``fire_sensing=False``: no
+THERMAL_READING, FIRE_REPORT or FIRE_OUT, and the interval and request commands for them
+refused as a stock autopilot refuses them).
 """
 from __future__ import annotations
 
@@ -49,23 +34,25 @@ import math
 import selectors
 import threading
 import time
+from collections import Counter
 
 import numpy as np
 
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.protocol import (
-    AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, MSG_FIRE_OUT, MSG_FIRE_REPORT, MSG_THERMAL_READING,
-    load_dialect, mavsdk_url, port_of, pymavlink_url, sent_together, sysid_of,
+    AUTOPILOTS, DEFAULT_BASE_PORT, MAX_VEHICLES, load_dialect, mavsdk_url, port_of, pymavlink_url,
+    sent_together, sysid_of,
 )
 from vehicle_sim.protocol.loop import LoopThread, close_registered, datagrams, udp_socket
 from vehicle_sim.protocol.intake import LINK_ID_VEHICLE, Signing, is_mavlink1
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.seam import Commands
 from vehicle_sim.scenario.seeding import mission_streams
-from vehicle_sim.sitl import flight, gps, modes, reboot, sensing, setpoints, telemetry
+from vehicle_sim.sitl import (
+    ardupilot, flight, gps, modes, px4, reboot, sensing, setpoints, telemetry,
+)
 from vehicle_sim.sitl import resources as sitl_resources
-from vehicle_sim.sitl.flavour import autopilots_for
-from vehicle_sim.sitl.flavours import flavour
+from vehicle_sim.sitl.flavour import Flavour, autopilots_for
 from vehicle_sim.sitl.tcp import TCP_STRIDE, TcpListener
 from vehicle_sim.sitl.vehicle import MODE_HOLD, MODE_TAKEOFF, Vehicle
 from vehicle_sim.world.core import World
@@ -103,6 +90,18 @@ def stagger_streams(v: Vehicle, i: int, dt: float) -> None:
             v.next_due[mid] = math.fmod(phase, iv) - iv + dt
 
 
+FLAVOURS = {"px4": px4.FLAVOUR, "ardupilot": ardupilot.FLAVOUR}
+assert tuple(FLAVOURS) == AUTOPILOTS
+
+
+def flavour(name: str) -> Flavour:
+    try:
+        return FLAVOURS[name]
+    except KeyError:
+        raise ValueError(f"--autopilot must be one of {', '.join(AUTOPILOTS)}, "
+                         f"got {name!r}") from None
+
+
 def default_start_positions(n: int) -> np.ndarray:
     """Vehicles on the ground near home: a 5 m grid, 16 per row, starting at the home corner."""
     i = np.arange(n)
@@ -111,28 +110,6 @@ def default_start_positions(n: int) -> np.ndarray:
 
 # our dialect's sensing messages (what a vehicle without fire sensing never sends)
 DIALECT_SENSING = ("THERMAL_READING", "FIRE_REPORT", "FIRE_OUT")
-DIALECT_SENSING_IDS = (MSG_THERMAL_READING, MSG_FIRE_REPORT, MSG_FIRE_OUT)
-_MAV_CMD_SET_MESSAGE_INTERVAL, _MAV_CMD_GET_MESSAGE_INTERVAL, _MAV_CMD_REQUEST_MESSAGE = 511, 510, 512
-_MAV_RESULT_DENIED, _MAV_RESULT_FAILED = 2, 4
-
-
-def _without_dialect_sensing(handler):
-    """A COMMAND_LONG/INT handler that refuses the interval and request commands for our
-    dialect's sensing messages, as a stock autopilot refuses a message id it does not have."""
-    def handle(sim, v, m):
-        mid = m.param1
-        if m.command in (_MAV_CMD_SET_MESSAGE_INTERVAL, _MAV_CMD_GET_MESSAGE_INTERVAL,
-                         _MAV_CMD_REQUEST_MESSAGE) and math.isfinite(mid) and \
-                int(mid) in DIALECT_SENSING_IDS:
-            result = _MAV_RESULT_FAILED
-            if v.autopilot == "ardupilot" and m.command == _MAV_CMD_SET_MESSAGE_INTERVAL:
-                v.statustext(6, f"No ap_message for mavlink id ({int(mid)})")
-                result = _MAV_RESULT_DENIED
-            v.send(v.mav.command_ack_encode(m.command, result, 0, 0, m.get_srcSystem(),
-                                            m.get_srcComponent()))
-            return
-        handler(sim, v, m)
-    return handle
 
 
 class Sim(LoopThread):
@@ -207,9 +184,6 @@ class Sim(LoopThread):
         self.tcp_listeners: list = []
         if not self.fire_sensing:
             self.TICK_OBSERVATION = tuple(m for m in self.TICK_OBSERVATION if m not in DIALECT_SENSING)
-            for table in self.handlers.values():
-                for name in ("COMMAND_LONG", "COMMAND_INT"):
-                    table[name] = _without_dialect_sensing(table[name])
         self._open(p0, airborne)
 
     @staticmethod
@@ -229,20 +203,17 @@ class Sim(LoopThread):
         try:
             for i in range(self.n):
                 sock = udp_socket((self.bind, port_of(i, self.base_port)))
+                fl = flavour(self.autopilots[i])
                 v = Vehicle(i, sysid_of(i), sock, port_of(i, self.base_port), self.dialect,
-                            gcs_out=self.gcs_out,
+                            gcs_out=self.gcs_out, autopilot=fl.name, flavour=fl,
+                            answers_mavlink1=fl.answers_mavlink1, tick_copies=self.tick_copies,
+                            home_xy=p0[i].copy(), hold_xy=p0[i].copy(),
                             signing=None if self.signing_key is None else
                             Signing(self.signing_key, LINK_ID_VEHICLE))
-                v.autopilot = self.autopilots[i]
-                v.flavour = flavour(v.autopilot)
-                v.answers_mavlink1 = v.flavour.answers_mavlink1
-                v.tick_copies = self.tick_copies
-                v.home_xy = p0[i].copy()
-                v.hold_xy = p0[i].copy()
                 v.flavour.boot(self, v, airborne)   # parameters, streams, mode at boot
                 if not self.fire_sensing:
                     for d in (v.intervals, v.default_intervals, v.next_due):
-                        for mid in DIALECT_SENSING_IDS:
+                        for mid in telemetry.DIALECT_SENSING_IDS:
                             d.pop(mid, None)
                 if STAGGER_STREAMS and not self.lockstep:
                     stagger_streams(v, i, self.physics.physics_dt_s)
@@ -261,11 +232,10 @@ class Sim(LoopThread):
         for v in self.vehicles:
             for t in list(v.tcp_peers.values()):
                 self.tcp_closed(t)
+            close_registered(self._sel, v.sock)
         for ls in self.tcp_listeners:
             close_registered(self._sel, ls.sock)
         self.tcp_listeners = []
-        for v in self.vehicles:
-            close_registered(self._sel, v.sock)
         self.vehicles = []
         self._sel.close()                   # its epoll descriptor too (idempotent)
 
@@ -396,7 +366,6 @@ class Sim(LoopThread):
         wall0 = time.monotonic()
         step_wall = self.physics.physics_dt_s / self.speedup
         next_step = wall0 + step_wall
-        next_wall_beat = wall0
         next_wall_second = wall0
         while not self._stop.is_set():
             now = time.monotonic()
@@ -406,17 +375,16 @@ class Sim(LoopThread):
             for key, _ in self._sel.select(timeout):
                 self._ready(key.data)
             now = time.monotonic()
-            if now >= next_wall_second:
+            wall_second = now >= next_wall_second
+            if wall_second:
                 next_wall_second = now + 1.0
                 self._every_wall_second()
             if self.lockstep:
                 if all(v.failed or v.tick_received >= self.tick for v in self.vehicles):
                     self._lockstep_tick()
-                if now >= next_wall_beat:
-                    next_wall_beat = now + 1.0
-                    for v in self.vehicles:     # the tick observation again: HEARTBEAT, and a
-                        if v.connected:         # LOCKSTEP_READY never without its observation
-                            self._send_tick_observation(v, 1)
+                for v in self.vehicles if wall_second else ():  # the tick observation again:
+                    if v.connected:     # HEARTBEAT, and a LOCKSTEP_READY never without it
+                        self._send_tick_observation(v, 1)
                 continue
             n = 0
             while now >= next_step and n < MAX_CATCHUP:
@@ -426,8 +394,7 @@ class Sim(LoopThread):
                 lag = time.monotonic() - next_step
                 if lag >= step_wall:
                     self.late_steps += 1
-                if lag > self.max_step_lag_s:
-                    self.max_step_lag_s = lag
+                self.max_step_lag_s = max(self.max_step_lag_s, lag)
                 self._physics_step()
                 next_step += step_wall
                 n += 1
@@ -438,7 +405,8 @@ class Sim(LoopThread):
     def _ready(self, data) -> None:
         """A readable socket: a vehicle's UDP port, or a TCP listener or connection (sitl.tcp)."""
         if isinstance(data, Vehicle):
-            self._drain(data)
+            for payload, addr in datagrams(data.sock, MAX_DATAGRAMS_PER_WAKE):
+                self._datagram(data, payload, addr)
         else:
             data.on_readable(self)
         for v in self.vehicles if self.tcp_listeners else ():
@@ -468,7 +436,6 @@ class Sim(LoopThread):
         for v in self.vehicles:
             for key in v.tcp_peers:
                 v.heard(key, now)
-        for v in self.vehicles:
             Signing.refresh(v.mav)
             c = v.intake.counts
             refused = c["unsigned"] + c["bad_signature"] + c["replay"]
@@ -479,13 +446,12 @@ class Sim(LoopThread):
 
     def bad_counts(self) -> dict:
         """Frames dropped by every vehicle's intake, by kind (plus handler errors)."""
-        total: dict[str, int] = {}
+        total = Counter()
         for v in self.vehicles:
-            for k, n in v.intake.counts.items():
-                total[k] = total.get(k, 0) + n
+            total.update(v.intake.counts)
             if v.rx_errors:
-                total["handler_error"] = total.get("handler_error", 0) + v.rx_errors
-        return total
+                total["handler_error"] += v.rx_errors
+        return dict(total)
 
     def _announce_out_fires(self, v: Vehicle) -> None:
         """A new peer (e.g. a restarted mission layer) learns which fires are already out."""
@@ -493,10 +459,6 @@ class Sim(LoopThread):
         for j in sorted(self._out_announced):
             v.statustext(5, fire_out_text(j, float(f.out_time[j]), float(f.peak_area[j])))
         telemetry.send_message(self, v, "FIRE_OUT")
-
-    def _drain(self, v: Vehicle) -> None:
-        for data, addr in datagrams(v.sock, MAX_DATAGRAMS_PER_WAKE):
-            self._datagram(v, data, addr)
 
     def _datagram(self, v: Vehicle, data: bytes, addr) -> None:
         if v.failed:
@@ -535,9 +497,8 @@ class Sim(LoopThread):
                 continue
             if v.heard(addr, now, v1) and self._out_announced:   # every station is served
                 self._announce_out_fires(v)
-            ts = getattr(m, "target_system", None)
-            tc = getattr(m, "target_component", None)
-            if (ts is not None and ts not in (0, v.sysid)) or (tc is not None and tc not in (0, 1)):
+            if getattr(m, "target_system", 0) not in (0, v.sysid) or \
+                    getattr(m, "target_component", 0) not in (0, 1):
                 v.rx_ignored += 1           # addressed to another system/component
                 continue
             handler = handlers.get(name)
@@ -553,7 +514,9 @@ class Sim(LoopThread):
                                  min_interval_s=1.0)
 
     # -- stepping ----------------------------------------------------------------------------
-    def _commands(self, dt: float) -> Commands:
+    def _commands(self, dt: float, substeps: int) -> Commands:
+        """The autopilot layer over the next ``dt``: each vehicle's checks and reference, then the
+        vertical axis in ``substeps``."""
         n = self.n
         p_ref = np.empty((n, 2))
         v_ff = np.zeros((n, 2))
@@ -566,18 +529,14 @@ class Sim(LoopThread):
             v.flavour.step_checks(self, v)     # failsafes, geofence
             p_ref[v.instance], v_ff[v.instance], spray[v.instance] = flight.reference(
                 self, v, self.world.p[v.instance], dt)
-        return Commands(p_ref=p_ref, v_ff=v_ff, spray=spray)
-
-    def _vertical(self, dt: float, substeps: int) -> None:
-        lam = self.physics.lam
         for v in self.vehicles:
             for _ in range(substeps):
-                flight.vertical_step(self, v, dt / substeps, lam)
+                flight.vertical_step(self, v, dt / substeps, self.physics.lam)
+        return Commands(p_ref=p_ref, v_ff=v_ff, spray=spray)
 
     def _physics_step(self) -> None:
         dt = self.physics.physics_dt_s
-        cmd = self._commands(dt)
-        self._vertical(dt, 1)
+        cmd = self._commands(dt, 1)
         self._world_step(cmd)
         seeing = self._seeing_a_fire()
         for v in self.vehicles:
@@ -623,18 +582,14 @@ class Sim(LoopThread):
 
     def _lockstep_tick(self) -> None:
         dt = self.physics.planner_dt_s
-        cmd = self._commands(dt)
-        self._vertical(dt, self.physics.substeps)
+        cmd = self._commands(dt, self.physics.substeps)
         setup = not self.mission_started and not self._start_requested
-        if setup:                   # setup tick: the world (and its clock) stays at reset
-            extra = ("EXTENDED_SYS_STATE",)
-        else:
+        if not setup:               # a setup tick: the world (and its clock) stays at reset
             self.mission_started = True
             self._world_step(cmd)
-            extra = ("EXTENDED_SYS_STATE",) if self.world.resources_on else ()
         self.tick += 1
-        self._tick_extra = extra
-        skip = frozenset(self.TICK_OBSERVATION + extra)     # in the tick observation anyway
+        self._tick_extra = ("EXTENDED_SYS_STATE",) if setup or self.world.resources_on else ()
+        skip = frozenset(self.TICK_OBSERVATION + self._tick_extra)  # in the tick observation anyway
         seeing = self._seeing_a_fire()
         with self.together():
             for v in self.vehicles:

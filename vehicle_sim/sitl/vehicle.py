@@ -6,14 +6,18 @@ object holds only what the flight-stack layer adds on top of it.
 """
 from __future__ import annotations
 
+import functools
 import math
 import socket
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v10 import common as mavlink1_common
 
 from vehicle_sim.protocol import Px4Mode, add_to_batch, batched, px4_custom_mode
+from vehicle_sim.protocol.intake import Intake
 
 __all__ = ["Vehicle", "Setpoint", "Peer", "statustext_chunks", "mavlink1_copy", "MAX_PEERS", "PEER_TIMEOUT_WALL_S", "MODE_HOLD", "MODE_OFFBOARD", "MODE_TAKEOFF", "MODE_LAND",
            "MODE_RTL", "MODE_MISSION", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
@@ -79,29 +83,19 @@ class Peer:
 # LOCKSTEP_*; not in common.xml) is not sent to a MAVLink 1 peer, as the C library's
 # _mav_finalize_message_chan_send drops it ("can't send 16 bit messages").
 _V1_MAGIC = 0xFE
-_v1_classes: dict = {}
-
-
-def _v1_module():
-    from pymavlink.dialects.v10 import common
-    return common
+@functools.cache
+def _v1_class(name: str, msg_id: int):
+    cls = getattr(mavlink1_common, name, None)
+    return cls if cls is not None and cls.id == msg_id and cls.id <= 255 else None
 
 
 def mavlink1_copy(msg):
     """``msg`` as a message of the MAVLink 1 module, or None when it has no MAVLink 1 form."""
-    name = type(msg).__name__
-    cls = _v1_classes.get(name, False)
-    if cls is False:
-        cls = getattr(_v1_module(), name, None)
-        if cls is not None and (cls.id != msg.get_msgId() or cls.id > 255):   # (not msg.id:
-            #                                     STATUSTEXT has a field of that name)
-            cls = None
-        _v1_classes[name] = cls
+    cls = _v1_class(type(msg).__name__, msg.get_msgId())   # (not msg.id: STATUSTEXT has an id)
     if cls is None:
         return None
     # a char[] field is kept raw as ``_<name>_raw`` (bytes), which the constructor takes
-    return cls(*(getattr(msg, f"_{f}_raw", None) if hasattr(msg, f"_{f}_raw") else getattr(msg, f)
-                 for f in cls.fieldnames))
+    return cls(*(getattr(msg, f"_{f}_raw", getattr(msg, f)) for f in cls.fieldnames))
 
 
 class _Link:
@@ -158,33 +152,8 @@ class _Link:
             try:
                 v.sock.sendto(buf, addr)
                 v.tx_packets += 1
-            except (BlockingIOError, InterruptedError):
+            except OSError:             # (BlockingIOError and InterruptedError among them)
                 v.tx_dropped += 1
-            except OSError:
-                v.tx_dropped += 1
-
-
-class _GcsBatch:
-    """A batch sent only to ``Vehicle.gcs_destinations()`` (not to an onboard peer)."""
-
-    def __init__(self, v: "Vehicle"):
-        self.v = v
-        self.link = v.mav.file
-
-    def __enter__(self):
-        self.outer = (self.link.buf, self.link.buf1)   # an enclosing batch: sent first, resumed after
-        if self.outer[0] is not None:
-            self.link.flush()
-        self.link.start_batch()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.v.gcs_only = True
-        try:
-            self.link.flush()
-        finally:
-            self.v.gcs_only = False
-            self.link.buf, self.link.buf1 = self.outer
 
 
 @dataclass(eq=False)
@@ -200,7 +169,6 @@ class Vehicle:
     reply_to: tuple[str, int] | None = None       # while answering a datagram: its sender
     gcs_only: bool = False       # sending a GCS-link-only stream batch (onboard peer: see below)
     mav: object = field(default=None, repr=False)       # encoder (srcSystem=sysid, comp 1)
-    parser: object = field(default=None, repr=False)    # parser for incoming datagrams
     rx_packets: int = 0
     rx_bad: int = 0              # datagrams/frames dropped by the intake (``intake.counts`` by kind)
     rx_errors: int = 0           # valid frames whose handler raised (answered FAILED if a command)
@@ -277,13 +245,11 @@ class Vehicle:
     def __post_init__(self):
         link = _Link(self)
         self.mav = self.dialect.MAVLink(link, srcSystem=self.sysid, srcComponent=1)
-        self.mav1 = _v1_module().MAVLink(link, srcSystem=self.sysid, srcComponent=1)
-        from vehicle_sim.protocol.intake import Intake
+        self.mav1 = mavlink1_common.MAVLink(link, srcSystem=self.sysid, srcComponent=1)
         # MAVLink 1 frames cannot be signed: accepted on an unsigned link only (as PX4 and
         # ArduPilot accept them), refused with signing on
         self.intake = Intake(self.dialect, signing=self.signing, src_system=self.sysid,
                              src_component=1, accept_mavlink1=self.signing is None)
-        self.parser = self.intake.parser
         if self.signing is not None:
             self.signing.sign_outgoing(self.mav)
 
@@ -331,15 +297,24 @@ class Vehicle:
         self.peers[addr] = Peer(heard_wall=now, mavlink1=bool(mavlink1) and self.answers_mavlink1)
         return True
 
-    @property
-    def peer(self):
-        """The peer heard from last (None before any)."""
-        if not self.peers:
-            return None
-        return max(self.peers, key=lambda a: self.peers[a].heard_wall)
-
-    def gcs_batch(self) -> "_GcsBatch":
-        return _GcsBatch(self)
+    @contextmanager
+    def gcs_batch(self):
+        """A batch sent only to ``gcs_destinations()`` (not to an onboard peer); an enclosing
+        batch is sent first and resumed after."""
+        link = self.mav.file
+        outer = (link.buf, link.buf1)
+        if outer[0] is not None:
+            link.flush()
+        link.start_batch()
+        try:
+            yield
+        finally:
+            self.gcs_only = True
+            try:
+                link.flush()
+            finally:
+                self.gcs_only = False
+                link.buf, link.buf1 = outer
 
     @property
     def connected(self) -> bool:
