@@ -65,21 +65,23 @@ def _initial(z, name, fresh):
 
 
 @njit
-def _replay_mscidc(V, S, F, obs, rng, tp, pol, pp, P_ref, V_ff, Spray):
+def _seen(obs, i):
+    """Tick ``i``'s observation: the recorded arrays, in ``c.Seen``'s field order."""
     t, p, v, T, dT, P, fc, fa, fb, al, fth, wk, bf, dk = obs
-    for i in range(t.shape[0]):
-        o = c.Seen(t[i], p[i], v[i], T[i], dT[i], P[i], fc[i], fa[i], fb[i], al[i], fth[i],
-                   wk[i], bf[i], dk[i])
-        M.mscidc_tick(V, S, F, o, rng, tp, pol, pp, P_ref[i], V_ff[i], Spray[i])
+    return c.Seen(t[i], p[i], v[i], T[i], dT[i], P[i], fc[i], fa[i], fb[i], al[i], fth[i],
+                  wk[i], bf[i], dk[i])
+
+
+@njit
+def _replay_mscidc(V, S, F, obs, rng, tp, pol, pp, P_ref, V_ff, Spray):
+    for i in range(obs[0].shape[0]):
+        M.mscidc_tick(V, S, F, _seen(obs, i), rng, tp, pol, pp, P_ref[i], V_ff[i], Spray[i])
 
 
 @njit
 def _replay_dfc(V, F, obs, walk, rng, tp, pol, pp, P_ref, V_ff, Spray):
-    t, p, v, T, dT, P, fc, fa, fb, al, fth, wk, bf, dk = obs
-    for i in range(t.shape[0]):
-        o = c.Seen(t[i], p[i], v[i], T[i], dT[i], P[i], fc[i], fa[i], fb[i], al[i], fth[i],
-                   wk[i], bf[i], dk[i])
-        B.dfc_tick(V, F, o, walk, rng, tp, pol, pp, P_ref[i], V_ff[i], Spray[i])
+    for i in range(obs[0].shape[0]):
+        B.dfc_tick(V, F, _seen(obs, i), walk, rng, tp, pol, pp, P_ref[i], V_ff[i], Spray[i])
 
 
 def replay(method, seed, src, reps=20):
