@@ -235,7 +235,7 @@ class BatchFireEnv:
         """(p_ref, v_ff, spray) buffers from the action arrays, checked: a missing key, a wrong
         shape or a non-finite value is refused naming it (and the first bad sub-env and agent)."""
         B, n = self.num_envs, self.n_agents
-        keys = ("v", "spray") if self.mode == "velocity" else ("p_ref", "v_ff", "spray")
+        keys = S.ACTION_KEYS[self.mode]
         if not isinstance(actions, dict) or set(actions) != set(keys):
             got = sorted(actions) if isinstance(actions, dict) else type(actions).__name__
             raise ValueError(f"{self.mode} actions must be a dict with keys {list(keys)} of "

@@ -40,7 +40,7 @@ class CentralisedFireEnv(gym.Env):
 
     def _flat_action_space(self) -> spaces.Box:
         one = self.par.action_space(self.agents[0])
-        keys = ("v", "spray") if self.par.mode == "velocity" else ("p_ref", "v_ff", "spray")
+        keys = S.ACTION_KEYS[self.par.mode]
         lo = [[0.0] if k == "spray" else one[k].low for k in keys]     # spray: on above 0.5
         hi = [[1.0] if k == "spray" else one[k].high for k in keys]
         n = len(self.agents)

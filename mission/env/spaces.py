@@ -16,10 +16,13 @@ from gymnasium import spaces
 from vehicle_sim.seam import Commands, Observation
 
 __all__ = ["MODES", "SHARES", "observation_space", "action_space", "fleet_arrays", "observations",
-           "features_of", "commands", "flat_space", "flat", "flat_actions", "FLAT_WIDTH"]
+           "features_of", "commands", "flat_space", "flat", "flat_actions", "FLAT_WIDTH",
+           "ACTION_KEYS"]
 
 MODES = ("position", "velocity")
-FLAT_WIDTH = {"position": 5, "velocity": 3}     # a flat action's numbers per UAV
+# an action's keys per mode: 2-vectors, then the sprayer; a flat action's numbers per UAV
+ACTION_KEYS = {"position": ("p_ref", "v_ff", "spray"), "velocity": ("v", "spray")}
+FLAT_WIDTH = {m: 2 * (len(k) - 1) + 1 for m, k in ACTION_KEYS.items()}
 SHARES = ("none", "swarm")
 INF = np.inf
 
@@ -168,7 +171,7 @@ def commands(actions: dict, agents: list[str], obs: Observation, mode: str,
     with feed-forward v.  The position term of eq 6 is odd in the error e = p_ref - p, and e runs
     from +v dt/2 to -v dt/2 over the period, so it pulls forward and back about equally and the
     vehicle flies at about v (tests/test_env.py measures it)."""
-    keys = ("v",) if mode == "velocity" else ("p_ref", "v_ff")
+    keys = ACTION_KEYS[mode][:-1]
     try:                                    # the fast path: every action well formed
         acts = [actions[name] for name in agents]
         vecs = [np.array([a[k] for a in acts], dtype=float) for k in keys]

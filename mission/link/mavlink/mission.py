@@ -257,7 +257,7 @@ class MavlinkMission(StartUp, Commanding, Observing, Reporting):
         """COMMAND_LONG to every link, each retried until its COMMAND_ACK (``_retried``: MAVSDK's
         3 x 0.5 s), and sent once more, unawaited, to those still silent."""
         links = list(links)
-        for link in links:
+        for link in links:          # (fleet.command clears it too, but ``silent`` is asked first)
             link.acks.pop(command, None)
 
         def silent():

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from mission.link.engine import detect_fires
 from mission.link.mavlink.config import FIRE_OUT_PATTERN, log
 from mission.link.mavlink.fleet import VehicleLink
 from mission.link.runner import MissionResult, mission_result, planner_totals, resource_totals
@@ -64,8 +65,8 @@ class Reporting:
         the planner tick that follows comes up to a period later), not before the mission's
         start (a fire seen during the set-up is detected at the start)."""
         if self.cfg.lockstep:
-            seen = (obs.P > self.physics.gamma).any(axis=0) & np.isnan(self.m.detect)
-            self.m.detect[seen] = obs.t
+            detect_fires(float(obs.t), np.ascontiguousarray(obs.P, dtype=float),
+                         self.physics.gamma, self.m.detect)
             return
         for j in np.flatnonzero(np.isnan(self.m.detect)):
             times = [l.first_detected_ms[j] for l in self.fleet if j in l.first_detected_ms]
