@@ -31,6 +31,7 @@ __all__ = ["mavproxy_flow", "mavproxy_params_flow", "dronekit_flow", "mavsdk_flo
 TAKEOFF_ALT_M = 20.0
 TARGET_NE_M = (80.0, 60.0)          # the goto target: 80 m north, 60 m east of the take-off point
 PHASE_WALL_S = 30.0                 # the bound on every phase
+PORT_TRIES = 20                     # ports tried when another job binds the probed one first
 
 
 class FlowError(AssertionError):
@@ -350,8 +351,14 @@ def _vehicle(flavour: str, speedup: float = 1.0):
     from mission.link.ports import free_udp_block
     from vehicle_sim.scenario import load_scenario
     from vehicle_sim.sitl import Sim
-    sim = Sim(load_scenario(), 1, speedup=speedup, autopilot=flavour,
-              base_port=free_udp_block(1)).start()
+    for attempt in range(PORT_TRIES):
+        try:
+            sim = Sim(load_scenario(), 1, speedup=speedup, autopilot=flavour,
+                      base_port=free_udp_block(1)).start()
+            break
+        except OSError:             # the probed port taken before the bind (another job's)
+            if attempt == PORT_TRIES - 1:
+                raise
     try:
         with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
             yield sim, tmp

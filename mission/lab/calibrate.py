@@ -31,8 +31,8 @@ from typing import Callable
 
 import numpy as np
 
-from mission.lab.experiment import (COLUMNS, METRICS, PAPER_TABLE2, PAPER_TABLE3, append_rows,
-                                   dash, fmt as _f, mission_seed, progress_bar)
+from mission.lab.experiment import (COLUMNS, METRICS, PAPER_TABLE2, PAPER_TABLE3, _mean,
+                                   append_rows, dash, fmt as _f, mission_seed, progress_bar)
 from mission.link.runner import run_mission
 from vehicle_sim.scenario import Scenario, ScenarioError, load_scenario
 
@@ -123,10 +123,6 @@ def loss(cell: dict, paper: dict[str, tuple[float, float, float]] | None = None,
         runs += c["runs"]
         capped += c["runs"] - c["completed"]
     return float(np.mean(terms)) + penalty * capped / runs
-
-
-def _mean(xs):
-    return float(np.mean(xs)) if xs else None
 
 
 def _se(xs):

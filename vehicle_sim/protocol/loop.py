@@ -35,7 +35,7 @@ def datagrams(sock, limit: int, skip_errors: bool = False):
         except (BlockingIOError, InterruptedError):
             return
         except OSError:
-            if skip_errors:
+            if skip_errors and sock.fileno() != -1:     # (a closed socket has nothing queued)
                 continue
             return
         yield got

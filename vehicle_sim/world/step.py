@@ -26,7 +26,7 @@ from vehicle_sim.world.supply import after_step
 
 __all__ = ["WorldParams", "WorldState", "ResourceParams", "ResourceState", "Sources", "Bases",
            "Growth", "Scratch", "OBS_FIELDS", "world_params", "init_state", "world_step",
-           "world_tick", "advance", "sense", "f32"]
+           "world_tick", "sense", "f32"]
 
 # the observation arrays the step writes (the seam's Observation fields after t)
 OBS_FIELDS = ("p", "v", "T", "dTdt", "P", "fire_centre", "fire_a", "fire_b", "alive",
