@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import selectors
-import threading
 import time
 from dataclasses import InitVar, dataclass, field
 from types import SimpleNamespace
@@ -132,8 +131,7 @@ class Companion(LoopThread):
         self.gcs_out = gcs_out           # a ground station that gets the mission side's frames
         self.tcp: list[CompanionVehicle] = []    # autopilots over TCP: no selector watches them
         self._out_announced: set[int] = set()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self._sel = selectors.DefaultSelector()
         self.vehicles: list[CompanionVehicle] = []
         try:

@@ -50,10 +50,14 @@ def close_registered(sel, sock) -> None:
 
 class LoopThread:
     """``start()`` runs ``self.run()`` in a daemon thread until ``stop()`` (tests, embedding);
-    ``with obj:`` starts it and closes it.  The class sets ``self._stop`` (a threading.Event)
-    and ``self._thread = None`` in its constructor and defines ``run`` and ``close``."""
+    ``with obj:`` starts it and closes it.  A subclass calls ``super().__init__()`` in its
+    constructor and defines ``run`` and ``close``."""
 
     THREAD_NAME = "swarmfire-loop"
+
+    def __init__(self) -> None:
+        self._stop = threading.Event()          # set: the loop ends (stop(), a signal handler)
+        self._thread: threading.Thread | None = None
 
     def start(self):
         self._stop.clear()

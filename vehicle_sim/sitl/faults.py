@@ -117,8 +117,7 @@ class FaultProxy(LoopThread):
         self._sel = selectors.DefaultSelector()
         self._heap: list = []
         self._count = itertools.count()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self.vehicles: list[_Vehicle] = []
         self.gcs_in: socket.socket | None = None
         self.gcs_dest = None

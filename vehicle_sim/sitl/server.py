@@ -32,7 +32,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import selectors
-import threading
 import time
 from collections import Counter
 
@@ -166,8 +165,7 @@ class Sim(LoopThread):
         self.max_step_lag_s = 0.0
         self.vehicles: list[Vehicle] = []
         self._sel = selectors.DefaultSelector()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self.autopilots = autopilots_for(autopilot, self.n)
         # this simulator's own copy of each flavour's handler table (message name -> handler),
         # so a caller may wrap a handler (mission.bench.sitl counts setpoints) without touching
