@@ -34,7 +34,7 @@ from vehicle_sim.companion.links import COMPANION_COMPID, AutopilotLink, Mission
 from vehicle_sim.companion.safe_stop import safe_stop
 from vehicle_sim.protocol import (
     MAV_AUTOPILOT_ARDUPILOTMEGA, MISSION_SYSID, SPRAY_ACTUATOR_INDEX, geodetic_to_ned, load_dialect,
-    port_of, sysid_of,
+    ned_to_scenario, port_of, sysid_of,
 )
 from vehicle_sim.protocol.intake import Intake
 from vehicle_sim.protocol.loop import LoopThread
@@ -235,12 +235,14 @@ class Companion(LoopThread):
                     cv.stop_acks[int(m.command)] = int(m.result)
                 elif name == "HEARTBEAT":
                     cv.autopilot = int(m.autopilot)
-                elif name == "LOCAL_POSITION_NED":     # x north, y east: the scenario's y, x
-                    self._report(cv, int(m.time_boot_ms), (m.y, m.x), (m.vy, m.vx), now)
+                elif name == "LOCAL_POSITION_NED":
+                    self._report(cv, int(m.time_boot_ms), ned_to_scenario(m.x, m.y)[:2],
+                                 ned_to_scenario(m.vx, m.vy)[:2], now)
                     cv.local_wall = now
                 elif name == "GLOBAL_POSITION_INT" and now - cv.local_wall > LOCAL_FRESH_WALL_S:
                     n, e, _ = geodetic_to_ned(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0, *self.home)
-                    self._report(cv, int(m.time_boot_ms), (e, n), (m.vy / 100.0, m.vx / 100.0), now)
+                    self._report(cv, int(m.time_boot_ms), ned_to_scenario(n, e)[:2],
+                                 ned_to_scenario(m.vx / 100.0, m.vy / 100.0)[:2], now)
 
     def _report(self, cv, t_ms: int, p, v, now: float) -> None:
         if not all(math.isfinite(c) for c in (*p, *v)):

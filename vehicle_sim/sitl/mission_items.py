@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle_sim.protocol import geodetic_to_ned
+from vehicle_sim.protocol import geodetic_to_ned, ned_to_scenario
 
 __all__ = ["Item", "item_of", "encode", "target", "is_nav", "GLOBAL_FRAMES", "RELATIVE_FRAMES"]
 
@@ -95,7 +95,7 @@ def target(sim, v, item: Item) -> tuple[np.ndarray, float]:
     if item.x != 0 or item.y != 0:
         h = sim.home
         n, e, _ = geodetic_to_ned(item.x / 1e7, item.y / 1e7, h[2], h[0], h[1], h[2])
-        xy = np.array([e, n])                   # the scenario frame: x east, y north
+        xy = np.array(ned_to_scenario(n, e)[:2])
     alt = float(item.z) - (sim.home[2] if item.frame in GLOBAL_FRAMES else 0.0)
     if not math.isfinite(alt):
         alt = v.alt_m
