@@ -111,6 +111,15 @@ def _other_type(v, msg) -> bool:
     return True
 
 
+def mission_list(handler):
+    """``handler`` for the mission list only: fence and rally lists are answered by
+    ``_other_type`` (both flavours' handler tables wrap their mission-list handlers in it)."""
+    def handle(sim, v, msg) -> None:
+        if not _other_type(v, msg):
+            handler(sim, v, msg)
+    return handle
+
+
 # -- what PX4 stores: parse_mavlink_mission_item -------------------------------------------------
 PX4_GLOBAL_COMMANDS = frozenset({16, 17, 19, 21, 22, 31, 80, 201, 195, 84, 85, 4501, 5000, 5001,
                                  5002, 5003, 5004, 5100})
@@ -148,8 +157,6 @@ def _request(v, s: MissionStore) -> None:
 
 
 def handle_count(sim, v, msg) -> None:
-    if _other_type(v, msg):
-        return
     s, src = v.mission, _src(msg)
     s.wall_recv = time.monotonic()
     if s.state == GETLIST:
@@ -231,8 +238,6 @@ def handle_item(sim, v, msg) -> None:
 
 # -- download --------------------------------------------------------------------------------------
 def handle_request_list(sim, v, msg) -> None:
-    if _other_type(v, msg):
-        return
     s, src = v.mission, _src(msg)
     if s.state == SENDLIST and s.seq >= len(s.items):
         s.state = IDLE                  # a quick reconnect: the last download was complete
@@ -245,8 +250,6 @@ def handle_request_list(sim, v, msg) -> None:
 
 
 def handle_request_item(sim, v, msg) -> None:
-    if _other_type(v, msg):
-        return
     s, src = v.mission, _src(msg)
     s.int_mode = msg.get_type() == "MISSION_REQUEST_INT"
     if src != s.partner or s.state != SENDLIST:
@@ -281,8 +284,6 @@ def handle_ack(sim, v, msg) -> None:
 
 # -- clear, set current ------------------------------------------------------------------------
 def handle_clear_all(sim, v, msg) -> None:
-    if _other_type(v, msg):
-        return
     if v.mission.state != IDLE:
         v.statustext(2, "WPM: IGN CLEAR CMD: Busy")
         return
@@ -326,11 +327,11 @@ def update(sim, v) -> None:
 
 
 HANDLERS = {
-    "MISSION_REQUEST_LIST": handle_request_list,
-    "MISSION_COUNT": handle_count,
-    "MISSION_CLEAR_ALL": handle_clear_all,
-    "MISSION_REQUEST_INT": handle_request_item,
-    "MISSION_REQUEST": handle_request_item,
+    "MISSION_REQUEST_LIST": mission_list(handle_request_list),
+    "MISSION_COUNT": mission_list(handle_count),
+    "MISSION_CLEAR_ALL": mission_list(handle_clear_all),
+    "MISSION_REQUEST_INT": mission_list(handle_request_item),
+    "MISSION_REQUEST": mission_list(handle_request_item),
     "MISSION_ITEM_INT": handle_item,
     "MISSION_ITEM": handle_item,
     "MISSION_ACK": handle_ack,

@@ -20,7 +20,7 @@ from vehicle_sim.protocol import ned_to_geodetic
 from vehicle_sim.sitl import mission_items as mi
 from vehicle_sim.sitl import missions
 from vehicle_sim.sitl.mission_items import Item, item_of
-from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src
+from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src, mission_list
 
 __all__ = ["HANDLERS", "new_store", "update", "set_current", "validate", "home_item"]
 
@@ -219,21 +219,13 @@ def update(sim, v) -> None:
         _request(v, s)
 
 
-def _mission_list(handler):
-    """``handler`` for the mission list (fence and rally lists: ``missions._other_type``)."""
-    def handle(sim, v, msg) -> None:
-        if not missions._other_type(v, msg):
-            handler(sim, v, msg)
-    return handle
-
-
 HANDLERS = {
-    "MISSION_REQUEST_LIST": _mission_list(handle_request_list),
-    "MISSION_COUNT": _mission_list(handle_count),
-    "MISSION_WRITE_PARTIAL_LIST": _mission_list(handle_partial),
-    "MISSION_CLEAR_ALL": _mission_list(handle_clear_all),
-    "MISSION_REQUEST_INT": _mission_list(handle_request_item),
-    "MISSION_REQUEST": _mission_list(handle_request_item),
+    "MISSION_REQUEST_LIST": mission_list(handle_request_list),
+    "MISSION_COUNT": mission_list(handle_count),
+    "MISSION_WRITE_PARTIAL_LIST": mission_list(handle_partial),
+    "MISSION_CLEAR_ALL": mission_list(handle_clear_all),
+    "MISSION_REQUEST_INT": mission_list(handle_request_item),
+    "MISSION_REQUEST": mission_list(handle_request_item),
     "MISSION_ITEM_INT": handle_item,
     "MISSION_ITEM": handle_item,
     "MISSION_ACK": lambda sim, v, msg: None,      # a download's end: ArduPilot keeps no state
