@@ -224,3 +224,30 @@ def wait_line(proc, needle: str, wall_s: float = 30.0) -> str:
         if needle in line:
             return "".join(seen)
     raise AssertionError(f"no {needle!r} in: {''.join(seen)[-2000:]}")
+
+
+PORT_CLASH = "cannot open the vehicles' UDP ports"
+
+
+def sim_process(n: int, *args, ready_wall_s: float = 60.0, tries: int = 5, more=lambda base: [],
+                **kw) -> tuple[subprocess.Popen, int, str]:
+    """``swarmfire sim --vehicles N --base-port B ARGS MORE(B)`` on a free block B, up to its
+    ready line: (the process, B, its output so far).
+
+    Another test worker can bind a port of the block between ``free_udp_block``'s probe and the
+    child's own bind (the child imports for seconds first; a 250-port block made this a CI
+    failure).  The child then says so and exits, and a new block is drawn, at most ``tries``
+    times, as ``vehicle_sim.testing.Fleet`` does."""
+    from vehicle_sim.testing.ports import free_udp_block
+    for attempt in range(tries):
+        base = free_udp_block(n)
+        proc = swarmfire_process("sim", "--vehicles", str(n), "--base-port", str(base), *args,
+                                 *more(base), **kw)
+        try:
+            return proc, base, wait_line(proc, "Ctrl-C to stop.", ready_wall_s)
+        except AssertionError as exc:
+            proc.kill()
+            proc.communicate()              # reaps it and closes the pipe
+            if attempt == tries - 1 or PORT_CLASH not in str(exc):
+                raise
+    raise AssertionError("unreachable")

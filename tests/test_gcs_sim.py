@@ -160,33 +160,22 @@ def test_quenched_fire_matches_world_metrics(dialect):
         gs.close()
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
-
-
 @pytest.mark.slow
 def test_250_vehicles_swarmfire_sim_and_gcs_subprocesses(tmp_path):
     """The two commands as a user runs them: every vehicle in the GCS summary.  The simulator is
     up (its "Ctrl-C to stop." line) before the ground station's 12 wall seconds begin: once the
     GCS started first and a loaded machine took its whole window to start 250 vehicles (the
     summary's fleet was empty)."""
-    from sitl_helpers import wait_line
+    from sitl_helpers import sim_process
     from vehicle_sim.testing.ports import free_udp_block
     n = 250
-    gcs_port = _free_port()
+    gcs_port = free_udp_block(1)        # outside the ephemeral range any bind to port 0 draws from
     env = dict(os.environ, MAVLINK20="1")
     summary = tmp_path / "summary.json"
     sim = gcs = None
     try:
-        sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim", "--vehicles", str(n),
-                                "--base-port", str(free_udp_block(n)), "--airborne", "--gcs-out",
-                                f"127.0.0.1:{gcs_port}", "--duration", "180"],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-        wait_line(sim, "Ctrl-C to stop.", 120)
+        sim, _, _ = sim_process(n, "--airborne", "--gcs-out", f"127.0.0.1:{gcs_port}",
+                                "--duration", "180", ready_wall_s=120, env=env)
         gcs = subprocess.Popen([sys.executable, "-m", "mission.cli", "gcs", "--listen",
                                 f"127.0.0.1:{gcs_port}", "--summary", str(summary), "--quiet",
                                 "--duration", "12"], stdout=subprocess.PIPE,

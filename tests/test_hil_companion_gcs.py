@@ -35,7 +35,7 @@ from mission.link.ports import free_udp_block                             # noqa
 from mission.link.runner import MissionSetup                              # noqa: E402
 from vehicle_sim.companion import Companion                               # noqa: E402
 from vehicle_sim.scenario import load_scenario                            # noqa: E402
-from sitl_helpers import start_sim, swarmfire_process, wait_line         # noqa: E402
+from sitl_helpers import sim_process, start_sim, swarmfire_process, wait_line  # noqa: E402
 
 # the suite shares two cores with other tests: MAVSDK's 3 x 0.5 wall s per command was once
 # too short through the companion's hop under load; what these tests check is the recipe's
@@ -115,19 +115,19 @@ def run_recipe(tmp_path, autopilot, seed=1, speedup=5):
     subprocess.run([sys.executable, "-m", "mission.cli", "mission", "--scenario", str(ONE_FIRE),
                     "--seed", str(seed), "--write-start-positions", str(p0)], check=True,
                    capture_output=True, timeout=60)
-    ap, cp, gport = free_udp_block(2), free_udp_block(2), free_udp_block(1)
-    tcp = ["--tcp-base-port", str(ap - 1000)] if autopilot == "ardupilot" else []
-    master = ["--autopilot-scheme", "tcp", "--autopilot-base-port", str(ap - 1000),
-              "--autopilot-stride", "10"] if tcp else ["--autopilot-base-port", str(ap)]
+    cp, gport = free_udp_block(2), free_udp_block(1)
+    ardupilot = autopilot == "ardupilot"
     gcs_at = f"127.0.0.1:{gport}"
     summary, out = tmp_path / "gcs.json", tmp_path / "mission.json"
     logs = {}
-    sim = swarmfire_process("sim", "--scenario", str(ONE_FIRE), "--vehicles", "2", "--autopilot", autopilot,
-                     "--speedup", str(speedup), "--base-port", str(ap), "--start-positions",
-                     str(p0), "--no-fire-sensing", "--gcs-out", gcs_at, "--duration", str(WALL_S + 30), *tcp)
+    sim, ap, logs["sim"] = sim_process(
+        2, "--scenario", str(ONE_FIRE), "--autopilot", autopilot, "--speedup", str(speedup),
+        "--start-positions", str(p0), "--no-fire-sensing", "--gcs-out", gcs_at, "--duration",
+        str(WALL_S + 30), more=lambda ap: ["--tcp-base-port", str(ap - 1000)] if ardupilot else [])
+    master = ["--autopilot-scheme", "tcp", "--autopilot-base-port", str(ap - 1000),
+              "--autopilot-stride", "10"] if ardupilot else ["--autopilot-base-port", str(ap)]
     gcs = sense = None
     try:
-        logs["sim"] = wait_line(sim, "Ctrl-C to stop.", 60.0)
         gcs = swarmfire_process("gcs", "--scenario", str(ONE_FIRE), "--listen", gcs_at, "--summary",
                          str(summary), "--every", "5", "--duration", str(WALL_S + 20))
         logs["gcs"] = wait_line(gcs, "listening on", 60.0)

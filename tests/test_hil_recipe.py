@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from mission.link.ports import free_udp_block
-from sitl_helpers import swarmfire_process, wait_line
+from sitl_helpers import sim_process, swarmfire_process, wait_line
 
 # the suite shares two cores with other tests: MAVSDK's 3 x 0.5 wall s per command was once
 # too short through the companion's hop under load; what these tests check is the recipe's
@@ -45,13 +45,12 @@ def _stop(proc):
 @pytest.mark.slow
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_hil_recipe_on_our_simulator(tmp_path, autopilot):
-    base, gport = free_udp_block(N), free_udp_block(1)
+    gport = free_udp_block(1)
     summary, out = tmp_path / "gcs.json", tmp_path / "mission.json"
-    sim = swarmfire_process("sim", "--scenario", str(SMALL), "--vehicles", str(N), "--autopilot", autopilot,
-                     "--speedup", "10", "--base-port", str(base), "--duration", str(WALL_S + 30))
+    sim, base, _ = sim_process(N, "--scenario", str(SMALL), "--autopilot", autopilot, "--speedup", "10",
+                               "--duration", str(WALL_S + 30), ready_wall_s=30.0)
     gcs = None
     try:
-        wait_line(sim, "Ctrl-C to stop.", 30.0)
         gcs = swarmfire_process("gcs", "--scenario", str(SMALL), "--vehicles", str(N), "--base-port",
                          str(base), "--listen", f"127.0.0.1:{gport}", "--summary", str(summary),
                          "--quiet", "--duration", str(WALL_S + 20))

@@ -20,9 +20,9 @@ from pathlib import Path
 import pytest
 
 from mission.cli.mission import start_positions
-from mission.link.ports import free_udp_block
 from mission.link.mavlink import LinkConfig, fly
 from mission.link.runner import MissionSetup, run_mission
+from sitl_helpers import sim_process
 from vehicle_sim.scenario import load_scenario
 
 SMALL = Path(__file__).parent / "data" / "small.toml"
@@ -33,24 +33,10 @@ def _start_sim(tmp_path, setup, *extra, scenario=SMALL, positions=None):
     n = sum(setup.swarm_sizes)
     p0 = tmp_path / "p0.json"
     p0.write_text(json.dumps(start_positions(setup) if positions is None else positions))
-    for _ in range(5):
-        base = free_udp_block(n)
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "mission.cli", "sim", "--scenario", str(scenario), "--vehicles", str(n),
-             "--seed", str(setup.seed), "--base-port", str(base), "--start-positions", str(p0),
-             "--duration", str(WALL_S + 30), *extra],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        line = ""
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if not line or "Ctrl-C to stop." in line:
-                break
-        if "Ctrl-C to stop." in line:
-            return proc, base
-        proc.kill()
-        proc.wait(5)
-    raise RuntimeError("the simulator did not start")
+    proc, base, _ = sim_process(n, "--scenario", str(scenario), "--seed", str(setup.seed),
+                                "--start-positions", str(p0), "--duration", str(WALL_S + 30), *extra,
+                                ready_wall_s=30)
+    return proc, base
 
 
 def _stop(proc):
@@ -214,3 +200,48 @@ def test_full_stack_three_processes_gcs_agrees(tmp_path):
     assert m["fer"] == pytest.approx(res["fer"], rel=0.02)
     assert m["swarms"] == 3                        # from the mission layer's SF_SWARM
     assert tlog.stat().st_size > 0
+
+
+def _hold(n):
+    """n UDP sockets bound on a free block, as another process would hold them: (base, sockets)."""
+    import socket
+    from mission.link.ports import free_udp_block
+    base = free_udp_block(n)
+    socks = []
+    for i in range(n):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", base + i))
+        socks.append(s)
+    return base, socks
+
+
+def test_sitl_starts_on_new_ports_when_another_process_took_one(tmp_path, monkeypatch, capsys):
+    """The block ``swarmfire sitl`` picked free is bound by somebody else before its simulator
+    child binds it (the first draw here is a held block): it says so and starts on new ports;
+    a --base-port the user gave and another process holds is an error that names it, not tried
+    again."""
+    import mission.cli.sitl as sitl
+    from mission.cli import main
+    held, socks = _hold(6)
+    draws = []
+
+    def first_held(n, *a, **kw):
+        draws.append(n)
+        return held if len(draws) == 1 else free_udp_block_real(n, *a, **kw)
+    free_udp_block_real = sitl.free_udp_block
+    monkeypatch.setattr(sitl, "free_udp_block", first_held)
+    out = tmp_path / "m.json"
+    try:
+        rc = main(["sitl", "--scenario", str(SMALL), "--seed", "1", "--no-gcs", "--quiet",
+                   "--time-cap", "30", "--mission-out", str(out), "--wall-timeout", str(WALL_S)])
+        err = capsys.readouterr().err
+        assert rc == 3, err                                   # flown to the cap
+        assert f"udp {held}..{held + 5}: " in err and "new ports" in err
+        assert json.loads(out.read_text())["link"]["end"] == "time cap"
+        rc = main(["sitl", "--scenario", str(SMALL), "--no-gcs", "--quiet", "--base-port", str(held)])
+        err = capsys.readouterr().err
+        assert rc == 1 and err.count("cannot open the vehicles' UDP ports") == 1, err
+        assert "new ports" not in err
+    finally:
+        for s in socks:
+            s.close()

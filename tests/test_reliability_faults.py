@@ -273,6 +273,21 @@ class _Proc:
         return self.p.returncode
 
 
+def _sim_proc(n, *args, tries=5):
+    """``swarmfire sim`` as a _Proc on a free block, up to its ready line: (the _Proc, its base
+    port); a new block when another worker bound a port of this one first (as
+    sitl_helpers.sim_process does for a plain pipe)."""
+    from sitl_helpers import PORT_CLASH
+    for attempt in range(tries):
+        base = free_udp_block(n)
+        sim = _Proc(PY + ["sim", "--vehicles", str(n), "--base-port", str(base), *args])
+        if sim.wait_line("Ctrl-C to stop.", 30):
+            return sim, base
+        sim.stop()
+        if attempt == tries - 1 or not any(PORT_CLASH in line for line in sim.lines):
+            raise AssertionError("the simulator did not start: " + "".join(sim.lines)[-2000:])
+
+
 def _start_positions(tmp_path, seed):
     p0 = tmp_path / "p0.json"
     subprocess.run(PY + ["mission", "--scenario", str(SMALL), "--seed", str(seed),
@@ -286,16 +301,15 @@ def test_restart_mission_layer_and_gcs_mid_mission(tmp_path):
     a new mission layer finds them airborne in Hold and flies the mission to the end; the GCS is
     restarted meanwhile and rebuilds its fleet from the stream."""
     from gcs.station import GroundStation
-    base, gport = free_udp_block(6), free_udp_block(1)
+    gport = free_udp_block(1)
     p0 = _start_positions(tmp_path, 2)
-    sim = _Proc(PY + ["sim", "--scenario", str(SMALL), "--vehicles", "6", "--seed", "2",
-                      "--speedup", "10", "--base-port", str(base), "--start-positions", str(p0),
-                      "--gcs-out", f"127.0.0.1:{gport}", "--duration", "400"])
+    sim, base = _sim_proc(6, "--scenario", str(SMALL), "--seed", "2", "--speedup", "10",
+                          "--start-positions", str(p0), "--gcs-out", f"127.0.0.1:{gport}",
+                          "--duration", "400")
     mission_argv = PY + ["mission", "--scenario", str(SMALL), "--seed", "2", "--base-port", str(base),
                          "--wall-timeout", "250", "--setpoint-interval", "0.1"]
     procs = [sim]
     try:
-        assert sim.wait_line("Ctrl-C to stop.", 30)
         gcs1 = _Proc(PY + ["gcs", "--scenario", str(SMALL), "--listen", f"127.0.0.1:{gport}",
                            "--summary", str(tmp_path / "gcs1.json"), "--quiet"])
         procs.append(gcs1)
@@ -346,14 +360,13 @@ def test_restart_mission_layer_and_gcs_mid_mission(tmp_path):
 # -- clean shutdown on signals ------------------------------------------------------------------
 @pytest.mark.slow
 def test_every_process_stops_cleanly_on_sigterm_and_sigint(tmp_path):
-    base, gport = free_udp_block(6), free_udp_block(1)
+    gport = free_udp_block(1)
     p0 = _start_positions(tmp_path, 1)
-    sim = _Proc(PY + ["sim", "--scenario", str(SMALL), "--vehicles", "6", "--seed", "1", "--lockstep",
-                      "--wait-mission-start", "--base-port", str(base), "--start-positions", str(p0),
-                      "--gcs-out", f"127.0.0.1:{gport}", "--duration", "120"])
+    sim, base = _sim_proc(6, "--scenario", str(SMALL), "--seed", "1", "--lockstep",
+                          "--wait-mission-start", "--start-positions", str(p0),
+                          "--gcs-out", f"127.0.0.1:{gport}", "--duration", "120")
     procs = [sim]
     try:
-        assert sim.wait_line("Ctrl-C to stop.", 30)
         gcs = _Proc(PY + ["gcs", "--scenario", str(SMALL), "--listen", f"127.0.0.1:{gport}",
                           "--summary", str(tmp_path / "gcs.json"), "--tlog", str(tmp_path / "f.tlog"),
                           "--quiet"])

@@ -39,6 +39,16 @@ MISSION_STOP_MARGIN_S = 30.0
 RETRIES, LOSSY_RETRIES = 3, 10      # --command-retries: the mission's default; on a lossy link
 TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
 PY = [sys.executable, "-m", "mission.cli"]
+PORT_TRIES = 5      # starts on new ports when another process takes one picked free at start
+
+
+class _PortsTaken(Exception):
+    """A child or the fault proxy could not open a port; ``drawn``: the port was picked free
+    here (another process bound it between the probe and the bind), not given by the user."""
+
+    def __init__(self, what: str, drawn: bool):
+        super().__init__(what)
+        self.drawn = drawn
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -167,6 +177,11 @@ class _Child:
                 self._cv.wait(min(left, 0.2))
         return True
 
+    def said(self, text: str) -> str:
+        """The child's first line that holds ``text`` ("" when none does)."""
+        with self._cv:
+            return next((line for line in self.lines if text in line), "")
+
     def tail(self, k: int = 12) -> str:
         """What the child said last (and how it ended), for a message when it did not start."""
         with self._cv:
@@ -231,10 +246,14 @@ class _Plan:
             if args.link_vehicles else {}
         sim_base = free_udp_block(n)
         gproxy = free_udp_block(1) if self.have_gcs and not args.link_no_gcs else None
-        proxy = FaultProxy(n, sim_base, self.base,
-                           None if gproxy is None else (gproxy, ("127.0.0.1", self.gport)),
-                           default=FaultSpec() if specs else self.spec, specs=specs,
-                           seed=args.link_seed, time_scale=1.0 if self.lockstep else args.speedup)
+        try:
+            proxy = FaultProxy(n, sim_base, self.base,
+                               None if gproxy is None else (gproxy, ("127.0.0.1", self.gport)),
+                               default=FaultSpec() if specs else self.spec, specs=specs,
+                               seed=args.link_seed, time_scale=1.0 if self.lockstep else args.speedup)
+        except OSError as exc:
+            raise _PortsTaken(f"the link fault proxy cannot open udp {self.base}..{self.base + n - 1}"
+                              f" or {gproxy}: {exc}", drawn=args.base_port is None) from None
         return proxy, sim_base, (gproxy if gproxy is not None else self.gport)
 
     def _sim_argv(self) -> list[str]:
@@ -304,11 +323,6 @@ def main(args) -> int:
     except ValueError as exc:
         return fail("sitl", exc)
     tmp = tempfile.TemporaryDirectory(prefix="swarmfire-sitl-")
-    plan = _Plan(args, setup, autopilots, key, tmp)
-    if not args.no_gcs and not plan.have_gcs:
-        print("swarmfire sitl: the gcs package is not installed; flying without a ground station")
-    plan.p0_file.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
-    children: list[_Child] = []
     asked = []
 
     def interrupt() -> None:
@@ -321,26 +335,50 @@ def main(args) -> int:
         asked.append(True)
         raise KeyboardInterrupt
     restore = catch_stop_signals(interrupt)
-    rc = 1
+    rc, plan = 1, None
     try:
-        rc = _fly(plan, children)
-    except KeyboardInterrupt:
-        print("swarmfire sitl: interrupted, stopping", file=sys.stderr)
-        rc = 130
+        for attempt in range(PORT_TRIES):
+            try:
+                plan = _Plan(args, setup, autopilots, key, tmp)
+                if attempt == 0 and not args.no_gcs and not plan.have_gcs:
+                    print("swarmfire sitl: the gcs package is not installed; flying without a "
+                          "ground station")
+                plan.p0_file.write_text(json.dumps(start_positions(setup)), encoding="utf-8")
+                rc = _run(plan)
+                break
+            except _PortsTaken as exc:
+                if not exc.drawn or attempt == PORT_TRIES - 1:
+                    print(f"swarmfire sitl: {exc}", file=sys.stderr)
+                    break
+                print(f"swarmfire sitl: {exc}; another process took a port picked free at "
+                      "start: new ports", file=sys.stderr, flush=True)
     finally:
-        for c in reversed(children):             # mission (safe stop), gcs (summary), sim
-            c.stop(signal.SIGINT if c.name == "sim" else signal.SIGTERM,
-                   plan.mission_grace if c.name == "mission" else STOP_GRACE_S)
-        if plan.proxy is not None:
-            plan.proxy.close()
         restore()
         tmp.cleanup()
-    if plan.have_gcs and args.summary and args.summary.exists():
+    if plan is not None and plan.have_gcs and args.summary and args.summary.exists():
         m = json.loads(args.summary.read_text(encoding="utf-8")).get("metrics", {})
         print(f"swarmfire sitl: GCS summary {args.summary}: completed {m.get('completed')}, "
               f"detection {m.get('detection_time_s')} s, mission {m.get('mission_time_s')} s, "
               f"FER {m.get('fer')}", flush=True)
     return rc
+
+
+def _run(plan: _Plan) -> int:
+    """Fly once: the mission's exit status (130 when interrupted); every child is stopped on the
+    way out, in order (the mission's safe stop, the GCS's summary, the simulator), then the
+    proxy.  _PortsTaken when a child could not open a port."""
+    children: list[_Child] = []
+    try:
+        return _fly(plan, children)
+    except KeyboardInterrupt:
+        print("swarmfire sitl: interrupted, stopping", file=sys.stderr)
+        return 130
+    finally:
+        for c in reversed(children):
+            c.stop(signal.SIGINT if c.name == "sim" else signal.SIGTERM,
+                   plan.mission_grace if c.name == "mission" else STOP_GRACE_S)
+        if plan.proxy is not None:
+            plan.proxy.close()
 
 
 def _announce(plan: _Plan) -> None:
@@ -369,6 +407,9 @@ def _start(plan: _Plan, children: list) -> "_Child | None":
     sim = _Child("sim", plan.sim_argv, args.quiet)
     children.append(sim)
     if not sim.wait_line("Ctrl-C to stop.", STARTUP_TIMEOUT_S):
+        if said := sim.said("cannot open the vehicles' UDP ports"):
+            raise _PortsTaken(f"udp {plan.sim_base}..{plan.sim_base + n - 1}: {said}",
+                              drawn=plan.proxy is not None or args.base_port is None)
         print("swarmfire sitl: the simulator did not start\n" + sim.tail(), file=sys.stderr)
         return None
     print(f"  sim      vehicles on udp 127.0.0.1:{base}..{base + n - 1} (sysid 1..{n})", flush=True)
@@ -376,6 +417,8 @@ def _start(plan: _Plan, children: list) -> "_Child | None":
         gcs = _Child("gcs", plan.gcs_argv, args.quiet)
         children.append(gcs)
         if not gcs.wait_line("listening on", STARTUP_TIMEOUT_S):
+            if said := gcs.said("cannot listen on"):
+                raise _PortsTaken(said, drawn=args.gcs_port is None)
             print("swarmfire sitl: the ground station did not start\n" + gcs.tail(),
                   file=sys.stderr)
             return None
