@@ -107,21 +107,15 @@ def bench_throughput(n: int = 250, rate: float = 0.0, seconds: float = 5.0) -> d
 
 
 def bench_connect(n: int = 250, airborne: bool = True) -> dict:
-    import random
     from gcs.station import GroundStation
     from vehicle_sim.scenario import load_scenario
     from vehicle_sim.sitl import Sim
+    from vehicle_sim.testing.ports import on_free_block
     gs = GroundStation(("127.0.0.1", 0))
     scn = load_scenario()
-    sim = None
     t0 = time.perf_counter()
-    for _ in range(40):
-        try:
-            sim = Sim(scn, n, base_port=random.randrange(20000, 60000 - n), gcs_out=gs.address,
-                      airborne=airborne)
-            break
-        except OSError:
-            continue
+    sim = on_free_block(n, lambda base: Sim(scn, n, base_port=base, gcs_out=gs.address,
+                                            airborne=airborne))
     t_open = time.perf_counter()
     sim.start()
     first = None

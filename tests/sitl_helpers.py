@@ -7,7 +7,6 @@ holds or a bound runs out, then fails with what it was waiting for.
 from __future__ import annotations
 
 import math
-import random
 import socket
 import subprocess
 import sys
@@ -16,6 +15,7 @@ import time
 from vehicle_sim.protocol import load_dialect, port_of
 from vehicle_sim.scenario import load_scenario, parse_scenario
 from vehicle_sim.sitl import Sim
+from vehicle_sim.testing.ports import on_free_block
 
 ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 OFFBOARD, HOLD = 393216, 50593792
@@ -34,16 +34,9 @@ def small_scenario(fires=((300.0, 300.0, 50.0, 50.0),), width=2000.0, height=200
 
 
 def start_sim(scenario=None, n=1, tries=40, **kw) -> Sim:
-    """A started Sim on a random free block of ports (parallel test runs never collide)."""
+    """A started Sim on a free block of ports (leased: parallel test runs never collide)."""
     scenario = scenario if scenario is not None else load_scenario()
-    last = None
-    for _ in range(tries):
-        base = random.randrange(20000, 60000 - n)
-        try:
-            return Sim(scenario, n, base_port=base, **kw).start()
-        except OSError as exc:          # a port of the block is taken: try another block
-            last = exc
-    raise RuntimeError(f"no free block of {n} UDP ports found: {last}")
+    return on_free_block(n, lambda base: Sim(scenario, n, base_port=base, **kw).start(), tries)
 
 
 class WaitTimeout(AssertionError):

@@ -57,3 +57,35 @@ def test_free_udp_block_stays_out_of_the_ephemeral_range():
     for _ in range(50):
         base = free_udp_block(15)
         assert base + 15 <= e_lo or base > e_hi, (base, e_lo, e_hi)
+
+
+def test_blocks_drawn_back_to_back_are_leased_and_never_overlap(tmp_path, monkeypatch):
+    """A block handed out is leased until its user binds it: the next draw (another worker's,
+    before that bind) never overlaps it; expired and unreadable rows of the table are dropped."""
+    import itertools
+    import time
+    from vehicle_sim.testing import ports
+    table = tmp_path / "leases"
+    monkeypatch.setattr(ports, "lease_table", lambda: table)
+    table.write_text(f"20000 40000 {time.time() - 1:.3f}\nnot a row\n")   # expired: the whole range
+    bases = [ports.free_udp_block(50) for _ in range(40)]   # none bound: each only leased
+    assert not any(a < b + 50 and b < a + 50 for a, b in itertools.combinations(bases, 2))
+    rows = [line.split() for line in table.read_text().splitlines()]
+    assert [int(b) for b, _, _ in rows] == bases and {n for _, n, _ in rows} == {"50"}
+    assert all(time.time() < float(u) <= time.time() + ports.LEASE_S for _, _, u in rows)
+
+
+def test_on_free_block_draws_again_while_a_port_is_taken():
+    import socket
+    from vehicle_sim.testing.ports import on_free_block
+    seen = []
+
+    def open_at(base):
+        seen.append(base)
+        if len(seen) < 3:
+            raise OSError(98, "Address already in use")
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", base))
+        return s
+    with on_free_block(1, open_at) as s:
+        assert s.getsockname()[1] == seen[-1] and len(seen) == 3

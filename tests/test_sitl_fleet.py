@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import random
 
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ from sitl_helpers import OFFBOARD, Gcs, small_scenario, start_sim
 from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.scenario import load_scenario
 from vehicle_sim.sitl import Sim
+from vehicle_sim.testing.ports import on_free_block
 from vehicle_sim.protocol import FIRE_FLAG_DETECTED, ned_to_geodetic
 from vehicle_sim.seam import Commands
 from vehicle_sim.scenario.seeding import mission_streams
@@ -144,14 +144,8 @@ def test_together_holds_every_vehicles_datagrams_then_sends_them_in_order():
     sink = _socket.socket(_socket.AF_INET, _socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     sink.setblocking(False)
-    sim = None
-    for _ in range(20):
-        try:
-            sim = Sim(load_scenario(), 3, base_port=random.randrange(20000, 60000 - 3),
-                      gcs_out=sink.getsockname())
-            break
-        except OSError:
-            continue
+    sim = on_free_block(3, lambda base: Sim(load_scenario(), 3, base_port=base,
+                                            gcs_out=sink.getsockname()))
     try:
         with sim.together():
             for v in reversed(sim.vehicles):

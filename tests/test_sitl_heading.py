@@ -32,15 +32,10 @@ def test_359_996_degrees_is_0_not_36000():
 
 
 def _sim(autopilot):
-    import random
-    for _ in range(40):
-        try:
-            return Sim(small_scenario(), 1, airborne=True, autopilot=autopilot,
-                       start_positions=np.array([[600.0, 500.0]]),
-                       base_port=random.randrange(20000, 60000))
-        except OSError:
-            continue
-    raise RuntimeError("no free port")
+    from vehicle_sim.testing.ports import on_free_block
+    return on_free_block(1, lambda base: Sim(small_scenario(), 1, airborne=True, autopilot=autopilot,
+                                             start_positions=np.array([[600.0, 500.0]]),
+                                             base_port=base))
 
 
 def _headings_through_rtl(autopilot):

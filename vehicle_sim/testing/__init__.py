@@ -5,7 +5,8 @@ scripts, swarm planners).  docs/testing.md is the guide; this is the stable, pub
 ``Fleet`` (N vehicles of either flavour, in this process or a child process: their connection
 strings, clock, truth, faults), ``Gcs`` (``fleet.gcs(i)``: ArduPilot-autotest helpers),
 ``VehicleState``, ``Connection``, ``WaitTimeout``, ``LeakError``, ``ClockError``, ``FaultSpec``,
-``FaultProxy`` (the link fault proxy), ``free_udp_block`` (the project's port allocator),
+``FaultProxy`` (the link fault proxy), ``free_udp_block`` (the project's port allocator) and
+``on_free_block`` (open something on a free block, a new block while a port is taken),
 ``DEFAULT_WORLD`` (the default scenario file), ``TlogWriter``.
 
 Names are loaded on first use, so that importing the pytest plugin (``testing.plugin``) costs
@@ -19,7 +20,7 @@ import importlib
 _WHERE = {"Fleet": ".fleet", "Gcs": ".gcs", "VehicleState": ".common", "Connection": ".common",
           "WaitTimeout": ".common", "LeakError": ".common", "ClockError": ".driver",
           "FaultSpec": "vehicle_sim.sitl.faults", "FaultProxy": "vehicle_sim.sitl.faults",
-          "free_udp_block": ".ports", "DEFAULT_WORLD": ".common", "TlogWriter": ".tlog"}
+          "free_udp_block": ".ports", "on_free_block": ".ports", "DEFAULT_WORLD": ".common", "TlogWriter": ".tlog"}
 __all__ = list(_WHERE)
 
 
