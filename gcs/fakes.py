@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import socket
 
-from vehicle_sim.protocol import FIRE_FLAG_DETECTED, px4_custom_mode
+from vehicle_sim.protocol import FIRE_FLAG_DETECTED, px4_custom_mode, robust_parser
 
 __all__ = ["FakeVehicle", "Capture", "decoded", "OFFBOARD", "HOLD"]
 
@@ -29,8 +29,7 @@ class Capture:
 
 def decoded(dialect, frames: list[bytes]) -> list:
     """Decode frames (with their headers: seq, sysid, compid) through a fresh parser."""
-    p = dialect.MAVLink(None)
-    p.robust_parsing = True
+    p = robust_parser(dialect)
     out = []
     for f in frames:
         out.extend(p.parse_buffer(f) or [])

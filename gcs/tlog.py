@@ -71,8 +71,8 @@ def read_tlog(path: str | Path, dialect) -> list[tuple[float, object]]:
     """
     data = Path(path).read_bytes()
     out = []
-    parser = dialect.MAVLink(None)
-    parser.robust_parsing = True
+    from vehicle_sim.protocol import robust_parser
+    parser = robust_parser(dialect)
     i = 0
     while i + 8 < len(data):
         (us,) = _STAMP.unpack_from(data, i)

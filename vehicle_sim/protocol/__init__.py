@@ -26,7 +26,7 @@ from types import ModuleType
 os.environ.setdefault("MAVLINK20", "1")
 
 __all__ = [
-    "DIALECT_XML", "load_dialect",
+    "DIALECT_XML", "load_dialect", "robust_parser",
     "MSG_THERMAL_READING", "MSG_FIRE_REPORT", "MSG_LOCKSTEP_TICK", "MSG_LOCKSTEP_READY", "MSG_FIRE_OUT",
     "DEFAULT_BASE_PORT", "MAX_VEHICLES", "GCS_SYSID", "MISSION_SYSID", "BATCH_BYTES",
     "add_to_batch", "batched", "sent_together",
@@ -317,3 +317,11 @@ def load_dialect() -> ModuleType:
             except OSError as exc:   # read-only install location: try the next cache dir
                 last_err = exc
         raise RuntimeError(f"cannot generate the swarmfire dialect: {last_err}")
+
+
+def robust_parser(dialect, **ids):
+    """A pymavlink parser of ``dialect`` that skips bad bytes instead of raising (``ids``:
+    srcSystem, srcComponent, for a parser that also signs or packs)."""
+    parser = dialect.MAVLink(None, **ids)
+    parser.robust_parsing = True
+    return parser

@@ -112,8 +112,8 @@ class Intake:
                  src_component: int = 0, accept_mavlink1: bool = False,
                  max_datagram_bytes: int = MAX_DATAGRAM_BYTES):
         self.dialect = dialect
-        self.parser = dialect.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
-        self.parser.robust_parsing = True
+        from vehicle_sim.protocol import robust_parser
+        self.parser = robust_parser(dialect, srcSystem=src_system, srcComponent=src_component)
         self.accept_mavlink1 = accept_mavlink1
         self.max_datagram_bytes = int(max_datagram_bytes)
         self.counts: Counter = Counter()

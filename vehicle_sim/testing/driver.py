@@ -18,7 +18,7 @@ import selectors
 import threading
 import time
 
-from vehicle_sim.protocol import MSG_LOCKSTEP_READY, sysid_of
+from vehicle_sim.protocol import MSG_LOCKSTEP_READY, robust_parser, sysid_of
 from vehicle_sim.protocol.loop import close_registered, datagrams, udp_socket
 
 __all__ = ["Driver", "HARNESS_SYSID", "ClockError", "split_frames", "robust_parser"]
@@ -33,13 +33,6 @@ MAVLINK2_STX, MAVLINK2_HEADER, SIGNATURE_LEN = 0xFD, 10, 13
 HOST = "127.0.0.1"
 HARNESS_SYSID = 253          # clear of the vehicles (1..250), the mission layer (251), a GCS (255)
 HARNESS_COMPONENT = 240      # MAV_COMP_ID_UDP_BRIDGE: a link, not a ground station
-
-
-def robust_parser(dialect):
-    """A pymavlink parser of ``dialect`` that skips bad bytes instead of raising."""
-    parser = dialect.MAVLink(None)
-    parser.robust_parsing = True
-    return parser
 
 
 def split_frames(data: bytes, parser, decoded=frozenset()) -> tuple[list, list]:
