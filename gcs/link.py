@@ -26,13 +26,12 @@ Receive design
 from __future__ import annotations
 
 import selectors
-import socket
 import time
 from dataclasses import dataclass
 
 from vehicle_sim.protocol import GCS_SYSID
 from vehicle_sim.protocol.intake import LINK_ID_GCS, Intake, Signing
-from vehicle_sim.protocol.loop import close_registered, datagrams
+from vehicle_sim.protocol.loop import close_registered, datagrams, udp_socket
 
 __all__ = ["UdpLink", "Received", "parse_hostport"]
 
@@ -89,17 +88,7 @@ class UdpLink:
                  knock_after_s: float = 1.5, knock_every_s: float = 1.0,
                  max_datagrams: int = 4096, rcvbuf: int = 8 << 20):
         self.dialect = dialect
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.setblocking(False)
-            try:
-                self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
-            except OSError:
-                pass
-            self.sock.bind(listen)
-        except OSError:
-            self.sock.close()
-            raise
+        self.sock = udp_socket(listen, rcvbuf)
         self.address = self.sock.getsockname()
         self._sel = selectors.DefaultSelector()
         self._sel.register(self.sock, selectors.EVENT_READ)

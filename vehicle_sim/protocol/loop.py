@@ -12,11 +12,13 @@ __all__ = ["LoopThread", "close_registered", "datagrams", "udp_socket"]
 
 def udp_socket(address: tuple[str, int] | None = None, rcvbuf: int = 1 << 20) -> socket.socket:
     """A non-blocking UDP socket with a ``rcvbuf``-byte receive buffer (room for a burst of
-    telemetry), bound to ``address`` when given; closed again if the bind fails."""
+    telemetry; a hint the kernel caps at net.core.rmem_max, and skipped where it is refused),
+    bound to ``address`` when given; closed again if the bind fails."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         s.setblocking(False)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+        with contextlib.suppress(OSError):
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
         if address is not None:
             s.bind(address)
     except OSError:
