@@ -54,8 +54,10 @@ RESOURCE_FIELDS = ["refills", "swaps", "lost_to_failsafe"]
 # MSCIDC's repulsion per mission (issue 22; empty for a method without it): repulsions begun,
 # repulsion legs flown to their waypoint, swarm-seconds on a repulsion leg
 REPULSION_FIELDS = ["repulsions", "repulsion_legs", "repulsion_time_s"]
-CSV_FIELDS = (["table", "method", "swarm_sizes", "run", "seed", "completed", "detection_time_s",
-               "mission_time_s", "fer", "burnt_area_m2", "sim_time_s", "dfc_buffer_s"]
+# the mission's measures (MissionResult's attributes; empty where undefined, e.g. no detection)
+MEASURE_FIELDS = ["detection_time_s", "mission_time_s", "fer", "burnt_area_m2", "sim_time_s",
+                  "dfc_buffer_s"]
+CSV_FIELDS = (["table", "method", "swarm_sizes", "run", "seed", "completed"] + MEASURE_FIELDS
               + RESOURCE_FIELDS + REPULSION_FIELDS)
 # runs files written before the DFC rules' buffer time, then the resource counts, then the
 # repulsion counts were recorded (read, never resumed into)
@@ -140,7 +142,7 @@ def _job_row(scn: Scenario, job: Job) -> dict:
     except PlannerError as exc:
         return dict(row, error=str(exc))
     return dict(row, completed=int(res.completed),              # in the order of CSV_FIELDS
-                **{f: opt_repr(getattr(res, f)) for f in CSV_FIELDS[6:12]},
+                **{f: opt_repr(getattr(res, f)) for f in MEASURE_FIELDS},
                 **{f: str(getattr(res, f)) for f in RESOURCE_FIELDS},
                 **{f: opt_repr(getattr(res, f)) for f in REPULSION_FIELDS})
 

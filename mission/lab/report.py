@@ -16,8 +16,8 @@ import math
 from pathlib import Path
 
 from mission.lab.claims import run_claims
-from mission.lab.experiment import METRIC_TITLES as _LABELS, METRICS, dash, fleet_summary, \
-    fleet_titles, shows_paper
+from mission.lab.experiment import CSV_FIELDS, METRIC_TITLES as _LABELS, METRICS, dash, \
+    fleet_summary, fleet_titles, shows_paper
 from mission.lab.figures import draw_all
 from vehicle_sim.scenario import Scenario, load_scenario
 
@@ -184,6 +184,8 @@ def _figures_html(fig_dir: Path) -> str:
 
 
 def render_report(runs_dir: Path, summary: dict, scn: Scenario, fig_dir: Path) -> str:
+    # a summary written before it recorded them: the scenario's own fleet and declaration
+    summary = {"fleet": fleet_summary(scn), "reproduces": scn.reproduces, **summary}
     exp = summary.get("experiment", {})
     runs_csv = runs_dir / "runs.csv"
     csv_bytes = runs_csv.read_bytes() if runs_csv.exists() else b""
@@ -216,8 +218,7 @@ of UAVs for Forest Firefighting", reproduced by swarmfire. Report written {now} 
 <h2>Data</h2>
 <p><a class=dl download="runs.csv" href="{_data_url(csv_bytes, 'text/csv')}">runs.csv</a>
 <a class=dl download="summary.json" href="{_data_url(summary_bytes, 'application/json')}">summary.json</a>
-<span class=muted>{n_rows} missions, one row each (table, method, swarm_sizes, run, seed, completed,
-detection_time_s, mission_time_s, fer, burnt_area_m2, sim_time_s).</span></p>
+<span class=muted>{n_rows} missions, one row each ({_e(", ".join(CSV_FIELDS))}).</span></p>
 </body></html>
 """
 
@@ -234,9 +235,6 @@ def write_report(runs_dir: str | Path, out: str | Path | None = None, *,
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     exp = summary.get("experiment", {})
     scn = load_scenario(scenario_path or exp.get("scenario"))
-    # a summary written before it recorded them: the scenario's own fleet and declaration
-    summary.setdefault("fleet", fleet_summary(scn))
-    summary.setdefault("reproduces", scn.reproduces)
     fig_dir = runs_dir / "figures"
     if draw and not any(fig_dir.glob("*.png")):
         draw_all(scn, runs_dir / "runs.csv", fig_dir, int(exp.get("seed", 1)), mc_runs)
