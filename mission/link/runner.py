@@ -23,6 +23,7 @@ from vehicle_sim.seam import (Observation, wire_battery_frac, wire_commands, wir
                               wire_water_kg)
 from vehicle_sim.scenario.seeding import mission_streams
 from vehicle_sim.world.core import World
+from vehicle_sim.world.fire import fire_expansion_ratio
 
 __all__ = ["FireResult", "MissionResult", "run_mission", "mission_streams", "MissionSetup",
            "observation_of", "mission_result", "planner_totals", "resource_totals",
@@ -273,7 +274,7 @@ def mission_result(setup: MissionSetup, centres, initial, detect, out_time, peak
         method=setup.method, swarm_sizes=setup.swarm_sizes, seed=setup.seed, completed=completed,
         detection_time_s=None if np.isnan(detect).any() else float(np.max(detect)),
         mission_time_s=float(np.nanmax(out_time)) if completed else None,
-        fer=float((peak.sum() - initial.sum()) / initial.sum()),
+        fer=fire_expansion_ratio(peak, initial),
         burnt_area_m2=float(peak.sum()), initial_area_m2=float(initial.sum()),
         sim_time_s=float(sim_time_s), fires=fires, **extra)
 

@@ -19,7 +19,7 @@ from vehicle_sim.scenario.models import PhysicsParams
 from vehicle_sim.seam import Observation
 from vehicle_sim.world import resources as res
 from vehicle_sim.world import step as S
-from vehicle_sim.world.fire import make_fire_field
+from vehicle_sim.world.fire import fire_expansion_ratio, make_fire_field
 
 __all__ = ["World"]
 
@@ -137,5 +137,4 @@ class World:
 
     def fer(self) -> float:
         """Fire expansion ratio: (total burnt area - total initial area) / total initial area."""
-        init = self.fires.initial_area.sum()
-        return float((self.fires.peak_area.sum() - init) / init)
+        return fire_expansion_ratio(self.fires.peak_area, self.fires.initial_area)

@@ -23,7 +23,14 @@ from vehicle_sim.world.spread import WindSpread
 
 __all__ = ["fireline_intensity", "spread_rate", "critical_flow_rate", "quench_area_rate",
            "quench_time", "FireField", "WindFireField", "make_fire_field", "FIRE_MODELS",
-           "grow_rotated", "spray_coverage", "quench_rate", "grow_and_quench"]
+           "grow_rotated", "spray_coverage", "quench_rate", "grow_and_quench", "fire_expansion_ratio"]
+
+
+def fire_expansion_ratio(peak_area, initial_area) -> float:
+    """The paper's FER (Table II/III): (total burnt area - total initial area) / total initial
+    area, each fire's burnt area its peak (``FireField.peak_area``)."""
+    init = initial_area.sum()
+    return float((peak_area.sum() - init) / init)
 
 FIRE_MODELS = ("paper", "wind_ellipse")
 TWO_PI = 2.0 * math.pi
