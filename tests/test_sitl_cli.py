@@ -72,7 +72,8 @@ def test_blocks_drawn_back_to_back_are_leased_and_never_overlap(tmp_path, monkey
     assert not any(a < b + 50 and b < a + 50 for a, b in itertools.combinations(bases, 2))
     rows = [line.split() for line in table.read_text().splitlines()]
     assert [int(b) for b, _, _ in rows] == bases and {n for _, n, _ in rows} == {"50"}
-    assert all(time.time() < float(u) <= time.time() + ports.LEASE_S for _, _, u in rows)
+    now = time.time()                                       # (the table keeps ms: 1 ms of slack)
+    assert all(now < float(u) <= now + ports.LEASE_S + 1e-3 for _, _, u in rows)
 
 
 def test_on_free_block_draws_again_while_a_port_is_taken():
