@@ -329,9 +329,9 @@ def test_upload_retries_then_times_out(sim, gcs, monkeypatch):
     then gives up (PX4 "Operation timeout" after 5 s; ArduPilot "Mission upload timeout" and
     OPERATION_CANCELLED after 8 s: shortened here to 1.5 s so the test stays short)."""
     from vehicle_sim.sitl import missions
-    from vehicle_sim.sitl.ardupilot import mission as ap_mission
+    from vehicle_sim.sitl.ardupilot import lists as ap_lists      # (MissionItemProtocol's timers)
     ap = sim.autopilots[0] == "ardupilot"
-    monkeypatch.setattr(ap_mission if ap else missions, "TIMEOUT_S", 1.5)
+    monkeypatch.setattr(ap_lists if ap else missions, "TIMEOUT_S", 1.5)
     gcs.mav.mission_count_send(1, 1, 3, 0)
     kind = "MISSION_REQUEST" if ap else "MISSION_REQUEST_INT"
     first = gcs.wait(kind, wall_s=3)

@@ -231,11 +231,12 @@ def test_request_message_timesync_missions(gcs):
         gcs.mav.mission_request_list_send(1, 1, mission_type)
         mc = gcs.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type)
         assert mc.count == 0
-    gcs.mav.mission_ack_send(1, 1, 0, 0)      # the download's end (PX4 stays in SENDLIST until)
+    gcs.mav.mission_ack_send(1, 1, 0, 2)      # the download's end (PX4 stays in SENDLIST until)
     gcs.mav.mission_count_send(1, 1, 3, 0)                     # an upload: item 0 asked for
     assert gcs.wait("MISSION_REQUEST_INT").seq == 0
-    gcs.mav.mission_count_send(1, 1, 3, 1)                     # a fence: not kept (ours)
-    assert gcs.wait("MISSION_ACK", lambda m: m.mission_type == 1).type == 3
+    gcs.mav.mission_count_send(1, 1, 3, 1)     # a fence before item 0: PX4 asks for item 0 again,
+    r = gcs.wait("MISSION_REQUEST_INT")        # of the transfer it has (one manager, one type)
+    assert (r.seq, r.mission_type) == (0, 0)
     st = gcs.wait("SYSTEM_TIME")
     assert st.time_boot_ms > 0
 

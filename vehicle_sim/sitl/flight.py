@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from vehicle_sim.sitl import auto
+from vehicle_sim.sitl.fence_areas import rtl_destination
 from vehicle_sim.sitl.vehicle import (
     LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, MODE_LAND,
     MODE_MISSION, MODE_OFFBOARD, MODE_RTL, MODE_TAKEOFF,
@@ -27,21 +28,23 @@ ARRIVE_M = 2.0
 
 def rtl_reference(sim, v, p: np.ndarray):
     """RTL (the mode, and ArduCopter's RTL item in AUTO): climb to the return altitude, fly
-    home, land there."""
+    home or to the nearest rally point (``fence_areas.rtl_destination``, chosen when the climb
+    ends), land there."""
     zero = np.zeros(2)
     spray = v.spray_on
     if v.rtl_phase == 0:                        # climb to the return altitude
         v.alt_target_m = max(v.alt_m, v.params["RTL_RETURN_ALT"])
         if v.alt_m >= v.alt_target_m - 0.5:
             v.rtl_phase = 1
+            v.rtl_xy = rtl_destination(sim, v)
         return v.hold_xy.copy(), zero, spray
-    if v.rtl_phase == 1:                        # fly home
-        if float(np.hypot(*(p - v.home_xy))) < ARRIVE_M:
+    if v.rtl_phase == 1:                        # fly back
+        if float(np.hypot(*(p - v.rtl_xy))) < ARRIVE_M:
             v.rtl_phase = 2
-            v.hold_xy = v.home_xy.copy()
-        return v.home_xy.copy(), zero, spray
-    v.alt_target_m = 0.0                        # land at home
-    return v.home_xy.copy(), zero, False
+            v.hold_xy = v.rtl_xy.copy()
+        return v.rtl_xy.copy(), zero, spray
+    v.alt_target_m = 0.0                        # land there
+    return v.rtl_xy.copy(), zero, False
 
 
 # Heading (ATTITUDE.yaw, GLOBAL_POSITION_INT.hdg, VFR_HUD.heading): a multirotor faces where it

@@ -4,7 +4,9 @@ A real PX4 takes any offboard setpoint; what keeps a vehicle in bounds is its ge
 separate and configurable reaction (PX4 geofence parameters, src/modules/navigator/
 geofence_params.c: GF_ACTION default 1 = warning; GF_MAX_HOR_DIST / GF_MAX_VER_DIST, 0 =
 disabled).  Here the fence is the area ``[0, W] x [0, H]`` (the polygon a ground station would
-upload), plus the optional distance limits from home.  On a breach (armed and in the air; once
+upload), or the fence a ground station uploaded in its place (mission_type 1: inside every
+inclusion area, outside every exclusion area; ``sitl.fence_areas``), plus the optional distance
+limits from home.  On a breach (armed and in the air; once
 per breach, as PX4 reports it) the vehicle does GF_ACTION: 0 none, 1 warning STATUSTEXT, 2 Hold,
 3 Return, 4 Terminate (motors off: the vehicle drops), 5 Land.
 """
@@ -23,7 +25,11 @@ GF_NONE, GF_WARN, GF_HOLD, GF_RETURN, GF_TERMINATE, GF_LAND = 0, 1, 2, 3, 4, 5
 def breached(sim, v) -> str | None:
     """Why the vehicle is outside the fence, or None."""
     p = sim.position(v)
-    if not sim.inside_area(float(p[0]), float(p[1])):
+    areas = v.mission.areas
+    if areas is not None:
+        if areas.breached(float(p[0]), float(p[1])):
+            return "outside the uploaded fence"
+    elif not sim.inside_area(float(p[0]), float(p[1])):
         return "outside the area"
     hor = v.params["GF_MAX_HOR_DIST"]
     if hor > 0 and math.hypot(*(p - v.home_xy)) > hor:

@@ -18,8 +18,14 @@ that reconnects downloads what it uploaded.  PX4's manager is a state machine, I
   with MISSION_ACK ERROR.  A request outside a download is ignored.
 * MISSION_CLEAR_ALL -> ACCEPTED; MISSION_SET_CURRENT -> MISSION_CURRENT ("WPM: WP CURR CMD: Not
   in list" if out of range); MISSION_WRITE_PARTIAL_LIST is not handled by PX4 (no answer).
-* fence and rally lists (mission_type 1, 2) stay empty: MISSION_COUNT 0, an upload of more is
-  refused with MAV_MISSION_UNSUPPORTED (ours: PX4 stores them).
+* fence and rally lists (mission_type 1, 2) go through the same manager, one transfer of one
+  type at a time (``MissionStore.mission_type``; an item or ACK of another type than the
+  transfer's: ERROR / ignored, a request silently ignored), up to DM_KEY_FENCE_POINTS_MAX 64 and
+  DM_KEY_SAFE_POINTS_MAX 32 items; a fence polygon vertex with fewer than 3 vertices is refused
+  (ERROR), and a fence whose areas leave home out is kept but ignored ("Geofence invalid, doesn't
+  contain Home position", navigator's geofence).  A fence item is read back in GLOBAL(_INT) with
+  params 2-4 zero (``format_mavlink_mission_item`` builds it afresh).  MISSION_CLEAR_ALL takes
+  the type, 255 for all three.  What the fence and the rally points do: ``sitl.fence_areas``.
 
 Timeouts and retries run on the wall clock (they are the link's, as PX4's hrt timers), checked
 at every step (``update``).
@@ -27,16 +33,22 @@ at every step (``update``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
+from vehicle_sim.sitl import fence_areas as fa
 from vehicle_sim.sitl import mission_items as mi
+from vehicle_sim.sitl.fence_areas import FENCE, RALLY
 from vehicle_sim.sitl.mission_items import Item, item_of
 
-__all__ = ["HANDLERS", "MissionStore", "update", "send_current", "validate_px4"]
+__all__ = ["HANDLERS", "MissionStore", "new_store", "update", "send_current", "validate_px4",
+           "list_of", "store_fence", "by_type"]
 
-MISSION = 0
+MISSION, ALL_TYPES = 0, 255       # MAV_MISSION_TYPE_MISSION, MAV_MISSION_TYPE_ALL
 RETRY_S, TIMEOUT_S = 0.25, 5.0    # MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT, _PROTOCOL_TIMEOUT_DEFAULT
 MAX_ITEMS = 500                   # ours: a round limit (PX4's is its dataman slot size)
+# mavlink_mission.h MAX_COUNT: the mission (ours, above), DM_KEY_FENCE_POINTS_MAX and
+# DM_KEY_SAFE_POINTS_MAX of dataman.h
+MAX_COUNT = {MISSION: MAX_ITEMS, FENCE: 64, RALLY: 32}
 IDLE, SENDLIST, GETLIST = 0, 1, 2
 
 
@@ -56,6 +68,36 @@ class MissionStore:
     warned: set = field(default_factory=set)   # ArduPilot's once-per-transfer warnings
     run: object = None               # the executor's state (vehicle_sim.sitl.auto)
     reached: int = -1                # last MISSION_ITEM_REACHED seq
+    mission_type: int = MISSION      # the transfer's list (PX4: one manager for the three)
+    # the fence and rally lists, each a store of its own (ArduPilot: a protocol object of its
+    # own, with its own transfer state; PX4 keeps only their items there)
+    other: dict = field(default_factory=dict)
+    areas: object = None             # the fence in force (fence_areas.Areas), None: no fence
+
+
+def new_store() -> MissionStore:
+    """A vehicle's mission store, with empty fence and rally lists."""
+    return MissionStore(other={FENCE: MissionStore(mission_type=FENCE),
+                               RALLY: MissionStore(mission_type=RALLY)})
+
+
+def list_of(v, mission_type: int) -> list:
+    """The items of one of the vehicle's lists (an unknown type: none)."""
+    s = v.mission
+    if mission_type == MISSION:
+        return s.items
+    return s.other[mission_type].items if mission_type in s.other else []
+
+
+def store_fence(sim, v, items: list, *, need_home: bool) -> None:
+    """The fence list and its areas; ``need_home`` (PX4): areas that leave home out are kept
+    but not enforced, as navigator's geofence discards them."""
+    v.mission.other[FENCE].items = list(items)
+    areas = fa.areas_of(sim, items)
+    if need_home and not areas.empty and areas.breached(*(float(c) for c in v.home_xy)):
+        v.statustext(4, "Geofence invalid, doesn't contain Home position")
+        areas = None
+    v.mission.areas = None if areas is None or areas.empty else areas
 
 
 def _mission_type(msg) -> int:
@@ -93,30 +135,19 @@ def _mission_state(sim, v) -> int:
     return 3 if v.flavour.mission.in_mission(v) else 4
 
 
-# -- fence and rally: always empty -------------------------------------------------------------
-def _other_type(v, msg) -> bool:
-    """Fence / rally lists: count 0, empty uploads taken, anything else UNSUPPORTED."""
-    mt = _mission_type(msg)
-    if mt == MISSION:
-        return False
-    name = msg.get_type()
-    if name == "MISSION_REQUEST_LIST":
-        v.send(v.mav.mission_count_encode(*_src(msg), 0, mt))
-    elif name == "MISSION_COUNT":
-        _ack(v, _src(msg), mi.ACCEPTED if msg.count == 0 else mi.UNSUPPORTED, mt)
-    elif name == "MISSION_CLEAR_ALL":
-        _ack(v, _src(msg), mi.ACCEPTED, mt)
-    else:
-        _ack(v, _src(msg), mi.INVALID_SEQUENCE, mt)
-    return True
-
-
-def mission_list(handler):
-    """``handler`` for the mission list only: fence and rally lists are answered by
-    ``_other_type`` (both flavours' handler tables wrap their mission-list handlers in it)."""
+# -- the three lists -----------------------------------------------------------------------------
+def by_type(mission_handler, list_handler):
+    """ArduPilot's ``GCS::get_prot_for_mission_type``: the mission list's handler or the fence
+    and rally lists' (each its own protocol object); another type (MAV_MISSION_TYPE_ALL
+    included) has none: MAV_MISSION_UNSUPPORTED."""
     def handle(sim, v, msg) -> None:
-        if not _other_type(v, msg):
-            handler(sim, v, msg)
+        mt = _mission_type(msg)
+        if mt == MISSION:
+            mission_handler(sim, v, msg)
+        elif mt in v.mission.other:
+            list_handler(sim, v, msg)
+        else:
+            _ack(v, _src(msg), mi.UNSUPPORTED, mt)
     return handle
 
 
@@ -131,17 +162,22 @@ PX4_NOT_MISSION = frozenset({5001, 5002, 5003, 5004, 5100})
 PX4_FRAMES = (0, 3, 5, 6)
 
 
-def validate_px4(item: Item, int_mode: bool) -> int:
+def validate_px4(item: Item, int_mode: bool, mission_type: int = MISSION) -> int:
     """``MavlinkMissionManager::parse_mavlink_mission_item``: the command must be one PX4 takes in
     the item's frame (global frames: position items; MAV_FRAME_MISSION: DO_* and conditions);
     other frames UNSUPPORTED_FRAME (the _INT frames only in int mode); a ROI with another mode
-    than LOCATION / NONE INVALID_PARAM1."""
+    than LOCATION / NONE INVALID_PARAM1.  Then ``handle_mission_item_both``: a fence or rally
+    item in a mission is an ERROR, a polygon vertex of fewer than 3 too ("Fence: too few
+    vertices", on PX4's console only); a fence or rally list stores any item it parses."""
     if item.frame in PX4_FRAMES and (int_mode or item.frame in (0, 3)):
         if item.command in (80, 201) and int(item[1]) not in (0, 3):
             return mi.INVALID_PARAM1
         if item.command not in PX4_GLOBAL_COMMANDS:
             return mi.UNSUPPORTED
-        return mi.ERROR if item.command in PX4_NOT_MISSION else mi.ACCEPTED
+        if item.command in fa.POLYGONS and int(item[1] + 0.5) < 3:
+            return mi.ERROR
+        return mi.ERROR if mission_type == MISSION and item.command in PX4_NOT_MISSION \
+            else mi.ACCEPTED
     if item.frame == mi.FRAME_MISSION:
         if item.command in (80, 201) and int(item[1]) not in (0, 1, 2):
             return mi.INVALID_PARAM1
@@ -152,34 +188,48 @@ def validate_px4(item: Item, int_mode: bool) -> int:
 # -- upload ----------------------------------------------------------------------------------------
 def _request(v, s: MissionStore) -> None:
     make = v.mav.mission_request_int_encode if s.int_mode else v.mav.mission_request_encode
-    v.send(make(s.partner[0], s.partner[1], s.seq, MISSION))
+    v.send(make(s.partner[0], s.partner[1], s.seq, s.mission_type))
     s.wall_sent = time.monotonic()
 
 
 def handle_count(sim, v, msg) -> None:
-    s, src = v.mission, _src(msg)
+    s, src, mt = v.mission, _src(msg), _mission_type(msg)
     s.wall_recv = time.monotonic()
     if s.state == GETLIST:
         if src != s.partner or s.seq != 0:
             if src == s.partner:
                 v.statustext(2, "WPM: REJ. CMD: Busy")
-            _ack(v, src, mi.ERROR)
+            _ack(v, src, mi.ERROR, mt)
             return
-        _request(v, s)                  # our first request was lost: ask again
+        _request(v, s)                  # our first request was lost: ask again (its type)
         return
     if s.state != IDLE:
         v.statustext(2, "WPM: IGN MISSION_COUNT: Busy")
-        _ack(v, src, mi.ERROR)
+        _ack(v, src, mi.ERROR, mt)
         return
-    if msg.count > MAX_ITEMS:
-        _ack(v, src, mi.NO_SPACE)
+    if msg.count > MAX_COUNT.get(mt, 0):    # (another type: PX4's MAX_COUNT has no room)
+        _ack(v, src, mi.NO_SPACE, mt)
+        return
+    if mt not in MAX_COUNT:
+        _ack(v, src, mi.ERROR, mt)
         return
     if msg.count == 0:
-        _replace(sim, v, [])
-        _ack(v, src, mi.ACCEPTED)
+        _store(sim, v, mt, [])
+        _ack(v, src, mi.ACCEPTED, mt)
         return
     s.state, s.partner, s.upload, s.seq, s.last = GETLIST, src, [], 0, msg.count - 1
+    s.mission_type = mt
     _request(v, s)
+
+
+def _store(sim, v, mission_type: int, items: list) -> None:
+    """A list uploaded (or cleared) in place of the old one."""
+    if mission_type == MISSION:
+        _replace(sim, v, items)
+    elif mission_type == FENCE:
+        store_fence(sim, v, items, need_home=True)
+    else:
+        v.mission.other[mission_type].items = list(items)
 
 
 def _replace(sim, v, items: list) -> None:
@@ -202,27 +252,28 @@ def handle_item(sim, v, msg) -> None:
         if s.partner is not None:
             v.statustext(2, "REJ. MIS ITEM: partner id mismatch")
         return
-    if item.mission_type != MISSION:
-        _ack(v, src, mi.ERROR)
+    if item.mission_type != s.mission_type:
+        _ack(v, src, mi.ERROR, item.mission_type)       # (the transfer goes on)
         return
+    mt = s.mission_type
     if s.state == IDLE:
         if s.seq == item.seq + 1:       # the partner missed our final ACK: say it again
-            _ack(v, src, mi.ACCEPTED)
+            _ack(v, src, mi.ACCEPTED, mt)
         else:
             v.statustext(2, "IGN MISSION_ITEM: No transfer")
-            _ack(v, src, mi.ERROR)
+            _ack(v, src, mi.ERROR, mt)
         return
     if s.state != GETLIST:
         v.statustext(2, "IGN MISSION_ITEM: Busy")
-        _ack(v, src, mi.ERROR)
+        _ack(v, src, mi.ERROR, mt)
         return
     s.wall_recv = time.monotonic()
     if item.seq != s.seq:
         return                          # not the one requested: ignored (PX4)
-    result = validate_px4(item, s.int_mode)
+    result = validate_px4(item, s.int_mode, mt)
     if result != mi.ACCEPTED:
         v.statustext(2, "IGN MISSION_ITEM: Invalid item")
-        _ack(v, src, result)
+        _ack(v, src, result, mt)
         s.state, s.upload = IDLE, None
         return
     s.upload.append(item)
@@ -231,22 +282,22 @@ def handle_item(sim, v, msg) -> None:
         _request(v, s)
         return
     s.state = IDLE
-    _replace(sim, v, s.upload)
+    _store(sim, v, mt, s.upload)
     s.upload = None
-    _ack(v, src, mi.ACCEPTED)
+    _ack(v, src, mi.ACCEPTED, mt)
 
 
 # -- download --------------------------------------------------------------------------------------
 def handle_request_list(sim, v, msg) -> None:
-    s, src = v.mission, _src(msg)
-    if s.state == SENDLIST and s.seq >= len(s.items):
+    s, src, mt = v.mission, _src(msg), _mission_type(msg)
+    if s.state == SENDLIST and s.seq >= len(list_of(v, s.mission_type)):
         s.state = IDLE                  # a quick reconnect: the last download was complete
-    if s.state == GETLIST or (s.state == SENDLIST and src != s.partner):
+    if s.state == GETLIST or (s.state == SENDLIST and (src != s.partner or mt != s.mission_type)):
         v.statustext(6, "Mission download request ignored, already active")
         return
-    s.state, s.partner, s.seq = SENDLIST, src, 0
+    s.state, s.partner, s.seq, s.mission_type = SENDLIST, src, 0, mt
     s.wall_recv = time.monotonic()
-    v.send(v.mav.mission_count_encode(src[0], src[1], len(s.items), MISSION))
+    v.send(v.mav.mission_count_encode(src[0], src[1], len(list_of(v, mt)), mt))
 
 
 def handle_request_item(sim, v, msg) -> None:
@@ -256,22 +307,28 @@ def handle_request_item(sim, v, msg) -> None:
         if s.state == GETLIST:
             v.statustext(2, "WPM: REJ. CMD: Busy")
         return                          # no download: silently ignored (PX4)
+    if _mission_type(msg) != s.mission_type:
+        return                          # another list's request: ignored (a PX4_WARN)
+    items = list_of(v, s.mission_type)
     s.wall_recv = time.monotonic()
-    if msg.seq == s.seq and s.seq < len(s.items):
+    if msg.seq == s.seq and s.seq < len(items):
         s.seq += 1
-    elif msg.seq != s.seq - 1 or msg.seq >= len(s.items):
+    elif msg.seq != s.seq - 1 or msg.seq >= len(items):
         s.state = IDLE
-        _ack(v, src, mi.ERROR)
+        _ack(v, src, mi.ERROR, s.mission_type)
         v.statustext(2, "WPM: REJ. CMD: Req. WP was unexpected")
         return
-    item = s.items[msg.seq]
+    item = items[msg.seq]
+    if s.mission_type == FENCE:         # format_mavlink_mission_item builds a fence item afresh
+        item = replace(item, frame=mi.FRAME_GLOBAL_INT if s.int_mode else mi.FRAME_GLOBAL,
+                       params=(item[1], 0.0, 0.0, 0.0))
     v.send(mi.encode(v, item, src[0], src[1], as_int=s.int_mode,
                      current=int(item.seq == s.current)))
 
 
 def handle_ack(sim, v, msg) -> None:
     s, src = v.mission, _src(msg)
-    if src != s.partner or _mission_type(msg) != MISSION:
+    if src != s.partner or _mission_type(msg) != s.mission_type:
         return
     if s.state == SENDLIST:
         s.state = IDLE
@@ -284,11 +341,18 @@ def handle_ack(sim, v, msg) -> None:
 
 # -- clear, set current ------------------------------------------------------------------------
 def handle_clear_all(sim, v, msg) -> None:
+    """The list of the message's type, or all three (MAV_MISSION_TYPE_ALL), cleared."""
+    mt = _mission_type(msg)
     if v.mission.state != IDLE:
         v.statustext(2, "WPM: IGN CLEAR CMD: Busy")
         return
-    _replace(sim, v, [])
-    _ack(v, _src(msg), mi.ACCEPTED)
+    if mt not in MAX_COUNT and mt != ALL_TYPES:
+        _ack(v, _src(msg), mi.ERROR, mt)
+        return
+    for t in MAX_COUNT:
+        if mt in (t, ALL_TYPES):
+            _store(sim, v, t, [])
+    _ack(v, _src(msg), mi.ACCEPTED, mt)
 
 
 def set_current(sim, v, seq: int) -> bool:
@@ -327,11 +391,11 @@ def update(sim, v) -> None:
 
 
 HANDLERS = {
-    "MISSION_REQUEST_LIST": mission_list(handle_request_list),
-    "MISSION_COUNT": mission_list(handle_count),
-    "MISSION_CLEAR_ALL": mission_list(handle_clear_all),
-    "MISSION_REQUEST_INT": mission_list(handle_request_item),
-    "MISSION_REQUEST": mission_list(handle_request_item),
+    "MISSION_REQUEST_LIST": handle_request_list,
+    "MISSION_COUNT": handle_count,
+    "MISSION_CLEAR_ALL": handle_clear_all,
+    "MISSION_REQUEST_INT": handle_request_item,
+    "MISSION_REQUEST": handle_request_item,
     "MISSION_ITEM_INT": handle_item,
     "MISSION_ITEM": handle_item,
     "MISSION_ACK": handle_ack,

@@ -20,7 +20,7 @@ def boot(sim, v, airborne: bool) -> None:
     resources.install(v.params, resources.px4_rows(sim.scenario, sim.mission_physics),
                       drop=resources.old_rows(sim.scenario))
     telemetry.init_streams(v)
-    v.mission = missions.MissionStore()
+    v.mission = missions.new_store()
     if sim.world.battery_spec is not None:
         v.default_intervals[147] = v.intervals[147] = 2.0   # PX4: BATTERY_STATUS at 0.5 Hz
     v.mode = MODE_HOLD                  # PX4 boots in Hold (AUTO.LOITER)

@@ -37,8 +37,9 @@ def px4_sensor_bits(sim, v) -> tuple[int, int, int]:
     if gps.fix_lost(v):
         return PX4_SENSORS, PX4_SENSORS, PX4_SENSORS & ~GPS
     return PX4_SENSORS, PX4_SENSORS, PX4_SENSORS | PREARM_CHECK
-CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x20 | 0x80 | 0x2000   # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP,
-#                                                      SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
+# MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2,
+# MISSION_FENCE, MISSION_RALLY (QGroundControl plans a fence and rally points only with these)
+CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x20 | 0x80 | 0x2000 | 0x4000 | 0x8000
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255    # "1.15.0 release", PX4 encoding
 
 

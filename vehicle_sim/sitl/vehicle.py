@@ -202,6 +202,7 @@ class Vehicle:
     flight_time_s: float = 0.0
     landed_since_s: float | None = None
     rtl_phase: int = 0
+    rtl_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))   # where the RTL returns
     auto_armed: bool = False     # ArduCopter's ap.auto_armed: AUTO may take off (no throttle here)
     mission: object = field(default=None, repr=False)   # sitl.missions.MissionStore
     failsafe: bool = False

@@ -13,7 +13,7 @@ from __future__ import annotations
 from vehicle_sim.protocol import CopterMode
 from vehicle_sim.sitl import ftp, missions, params as shared_params, resources, telemetry
 from vehicle_sim.sitl.ardupilot import (
-    auto, commands, failsafe, guided, mission, modes, params, streams,
+    auto, commands, failsafe, guided, lists, mission, modes, params, streams,
 )
 from vehicle_sim.sitl.flavour import Flavour
 from vehicle_sim.sitl.vehicle import LANDED_IN_AIR, MODE_HOLD, MODE_OFFBOARD
@@ -52,6 +52,8 @@ def handle_mission_item(sim, v, msg) -> None:
     anything else an upload's item."""
     if msg.current in (2, 3):
         guided.handle_mission_item(sim, v, msg)
+    elif int(getattr(msg, "mission_type", 0) or 0) in v.mission.other:
+        lists.handle_item(sim, v, msg)      # a fence or rally upload's item
     else:
         mission.handle_item(sim, v, msg)
 

@@ -7,7 +7,8 @@ AUTO), 3 SmartRTL or RTL -> RTL, 4 SmartRTL or LAND -> LAND, 5 LAND, 6 DO_LAND_S
 RTL.  "GCS Failsafe Cleared" when the heartbeat is back (the mode is not restored).
 
 Fence (libraries/AC_Fence; FENCE_ENABLE default 0): FENCE_TYPE bits 1 max altitude, 2 circle
-around home, 4 polygon (the area, as if uploaded).  On a breach, armed: landed -> disarm, flying
+around home, 4 polygon (the inclusion and exclusion areas uploaded as mission_type 1, or the area
+as if uploaded).  On a breach, armed: landed -> disarm, flying
 -> FENCE_ACTION: 0 report only, 1 RTL (or LAND), 2 LAND, 3 SmartRTL -> RTL, 4 BRAKE, 5 SmartRTL
 or LAND -> LAND.
 """
@@ -39,9 +40,16 @@ def fence_breach(sim, v) -> str | None:
         return "Alt"
     if kinds & 2 and math.hypot(*(p - v.home_xy)) > v.params["FENCE_RADIUS"]:
         return "Circle"
-    if kinds & 4 and not sim.inside_area(float(p[0]), float(p[1])):
+    if kinds & 4 and _outside_polygons(sim, v, float(p[0]), float(p[1])):
         return "Polygon"
     return None
+
+
+def _outside_polygons(sim, v, x: float, y: float) -> bool:
+    """FENCE_TYPE's polygon bit: the uploaded inclusion / exclusion areas (mission_type 1), or,
+    with none uploaded, the scenario's area as the polygon a ground station would upload."""
+    areas = v.mission.areas
+    return areas.breached(x, y) if areas is not None else not sim.inside_area(x, y)
 
 
 def _react(sim, v, ap_mode: int) -> None:

@@ -19,13 +19,13 @@ import time
 from vehicle_sim.protocol import ned_to_geodetic
 from vehicle_sim.sitl import mission_items as mi
 from vehicle_sim.sitl import missions
+from vehicle_sim.sitl.ardupilot import lists
 from vehicle_sim.sitl.mission_items import Item, item_of
-from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src, mission_list
+from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src, by_type
 
 __all__ = ["HANDLERS", "new_store", "update", "set_current", "validate", "home_item"]
 
 MISSION = 0
-RETRY_S, TIMEOUT_S = 1.0, 8.0        # wp_recv_timeout_ms (1000 + stream slowdown), upload_timeout_ms
 MAX_ITEMS = 724                      # ours: a round limit (ArduPilot's num_commands_max() is its
 #                                      storage size over the 15-byte command)
 LOCATION_ALT_MAX_M = 83000
@@ -40,7 +40,7 @@ FRAMES = (0, 2, 5, 3, 6, 10, 11)     # GLOBAL, MISSION, GLOBAL_INT, RELATIVE(_IN
 
 
 def new_store() -> MissionStore:
-    return MissionStore(items=[], current=0)
+    return missions.new_store()
 
 
 def count(v) -> int:
@@ -75,9 +75,7 @@ def validate(item: Item) -> int:
     return mi.ACCEPTED if item.frame in FRAMES else mi.UNSUPPORTED_FRAME
 
 
-def _request(v, s: MissionStore) -> None:
-    v.send(v.mav.mission_request_encode(s.partner[0], s.partner[1], s.seq, MISSION))
-    s.wall_sent = time.monotonic()
+_request = lists.request
 
 
 def _start_receiving(v, s, src, first: int, last: int) -> None:
@@ -204,28 +202,20 @@ def handle_set_current(sim, v, msg) -> None:
     missions.send_current(sim, v)
 
 
-def update(sim, v) -> None:
-    """``MissionItemProtocol::update``: the request again after RETRY_S, the upload cancelled
-    after TIMEOUT_S without an item."""
-    s = v.mission
-    if s.state != GETLIST:
-        return
-    now = time.monotonic()
-    if now - s.wall_recv > TIMEOUT_S:
-        s.state = IDLE
-        v.statustext(4, "Mission upload timeout")
-        _ack(v, s.partner, mi.OPERATION_CANCELLED)
-    elif now - s.wall_sent > RETRY_S:
-        _request(v, s)
+update = lists.update          # MissionItemProtocol::update, for the mission and the two lists
+
+
+def _no_partial(sim, v, msg) -> None:
+    _ack(v, _src(msg), mi.UNSUPPORTED, msg.mission_type)     # ours: fence and rally whole only
 
 
 HANDLERS = {
-    "MISSION_REQUEST_LIST": mission_list(handle_request_list),
-    "MISSION_COUNT": mission_list(handle_count),
-    "MISSION_WRITE_PARTIAL_LIST": mission_list(handle_partial),
-    "MISSION_CLEAR_ALL": mission_list(handle_clear_all),
-    "MISSION_REQUEST_INT": mission_list(handle_request_item),
-    "MISSION_REQUEST": mission_list(handle_request_item),
+    "MISSION_REQUEST_LIST": by_type(handle_request_list, lists.handle_request_list),
+    "MISSION_COUNT": by_type(handle_count, lists.handle_count),
+    "MISSION_WRITE_PARTIAL_LIST": by_type(handle_partial, _no_partial),
+    "MISSION_CLEAR_ALL": by_type(handle_clear_all, lists.handle_clear_all),
+    "MISSION_REQUEST_INT": by_type(handle_request_item, lists.handle_request_item),
+    "MISSION_REQUEST": by_type(handle_request_item, lists.handle_request_item),
     "MISSION_ITEM_INT": handle_item,
     "MISSION_ITEM": handle_item,
     "MISSION_ACK": lambda sim, v, msg: None,      # a download's end: ArduPilot keeps no state

@@ -22,7 +22,7 @@ MSG_EKF_STATUS_REPORT = 193
 EKF_FLAGS_HEALTHY = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512
 
 DEFAULT_INTERVALS_S = {0: 1.0}      # HEARTBEAT only
-CAPABILITIES = 0x2 | 0x4 | 0x8 | 0x20 | 0x80 | 0x100 | 0x2000
+CAPABILITIES = 0x2 | 0x4 | 0x8 | 0x20 | 0x80 | 0x100 | 0x2000 | 0x4000 | 0x8000   # + FENCE, RALLY
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255       # "4.5.7 official"
 
 
