@@ -90,13 +90,20 @@ def list_of(v, mission_type: int) -> list:
 
 
 def store_fence(sim, v, items: list, *, need_home: bool) -> None:
-    """The fence list and its areas; ``need_home`` (PX4): areas that leave home out are kept
-    but not enforced, as navigator's geofence discards them."""
+    """The fence list and its areas; ``need_home`` (PX4): areas that leave home out, or the
+    vehicle flying with a GF_ACTION, are kept but not enforced, as navigator's geofence
+    discards them."""
     v.mission.other[FENCE].items = list(items)
     areas = fa.areas_of(sim, items)
-    if need_home and not areas.empty and areas.breached(*(float(c) for c in v.home_xy)):
-        v.statustext(4, "Geofence invalid, doesn't contain Home position")
-        areas = None
+    if need_home and not areas.empty:
+        here = sim.position(v)
+        if areas.breached(*(float(c) for c in v.home_xy)):
+            v.statustext(4, "Geofence invalid, doesn't contain Home position")
+            areas = None
+        elif v.in_air and int(v.params["GF_ACTION"]) != 0 and \
+                areas.breached(float(here[0]), float(here[1])):
+            v.statustext(4, "Geofence invalid, doesn't contain current vehicle position")
+            areas = None
     v.mission.areas = None if areas is None or areas.empty else areas
 
 
