@@ -18,7 +18,7 @@ from vehicle_sim.sitl.ardupilot.lists import fence_problem
 from vehicle_sim.sitl.mission_items import Item
 
 FENCE, RALLY = 1, 2
-ERROR, UNSUPPORTED_FRAME, UNSUPPORTED, NO_SPACE, DENIED = 1, 2, 3, 4, 14
+ERROR, UNSUPPORTED_FRAME, UNSUPPORTED, NO_SPACE, INVALID_PARAM5_X = 1, 2, 3, 4, 10
 GLOBAL, REL_ALT, GLOBAL_INT, REL_ALT_INT = 0, 3, 5, 6
 SQUARE = [(-50.0, -50.0), (300.0, -50.0), (300.0, 300.0), (-50.0, 300.0)]   # around home (0, 0)
 SPEEDUP = 8.0
@@ -106,6 +106,12 @@ def test_limits_and_refusals(link):
     _item(g, sim, req.seq, RALLY, fa.RALLY_POINT, 2, 0.0, 10.0, 10.0)       # MAV_FRAME_MISSION
     ack = g.wait("MISSION_ACK", lambda m: m.mission_type == RALLY).type
     assert ack == (UNSUPPORTED if px4 else UNSUPPORTED_FRAME)
+    g.mav.mission_count_send(1, 1, 1, FENCE)          # a legacy item with a NaN position (ours)
+    g.wait(("MISSION_REQUEST", "MISSION_REQUEST_INT"), lambda m: m.mission_type == FENCE)
+    g.mav.mission_item_send(1, 1, 0, GLOBAL, fa.CIRCLE_INCLUSION, 0, 1, 50.0, 0, 0, 0,
+                            math.nan, 77.0, 0.0, FENCE)
+    assert g.wait("MISSION_ACK", lambda m: m.mission_type == FENCE).type == INVALID_PARAM5_X
+    assert sim.vehicles[0].mission.areas is None
     g.mav.mission_clear_all_send(1, 1, 255)           # MAV_MISSION_TYPE_ALL
     assert g.wait("MISSION_ACK", lambda m: m.mission_type == 255).type == (ACCEPTED if px4 else UNSUPPORTED)
 

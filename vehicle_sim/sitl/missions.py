@@ -32,6 +32,7 @@ at every step (``update``).
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 
@@ -181,7 +182,9 @@ def validate_px4(item: Item, int_mode: bool, mission_type: int = MISSION) -> int
             return mi.INVALID_PARAM1
         if item.command not in PX4_GLOBAL_COMMANDS:
             return mi.UNSUPPORTED
-        if item.command in fa.POLYGONS and int(item[1] + 0.5) < 3:
+        if mission_type != MISSION and not math.isfinite(item.x + item.y):
+            return mi.INVALID_PARAM5_X      # ours: a legacy item's NaN position, no area
+        if item.command in fa.POLYGONS and not item[1] + 0.5 >= 3:
             return mi.ERROR
         return mi.ERROR if mission_type == MISSION and item.command in PX4_NOT_MISSION \
             else mi.ACCEPTED

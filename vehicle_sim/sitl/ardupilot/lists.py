@@ -49,7 +49,7 @@ def validate_fence(item: Item) -> int:
         return mi.UNSUPPORTED
     if not math.isfinite(item[1]) or (item.command in fa.POLYGONS and not 0 <= item[1] <= 255):
         return mi.INVALID_PARAM1
-    return mi.ACCEPTED
+    return mi.ACCEPTED if math.isfinite(item.x + item.y) else mi.INVALID_PARAM5_X   # (ours: NaN)
 
 
 def validate_rally(item: Item) -> int:
@@ -58,9 +58,9 @@ def validate_rally(item: Item) -> int:
         return mi.UNSUPPORTED
     if item.frame not in RALLY_FRAMES:
         return mi.UNSUPPORTED_FRAME
-    if abs(item.x) > 90e7:
+    if not abs(item.x) <= 90e7:                 # (a legacy item's NaN too)
         return mi.INVALID_PARAM5_X
-    if abs(item.y) > 180e7:
+    if not abs(item.y) <= 180e7:
         return mi.INVALID_PARAM6_Y
     return mi.ACCEPTED if -32768 <= item.z <= 32767 else mi.INVALID_PARAM7
 
