@@ -206,11 +206,16 @@ def test_page_in_headless_chromium(live, tmp_path):
                 "rows => rows.map(r => r.dataset.sysid)"))
             assert sysids == list(range(1, N + 1))
             assert page.locator("#n-vehicles").inner_text() == str(N)
-            first = float(page.locator("#t-sim").inner_text())
-            first_updates = int(page.locator("#updates").inner_text())
-            page.wait_for_function(f"parseFloat(document.getElementById('t-sim').textContent) > {first}",
-                                   timeout=10_000)
-            assert int(page.locator("#updates").inner_text()) > first_updates
+            # both read in one evaluation: read one by one, an update could land between them
+            # (CI saw "10 > 10": t-sim read before an update, the counter after it)
+            now = ("() => [parseFloat(document.getElementById('t-sim').textContent), "
+                   "parseInt(document.getElementById('updates').textContent)]")
+            first, first_updates = page.evaluate(now)
+            page.wait_for_function(
+                f"(() => {{ const [t, n] = ({now})(); return t > {first} && n > {first_updates}; }})()",
+                timeout=10_000)
+            t, n = page.evaluate(now)
+            assert t > first and n > first_updates
             page.wait_for_function("document.querySelector('#fires table') !== null", timeout=10_000)
             page.wait_for_function("document.getElementById('fires').textContent.includes('burning')",
                                    timeout=10_000)
