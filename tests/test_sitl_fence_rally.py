@@ -131,6 +131,23 @@ def test_px4_polygon_of_two_vertices_and_a_fence_without_home(link):
     assert len(download(g, FENCE)) == 3 and sim.vehicles[0].mission.areas is None
 
 
+def test_px4_ignores_a_fence_that_leaves_the_flying_vehicle_out():
+    """Home inside, the vehicle (airborne, GF_ACTION 1) outside: navigator's geofence keeps the
+    fence but does not enforce it."""
+    s = start_sim(small_scenario(), 1, speedup=SPEEDUP, airborne=True,
+                  start_positions=np.array([[600.0, 500.0]]))
+    g = Gcs(s)
+    try:
+        g.wait_heartbeat()
+        s.vehicles[0].home_xy[:] = (0.0, 0.0)          # home in the square, the vehicle not
+        assert upload(g, s, FENCE, polygon(fa.POLYGON_INCLUSION, SQUARE)).type == ACCEPTED
+        g.wait_statustext("Geofence invalid, doesn't contain current vehicle", seen_ok=True)  # 2 chunks
+        assert s.vehicles[0].mission.areas is None and len(download(g, FENCE)) == 4
+    finally:
+        g.close()
+        s.close()
+
+
 def test_ardupilot_validates_the_whole_fence_and_keeps_the_old_one(link):
     sim, g = link
     if g.autopilot != "ardupilot":
