@@ -50,12 +50,14 @@ def takeoff_complete(sim, v) -> None:
 def handle_mission_item(sim, v, msg) -> None:
     """GCS_MAVLINK::handle_mission_item: current 2 is a GUIDED "fly to", 3 an altitude change;
     anything else an upload's item."""
+    mt = int(getattr(msg, "mission_type", 0) or 0)
     if msg.current in (2, 3):
         guided.handle_mission_item(sim, v, msg)
-    elif int(getattr(msg, "mission_type", 0) or 0) in v.mission.other:
+    elif mt in v.mission.other:
         lists.handle_item(sim, v, msg)      # a fence or rally upload's item
-    else:
+    elif mt == 0:
         mission.handle_item(sim, v, msg)
+    # another type: no protocol object (get_prot_for_mission_type), nothing done
 
 
 _handlers: dict = {}
