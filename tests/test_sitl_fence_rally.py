@@ -215,7 +215,7 @@ def test_rtl_lands_at_the_nearest_rally_point(link):
     assert upload(g, sim, RALLY, [(fa.RALLY_POINT, REL_ALT_INT, 0.0, 150.0, 0.0, 20.0)]).type == ACCEPTED
     send = _fly_to(g, 200.0, 0.0, "east")
     g.wait("LOCAL_POSITION_NED", lambda m: abs(m.y - 200.0) < 3.0, every=send, sim_s=120,
-           what="200 m east")
+           wall_s=60, what="200 m east")
     if g.autopilot == "px4":
         g.run_cmd(176, 1, 4, 5)                                     # AUTO.RTL
     else:
