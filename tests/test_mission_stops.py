@@ -344,6 +344,7 @@ def test_sitl_interrupted_stops_the_mission_first_sprayers_off(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(5)
+    assert out.exists(), f"no mission result; swarmfire sitl said:\n{text[-4000:]}"
     res = json.loads(out.read_text())
     assert res["link"]["end"] == "interrupted", res["link"]["end"]
     assert res["link"]["safe_stop"]["confirmed"] == [0, 1], res["link"]["safe_stop"]
