@@ -372,3 +372,19 @@ def test_signals_stop_safely_every_signal_after_the_first_is_only_noted(capsys):
         os.kill(os.getpid(), signal.SIGTERM)
     assert signal.getsignal(signal.SIGTERM) is before
     assert capsys.readouterr().err.count("stopping: sprayers off and Hold first") == 3
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")   # the swallowed one
+def test_a_stop_whose_keyboardinterrupt_was_swallowed_is_raised_by_the_loop():
+    """A SIGTERM handled inside a ctypes callback (numba compiling through llvmlite's object-cache
+    callback is one) raises its KeyboardInterrupt there, and Python swallows it ("Exception
+    ignored on calling ctypes callback function"): the stop is recorded all the same, and the
+    mission loop's ``raise_if_interrupted`` raises it at its next iteration.  CI once lost a
+    SIGTERM so: the mission flew on and its orchestrator killed it, no result written."""
+    import ctypes
+    from mission.link.mavlink.safe_stop import raise_if_interrupted, signals_stop_safely
+    with signals_stop_safely():
+        raise_if_interrupted()                               # nothing asked yet: no-op
+        ctypes.CFUNCTYPE(None)(lambda: os.kill(os.getpid(), signal.SIGTERM))()
+        with pytest.raises(KeyboardInterrupt):
+            raise_if_interrupted()

@@ -40,6 +40,9 @@ RETRIES, LOSSY_RETRIES = 3, 10      # --command-retries: the mission's default; 
 TICK_COPIES = 3             # lockstep over a lossy link: copies of each tick and its answer
 PY = [sys.executable, "-m", "mission.cli"]
 PORT_TRIES = 5      # starts on new ports when another process takes one picked free at start
+# set by the first SIGINT / SIGTERM; the wait loop raises KeyboardInterrupt itself when the
+# handler's was lost (raised inside a C callback, e.g. numba compiling: safe_stop's reason)
+_STOP_ASKED = threading.Event()
 
 
 class _PortsTaken(Exception):
@@ -324,6 +327,7 @@ def main(args) -> int:
         return fail("sitl", exc)
     tmp = tempfile.TemporaryDirectory(prefix="swarmfire-sitl-")
     asked = []
+    _STOP_ASKED.clear()
 
     def interrupt() -> None:
         # the first stops; a later one must not cut the children's stop short (the mission
@@ -333,6 +337,7 @@ def main(args) -> int:
                   "GCS and the simulator", file=sys.stderr, flush=True)
             return
         asked.append(True)
+        _STOP_ASKED.set()
         raise KeyboardInterrupt
     restore = catch_stop_signals(interrupt)
     rc, plan = 1, None
@@ -442,6 +447,8 @@ def _fly(plan: _Plan, children: list) -> int:
     if mission is None:
         return 1
     while mission.proc.poll() is None:
+        if _STOP_ASKED.is_set():
+            raise KeyboardInterrupt         # (the handler's own was lost)
         if args.wall_timeout is not None and time.monotonic() - wall0 > args.wall_timeout + 30:
             print("swarmfire sitl: wall-time limit reached", file=sys.stderr)
             mission.stop(grace=plan.mission_grace)

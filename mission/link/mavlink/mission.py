@@ -27,7 +27,7 @@ from mission.link.mavlink.fleet import Fleet, VehicleLink
 from mission.link.mavlink.observing import Observing
 from mission.link.mavlink.planning import PlannerWorker
 from mission.link.mavlink.result import Metrics, Reporting
-from mission.link.mavlink.safe_stop import safe_stop, shielded
+from mission.link.mavlink.safe_stop import raise_if_interrupted, safe_stop, shielded
 from mission.link.mavlink.startup import StartUp
 from mission.link.runner import MissionSetup, planner_totals
 from mission.planner.protocol import PlannerError
@@ -145,6 +145,7 @@ class MavlinkMission(StartUp, Commanding, Observing, Reporting):
             obs = self.observe()
             next_plan = obs.t
             while True:
+                raise_if_interrupted()      # a stop whose KeyboardInterrupt was lost
                 if cfg.lockstep or obs.t >= next_plan - 1e-9:
                     self.t = obs.t
                     self._detect(obs)

@@ -28,7 +28,7 @@ from mission.link.mavlink.config import (
     ANY_RESULT, MAV_CMD_DO_SET_ACTUATOR, MAV_RESULT_ACCEPTED, log,
 )
 
-__all__ = ["safe_stop", "on_stop_signal", "shielded", "signals_stop_safely"]
+__all__ = ["safe_stop", "on_stop_signal", "shielded", "signals_stop_safely", "raise_if_interrupted"]
 
 NAN = math.nan
 SPRAYER_OFF = (0.0, NAN, NAN, NAN, NAN, NAN, 0.0)     # actuator 1 of set 0 to 0, the rest unchanged
@@ -51,6 +51,17 @@ def on_stop_signal() -> None:
         return
     _signal_state["interrupted"] = True
     raise KeyboardInterrupt
+
+
+def raise_if_interrupted() -> None:
+    """KeyboardInterrupt if a stop was asked: the mission loop calls it every iteration, because
+    the handler's own KeyboardInterrupt can be lost.  Python swallows an exception raised inside
+    a ctypes callback ("Exception ignored on calling ctypes callback function"), and numba
+    compiling a function through llvmlite's object-cache callback is one: a SIGTERM that landed
+    there was consumed, and the mission flew on until its orchestrator killed it, no result
+    written (CI, tests/test_mission_stops.py)."""
+    if _signal_state["interrupted"] and not _signal_state["shield"]:
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
