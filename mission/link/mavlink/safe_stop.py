@@ -86,6 +86,8 @@ def signals_stop_safely():
         yield
     finally:
         restore()
+        # a mission flown later in this process (the in-process API, a test) starts unasked
+        _signal_state.update(interrupted=False, shield=0)
 
 
 def _freeze(m) -> None:
