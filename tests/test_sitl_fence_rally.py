@@ -281,57 +281,34 @@ def test_fence_problem_names_what_the_loader_refuses():
 def test_mavproxy_fence_and_rally_load_then_list(tmp_path):
     """MAVProxy's ``fence load`` (its legacy point file: return point, vertices, closing point)
     and ``rally load`` (a RALLY line) on ArduPilot, then ``fence list`` downloads what it sent."""
-    import os
-    import subprocess
-    import sys
-    import threading
     import time
 
-    from mission.bench import clients
-    from vehicle_sim.protocol import pymavlink_url
-    exe = clients.mavproxy_executable()
-    assert exe is not None, "MAVProxy missing: make setup installs it"
+    from mission.bench.clients import mavproxy_process, type_into
     sim = start_sim(small_scenario(), 1, speedup=5.0, autopilot="ardupilot")
     v = sim.vehicles[0]
     deg = [ned_to_geodetic(y, x, 0.0, *sim.home)[:2] for x, y in [(0.0, 0.0), *SQUARE, SQUARE[0]]]
     (tmp_path / "fence.txt").write_text("".join(f"{la:.7f} {lo:.7f}\n" for la, lo in deg))
     la, lo = deg[2]
     (tmp_path / "rally.txt").write_text(f"RALLY {la:.7f} {lo:.7f} 30 0 0 0\n")
-    lines: list[str] = []
-    p = subprocess.Popen([sys.executable, exe, f"--master={pymavlink_url(0, sim.base_port)}"],
-                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True, bufsize=1, cwd=tmp_path, env={**os.environ, "MAVLINK20": "1"})
-    threading.Thread(target=lambda: [lines.append(s.rstrip()) for s in p.stdout], daemon=True).start()
-
-    def until(cond, what, wall_s=30.0):
-        deadline = time.monotonic() + wall_s
-        while not cond():
-            assert time.monotonic() < deadline, f"{what}; MAVProxy said:\n" + "\n".join(lines[-30:])
-            time.sleep(0.05)
-
-    def type_(cmd):
-        p.stdin.write(cmd + "\n")
-        p.stdin.flush()
     try:
-        until(lambda: any("online system" in s for s in lines), "MAVProxy connected")
-        type_("fence load fence.txt")
-        until(lambda: len(v.mission.other[FENCE].items) == 5, "the fence uploaded")
-        assert [it.command for it in v.mission.other[FENCE].items] == [5000] + [5001] * 4
-        assert v.mission.areas is not None and len(v.mission.areas.inclusion) == 1
-        type_("rally load rally.txt")
-        until(lambda: len(v.mission.other[RALLY].items) == 1, "the rally point uploaded")
-        n = len(lines)
-        type_("fence list")
-        until(lambda: any("5001" in s or "FENCE_POLYGON_VERTEX_INCLUSION" in s for s in lines[n:]),
-              "the fence listed")
+        # (MAVLINK20 is set in this process, as MAVProxy's fence and rally modules need)
+        with mavproxy_process(sim, str(tmp_path)) as (p, lines):
+            def until(cond, what, wall_s=30.0):
+                deadline = time.monotonic() + wall_s
+                while not cond():
+                    assert time.monotonic() < deadline, \
+                        f"{what}; MAVProxy said:\n" + "\n".join(t for _, t in lines[-30:])
+                    time.sleep(0.05)
+            until(lambda: any("online system" in t for _, t in lines), "MAVProxy connected")
+            type_into(p, "fence load fence.txt")
+            until(lambda: len(v.mission.other[FENCE].items) == 5, "the fence uploaded")
+            assert [it.command for it in v.mission.other[FENCE].items] == [5000] + [5001] * 4
+            assert v.mission.areas is not None and len(v.mission.areas.inclusion) == 1
+            type_into(p, "rally load rally.txt")
+            until(lambda: len(v.mission.other[RALLY].items) == 1, "the rally point uploaded")
+            n = len(lines)
+            type_into(p, "fence list")
+            until(lambda: any("5001" in t or "FENCE_POLYGON_VERTEX_INCLUSION" in t
+                              for _, t in lines[n:]), "the fence listed")
     finally:
-        try:
-            type_("exit")
-        except (BrokenPipeError, OSError):
-            pass
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
         sim.close()

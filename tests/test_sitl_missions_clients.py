@@ -11,16 +11,13 @@ Each waits on the vehicle's own state (every item reached), bounded in wall time
 from __future__ import annotations
 
 import asyncio
-import subprocess
-import sys
-import threading
 import time
 
 import pytest
 
 from mission.bench import clients
 from sitl_helpers import small_scenario, start_sim
-from vehicle_sim.protocol import CopterMode, ned_to_geodetic, pymavlink_url
+from vehicle_sim.protocol import CopterMode, ned_to_geodetic
 
 SQUARE = [(100.0, 0.0), (100.0, 100.0), (0.0, 100.0), (50.0, 50.0), (20.0, 20.0)]
 ALT = 20.0
@@ -54,45 +51,30 @@ def _wpl(sim) -> str:
 
 @pytest.mark.slow
 def test_mavproxy_wp_load_and_mode_auto(tmp_path):
-    exe = clients.mavproxy_executable()
-    assert exe is not None, "MAVProxy missing: make setup installs it"
     sim = start_sim(small_scenario(), 1, speedup=5.0, autopilot="ardupilot")   # as test_sitl_clients
     v = sim.vehicles[0]
     path = tmp_path / "square.txt"
     path.write_text(_wpl(sim))
-    lines: list[str] = []
-    p = subprocess.Popen([sys.executable, exe, f"--master={pymavlink_url(0, sim.base_port)}"],
-                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True, bufsize=1, cwd=tmp_path)
-    threading.Thread(target=lambda: [lines.append(s.rstrip()) for s in p.stdout], daemon=True).start()
-
-    def type_(cmd):
-        p.stdin.write(cmd + "\n")
-        p.stdin.flush()
     try:
-        _until(lambda: any("online system" in s for s in lines), 30, "MAVProxy connected")
-        type_(f"wp load {path}")
-        _until(lambda: len(v.mission.items) == 8, 30, "the mission uploaded")
-        _until(lambda: v.ap_mode == CopterMode.GUIDED, 30, "GUIDED", lambda: type_("mode guided"),
-               every_s=1.0)
-        _until(lambda: v.armed, 30, "armed", lambda: type_("arm throttle"), every_s=1.0)
-        type_(f"takeoff {ALT:g}")       # at once: ArduCopter disarms after DISARM_DELAY (10 s)
-        _until(lambda: v.alt_m > 5.0, 30, "climbing")
-        type_("mode auto")
-        _until(lambda: v.mission.reached == 7, 60, "every item reached (RTL, landed)")
-        assert v.ap_mode == CopterMode.AUTO and not v.in_air
-    except AssertionError as exc:
-        raise AssertionError(f"{exc}; MAVProxy said:\n" + "\n".join(lines[-40:])) from None
+        with clients.mavproxy_process(sim, str(tmp_path)) as (p, lines):
+            def type_(cmd):
+                clients.type_into(p, cmd)
+            try:
+                _until(lambda: any("online system" in t for _, t in lines), 30, "MAVProxy connected")
+                type_(f"wp load {path}")
+                _until(lambda: len(v.mission.items) == 8, 30, "the mission uploaded")
+                _until(lambda: v.ap_mode == CopterMode.GUIDED, 30, "GUIDED",
+                       lambda: type_("mode guided"), every_s=1.0)
+                _until(lambda: v.armed, 30, "armed", lambda: type_("arm throttle"), every_s=1.0)
+                type_(f"takeoff {ALT:g}")   # at once: ArduCopter disarms after DISARM_DELAY (10 s)
+                _until(lambda: v.alt_m > 5.0, 30, "climbing")
+                type_("mode auto")
+                _until(lambda: v.mission.reached == 7, 60, "every item reached (RTL, landed)")
+                assert v.ap_mode == CopterMode.AUTO and not v.in_air
+            except AssertionError as exc:
+                raise AssertionError(f"{exc}; MAVProxy said:\n"
+                                     + "\n".join(t for _, t in lines[-40:])) from None
     finally:
-        try:
-            type_("exit")
-        except (BrokenPipeError, OSError):
-            pass
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
         sim.close()
 
 

@@ -24,7 +24,8 @@ import time
 
 from mission.bench.figure import Figure
 
-__all__ = ["mavproxy_flow", "mavproxy_params_flow", "dronekit_flow", "mavsdk_flow", "stock_script_flow",
+__all__ = ["mavproxy_flow", "mavproxy_params_flow", "mavproxy_process", "type_into",
+           "dronekit_flow", "mavsdk_flow", "stock_script_flow",
            "STOCK_SCRIPTS", "bench_mavproxy_params", "bench_sitl_clients", "FlowError",
            "mavproxy_executable", "TAKEOFF_ALT_M", "TARGET_NE_M"]
 
@@ -100,23 +101,23 @@ def mavproxy_flow(sim, workdir: str) -> dict:
     from vehicle_sim.protocol import CopterMode
     v = sim.vehicles[0]
     clock = _Clock(sim)
-    with _mavproxy(sim, workdir) as (p, lines):
+    with mavproxy_process(sim, workdir) as (p, lines):
         _wait(lambda: any("online system" in line for _, line in lines), "connect")
         clock.done("connect")
         clock.until("mode guided", lambda: v.ap_mode == CopterMode.GUIDED,
-                    lambda: _type(p, "mode guided"))
-        clock.until("arm", lambda: v.armed, lambda: _type(p, "arm throttle"))
+                    lambda: type_into(p, "mode guided"))
+        clock.until("arm", lambda: v.armed, lambda: type_into(p, "arm throttle"))
         clock.until("takeoff", lambda: v.alt_m >= TAKEOFF_ALT_M - 1.0,
-                    lambda: _type(p, f"takeoff {TAKEOFF_ALT_M:g}"))
+                    lambda: type_into(p, f"takeoff {TAKEOFF_ALT_M:g}"))
         xy, (lat, lon) = _target(sim, v)
         clock.until("goto", lambda: _near(sim, v, xy),
-                    lambda: _type(p, f"guided {lat:.7f} {lon:.7f} {TAKEOFF_ALT_M:g}"))
-        clock.until("rtl", lambda: v.ap_mode == CopterMode.RTL, lambda: _type(p, "rtl"))
+                    lambda: type_into(p, f"guided {lat:.7f} {lon:.7f} {TAKEOFF_ALT_M:g}"))
+        clock.until("rtl", lambda: v.ap_mode == CopterMode.RTL, lambda: type_into(p, "rtl"))
     return clock.phases
 
 
 @contextlib.contextmanager
-def _mavproxy(sim, workdir: str, extra: tuple = ()):
+def mavproxy_process(sim, workdir: str, extra: tuple = ()):
     """MAVProxy on vehicle 0 (``extra``: more of its options) and its output lines (wall time,
     text); a FlowError inside gets its last output.  Stopped by the end of its stdin (its input
     loop stops it; ``exit`` does only with requireexit set)."""
@@ -148,7 +149,8 @@ def _mavproxy(sim, workdir: str, extra: tuple = ()):
             p.wait(5)
 
 
-def _type(p, command: str) -> None:
+def type_into(p, command: str) -> None:
+    """One line typed into MAVProxy's stdin."""
     p.stdin.write(command + "\n")
     p.stdin.flush()
 
@@ -184,7 +186,7 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
     table["FILE_TRANSFER_PROTOCOL"], table["HEARTBEAT"] = counted, heard
     w0 = time.monotonic()
     try:
-        with _mavproxy(sim, workdir, mavproxy_options) as (p, lines):
+        with mavproxy_process(sim, workdir, mavproxy_options) as (p, lines):
             def seen(text):
                 return next((t for t, line in list(lines) if text in line), None)
             # "online system N" (target system found from the first HEARTBEAT), or with
@@ -196,7 +198,7 @@ def mavproxy_params_flow(sim, workdir: str, param: str = "RTL_ALT", value: float
             online = min(t for t in (seen("online system"), seen("Detected vehicle")) if t)
             loaded = seen("parameters (ftp)") or seen("Received ")
             t_set = time.monotonic()
-            _type(p, f"param set {param} {value:g}")
+            type_into(p, f"param set {param} {value:g}")
             _wait(lambda: v.params[param] == value, f"{param} set", every_s=0.005)
             done = time.monotonic()
     finally:
@@ -348,17 +350,11 @@ def mavsdk_flow(sim) -> dict:
 @contextlib.contextmanager
 def _vehicle(flavour: str, speedup: float = 1.0):
     """One vehicle of the paper's scenario on an in-process Sim, and a scratch directory."""
-    from mission.link.ports import free_udp_block
     from vehicle_sim.scenario import load_scenario
     from vehicle_sim.sitl import Sim
-    for attempt in range(PORT_TRIES):
-        try:
-            sim = Sim(load_scenario(), 1, speedup=speedup, autopilot=flavour,
-                      base_port=free_udp_block(1)).start()
-            break
-        except OSError:             # the probed port taken before the bind (another job's)
-            if attempt == PORT_TRIES - 1:
-                raise
+    from vehicle_sim.testing.ports import on_free_block
+    sim = on_free_block(1, lambda base: Sim(load_scenario(), 1, speedup=speedup, autopilot=flavour,
+                                            base_port=base).start(), PORT_TRIES)
     try:
         with tempfile.TemporaryDirectory(prefix="swarmfire-mavproxy-") as tmp:
             yield sim, tmp
