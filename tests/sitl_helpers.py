@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 
+from vehicle_sim.cli.sim import PORT_CLASH      # what a child says of a taken port
 from vehicle_sim.protocol import load_dialect, port_of
 from vehicle_sim.scenario import load_scenario, parse_scenario
 from vehicle_sim.sitl import Sim
@@ -219,7 +220,6 @@ def wait_line(proc, needle: str, wall_s: float = 30.0) -> str:
     raise AssertionError(f"no {needle!r} in: {''.join(seen)[-2000:]}")
 
 
-PORT_CLASH = "cannot open the vehicles' UDP ports"
 
 
 def sim_process(n: int, *args, ready_wall_s: float = 60.0, tries: int = 5, more=lambda base: [],

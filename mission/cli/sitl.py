@@ -22,6 +22,7 @@ from pathlib import Path
 
 from mission.cli.args import add_options
 from mission.link.ports import free_udp_block
+from vehicle_sim.cli.sim import PORT_CLASH
 from vehicle_sim.cli.args import (add_signing_options, failure, instances, non_negative, port,
                                   positive, probability, seed)
 
@@ -326,17 +327,15 @@ def main(args) -> int:
     except ValueError as exc:
         return fail("sitl", exc)
     tmp = tempfile.TemporaryDirectory(prefix="swarmfire-sitl-")
-    asked = []
     _STOP_ASKED.clear()
 
     def interrupt() -> None:
         # the first stops; a later one must not cut the children's stop short (the mission
         # child, in a session of its own, would fly on with its pumps): it is only noted
-        if asked:
+        if _STOP_ASKED.is_set():
             print("swarmfire sitl: stopping: the mission first (sprayers off, Hold), then the "
                   "GCS and the simulator", file=sys.stderr, flush=True)
             return
-        asked.append(True)
         _STOP_ASKED.set()
         raise KeyboardInterrupt
     restore = catch_stop_signals(interrupt)
@@ -412,7 +411,7 @@ def _start(plan: _Plan, children: list) -> "_Child | None":
     sim = _Child("sim", plan.sim_argv, args.quiet)
     children.append(sim)
     if not sim.wait_line("Ctrl-C to stop.", STARTUP_TIMEOUT_S):
-        if said := sim.said("cannot open the vehicles' UDP ports"):
+        if said := sim.said(PORT_CLASH):
             raise _PortsTaken(f"udp {plan.sim_base}..{plan.sim_base + n - 1}: {said}",
                               drawn=plan.proxy is not None or args.base_port is None)
         print("swarmfire sitl: the simulator did not start\n" + sim.tail(), file=sys.stderr)

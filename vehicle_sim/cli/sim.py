@@ -15,7 +15,11 @@ from vehicle_sim.cli.args import (
     fleet_autopilots, host_port, parse_start_positions, port, positive, seed, signing_key_of,
 )
 
-__all__ = ["add_parser", "main"]
+__all__ = ["add_parser", "main", "PORT_CLASH"]
+
+# what the command says (exit 1) when a port is taken: the retries of swarmfire sitl, the
+# testing API's subprocess fleets and the tests look for it
+PORT_CLASH = "cannot open the vehicles' UDP ports"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -87,7 +91,7 @@ def main(args) -> int:
     try:
         sim, autopilots = _make_sim(args, scenario, key)
     except OSError as exc:
-        return fail("sim", f"cannot open the vehicles' UDP ports: {exc}", 1)
+        return fail("sim", f"{PORT_CLASH}: {exc}", 1)
     except ValueError as exc:
         return fail("sim", exc)
     _banner(args, scenario, sim, autopilots, key)

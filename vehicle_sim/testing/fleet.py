@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from vehicle_sim.cli.sim import PORT_CLASH
 from vehicle_sim.protocol import load_dialect, mavsdk_url, port_of, pymavlink_url, sysid_of
 from vehicle_sim.sitl.flavour import autopilots_for
 from vehicle_sim.testing.common import (
@@ -142,7 +143,7 @@ class Fleet:
         if self.proc is None or self.proc.poll() is None:     # (a subprocess has a log_path)
             return False
         with contextlib.suppress(OSError):
-            return "cannot open the vehicles' UDP ports" in self.log_path.read_text()
+            return PORT_CLASH in self.log_path.read_text()
         return False
 
     def _start_inprocess(self, options: dict) -> None:
