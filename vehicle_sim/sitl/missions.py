@@ -42,7 +42,7 @@ from vehicle_sim.sitl.fence_areas import FENCE, RALLY
 from vehicle_sim.sitl.mission_items import Item, item_of
 
 __all__ = ["HANDLERS", "MissionStore", "new_store", "update", "send_current", "validate_px4",
-           "list_of", "store_fence", "by_type"]
+           "list_of", "store_fence"]
 
 MISSION, ALL_TYPES = 0, 255       # MAV_MISSION_TYPE_MISSION, MAV_MISSION_TYPE_ALL
 RETRY_S, TIMEOUT_S = 0.25, 5.0    # MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT, _PROTOCOL_TIMEOUT_DEFAULT
@@ -141,22 +141,6 @@ def _mission_state(sim, v) -> int:
     if s.run.done:
         return 5
     return 3 if v.flavour.mission.in_mission(v) else 4
-
-
-# -- the three lists -----------------------------------------------------------------------------
-def by_type(mission_handler, list_handler):
-    """ArduPilot's ``GCS::get_prot_for_mission_type``: the mission list's handler or the fence
-    and rally lists' (each its own protocol object); another type (MAV_MISSION_TYPE_ALL
-    included) has none: MAV_MISSION_UNSUPPORTED."""
-    def handle(sim, v, msg) -> None:
-        mt = _mission_type(msg)
-        if mt == MISSION:
-            mission_handler(sim, v, msg)
-        elif mt in v.mission.other:
-            list_handler(sim, v, msg)
-        else:
-            _ack(v, _src(msg), mi.UNSUPPORTED, mt)
-    return handle
 
 
 # -- what PX4 stores: parse_mavlink_mission_item -------------------------------------------------

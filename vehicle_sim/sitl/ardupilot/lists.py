@@ -22,7 +22,7 @@ from vehicle_sim.sitl.mission_items import Item, item_of
 from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src, store_fence
 
 __all__ = ["HANDLERS", "handle_item", "update", "validate_fence", "validate_rally",
-           "fence_problem"]
+           "fence_problem", "by_type"]
 
 # AC_PolyFence_loader::max_items ("84 items on PixHawk"); rally: ours, a round limit
 # (AP_Rally's is its storage area over the 15-byte RallyLocation, at most 255)
@@ -39,6 +39,21 @@ def _mt(msg) -> int:
 
 def _store(v, msg) -> MissionStore:
     return v.mission.other[_mt(msg)]
+
+
+def by_type(mission_handler, list_handler):
+    """``GCS::get_prot_for_mission_type``: the mission list's handler or the fence and rally
+    lists' (each its own protocol object); another type (MAV_MISSION_TYPE_ALL included) has
+    none: MAV_MISSION_UNSUPPORTED."""
+    def handle(sim, v, msg) -> None:
+        mt = _mt(msg)
+        if mt == 0:
+            mission_handler(sim, v, msg)
+        elif mt in v.mission.other:
+            list_handler(sim, v, msg)
+        else:
+            _ack(v, _src(msg), mi.UNSUPPORTED, mt)
+    return handle
 
 
 def validate_fence(item: Item) -> int:

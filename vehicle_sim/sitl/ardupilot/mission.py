@@ -21,7 +21,7 @@ from vehicle_sim.sitl import mission_items as mi
 from vehicle_sim.sitl import missions
 from vehicle_sim.sitl.ardupilot import lists
 from vehicle_sim.sitl.mission_items import Item, item_of
-from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src, by_type
+from vehicle_sim.sitl.missions import GETLIST, IDLE, MissionStore, _ack, _src
 
 __all__ = ["HANDLERS", "new_store", "update", "set_current", "validate", "home_item"]
 
@@ -210,12 +210,12 @@ def _no_partial(sim, v, msg) -> None:
 
 
 HANDLERS = {
-    "MISSION_REQUEST_LIST": by_type(handle_request_list, lists.handle_request_list),
-    "MISSION_COUNT": by_type(handle_count, lists.handle_count),
-    "MISSION_WRITE_PARTIAL_LIST": by_type(handle_partial, _no_partial),
-    "MISSION_CLEAR_ALL": by_type(handle_clear_all, lists.handle_clear_all),
-    "MISSION_REQUEST_INT": by_type(handle_request_item, lists.handle_request_item),
-    "MISSION_REQUEST": by_type(handle_request_item, lists.handle_request_item),
+    "MISSION_REQUEST_LIST": lists.by_type(handle_request_list, lists.handle_request_list),
+    "MISSION_COUNT": lists.by_type(handle_count, lists.handle_count),
+    "MISSION_WRITE_PARTIAL_LIST": lists.by_type(handle_partial, _no_partial),
+    "MISSION_CLEAR_ALL": lists.by_type(handle_clear_all, lists.handle_clear_all),
+    "MISSION_REQUEST_INT": lists.by_type(handle_request_item, lists.handle_request_item),
+    "MISSION_REQUEST": lists.by_type(handle_request_item, lists.handle_request_item),
     "MISSION_ITEM_INT": handle_item,
     "MISSION_ITEM": handle_item,
     "MISSION_ACK": lambda sim, v, msg: None,      # a download's end: ArduPilot keeps no state
